@@ -1,0 +1,20 @@
+//! qzsfric: numerical core for quasi-zero-stiffness (QZS) vibration isolators with a Jenkins-type
+//! dry-friction element whose spring is the nonlinear QZS spring.
+//!
+//! Pure Rust, no Python: `cargo test` and `cargo bench` run without an interpreter. The pyo3
+//! bindings live in [`bindings`] behind the `python` cargo feature, which maturin enables.
+//!
+//! Notation (SI units throughout): `u = x - z` relative motion, `w` slip of the friction contact,
+//! `s = u - w` deflection of the QZS spring, `g(s)` its force, `d = g^-1(slip_force)` the
+//! deflection at which the contact slips.
+
+pub mod error;
+pub mod math;
+pub mod model;
+
+#[cfg(feature = "python")]
+mod bindings;
+
+pub use error::{QzsError, Result};
+pub use model::element::{Element, Fourier, FourierMethod};
+pub use model::params::Isolator;

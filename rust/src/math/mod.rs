@@ -1,0 +1,4 @@
+//! Special functions and quadrature rules used by the element and the solvers.
+
+pub mod carlson;
+pub mod gauss;

@@ -1,0 +1,481 @@
+//! The QZS dry-friction element: a Jenkins element (spring in series with a Coulomb slider)
+//! whose spring is the nonlinear QZS spring `g`.
+//!
+//! Under harmonic RELATIVE motion `u = U sin(psi)` (ERRATA item 1: the element sees U, not the
+//! absolute amplitude) the steady loop is, with `d = g^-1(slip_force)` and `w0 = U - d`:
+//!
+//! * fully stuck iff `U <= d`: `F = g(U sin psi)`;
+//! * otherwise stick on `[pi/2, psi1]` with `F = g(U sin psi - w0)`, negative slip on
+//!   `[psi1, 3pi/2]` with `F = -slip_force`, and the mirror image on the other half period;
+//!   `psi1 = 3pi/2 - 2 asin(sqrt(w0/U))` (ERRATA item 5), `sin psi1 = 1 - 2d/U`.
+//!
+//! First-harmonic coefficients in the phase of `u`: `f_s = (1/pi) int F sin psi`,
+//! `f_c = (1/pi) int F cos psi` over one period. Closed forms (derived in `docs` of
+//! [`Element::fourier`]):
+//!
+//! * stuck: `f_s = (kv+kh) U - (4 kh L0 U / (3 pi a)) R_D(0, 1+q^2, 1)`, `q = U/a`, and
+//!   `df_s/dU = (kv+kh) - (4 kh L0/(pi a)) (R_F - R_D/3)(0, 1+q^2, 1) / (1+q^2)`; for `q < 0.3` a
+//!   power series in `q^2` about exact QZS instead (the closed form cancels there);
+//! * stick-slip: `f_c = (4 slip_force / pi)(1 - d/U)` (ERRATA item 7) and `f_s` from the
+//!   Appendix of the paper rewritten in real form: with `beta = sqrt(d/w0)/S3`,
+//!   `S3 = sqrt(d^2 + a^2)`, `P = U^2 - a^2 - w0^2`, `x = 1 - beta^2 (P - 2 i a U)`,
+//!   `f_s = S1 + 2 kh L0/(pi U) B` with
+//!   `B = beta^3 |P - 2iaU|^2 R_D(x, conj x, 1) / 3 - beta S3^2 - beta P R_F(x, conj x, 1)`,
+//!   `S1 = (U (kh+kv)(cos psi1 + psi1 - pi/2) - 2 slip_force cos psi1) / pi`.
+//!   Measured against 24-point composite Gauss-Legendre (itself checked against 30-digit mpmath
+//!   in tests/): it loses 2e-11 relative at w0/d = 1e-4, 3e-12 at w0/d = 1e2, 1e-7 at w0/d = 1e4
+//!   (Table 1 isolator), and 1e-9 everywhere for a slip force of 0.05 N, where the (kv+kh) and
+//!   kh L0 parts cancel as in eq 22 at exact QZS. So the default ("analytic") evaluates the
+//!   stick-slip f_s by quadrature on the stick arc [pi/2, psi1] (smooth there), and keeps the
+//!   closed form as `FourierMethod::Closed`.
+//!   The derivative `df_s/dU = (2/pi) int_{pi/2}^{psi1} k(s)(sin psi - 1) sin psi dpsi` (the
+//!   end-point terms cancel) comes from the same quadrature.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use num_complex::Complex64;
+
+use crate::error::{QzsError, Result};
+use crate::math::{carlson, gauss};
+use crate::model::params::Isolator;
+
+/// Below this U/a the stuck coefficients use the series about U = 0.
+const Q_SERIES: f64 = 0.3;
+/// Number of series terms: the n-th term is about (q^2)^n / (pi n); 0.09^17 < 1e-17.
+const N_SERIES: usize = 18;
+/// Gauss-Legendre order per smooth piece.
+const GL_ORDER: usize = 24;
+
+/// How to evaluate the Fourier coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FourierMethod {
+    /// Closed forms (elliptic integrals) with series/quadrature where they lose digits.
+    Analytic,
+    /// Composite Gauss-Legendre quadrature on the smooth pieces of the loop.
+    Quadrature,
+    /// The paper's closed forms as printed (eq 22 and the Appendix, corrected per ERRATA), with
+    /// no switching: for reference. They lose digits at small U/a near exact QZS (eq 22) and
+    /// almost everywhere in stick-slip (up to 1e-8 relative for slip forces far from the
+    /// spring's force scale kh L0, and as U -> d+).
+    Closed,
+}
+
+/// First-harmonic coefficients of the element force in the phase of `u = U sin psi`, and their
+/// derivatives with respect to U.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fourier {
+    /// Sine coefficient f_s [N].
+    pub fs: f64,
+    /// Cosine coefficient f_c [N] (>= 0; zero when fully stuck).
+    pub fc: f64,
+    /// df_s/dU [N/m].
+    pub dfs: f64,
+    /// df_c/dU [N/m] (jumps from 0 to 4 slip_force/(pi d) at U = d).
+    pub dfc: f64,
+}
+
+/// The friction element of one isolator, with its slip deflection precomputed.
+#[derive(Debug, Clone, Copy)]
+pub struct Element {
+    iso: Isolator,
+    /// Slip deflection d = g^-1(slip_force) [m]; infinite without friction.
+    d: f64,
+}
+
+impl Element {
+    /// Builds the element. Fails for invalid parameters, and for a bistable spring with finite
+    /// slip force, where `d` is not unique.
+    pub fn new(iso: &Isolator) -> Result<Self> {
+        iso.validate()?;
+        let d = slip_deflection(iso)?;
+        Ok(Element { iso: *iso, d })
+    }
+
+    pub fn isolator(&self) -> &Isolator {
+        &self.iso
+    }
+
+    /// Spring deflection at which the contact slips, d [m] (infinite without friction).
+    pub fn slip_deflection(&self) -> f64 {
+        self.d
+    }
+
+    /// Slip offset w0 = max(U - d, 0) of the steady loop [m].
+    pub fn slip_offset(&self, u: f64) -> f64 {
+        if u > self.d {
+            u - self.d
+        } else {
+            0.0
+        }
+    }
+
+    /// Stick -> negative slip transition angle psi1 in (pi/2, 3pi/2) [rad]; `None` when stuck.
+    pub fn transition_angle(&self, u: f64) -> Option<f64> {
+        if u > self.d {
+            let w0 = u - self.d;
+            Some(1.5 * PI - 2.0 * (w0 / u).sqrt().asin())
+        } else {
+            None
+        }
+    }
+
+    /// Element force on the steady loop at phase `psi` of `u = U sin psi` [N].
+    pub fn loop_force(&self, u: f64, psi: f64) -> f64 {
+        if u <= self.d {
+            return self.iso.spring_force(u * psi.sin());
+        }
+        let w0 = u - self.d;
+        let psi1 = 1.5 * PI - 2.0 * (w0 / u).sqrt().asin();
+        // Reduce to the half period starting at pi/2 (loop is odd: F(psi + pi) = -F(psi)).
+        let mut p = (psi - FRAC_PI_2).rem_euclid(2.0 * PI) + FRAC_PI_2;
+        let mut sign = 1.0;
+        if p >= 1.5 * PI {
+            p -= PI;
+            sign = -1.0;
+        }
+        let f = if p <= psi1 {
+            self.iso.spring_force(u * p.sin() - w0)
+        } else {
+            -self.iso.slip_force
+        };
+        sign * f
+    }
+
+    /// First-harmonic coefficients and their U-derivatives. `u` is the relative amplitude U >= 0.
+    pub fn fourier(&self, u: f64, method: FourierMethod) -> Result<Fourier> {
+        if !(u.is_finite() && u >= 0.0) {
+            return Err(QzsError::InvalidParameter {
+                name: "U",
+                value: u,
+                allowed: "0 <= U < inf [m] (relative amplitude)",
+            });
+        }
+        Ok(if u <= self.d {
+            let (fs, dfs) = match method {
+                FourierMethod::Analytic => self.stuck_closed(u, Q_SERIES),
+                FourierMethod::Closed => self.stuck_closed(u, 0.0),
+                FourierMethod::Quadrature => self.stuck_quad(u),
+            };
+            Fourier {
+                fs,
+                fc: 0.0,
+                dfs,
+                dfc: 0.0,
+            }
+        } else {
+            let sf = self.iso.slip_force;
+            let d = self.d;
+            let fc = 4.0 * sf / PI * ((u - d) / u);
+            let dfc = 4.0 * sf / PI * d / (u * u);
+            let (fs_q, dfs) = self.slip_quad(u);
+            let fs = match method {
+                FourierMethod::Closed => self.slip_closed_fs(u),
+                _ => fs_q,
+            };
+            Fourier { fs, fc, dfs, dfc }
+        })
+    }
+
+    /// Stuck f_s and df_s/dU: series for small U/a, Carlson closed form otherwise.
+    fn stuck_closed(&self, u: f64, q_series: f64) -> (f64, f64) {
+        let iso = &self.iso;
+        let q = u / iso.a;
+        let kg = iso.kg();
+        if q < q_series {
+            // (4/pi) int_0^{pi/2} sin^2 (1 - (1 + x sin^2)^-1/2) = 2 sum (-1)^{n+1} c_n c_{n+1} x^n,
+            // c_n = binom(2n, n) / 4^n; derivative series has the extra factor (2n + 1).
+            let x = q * q;
+            let (mut s, mut t) = (0.0, 0.0);
+            let mut cn = 1.0; // c_0
+            let mut xn = 1.0;
+            let mut sign = 1.0;
+            for n in 1..=N_SERIES {
+                let nf = n as f64;
+                cn *= (2.0 * nf - 1.0) / (2.0 * nf);
+                let cn1 = cn * (2.0 * nf + 1.0) / (2.0 * nf + 2.0);
+                xn *= x;
+                let term = sign * cn * cn1 * xn;
+                s += term;
+                t += (2.0 * nf + 1.0) * term;
+                sign = -sign;
+            }
+            let k0 = iso.k0();
+            (u * (k0 + kg * 2.0 * s), k0 + kg * 2.0 * t)
+        } else {
+            let y = 1.0 + q * q;
+            let rf = carlson::rf(0.0, y, 1.0);
+            let rd = carlson::rd(0.0, y, 1.0);
+            let kt = iso.kv + iso.kh;
+            let fs = kt * u - 4.0 * kg * u / (3.0 * PI) * rd;
+            let dfs = kt - 4.0 * kg / PI * (rf - rd / 3.0) / y;
+            (fs, dfs)
+        }
+    }
+
+    /// Stuck f_s = (4/pi) int_0^{pi/2} g(U sin psi) sin psi, df_s/dU = (4/pi) int k sin^2.
+    fn stuck_quad(&self, u: f64) -> (f64, f64) {
+        let iso = self.iso;
+        let mut br = [0.0f64; 80];
+        let nb = breakpoints(0.0, u, iso.a, &mut br);
+        // psi = asin(s/U) maps s in [0, U] onto [0, pi/2].
+        let (mut fs, mut dfs) = (0.0, 0.0);
+        for i in 0..nb - 1 {
+            let p0 = (br[i] / u).min(1.0).asin();
+            let p1 = if i + 2 == nb {
+                FRAC_PI_2
+            } else {
+                (br[i + 1] / u).min(1.0).asin()
+            };
+            let r = gauss::rule(GL_ORDER);
+            let (c, h) = (0.5 * (p1 + p0), 0.5 * (p1 - p0));
+            for (xi, wi) in r.x.iter().zip(&r.w) {
+                let (sn, _) = (c + h * xi).sin_cos();
+                let (g, k) = iso.force_and_stiffness(u * sn);
+                fs += wi * h * g * sn;
+                dfs += wi * h * k * sn * sn;
+            }
+        }
+        (4.0 / PI * fs, 4.0 / PI * dfs)
+    }
+
+    /// Stick-slip f_s and df_s/dU by composite Gauss-Legendre on the stick arc [pi/2, psi1].
+    fn slip_quad(&self, u: f64) -> (f64, f64) {
+        let iso = self.iso;
+        let d = self.d;
+        let w0 = u - d;
+        let psi1 = 1.5 * PI - 2.0 * (w0 / u).sqrt().asin();
+        let cos1 = -2.0 * (w0 * d).sqrt() / u;
+        // Breakpoints in the spring deflection s = U sin psi - w0, from d down to -d, graded
+        // towards s = 0 where g has its nearest complex singularities s = +-i a.
+        let mut br = [0.0f64; 80];
+        let nb = breakpoints(-d, d, iso.a, &mut br);
+        let psi_of = |s: f64| PI - ((s + w0) / u).clamp(-1.0, 1.0).asin();
+        let (mut i1, mut di) = (0.0, 0.0);
+        let r = gauss::rule(GL_ORDER);
+        for j in 0..nb - 1 {
+            // br ascending in s; psi descending in s.
+            let hi_s = br[nb - 1 - j];
+            let lo_s = br[nb - 2 - j];
+            let p0 = if j == 0 { FRAC_PI_2 } else { psi_of(hi_s) };
+            let p1 = if j + 2 == nb { psi1 } else { psi_of(lo_s) };
+            let (c, h) = (0.5 * (p1 + p0), 0.5 * (p1 - p0));
+            for (xi, wi) in r.x.iter().zip(&r.w) {
+                let sn = (c + h * xi).sin();
+                let (g, k) = iso.force_and_stiffness(u * sn - w0);
+                i1 += wi * h * g * sn;
+                di += wi * h * k * (sn - 1.0) * sn;
+            }
+        }
+        let fs = 2.0 / PI * (i1 - iso.slip_force * cos1);
+        (fs, 2.0 / PI * di)
+    }
+
+    /// Stick-slip f_s from the real form of the paper's Appendix (see module docs).
+    fn slip_closed_fs(&self, u: f64) -> f64 {
+        let iso = &self.iso;
+        let (a, d, sf) = (iso.a, self.d, iso.slip_force);
+        let w0 = u - d;
+        let psi1 = 1.5 * PI - 2.0 * (w0 / u).sqrt().asin();
+        let cos1 = -2.0 * (w0 * d).sqrt() / u;
+        let s1 = (u * (iso.kh + iso.kv) * (cos1 + psi1 - FRAC_PI_2) - 2.0 * sf * cos1) / PI;
+        let s3sq = d * d + a * a;
+        let beta = (d / w0).sqrt() / s3sq.sqrt();
+        let p = u * u - a * a - w0 * w0;
+        let b2 = beta * beta;
+        let x = Complex64::new(1.0 - b2 * p, 2.0 * b2 * a * u);
+        let (rf, rd) = carlson::rf_rd_conj(x, 1.0);
+        let abs_a2 = p * p + 4.0 * a * a * u * u;
+        let bracket = -beta * s3sq - beta * p * rf + beta * b2 * abs_a2 * rd / 3.0;
+        s1 + 2.0 * iso.kh * iso.l0 / (PI * u) * bracket
+    }
+}
+
+/// Breakpoints on [lo, hi] (lo <= 0 <= hi... or lo = 0) for integrating a function of s whose
+/// nearest singularities are at s = +-i a: nothing inside when the interval is short compared
+/// with a; otherwise 0 and the graded points +-a/2 * 2^k. Returns the count; ascending order.
+fn breakpoints(lo: f64, hi: f64, a: f64, out: &mut [f64; 80]) -> usize {
+    let mut n = 0;
+    out[n] = lo;
+    n += 1;
+    let half = 0.5 * (hi - lo);
+    if half > 0.5 * a {
+        // negative side (lo < 0 only for the symmetric stick arc)
+        if lo < 0.0 {
+            let mut tmp = [0.0f64; 38];
+            let mut m = 0;
+            let mut s = 0.5 * a;
+            while s < -lo && m < tmp.len() {
+                tmp[m] = -s;
+                m += 1;
+                s *= 2.0;
+            }
+            for k in (0..m).rev() {
+                out[n] = tmp[k];
+                n += 1;
+            }
+            out[n] = 0.0;
+            n += 1;
+        }
+        let mut s = 0.5 * a;
+        while s < hi && n < 78 {
+            out[n] = s;
+            n += 1;
+            s *= 2.0;
+        }
+    }
+    out[n] = hi;
+    n + 1
+}
+
+/// Slip deflection d: the root of g(d) = slip_force (Newton from the right on the convex,
+/// increasing g, which converges monotonically).
+pub fn slip_deflection(iso: &Isolator) -> Result<f64> {
+    let sf = iso.slip_force;
+    if !sf.is_finite() {
+        return Ok(f64::INFINITY);
+    }
+    let k0 = iso.k0();
+    if k0 < 0.0 {
+        return Err(QzsError::Bistable {
+            k0,
+            what: "the slip deflection d = g^-1(slip_force)",
+        });
+    }
+    // Upper bounds: g(s) >= (kv+kh) s - kh L0; g(s) >= k0 s; for s <= a,
+    // g(s) >= kh L0 s^3 / ((2 + sqrt 2) a^3).
+    let mut s = (sf + iso.kh * iso.l0) / (iso.kv + iso.kh);
+    if k0 > 0.0 {
+        s = s.min(sf / k0);
+    }
+    if iso.kg() > 0.0 {
+        let sc = ((2.0 + 2f64.sqrt()) * iso.a.powi(3) * sf / (iso.kh * iso.l0)).cbrt();
+        if sc <= iso.a {
+            s = s.min(sc);
+        }
+    }
+    for _ in 0..200 {
+        let (g, k) = iso.force_and_stiffness(s);
+        let step = (g - sf) / k;
+        let next = s - step;
+        if next >= s || next.is_nan() || step <= 4.0 * f64::EPSILON * s {
+            // One final step when it still moves left (quadratic convergence done).
+            return Ok(if next > 0.0 && next < s { next } else { s });
+        }
+        s = next;
+    }
+    Err(QzsError::NoConvergence {
+        what: "slip deflection Newton iteration",
+        detail: format!("slip_force = {sf}"),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn el(iso: Isolator) -> Element {
+        Element::new(&iso).unwrap()
+    }
+
+    #[test]
+    fn slip_deflection_solves_g_equals_slip_force() {
+        for sf in [1e-6, 0.1, 10.0, 50.0, 1e3, 1e6] {
+            let e = el(Isolator {
+                slip_force: sf,
+                ..Isolator::paper()
+            });
+            let d = e.slip_deflection();
+            let g = e.isolator().spring_force(d);
+            assert!((g - sf).abs() <= 4e-16 * sf * 4.0, "sf={sf} g={g}");
+        }
+        let e = el(Isolator {
+            slip_force: f64::INFINITY,
+            ..Isolator::paper()
+        });
+        assert!(e.slip_deflection().is_infinite());
+    }
+
+    #[test]
+    fn bistable_with_friction_is_refused_clearly() {
+        let iso = Isolator {
+            l0: 0.2,
+            ..Isolator::paper()
+        };
+        let err = Element::new(&iso).unwrap_err();
+        assert!(err.to_string().contains("bistable"), "{err}");
+        assert!(Element::new(&Isolator {
+            slip_force: f64::INFINITY,
+            ..iso
+        })
+        .is_ok());
+    }
+
+    #[test]
+    fn analytic_matches_quadrature_everywhere() {
+        let geoms = [
+            Isolator::paper(),
+            Isolator {
+                slip_force: 50.0,
+                ..Isolator::paper()
+            },
+            Isolator {
+                slip_force: 0.05,
+                ..Isolator::paper()
+            },
+            Isolator {
+                slip_force: 2000.0,
+                ..Isolator::paper()
+            },
+            Isolator {
+                kv: 3e4,
+                l0: 0.11,
+                kh: 5e3,
+                slip_force: 7.0,
+                ..Isolator::paper()
+            },
+            Isolator {
+                kh: 0.0,
+                slip_force: 10.0,
+                ..Isolator::paper()
+            },
+        ];
+        for iso in geoms {
+            let e = el(iso);
+            let mut u = 1e-6 * iso.a;
+            while u < 100.0 * iso.a {
+                let fa = e.fourier(u, FourierMethod::Analytic).unwrap();
+                let fq = e.fourier(u, FourierMethod::Quadrature).unwrap();
+                let scale = fa.fs.abs().max(1e-300);
+                assert!(
+                    (fa.fs - fq.fs).abs() <= 2e-13 * scale,
+                    "{iso:?} U={u} {} {}",
+                    fa.fs,
+                    fq.fs
+                );
+                let ds = fa.dfs.abs().max(iso.kv * 1e-3);
+                assert!(
+                    (fa.dfs - fq.dfs).abs() <= 2e-12 * ds,
+                    "{iso:?} U={u} {} {}",
+                    fa.dfs,
+                    fq.dfs
+                );
+                u *= 1.07;
+            }
+        }
+    }
+
+    #[test]
+    fn loop_is_continuous_and_bounded() {
+        let e = el(Isolator::paper());
+        let u = 3.0 * e.slip_deflection();
+        let n = 20000;
+        let mut prev = e.loop_force(u, 0.0);
+        for i in 1..=n {
+            let psi = 2.0 * PI * i as f64 / n as f64;
+            let f = e.loop_force(u, psi);
+            assert!(f.abs() <= 10.0 * (1.0 + 1e-14));
+            assert!((f - prev).abs() < 0.05, "jump at psi={psi}");
+            prev = f;
+        }
+    }
+}

@@ -1,0 +1,4 @@
+//! Physical model: isolator parameters, the QZS spring and the QZS dry-friction element.
+
+pub mod element;
+pub mod params;

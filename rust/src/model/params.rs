@@ -1,0 +1,224 @@
+//! Isolator parameters (Table 1 of the paper) and the QZS spring force `g(s)` and stiffness.
+
+use crate::error::{QzsError, Result};
+
+/// Parameters of the QZS dry-friction isolator, SI units.
+///
+/// * `m` mass [kg], `kv` vertical spring stiffness [N/m], `kh` horizontal (pre-compressed)
+///   spring stiffness [N/m], `a` horizontal spring length at equilibrium [m], `l0` its free
+///   length [m], `slip_force` slip force muN of the friction contact [N] (`f64::INFINITY`: no
+///   friction), `zeta` viscous damping ratio c / (2 sqrt(kv m)) [-].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Isolator {
+    pub m: f64,
+    pub kv: f64,
+    pub kh: f64,
+    pub a: f64,
+    pub l0: f64,
+    pub slip_force: f64,
+    pub zeta: f64,
+}
+
+fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(QzsError::InvalidParameter {
+            name,
+            value,
+            allowed,
+        })
+    }
+}
+
+impl Isolator {
+    /// Validated constructor.
+    pub fn new(
+        m: f64,
+        kv: f64,
+        kh: f64,
+        a: f64,
+        l0: f64,
+        slip_force: f64,
+        zeta: f64,
+    ) -> Result<Self> {
+        let iso = Isolator {
+            m,
+            kv,
+            kh,
+            a,
+            l0,
+            slip_force,
+            zeta,
+        };
+        iso.validate()?;
+        Ok(iso)
+    }
+
+    /// Table 1 of the paper: m = 1 kg, kv = kh = 2e4 N/m, a = 0.08 m, L0 = 0.16 m, slip force
+    /// 10 N, zeta = 0.015 (exact QZS: kv + kh (1 - L0/a) = 0).
+    pub fn paper() -> Self {
+        Isolator {
+            m: 1.0,
+            kv: 2e4,
+            kh: 2e4,
+            a: 0.08,
+            l0: 0.16,
+            slip_force: 10.0,
+            zeta: 0.015,
+        }
+    }
+
+    /// Checks every parameter; the error names the first one out of range.
+    pub fn validate(&self) -> Result<()> {
+        let fin = |v: f64| v.is_finite();
+        check("m", self.m, fin(self.m) && self.m > 0.0, "0 < m < inf [kg]")?;
+        check(
+            "kv",
+            self.kv,
+            fin(self.kv) && self.kv > 0.0,
+            "0 < kv < inf [N/m]",
+        )?;
+        check(
+            "kh",
+            self.kh,
+            fin(self.kh) && self.kh >= 0.0,
+            "0 <= kh < inf [N/m]",
+        )?;
+        check("a", self.a, fin(self.a) && self.a > 0.0, "0 < a < inf [m]")?;
+        check(
+            "L0",
+            self.l0,
+            fin(self.l0) && self.l0 >= 0.0,
+            "0 <= L0 < inf [m]",
+        )?;
+        check(
+            "slip_force",
+            self.slip_force,
+            !self.slip_force.is_nan() && self.slip_force > 0.0,
+            "0 < slip_force <= inf [N] (inf: no friction)",
+        )?;
+        check(
+            "zeta",
+            self.zeta,
+            fin(self.zeta) && self.zeta >= 0.0,
+            "0 <= zeta < inf [-]",
+        )?;
+        Ok(())
+    }
+
+    /// Viscous damping coefficient c = 2 zeta sqrt(kv m) [N s/m].
+    pub fn c(&self) -> f64 {
+        2.0 * self.zeta * (self.kv * self.m).sqrt()
+    }
+
+    /// omega_n = sqrt(kv/m) [rad/s] (the paper's normalisation, eq 39).
+    pub fn omega_n(&self) -> f64 {
+        (self.kv / self.m).sqrt()
+    }
+
+    /// Stiffness at the origin k0 = kv + kh (1 - L0/a) [N/m]; zero at exact QZS, negative for a
+    /// bistable geometry.
+    pub fn k0(&self) -> f64 {
+        self.kv + self.kh * (1.0 - self.l0 / self.a)
+    }
+
+    /// kh L0 / a [N/m]: the scale of the geometric (horizontal-spring) part of the stiffness.
+    #[inline]
+    pub fn kg(&self) -> f64 {
+        self.kh * self.l0 / self.a
+    }
+
+    /// True when the spring force is not monotone (negative stiffness at the origin).
+    pub fn is_bistable(&self) -> bool {
+        self.k0() < 0.0
+    }
+
+    /// True when the friction contact can slip (finite slip force).
+    pub fn has_friction(&self) -> bool {
+        self.slip_force.is_finite()
+    }
+
+    /// QZS spring force g(s) = (kv + kh (1 - L0/sqrt(s^2 + a^2))) s [N].
+    ///
+    /// Written as `s (k0 + (kh L0/a) s^2 / (r (r + a)))`, r = sqrt(s^2 + a^2), which is exact in
+    /// relative terms for small `s` even at exact QZS (k0 = 0), where the textbook form cancels.
+    #[inline]
+    pub fn spring_force(&self, s: f64) -> f64 {
+        let a = self.a;
+        let r = s.hypot(a);
+        s * (self.k0() + self.kg() * s * s / (r * (r + a)))
+    }
+
+    /// Tangent stiffness k(s) = dg/ds = kv + kh (1 - L0 a^2 / (s^2 + a^2)^(3/2)) [N/m]
+    /// (eq 6 of the paper has the exponent 3/4 by a typo; ERRATA item 2).
+    ///
+    /// Written as `k0 + (kh L0/a) s^2 (r^2 + r a + a^2) / ((r + a) r^3)`, exact for small `s`.
+    #[inline]
+    pub fn stiffness(&self, s: f64) -> f64 {
+        let a = self.a;
+        let r = s.hypot(a);
+        let s2 = s * s;
+        self.k0() + self.kg() * s2 * (r * r + r * a + a * a) / ((r + a) * r * r * r)
+    }
+
+    /// Force and stiffness together (shares the square root).
+    #[inline]
+    pub fn force_and_stiffness(&self, s: f64) -> (f64, f64) {
+        let a = self.a;
+        let r = s.hypot(a);
+        let s2 = s * s;
+        let k0 = self.k0();
+        let kg = self.kg();
+        let rpa = r + a;
+        let g = s * (k0 + kg * s2 / (r * rpa));
+        let k = k0 + kg * s2 * (r * r + r * a + a * a) / (rpa * r * r * r);
+        (g, k)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validation_names_the_parameter() {
+        let e = Isolator::new(0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0).unwrap_err();
+        assert!(e.to_string().starts_with("m = 0 is invalid"), "{e}");
+        let e = Isolator::new(1.0, 1.0, 1.0, 1.0, 1.0, f64::NAN, 0.0).unwrap_err();
+        assert!(e.to_string().contains("slip_force"), "{e}");
+        assert!(Isolator::new(1.0, 1.0, 0.0, 1.0, 0.0, f64::INFINITY, 0.0).is_ok());
+    }
+
+    #[test]
+    fn spring_matches_textbook_form_and_is_odd() {
+        let iso = Isolator {
+            kv: 1.3e4,
+            ..Isolator::paper()
+        };
+        for &s in &[1e-3, 0.02, 0.08, 0.5, 3.0] {
+            let naive = (iso.kv + iso.kh * (1.0 - iso.l0 / (s * s + iso.a * iso.a).sqrt())) * s;
+            assert!((iso.spring_force(s) - naive).abs() <= 1e-13 * naive.abs());
+            assert_eq!(iso.spring_force(-s), -iso.spring_force(s));
+            let kn = iso.kv
+                + iso.kh * (1.0 - iso.l0 * iso.a * iso.a / (s * s + iso.a * iso.a).powf(1.5));
+            assert!((iso.stiffness(s) - kn).abs() <= 1e-12 * kn.abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn exact_qzs_small_s_keeps_all_digits() {
+        // At k0 = 0, g(s) = (kh L0 / (2 a^3)) s^3 (1 - 3 s^2/(4 a^2) + ...): leading term exact.
+        let iso = Isolator::paper();
+        assert_eq!(iso.k0(), 0.0);
+        let s: f64 = 1e-7;
+        let eps = (s / iso.a).powi(2);
+        let lead = iso.kh * iso.l0 / (2.0 * iso.a.powi(3)) * s.powi(3) * (1.0 - 0.75 * eps);
+        let g = iso.spring_force(s);
+        // Next term of the expansion is O(eps^2) = 2.4e-24: the two agree to rounding.
+        assert!((g / lead - 1.0).abs() < 1e-15, "{}", g / lead - 1.0);
+        let klead = 3.0 * iso.kh * iso.l0 / (2.0 * iso.a.powi(3)) * s * s;
+        // k = klead (1 + O(eps)), eps = 1.6e-12.
+        assert!((iso.stiffness(s) / klead - 1.0).abs() < 1e-11);
+    }
+}
