@@ -27,6 +27,26 @@ pub enum QzsError {
     /// An iterative method did not converge.
     #[error("{what} did not converge: {detail}")]
     NoConvergence { what: &'static str, detail: String },
+
+    /// A Newton iteration of the harmonic balance failed; `hint` says what to change.
+    #[error(
+        "Newton iteration failed at omega = {omega} rad/s after {iterations} iterations \
+         (residual norm {residual:e}): {hint}"
+    )]
+    Newton {
+        omega: f64,
+        iterations: usize,
+        residual: f64,
+        hint: String,
+    },
+
+    /// A time integration failed (step-size underflow, Zeno-like event cascade, ...).
+    #[error("time integration failed at t = {t} s (step size {h:e} s): {detail}")]
+    Integration { t: f64, h: f64, detail: String },
+
+    /// Long work stopped because the caller asked (Ctrl-C / signal check returned an error).
+    #[error("interrupted")]
+    Interrupted,
 }
 
 pub type Result<T> = std::result::Result<T, QzsError>;

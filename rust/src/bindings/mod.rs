@@ -23,7 +23,12 @@ pub(crate) fn to_pyerr(e: QzsError) -> PyErr {
         QzsError::InvalidParameter { .. } | QzsError::Bistable { .. } => {
             PyValueError::new_err(e.to_string())
         }
-        QzsError::NoConvergence { .. } => SolverError::new_err(e.to_string()),
+        QzsError::NoConvergence { .. } | QzsError::Newton { .. } | QzsError::Integration { .. } => {
+            SolverError::new_err(e.to_string())
+        }
+        QzsError::Interrupted => {
+            pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted by a signal")
+        }
     }
 }
 
