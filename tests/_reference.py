@@ -59,13 +59,27 @@ def fourier(U, kv, kh, a, L0, slip_force):
             w0 = Uq - d
             psi1 = mp.pi - mp.asin(1 - 2 * d / Uq)
             psi0 = mp.pi - mp.asin(w0 / Uq)  # s = 0 on the stick arc
+
             def F(p):
                 return _g(Uq * mp.sin(p) - w0, kvq, khq, aq, L0q)
+
             pts = [mp.pi / 2, psi0, psi1]
-            fs = 2 / mp.pi * (mp.quad(lambda p: F(p) * mp.sin(p), pts)
-                              - sf * mp.quad(mp.sin, [psi1, 3 * mp.pi / 2]))
-            fc = 2 / mp.pi * (mp.quad(lambda p: F(p) * mp.cos(p), pts)
-                              - sf * mp.quad(mp.cos, [psi1, 3 * mp.pi / 2]))
+            fs = (
+                2
+                / mp.pi
+                * (
+                    mp.quad(lambda p: F(p) * mp.sin(p), pts)
+                    - sf * mp.quad(mp.sin, [psi1, 3 * mp.pi / 2])
+                )
+            )
+            fc = (
+                2
+                / mp.pi
+                * (
+                    mp.quad(lambda p: F(p) * mp.cos(p), pts)
+                    - sf * mp.quad(mp.cos, [psi1, 3 * mp.pi / 2])
+                )
+            )
             return fs, fc
 
     with mp.workdps(DPS + 15):

@@ -24,16 +24,39 @@ def _isolator_options(p: argparse.ArgumentParser) -> None:
     d = Isolator.paper()
     g = p.add_argument_group("isolator (defaults: Table 1 of the paper)")
     g.add_argument("--m", type=float, default=d.m, help="mass [kg] (default %(default)s)")
-    g.add_argument("--kv", type=float, default=d.kv, help="vertical stiffness [N/m] (default %(default)s)")
-    g.add_argument("--kh", type=float, default=d.kh, help="horizontal stiffness [N/m] (default %(default)s)")
-    g.add_argument("--a", type=float, default=d.a, help="horizontal spring length at equilibrium [m] (default %(default)s)")
-    g.add_argument("--L0", type=float, default=d.L0, help="horizontal spring free length [m] (default %(default)s)")
-    g.add_argument("--slip-force", type=float, default=d.slip_force, help="slip force [N], inf = no friction (default %(default)s)")
-    g.add_argument("--zeta", type=float, default=d.zeta, help="viscous damping ratio [-] (default %(default)s)")
+    g.add_argument(
+        "--kv", type=float, default=d.kv, help="vertical stiffness [N/m] (default %(default)s)"
+    )
+    g.add_argument(
+        "--kh", type=float, default=d.kh, help="horizontal stiffness [N/m] (default %(default)s)"
+    )
+    g.add_argument(
+        "--a",
+        type=float,
+        default=d.a,
+        help="horizontal spring length at equilibrium [m] (default %(default)s)",
+    )
+    g.add_argument(
+        "--L0",
+        type=float,
+        default=d.L0,
+        help="horizontal spring free length [m] (default %(default)s)",
+    )
+    g.add_argument(
+        "--slip-force",
+        type=float,
+        default=d.slip_force,
+        help="slip force [N], inf = no friction (default %(default)s)",
+    )
+    g.add_argument(
+        "--zeta", type=float, default=d.zeta, help="viscous damping ratio [-] (default %(default)s)"
+    )
 
 
 def _isolator(ns: argparse.Namespace) -> Isolator:
-    return Isolator(m=ns.m, kv=ns.kv, kh=ns.kh, a=ns.a, L0=ns.L0, slip_force=ns.slip_force, zeta=ns.zeta)
+    return Isolator(
+        m=ns.m, kv=ns.kv, kh=ns.kh, a=ns.a, L0=ns.L0, slip_force=ns.slip_force, zeta=ns.zeta
+    )
 
 
 def _cmd_element(ns: argparse.Namespace) -> int:
@@ -58,7 +81,13 @@ def _cmd_element(ns: argparse.Namespace) -> int:
         u, F = hysteresis_loop(iso, U, ns.points)
         cols += [u, F]
         header += [f"u_m@U={U:.6g}", f"F_N@U={U:.6g}"]
-    np.savetxt(out / "hysteresis_loops.csv", np.column_stack(cols), delimiter=",", header=",".join(header), comments="")
+    np.savetxt(
+        out / "hysteresis_loops.csv",
+        np.column_stack(cols),
+        delimiter=",",
+        header=",".join(header),
+        comments="",
+    )
     ax = plot_hysteresis(iso, amps, n=ns.points)
     ax.figure.savefig(out / "hysteresis_loops.png", dpi=130)
     plt.close(ax.figure)
@@ -79,21 +108,40 @@ def _cmd_element(ns: argparse.Namespace) -> int:
     ax.figure.savefig(out / "fourier_coefficients.png", dpi=130)
     plt.close(ax.figure)
     (out / "parameters.json").write_text(
-        json.dumps({**{k: getattr(iso, k) for k in ("m", "kv", "kh", "a", "L0", "slip_force", "zeta")},
-                    "slip_deflection_m": d, "loop_amplitudes_m": amps}, indent=2) + "\n"
+        json.dumps(
+            {
+                **{k: getattr(iso, k) for k in ("m", "kv", "kh", "a", "L0", "slip_force", "zeta")},
+                "slip_deflection_m": d,
+                "loop_amplitudes_m": amps,
+            },
+            indent=2,
+        )
+        + "\n"
     )
-    print(f"qzsfric element: slip deflection d = {d:.6g} m; wrote hysteresis_loops.{{csv,png}}, "
-          f"fourier_coefficients.{{csv,png}}, parameters.json to {out}")
+    print(
+        f"qzsfric element: slip deflection d = {d:.6g} m; wrote hysteresis_loops.{{csv,png}}, "
+        f"fourier_coefficients.{{csv,png}}, parameters.json to {out}"
+    )
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="qzsfric", description="QZS isolators with dry-friction damping (SI units).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    e = sub.add_parser("element", help="hysteresis loops and Fourier coefficients of the friction element (PNG + CSV)")
+    e = sub.add_parser(
+        "element",
+        help="hysteresis loops and Fourier coefficients of the friction element (PNG + CSV)",
+    )
     e.add_argument("--out", required=True, help="output directory (created if missing)")
-    e.add_argument("--points", type=int, default=721, help="points per hysteresis loop (default %(default)s)")
-    e.add_argument("--grid", type=int, default=400, help="amplitudes on the log grid 1e-3 a .. 10 a (default %(default)s)")
+    e.add_argument(
+        "--points", type=int, default=721, help="points per hysteresis loop (default %(default)s)"
+    )
+    e.add_argument(
+        "--grid",
+        type=int,
+        default=400,
+        help="amplitudes on the log grid 1e-3 a .. 10 a (default %(default)s)",
+    )
     _isolator_options(e)
     e.set_defaults(func=_cmd_element)
     return p

@@ -35,8 +35,10 @@ def _check_amplitudes(U: ArrayLike) -> tuple[NDArray[np.float64], tuple[int, ...
     flat, shape, scalar = _as_array(U, "U")
     bad = ~(np.isfinite(flat) & (flat >= 0))
     if bad.any():
-        v = flat[np.argmax(bad)]
-        raise ValueError(f"U = {v!r} is invalid: allowed range is 0 <= U < inf [m] (relative amplitude)")
+        v = float(flat[np.argmax(bad)])
+        raise ValueError(
+            f"U = {v!r} is invalid: allowed range is 0 <= U < inf [m] (relative amplitude)"
+        )
     return flat, shape, scalar
 
 

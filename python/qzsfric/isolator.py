@@ -21,7 +21,10 @@ _RULES: dict[str, tuple[Any, str]] = {
     "kh": (lambda v: math.isfinite(v) and v >= 0, "0 <= kh < inf [N/m]"),
     "a": (lambda v: math.isfinite(v) and v > 0, "0 < a < inf [m]"),
     "L0": (lambda v: math.isfinite(v) and v >= 0, "0 <= L0 < inf [m]"),
-    "slip_force": (lambda v: not math.isnan(v) and v > 0, "0 < slip_force <= inf [N] (inf: no friction)"),
+    "slip_force": (
+        lambda v: not math.isnan(v) and v > 0,
+        "0 < slip_force <= inf [N] (inf: no friction)",
+    ),
     "zeta": (lambda v: math.isfinite(v) and v >= 0, "0 <= zeta < inf [-]"),
 }
 
@@ -90,7 +93,9 @@ class Isolator:
         """A copy with some parameters changed (validated)."""
         unknown = set(changes) - set(_RULES)
         if unknown:
-            raise TypeError(f"unknown Isolator parameter(s) {sorted(unknown)}; known: {list(_RULES)}")
+            raise TypeError(
+                f"unknown Isolator parameter(s) {sorted(unknown)}; known: {list(_RULES)}"
+            )
         return dataclasses.replace(self, **changes)
 
     def without_friction(self) -> Isolator:

@@ -19,7 +19,9 @@ def _axes(ax: Any) -> Any:
     return ax
 
 
-def plot_hysteresis(iso: Isolator, amplitudes: Sequence[float], ax: Any = None, n: int = 721) -> Any:
+def plot_hysteresis(
+    iso: Isolator, amplitudes: Sequence[float], ax: Any = None, n: int = 721
+) -> Any:
     """Steady loops F(u) of the friction element for several relative amplitudes U [m]."""
     ax = _axes(ax)
     for U in amplitudes:

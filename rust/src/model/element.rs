@@ -112,8 +112,7 @@ impl Element {
     /// Stick -> negative slip transition angle psi1 in (pi/2, 3pi/2) [rad]; `None` when stuck.
     pub fn transition_angle(&self, u: f64) -> Option<f64> {
         if u > self.d {
-            let w0 = u - self.d;
-            Some(1.5 * PI - 2.0 * (w0 / u).sqrt().asin())
+            Some(psi1_of(u, self.d))
         } else {
             None
         }
@@ -124,8 +123,8 @@ impl Element {
         if u <= self.d {
             return self.iso.spring_force(u * psi.sin());
         }
-        let w0 = u - self.d;
-        let psi1 = 1.5 * PI - 2.0 * (w0 / u).sqrt().asin();
+        let d = self.d;
+        let psi1 = psi1_of(u, d);
         // Reduce to the half period starting at pi/2 (loop is odd: F(psi + pi) = -F(psi)).
         let mut p = (psi - FRAC_PI_2).rem_euclid(2.0 * PI) + FRAC_PI_2;
         let mut sign = 1.0;
@@ -134,7 +133,9 @@ impl Element {
             sign = -1.0;
         }
         let f = if p <= psi1 {
-            self.iso.spring_force(u * p.sin() - w0)
+            // s = U sin(p) - w0 = d - 2 U sin^2((p - pi/2)/2), without cancellation for U >> d
+            let sh = (0.5 * (p - FRAC_PI_2)).sin();
+            self.iso.spring_force(d - 2.0 * u * sh * sh)
         } else {
             -self.iso.slip_force
         };
@@ -239,31 +240,46 @@ impl Element {
     }
 
     /// Stick-slip f_s and df_s/dU by composite Gauss-Legendre on the stick arc [pi/2, psi1].
+    ///
+    /// Parametrised by theta = psi - pi/2 in [0, theta1], theta1 = 2 asin(sqrt(d/U)), with the
+    /// spring deflection written as s = d - 2 U sin^2(theta/2): the textbook U sin(psi) - w0
+    /// cancels for U >> d (U and w0 nearly equal) and would lose log10(U/d) digits.
     fn slip_quad(&self, u: f64) -> (f64, f64) {
         let iso = self.iso;
         let d = self.d;
         let w0 = u - d;
-        let psi1 = 1.5 * PI - 2.0 * (w0 / u).sqrt().asin();
+        // theta1 = psi1 - pi/2 from the well-conditioned form (asin near 1 would cost digits as
+        // U -> d+, and an error in theta1 would not cancel against the exact cos(psi1) below).
+        let theta1 = psi1_of(u, d) - FRAC_PI_2;
         let cos1 = -2.0 * (w0 * d).sqrt() / u;
-        // Breakpoints in the spring deflection s = U sin psi - w0, from d down to -d, graded
-        // towards s = 0 where g has its nearest complex singularities s = +-i a.
+        // Breakpoints in s from d down to -d, graded towards s = 0 where g has its nearest
+        // complex singularities s = +-i a.
         let mut br = [0.0f64; 80];
         let nb = breakpoints(-d, d, iso.a, &mut br);
-        let psi_of = |s: f64| PI - ((s + w0) / u).clamp(-1.0, 1.0).asin();
+        let theta_of = |s: f64| 2.0 * ((d - s) / (2.0 * u)).clamp(0.0, 1.0).sqrt().asin();
         let (mut i1, mut di) = (0.0, 0.0);
         let r = gauss::rule(GL_ORDER);
         for j in 0..nb - 1 {
-            // br ascending in s; psi descending in s.
-            let hi_s = br[nb - 1 - j];
-            let lo_s = br[nb - 2 - j];
-            let p0 = if j == 0 { FRAC_PI_2 } else { psi_of(hi_s) };
-            let p1 = if j + 2 == nb { psi1 } else { psi_of(lo_s) };
-            let (c, h) = (0.5 * (p1 + p0), 0.5 * (p1 - p0));
+            // br ascending in s; theta ascending as s descends.
+            let t0 = if j == 0 {
+                0.0
+            } else {
+                theta_of(br[nb - 1 - j])
+            };
+            let t1 = if j + 2 == nb {
+                theta1
+            } else {
+                theta_of(br[nb - 2 - j])
+            };
+            let (c, h) = (0.5 * (t1 + t0), 0.5 * (t1 - t0));
             for (xi, wi) in r.x.iter().zip(&r.w) {
-                let sn = (c + h * xi).sin();
-                let (g, k) = iso.force_and_stiffness(u * sn - w0);
+                let th = c + h * xi;
+                let (sh, ch) = (0.5 * th).sin_cos();
+                let one_minus_sin = 2.0 * sh * sh; // 1 - sin(psi)
+                let sn = ch * ch - sh * sh; // sin(psi) = cos(theta)
+                let (g, k) = iso.force_and_stiffness(d - u * one_minus_sin);
                 i1 += wi * h * g * sn;
-                di += wi * h * k * (sn - 1.0) * sn;
+                di -= wi * h * k * one_minus_sin * sn;
             }
         }
         let fs = 2.0 / PI * (i1 - iso.slip_force * cos1);
@@ -287,6 +303,17 @@ impl Element {
         let abs_a2 = p * p + 4.0 * a * a * u * u;
         let bracket = -beta * s3sq - beta * p * rf + beta * b2 * abs_a2 * rd / 3.0;
         s1 + 2.0 * iso.kh * iso.l0 / (PI * u) * bracket
+    }
+}
+
+/// psi1 = 3pi/2 - 2 asin(sqrt(w0/U)) = pi/2 + 2 asin(sqrt(d/U)), whichever argument is smaller
+/// (asin is ill-conditioned near 1).
+fn psi1_of(u: f64, d: f64) -> f64 {
+    let w0 = u - d;
+    if w0 < d {
+        1.5 * PI - 2.0 * (w0 / u).sqrt().asin()
+    } else {
+        FRAC_PI_2 + 2.0 * (d / u).sqrt().asin()
     }
 }
 

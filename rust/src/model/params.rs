@@ -119,8 +119,28 @@ impl Isolator {
 
     /// Stiffness at the origin k0 = kv + kh (1 - L0/a) [N/m]; zero at exact QZS, negative for a
     /// bistable geometry.
+    ///
+    /// Near QZS this is a difference of nearly equal numbers, so it is evaluated in double-double
+    /// arithmetic (error-free transformations with FMA): correctly rounded up to a few ulp of k0
+    /// itself rather than of kv, so that g and d keep full relative accuracy close to QZS too.
+    #[inline]
     pub fn k0(&self) -> f64 {
-        self.kv + self.kh * (1.0 - self.l0 / self.a)
+        let (kv, kh, a, l0) = (self.kv, self.kh, self.a, self.l0);
+        // L0/a = q + ql exactly to double-double.
+        let q = l0 / a;
+        let ql = (-q).mul_add(a, l0) / a;
+        // kh * (q + ql) = p + pl
+        let p = kh * q;
+        let pl = kh.mul_add(q, -p) + kh * ql;
+        // (kv + kh) = s + sl (two-sum)
+        let s = kv + kh;
+        let bb = s - kv;
+        let sl = (kv - (s - bb)) + (kh - bb);
+        // (s - p) two-sum, then add the low parts.
+        let t = s - p;
+        let bb = t - s;
+        let tl = (s - (t - bb)) + (-p - bb);
+        t + (tl + sl - pl)
     }
 
     /// kh L0 / a [N/m]: the scale of the geometric (horizontal-spring) part of the stiffness.
@@ -204,6 +224,31 @@ mod tests {
                 + iso.kh * (1.0 - iso.l0 * iso.a * iso.a / (s * s + iso.a * iso.a).powf(1.5));
             assert!((iso.stiffness(s) - kn).abs() <= 1e-12 * kn.abs().max(1.0));
         }
+    }
+
+    #[test]
+    fn k0_is_accurate_near_qzs() {
+        // kv = 1, kh = 1, L0/a = 2 - 2^-40: k0 = 2^-40 exactly representable, naive form gives
+        // kv + kh*(1 - L0/a) = 1 + (1 - (2 - 2^-40)) = 2^-40 only if 1 - L0/a is exact (it is
+        // here), so use a case where L0/a rounds: a = 3, L0 = 3 * (2 - 1e-9) (rounded).
+        let a = 3.0;
+        let l0 = 3.0 * (2.0 - 1e-9);
+        let iso = Isolator {
+            kv: 1.0,
+            kh: 1.0,
+            a,
+            l0,
+            ..Isolator::paper()
+        };
+        // Exact k0 of the given doubles: 2 - l0/a with l0/a evaluated exactly; l0 and a are
+        // doubles, so 2 - l0/a = (2a - l0)/a with 2a - l0 exact (Sterbenz).
+        let exact = (2.0 * a - l0) / a;
+        assert!(
+            (iso.k0() - exact).abs() <= 2.0 * f64::EPSILON * exact.abs(),
+            "{} {}",
+            iso.k0(),
+            exact
+        );
     }
 
     #[test]
