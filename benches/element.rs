@@ -10,7 +10,7 @@ fn bench_fourier(c: &mut Criterion) {
     let e = Element::new(&iso).unwrap();
     let d = e.slip_deflection();
     let cases = [
-        ("stuck_small_U", 0.2 * iso.a),
+        ("stuck_series_U_0.1a", 0.1 * iso.a),
         ("stuck_U_0.9d", 0.9 * d),
         ("stickslip_U_1.5d", 1.5 * d),
         ("stickslip_U_5d", 5.0 * d),

@@ -43,8 +43,31 @@ use crate::model::params::Isolator;
 const Q_SERIES: f64 = 0.3;
 /// Number of series terms: the n-th term is about (q^2)^n / (pi n); 0.09^17 < 1e-17.
 const N_SERIES: usize = 18;
-/// Gauss-Legendre order per smooth piece.
-const GL_ORDER: usize = 24;
+/// Gauss-Legendre order on a single smooth piece (stick arc short compared with a: d <= a/2)
+/// and per piece of the graded composite rule. Chosen from a convergence study against a
+/// 96-point rule (slip forces 0.05 N to 1e5 N, w0/d from 1e-9 to 1e5, stuck U/a from 0.3 to
+/// 100): 20 points on one piece and 12 per graded piece give <= 2e-15 relative for f_s and
+/// df_s/dU in every case; 16 on one piece gave 4e-14 at d/a = 0.19 as U -> d+.
+const GL_SINGLE: usize = 20;
+const GL_PIECE: usize = 12;
+
+/// Series coefficients 2 c_n c_{n+1} (c_n = binom(2n, n)/4^n), n = 1..=N_SERIES, for
+/// (4/pi) int_0^{pi/2} sin^2 (1 - (1 + x sin^2)^-1/2) = sum (-1)^{n+1} SERIES[n-1] x^n.
+const SERIES: [f64; N_SERIES] = series_coefficients();
+
+const fn series_coefficients() -> [f64; N_SERIES] {
+    let mut out = [0.0; N_SERIES];
+    let mut cn = 1.0;
+    let mut n = 1;
+    while n <= N_SERIES {
+        let nf = n as f64;
+        cn *= (2.0 * nf - 1.0) / (2.0 * nf);
+        let cn1 = cn * (2.0 * nf + 1.0) / (2.0 * nf + 2.0);
+        out[n - 1] = 2.0 * cn * cn1;
+        n += 1;
+    }
+    out
+}
 
 /// How to evaluate the Fourier coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -155,7 +178,7 @@ impl Element {
             let (fs, dfs) = match method {
                 FourierMethod::Analytic => self.stuck_closed(u, Q_SERIES),
                 FourierMethod::Closed => self.stuck_closed(u, 0.0),
-                FourierMethod::Quadrature => self.stuck_quad(u),
+                FourierMethod::Quadrature => self.stuck_quad(u, GL_SINGLE),
             };
             Fourier {
                 fs,
@@ -168,7 +191,7 @@ impl Element {
             let d = self.d;
             let fc = 4.0 * sf / PI * ((u - d) / u);
             let dfc = 4.0 * sf / PI * d / (u * u);
-            let (fs_q, dfs) = self.slip_quad(u);
+            let (fs_q, dfs) = self.slip_quad(u, GL_SINGLE);
             let fs = match method {
                 FourierMethod::Closed => self.slip_closed_fs(u),
                 _ => fs_q,
@@ -185,23 +208,16 @@ impl Element {
         if q < q_series {
             // (4/pi) int_0^{pi/2} sin^2 (1 - (1 + x sin^2)^-1/2) = 2 sum (-1)^{n+1} c_n c_{n+1} x^n,
             // c_n = binom(2n, n) / 4^n; derivative series has the extra factor (2n + 1).
+            // Horner in -x from the highest term; S = x P(-x), T = x Q(-x).
             let x = q * q;
-            let (mut s, mut t) = (0.0, 0.0);
-            let mut cn = 1.0; // c_0
-            let mut xn = 1.0;
-            let mut sign = 1.0;
-            for n in 1..=N_SERIES {
-                let nf = n as f64;
-                cn *= (2.0 * nf - 1.0) / (2.0 * nf);
-                let cn1 = cn * (2.0 * nf + 1.0) / (2.0 * nf + 2.0);
-                xn *= x;
-                let term = sign * cn * cn1 * xn;
-                s += term;
-                t += (2.0 * nf + 1.0) * term;
-                sign = -sign;
+            let (mut p, mut t) = (0.0f64, 0.0f64);
+            for n in (1..=N_SERIES).rev() {
+                let c = SERIES[n - 1];
+                p = p.mul_add(-x, c);
+                t = t.mul_add(-x, (2 * n + 1) as f64 * c);
             }
             let k0 = iso.k0();
-            (u * (k0 + kg * 2.0 * s), k0 + kg * 2.0 * t)
+            (u * kg.mul_add(x * p, k0), kg.mul_add(x * t, k0))
         } else {
             let y = 1.0 + q * q;
             let rf = carlson::rf(0.0, y, 1.0);
@@ -214,12 +230,17 @@ impl Element {
     }
 
     /// Stuck f_s = (4/pi) int_0^{pi/2} g(U sin psi) sin psi, df_s/dU = (4/pi) int k sin^2.
-    fn stuck_quad(&self, u: f64) -> (f64, f64) {
+    fn stuck_quad(&self, u: f64, order: usize) -> (f64, f64) {
         let iso = self.iso;
         let mut br = [0.0f64; 80];
         let nb = breakpoints(0.0, u, iso.a, &mut br);
         // psi = asin(s/U) maps s in [0, U] onto [0, pi/2].
         let (mut fs, mut dfs) = (0.0, 0.0);
+        let r = gauss::rule(if nb == 2 {
+            order
+        } else {
+            GL_PIECE.max(order / 2)
+        });
         for i in 0..nb - 1 {
             let p0 = (br[i] / u).min(1.0).asin();
             let p1 = if i + 2 == nb {
@@ -227,7 +248,6 @@ impl Element {
             } else {
                 (br[i + 1] / u).min(1.0).asin()
             };
-            let r = gauss::rule(GL_ORDER);
             let (c, h) = (0.5 * (p1 + p0), 0.5 * (p1 - p0));
             for (xi, wi) in r.x.iter().zip(&r.w) {
                 let (sn, _) = (c + h * xi).sin_cos();
@@ -244,7 +264,7 @@ impl Element {
     /// Parametrised by theta = psi - pi/2 in [0, theta1], theta1 = 2 asin(sqrt(d/U)), with the
     /// spring deflection written as s = d - 2 U sin^2(theta/2): the textbook U sin(psi) - w0
     /// cancels for U >> d (U and w0 nearly equal) and would lose log10(U/d) digits.
-    fn slip_quad(&self, u: f64) -> (f64, f64) {
+    fn slip_quad(&self, u: f64, order: usize) -> (f64, f64) {
         let iso = self.iso;
         let d = self.d;
         let w0 = u - d;
@@ -258,7 +278,11 @@ impl Element {
         let nb = breakpoints(-d, d, iso.a, &mut br);
         let theta_of = |s: f64| 2.0 * ((d - s) / (2.0 * u)).clamp(0.0, 1.0).sqrt().asin();
         let (mut i1, mut di) = (0.0, 0.0);
-        let r = gauss::rule(GL_ORDER);
+        let r = gauss::rule(if nb == 2 {
+            order
+        } else {
+            GL_PIECE.max(order / 2)
+        });
         for j in 0..nb - 1 {
             // br ascending in s; theta ascending as s descends.
             let t0 = if j == 0 {
@@ -272,14 +296,24 @@ impl Element {
                 theta_of(br[nb - 2 - j])
             };
             let (c, h) = (0.5 * (t1 + t0), 0.5 * (t1 - t0));
-            for (xi, wi) in r.x.iter().zip(&r.w) {
-                let th = c + h * xi;
-                let (sh, ch) = (0.5 * th).sin_cos();
+            // Nodes come in pairs c +- h x_i: sin/cos of (c +- h x_i)/2 from one sin_cos of
+            // h x_i / 2 and the angle-addition formulas (halves the trigonometry).
+            let (sc, cc) = (0.5 * c).sin_cos();
+            let mut node = |sh: f64, ch: f64, wi: f64| {
                 let one_minus_sin = 2.0 * sh * sh; // 1 - sin(psi)
-                let sn = ch * ch - sh * sh; // sin(psi) = cos(theta)
+                let sn = (ch - sh) * (ch + sh); // sin(psi) = cos(theta)
                 let (g, k) = iso.force_and_stiffness(d - u * one_minus_sin);
-                i1 += wi * h * g * sn;
-                di -= wi * h * k * one_minus_sin * sn;
+                i1 += wi * g * sn;
+                di -= wi * k * one_minus_sin * sn;
+            };
+            let n = r.x.len();
+            for i in n / 2..n {
+                let (sx, cx) = (0.5 * h * r.x[i]).sin_cos();
+                let wi = r.w[i] * h;
+                node(sc * cx + cc * sx, cc * cx - sc * sx, wi);
+                if 2 * i + 1 != n {
+                    node(sc * cx - cc * sx, cc * cx + sc * sx, wi);
+                }
             }
         }
         let fs = 2.0 / PI * (i1 - iso.slip_force * cos1);

@@ -166,7 +166,7 @@ impl Isolator {
     #[inline]
     pub fn spring_force(&self, s: f64) -> f64 {
         let a = self.a;
-        let r = s.hypot(a);
+        let r = s.mul_add(s, a * a).sqrt();
         s * (self.k0() + self.kg() * s * s / (r * (r + a)))
     }
 
@@ -177,7 +177,7 @@ impl Isolator {
     #[inline]
     pub fn stiffness(&self, s: f64) -> f64 {
         let a = self.a;
-        let r = s.hypot(a);
+        let r = s.mul_add(s, a * a).sqrt();
         let s2 = s * s;
         self.k0() + self.kg() * s2 * (r * r + r * a + a * a) / ((r + a) * r * r * r)
     }
@@ -186,13 +186,15 @@ impl Isolator {
     #[inline]
     pub fn force_and_stiffness(&self, s: f64) -> (f64, f64) {
         let a = self.a;
-        let r = s.hypot(a);
         let s2 = s * s;
+        let r = s2.mul_add(1.0, a * a).sqrt();
         let k0 = self.k0();
         let kg = self.kg();
-        let rpa = r + a;
-        let g = s * (k0 + kg * s2 / (r * rpa));
-        let k = k0 + kg * s2 * (r * r + r * a + a * a) / (rpa * r * r * r);
+        // t = s^2 / (r (r + a)) = 1 - a/r; (r^2 + r a + a^2)/r^2 = 1 + (a/r)(1 + a/r).
+        let t = s2 / (r * (r + a));
+        let ar = 1.0 - t;
+        let g = s * kg.mul_add(t, k0);
+        let k = (kg * t).mul_add(ar.mul_add(ar, 1.0 + ar), k0);
         (g, k)
     }
 }
