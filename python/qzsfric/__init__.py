@@ -15,14 +15,26 @@ from .element import slip_deflection as slip_deflection
 from .element import slip_offset as slip_offset
 from .element import transition_angle as transition_angle
 from .isolator import Isolator as Isolator
+from .random import G0 as G0
+from .random import NoiseExcitation as NoiseExcitation
+from .random import g2_per_hz as g2_per_hz
+from .random import psd as psd
+from .random import rms as rms
+from .random import white_noise as white_noise
 
 __all__ = [
+    "G0",
     "Isolator",
+    "NoiseExcitation",
     "SolverError",
     "__version__",
     "fourier_coefficients",
+    "g2_per_hz",
     "hysteresis_loop",
+    "psd",
+    "rms",
     "slip_deflection",
     "slip_offset",
     "transition_angle",
+    "white_noise",
 ]

@@ -16,3 +16,17 @@ def fourier_coefficients(
     params: _Params, u: _Arr, method_name: str
 ) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
 def loop_force(params: _Params, u: float, psi: _Arr) -> _Arr: ...
+def white_noise(
+    s0: float,
+    f_lo: float,
+    f_hi: float,
+    fs: float,
+    n_samples: int,
+    seed: int,
+    run: int,
+    block: int | None = None,
+) -> _Arr: ...
+def white_noise_variance(
+    s0: float, f_lo: float, f_hi: float, fs: float, block: int | None = None
+) -> float: ...
+def welch(x: _Arr, fs: float, nperseg: int, noverlap: int) -> tuple[_Arr, _Arr, int]: ...

@@ -11,6 +11,7 @@
 pub mod error;
 pub mod math;
 pub mod model;
+pub mod random;
 
 #[cfg(feature = "python")]
 mod bindings;
