@@ -174,13 +174,15 @@ def psd(
         nperseg = _default_nperseg(fs, arr.size)
     if not isinstance(nperseg, (int, np.integer)) or not 8 <= nperseg <= arr.size:
         raise ValueError(
-            f"nperseg = {nperseg!r} is invalid: allowed range is 8 <= nperseg <= len(x) = {arr.size}"
+            f"nperseg = {nperseg!r} is invalid: "
+            f"allowed range is 8 <= nperseg <= len(x) = {arr.size}"
         )
     if noverlap is None:
         noverlap = nperseg // 2
     if not isinstance(noverlap, (int, np.integer)) or not 0 <= noverlap < nperseg:
         raise ValueError(
-            f"noverlap = {noverlap!r} is invalid: allowed range is 0 <= noverlap < nperseg = {nperseg}"
+            f"noverlap = {noverlap!r} is invalid: "
+            f"allowed range is 0 <= noverlap < nperseg = {nperseg}"
         )
     f, S, _ = _core.welch(arr, fs, int(nperseg), int(noverlap))
     return np.asarray(f), np.asarray(S)
