@@ -4,10 +4,9 @@ monotone geometry, slip force and amplitude."""
 import math
 
 import numpy as np
+import qzsfric as qf
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-import qzsfric as qf
 
 
 @st.composite
