@@ -118,7 +118,8 @@ def main():
     print(f"  qzsfric            {np.max(np.abs(ours / ref - 1)):.1e}")
     print(f"  scipy quad         {np.max(np.abs(quad / ref - 1)):.1e}")
     print(
-        f"  eq (22) + scipy    {np.max(np.abs(eq22 / ref[:6] - 1)):.1e}  (stuck only; cancels at small U)"
+        f"  eq (22) + scipy    {np.max(np.abs(eq22 / ref[:6] - 1)):.1e}"
+        "  (stuck only; cancels at small U)"
     )
 
 
