@@ -11,6 +11,7 @@
 pub mod error;
 pub mod math;
 pub mod model;
+pub mod ode;
 
 #[cfg(feature = "python")]
 mod bindings;

@@ -1,0 +1,62 @@
+//! PI step-size controller (Hairer, Norsett & Wanner, Solving ODEs I, sec. II.4; the DOPRI5
+//! code): h_new = h * SAFETY * err^-(1/5 - 0.75 beta) * err_prev^beta, beta = 0.04, with the
+//! factor limited to [MIN_FACTOR, MAX_FACTOR] and no increase right after a rejection.
+
+use super::tableau::{ERROR_ORDER, MAX_FACTOR, MIN_FACTOR, SAFETY};
+
+pub const BETA: f64 = 0.04;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PiController {
+    err_prev: f64,
+    last_rejected: bool,
+}
+
+impl Default for PiController {
+    fn default() -> Self {
+        PiController {
+            err_prev: 1e-4,
+            last_rejected: false,
+        }
+    }
+}
+
+impl PiController {
+    /// Next step after an accepted step of size h with scaled error err <= 1.
+    #[inline]
+    pub fn accept(&mut self, h: f64, err: f64) -> f64 {
+        let alpha = 1.0 / ERROR_ORDER - 0.75 * BETA;
+        let e = err.max(1e-10);
+        let mut fac = SAFETY * e.powf(-alpha) * self.err_prev.powf(BETA);
+        fac = fac.clamp(MIN_FACTOR, MAX_FACTOR);
+        if self.last_rejected {
+            fac = fac.min(1.0);
+        }
+        self.err_prev = err.max(1e-4);
+        self.last_rejected = false;
+        h * fac
+    }
+
+    pub fn rejected(&mut self) {
+        self.last_rejected = true;
+    }
+
+    /// Forget the history (after an event restart or a change of the excitation).
+    pub fn reset(&mut self) {
+        *self = PiController::default();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grows_on_small_error_and_never_after_rejection() {
+        let mut c = PiController::default();
+        assert!(c.accept(1.0, 1e-12) <= MAX_FACTOR);
+        assert!(c.accept(1.0, 1.0) < 1.0);
+        c.rejected();
+        assert!(c.accept(1.0, 1e-6) <= 1.0);
+    }
+}

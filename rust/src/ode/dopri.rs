@@ -1,0 +1,212 @@
+//! One Dormand-Prince 5(4) step as a pure function (diffrax style): it takes the right-hand side,
+//! the state, the FSAL derivative and the step size, and returns the new state, the FSAL
+//! derivative at the end, the scaled error norm and the dense-output polynomial. No allocation.
+
+use super::tableau::{A_1, A_2, A_3, A_4, A_5, B, C, E, P};
+
+/// State of the oscillator: (u, u') relative displacement [m] and velocity [m/s].
+pub type State = [f64; 2];
+
+/// Dense output of one step: `y(t0 + theta h) = y0 + sum_i q[i] theta^(i+1)`, theta in [0, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dense {
+    pub t0: f64,
+    pub h: f64,
+    pub y0: State,
+    /// Coefficients of theta^1..theta^4 per component (already multiplied by h).
+    pub q: [State; 4],
+}
+
+impl Dense {
+    /// Component `c` at theta.
+    #[inline]
+    pub fn comp(&self, c: usize, th: f64) -> f64 {
+        let q = &self.q;
+        self.y0[c] + th * (q[0][c] + th * (q[1][c] + th * (q[2][c] + th * q[3][c])))
+    }
+
+    /// d/dtheta of component `c`.
+    #[inline]
+    pub fn dcomp(&self, c: usize, th: f64) -> f64 {
+        let q = &self.q;
+        q[0][c] + th * (2.0 * q[1][c] + th * (3.0 * q[2][c] + th * 4.0 * q[3][c]))
+    }
+
+    /// Both components at theta.
+    #[inline]
+    pub fn eval(&self, th: f64) -> State {
+        [self.comp(0, th), self.comp(1, th)]
+    }
+
+    /// theta of time t (not clamped).
+    #[inline]
+    pub fn theta(&self, t: f64) -> f64 {
+        (t - self.t0) / self.h
+    }
+
+    /// Cheap bounds (lo, hi) of component `c` over theta in [0, 1]: each monomial theta^k lies
+    /// in [0, 1], so the sum of the negative (positive) coefficients bounds it from below (above).
+    #[inline]
+    pub fn bounds(&self, c: usize) -> (f64, f64) {
+        let (mut lo, mut hi) = (self.y0[c], self.y0[c]);
+        for q in &self.q {
+            if q[c] < 0.0 {
+                lo += q[c];
+            } else {
+                hi += q[c];
+            }
+        }
+        (lo, hi)
+    }
+}
+
+/// Result of one attempted step.
+#[derive(Debug, Clone, Copy)]
+pub struct StepResult {
+    pub y1: State,
+    /// f(t0 + h, y1): the first stage of the next step (FSAL).
+    pub k7: State,
+    /// RMS norm of the error estimate scaled by atol + rtol max(|y0|, |y1|); accept iff <= 1.
+    pub err: f64,
+    pub dense: Dense,
+}
+
+#[inline]
+fn axpy(y: &State, h: f64, terms: &[(f64, &State)]) -> State {
+    let mut out = *y;
+    for c in 0..2 {
+        let mut s = 0.0;
+        for (a, k) in terms {
+            s += a * k[c];
+        }
+        out[c] += h * s;
+    }
+    out
+}
+
+/// One Dormand-Prince step from (t0, y0) with derivative `k1 = f(t0, y0)` and step `h`.
+#[inline]
+pub fn step<F: FnMut(f64, &State) -> State>(
+    f: &mut F,
+    t0: f64,
+    y0: &State,
+    k1: &State,
+    h: f64,
+    rtol: f64,
+    atol: f64,
+) -> StepResult {
+    let k2 = f(t0 + C[1] * h, &axpy(y0, h, &[(A_1[0], k1)]));
+    let k3 = f(t0 + C[2] * h, &axpy(y0, h, &[(A_2[0], k1), (A_2[1], &k2)]));
+    let k4 = f(
+        t0 + C[3] * h,
+        &axpy(y0, h, &[(A_3[0], k1), (A_3[1], &k2), (A_3[2], &k3)]),
+    );
+    let k5 = f(
+        t0 + C[4] * h,
+        &axpy(
+            y0,
+            h,
+            &[(A_4[0], k1), (A_4[1], &k2), (A_4[2], &k3), (A_4[3], &k4)],
+        ),
+    );
+    let k6 = f(
+        t0 + h,
+        &axpy(
+            y0,
+            h,
+            &[
+                (A_5[0], k1),
+                (A_5[1], &k2),
+                (A_5[2], &k3),
+                (A_5[3], &k4),
+                (A_5[4], &k5),
+            ],
+        ),
+    );
+    // B[1] = 0.
+    let y1 = axpy(
+        y0,
+        h,
+        &[
+            (B[0], k1),
+            (B[2], &k3),
+            (B[3], &k4),
+            (B[4], &k5),
+            (B[5], &k6),
+        ],
+    );
+    let k7 = f(t0 + h, &y1);
+    let ks: [&State; 7] = [k1, &k2, &k3, &k4, &k5, &k6, &k7];
+    let mut err2 = 0.0;
+    for c in 0..2 {
+        let mut e = 0.0;
+        for j in 0..7 {
+            e += E[j] * ks[j][c];
+        }
+        let sc = atol + rtol * y0[c].abs().max(y1[c].abs());
+        let r = h * e / sc;
+        err2 += r * r;
+    }
+    let mut q = [[0.0; 2]; 4];
+    for (i, qi) in q.iter_mut().enumerate() {
+        for c in 0..2 {
+            let mut s = 0.0;
+            for j in 0..7 {
+                s += P[j][i] * ks[j][c];
+            }
+            qi[c] = h * s;
+        }
+    }
+    StepResult {
+        y1,
+        k7,
+        err: (0.5 * err2).sqrt(),
+        dense: Dense { t0, h, y0: *y0, q },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fifth_order_on_harmonic_oscillator_and_dense_matches_endpoint() {
+        // y'' = -y: exact y = cos t. Local error of a 5th-order method ~ h^6; halving h divides
+        // the global error after a fixed time by ~32.
+        let mut f = |_t: f64, y: &State| [y[1], -y[0]];
+        let run = |n: usize, f: &mut dyn FnMut(f64, &State) -> State| {
+            let h = 1.0 / n as f64;
+            let mut y = [1.0, 0.0];
+            let mut t = 0.0;
+            let mut k = f(t, &y);
+            let mut g = |t: f64, y: &State| f(t, y);
+            for _ in 0..n {
+                let s = step(&mut g, t, &y, &k, h, 1e-6, 1e-9);
+                let end = s.dense.eval(1.0);
+                assert!((end[0] - s.y1[0]).abs() < 1e-14 && (end[1] - s.y1[1]).abs() < 1e-14);
+                y = s.y1;
+                k = s.k7;
+                t += h;
+            }
+            (y[0] - 1f64.cos()).abs()
+        };
+        let e1 = run(10, &mut f);
+        let e2 = run(20, &mut f);
+        let ratio = e1 / e2;
+        assert!(ratio > 25.0 && ratio < 40.0, "ratio {ratio} e1 {e1}");
+        // Dense output is 4th order: mid-step error of one step h = 0.1 is ~h^5.
+        let mut g = |_t: f64, y: &State| [y[1], -y[0]];
+        let k = [0.0, -1.0];
+        let s = step(&mut g, 0.0, &[1.0, 0.0], &k, 0.1, 1e-6, 1e-9);
+        let mid = s.dense.eval(0.5);
+        assert!(
+            (mid[0] - 0.05f64.cos()).abs() < 1e-7,
+            "{}",
+            mid[0] - 0.05f64.cos()
+        );
+        let (lo, hi) = s.dense.bounds(0);
+        assert!(lo <= 0.1f64.cos() && hi >= 1.0);
+        // dcomp is the theta-derivative: h * y'(t).
+        assert!((s.dense.dcomp(0, 0.5) / 0.1 + 0.05f64.sin()).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,714 @@
+//! The stick-slip driver: one accept/reject loop around [`dopri::step`], event location on each
+//! accepted step, a consistent restart exactly on the switching manifold, and Zeno detection.
+
+use super::controller::PiController;
+use super::dopri::{self, Dense, State};
+use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
+use super::excitation::Excitation;
+use super::model::{Mode, Model};
+use super::tableau::{MIN_FACTOR, SAFETY};
+use crate::error::{QzsError, Result};
+use crate::model::params::Isolator;
+
+/// Integration options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Relative tolerance of the local error estimate.
+    pub rtol: f64,
+    /// Absolute tolerance (applied to u [m] and u' [m/s] alike).
+    pub atol: f64,
+    /// Largest step [s].
+    pub max_step: f64,
+    /// Largest number of attempted steps per `advance` call sequence (bounds every loop).
+    pub max_steps: u64,
+    /// Number of consecutive events without time progress (spacing below 1e-12 (1 + |t|) s)
+    /// after which the run stops with a Zeno error.
+    pub zeno_limit: u32,
+    /// Keep a log of every event (time, state, modes) in [`Integrator::events`].
+    pub log_events: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            rtol: 1e-8,
+            atol: 1e-12,
+            max_step: f64::INFINITY,
+            max_steps: 2_000_000_000,
+            zeno_limit: 64,
+            log_events: false,
+        }
+    }
+}
+
+impl Options {
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name, value, allowed| {
+            Err(QzsError::InvalidParameter {
+                name,
+                value,
+                allowed,
+            })
+        };
+        if !(self.rtol.is_finite() && self.rtol >= 1e-14 && self.rtol < 1.0) {
+            return bad("rtol", self.rtol, "1e-14 <= rtol < 1");
+        }
+        if !(self.atol.is_finite() && self.atol > 0.0) {
+            return bad("atol", self.atol, "0 < atol < inf [m, m/s]");
+        }
+        if self.max_step.is_nan() || self.max_step <= 0.0 {
+            return bad("max_step", self.max_step, "0 < max_step <= inf [s]");
+        }
+        Ok(())
+    }
+}
+
+/// Per-run counts.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Stats {
+    pub accepted: u64,
+    pub rejected: u64,
+    pub rhs_evals: u64,
+    /// Stick -> slip switches.
+    pub stick_to_slip: u64,
+    /// Slip -> stick switches.
+    pub slip_to_stick: u64,
+    /// Events after which the mode was kept (grazing the slip threshold, or u' touching zero
+    /// and turning back): located, restarted, no switch.
+    pub kept: u64,
+    /// Steps that ended on a sample time of the excitation (kinks of the first-order hold).
+    pub breaks: u64,
+    /// Total time spent slipping [s].
+    pub slip_time: f64,
+}
+
+impl Stats {
+    pub fn events(&self) -> u64 {
+        self.stick_to_slip + self.slip_to_stick + self.kept
+    }
+}
+
+/// Which event function is exactly zero at the current restart point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mask {
+    None,
+    StickPos,
+    StickNeg,
+    Slip,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Event {
+    /// g(u - w) reached +slip_force (+1) or -slip_force (-1).
+    Threshold(i8),
+    /// u' reached zero in slip.
+    VelocityZero,
+}
+
+/// One located event (logged with [`Options::log_events`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventRecord {
+    pub t: f64,
+    /// State after the restart (u' snapped to 0 at a slip -> stick switch).
+    pub u: f64,
+    pub v: f64,
+    pub from: Mode,
+    pub to: Mode,
+}
+
+/// Initial state: relative displacement u [m], velocity u' [m/s], slip w [m].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct InitialState {
+    pub u: f64,
+    pub v: f64,
+    pub w: f64,
+}
+
+/// Values at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub u: f64,
+    pub v: f64,
+    pub w: f64,
+    pub force: f64,
+    /// Absolute acceleration of the mass -(c u' + F)/m [m/s^2].
+    pub acc: f64,
+    pub slipping: bool,
+}
+
+/// One accepted (possibly event-truncated) step, handed to observers.
+#[derive(Debug, Clone, Copy)]
+pub struct Segment<'a> {
+    pub dense: Dense,
+    pub t0: f64,
+    pub t1: f64,
+    pub mode: Mode,
+    /// Slip in stick [m].
+    pub w: f64,
+    /// Frozen spring deflection in slip [m].
+    pub s_frozen: f64,
+    pub model: &'a Model,
+    pub exc: &'a Excitation,
+}
+
+impl Segment<'_> {
+    /// State and derived quantities at t in [t0, t1].
+    #[inline]
+    pub fn sample(&self, t: f64) -> Sample {
+        let [u, v] = self.dense.eval(self.dense.theta(t));
+        let (w, force) = match self.mode {
+            Mode::Stick => (self.w, self.model.g(u - self.w)),
+            m => (u - self.s_frozen, m.sign() * self.model.sf),
+        };
+        Sample {
+            u,
+            v,
+            w,
+            force,
+            acc: -(self.model.c * v + force) * self.model.inv_m,
+            slipping: self.mode != Mode::Stick,
+        }
+    }
+}
+
+/// Receives every accepted segment in time order.
+pub trait Observer {
+    fn segment(&mut self, seg: &Segment<'_>) -> Result<()>;
+}
+
+/// An observer that does nothing.
+pub struct NoObserver;
+impl Observer for NoObserver {
+    fn segment(&mut self, _seg: &Segment<'_>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Event-located Dormand-Prince integrator of the stick-slip isolator.
+#[derive(Debug, Clone)]
+pub struct Integrator {
+    model: Model,
+    exc: Excitation,
+    opts: Options,
+    t: f64,
+    y: State,
+    mode: Mode,
+    w: f64,
+    s_frozen: f64,
+    k1: State,
+    pub(crate) h: f64,
+    ctrl: PiController,
+    mask: Mask,
+    stats: Stats,
+    zeno_count: u32,
+    last_event_t: f64,
+    steps: u64,
+    log: Vec<EventRecord>,
+}
+
+impl Integrator {
+    /// A stuck start at t = 0 (u, u', w given; the mode is chosen consistently: a state beyond
+    /// the slip threshold is refused).
+    pub fn new(iso: &Isolator, exc: Excitation, opts: Options, init: InitialState) -> Result<Self> {
+        opts.validate()?;
+        let model = Model::new(iso)?;
+        for (name, v) in [("u0", init.u), ("v0", init.v), ("w0", init.w)] {
+            if !v.is_finite() {
+                return Err(QzsError::InvalidParameter {
+                    name,
+                    value: v,
+                    allowed: "finite initial state",
+                });
+            }
+        }
+        let mut it = Integrator {
+            model,
+            exc,
+            opts,
+            t: 0.0,
+            y: [init.u, init.v],
+            mode: Mode::Stick,
+            w: if model.has_friction() { init.w } else { 0.0 },
+            s_frozen: 0.0,
+            k1: [0.0; 2],
+            h: 0.0,
+            ctrl: PiController::default(),
+            mask: Mask::None,
+            stats: Stats::default(),
+            zeno_count: 0,
+            last_event_t: f64::NEG_INFINITY,
+            steps: 0,
+            log: Vec::new(),
+        };
+        if model.has_friction() {
+            let f = model.g(init.u - it.w);
+            if f.abs() > model.sf * (1.0 + 1e-12) {
+                return Err(QzsError::InvalidParameter {
+                    name: "u0 - w0",
+                    value: init.u - it.w,
+                    allowed: "a spring deflection with |g(u0 - w0)| <= slip_force",
+                });
+            }
+            if f.abs() >= model.sf {
+                // Start on the threshold: decide the mode as after a threshold event.
+                let sigma = if f > 0.0 { 1 } else { -1 };
+                it.on_threshold(sigma)?;
+            }
+        }
+        it.k1 = it.rhs_now();
+        it.h = it.initial_step();
+        Ok(it)
+    }
+
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+    pub fn state(&self) -> State {
+        self.y
+    }
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+    pub fn excitation(&self) -> &Excitation {
+        &self.exc
+    }
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+    /// Logged events (empty unless [`Options::log_events`]).
+    pub fn events(&self) -> &[EventRecord] {
+        &self.log
+    }
+    /// Current slip w [m].
+    pub fn w(&self) -> f64 {
+        match self.mode {
+            Mode::Stick => self.w,
+            _ => self.y[0] - self.s_frozen,
+        }
+    }
+
+    /// Replaces the excitation from the current time on (state kept).
+    pub fn set_excitation(&mut self, exc: Excitation) {
+        self.exc = exc;
+        self.k1 = self.rhs_now();
+        self.ctrl.reset();
+    }
+
+    /// Sets the relative velocity (e.g. to keep the mass's absolute velocity continuous when
+    /// the base velocity jumps) and re-selects a consistent mode.
+    pub fn set_velocity(&mut self, v: f64) -> Result<()> {
+        if !v.is_finite() {
+            return Err(QzsError::InvalidParameter {
+                name: "v",
+                value: v,
+                allowed: "finite velocity",
+            });
+        }
+        self.y[1] = v;
+        match self.mode {
+            Mode::Stick => {}
+            m => {
+                let sigma = m.sign();
+                if sigma * v <= 0.0 {
+                    // The slip would reverse: stop slipping (as at a velocity zero, with v kept).
+                    self.w = self.y[0] - self.s_frozen;
+                    self.mode = Mode::Stick;
+                    self.mask = if sigma > 0.0 {
+                        Mask::StickPos
+                    } else {
+                        Mask::StickNeg
+                    };
+                    self.stats.slip_to_stick += 1;
+                    if v == 0.0 {
+                        let a = self.model.accel(
+                            0.0,
+                            self.model.g(self.s_frozen),
+                            self.exc.acc(self.t),
+                        );
+                        if sigma * a > 0.0 {
+                            self.mode = m;
+                            self.mask = Mask::Slip;
+                        }
+                    }
+                }
+            }
+        }
+        self.k1 = self.rhs_now();
+        self.ctrl.reset();
+        Ok(())
+    }
+
+    #[inline]
+    fn rhs_now(&mut self) -> State {
+        self.stats.rhs_evals += 1;
+        let f = self.model.force(self.mode, self.y[0], self.w);
+        [
+            self.y[1],
+            self.model.accel(self.y[1], f, self.exc.acc(self.t)),
+        ]
+    }
+
+    /// Hairer-Norsett-Wanner / scipy starting step.
+    fn initial_step(&mut self) -> f64 {
+        let (rtol, atol) = (self.opts.rtol, self.opts.atol);
+        let y0 = self.y;
+        let f0 = self.k1;
+        let norm = |v: [f64; 2]| {
+            let s0 = v[0] / (atol + y0[0].abs() * rtol);
+            let s1 = v[1] / (atol + y0[1].abs() * rtol);
+            (0.5 * (s0 * s0 + s1 * s1)).sqrt()
+        };
+        let d0 = norm(y0);
+        let d1 = norm(f0);
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        };
+        let y1 = [y0[0] + h0 * f0[0], y0[1] + h0 * f0[1]];
+        let force = self.model.force(self.mode, y1[0], self.w);
+        let f1 = [
+            y1[1],
+            self.model.accel(y1[1], force, self.exc.acc(self.t + h0)),
+        ];
+        self.stats.rhs_evals += 1;
+        let d2 = norm([f1[0] - f0[0], f1[1] - f0[1]]) / h0;
+        let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / d1.max(d2)).powf(0.2)
+        };
+        (100.0 * h0).min(h1).min(self.opts.max_step)
+    }
+
+    /// Integrates to `t_stop`, handing every accepted segment to `obs`.
+    pub fn advance<O: Observer>(&mut self, t_stop: f64, obs: &mut O) -> Result<()> {
+        if !(t_stop.is_finite()) || t_stop > self.exc.t_max() * (1.0 + 1e-12) {
+            return Err(QzsError::InvalidParameter {
+                name: "t_end",
+                value: t_stop,
+                allowed: "finite and not beyond the last sample of the excitation [s]",
+            });
+        }
+        let t_stop = t_stop.min(self.exc.t_max());
+        while self.t < t_stop {
+            self.steps += 1;
+            if self.steps > self.opts.max_steps {
+                return Err(QzsError::Integration {
+                    t: self.t,
+                    h: self.h,
+                    detail: format!(
+                        "max_steps = {} reached; raise max_steps or loosen rtol",
+                        self.opts.max_steps
+                    ),
+                });
+            }
+            let brk = self.exc.next_break(self.t).min(t_stop);
+            let mut h = self.h.min(self.opts.max_step);
+            let mut hits = false;
+            if self.t + h >= brk {
+                h = brk - self.t;
+                hits = true;
+            }
+            let h_min = 16.0 * f64::EPSILON * self.t.abs().max(1e-3);
+            if (h.is_nan() || h <= h_min) && !hits {
+                return Err(QzsError::Integration {
+                    t: self.t,
+                    h,
+                    detail: "step size underflow: the solution is not resolvable at this \
+                             tolerance (check the excitation and parameters, or loosen rtol)"
+                        .into(),
+                });
+            }
+            let model = self.model;
+            let exc = &self.exc;
+            let (mode, w) = (self.mode, self.w);
+            let mut f = |t: f64, y: &State| -> State {
+                let force = model.force(mode, y[0], w);
+                [y[1], model.accel(y[1], force, exc.acc(t))]
+            };
+            let r = dopri::step(
+                &mut f,
+                self.t,
+                &self.y,
+                &self.k1,
+                h,
+                self.opts.rtol,
+                self.opts.atol,
+            );
+            self.stats.rhs_evals += 6;
+            if r.err.is_nan() || r.err > 1.0 {
+                self.stats.rejected += 1;
+                let fac = if r.err.is_finite() {
+                    (SAFETY * r.err.powf(-0.2)).max(MIN_FACTOR)
+                } else {
+                    MIN_FACTOR
+                };
+                self.h = h * fac;
+                self.ctrl.rejected();
+                continue;
+            }
+            self.stats.accepted += 1;
+            let t1 = if hits { brk } else { self.t + h };
+            match self.detect(&r.dense)? {
+                None => {
+                    let seg = self.segment(r.dense, self.t, t1);
+                    obs.segment(&seg)?;
+                    if self.mode != Mode::Stick {
+                        self.stats.slip_time += t1 - self.t;
+                    }
+                    if hits && brk < t_stop {
+                        self.stats.breaks += 1;
+                    }
+                    self.t = t1;
+                    self.y = r.y1;
+                    self.k1 = r.k7;
+                    self.mask = self.mask_after_step();
+                    let hn = self.ctrl.accept(h, r.err);
+                    // A step shortened to land on a break does not shrink the next one.
+                    self.h = if hits { hn.max(self.h) } else { hn };
+                }
+                Some((theta, ev)) => {
+                    let te = if theta >= 1.0 {
+                        t1
+                    } else {
+                        (self.t + theta * h).min(t1)
+                    };
+                    if te > self.t {
+                        let seg = self.segment(r.dense, self.t, te);
+                        obs.segment(&seg)?;
+                        if self.mode != Mode::Stick {
+                            self.stats.slip_time += te - self.t;
+                        }
+                    }
+                    // Zeno / zero-progress detection.
+                    if te - self.last_event_t <= 1e-12 * (1.0 + te.abs()) {
+                        self.zeno_count += 1;
+                        if self.zeno_count >= self.opts.zeno_limit {
+                            return Err(QzsError::Integration {
+                                t: te,
+                                h,
+                                detail: format!(
+                                    "Zeno-like cascade: {} stick/slip events without time \
+                                     progress (mode {:?}, u = {:e} m, u' = {:e} m/s); the \
+                                     contact chatters on the slip threshold, add viscous \
+                                     damping or smooth the excitation",
+                                    self.zeno_count, self.mode, self.y[0], self.y[1]
+                                ),
+                            });
+                        }
+                    } else {
+                        self.zeno_count = 0;
+                    }
+                    self.last_event_t = te;
+                    self.t = te;
+                    self.y = if theta >= 1.0 {
+                        r.y1
+                    } else {
+                        r.dense.eval(theta)
+                    };
+                    let from = self.mode;
+                    match ev {
+                        Event::Threshold(sigma) => self.on_threshold(sigma)?,
+                        Event::VelocityZero => self.on_velocity_zero(),
+                    }
+                    if self.opts.log_events {
+                        self.log.push(EventRecord {
+                            t: te,
+                            u: self.y[0],
+                            v: self.y[1],
+                            from,
+                            to: self.mode,
+                        });
+                    }
+                    self.k1 = self.rhs_now();
+                    self.ctrl.reset();
+                    // Keep h: the truncated step was accepted at its full length.
+                    self.h = h;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn segment(&self, dense: Dense, t0: f64, t1: f64) -> Segment<'_> {
+        Segment {
+            dense,
+            t0,
+            t1,
+            mode: self.mode,
+            w: self.w,
+            s_frozen: self.s_frozen,
+            model: &self.model,
+            exc: &self.exc,
+        }
+    }
+
+    /// Restart after |g(u - w)| reached slip_force with sign sigma: slip in that direction if
+    /// the velocity (or, at zero velocity, the slip acceleration) points outward, otherwise the
+    /// contact only grazed the threshold and stays stuck.
+    fn on_threshold(&mut self, sigma: i8) -> Result<()> {
+        let sg = sigma as f64;
+        let s = self.y[0] - self.w;
+        let v = self.y[1];
+        if sg * v > 0.0 {
+            if self.model.bistable() && self.model.iso.stiffness(s) < 0.0 {
+                return Err(QzsError::Integration {
+                    t: self.t,
+                    h: self.h,
+                    detail: format!(
+                        "the bistable spring reached the slip force at deflection {s:e} m, in its \
+                         negative-stiffness range: a massless spring in series with a slider has \
+                         no consistent motion there; use slip_force = inf or a larger slip force"
+                    ),
+                });
+            }
+            self.mode = if sigma > 0 {
+                Mode::SlipPos
+            } else {
+                Mode::SlipNeg
+            };
+            self.s_frozen = s;
+            self.mask = Mask::None;
+            self.stats.stick_to_slip += 1;
+            return Ok(());
+        }
+        let a = self
+            .model
+            .accel(0.0, sg * self.model.sf, self.exc.acc(self.t));
+        if sg * a > 0.0 {
+            self.y[1] = 0.0;
+            self.mode = if sigma > 0 {
+                Mode::SlipPos
+            } else {
+                Mode::SlipNeg
+            };
+            self.s_frozen = s;
+            self.mask = Mask::Slip;
+            self.stats.stick_to_slip += 1;
+        } else {
+            self.mask = if sigma > 0 {
+                Mask::StickPos
+            } else {
+                Mask::StickNeg
+            };
+            self.stats.kept += 1;
+        }
+        Ok(())
+    }
+
+    /// Restart after u' reached zero in slip: the state is put exactly on u' = 0; the contact
+    /// sticks if the stick acceleration (with F = g(s_frozen) = +-slip_force, on the boundary of
+    /// the friction cone) moves the spring back inside the cone, otherwise u' only touched zero
+    /// and the slip goes on. (A direct reversal slip+ -> slip- would need the stick force to
+    /// leave the cone on the other side at once, impossible with a spring of finite stiffness:
+    /// the force is continuous and equals +-slip_force here.)
+    fn on_velocity_zero(&mut self) {
+        let sigma = self.mode.sign();
+        self.y[1] = 0.0;
+        let a = self
+            .model
+            .accel(0.0, self.model.g(self.s_frozen), self.exc.acc(self.t));
+        if sigma * a <= 0.0 {
+            self.w = self.y[0] - self.s_frozen;
+            self.mode = Mode::Stick;
+            self.mask = if sigma > 0.0 {
+                Mask::StickPos
+            } else {
+                Mask::StickNeg
+            };
+            self.stats.slip_to_stick += 1;
+        } else {
+            self.mask = Mask::Slip;
+            self.stats.kept += 1;
+        }
+    }
+
+    /// The mask survives a step only while the state stays on its manifold within the
+    /// rounding level (an equilibrium exactly on the slip threshold); otherwise it is cleared.
+    fn mask_after_step(&self) -> Mask {
+        let m = &self.model;
+        let tol = 16.0 * f64::EPSILON * m.sf;
+        match self.mask {
+            Mask::None => Mask::None,
+            Mask::StickPos if m.g(self.y[0] - self.w) - m.sf >= -tol => Mask::StickPos,
+            Mask::StickNeg if -m.g(self.y[0] - self.w) - m.sf >= -tol => Mask::StickNeg,
+            Mask::Slip if self.mode.sign() * self.y[1] <= 1e-3 * self.opts.atol => Mask::Slip,
+            _ => Mask::None,
+        }
+    }
+
+    /// First event in the step, as (theta, event).
+    #[inline]
+    fn detect(&self, d: &Dense) -> Result<Option<(f64, Event)>> {
+        let m = &self.model;
+        if !m.has_friction() {
+            return Ok(None);
+        }
+        let mut br = [0.0; MAX_BREAKS];
+        match self.mode {
+            Mode::Stick => {
+                let w = self.w;
+                let (lo, hi) = d.bounds(0);
+                if self.mask == Mask::None {
+                    let quiet = if m.bistable() {
+                        let (gmn, gmx) = m.g_range(lo - w, hi - w);
+                        gmx < m.sf && gmn > -m.sf
+                    } else {
+                        hi - w < m.d && lo - w > -m.d
+                    };
+                    if quiet {
+                        return Ok(None);
+                    }
+                }
+                let mut n = monotone_breaks(d, 0, &mut br);
+                if m.bistable() {
+                    n = add_level_crossings(d, 0, w + m.s_star, &mut br, n);
+                    n = add_level_crossings(d, 0, w - m.s_star, &mut br, n);
+                }
+                let br = &br[..n];
+                // Rounding level of g near the threshold (a few ulps of slip_force).
+                let tol = 16.0 * f64::EPSILON * m.sf;
+                let lp = if self.mask == Mask::StickPos {
+                    tol
+                } else {
+                    0.0
+                };
+                let ln = if self.mask == Mask::StickNeg {
+                    tol
+                } else {
+                    0.0
+                };
+                let gp = first_crossing(|th| m.g(d.comp(0, th) - w) - m.sf, br, lp);
+                let gn = first_crossing(|th| -m.g(d.comp(0, th) - w) - m.sf, br, ln);
+                Ok(match (gp, gn) {
+                    (Some(a), Some(b)) if b < a => Some((b, Event::Threshold(-1))),
+                    (Some(a), _) => Some((a, Event::Threshold(1))),
+                    (None, Some(b)) => Some((b, Event::Threshold(-1))),
+                    (None, None) => None,
+                })
+            }
+            mode => {
+                let sigma = mode.sign();
+                let (lo, hi) = d.bounds(1);
+                if self.mask == Mask::None
+                    && ((sigma > 0.0 && lo > 0.0) || (sigma < 0.0 && hi < 0.0))
+                {
+                    return Ok(None);
+                }
+                let n = monotone_breaks(d, 1, &mut br);
+                // Velocity noise level after a restart at u' = 0.
+                let lv = if self.mask == Mask::Slip {
+                    1e-3 * self.opts.atol
+                } else {
+                    0.0
+                };
+                let r = first_crossing(|th| -sigma * d.comp(1, th), &br[..n], lv);
+                Ok(r.map(|th| (th, Event::VelocityZero)))
+            }
+        }
+    }
+}

@@ -1,0 +1,118 @@
+//! Event-located stick-slip time integration (paper sections 3 and 5).
+//!
+//! Relative coordinates u = x - z: `m u'' + c u' + F = -m z''`, absolute acceleration
+//! `x'' = -(c u' + F)/m`. Modes stick (w constant, F = g(u - w)) and slip+/slip- (|F| =
+//! slip_force, spring deflection frozen, w' = u'). Switches (ERRATA item 13): stick -> slip when
+//! |g(u - w)| reaches slip_force, located on g itself; slip -> stick when u' changes sign and the
+//! stick force stays inside the friction cone. Dormand-Prince 5(4) with FSAL, dense output and
+//! a PI controller ([`dopri`], [`controller`], [`tableau`]); every sign change of an event
+//! function inside a step is found on the dense output ([`events`]); the restart puts the state
+//! exactly on the switching manifold ([`driver`]).
+
+pub mod controller;
+pub mod dopri;
+pub mod driver;
+pub mod events;
+pub mod excitation;
+pub mod model;
+pub mod output;
+pub mod sweep;
+pub mod tableau;
+
+pub use driver::{EventRecord, InitialState, Integrator, Observer, Options, Segment, Stats};
+pub use excitation::Excitation;
+pub use model::Mode;
+pub use output::{Recorder, Summary, SummaryObserver, Trajectory};
+pub use sweep::{stepped_sine, SweepHistory, SweepOptions, SweepResult, SweepStep};
+
+use crate::error::{QzsError, Result};
+use crate::model::params::Isolator;
+
+/// Default output rate: the excitation's sample rate, or 64 points per period (harmonic).
+pub fn default_fs_out(exc: &Excitation) -> f64 {
+    match exc {
+        Excitation::Harmonic { omega, .. } => 64.0 * omega / (2.0 * std::f64::consts::PI),
+        Excitation::Sampled(s) => s.fs(),
+    }
+}
+
+fn check_run(exc: &Excitation, t_end: f64, fs_out: f64) -> Result<()> {
+    if !(t_end.is_finite() && t_end > 0.0 && t_end <= exc.t_max() * (1.0 + 1e-12)) {
+        return Err(QzsError::InvalidParameter {
+            name: "t_end",
+            value: t_end,
+            allowed: "0 < t_end <= duration of the excitation [s]",
+        });
+    }
+    if !(fs_out.is_finite() && fs_out > 0.0) {
+        return Err(QzsError::InvalidParameter {
+            name: "fs_out",
+            value: fs_out,
+            allowed: "0 < fs_out < inf [Hz]",
+        });
+    }
+    if t_end * fs_out > 1e9 {
+        return Err(QzsError::InvalidParameter {
+            name: "fs_out",
+            value: fs_out,
+            allowed: "t_end * fs_out <= 1e9 samples (use the summary mode for long runs)",
+        });
+    }
+    Ok(())
+}
+
+/// Integrates from `init` (stuck) to `t_end`, sampling at `fs_out` (None: [`default_fs_out`]).
+pub fn simulate(
+    iso: &Isolator,
+    exc: Excitation,
+    t_end: f64,
+    fs_out: Option<f64>,
+    opts: Options,
+    init: InitialState,
+) -> Result<(Trajectory, Stats)> {
+    let fs = fs_out.unwrap_or_else(|| default_fs_out(&exc));
+    check_run(&exc, t_end, fs)?;
+    let mut it = Integrator::new(iso, exc, opts, init)?;
+    let mut rec = Recorder::new(fs, t_end);
+    it.advance(t_end, &mut rec)?;
+    Ok((rec.traj, *it.stats()))
+}
+
+/// Like [`simulate`] but keeps only running statistics: samples at `fs` in [t_stat, t_end],
+/// first harmonic over the last `harmonic_cycles` periods (harmonic input), exact energy
+/// integrals. Stores no history.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_summary(
+    iso: &Isolator,
+    exc: Excitation,
+    t_end: f64,
+    fs: Option<f64>,
+    t_stat: f64,
+    harmonic_cycles: f64,
+    opts: Options,
+    init: InitialState,
+) -> Result<(Summary, Stats)> {
+    let fs = fs.unwrap_or_else(|| default_fs_out(&exc));
+    check_run(&exc, t_end, fs)?;
+    if !(t_stat.is_finite() && t_stat >= 0.0 && t_stat <= t_end) {
+        return Err(QzsError::InvalidParameter {
+            name: "t_stat",
+            value: t_stat,
+            allowed: "0 <= t_stat <= t_end [s]",
+        });
+    }
+    if !(harmonic_cycles.is_finite() && harmonic_cycles > 0.0) {
+        return Err(QzsError::InvalidParameter {
+            name: "harmonic_cycles",
+            value: harmonic_cycles,
+            allowed: "0 < harmonic_cycles < inf",
+        });
+    }
+    let mut obs = SummaryObserver::new(&exc, fs, t_stat, t_end, harmonic_cycles);
+    let mut it = Integrator::new(iso, exc, opts, init)?;
+    it.advance(t_end, &mut obs)?;
+    Ok((obs.finish(it.stats().slip_time), *it.stats()))
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,188 @@
+//! The stick-slip oscillator in relative coordinates: m u'' + c u' + F = -m z''.
+
+use crate::error::{QzsError, Result};
+use crate::model::element::slip_deflection;
+use crate::model::params::Isolator;
+
+/// Contact mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// w constant, F = g(u - w).
+    Stick,
+    /// F = +slip_force, w' = u' > 0, spring deflection frozen.
+    SlipPos,
+    /// F = -slip_force, w' = u' < 0, spring deflection frozen.
+    SlipNeg,
+}
+
+impl Mode {
+    /// +1 / -1 for slip, 0 for stick.
+    #[inline]
+    pub fn sign(self) -> f64 {
+        match self {
+            Mode::Stick => 0.0,
+            Mode::SlipPos => 1.0,
+            Mode::SlipNeg => -1.0,
+        }
+    }
+}
+
+/// Precomputed model constants (all SI).
+#[derive(Debug, Clone, Copy)]
+pub struct Model {
+    pub iso: Isolator,
+    pub m: f64,
+    pub inv_m: f64,
+    pub c: f64,
+    pub sf: f64,
+    k0: f64,
+    kg: f64,
+    a: f64,
+    a2: f64,
+    /// Slip deflection d = g^-1(slip_force) for a monotone spring (infinite without friction;
+    /// NaN for a bistable spring with friction, where the threshold is located on g itself).
+    pub d: f64,
+    /// For a bistable spring: deflection s* > 0 where g' = 0 (g has a local max at -s* and a
+    /// local min at +s*); NaN otherwise.
+    pub s_star: f64,
+}
+
+impl Model {
+    pub fn new(iso: &Isolator) -> Result<Self> {
+        iso.validate()?;
+        let bistable = iso.is_bistable();
+        let d = if bistable && iso.has_friction() {
+            f64::NAN
+        } else {
+            slip_deflection(iso)?
+        };
+        let s_star = if bistable {
+            // (s^2 + a^2)^(3/2) = kh L0 a^2 / (kv + kh).
+            let r = (iso.kh * iso.l0 * iso.a * iso.a / (iso.kv + iso.kh)).cbrt();
+            (r * r - iso.a * iso.a).max(0.0).sqrt()
+        } else {
+            f64::NAN
+        };
+        if !(d.is_nan() || d > 0.0) {
+            return Err(QzsError::InvalidParameter {
+                name: "slip_force",
+                value: iso.slip_force,
+                allowed: "a slip force whose slip deflection g^-1(slip_force) is > 0",
+            });
+        }
+        Ok(Model {
+            iso: *iso,
+            m: iso.m,
+            inv_m: 1.0 / iso.m,
+            c: iso.c(),
+            sf: iso.slip_force,
+            k0: iso.k0(),
+            kg: iso.kg(),
+            a: iso.a,
+            a2: iso.a * iso.a,
+            d,
+            s_star,
+        })
+    }
+
+    #[inline]
+    pub fn has_friction(&self) -> bool {
+        self.sf.is_finite()
+    }
+
+    #[inline]
+    pub fn bistable(&self) -> bool {
+        self.s_star.is_finite()
+    }
+
+    /// Spring force g(s) = s (k0 + (kh L0/a) s^2 / (r (r + a))), r = sqrt(s^2 + a^2): one square
+    /// root and one division, exact in relative terms at small s even at exact QZS.
+    #[inline]
+    pub fn g(&self, s: f64) -> f64 {
+        let s2 = s * s;
+        let r = (s2 + self.a2).sqrt();
+        s * (self.k0 + self.kg * s2 / (r * (r + self.a)))
+    }
+
+    /// Stored spring energy G(s) = int_0^s g = (s^2/2) (k0 + (kh L0/a) s^2 / (r + a)^2).
+    #[inline]
+    pub fn energy(&self, s: f64) -> f64 {
+        let s2 = s * s;
+        let r = (s2 + self.a2).sqrt();
+        let rpa = r + self.a;
+        0.5 * s2 * (self.k0 + self.kg * s2 / (rpa * rpa))
+    }
+
+    /// Range (min, max) of g over [lo, hi]: end points plus the interior extrema +-s* of a
+    /// bistable spring.
+    pub fn g_range(&self, lo: f64, hi: f64) -> (f64, f64) {
+        let (ga, gb) = (self.g(lo), self.g(hi));
+        let (mut mn, mut mx) = (ga.min(gb), ga.max(gb));
+        if self.bistable() {
+            for s in [-self.s_star, self.s_star] {
+                if s > lo && s < hi {
+                    let gs = self.g(s);
+                    mn = mn.min(gs);
+                    mx = mx.max(gs);
+                }
+            }
+        }
+        (mn, mx)
+    }
+
+    /// Element force in a mode: stick g(u - w); slip +-slip_force.
+    #[inline]
+    pub fn force(&self, mode: Mode, u: f64, w: f64) -> f64 {
+        match mode {
+            Mode::Stick => self.g(u - w),
+            Mode::SlipPos => self.sf,
+            Mode::SlipNeg => -self.sf,
+        }
+    }
+
+    /// u'' for a given element force and base acceleration.
+    #[inline]
+    pub fn accel(&self, v: f64, force: f64, base_acc: f64) -> f64 {
+        -base_acc - (self.c * v + force) * self.inv_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn g_and_energy_match_the_isolator_and_a_quadrature() {
+        let iso = Isolator {
+            kv: 1.1e4,
+            ..Isolator::paper()
+        };
+        let m = Model::new(&iso).unwrap();
+        for &s in &[-0.3, -0.01, 1e-6, 0.05, 0.2] {
+            assert!((m.g(s) - iso.spring_force(s)).abs() <= 1e-14 * iso.spring_force(s).abs());
+            // Simpson with 2000 panels: error ~ (s/2000)^4 g''''/180, negligible here.
+            let n = 2000;
+            let h = s / n as f64;
+            let mut q = iso.spring_force(0.0) + iso.spring_force(s);
+            for i in 1..n {
+                q += if i % 2 == 1 { 4.0 } else { 2.0 } * iso.spring_force(i as f64 * h);
+            }
+            q *= h / 3.0;
+            assert!(
+                (m.energy(s) - q).abs() <= 1e-12 * q.abs(),
+                "s={s} {} {q}",
+                m.energy(s)
+            );
+        }
+        // Bistable: g'(+-s*) = 0.
+        let b = Model::new(&Isolator {
+            l0: 0.2,
+            slip_force: f64::INFINITY,
+            ..Isolator::paper()
+        })
+        .unwrap();
+        assert!(b.iso.stiffness(b.s_star).abs() < 1e-9 * b.iso.kv);
+        let (mn, mx) = b.g_range(-0.1, 0.1);
+        assert!(mx >= b.g(-b.s_star) && mn <= b.g(b.s_star));
+    }
+}

@@ -1,0 +1,291 @@
+//! Observers: a recorder of samples at a requested rate from the dense output, and a
+//! summary-only observer (running statistics, first harmonic over the last cycles, energy
+//! balance) that stores no time history.
+
+use super::driver::{Observer, Segment};
+use super::excitation::Excitation;
+use super::model::Mode;
+use crate::error::Result;
+
+/// 5-point Gauss-Legendre nodes and weights on [0, 1] (exact for polynomials of degree 9:
+/// the products of two dense-output quartics are integrated exactly).
+pub const GL5_X: [f64; 5] = [
+    0.046_910_077_030_668_004,
+    0.230_765_344_947_158_45,
+    0.5,
+    0.769_234_655_052_841_6,
+    0.953_089_922_969_332,
+];
+pub const GL5_W: [f64; 5] = [
+    0.118_463_442_528_094_54,
+    0.239_314_335_249_683_23,
+    0.284_444_444_444_444_45,
+    0.239_314_335_249_683_23,
+    0.118_463_442_528_094_54,
+];
+
+/// Sample times j / fs, j = 0, 1, ... while j / fs <= t_end (plus 1e-9 / fs of rounding slack).
+pub fn sample_count(fs: f64, t_end: f64) -> u64 {
+    (t_end * fs * (1.0 + 1e-12) + 1e-9).floor() as u64 + 1
+}
+
+/// Recorded time history.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    pub t: Vec<f64>,
+    /// Absolute displacement x = u + z [m].
+    pub x: Vec<f64>,
+    pub u: Vec<f64>,
+    pub v: Vec<f64>,
+    pub w: Vec<f64>,
+    pub force: Vec<f64>,
+    /// Absolute acceleration of the mass [m/s^2].
+    pub acc: Vec<f64>,
+    pub slipping: Vec<bool>,
+}
+
+/// Records samples at t = j / fs.
+pub struct Recorder {
+    fs: f64,
+    next: u64,
+    n: u64,
+    pub traj: Trajectory,
+}
+
+impl Recorder {
+    pub fn new(fs: f64, t_end: f64) -> Self {
+        let n = sample_count(fs, t_end);
+        let cap = n.min(1 << 28) as usize;
+        let v = || Vec::with_capacity(cap);
+        Recorder {
+            fs,
+            next: 0,
+            n,
+            traj: Trajectory {
+                t: v(),
+                x: v(),
+                u: v(),
+                v: v(),
+                w: v(),
+                force: v(),
+                acc: v(),
+                slipping: Vec::with_capacity(cap),
+            },
+        }
+    }
+}
+
+impl Observer for Recorder {
+    fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
+        while self.next < self.n {
+            let t = self.next as f64 / self.fs;
+            if t > seg.t1 {
+                break;
+            }
+            let s = seg.sample(t);
+            let (_, z) = seg.exc.vel_disp(t);
+            let tr = &mut self.traj;
+            tr.t.push(t);
+            tr.x.push(s.u + z);
+            tr.u.push(s.u);
+            tr.v.push(s.v);
+            tr.w.push(s.w);
+            tr.force.push(s.force);
+            tr.acc.push(s.acc);
+            tr.slipping.push(s.slipping);
+            self.next += 1;
+        }
+        Ok(())
+    }
+}
+
+/// Running statistics of one run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Summary {
+    /// Number of samples in the statistics window.
+    pub n: u64,
+    pub mean_acc: f64,
+    pub rms_acc: f64,
+    pub mean_u: f64,
+    pub rms_u: f64,
+    pub max_abs_x: f64,
+    pub max_abs_u: f64,
+    pub max_abs_force: f64,
+    /// First-harmonic amplitudes |X1|, |U1| over the last `harmonic_cycles` periods (harmonic
+    /// excitation only; NaN otherwise) [m].
+    pub x1: f64,
+    pub u1: f64,
+    /// Slip time over the whole run / run time.
+    pub slip_fraction: f64,
+    /// Energy balance over the whole run [J]: work of the inertial base forcing
+    /// int -m z'' u' dt, viscous dissipation int c u'^2 dt, friction dissipation int F w' dt,
+    /// stored energy m u'^2/2 + G(u - w) at the start and at the end.
+    pub work_in: f64,
+    pub dissipated_viscous: f64,
+    pub dissipated_friction: f64,
+    pub energy_start: f64,
+    pub energy_end: f64,
+}
+
+/// Accumulates a [`Summary`] from samples at rate fs in [t_stat, t_end] and exact (Gauss)
+/// integrals over segments.
+pub struct SummaryObserver {
+    fs: f64,
+    next: u64,
+    n: u64,
+    t_stat: f64,
+    /// (omega, t_ref, phase, window start) for the first harmonic.
+    harm: Option<(f64, f64, f64, f64)>,
+    s: Summary,
+    sum_acc: f64,
+    sum_acc2: f64,
+    sum_u: f64,
+    sum_u2: f64,
+    x1c: f64,
+    x1s: f64,
+    u1c: f64,
+    u1s: f64,
+    first: bool,
+    t_end: f64,
+}
+
+impl SummaryObserver {
+    /// `harmonic_cycles`: number of final periods for the first harmonic (harmonic input).
+    pub fn new(exc: &Excitation, fs: f64, t_stat: f64, t_end: f64, harmonic_cycles: f64) -> Self {
+        let harm = match exc {
+            Excitation::Harmonic {
+                omega,
+                t_ref,
+                phase,
+                ..
+            } => {
+                let per = 2.0 * std::f64::consts::PI / omega;
+                let start = (t_end - harmonic_cycles * per).max(0.0);
+                Some((*omega, *t_ref, *phase, start))
+            }
+            Excitation::Sampled(_) => None,
+        };
+        SummaryObserver {
+            fs,
+            next: (t_stat * fs).ceil().max(0.0) as u64,
+            n: sample_count(fs, t_end),
+            t_stat,
+            harm,
+            s: Summary {
+                x1: f64::NAN,
+                u1: f64::NAN,
+                ..Summary::default()
+            },
+            sum_acc: 0.0,
+            sum_acc2: 0.0,
+            sum_u: 0.0,
+            sum_u2: 0.0,
+            x1c: 0.0,
+            x1s: 0.0,
+            u1c: 0.0,
+            u1s: 0.0,
+            first: true,
+            t_end,
+        }
+    }
+
+    /// Final statistics; `slip_time` from the integrator's [`super::driver::Stats`].
+    pub fn finish(&self, slip_time: f64) -> Summary {
+        let mut s = self.s;
+        let n = s.n.max(1) as f64;
+        s.mean_acc = self.sum_acc / n;
+        s.rms_acc = (self.sum_acc2 / n).sqrt();
+        s.mean_u = self.sum_u / n;
+        s.rms_u = (self.sum_u2 / n).sqrt();
+        if let Some((omega, _, _, start)) = self.harm {
+            let len = self.t_end - start;
+            if len > 0.0 {
+                // Exactly an integer number of periods when t_end - start = K 2 pi / omega.
+                let _ = omega;
+                let k = 2.0 / len;
+                s.x1 = k * self.x1c.hypot(self.x1s);
+                s.u1 = k * self.u1c.hypot(self.u1s);
+            }
+        }
+        s.slip_fraction = if self.t_end > 0.0 {
+            slip_time / self.t_end
+        } else {
+            0.0
+        };
+        s
+    }
+}
+
+/// Stored energy at the start of a segment.
+fn stored(seg: &Segment<'_>, t: f64) -> f64 {
+    let smp = seg.sample(t);
+    0.5 * seg.model.m * smp.v * smp.v + seg.model.energy(smp.u - smp.w)
+}
+
+impl Observer for SummaryObserver {
+    fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
+        if self.first {
+            self.s.energy_start = stored(seg, seg.t0);
+            self.first = false;
+        }
+        // Exact integrals over the segment (Gauss-Legendre 5 on the dense output).
+        let (t0, t1) = (seg.t0, seg.t1);
+        let len = t1 - t0;
+        let m = seg.model;
+        let (mut wi, mut vi) = (0.0, 0.0);
+        for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
+            let t = t0 + x * len;
+            let [_, v] = seg.dense.eval(seg.dense.theta(t));
+            wi += wgt * (-m.m * seg.exc.acc(t) * v);
+            vi += wgt * m.c * v * v;
+        }
+        self.s.energy_end = stored(seg, t1);
+        self.s.work_in += wi * len;
+        self.s.dissipated_viscous += vi * len;
+        if seg.mode != Mode::Stick {
+            // F w' = sigma sf u' in slip: integral sigma sf (u(t1) - u(t0)) >= 0.
+            let u0 = seg.dense.comp(0, seg.dense.theta(t0));
+            let u1 = seg.dense.comp(0, seg.dense.theta(t1));
+            self.s.dissipated_friction += seg.mode.sign() * m.sf * (u1 - u0);
+        }
+        if let Some((omega, t_ref, phase, start)) = self.harm {
+            if t1 > start {
+                let a = t0.max(start);
+                let l = t1 - a;
+                for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
+                    let t = a + x * l;
+                    let u = seg.dense.comp(0, seg.dense.theta(t));
+                    let (_, z) = seg.exc.vel_disp(t);
+                    let (sn, cs) = (omega * (t - t_ref) + phase).sin_cos();
+                    let k = wgt * l;
+                    self.x1s += k * (u + z) * sn;
+                    self.x1c += k * (u + z) * cs;
+                    self.u1s += k * u * sn;
+                    self.u1c += k * u * cs;
+                }
+            }
+        }
+        while self.next < self.n {
+            let t = self.next as f64 / self.fs;
+            if t > t1 {
+                break;
+            }
+            self.next += 1;
+            if t < self.t_stat {
+                continue;
+            }
+            let smp = seg.sample(t);
+            let (_, z) = seg.exc.vel_disp(t);
+            let s = &mut self.s;
+            s.n += 1;
+            self.sum_acc += smp.acc;
+            self.sum_acc2 += smp.acc * smp.acc;
+            self.sum_u += smp.u;
+            self.sum_u2 += smp.u * smp.u;
+            s.max_abs_x = s.max_abs_x.max((smp.u + z).abs());
+            s.max_abs_u = s.max_abs_u.max(smp.u.abs());
+            s.max_abs_force = s.max_abs_force.max(smp.force.abs());
+        }
+        Ok(())
+    }
+}

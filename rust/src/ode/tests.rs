@@ -1,0 +1,413 @@
+//! Integration tests of the stick-slip driver against closed-form solutions.
+
+use super::*;
+use crate::model::params::Isolator;
+
+/// Linear spring k, no damping, slip force sf: every phase has a closed form.
+fn linear_friction(sf: f64) -> Isolator {
+    Isolator {
+        m: 2.0,
+        kv: 8e3,
+        kh: 0.0,
+        a: 0.08,
+        l0: 0.16,
+        slip_force: sf,
+        zeta: 0.0,
+    }
+}
+
+fn tight() -> Options {
+    Options {
+        rtol: 1e-12,
+        atol: 1e-16,
+        log_events: true,
+        ..Options::default()
+    }
+}
+
+fn run(
+    iso: &Isolator,
+    exc: Excitation,
+    t_end: f64,
+    opts: Options,
+    init: InitialState,
+) -> Integrator {
+    let mut it = Integrator::new(iso, exc, opts, init).unwrap();
+    it.advance(t_end, &mut driver::NoObserver).unwrap();
+    it
+}
+
+#[test]
+fn free_stick_slip_stick_matches_closed_form() {
+    // Stick: u = A sin(wn t), A = v0/wn > d = sf/k. Slip+ when u = d at t1 = asin(d/A)/wn with
+    // v1 = wn sqrt(A^2 - d^2); then u'' = -sf/m until v = 0 at t2 = t1 + m v1/sf, where
+    // u2 = d + m v1^2/(2 sf). Then stuck for ever with s = d cos(wn (t - t2)), which only
+    // touches -d (grazing: must not slip).
+    let iso = linear_friction(10.0);
+    let (m, k, sf) = (iso.m, iso.kv, iso.slip_force);
+    let wn = (k / m).sqrt();
+    let d = sf / k;
+    let a_amp = 3.0 * d;
+    let v0 = a_amp * wn;
+    let t1 = (d / a_amp).asin() / wn;
+    let v1 = wn * (a_amp * a_amp - d * d).sqrt();
+    let t2 = t1 + m * v1 / sf;
+    let u2 = d + m * v1 * v1 / (2.0 * sf);
+    let exc = Excitation::harmonic(0.0, 1.0).unwrap();
+    let t_end = t2 + 50.0 * 2.0 * std::f64::consts::PI / wn;
+    let init = InitialState {
+        u: 0.0,
+        v: v0,
+        w: 0.0,
+    };
+    for rtol in [1e-12, 1e-6, 1e-3] {
+        let opts = Options {
+            rtol,
+            atol: rtol * 1e-4,
+            ..tight()
+        };
+        let it = run(&iso, exc.clone(), t_end, opts, init);
+        let st = it.stats();
+        if rtol <= 1e-6 {
+            assert_eq!(st.stick_to_slip, 1, "rtol {rtol}: {st:?}");
+            assert_eq!(st.slip_to_stick, 1, "rtol {rtol}: {st:?}");
+        }
+        // At rtol 1e-3 the final stuck oscillation (amplitude exactly d: it grazes +-d) may
+        // slip by the integration error at each graze; the slip stays at that level.
+        let ev = it.events();
+        let switches: Vec<_> = ev.iter().filter(|e| e.from != e.to).collect();
+        // Event times: the root is located on the dense output to ~ulps; what remains is the
+        // integration error, ~rtol relative (global error grows slowly over 1.5 cycles).
+        let tol = 50.0 * rtol.max(1e-14);
+        assert!(
+            (switches[0].t - t1).abs() <= tol * t1,
+            "rtol {rtol}: t1 {} vs {t1}",
+            switches[0].t
+        );
+        assert!(
+            (switches[1].t - t2).abs() <= tol * t2,
+            "rtol {rtol}: t2 {} vs {t2}",
+            switches[1].t
+        );
+        assert!((switches[1].u - u2).abs() <= tol * u2);
+        assert_eq!(switches[1].v, 0.0);
+        // Final state: stuck oscillation about w = u2 - d with amplitude d.
+        let t = it.t();
+        let u_ex = (u2 - d) + d * (wn * (t - t2)).cos();
+        // 50 undamped cycles: phase error accumulates ~ rtol * (cycles) at most.
+        assert!(
+            (it.state()[0] - u_ex).abs() <= 1e3 * rtol.max(1e-13) * d,
+            "rtol {rtol}"
+        );
+        assert!(
+            (it.w() - (u2 - d)).abs() <= 1e3 * rtol.max(1e-13) * u2,
+            "rtol {rtol}"
+        );
+    }
+}
+
+/// Collects the segment boundaries.
+struct Steps(Vec<(f64, f64)>);
+impl driver::Observer for Steps {
+    fn segment(&mut self, seg: &Segment<'_>) -> crate::Result<()> {
+        self.0.push((seg.t0, seg.t1));
+        Ok(())
+    }
+}
+
+#[test]
+fn double_crossing_inside_one_step_is_found_and_grazing_below_is_not() {
+    // u = A sin(wn t) with A = d (1 + eps): u exceeds d only on (t_in, t_out),
+    // t_in = asin(1/(1+eps))/wn, t_out = pi/wn - t_in. We check on the frictionless run (same
+    // steps up to the first event) that one step contains the whole excursion, so end-point
+    // sign checks would miss it, then that the friction run finds t_in. Just below d nothing
+    // may happen even though the dense output is probed only at monotone-piece ends.
+    let iso = linear_friction(10.0);
+    let wn = (iso.kv / iso.m).sqrt();
+    let d = iso.slip_force / iso.kv;
+    let exc = Excitation::harmonic(0.0, 1.0).unwrap();
+    let per = 2.0 * std::f64::consts::PI / wn;
+    for (eps, rtol, slips) in [
+        (1e-3, 1e-6, true),
+        (1e-7, 1e-10, true),
+        (1e-9, 1e-12, true),
+        (-1e-9, 1e-12, false),
+        (-1e-4, 1e-7, false),
+    ] {
+        let a_amp = d * (1.0 + eps);
+        let opts = Options {
+            rtol,
+            atol: rtol * 1e-6,
+            ..tight()
+        };
+        // Start at phase 0.3 so that the excursion does not sit on a step boundary.
+        let ph: f64 = 0.3;
+        let init = InitialState {
+            u: a_amp * ph.sin(),
+            v: a_amp * wn * ph.cos(),
+            w: 0.0,
+        };
+        let t_in = ((1.0 / (1.0 + eps)).asin() - ph) / wn;
+        let t_out = (std::f64::consts::PI - (1.0 / (1.0 + eps)).asin() - ph) / wn;
+        if slips && eps <= 1e-7 {
+            let mut steps = Steps(Vec::new());
+            let free = Isolator {
+                slip_force: f64::INFINITY,
+                ..iso
+            };
+            let mut it = Integrator::new(&free, exc.clone(), opts, init).unwrap();
+            it.advance(per, &mut steps).unwrap();
+            assert!(
+                steps.0.iter().any(|&(a, b)| a < t_in && b > t_out),
+                "eps {eps}: no single step spans the excursion ({t_in}, {t_out}): {:?}",
+                steps
+                    .0
+                    .iter()
+                    .filter(|s| s.1 > t_in - 0.003 && s.0 < t_out + 0.003)
+                    .collect::<Vec<_>>()
+            );
+        }
+        let it = run(&iso, exc.clone(), 3.0 * per, opts, init);
+        let st = it.stats();
+        assert_eq!(st.stick_to_slip > 0, slips, "eps {eps}: {st:?}");
+        if slips {
+            let e = it.events().iter().find(|e| e.from == Mode::Stick).unwrap();
+            // The crossing time near the maximum is ill-conditioned: dt ~ du / u' with
+            // u' = wn d sqrt(2 eps) and du ~ 10 rtol d (dense-output error).
+            let dt_tol = 10.0 * rtol / (wn * (2.0 * eps).sqrt());
+            assert!((e.t - t_in).abs() < dt_tol, "eps {eps}: {} vs {t_in}", e.t);
+        }
+    }
+}
+
+#[test]
+fn restart_exactly_on_the_threshold_neither_chatters_nor_stalls() {
+    let iso = linear_friction(10.0);
+    let (m, sf) = (iso.m, iso.slip_force);
+    let d = sf / iso.kv;
+    let wn = (iso.kv / iso.m).sqrt();
+    let per = 2.0 * std::f64::consts::PI / wn;
+    let at_d = InitialState {
+        u: d,
+        v: 0.0,
+        w: 0.0,
+    };
+    // (a) No forcing: the spring pulls back inside, s = d cos(wn t) grazes +-d every half
+    // period for ever; no slip, no Zeno error.
+    let it = run(
+        &iso,
+        Excitation::harmonic(0.0, 1.0).unwrap(),
+        100.0 * per,
+        tight(),
+        at_d,
+    );
+    assert_eq!(it.stats().stick_to_slip, 0, "{:?}", it.stats());
+    assert!(it.stats().kept <= 202, "{:?}", it.stats());
+    let u_ex = d * (wn * it.t()).cos();
+    assert!((it.state()[0] - u_ex).abs() < 1e-9 * d);
+    // (b) Constant base acceleration -2 sf/m pushes outward: slip+ at once with
+    // u'' = 2 sf/m - sf/m = sf/m, so u = d + (sf/m) t^2 / 2 exactly, and it never sticks.
+    let n = 1001;
+    let exc = Excitation::sampled(vec![-2.0 * sf / m; n], 1000.0).unwrap();
+    let it = run(&iso, exc, 1.0, tight(), at_d);
+    assert_eq!(it.stats().stick_to_slip, 1);
+    assert_eq!(it.stats().slip_to_stick, 0);
+    assert_eq!(it.mode(), Mode::SlipPos);
+    assert!((it.state()[0] - (d + 0.5 * sf / m)).abs() < 1e-12);
+    // (c) Base acceleration -sf/m: equilibrium exactly on the threshold (u'' = 0 in both
+    // modes). It must stay put without chattering.
+    let exc = Excitation::sampled(vec![-sf / m; n], 1000.0).unwrap();
+    let it = run(&iso, exc, 1.0, tight(), at_d);
+    assert!(it.stats().events() <= 2, "{:?}", it.stats());
+    assert!((it.state()[0] - d).abs() < 1e-15 && it.state()[1].abs() < 1e-15);
+}
+
+#[test]
+fn micro_stick_inside_one_step() {
+    // Start slipping (u = d, u' = v0 > 0) under F(t) = m Z w^2 sin(w t) with no damping:
+    // v(t) = v0 + Z w (1 - cos w t) - (sf/m) t has its minimum at w t1 = asin(sf/(m Z w^2));
+    // v0 is chosen so that v(t1) = -delta: u' touches zero and comes back within ~1e-4 s,
+    // far inside one step (~3e-3 s). The contact must stick at the first root t_a of v (exact:
+    // the slip solution is closed form until then) and slip again shortly after, at t_b.
+    let iso = linear_friction(10.0);
+    let (m, sf) = (iso.m, iso.slip_force);
+    let d = sf / iso.kv;
+    let w = 40.0;
+    let famp = 2.0 * sf / m;
+    let z = famp / (w * w);
+    let t1 = (sf / (m * famp)).asin() / w;
+    let vslip = |t: f64, v0: f64| v0 + z * w * (1.0 - (w * t).cos()) - sf / m * t;
+    let delta = 1e-6;
+    let v0 = -delta - vslip(t1, 0.0);
+    // First root of v on (0, t1) by bisection (v decreasing there).
+    let (mut lo, mut hi) = (0.0, t1);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if vslip(mid, v0) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let t_a = 0.5 * (lo + hi);
+    let init = InitialState {
+        u: d,
+        v: v0,
+        w: 0.0,
+    };
+    let exc = Excitation::harmonic(z, w).unwrap();
+    let loose = Options {
+        rtol: 1e-7,
+        atol: 1e-13,
+        ..tight()
+    };
+    let fine = Options {
+        max_step: 1e-6,
+        ..tight()
+    };
+    let a = run(&iso, exc.clone(), 0.03, loose, init);
+    let b = run(&iso, exc, 0.03, fine, init);
+    let (ea, eb) = (a.events(), b.events());
+    assert!(ea.len() >= 2 && eb.len() >= 2, "{ea:?}");
+    assert_eq!((ea[0].from, ea[0].to), (Mode::SlipPos, Mode::Stick));
+    assert_eq!((ea[1].from, ea[1].to), (Mode::Stick, Mode::SlipPos));
+    // t_a: the root is located to ulps; the remaining error is the integration error of v over
+    // 0.01 s at rtol 1e-7, divided by |v'(t_a)| ~ sqrt(2 delta j): a few 1e-9 s.
+    assert!((ea[0].t - t_a).abs() < 1e-8, "{} vs {t_a}", ea[0].t);
+    let stick = eb[1].t - eb[0].t;
+    assert!(stick > 0.0 && stick < 3e-4, "stick interval {stick}");
+    // t_b is ill-conditioned: u returns to the threshold with the small velocity v_b, so an
+    // error du ~ 10 rtol |u| of the loose run moves it by du / v_b.
+    let dt_b = 10.0 * loose.rtol * eb[1].u.abs() / eb[1].v.abs();
+    assert!(
+        (ea[1].t - eb[1].t).abs() < dt_b,
+        "{} vs {} (tol {dt_b})",
+        ea[1].t,
+        eb[1].t
+    );
+    let mean_step = 0.03 / a.stats().accepted as f64;
+    assert!(
+        stick < 0.2 * mean_step,
+        "stick {stick} vs mean step {mean_step}"
+    );
+}
+
+#[test]
+fn energy_balance_closes_and_force_stays_in_the_cone() {
+    // Input work = viscous + friction dissipation + change of stored energy, integrated on the
+    // dense output with 5-point Gauss (exact for the interpolant); the interpolant itself is
+    // accurate to ~rtol, so the balance closes to ~1e-9 relative at rtol 1e-11.
+    let iso = Isolator::paper();
+    let z = 0.055 * iso.a;
+    for omega in [22.0, 25.0, 60.0] {
+        let exc = Excitation::harmonic(z, omega).unwrap();
+        let opts = Options {
+            rtol: 1e-11,
+            atol: 1e-15,
+            ..Options::default()
+        };
+        let (s, st) = simulate_summary(
+            &iso,
+            exc,
+            20.0,
+            None,
+            0.0,
+            5.0,
+            opts,
+            InitialState::default(),
+        )
+        .unwrap();
+        let lhs = s.work_in;
+        let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
+        assert!(
+            (lhs - rhs).abs() <= 1e-6 * lhs.abs(),
+            "omega {omega}: {lhs} vs {rhs} {st:?}"
+        );
+        assert!(s.max_abs_force <= iso.slip_force * (1.0 + 1e-12));
+        assert!(s.dissipated_friction >= 0.0);
+    }
+}
+
+#[test]
+fn linear_isolator_steady_state_matches_closed_form() {
+    // m u'' + c u' + k u = m w^2 Z sin(w t): U = m w^2 Z / |k - m w^2 + i c w|. After 40 s the
+    // transient has decayed by exp(-zeta wn 40) = exp(-85).
+    let iso = Isolator {
+        kh: 0.0,
+        slip_force: f64::INFINITY,
+        ..Isolator::paper()
+    };
+    let z = 0.004;
+    for omega in [50.0, 141.0, 400.0] {
+        let exc = Excitation::harmonic(z, omega).unwrap();
+        let (s, _) = simulate_summary(
+            &iso,
+            exc,
+            40.0,
+            None,
+            0.0,
+            10.0,
+            Options {
+                rtol: 1e-10,
+                atol: 1e-14,
+                ..Options::default()
+            },
+            InitialState::default(),
+        )
+        .unwrap();
+        let (m, k, c) = (iso.m, iso.kv, iso.c());
+        let u_ex = m * omega * omega * z / ((k - m * omega * omega).hypot(c * omega));
+        assert!(
+            (s.u1 - u_ex).abs() < 1e-7 * u_ex,
+            "omega {omega}: {} vs {u_ex}",
+            s.u1
+        );
+    }
+}
+
+#[test]
+fn sampled_excitation_steps_land_on_every_sample() {
+    let iso = Isolator::paper();
+    let fs = 1000.0;
+    let acc: Vec<f64> = (0..2001)
+        .map(|k| 30.0 * ((k as f64) * 0.37).sin())
+        .collect();
+    let exc = Excitation::sampled(acc, fs).unwrap();
+    let (tr, st) = simulate(
+        &iso,
+        exc,
+        2.0,
+        None,
+        Options::default(),
+        InitialState::default(),
+    )
+    .unwrap();
+    assert_eq!(tr.t.len(), 2001);
+    // Every interior sample time ends a step (no kink inside a step).
+    assert!(st.breaks >= 1999, "{st:?}");
+    for f in &tr.force {
+        assert!(f.abs() <= iso.slip_force * (1.0 + 1e-12));
+    }
+}
+
+#[test]
+fn sweep_runs_and_reports_per_step() {
+    let iso = Isolator::paper();
+    let omegas: Vec<f64> = (0..20).map(|i| 20.0 + i as f64).collect();
+    let so = SweepOptions {
+        ode: Options {
+            rtol: 1e-8,
+            ..Options::default()
+        },
+        history_per_cycle: 16,
+        ..SweepOptions::default()
+    };
+    let r = stepped_sine(&iso, 0.055 * iso.a, &omegas, &so, || Ok(())).unwrap();
+    assert_eq!(r.steps.len(), 20);
+    for s in &r.steps {
+        assert!(s.x_max >= s.x_half_pp * (1.0 - 1e-9));
+        assert!(s.x1 > 0.0 && s.cycles == 15);
+    }
+    assert_eq!(r.history.t.len(), 20 * 15 * 16);
+    assert!(r.history.t.windows(2).all(|w| w[1] > w[0]));
+}
