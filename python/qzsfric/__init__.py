@@ -15,14 +15,38 @@ from .element import slip_deflection as slip_deflection
 from .element import slip_offset as slip_offset
 from .element import transition_angle as transition_angle
 from .isolator import Isolator as Isolator
+from .timedomain import HarmonicBase as HarmonicBase
+from .timedomain import SampledBase as SampledBase
+from .timedomain import Summary as Summary
+from .timedomain import Sweep as Sweep
+from .timedomain import Trajectory as Trajectory
+from .timedomain import friction_force_history as friction_force_history
+from .timedomain import harmonic_base as harmonic_base
+from .timedomain import paper_omegas as paper_omegas
+from .timedomain import sampled_base as sampled_base
+from .timedomain import simulate as simulate
+from .timedomain import steady_hysteresis_loop as steady_hysteresis_loop
+from .timedomain import stepped_sine as stepped_sine
 
 __all__ = [
+    "HarmonicBase",
     "Isolator",
+    "SampledBase",
     "SolverError",
+    "Summary",
+    "Sweep",
+    "Trajectory",
     "__version__",
     "fourier_coefficients",
+    "friction_force_history",
+    "harmonic_base",
     "hysteresis_loop",
+    "paper_omegas",
+    "sampled_base",
+    "simulate",
     "slip_deflection",
     "slip_offset",
+    "steady_hysteresis_loop",
+    "stepped_sine",
     "transition_angle",
 ]

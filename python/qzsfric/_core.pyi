@@ -1,4 +1,6 @@
 # Type stubs of the Rust extension module qzsfric._core (thin wrappers; see rust/src/bindings).
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -12,5 +14,62 @@ class SolverError(RuntimeError): ...
 def spring_force(params: _Params, s: _Arr) -> _Arr: ...
 def stiffness(params: _Params, s: _Arr) -> _Arr: ...
 def slip_deflection(params: _Params) -> float: ...
-def fourier_coefficients(params: _Params, u: _Arr, method_name: str) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
+def fourier_coefficients(
+    params: _Params, u: _Arr, method_name: str
+) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
 def loop_force(params: _Params, u: float, psi: _Arr) -> _Arr: ...
+
+# time integration (rust/src/bindings/ode.rs); kind is "harmonic" or "sampled"
+def simulate(
+    params: _Params,
+    kind: str,
+    z: float,
+    omega: float,
+    acc: _Arr | None,
+    fs: float,
+    t_end: float,
+    fs_out: float | None,
+    rtol: float,
+    atol: float,
+    max_step: float,
+    max_steps: int,
+    u0: float,
+    v0: float,
+    w0: float,
+    log_events: bool,
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
+def simulate_summary(
+    params: _Params,
+    kind: str,
+    z: float,
+    omega: float,
+    acc: _Arr | None,
+    fs: float,
+    t_end: float,
+    fs_out: float | None,
+    t_stat: float,
+    harmonic_cycles: float,
+    rtol: float,
+    atol: float,
+    max_step: float,
+    max_steps: int,
+    u0: float,
+    v0: float,
+    w0: float,
+) -> tuple[dict[str, Any], dict[str, Any]]: ...
+def stepped_sine(
+    params: _Params,
+    z: float,
+    omegas: _Arr,
+    settle_cycles: int,
+    record_cycles: int,
+    samples_per_cycle: int,
+    until_converged: bool,
+    conv_tol: float,
+    max_cycles: int,
+    history_per_cycle: int,
+    rtol: float,
+    atol: float,
+    max_step: float,
+    max_steps: int,
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...

@@ -36,7 +36,8 @@ pub fn default_fs_out(exc: &Excitation) -> f64 {
     }
 }
 
-fn check_run(exc: &Excitation, t_end: f64, fs_out: f64) -> Result<()> {
+/// Validates t_end against the excitation and the output rate.
+pub fn check_run(exc: &Excitation, t_end: f64, fs_out: f64) -> Result<()> {
     if !(t_end.is_finite() && t_end > 0.0 && t_end <= exc.t_max() * (1.0 + 1e-12)) {
         return Err(QzsError::InvalidParameter {
             name: "t_end",

@@ -1,0 +1,584 @@
+"""Event-located time integration of the QZS dry-friction isolator (paper sections 3 and 5).
+
+The Rust core integrates the relative motion u = x - z,
+
+    m u'' + c u' + F = -m z'',
+
+with an event-located Dormand-Prince 5(4) method: the contact sticks (slip w constant,
+F = g(u - w)) or slips (|F| = slip_force, spring deflection frozen, w' = u'); stick -> slip when
+|g(u - w)| reaches the slip force, slip -> stick when u' changes sign (ERRATA item 13). Every
+switch is located on the dense output to near machine precision, including two crossings inside
+one step, grazing the threshold and short stick intervals. All quantities are SI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _core
+from .isolator import Isolator
+
+__all__ = [
+    "HarmonicBase",
+    "SampledBase",
+    "Summary",
+    "Sweep",
+    "Trajectory",
+    "friction_force_history",
+    "harmonic_base",
+    "paper_omegas",
+    "sampled_base",
+    "simulate",
+    "steady_hysteresis_loop",
+    "stepped_sine",
+]
+
+_F = NDArray[np.float64]
+
+
+# -- validation helpers ---------------------------------------------------------------------
+def _real(name: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {type(v).__name__} {v!r}")
+    return float(v)
+
+
+def _positive(name: str, v: Any, unit: str, allow_inf: bool = False) -> float:
+    x = _real(name, v)
+    ok = x > 0 and (math.isfinite(x) or (allow_inf and x == math.inf))
+    if not ok:
+        hi = "inf" if allow_inf else "inf (finite)"
+        raise ValueError(f"{name} = {x!r} is invalid: allowed range is 0 < {name} < {hi} [{unit}]")
+    return x
+
+
+def _int(name: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer, got {type(v).__name__} {v!r}")
+    if not lo <= int(v) <= hi:
+        raise ValueError(
+            f"{name} = {v!r} is invalid: allowed range is integers {lo} <= {name} <= {hi}"
+        )
+    return int(v)
+
+
+def _check_iso(iso: object) -> Isolator:
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    return iso
+
+
+def _tolerances(rtol: Any, atol: Any, max_step: Any) -> tuple[float, float, float]:
+    r = _real("rtol", rtol)
+    if not (1e-14 <= r < 1.0):
+        raise ValueError(f"rtol = {r!r} is invalid: allowed range is 1e-14 <= rtol < 1")
+    a = _positive("atol", atol, "m, m/s")
+    h = _positive("max_step", max_step, "s", allow_inf=True)
+    return r, a, h
+
+
+# -- excitations ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class HarmonicBase:
+    """Harmonic base displacement z = Z sin(omega t).
+
+    Attributes
+    ----------
+    Z : float
+        Amplitude [m].
+    omega : float
+        Circular frequency [rad/s].
+    """
+
+    Z: float
+    omega: float
+
+    @property
+    def period(self) -> float:
+        """2 pi / omega [s]."""
+        return 2.0 * math.pi / self.omega
+
+    def acc_at(self, t: ArrayLike) -> _F:
+        """Base acceleration z''(t) = -Z omega^2 sin(omega t) [m/s^2]."""
+        return -self.Z * self.omega**2 * np.sin(self.omega * np.asarray(t, dtype=float))
+
+
+@dataclass(frozen=True, eq=False)
+class SampledBase:
+    """Sampled base ACCELERATION at rate fs from t = 0, linear in between (first-order hold).
+
+    The integrator ends a step at every sample time, so the kinks of the interpolant never fall
+    inside a step. The base displacement reported in ``x = u + z`` is the exact double integral
+    of the interpolated acceleration with z(0) = z'(0) = 0 (it drifts with any mean in ``acc``;
+    the absolute acceleration ``acc`` of the mass does not depend on it).
+
+    Attributes
+    ----------
+    acc : ndarray
+        Samples [m/s^2], at least two.
+    fs : float
+        Sample rate [Hz].
+    """
+
+    acc: _F
+    fs: float
+
+    @property
+    def duration(self) -> float:
+        """Time of the last sample [s]."""
+        return (self.acc.size - 1) / self.fs
+
+    @property
+    def t(self) -> _F:
+        """Sample times [s]."""
+        return np.arange(self.acc.size) / self.fs
+
+
+def harmonic_base(Z: float, omega: float) -> HarmonicBase:
+    """Harmonic base motion z = Z sin(omega t).
+
+    Parameters
+    ----------
+    Z : float
+        Base displacement amplitude [m], 0 <= Z < inf.
+    omega : float
+        Circular frequency [rad/s], 0 < omega < inf.
+    """
+    z = _real("Z", Z)
+    if not (math.isfinite(z) and z >= 0):
+        raise ValueError(f"Z = {z!r} is invalid: allowed range is 0 <= Z < inf [m]")
+    return HarmonicBase(z, _positive("omega", omega, "rad/s"))
+
+
+def sampled_base(acc: ArrayLike, fs: float) -> SampledBase:
+    """Base acceleration samples ``acc`` [m/s^2] at rate ``fs`` [Hz], linear in between.
+
+    Raises ValueError for fewer than two samples, non-finite samples, or fs outside (0, inf).
+    """
+    f = _positive("fs", fs, "Hz")
+    try:
+        a = np.array(acc, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"acc must be an array of floats, got {type(acc).__name__}") from exc
+    if a.ndim != 1:
+        raise ValueError(f"acc must be one-dimensional, got shape {a.shape}")
+    if a.size < 2:
+        raise ValueError(f"len(acc) = {a.size} is invalid: allowed range is at least 2 samples")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"acc[{i}] = {a[i]!r} is invalid: allowed range is finite values [m/s^2]")
+    a.setflags(write=False)
+    return SampledBase(a, f)
+
+
+def _exc_args(exc: object) -> tuple[str, float, float, _F | None, float]:
+    if isinstance(exc, HarmonicBase):
+        return "harmonic", exc.Z, exc.omega, None, 1.0
+    if isinstance(exc, SampledBase):
+        return "sampled", 0.0, 1.0, np.ascontiguousarray(exc.acc), exc.fs
+    raise TypeError(
+        "exc must come from qzsfric.harmonic_base or qzsfric.sampled_base, "
+        f"got {type(exc).__name__}"
+    )
+
+
+# -- results --------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Time history sampled from the dense output.
+
+    Attributes
+    ----------
+    t : ndarray
+        Times [s].
+    x : ndarray
+        Absolute displacement of the mass x = u + z [m].
+    u : ndarray
+        Relative displacement u = x - z [m].
+    v : ndarray
+        Relative velocity u' [m/s].
+    w : ndarray
+        Slip of the friction contact [m].
+    force : ndarray
+        Element force F [N] (|F| <= slip_force).
+    acc : ndarray
+        Absolute acceleration of the mass -(c u' + F)/m [m/s^2].
+    slipping : ndarray of bool
+        Contact slipping at the sample.
+    stats : dict
+        accepted, rejected, rhs_evals, stick_to_slip, slip_to_stick, kept (located events after
+        which the mode was kept: grazing), events, breaks (steps ended on excitation samples),
+        slip_time [s].
+    events : dict
+        With ``log_events=True``: arrays t, u, v, from_mode, to_mode (0 stick, +1/-1 slip) of
+        every located event; empty arrays otherwise.
+    """
+
+    t: _F
+    x: _F
+    u: _F
+    v: _F
+    w: _F
+    force: _F
+    acc: _F
+    slipping: NDArray[np.bool_]
+    stats: dict[str, Any] = field(default_factory=dict)
+    events: dict[str, Any] = field(default_factory=dict)
+
+    def friction_force(self) -> tuple[_F, _F]:
+        """(t [s], F [N]): the friction-force history (paper Fig 6)."""
+        return self.t, self.force
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Running statistics of a run without stored history (``simulate(..., summary=True)``).
+
+    Means and RMS over the samples at ``fs_out`` in [t_stat, t_end]; ``x1``/``u1`` first-harmonic
+    amplitudes [m] over the last ``harmonic_cycles`` periods (harmonic input; NaN otherwise), by
+    Gauss quadrature on the dense output; energies [J] over the whole run: ``work_in`` =
+    int -m z'' u' dt, ``dissipated_viscous`` = int c u'^2 dt, ``dissipated_friction`` =
+    int F w' dt, ``energy_start``/``energy_end`` = m u'^2/2 + G(u - w), G the spring energy.
+    """
+
+    n: int
+    mean_acc: float
+    rms_acc: float
+    mean_u: float
+    rms_u: float
+    max_abs_x: float
+    max_abs_u: float
+    max_abs_force: float
+    x1: float
+    u1: float
+    slip_fraction: float
+    work_in: float
+    dissipated_viscous: float
+    dissipated_friction: float
+    energy_start: float
+    energy_end: float
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def energy_residual(self) -> float:
+        """work_in - (dissipation + change of stored energy) [J]; ~0 up to the tolerance."""
+        return self.work_in - (
+            self.dissipated_viscous + self.dissipated_friction + self.energy_end - self.energy_start
+        )
+
+
+def simulate(
+    iso: Isolator,
+    exc: HarmonicBase | SampledBase,
+    t_end: float,
+    fs_out: float | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+    *,
+    max_step: float = math.inf,
+    max_steps: int = 2_000_000_000,
+    initial: tuple[float, float, float] | None = None,
+    summary: bool = False,
+    t_stat: float = 0.0,
+    harmonic_cycles: float = 10.0,
+    log_events: bool = False,
+) -> Trajectory | Summary:
+    """Integrates the isolator from rest (stuck, no slip offset) to ``t_end``.
+
+    Parameters
+    ----------
+    iso : Isolator
+    exc : HarmonicBase or SampledBase
+        From :func:`harmonic_base` or :func:`sampled_base`.
+    t_end : float
+        End time [s], 0 < t_end (<= the last sample time of a sampled base).
+    fs_out : float, optional
+        Output sample rate [Hz]. None: the excitation's sample rate (sampled base) or 64 points
+        per period (harmonic base).
+    rtol, atol : float
+        Local error tolerances of the Dormand-Prince 5(4) step (atol in m and m/s).
+    max_step : float
+        Largest step [s].
+    max_steps : int
+        Bound on the number of attempted steps (SolverError beyond).
+    initial : (u0 [m], v0 [m/s], w0 [m]), optional
+        Initial relative displacement, velocity and slip (default at rest, zero); the spring
+        deflection u0 - w0 must satisfy |g(u0 - w0)| <= slip_force.
+    summary : bool
+        Return a :class:`Summary` of running statistics instead of a :class:`Trajectory`
+        (no history stored: use for long runs).
+    t_stat : float
+        Summary only: start of the statistics window [s].
+    harmonic_cycles : float
+        Summary only: number of final periods for the first harmonic.
+    log_events : bool
+        Keep every located event in ``Trajectory.events``.
+
+    Returns
+    -------
+    Trajectory or Summary
+
+    Raises
+    ------
+    ValueError
+        An argument out of range (the message names it and the allowed range).
+    qzsfric.SolverError
+        Step-size underflow, max_steps reached, or a Zeno-like cascade of events.
+    """
+    iso = _check_iso(iso)
+    kind, z, omega, acc, fs = _exc_args(exc)
+    te = _positive("t_end", t_end, "s")
+    if isinstance(exc, SampledBase) and te > exc.duration * (1 + 1e-12):
+        raise ValueError(
+            f"t_end = {te!r} is invalid: allowed range is 0 < t_end <= {exc.duration!r} "
+            "(the last sample of the excitation) [s]"
+        )
+    fo = None if fs_out is None else _positive("fs_out", fs_out, "Hz")
+    r, a, h = _tolerances(rtol, atol, max_step)
+    ms = _int("max_steps", max_steps, 1, 2**62)
+    if initial is None:
+        u0 = v0 = w0 = 0.0
+    else:
+        if len(initial) != 3:
+            raise ValueError(f"initial = {initial!r} is invalid: allowed is a tuple (u0, v0, w0)")
+        u0, v0, w0 = (_real(n, x) for n, x in zip(("u0", "v0", "w0"), initial, strict=True))
+        for n, x in zip(("u0", "v0", "w0"), (u0, v0, w0), strict=True):
+            if not math.isfinite(x):
+                raise ValueError(f"{n} = {x!r} is invalid: allowed range is finite values")
+    p = iso._params
+    if summary:
+        ts = _real("t_stat", t_stat)
+        if not (0.0 <= ts <= te):
+            raise ValueError(f"t_stat = {ts!r} is invalid: allowed range is 0 <= t_stat <= t_end")
+        hc = _positive("harmonic_cycles", harmonic_cycles, "-")
+        d, st = _core.simulate_summary(
+            p, kind, z, omega, acc, fs, te, fo, ts, hc, r, a, h, ms, u0, v0, w0
+        )
+        return Summary(**d, stats=st)
+    d, st, ev = _core.simulate(
+        p, kind, z, omega, acc, fs, te, fo, r, a, h, ms, u0, v0, w0, bool(log_events)
+    )
+    return Trajectory(**d, stats=st, events=ev)
+
+
+# -- stepped sine ---------------------------------------------------------------------------
+def paper_omegas(w_min: float = 3.0, w_max: float = 50.0, step: float = 0.1) -> _F:
+    """The paper's protocol (section 3): omega from w_min up to w_max and back down in steps of
+    ``step`` [rad/s] (w_max once). Default 3 -> 50 -> 3 rad/s in 0.1 rad/s: 941 steps."""
+    lo = _positive("w_min", w_min, "rad/s")
+    hi = _positive("w_max", w_max, "rad/s")
+    st = _positive("step", step, "rad/s")
+    if hi <= lo:
+        raise ValueError(f"w_max = {hi!r} is invalid: allowed range is w_max > w_min = {lo!r}")
+    n = int(round((hi - lo) / st))
+    up = lo + st * np.arange(n + 1)
+    return np.concatenate([up, up[-2::-1]])
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """Stepped-sine results, one entry per frequency step (in sweep order).
+
+    Attributes
+    ----------
+    omega : ndarray
+        Excitation frequency [rad/s].
+    X_max : ndarray
+        max |x| over the recorded cycles [m] (the paper's measure; includes the slider's
+        permanent offset after a jump, ERRATA item 14).
+    T_abs, T_rel : ndarray
+        First-harmonic amplitudes |X1|/Z and |U1|/Z [-] (free of the offset).
+    T_abs_pp : ndarray
+        Half peak-to-peak of x over Z [-].
+    X1, U1, X_half_pp, x_mean : ndarray
+        The same in metres, and the mean of x (the offset) [m].
+    slipped : ndarray of bool
+        The contact slipped during the recorded cycles.
+    cycles, events : ndarray
+        Cycles integrated and stick/slip events per step.
+    Z : float
+        Base amplitude [m].
+    stats : dict
+        Integrator counts over the whole sweep.
+    history : dict or None
+        With ``history_per_cycle > 0``: arrays t, omega, u, x, w, force over the whole sweep.
+    """
+
+    omega: _F
+    X_max: _F
+    T_abs: _F
+    T_rel: _F
+    T_abs_pp: _F
+    X1: _F
+    U1: _F
+    X_half_pp: _F
+    x_mean: _F
+    slipped: NDArray[np.bool_]
+    cycles: _F
+    events: _F
+    Z: float
+    stats: dict[str, Any] = field(default_factory=dict)
+    history: dict[str, _F] | None = None
+
+    def to_dataframe(self) -> Any:
+        """pandas DataFrame of the per-step fields."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {
+                k: getattr(self, k)
+                for k in (
+                    "omega",
+                    "X_max",
+                    "T_abs",
+                    "T_rel",
+                    "T_abs_pp",
+                    "x_mean",
+                    "slipped",
+                    "cycles",
+                    "events",
+                )
+            }
+        )
+
+
+def stepped_sine(
+    iso: Isolator,
+    Z: float,
+    omegas: ArrayLike | None = None,
+    settle_cycles: int = 10,
+    record_cycles: int = 5,
+    *,
+    until_converged: bool = False,
+    conv_tol: float = 1e-4,
+    max_cycles: int = 2000,
+    samples_per_cycle: int = 64,
+    history_per_cycle: int = 0,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+    max_step: float = math.inf,
+    max_steps: int = 2_000_000_000,
+) -> Sweep:
+    """Stepped-sine sweep following the paper (section 3).
+
+    Starts at rest; each frequency step lasts whole forcing cycles and starts where the last
+    ended (state carried over). The base displacement is phase-continuous (every step starts at
+    base phase 0); the base velocity jumps by Z (omega_k - omega_{k-1}), and the mass keeps its
+    absolute velocity. Default 10 + 5 = 15 cycles per step, as the paper.
+
+    Parameters
+    ----------
+    iso : Isolator
+    Z : float
+        Base amplitude [m] (the paper uses Zhat = Z/a = 0.035 and 0.055).
+    omegas : array, optional
+        Frequencies [rad/s] in sweep order; default :func:`paper_omegas` (3 -> 50 -> 3 rad/s).
+    settle_cycles : int
+        Cycles per step before recording (>= 0).
+    record_cycles : int
+        Cycles recorded per step (>= 1): X_max, the first harmonic and the half peak-to-peak are
+        taken over these.
+    until_converged : bool
+        Repeat the recording window until the first harmonic |X1| changes by less than
+        ``conv_tol`` (relative) between windows, up to ``max_cycles`` cycles per step.
+    samples_per_cycle : int
+        Samples per cycle for X_max and the half peak-to-peak (parabolic peak refinement).
+    history_per_cycle : int
+        Keep a time history (t, omega, u, x, w, force) at this many points per cycle (0: none).
+    rtol, atol, max_step, max_steps
+        Integrator settings as in :func:`simulate`.
+
+    Returns
+    -------
+    Sweep
+    """
+    iso = _check_iso(iso)
+    z = _positive("Z", Z, "m")
+    if omegas is None:
+        om = paper_omegas()
+    else:
+        om = np.ascontiguousarray(np.atleast_1d(np.asarray(omegas, dtype=np.float64)))
+        if om.ndim != 1 or om.size == 0:
+            raise ValueError(f"omegas must be a non-empty 1-D array, got shape {om.shape}")
+        bad = ~(np.isfinite(om) & (om > 0))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(
+                f"omegas[{i}] = {om[i]!r} is invalid: allowed range is 0 < omega < inf [rad/s]"
+            )
+    sc = _int("settle_cycles", settle_cycles, 0, 10**7)
+    rc = _int("record_cycles", record_cycles, 1, 10**7)
+    mc = _int("max_cycles", max_cycles, 1, 10**9)
+    spc = _int("samples_per_cycle", samples_per_cycle, 8, 10**6)
+    hpc = _int("history_per_cycle", history_per_cycle, 0, 10**6)
+    ct = _positive("conv_tol", conv_tol, "-")
+    r, a, h = _tolerances(rtol, atol, max_step)
+    ms = _int("max_steps", max_steps, 1, 2**62)
+    d, st, hist = _core.stepped_sine(
+        iso._params, z, om, sc, rc, spc, bool(until_converged), ct, mc, hpc, r, a, h, ms
+    )
+    return Sweep(
+        omega=d["omega"],
+        X_max=d["x_max"],
+        T_abs=d["x1"] / z,
+        T_rel=d["u1"] / z,
+        T_abs_pp=d["x_half_pp"] / z,
+        X1=d["x1"],
+        U1=d["u1"],
+        X_half_pp=d["x_half_pp"],
+        x_mean=d["x_mean"],
+        slipped=d["slipped"],
+        cycles=d["cycles"],
+        events=d["events"],
+        Z=z,
+        stats=st,
+        history=hist if hpc > 0 else None,
+    )
+
+
+def friction_force_history(
+    iso: Isolator,
+    Z: float,
+    omegas: ArrayLike | None = None,
+    points_per_cycle: int = 32,
+    **kwargs: Any,
+) -> tuple[_F, _F, _F]:
+    """Friction-force history over a stepped-sine sweep (paper Fig 6: omega 3 -> 50 rad/s).
+
+    Returns (t [s], F [N], omega [rad/s]) sampled at ``points_per_cycle`` per cycle. Keyword
+    arguments go to :func:`stepped_sine`. The paper's figure uses the upward sweep only:
+    ``omegas=np.arange(30, 501) / 10``.
+    """
+    ppc = _int("points_per_cycle", points_per_cycle, 1, 10**6)
+    sw = stepped_sine(iso, Z, omegas, history_per_cycle=ppc, **kwargs)
+    assert sw.history is not None
+    return sw.history["t"], sw.history["force"], sw.history["omega"]
+
+
+def steady_hysteresis_loop(
+    iso: Isolator,
+    Z: float,
+    omega: float,
+    cycles: int = 200,
+    n: int = 256,
+    rtol: float = 1e-10,
+    atol: float = 1e-14,
+) -> tuple[_F, _F]:
+    """Steady hysteresis loop u -> F under harmonic base motion (paper Fig 7).
+
+    Integrates ``cycles`` periods from rest and returns the last period, ``n`` points:
+    (u [m], F [N]). With friction the settled loop carries the slider's offset in u.
+    """
+    exc = harmonic_base(Z, omega)
+    nc = _int("cycles", cycles, 1, 10**7)
+    npts = _int("n", n, 4, 10**6)
+    T = exc.period
+    tr = simulate(iso, exc, nc * T, fs_out=npts / T, rtol=rtol, atol=atol)
+    assert isinstance(tr, Trajectory)
+    return tr.u[-npts - 1 :], tr.force[-npts - 1 :]

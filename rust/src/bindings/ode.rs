@@ -1,0 +1,289 @@
+//! Bindings of the time integration: simulate (samples or summary) and the stepped-sine sweep.
+//! Thin wrappers: arguments in, `py.detach(|| core)`, dicts of numpy arrays out.
+
+use numpy::{IntoPyArray, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::{isolator, slice, to_pyerr, Params};
+use crate::error::QzsError;
+use crate::ode::{self, Excitation, InitialState, Integrator, Mode, Options, Stats, SweepOptions};
+
+fn excitation(
+    kind: &str,
+    z: f64,
+    omega: f64,
+    acc: Option<PyReadonlyArray1<'_, f64>>,
+    fs: f64,
+) -> PyResult<Excitation> {
+    match kind {
+        "harmonic" => Excitation::harmonic(z, omega).map_err(to_pyerr),
+        "sampled" => {
+            let acc =
+                acc.ok_or_else(|| PyValueError::new_err("acc is required for a sampled base"))?;
+            let a = slice(&acc, "acc")?.to_vec();
+            Excitation::sampled(a, fs).map_err(to_pyerr)
+        }
+        other => Err(PyValueError::new_err(format!(
+            "kind = {other:?} is invalid: allowed values are \"harmonic\", \"sampled\""
+        ))),
+    }
+}
+
+fn options(rtol: f64, atol: f64, max_step: f64, max_steps: u64, log: bool) -> PyResult<Options> {
+    let o = Options {
+        rtol,
+        atol,
+        max_step,
+        max_steps,
+        log_events: log,
+        ..Options::default()
+    };
+    o.validate().map_err(to_pyerr)?;
+    Ok(o)
+}
+
+fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("accepted", s.accepted)?;
+    d.set_item("rejected", s.rejected)?;
+    d.set_item("rhs_evals", s.rhs_evals)?;
+    d.set_item("stick_to_slip", s.stick_to_slip)?;
+    d.set_item("slip_to_stick", s.slip_to_stick)?;
+    d.set_item("kept", s.kept)?;
+    d.set_item("events", s.events())?;
+    d.set_item("breaks", s.breaks)?;
+    d.set_item("slip_time", s.slip_time)?;
+    Ok(d)
+}
+
+fn mode_code(m: Mode) -> i8 {
+    match m {
+        Mode::Stick => 0,
+        Mode::SlipPos => 1,
+        Mode::SlipNeg => -1,
+    }
+}
+
+/// Samples at fs_out from the dense output; returns (arrays, stats, events).
+#[pyfunction]
+#[pyo3(signature = (params, kind, z, omega, acc, fs, t_end, fs_out, rtol, atol, max_step, max_steps, u0, v0, w0, log_events))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    params: Params,
+    kind: &str,
+    z: f64,
+    omega: f64,
+    acc: Option<PyReadonlyArray1<'py, f64>>,
+    fs: f64,
+    t_end: f64,
+    fs_out: Option<f64>,
+    rtol: f64,
+    atol: f64,
+    max_step: f64,
+    max_steps: u64,
+    u0: f64,
+    v0: f64,
+    w0: f64,
+    log_events: bool,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+    let iso = isolator(params)?;
+    let exc = excitation(kind, z, omega, acc, fs)?;
+    let opts = options(rtol, atol, max_step, max_steps, log_events)?;
+    let init = InitialState {
+        u: u0,
+        v: v0,
+        w: w0,
+    };
+    let fs_o = fs_out.unwrap_or_else(|| ode::default_fs_out(&exc));
+    let res = py.detach(move || -> Result<_, QzsError> {
+        let mut it = Integrator::new(&iso, exc, opts, init)?;
+        ode::check_run(it.excitation(), t_end, fs_o)?;
+        let mut rec = ode::Recorder::new(fs_o, t_end);
+        it.advance(t_end, &mut rec)?;
+        Ok((rec.traj, *it.stats(), it.events().to_vec()))
+    });
+    let (tr, st, ev) = res.map_err(to_pyerr)?;
+    let d = PyDict::new(py);
+    d.set_item("t", tr.t.into_pyarray(py))?;
+    d.set_item("x", tr.x.into_pyarray(py))?;
+    d.set_item("u", tr.u.into_pyarray(py))?;
+    d.set_item("v", tr.v.into_pyarray(py))?;
+    d.set_item("w", tr.w.into_pyarray(py))?;
+    d.set_item("force", tr.force.into_pyarray(py))?;
+    d.set_item("acc", tr.acc.into_pyarray(py))?;
+    d.set_item("slipping", tr.slipping.into_pyarray(py))?;
+    let e = PyDict::new(py);
+    e.set_item(
+        "t",
+        ev.iter().map(|r| r.t).collect::<Vec<_>>().into_pyarray(py),
+    )?;
+    e.set_item(
+        "u",
+        ev.iter().map(|r| r.u).collect::<Vec<_>>().into_pyarray(py),
+    )?;
+    e.set_item(
+        "v",
+        ev.iter().map(|r| r.v).collect::<Vec<_>>().into_pyarray(py),
+    )?;
+    e.set_item(
+        "from_mode",
+        ev.iter()
+            .map(|r| mode_code(r.from))
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    e.set_item(
+        "to_mode",
+        ev.iter()
+            .map(|r| mode_code(r.to))
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    Ok((d, stats_dict(py, &st)?, e))
+}
+
+/// Running statistics only (no history).
+#[pyfunction]
+#[pyo3(signature = (params, kind, z, omega, acc, fs, t_end, fs_out, t_stat, harmonic_cycles, rtol, atol, max_step, max_steps, u0, v0, w0))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_summary<'py>(
+    py: Python<'py>,
+    params: Params,
+    kind: &str,
+    z: f64,
+    omega: f64,
+    acc: Option<PyReadonlyArray1<'py, f64>>,
+    fs: f64,
+    t_end: f64,
+    fs_out: Option<f64>,
+    t_stat: f64,
+    harmonic_cycles: f64,
+    rtol: f64,
+    atol: f64,
+    max_step: f64,
+    max_steps: u64,
+    u0: f64,
+    v0: f64,
+    w0: f64,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+    let iso = isolator(params)?;
+    let exc = excitation(kind, z, omega, acc, fs)?;
+    let opts = options(rtol, atol, max_step, max_steps, false)?;
+    let init = InitialState {
+        u: u0,
+        v: v0,
+        w: w0,
+    };
+    let (s, st) = py
+        .detach(move || {
+            ode::simulate_summary(
+                &iso,
+                exc,
+                t_end,
+                fs_out,
+                t_stat,
+                harmonic_cycles,
+                opts,
+                init,
+            )
+        })
+        .map_err(to_pyerr)?;
+    let d = PyDict::new(py);
+    d.set_item("n", s.n)?;
+    d.set_item("mean_acc", s.mean_acc)?;
+    d.set_item("rms_acc", s.rms_acc)?;
+    d.set_item("mean_u", s.mean_u)?;
+    d.set_item("rms_u", s.rms_u)?;
+    d.set_item("max_abs_x", s.max_abs_x)?;
+    d.set_item("max_abs_u", s.max_abs_u)?;
+    d.set_item("max_abs_force", s.max_abs_force)?;
+    d.set_item("x1", s.x1)?;
+    d.set_item("u1", s.u1)?;
+    d.set_item("slip_fraction", s.slip_fraction)?;
+    d.set_item("work_in", s.work_in)?;
+    d.set_item("dissipated_viscous", s.dissipated_viscous)?;
+    d.set_item("dissipated_friction", s.dissipated_friction)?;
+    d.set_item("energy_start", s.energy_start)?;
+    d.set_item("energy_end", s.energy_end)?;
+    Ok((d, stats_dict(py, &st)?))
+}
+
+/// Stepped-sine sweep; polls for Ctrl-C once per frequency step.
+#[pyfunction]
+#[pyo3(signature = (params, z, omegas, settle_cycles, record_cycles, samples_per_cycle, until_converged, conv_tol, max_cycles, history_per_cycle, rtol, atol, max_step, max_steps))]
+#[allow(clippy::too_many_arguments)]
+fn stepped_sine<'py>(
+    py: Python<'py>,
+    params: Params,
+    z: f64,
+    omegas: PyReadonlyArray1<'py, f64>,
+    settle_cycles: u32,
+    record_cycles: u32,
+    samples_per_cycle: u32,
+    until_converged: bool,
+    conv_tol: f64,
+    max_cycles: u32,
+    history_per_cycle: u32,
+    rtol: f64,
+    atol: f64,
+    max_step: f64,
+    max_steps: u64,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+    let iso = isolator(params)?;
+    let om = slice(&omegas, "omegas")?.to_vec();
+    let so = SweepOptions {
+        settle_cycles,
+        record_cycles,
+        samples_per_cycle,
+        until_converged,
+        conv_tol,
+        max_cycles,
+        history_per_cycle,
+        ode: options(rtol, atol, max_step, max_steps, false)?,
+    };
+    let r = py
+        .detach(move || {
+            ode::stepped_sine(&iso, z, &om, &so, || {
+                Python::attach(|py| py.check_signals()).map_err(|_| QzsError::Interrupted)
+            })
+        })
+        .map_err(to_pyerr)?;
+    let d = PyDict::new(py);
+    let col = |f: &dyn Fn(&ode::SweepStep) -> f64| r.steps.iter().map(f).collect::<Vec<f64>>();
+    d.set_item("omega", col(&|s| s.omega).into_pyarray(py))?;
+    d.set_item("x_max", col(&|s| s.x_max).into_pyarray(py))?;
+    d.set_item("u_max", col(&|s| s.u_max).into_pyarray(py))?;
+    d.set_item("x1", col(&|s| s.x1).into_pyarray(py))?;
+    d.set_item("u1", col(&|s| s.u1).into_pyarray(py))?;
+    d.set_item("x_half_pp", col(&|s| s.x_half_pp).into_pyarray(py))?;
+    d.set_item("x_mean", col(&|s| s.x_mean).into_pyarray(py))?;
+    d.set_item("cycles", col(&|s| s.cycles as f64).into_pyarray(py))?;
+    d.set_item("events", col(&|s| s.events as f64).into_pyarray(py))?;
+    d.set_item(
+        "slipped",
+        r.steps
+            .iter()
+            .map(|s| s.slipped)
+            .collect::<Vec<bool>>()
+            .into_pyarray(py),
+    )?;
+    let h = PyDict::new(py);
+    let hist = r.history;
+    h.set_item("t", hist.t.into_pyarray(py))?;
+    h.set_item("omega", hist.omega.into_pyarray(py))?;
+    h.set_item("u", hist.u.into_pyarray(py))?;
+    h.set_item("x", hist.x.into_pyarray(py))?;
+    h.set_item("w", hist.w.into_pyarray(py))?;
+    h.set_item("force", hist.force.into_pyarray(py))?;
+    Ok((d, stats_dict(py, &r.stats)?, h))
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_summary, m)?)?;
+    m.add_function(wrap_pyfunction!(stepped_sine, m)?)?;
+    Ok(())
+}
