@@ -8,14 +8,15 @@ pub const BETA: f64 = 0.04;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiController {
-    err_prev: f64,
+    /// ln of the previous error (floored at 1e-4).
+    ln_err_prev: f64,
     last_rejected: bool,
 }
 
 impl Default for PiController {
     fn default() -> Self {
         PiController {
-            err_prev: 1e-4,
+            ln_err_prev: -9.210_340_371_976_184, // ln 1e-4
             last_rejected: false,
         }
     }
@@ -26,13 +27,14 @@ impl PiController {
     #[inline]
     pub fn accept(&mut self, h: f64, err: f64) -> f64 {
         let alpha = 1.0 / ERROR_ORDER - 0.75 * BETA;
-        let e = err.max(1e-10);
-        let mut fac = SAFETY * e.powf(-alpha) * self.err_prev.powf(BETA);
+        // One ln and one exp per step: ln(err) is reused as ln(err_prev) by the next step.
+        let ln_e = err.max(1e-10).ln();
+        let mut fac = SAFETY * (BETA * self.ln_err_prev - alpha * ln_e).exp();
         fac = fac.clamp(MIN_FACTOR, MAX_FACTOR);
         if self.last_rejected {
             fac = fac.min(1.0);
         }
-        self.err_prev = err.max(1e-4);
+        self.ln_err_prev = ln_e.max(-9.210_340_371_976_184);
         self.last_rejected = false;
         h * fac
     }

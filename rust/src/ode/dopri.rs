@@ -44,19 +44,22 @@ impl Dense {
         (t - self.t0) / self.h
     }
 
-    /// Cheap bounds (lo, hi) of component `c` over theta in [0, 1]: each monomial theta^k lies
-    /// in [0, 1], so the sum of the negative (positive) coefficients bounds it from below (above).
+    /// Bounds (lo, hi) of component `c` over theta in [0, 1]: the extreme Bernstein
+    /// coefficients of the quartic (convex-hull property of the Bernstein form; exact at the
+    /// end points and much tighter than summing the monomial coefficients).
     #[inline]
     pub fn bounds(&self, c: usize) -> (f64, f64) {
-        let (mut lo, mut hi) = (self.y0[c], self.y0[c]);
-        for q in &self.q {
-            if q[c] < 0.0 {
-                lo += q[c];
-            } else {
-                hi += q[c];
-            }
-        }
-        (lo, hi)
+        let a0 = self.y0[c];
+        let (a1, a2, a3, a4) = (self.q[0][c], self.q[1][c], self.q[2][c], self.q[3][c]);
+        let b1 = a0 + 0.25 * a1;
+        let b2 = a0 + 0.5 * a1 + a2 / 6.0;
+        let b3 = a0 + 0.75 * a1 + 0.5 * a2 + 0.25 * a3;
+        let b4 = a0 + a1 + a2 + a3 + a4;
+        let lo = a0.min(b1).min(b2).min(b3).min(b4);
+        let hi = a0.max(b1).max(b2).max(b3).max(b4);
+        // Rounding of the b_j: widen by a few ulps of their size.
+        let pad = 8.0 * f64::EPSILON * (a0.abs() + a1.abs() + a2.abs() + a3.abs() + a4.abs());
+        (lo - pad, hi + pad)
     }
 }
 
@@ -206,6 +209,12 @@ mod tests {
         );
         let (lo, hi) = s.dense.bounds(0);
         assert!(lo <= 0.1f64.cos() && hi >= 1.0);
+        // Bernstein bounds enclose the quartic and are tight at the ends for a monotone one.
+        for i in 0..=100 {
+            let y = s.dense.comp(0, i as f64 / 100.0);
+            assert!(y >= lo && y <= hi);
+        }
+        assert!(hi - 1.0 < 1e-12 && 0.1f64.cos() - lo < 1e-6, "{lo} {hi}");
         // dcomp is the theta-derivative: h * y'(t).
         assert!((s.dense.dcomp(0, 0.5) / 0.1 + 0.05f64.sin()).abs() < 1e-6);
     }

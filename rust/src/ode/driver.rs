@@ -4,7 +4,7 @@
 use super::controller::PiController;
 use super::dopri::{self, Dense, State};
 use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
-use super::excitation::Excitation;
+use super::excitation::{Excitation, Forcing};
 use super::model::{Mode, Model};
 use super::tableau::{MIN_FACTOR, SAFETY};
 use crate::error::{QzsError, Result};
@@ -149,6 +149,8 @@ pub struct Segment<'a> {
     pub s_frozen: f64,
     pub model: &'a Model,
     pub exc: &'a Excitation,
+    /// Base acceleration over this segment.
+    pub forcing: Forcing,
 }
 
 impl Segment<'_> {
@@ -196,9 +198,11 @@ pub struct Integrator {
     w: f64,
     s_frozen: f64,
     k1: State,
-    pub(crate) h: f64,
+    h: f64,
     ctrl: PiController,
     mask: Mask,
+    /// Rounding level of the masked event function (see [`Integrator::threshold_tol`]).
+    mask_tol: f64,
     stats: Stats,
     zeno_count: u32,
     last_event_t: f64,
@@ -234,6 +238,7 @@ impl Integrator {
             h: 0.0,
             ctrl: PiController::default(),
             mask: Mask::None,
+            mask_tol: 0.0,
             stats: Stats::default(),
             zeno_count: 0,
             last_event_t: f64::NEG_INFINITY,
@@ -321,6 +326,7 @@ impl Integrator {
                     } else {
                         Mask::StickNeg
                     };
+                    self.mask_tol = self.threshold_tol();
                     self.stats.slip_to_stick += 1;
                     if v == 0.0 {
                         let a = self.model.accel(
@@ -424,11 +430,11 @@ impl Integrator {
                 });
             }
             let model = self.model;
-            let exc = &self.exc;
+            let fo = self.exc.forcing(self.t);
             let (mode, w) = (self.mode, self.w);
             let mut f = |t: f64, y: &State| -> State {
                 let force = model.force(mode, y[0], w);
-                [y[1], model.accel(y[1], force, exc.acc(t))]
+                [y[1], model.accel(y[1], force, fo.acc(t))]
             };
             let r = dopri::step(
                 &mut f,
@@ -455,7 +461,7 @@ impl Integrator {
             let t1 = if hits { brk } else { self.t + h };
             match self.detect(&r.dense)? {
                 None => {
-                    let seg = self.segment(r.dense, self.t, t1);
+                    let seg = self.segment(r.dense, self.t, t1, fo);
                     obs.segment(&seg)?;
                     if self.mode != Mode::Stick {
                         self.stats.slip_time += t1 - self.t;
@@ -478,7 +484,7 @@ impl Integrator {
                         (self.t + theta * h).min(t1)
                     };
                     if te > self.t {
-                        let seg = self.segment(r.dense, self.t, te);
+                        let seg = self.segment(r.dense, self.t, te, fo);
                         obs.segment(&seg)?;
                         if self.mode != Mode::Stick {
                             self.stats.slip_time += te - self.t;
@@ -534,9 +540,10 @@ impl Integrator {
         Ok(())
     }
 
-    fn segment(&self, dense: Dense, t0: f64, t1: f64) -> Segment<'_> {
+    fn segment(&self, dense: Dense, t0: f64, t1: f64, forcing: Forcing) -> Segment<'_> {
         Segment {
             dense,
+            forcing,
             t0,
             t1,
             mode: self.mode,
@@ -571,7 +578,7 @@ impl Integrator {
             } else {
                 Mode::SlipNeg
             };
-            self.s_frozen = s;
+            self.s_frozen = self.threshold_deflection(s, sg);
             self.mask = Mask::None;
             self.stats.stick_to_slip += 1;
             return Ok(());
@@ -586,7 +593,7 @@ impl Integrator {
             } else {
                 Mode::SlipNeg
             };
-            self.s_frozen = s;
+            self.s_frozen = self.threshold_deflection(s, sg);
             self.mask = Mask::Slip;
             self.stats.stick_to_slip += 1;
         } else {
@@ -595,6 +602,7 @@ impl Integrator {
             } else {
                 Mask::StickNeg
             };
+            self.mask_tol = self.threshold_tol();
             self.stats.kept += 1;
         }
         Ok(())
@@ -620,6 +628,7 @@ impl Integrator {
             } else {
                 Mask::StickNeg
             };
+            self.mask_tol = self.threshold_tol();
             self.stats.slip_to_stick += 1;
         } else {
             self.mask = Mask::Slip;
@@ -627,11 +636,44 @@ impl Integrator {
         }
     }
 
+    /// The deflection exactly on the threshold g(s) = sigma slip_force nearest to the located
+    /// s: +-d for a monotone spring, Newton from s otherwise. The located state can be off the
+    /// manifold by the rounding-level mask tolerance; freezing the exact deflection keeps that
+    /// offset from propagating into the next restart (w moves by the same rounding amount).
+    fn threshold_deflection(&self, s: f64, sg: f64) -> f64 {
+        let m = &self.model;
+        if !m.bistable() {
+            return sg * m.d;
+        }
+        let mut x = s;
+        for _ in 0..4 {
+            let (g, k) = m.iso.force_and_stiffness(x);
+            if k.abs() < 1e-12 * m.iso.kv {
+                break;
+            }
+            let dx = (g - sg * m.sf) / k;
+            if !dx.is_finite() || dx.abs() > 1e-6 * (x.abs() + m.iso.a) {
+                break;
+            }
+            x -= dx;
+        }
+        x
+    }
+
+    /// Rounding level of g(u - w) - slip_force at the current (stuck, on-threshold) state: the
+    /// deflection s = u - w is a difference of numbers of size |u| + |w|, so it carries an
+    /// error of a few ulps of that, times the stiffness, on top of a few ulps of slip_force.
+    fn threshold_tol(&self) -> f64 {
+        let s = self.y[0] - self.w;
+        let k = self.model.iso.stiffness(s).abs();
+        16.0 * f64::EPSILON * (self.model.sf + k * (self.y[0].abs() + self.w.abs() + s.abs()))
+    }
+
     /// The mask survives a step only while the state stays on its manifold within the
     /// rounding level (an equilibrium exactly on the slip threshold); otherwise it is cleared.
     fn mask_after_step(&self) -> Mask {
         let m = &self.model;
-        let tol = 16.0 * f64::EPSILON * m.sf;
+        let tol = self.mask_tol;
         match self.mask {
             Mask::None => Mask::None,
             Mask::StickPos if m.g(self.y[0] - self.w) - m.sf >= -tol => Mask::StickPos,
@@ -670,8 +712,7 @@ impl Integrator {
                     n = add_level_crossings(d, 0, w - m.s_star, &mut br, n);
                 }
                 let br = &br[..n];
-                // Rounding level of g near the threshold (a few ulps of slip_force).
-                let tol = 16.0 * f64::EPSILON * m.sf;
+                let tol = self.mask_tol;
                 let lp = if self.mask == Mask::StickPos {
                     tol
                 } else {

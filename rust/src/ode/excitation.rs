@@ -111,6 +111,23 @@ impl Sampled {
         (v, z)
     }
 
+    /// Index of the sample interval that a step starting at t covers (the one ending at
+    /// [`Sampled::next_break`]`(t)`), clamped to the valid range.
+    #[inline]
+    fn step_index(&self, t: f64) -> usize {
+        let x = t * self.fs;
+        let mut k = x.floor() + 1.0;
+        if k - x < 1e-6 {
+            k += 1.0;
+        }
+        let last = self.acc.len() - 2;
+        if k < 1.0 {
+            0
+        } else {
+            ((k - 1.0) as usize).min(last)
+        }
+    }
+
     /// The first sample time strictly after t (ignoring samples within 1e-6 of a sample
     /// interval of t, so that rounding never produces a step of a few ulps).
     #[inline]
@@ -124,7 +141,67 @@ impl Sampled {
     }
 }
 
+/// The base acceleration over one step, evaluated without searching the samples: linear on
+/// the sample interval the step lies in, or the harmonic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Forcing {
+    Linear {
+        t0: f64,
+        a0: f64,
+        slope: f64,
+    },
+    Harmonic {
+        zw2: f64,
+        omega: f64,
+        t_ref: f64,
+        phase: f64,
+    },
+}
+
+impl Forcing {
+    /// z''(t) [m/s^2].
+    #[inline(always)]
+    pub fn acc(&self, t: f64) -> f64 {
+        match *self {
+            Forcing::Linear { t0, a0, slope } => a0 + slope * (t - t0),
+            Forcing::Harmonic {
+                zw2,
+                omega,
+                t_ref,
+                phase,
+            } => -zw2 * (omega * (t - t_ref) + phase).sin(),
+        }
+    }
+}
+
 impl Excitation {
+    /// The forcing of a step that starts at t (and ends at or before [`Excitation::next_break`]).
+    #[inline]
+    pub fn forcing(&self, t: f64) -> Forcing {
+        match self {
+            Excitation::Harmonic {
+                z,
+                omega,
+                t_ref,
+                phase,
+            } => Forcing::Harmonic {
+                zw2: z * omega * omega,
+                omega: *omega,
+                t_ref: *t_ref,
+                phase: *phase,
+            },
+            Excitation::Sampled(s) => {
+                let k = s.step_index(t);
+                let a0 = s.acc[k];
+                Forcing::Linear {
+                    t0: k as f64 / s.fs,
+                    a0,
+                    slope: (s.acc[k + 1] - a0) * s.fs,
+                }
+            }
+        }
+    }
+
     /// Harmonic base displacement z = Z sin(omega t).
     pub fn harmonic(z: f64, omega: f64) -> Result<Self> {
         if !(z.is_finite() && z >= 0.0) {

@@ -236,7 +236,7 @@ impl Observer for SummaryObserver {
         for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
             let t = t0 + x * len;
             let [_, v] = seg.dense.eval(seg.dense.theta(t));
-            wi += wgt * (-m.m * seg.exc.acc(t) * v);
+            wi += wgt * (-m.m * seg.forcing.acc(t) * v);
             vi += wgt * m.c * v * v;
         }
         self.s.energy_end = stored(seg, t1);

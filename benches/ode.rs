@@ -1,0 +1,134 @@
+//! Criterion benchmarks of the time integration (Table 1 isolator, slip force 10 N):
+//! 100 s of band-limited random base acceleration at fs = 5 kHz (goal: <= 0.04 s per run, i.e.
+//! < 80 ns per accepted step), the same with the summary observer, one Dormand-Prince step,
+//! and the paper's stepped-sine sweep 3 -> 50 -> 3 rad/s at Zhat = 0.055 (goal <= 0.1 s).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use qzsfric::ode::{
+    self, dopri, driver::NoObserver, Excitation, InitialState, Integrator, Options, SweepOptions,
+};
+use qzsfric::Isolator;
+use std::hint::black_box;
+
+/// Band-limited Gaussian-like noise: a seeded xorshift generator, sum of 4 uniforms per sample,
+/// then a 2nd-order low-pass (500 Hz) and a DC-blocking high-pass (1 Hz); scaled to an RMS of
+/// sqrt(S0 * 499 Hz) with S0 = 0.1 g^2/Hz (the paper's section 5 level).
+fn noise(n: usize, fs: f64) -> Vec<f64> {
+    let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut uni = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let w = 2.0 * std::f64::consts::PI * 500.0 / fs;
+    let (k, q) = ((w / 2.0).tan(), std::f64::consts::FRAC_1_SQRT_2);
+    let norm = 1.0 / (1.0 + k / q + k * k);
+    let (b0, b1, b2) = (k * k * norm, 2.0 * k * k * norm, k * k * norm);
+    let (a1, a2) = (2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm);
+    let (mut x1, mut x2, mut y1, mut y2) = (0.0, 0.0, 0.0, 0.0);
+    let r = (-2.0 * std::f64::consts::PI * 1.0 / fs).exp();
+    let (mut hp_x, mut hp_y) = (0.0, 0.0);
+    let mut out: Vec<f64> = (0..n)
+        .map(|_| {
+            let x = uni() + uni() + uni() + uni();
+            let y = b0 * x + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
+            (x2, x1, y2, y1) = (x1, x, y1, y);
+            let h = y - hp_x + r * hp_y;
+            hp_x = y;
+            hp_y = h;
+            h
+        })
+        .collect();
+    let rms = (out.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    let target = (0.1 * 9.81f64.powi(2) * 499.0).sqrt();
+    for v in &mut out {
+        *v *= target / rms;
+    }
+    out
+}
+
+fn bench_random(c: &mut Criterion) {
+    let fs = 5000.0;
+    let acc = noise(500_001, fs);
+    let iso = Isolator::paper();
+    let exc = Excitation::sampled(acc, fs).unwrap();
+    let opts = Options::default();
+    // Steps per run, for ns/step.
+    let mut it = Integrator::new(&iso, exc.clone(), opts, InitialState::default()).unwrap();
+    it.advance(100.0, &mut NoObserver).unwrap();
+    eprintln!("random 100 s: {:?}", it.stats());
+    let mut g = c.benchmark_group("ode_random_100s_5kHz");
+    g.sample_size(10);
+    g.bench_function("integrate_only", |b| {
+        b.iter(|| {
+            let mut it = Integrator::new(&iso, exc.clone(), opts, InitialState::default()).unwrap();
+            it.advance(black_box(100.0), &mut NoObserver).unwrap();
+            it.stats().accepted
+        })
+    });
+    g.bench_function("summary", |b| {
+        b.iter(|| {
+            ode::simulate_summary(
+                &iso,
+                exc.clone(),
+                black_box(100.0),
+                None,
+                0.0,
+                1.0,
+                opts,
+                InitialState::default(),
+            )
+            .unwrap()
+        })
+    });
+    g.finish();
+}
+
+fn bench_step(c: &mut Criterion) {
+    let iso = Isolator::paper();
+    let m = ode::model::Model::new(&iso).unwrap();
+    let mut f = |t: f64, y: &dopri::State| [y[1], m.accel(y[1], m.g(y[0]), 3.0 * t)];
+    let y = [0.01, 0.1];
+    let k1 = f(0.0, &y);
+    c.bench_function("dopri_step (one step, stick RHS)", |b| {
+        b.iter(|| {
+            dopri::step(
+                &mut f,
+                0.0,
+                black_box(&y),
+                &k1,
+                black_box(1e-4),
+                1e-8,
+                1e-12,
+            )
+        })
+    });
+}
+
+fn bench_sweep(c: &mut Criterion) {
+    let iso = Isolator::paper();
+    let up: Vec<f64> = (30..=500).map(|i| i as f64 / 10.0).collect();
+    let omegas: Vec<f64> = up.iter().chain(up.iter().rev().skip(1)).copied().collect();
+    let z = 0.055 * iso.a;
+    let mut g = c.benchmark_group("stepped_sine_paper_Zhat_0.055");
+    g.sample_size(10);
+    for rtol in [1e-8, 1e-6] {
+        let so = SweepOptions {
+            ode: Options {
+                rtol,
+                ..Options::default()
+            },
+            ..SweepOptions::default()
+        };
+        let r = ode::stepped_sine(&iso, z, &omegas, &so, || Ok(())).unwrap();
+        eprintln!("sweep rtol {rtol}: {:?}", r.stats);
+        g.bench_function(format!("rtol_{rtol:e}"), |b| {
+            b.iter(|| ode::stepped_sine(&iso, z, black_box(&omegas), &so, || Ok(())).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_step, bench_random, bench_sweep);
+criterion_main!(benches);
