@@ -21,20 +21,23 @@ from .random import g2_per_hz as g2_per_hz
 from .random import psd as psd
 from .random import rms as rms
 from .random import white_noise as white_noise
+from .timedomain import HarmonicBase as HarmonicBase
+from .timedomain import SampledBase as SampledBase
+from .timedomain import Summary as Summary
+from .timedomain import Sweep as Sweep
+from .timedomain import Trajectory as Trajectory
+from .timedomain import friction_force_history as friction_force_history
+from .timedomain import harmonic_base as harmonic_base
+from .timedomain import paper_omegas as paper_omegas
+from .timedomain import sampled_base as sampled_base
+from .timedomain import simulate as simulate
+from .timedomain import steady_hysteresis_loop as steady_hysteresis_loop
+from .timedomain import stepped_sine as stepped_sine
 
-__all__ = [
-    "G0",
-    "Isolator",
-    "NoiseExcitation",
-    "SolverError",
-    "__version__",
-    "fourier_coefficients",
-    "g2_per_hz",
-    "hysteresis_loop",
-    "psd",
-    "rms",
-    "slip_deflection",
-    "slip_offset",
-    "transition_angle",
-    "white_noise",
-]
+# Public names: everything imported above (keeps merges of new modules to one import line each).
+__all__ = sorted(
+    n
+    for n, v in dict(globals()).items()
+    if not n.startswith("_") and n != "annotations" and not isinstance(v, type(annotations.__class__))
+    and type(v).__name__ != "module"
+) + ["__version__"]

@@ -12,6 +12,7 @@ pub mod error;
 pub mod math;
 pub mod model;
 pub mod random;
+pub mod ode;
 
 #[cfg(feature = "python")]
 mod bindings;

@@ -10,6 +10,7 @@ use crate::model::params::Isolator;
 
 mod element;
 mod random;
+mod ode;
 
 pyo3::create_exception!(
     _core,
@@ -55,5 +56,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     element::register(m)?;
     random::register(m)?;
+    ode::register(m)?;
     Ok(())
 }
