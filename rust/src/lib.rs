@@ -9,6 +9,7 @@
 //! deflection at which the contact slips.
 
 pub mod error;
+pub mod hb;
 pub mod math;
 pub mod model;
 
@@ -16,5 +17,6 @@ pub mod model;
 mod bindings;
 
 pub use error::{QzsError, Result};
+pub use hb::{Branch, ContinuationOptions, Hb1};
 pub use model::element::{Element, Fourier, FourierMethod};
 pub use model::params::Isolator;
