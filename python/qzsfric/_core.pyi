@@ -1,4 +1,6 @@
 # Type stubs of the Rust extension module qzsfric._core (thin wrappers; see rust/src/bindings).
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -12,5 +14,40 @@ class SolverError(RuntimeError): ...
 def spring_force(params: _Params, s: _Arr) -> _Arr: ...
 def stiffness(params: _Params, s: _Arr) -> _Arr: ...
 def slip_deflection(params: _Params) -> float: ...
-def fourier_coefficients(params: _Params, u: _Arr, method_name: str) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
+def fourier_coefficients(
+    params: _Params, u: _Arr, method_name: str
+) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
 def loop_force(params: _Params, u: float, psi: _Arr) -> _Arr: ...
+
+_Jac = list[list[float]]
+_C = tuple[float, float]
+
+def hb_residual(
+    params: _Params, z: float, xs: float, xc: float, omega: float, side_name: str = "auto"
+) -> tuple[list[float], _Jac, float]: ...
+def hb_correct(
+    params: _Params,
+    z: float,
+    y_pred: list[float],
+    tangent: list[float],
+    omega_scale: float,
+    max_iter: int = 12,
+) -> tuple[list[float], int, bool, _Jac, float]: ...
+def floquet_exponents(
+    m: float, c: float, omega: float, a: list[list[float]]
+) -> tuple[list[_C], list[_C]]: ...
+def hb_continue(
+    params: _Params,
+    z: float,
+    w_min: float,
+    w_max: float,
+    ds_initial: float,
+    ds_min: float,
+    ds_max: float,
+    max_angle: float,
+    max_points: int,
+    max_iter: int,
+    target_iter: int,
+    omega_far: float,
+    refine: bool,
+) -> dict[str, Any]: ...

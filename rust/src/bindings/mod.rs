@@ -9,6 +9,7 @@ use crate::error::QzsError;
 use crate::model::params::Isolator;
 
 mod element;
+mod hb;
 
 pyo3::create_exception!(
     _core,
@@ -53,5 +54,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SolverError", m.py().get_type::<SolverError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     element::register(m)?;
+    hb::register(m)?;
     Ok(())
 }

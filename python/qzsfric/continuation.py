@@ -1,0 +1,189 @@
+"""Pseudo-arc-length continuation of the single-harmonic balance (Rust core, thin wrappers).
+
+The whole continuation loop runs in Rust (``_core.hb_continue``): tangent predictor, Newton
+corrector on the arc-length-augmented system, adaptive step (Newton iterations and tangent angle),
+exact location of the slip kinks U = d (where the branch may fold non-smoothly), and refinement
+of special points on the branch. A Python loop of small numpy calls costs ~30 us per step, far
+above the 3 ms budget for a 400-point curve; see ``benches/bench_frf.py``.
+
+Scaled unknowns: ``y = (Xs/Z, Xc/Z, omega/omega_scale)`` with
+``omega_scale = (w_max - w_min)/10``; the residual is scaled by ``kv Z``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _core
+from .isolator import Isolator
+
+__all__ = ["ContinuationOptions", "continue_branch", "correct", "residual"]
+
+
+@dataclass(frozen=True)
+class ContinuationOptions:
+    """Controls of the continuation (all step sizes in scaled arc length).
+
+    Parameters
+    ----------
+    ds_initial, ds_min, ds_max : float
+        First, smallest and largest step; ``0 < ds_min <= ds_initial <= ds_max``.
+    max_angle : float
+        Largest angle between successive tangents [rad] (not applied at slip kinks, where the
+        branch has a corner).
+    max_points : int
+        Cap on branch points; reaching it sets ``status = "point_cap"`` (never a hang).
+    max_iter, target_iter : int
+        Newton iterations per step: hard cap and the target of the step-size control.
+    omega_far : float or None
+        Stop (``status = "omega_cap"``) beyond this frequency [rad/s]; default ``50 w_max``.
+    refine : bool
+        Locate folds, stability changes and peaks on the branch (to ~1e-11 in Omega).
+    """
+
+    ds_initial: float = 0.02
+    ds_min: float = 1e-9
+    ds_max: float = 0.06
+    max_angle: float = 0.035
+    max_points: int = 20_000
+    max_iter: int = 12
+    target_iter: int = 4
+    omega_far: float | None = None
+    refine: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("ds_initial", "ds_min", "ds_max", "max_angle"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} = {v!r} is invalid: allowed range is 0 < {name} < inf")
+        if not self.ds_min <= self.ds_initial <= self.ds_max:
+            raise ValueError(
+                f"ds_initial = {self.ds_initial!r} is invalid: allowed range is "
+                f"ds_min = {self.ds_min!r} <= ds_initial <= ds_max = {self.ds_max!r}"
+            )
+        if self.max_angle >= 1.5:
+            raise ValueError(
+                f"max_angle = {self.max_angle!r} is invalid: "
+                "allowed range is 0 < max_angle < 1.5 rad"
+            )
+        for name, lo in (("max_points", 2), ("max_iter", 2), ("target_iter", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise ValueError(f"{name} = {v!r} is invalid: allowed range is integers >= {lo}")
+        if self.target_iter > self.max_iter:
+            raise ValueError(
+                f"target_iter = {self.target_iter!r} is invalid: allowed range is "
+                f"1 <= target_iter <= max_iter = {self.max_iter!r}"
+            )
+        if self.omega_far is not None and not (
+            isinstance(self.omega_far, (int, float))
+            and self.omega_far > 0
+            and math.isfinite(self.omega_far)
+        ):
+            raise ValueError(
+                f"omega_far = {self.omega_far!r} is invalid: "
+                "allowed range is 0 < omega_far < inf [rad/s]"
+            )
+
+
+def _check_z(Z: Any) -> float:
+    if isinstance(Z, bool) or not isinstance(Z, (int, float, np.integer, np.floating)):
+        raise TypeError(f"Z must be a real number [m], got {type(Z).__name__} {Z!r}")
+    z = float(Z)
+    if not (math.isfinite(z) and z > 0):
+        raise ValueError(f"Z = {z!r} is invalid: allowed range is 0 < Z < inf [m] (base amplitude)")
+    return z
+
+
+def _check_window(omega: Any) -> tuple[float, float]:
+    try:
+        w_min, w_max = (float(v) for v in omega)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"omega = {omega!r} is invalid: expected a pair (w_min, w_max) [rad/s]"
+        ) from exc
+    if not (math.isfinite(w_min) and w_min > 0):
+        raise ValueError(
+            f"w_min = {w_min!r} is invalid: allowed range is 0 < w_min < w_max < inf [rad/s]"
+        )
+    if not (math.isfinite(w_max) and w_max > w_min):
+        raise ValueError(
+            f"w_max = {w_max!r} is invalid: "
+            f"allowed range is w_min = {w_min!r} < w_max < inf [rad/s]"
+        )
+    return w_min, w_max
+
+
+def continue_branch(
+    iso: Isolator, Z: float, omega: tuple[float, float], options: ContinuationOptions | None = None
+) -> dict[str, Any]:
+    """Raw continuation result (dict of numpy arrays, special points, status); see ``qf.frf``.
+
+    Raises ``qzsfric.SolverError`` when no solution is found at ``w_min``; other failures end the
+    branch early with ``status`` and ``message`` set.
+    """
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    z = _check_z(Z)
+    w_min, w_max = _check_window(omega)
+    o = options or ContinuationOptions()
+    far = 50.0 * w_max if o.omega_far is None else float(o.omega_far)
+    if far <= w_max:
+        raise ValueError(
+            f"omega_far = {far!r} is invalid: "
+            f"allowed range is omega_far > w_max = {w_max!r} [rad/s]"
+        )
+    return _core.hb_continue(
+        iso._params,
+        z,
+        w_min,
+        w_max,
+        o.ds_initial,
+        o.ds_min,
+        o.ds_max,
+        o.max_angle,
+        int(o.max_points),
+        int(o.max_iter),
+        int(o.target_iter),
+        far,
+        bool(o.refine),
+    )
+
+
+def residual(
+    iso: Isolator, Z: float, Xs: float, Xc: float, omega: float, side: str = "auto"
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """Harmonic-balance residual R [N] (2,), Jacobian dR/d(Xs, Xc, omega) (2, 3) and U [m].
+
+    ``side`` selects the one-sided Jacobian at the slip kink ("auto", "stuck", "slip")."""
+    r, j, u = _core.hb_residual(iso._params, _check_z(Z), float(Xs), float(Xc), float(omega), side)
+    return np.asarray(r), np.asarray(j), float(u)
+
+
+def correct(
+    iso: Isolator,
+    Z: float,
+    y_pred: ArrayLike,
+    tangent: ArrayLike,
+    omega_scale: float,
+    max_iter: int = 12,
+) -> tuple[NDArray[np.float64], int, bool, NDArray[np.float64], float]:
+    """One pseudo-arc-length corrector run in Rust, in scaled unknowns
+    ``y = (Xs/Z, Xc/Z, omega/omega_scale)``: solves ``R(y) = 0``, ``t . (y - y_pred) = 0``.
+
+    Returns (y, iterations, converged, physical Jacobian (2, 3) at y, scaled residual norm)."""
+    yp = [float(v) for v in np.asarray(y_pred, dtype=float).ravel()]
+    tt = [float(v) for v in np.asarray(tangent, dtype=float).ravel()]
+    if len(yp) != 3 or len(tt) != 3:
+        raise ValueError(
+            "y_pred and tangent must have 3 components (Xs/Z, Xc/Z, omega/omega_scale)"
+        )
+    y, it, ok, jac, res = _core.hb_correct(
+        iso._params, _check_z(Z), yp, tt, float(omega_scale), int(max_iter)
+    )
+    return np.asarray(y), int(it), bool(ok), np.asarray(jac), float(res)
