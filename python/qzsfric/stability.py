@@ -3,8 +3,9 @@
 ``(J + lambda D1 + lambda^2 D2) phi = 0`` with ``J = dR/d(Xs, Xc)``,
 ``D1 = [[c, -2 omega m], [2 omega m, c]]``, ``D2 = m I``; its determinant is the quartic
 ``m^2 l^4 + 2 c m l^3 + (4 m^2 w^2 + m (a11 + a22) + c^2) l^2``
-``+ (2 w m (a21 - a12) + c (a11 + a22)) l + det J``. The Floquet exponents are the two roots with the smallest |Im|; stable iff both have
-negative real part. Fully stuck points with c = 0 have Re = 0 exactly: marginal.
+``+ (2 w m (a21 - a12) + c (a11 + a22)) l + det J``. The Floquet exponents are the two roots
+with the smallest |Im|; stable iff both have negative real part. Fully stuck points with
+c = 0 have Re = 0 exactly: marginal.
 """
 
 from __future__ import annotations
