@@ -183,6 +183,25 @@ class FRF:
             out.append((start, float(self.omega[-1])))
         return out
 
+    @property
+    def slip_extents(self) -> list[tuple[float, float]]:
+        """(lowest, highest) omega [rad/s] reached by each stick-slip stretch of the branch,
+        counting the folds inside it (the branch may turn back while slipping)."""
+        out = []
+        start = None
+        for s in self.special_of("slip_onset", "slip_end"):
+            if s.kind == "slip_onset":
+                start = s
+            elif start is not None:
+                ws = [start.omega, s.omega] + [
+                    f.omega
+                    for f in self.special_of("fold_jump_down", "fold_jump_up")
+                    if start.index <= f.index <= s.index
+                ]
+                out.append((min(ws), max(ws)))
+                start = None
+        return out
+
     def peak(self, kind: str = "abs", in_window: bool = True) -> SpecialPoint | None:
         """The highest refined local maximum of T_abs (``kind="abs"``) or T_rel (``"rel"``),
         optionally only within the window; None when the branch has no interior maximum."""

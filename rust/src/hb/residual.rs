@@ -127,7 +127,14 @@ impl Hb1 {
         let mut f = self.el.fourier(u, FourierMethod::Analytic)?;
         match side {
             Side::Auto => {}
-            Side::Stuck => f.dfc = 0.0,
+            Side::Stuck => {
+                f.dfc = 0.0;
+                // at a kink point U = d up to rounding: the stuck side has f_c = 0 exactly
+                // (keeps the undamped stuck Jacobian symmetric, so Hill gives Re = 0 exactly)
+                if f.fc < 1e-12 * self.iso.slip_force {
+                    f.fc = 0.0;
+                }
+            }
             Side::Slip => {
                 if self.d.is_finite() && u > 0.0 {
                     f.dfc = 4.0 * self.iso.slip_force / PI * self.d / (u * u);

@@ -1,0 +1,401 @@
+"""Frequency response by single-harmonic balance: checks against independent computations.
+
+Independent references: the closed-form linear transmissibility; a numpy/scipy residual of the
+frictionless QZS isolator (f_s by scipy quad) solved by multi-start scipy.optimize.root; the
+time-domain projection of the equation of motion with the element's steady loop; finite
+differences; numpy.roots of the Hill quartic; scipy.optimize.fsolve on the fold conditions.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+import qzsfric as qf
+from qzsfric.continuation import correct, residual
+from qzsfric.stability import hill_quartic
+from scipy import integrate, optimize
+
+ISO = qf.Isolator.paper()
+WN = ISO.omega_n
+WINDOW = (0.02 * WN, 0.6 * WN)
+
+
+@pytest.fixture(scope="module")
+def paper_frfs():
+    return {z: qf.frf(ISO, z * ISO.a, omega=WINDOW) for z in (0.035, 0.045, 0.055, 0.065)}
+
+
+@pytest.fixture(scope="module")
+def qzs_frf():
+    return qf.frf(ISO.without_friction(), 0.055 * ISO.a, omega=WINDOW)
+
+
+# -- linear isolator ------------------------------------------------------------------------
+
+
+def test_linear_isolator_matches_closed_form():
+    iso = ISO.linear()
+    Z = 1e-3
+    r = qf.frf(iso, Z, omega=(0.1 * WN, 3.0 * WN))
+    assert r.status == "complete"
+    w = r.omega
+    k, m, c = iso.kv, iso.m, iso.c
+    den = np.hypot(k - m * w**2, c * w)
+    T_abs = np.hypot(k, c * w) / den
+    T_rel = m * w**2 / den
+    # Newton stops after a step <= 1e-10 (scaled); for a linear residual the next error is at
+    # rounding level, so 1e-10 relative is a genuine bound (we see ~1e-14).
+    np.testing.assert_allclose(r.T_abs, T_abs, rtol=1e-10, atol=0)
+    np.testing.assert_allclose(r.T_rel, T_rel, rtol=1e-10, atol=0)
+    assert r.folds == []
+    assert r.stable.all() and not r.marginal.any() and r.stuck.all()
+    assert r.omega[0] == pytest.approx(0.1 * WN) and r.omega[-1] > 3.0 * WN
+    # the peak of T_abs is at omega_n sqrt(sqrt(1 + 8 zeta^2) - 1) / (2 zeta) (closed form)
+    z = iso.zeta
+    w_pk = WN * math.sqrt(math.sqrt(1 + 8 * z * z) - 1) / (2 * z)
+    pk = r.peak("abs")
+    assert pk is not None and abs(pk.omega - w_pk) < 1e-8 * WN
+    # Floquet exponents of a linear system: Re = -c / (2 m) at every point
+    np.testing.assert_allclose(r.floquet.real, -c / (2 * m), rtol=1e-8)
+
+
+# -- residual and Jacobian ------------------------------------------------------------------
+
+
+def _projected_residual(iso, Z, Xs, Xc, w, n=4000):
+    """m x'' + c (x' - z') + F(u) projected on sin/cos, F from the element's steady loop."""
+    p, q = Xs - Z, Xc
+    U = math.hypot(p, q)
+    phi = math.atan2(q, p)
+    th = 2 * np.pi * (np.arange(n) + 0.5) / n
+    # F at psi = th + phi by periodic interpolation of a fine steady loop
+    _, F_loop = qf.hysteresis_loop(iso, U, n=n + 1)
+    psi = np.linspace(0, 2 * np.pi, n + 1)
+    F = np.interp(np.mod(th + phi, 2 * np.pi), psi, F_loop)
+    e = (
+        -iso.m * w**2 * (Xs * np.sin(th) + Xc * np.cos(th))
+        + iso.c * w * (p * np.cos(th) - q * np.sin(th))
+        + F
+    )
+    return np.array([2 * np.mean(e * np.sin(th)), 2 * np.mean(e * np.cos(th))])
+
+
+@pytest.mark.parametrize("du,dv,W", [(0.3, 0.2, 0.15), (1.7, -0.8, 0.17), (-3.0, 2.0, 0.4)])
+def test_residual_matches_time_domain_projection(du, dv, W):
+    Z = 0.055 * ISO.a
+    d = ISO.slip_deflection
+    Xs, Xc, w = Z + du * d, dv * d, W * WN
+    R, _, U = residual(ISO, Z, Xs, Xc, w)
+    ref = _projected_residual(ISO, Z, Xs, Xc, w)
+    # linear interpolation of a loop sampled at 4000 points: O(h^2) ~ 1e-7 of the force scale
+    np.testing.assert_allclose(R, ref, atol=1e-5 * ISO.kv * Z)
+
+
+@pytest.mark.parametrize(
+    "iso", [ISO, ISO.without_friction(), ISO.linear(), ISO.replace(kv=3e4, L0=0.11, kh=5e3)]
+)
+@pytest.mark.parametrize("du,dv,W", [(0.3, 0.2, 0.15), (1.7, -0.8, 0.17), (-3.0, 2.0, 0.4)])
+def test_jacobian_matches_finite_differences(iso, du, dv, W):
+    Z = 0.045 * iso.a
+    d = iso.slip_deflection if iso.has_friction else 0.01
+    x = np.array([Z + du * d, dv * d, W * iso.omega_n])
+    _, J, U = residual(iso, Z, *x)
+    assert abs(U - d) > 0.05 * d  # away from the kink, where J is discontinuous
+    for j, h in enumerate([1e-6 * d, 1e-6 * d, 1e-6 * iso.omega_n]):
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        fd = (residual(iso, Z, *xp)[0] - residual(iso, Z, *xm)[0]) / (2 * h)
+        # central differences: truncation ~1e-12, rounding ~eps |R|/h ~ 1e-9 of kv
+        np.testing.assert_allclose(J[:, j], fd, rtol=1e-6, atol=1e-6 * iso.kv)
+
+
+def test_one_sided_jacobians_at_the_kink():
+    Z = 0.055 * ISO.a
+    d = ISO.slip_deflection
+    # a point with U = d exactly, phase 0.7 rad
+    Xs, Xc, w = Z + d * math.cos(0.7), d * math.sin(0.7), 0.16 * WN
+    _, Js, _ = residual(ISO, Z, Xs, Xc, w, side="stuck")
+    _, Jp, _ = residual(ISO, Z, Xs, Xc, w, side="slip")
+    e = np.array([math.cos(0.7), math.sin(0.7)])  # direction of growing U
+    jump = np.linalg.norm((Jp - Js)[:, :2] @ e)
+    assert jump > 0.1 * ISO.slip_force / d  # df_c/dU jumps by 4 slip_force / (pi d)
+    r0 = residual(ISO, Z, Xs, Xc, w)[0]
+    for sign, J in ((-1, Js), (1, Jp)):
+        errs = []
+        for h in (1e-6 * d, 1e-8 * d):
+            # one-sided difference along the U direction, into the given side
+            r1 = residual(ISO, Z, Xs + sign * h * e[0], Xc + sign * h * e[1], w)[0]
+            errs.append(np.linalg.norm(J[:, :2] @ e - (r1 - r0) / (sign * h)))
+        # into the slip side f_s has a (U - d)^(3/2) term, so the one-sided difference has an
+        # O(sqrt(h)) error: 1e-8 d must already be within 1 % of the jump, and shrinking.
+        assert errs[1] < 0.01 * jump and errs[1] <= errs[0] + 1e-9 * ISO.kv, (sign, errs, jump)
+
+
+# -- frictionless QZS: multi-start root search vs the branch --------------------------------
+
+
+def _qzs_residual(iso, Z, w):
+    """Independent numpy/scipy residual of the frictionless isolator (f_s by scipy quad)."""
+
+    def g(s):
+        return (iso.kv + iso.kh * (1 - iso.L0 / np.sqrt(s * s + iso.a**2))) * s
+
+    def fs(U):
+        if U == 0.0:
+            return 0.0
+        val, _ = integrate.quad(
+            lambda p: g(U * math.sin(p)) * math.sin(p), 0, math.pi / 2, epsabs=0, epsrel=1e-13
+        )
+        return 4 / math.pi * val
+
+    m, c = iso.m, iso.c
+
+    def R(x):
+        Xs, Xc = x
+        p, q = Xs - Z, Xc
+        U = math.hypot(p, q)
+        f = fs(U)
+        Fs, Fc = (f * p / U, f * q / U) if U > 0 else (0.0, 0.0)
+        return [
+            (-m * w * w * Xs - c * w * Xc + Fs) / (iso.kv * Z),
+            (-m * w * w * Xc + c * w * p + Fc) / (iso.kv * Z),
+        ]
+
+    return R
+
+
+def _branch_solutions(r, w):
+    """All points of the continued branch at frequency w, polished at fixed omega."""
+    om = r.omega
+    out = []
+    scale = 1.0  # corrector unknowns y = (Xs/Z, Xc/Z, omega/scale); constraint omega = w
+    for k in np.flatnonzero((om[:-1] - w) * (om[1:] - w) <= 0):
+        f = (w - om[k]) / (om[k + 1] - om[k])
+        xs = r.Xs[k] + f * (r.Xs[k + 1] - r.Xs[k])
+        xc = r.Xc[k] + f * (r.Xc[k + 1] - r.Xc[k])
+        y, _, ok, _, _ = correct(r.iso, r.Z, [xs / r.Z, xc / r.Z, w / scale], [0, 0, 1], scale)
+        assert ok
+        out.append(y[:2] * r.Z)
+    return out
+
+
+@pytest.mark.parametrize("W", [0.05, 0.11, 0.13, 0.3, 0.59])
+def test_frictionless_multistart_roots_lie_on_the_branch_and_vice_versa(qzs_frf, W):
+    r = qzs_frf
+    iso, Z, w = r.iso, r.Z, W * WN
+    R = _qzs_residual(iso, Z, w)
+    found = []
+    rng = np.random.default_rng(1)
+    # starts: amplitudes from 0.1 Z to 40 Z (the upper branch peaks near 30 Z), all phases
+    for amp in np.geomspace(0.1, 40, 14):
+        for ph in np.linspace(0, 2 * np.pi, 10, endpoint=False) + rng.uniform(0, 0.3):
+            x0 = [Z + amp * Z * math.cos(ph), amp * Z * math.sin(ph)]
+            sol = optimize.root(R, x0, method="hybr", options={"xtol": 1e-13})
+            if sol.success and np.max(np.abs(R(sol.x))) < 1e-10:
+                if not any(np.linalg.norm(sol.x - f) < 1e-6 * Z for f in found):
+                    found.append(sol.x)
+    on_branch = _branch_solutions(r, w)
+    assert len(found) >= 1
+    # every root found lies on the branch ... (quad relative accuracy 1e-13 and root xtol 1e-13
+    # leave ~1e-9 Z; 1e-7 Z is far below the distance between distinct solutions, >0.1 Z)
+    for f in found:
+        dist = min(np.linalg.norm(f - b) for b in on_branch)
+        assert dist < 1e-7 * Z, (W, f / Z, [b / Z for b in on_branch])
+    # ... and every branch point at this frequency is a root of the independent residual
+    for b in on_branch:
+        assert np.max(np.abs(R(b))) < 1e-9
+        assert min(np.linalg.norm(f - b) for f in found) < 1e-7 * Z, (W, b / Z)
+    expected = 1 if W < 0.1145 else 3  # jump-up fold at 0.1145, jump-down at 0.914
+    assert len(on_branch) == expected
+
+
+def test_frictionless_branch_follows_the_fold_beyond_the_window(qzs_frf):
+    r = qzs_frf
+    assert r.status == "complete"
+    down, up = r.jump_down, r.jump_up
+    assert len(down) == 1 and len(up) == 1
+    assert down[0] > WINDOW[1]  # the upper branch folds far beyond the window ...
+    assert WINDOW[0] < up[0] < WINDOW[1]  # ... and the lower branch comes back into it
+    assert r.omega[-1] > WINDOW[1] and r.domega_ds[-1] > 0
+
+
+def test_smooth_folds_solve_the_fold_conditions(qzs_frf):
+    r = qzs_frf
+    iso, Z = r.iso, r.Z
+    for s in r.special_of("fold_jump_down", "fold_jump_up"):
+
+        def F(x):
+            R, J, _ = residual(iso, Z, x[0] * Z, x[1] * Z, x[2] * WN)
+            return [R[0] / (iso.kv * Z), R[1] / (iso.kv * Z), np.linalg.det(J[:, :2]) / iso.kv**2]
+
+        x = optimize.fsolve(F, [s.Xs / Z, s.Xc / Z, s.Omega], xtol=1e-14)
+        assert np.max(np.abs(F(x))) < 1e-10
+        assert abs(x[2] - s.Omega) < 1e-8, (s.kind, x[2], s.Omega)
+
+
+# -- friction isolator: the paper's stick-slip ranges ---------------------------------------
+
+
+@pytest.mark.parametrize("zhat,lo,hi", [(0.045, 0.148, 0.176), (0.055, 0.145, 0.183)])
+def test_paper_stick_slip_ranges_on_the_upper_branch(paper_frfs, zhat, lo, hi):
+    r = paper_frfs[zhat]
+    assert r.status == "complete"
+    ext = r.slip_extents
+    assert len(ext) == 1
+    # the paper read these off plots: 0.002 in Omega
+    assert abs(ext[0][0] / WN - lo) < 0.002 and abs(ext[0][1] / WN - hi) < 0.002, ext[0]
+    # the stretch is on the upper branch: entered before the jump-down fold
+    onset = r.special_of("slip_onset")[0]
+    assert onset.index < r.special_of("fold_jump_down")[0].index
+
+
+def test_slip_kinks_are_located_exactly(paper_frfs):
+    r = paper_frfs[0.055]
+    d = ISO.slip_deflection
+    for s in r.special_of("slip_onset", "slip_end"):
+        assert abs(s.U - d) < 1e-11 * d
+        R, _, _ = residual(ISO, r.Z, s.Xs, s.Xc, s.omega)
+        assert np.max(np.abs(R)) < 1e-9 * ISO.kv * r.Z
+    # the slipping points are exactly those between onset and end
+    on, end = r.special_of("slip_onset")[0].index, r.special_of("slip_end")[0].index
+    slipping = np.flatnonzero(~r.stuck)
+    assert slipping.min() == on + 1 and slipping.max() == end - 1
+
+
+def test_non_smooth_fold_at_the_kink(paper_frfs):
+    # Zhat 0.045: the upper branch turns back exactly where it re-sticks (non-smooth fold)
+    r = paper_frfs[0.045]
+    f = r.special_of("fold_jump_down")[0]
+    assert not f.smooth
+    k = f.index
+    assert r.kink[k] and abs(r.U[k] - ISO.slip_deflection) < 1e-11 * ISO.slip_deflection
+    # omega is a strict local maximum along the branch there
+    assert r.omega[k] > r.omega[k - 1] and r.omega[k] > r.omega[k + 1]
+
+
+def test_peak_is_refined(paper_frfs):
+    for r in paper_frfs.values():
+        for kind, T in (("abs", r.T_abs), ("rel", r.T_rel)):
+            pk = r.peak(kind)
+            val = pk.T_abs if kind == "abs" else pk.T_rel
+            assert val >= T[r.in_window].max() - 1e-12
+
+
+# -- Hill's method --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("which", [0.035, 0.045, 0.055, 0.065, "qzs"])
+def test_unstable_exactly_between_jump_down_and_jump_up(paper_frfs, qzs_frf, which):
+    r = qzs_frf if which == "qzs" else paper_frfs[which]
+    (down,) = r.special_of("fold_jump_down")
+    (up,) = r.special_of("fold_jump_up")
+    idx = np.arange(len(r.omega))
+    between = (idx > down.index) & (idx <= up.index)
+    np.testing.assert_array_equal(~r.stable, between)
+    # stability changes are found at the folds
+    for kind, fold in (("stability_loss", down), ("stability_gain", up)):
+        (s,) = r.special_of(kind)
+        assert abs(s.omega - fold.omega) < 1e-8 * WN
+
+
+def test_floquet_exponents_match_numpy_roots(paper_frfs):
+    r = paper_frfs[0.055]
+    for k in range(0, len(r.omega), 37):
+        _, J, _ = residual(ISO, r.Z, r.Xs[k], r.Xc[k], r.omega[k])
+        ex, roots = qf.floquet_exponents(ISO, r.omega[k], J)
+        ref = np.roots(hill_quartic(ISO, r.omega[k], J))
+        for z in roots:
+            assert np.min(np.abs(ref - z)) < 1e-7 * r.omega[k]
+        ref = ref[np.argsort(np.abs(ref.imag))][:2]
+        assert max(ref.real) == pytest.approx(ex[0].real, abs=1e-7 * r.omega[k])
+        assert (max(ref.real) < 0) == r.stable[k]
+
+
+def test_undamped_stuck_points_are_marginal():
+    iso = ISO.replace(zeta=0.0)
+    r = qf.frf(iso, 0.055 * iso.a, omega=WINDOW)
+    assert r.status == "complete"
+    assert r.marginal.any()
+    # marginal only where stuck (slip dissipates: Re < 0), and exactly Re = 0 there
+    assert not (r.marginal & ~r.stuck).any()
+    assert np.all(r.floquet[r.marginal].real == 0.0)
+    # slipping points on the upper branch (before the jump-down fold) are asymptotically stable
+    (down,) = r.special_of("fold_jump_down")
+    upper_slip = ~r.stuck & (np.arange(len(r.omega)) <= down.index)
+    assert upper_slip.any()
+    assert np.all(r.floquet[upper_slip].real.max(axis=1) < 0)
+
+
+# -- API, validation and bounds -------------------------------------------------------------
+
+
+def test_result_fields_and_dataframe(paper_frfs):
+    r = paper_frfs[0.055]
+    n = len(r.omega)
+    for name in ("omega", "Omega", "T_abs", "T_rel", "T_abs_pp", "T_rel_pp", "stable", "stuck"):
+        assert getattr(r, name).shape == (n,)
+    np.testing.assert_array_equal(r.T_abs_pp, r.T_abs)
+    np.testing.assert_allclose(r.Omega, r.omega / WN)
+    np.testing.assert_allclose(r.T_rel, np.hypot(r.Xs - r.Z, r.Xc) / r.Z)
+    df = r.to_dataframe()
+    assert len(df) == n and {"omega", "T_abs", "stable", "stuck"} <= set(df.columns)
+    assert all(isinstance(w, float) for w in r.folds) and len(r.folds) == 2
+
+
+def test_plot_draws_unstable_distinctly(paper_frfs):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    paper_frfs[0.055].plot(ax=ax, kind="rel")
+    styles = {ln.get_linestyle() for ln in ax.get_lines()}
+    assert "--" in styles and "-" in styles
+    assert len(ax.patches) == 1  # the stick-slip shading
+    plt.close(fig)
+    with pytest.raises(ValueError, match="kind"):
+        paper_frfs[0.055].plot(kind="phase")
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"Z": 0.0}, "Z = 0.0"),
+        ({"Z": math.nan}, "Z = nan"),
+        ({"Z": -1e-3}, "Z = -0.001"),
+        ({"omega": (10.0, 5.0)}, "w_max = 5.0"),
+        ({"omega": (0.0, 5.0)}, "w_min = 0.0"),
+        ({"omega": (1.0, math.inf)}, "w_max = inf"),
+        ({"omega": 3.0}, "omega = 3.0"),
+        ({"harmonics": 0}, "harmonics = 0"),
+    ],
+)
+def test_invalid_arguments_name_the_argument(kwargs, match):
+    args = {"Z": 1e-3, "omega": WINDOW} | kwargs
+    with pytest.raises(ValueError, match=match.replace("(", r"\(")):
+        qf.frf(ISO, args["Z"], omega=args["omega"], harmonics=kwargs.get("harmonics", 1))
+
+
+def test_multi_harmonic_is_not_implemented_yet():
+    with pytest.raises(NotImplementedError, match="issue 7"):
+        qf.frf(ISO, 1e-3, omega=WINDOW, harmonics=3)
+
+
+def test_point_cap_warns_and_returns():
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        r = qf.frf(ISO, 0.055 * ISO.a, omega=WINDOW, options=qf.ContinuationOptions(max_points=30))
+    assert r.status == "point_cap" and len(r.omega) == 30
+    assert any(issubclass(x.category, qf.FRFWarning) and "max_points" in str(x.message) for x in w)
+
+
+def test_options_are_validated():
+    with pytest.raises(ValueError, match="ds_initial"):
+        qf.ContinuationOptions(ds_initial=1.0, ds_max=0.1)
+    with pytest.raises(ValueError, match="max_points"):
+        qf.ContinuationOptions(max_points=1)
