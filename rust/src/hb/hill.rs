@@ -43,7 +43,14 @@ pub fn floquet(m: f64, c: f64, omega: f64, a: [[f64; 2]; 2]) -> Floquet {
     let mu = if p3 == 0.0 && p1 == 0.0 {
         biquadratic(p2, p0)
     } else {
-        aberth([p0, p1, p2, p3])
+        // warm start: roots of the even part, mu -> mu + shift (the odd part is the damping
+        // and friction), separated slightly so that double roots do not stall Aberth
+        let shift = Complex64::new(-0.25 * p3, 0.0);
+        let mut z0 = biquadratic(p2, p0);
+        for (k, zk) in z0.iter_mut().enumerate() {
+            *zk += shift + Complex64::from_polar(1e-3, 0.3 + 1.7 * k as f64);
+        }
+        aberth([p0, p1, p2, p3], z0)
     };
     let mut idx = [0usize, 1, 2, 3];
     idx.sort_by(|&i, &j| mu[i].im.abs().total_cmp(&mu[j].im.abs()));
@@ -91,7 +98,7 @@ fn biquadratic(p2: f64, p0: f64) -> [Complex64; 4] {
 
 /// Roots of the monic quartic mu^4 + p[3] mu^3 + p[2] mu^2 + p[1] mu + p[0] by Aberth-Ehrlich
 /// iteration followed by Newton polishing.
-fn aberth(p: [f64; 4]) -> [Complex64; 4] {
+fn aberth(p: [f64; 4], z0: [Complex64; 4]) -> [Complex64; 4] {
     let eval = |z: Complex64| -> (Complex64, Complex64) {
         let mut v = Complex64::new(1.0, 0.0);
         let mut dv = Complex64::new(0.0, 0.0);
@@ -101,16 +108,18 @@ fn aberth(p: [f64; 4]) -> [Complex64; 4] {
         }
         (v, dv)
     };
-    // Fujiwara-type radius for the initial circle.
-    let rad = p[3]
-        .abs()
-        .max(p[2].abs().sqrt())
-        .max(p[1].abs().cbrt())
-        .max(p[0].abs().sqrt().sqrt())
-        .max(1e-3);
-    let mut z = [Complex64::new(0.0, 0.0); 4];
-    for (k, zk) in z.iter_mut().enumerate() {
-        *zk = Complex64::from_polar(rad, 0.4 + std::f64::consts::FRAC_PI_2 * k as f64);
+    let mut z = z0;
+    if z.iter().any(|v| !v.is_finite()) {
+        // Fujiwara-type radius for an initial circle.
+        let rad = p[3]
+            .abs()
+            .max(p[2].abs().sqrt())
+            .max(p[1].abs().cbrt())
+            .max(p[0].abs().sqrt().sqrt())
+            .max(1e-3);
+        for (k, zk) in z.iter_mut().enumerate() {
+            *zk = Complex64::from_polar(rad, 0.4 + std::f64::consts::FRAC_PI_2 * k as f64);
+        }
     }
     for _ in 0..500 {
         let mut maxw: f64 = 0.0;
