@@ -41,7 +41,8 @@ class ContinuationOptions:
     max_iter, target_iter : int
         Newton iterations per step: hard cap and the target of the step-size control.
     omega_far : float or None
-        Stop (``status = "omega_cap"``) beyond this frequency [rad/s]; default ``50 w_max``.
+        Stop (``status = "omega_cap"``) beyond this frequency [rad/s]; default
+        ``max(50 w_max, 10 sqrt((kv + kh)/m))``.
     refine : bool
         Locate folds, stability changes and peaks on the branch (to ~1e-11 in Omega).
     """
@@ -132,7 +133,9 @@ def continue_branch(
     z = _check_z(Z)
     w_min, w_max = _check_window(omega)
     o = options or ContinuationOptions()
-    far = 50.0 * w_max if o.omega_far is None else float(o.omega_far)
+    # default: far beyond both the window and the large-amplitude backbone sqrt((kv + kh)/m)
+    far_default = max(50.0 * w_max, 10.0 * math.sqrt((iso.kv + iso.kh) / iso.m))
+    far = far_default if o.omega_far is None else float(o.omega_far)
     if far <= w_max:
         raise ValueError(
             f"omega_far = {far!r} is invalid: "

@@ -170,17 +170,38 @@ class FRF:
     @property
     def slip_ranges(self) -> list[tuple[float, float]]:
         """(omega at slip onset, omega at slip end) [rad/s] of each stick-slip stretch of the
-        branch, in branch order (a stretch still slipping at the end closes with the last point)."""
+        branch, in branch order (a stretch slipping at an end of the branch is closed there)."""
+        return [(a.omega, b.omega) for a, b in self._slip_stretches()]
+
+    def _slip_stretches(self) -> list[tuple[SpecialPoint, SpecialPoint]]:
+        """(onset, end) pairs; a stretch open at either end of the branch is closed by a
+        pseudo point of kind "branch_end" at the first/last branch point."""
+        n = len(self.omega)
+
+        def end_point(k: int) -> SpecialPoint:
+            return SpecialPoint(
+                "branch_end",
+                float(self.omega[k]),
+                float(self.Omega[k]),
+                float(self.T_abs[k]),
+                float(self.T_rel[k]),
+                float(self.Xs[k]),
+                float(self.Xc[k]),
+                float(self.U[k]),
+                k,
+                True,
+            )
+
         out = []
-        start = None
+        start = end_point(0) if n and not self.stuck[0] else None
         for s in self.special_of("slip_onset", "slip_end"):
             if s.kind == "slip_onset":
-                start = s.omega
+                start = s
             elif start is not None:
-                out.append((start, s.omega))
+                out.append((start, s))
                 start = None
         if start is not None:
-            out.append((start, float(self.omega[-1])))
+            out.append((start, end_point(n - 1)))
         return out
 
     @property
@@ -188,18 +209,13 @@ class FRF:
         """(lowest, highest) omega [rad/s] reached by each stick-slip stretch of the branch,
         counting the folds inside it (the branch may turn back while slipping)."""
         out = []
-        start = None
-        for s in self.special_of("slip_onset", "slip_end"):
-            if s.kind == "slip_onset":
-                start = s
-            elif start is not None:
-                ws = [start.omega, s.omega] + [
-                    f.omega
-                    for f in self.special_of("fold_jump_down", "fold_jump_up")
-                    if start.index <= f.index <= s.index
-                ]
-                out.append((min(ws), max(ws)))
-                start = None
+        for a, b in self._slip_stretches():
+            ws = [a.omega, b.omega] + [
+                f.omega
+                for f in self.special_of("fold_jump_down", "fold_jump_up")
+                if a.index <= f.index <= b.index
+            ]
+            out.append((min(ws), max(ws)))
         return out
 
     def peak(self, kind: str = "abs", in_window: bool = True) -> SpecialPoint | None:

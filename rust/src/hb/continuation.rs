@@ -25,10 +25,14 @@ use crate::hb::residual::{Hb1, HbEval, Side};
 const TOL_STEP: f64 = 1e-10;
 /// Newton convergence: scaled residual |R| / (kv Z).
 const TOL_RES: f64 = 1e-10;
-/// The far end of the branch is taken as reached, beyond w_max, where the relative motion
-/// lags the base by more than acos(0.7) = 134 degrees (cos phi < -0.7, on the stuck,
-/// post-resonance branch). The upper branch up to its fold stays near 90 degrees or below.
+/// The far end of the branch is taken as reached, beyond w_max with omega increasing, on a
+/// stable point where the relative motion lags the base by more than acos(-0.7) = 134 degrees
+/// (cos phi < -0.7: the post-resonance, inertia-dominated lower branch, on which U -> Z
+/// monotonically as omega grows). The upper branch up to its fold stays near 90 degrees or
+/// below; the middle branch, also post-resonance, is unstable.
 const FAR_END_COS: f64 = -0.7;
+/// Stop (status AmplitudeCap) when U exceeds this multiple of max(Z, a).
+const AMPLITUDE_CAP: f64 = 100.0;
 
 /// Options of the continuation (defaults from [`ContinuationOptions::new`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -118,7 +122,7 @@ impl ContinuationOptions {
 /// How the continuation ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
-    /// The branch left the window for good (post-resonance, stuck, beyond w_max), or went
+    /// The branch left the window for good (post-resonance, beyond w_max), or went
     /// below w_min / 2.
     Complete,
     /// `max_points` reached.
@@ -127,6 +131,8 @@ pub enum Status {
     OmegaCap,
     /// Newton failed even with the smallest step.
     StepUnderflow,
+    /// The relative amplitude exceeded 100 max(Z, a) (unbounded undamped resonance).
+    AmplitudeCap,
 }
 
 impl Status {
@@ -136,6 +142,7 @@ impl Status {
             Status::PointCap => "point_cap",
             Status::OmegaCap => "omega_cap",
             Status::StepUnderflow => "step_underflow",
+            Status::AmplitudeCap => "amplitude_cap",
         }
     }
 }
@@ -446,49 +453,57 @@ impl Continuation {
         out
     }
 
-    /// A genuine solution at frequency `w` [rad/s]: first the in-phase (or anti-phase)
-    /// undamped amplitude from `f_s(U) - m w^2 U = +-m w^2 Z` by bracketing (the smallest
-    /// root), then damped Newton on the full residual at fixed omega.
+    /// A genuine solution at frequency `w` [rad/s], the one of smallest relative amplitude.
+    ///
+    /// Eliminating the phase from the residual (`A = f_s - m w^2 U`, `B = c w U + f_c`:
+    /// `R1 = -m w^2 Z + A cos phi - B sin phi`, `R2 = A sin phi + B cos phi`) leaves the scalar
+    /// amplitude equation `A^2 + B^2 = (m w^2 Z)^2`, whose smallest root is bracketed on a
+    /// geometric grid and bisected; then `cos phi = A/(m w^2 Z)`, `sin phi = -B/(m w^2 Z)` and a
+    /// damped Newton polish on the full residual.
     pub fn start(&self, w: f64) -> Result<[f64; 2]> {
         let hb = &self.hb;
         let iso = hb.isolator();
         let z = hb.z();
         let mw2 = iso.m * w * w;
+        let cw = hb.c() * w;
         let el = hb.element();
-        let fs = |u: f64| -> Result<f64> {
-            Ok(el
-                .fourier(u, crate::model::element::FourierMethod::Analytic)?
-                .fs)
+        let ab = |u: f64| -> Result<(f64, f64)> {
+            let f = el.fourier(u, crate::model::element::FourierMethod::Analytic)?;
+            Ok((f.fs - mw2 * u, cw * u + f.fc))
         };
-        // signed amplitude a: u = a sin(wt); h(a) = sgn(a) f_s(|a|) - m w^2 a - m w^2 Z.
-        let h = |a: f64| -> Result<f64> { Ok(a.signum() * fs(a.abs())? - mw2 * a - mw2 * z) };
+        let f0 = mw2 * z;
+        // scaled amplitude equation: (A^2 + B^2)/(m w^2 Z)^2 - 1
+        let h = |u: f64| -> Result<f64> {
+            let (a, b) = ab(u)?;
+            Ok((a / f0).powi(2) + (b / f0).powi(2) - 1.0)
+        };
         let mut amp = None;
-        'outer: for sign in [1.0, -1.0] {
-            let mut lo = 0.0;
-            let mut u = 1e-6 * z;
-            while u < 1e4 * z.max(iso.a) {
-                if h(sign * u)? > 0.0 {
-                    let mut hi = u;
-                    for _ in 0..200 {
-                        let mid = 0.5 * (lo + hi);
-                        if h(sign * mid)? > 0.0 {
-                            hi = mid;
-                        } else {
-                            lo = mid;
-                        }
-                        if hi - lo <= 1e-15 * hi {
-                            break;
-                        }
+        let (mut lo, mut u) = (0.0, 1e-6 * z);
+        while u < 1e6 * z.max(iso.a) {
+            if h(u)? > 0.0 {
+                let mut hi = u;
+                for _ in 0..200 {
+                    let mid = 0.5 * (lo + hi);
+                    if h(mid)? > 0.0 {
+                        hi = mid;
+                    } else {
+                        lo = mid;
                     }
-                    amp = Some(sign * 0.5 * (lo + hi));
-                    break 'outer;
+                    if hi - lo <= 1e-15 * hi {
+                        break;
+                    }
                 }
-                lo = u;
-                u *= 1.5;
+                amp = Some(0.5 * (lo + hi));
+                break;
             }
+            lo = u;
+            u *= 1.2;
         }
-        let a0 = amp.unwrap_or(0.0);
-        let mut x = [z + a0, 0.0];
+        let u0 = amp.unwrap_or(0.0);
+        let (a, b) = ab(u0)?;
+        let n = a.hypot(b);
+        let (cphi, sphi) = if n > 0.0 { (a / n, -b / n) } else { (1.0, 0.0) };
+        let mut x = [z + u0 * cphi, u0 * sphi];
         let norm = |r: &[f64; 2]| r[0].hypot(r[1]);
         let mut e = hb.eval(x[0], x[1], w, Side::Auto)?;
         let mut it = 0;
@@ -612,8 +627,6 @@ impl Continuation {
     pub fn run(hb: Hb1, opt: &ContinuationOptions) -> Result<Branch> {
         opt.validate()?;
         let mut cont = Continuation::new(hb, (opt.w_max - opt.w_min) / 10.0)?;
-        let iso = *hb.isolator();
-        let linear = iso.kh == 0.0 && !iso.has_friction();
         let x0 = cont.start(opt.w_min)?;
         let y0 = cont.scaled(&[x0[0], x0[1], opt.w_min]);
         let side0 = if cont.side_of(hb.rel_amplitude(x0[0], x0[1])) {
@@ -630,7 +643,6 @@ impl Continuation {
             side0,
             opt.max_iter,
         );
-        let mut stats = Stats::default();
         if !c0.converged {
             return Err(QzsError::Newton {
                 omega: opt.w_min,
@@ -653,7 +665,84 @@ impl Continuation {
         }
         let e0 = c0.eval.expect("converged");
         let slip0 = side0 == Side::Slip;
-        let mut points = vec![cont.make_point(&c0, t0, t0, e0.jac, e0.jac, false, slip0)];
+        let first = cont.make_point(&c0, t0, t0, e0.jac, e0.jac, false, slip0);
+        let mut stats = Stats::default();
+        // Every periodic solution at w_min is a root of the amplitude equation; the branch has
+        // left the window below w_min for good once it has crossed omega = w_min that often.
+        let n_min = cont.count_solutions(opt.w_min)?.max(1);
+        let mut crossings = 1usize; // the start point
+        let (mut points, mut status, mut message) =
+            cont.trace(first, opt, n_min, &mut crossings, &mut stats)?;
+        // With several solutions at w_min the branch also continues to lower frequencies from
+        // the start (e.g. to a jump-up fold below w_min and back along the middle and upper
+        // branches): traced backwards and prepended.
+        if crossings < n_min {
+            let fwd = cont.orient;
+            cont.orient = -fwd;
+            let rev = |t: [f64; 3]| [-t[0], -t[1], -t[2]];
+            let mut b = first;
+            b.t_in = rev(first.t_out);
+            b.t_out = rev(first.t_in);
+            let res = cont.trace(b, opt, n_min, &mut crossings, &mut stats);
+            cont.orient = fwd;
+            let (back, st, msg) = res?;
+            let mut all: Vec<BranchPoint> = back[1..]
+                .iter()
+                .rev()
+                .map(|q| {
+                    let mut r = *q;
+                    r.t_in = rev(q.t_out);
+                    r.t_out = rev(q.t_in);
+                    r.jac_in = q.jac_out;
+                    r.jac_out = q.jac_in;
+                    r.floquet_in = q.floquet_out;
+                    r.floquet_out = q.floquet_in;
+                    if q.kink {
+                        r.slip = !q.slip;
+                    }
+                    r
+                })
+                .collect();
+            // `slip` of a plain point is its own side; of a kink, the side leaving it
+            all.append(&mut points);
+            points = all;
+            if st != Status::Complete {
+                status = st;
+                message = format!("backwards from w_min: {msg}");
+            } else if status == Status::Complete {
+                message = format!("{message}; backwards from w_min: {msg}");
+            }
+        }
+        let mut branch = Branch {
+            points,
+            special: Vec::new(),
+            status,
+            message,
+            stats,
+            omega_scale: cont.ws,
+        };
+        cont.special_points(&mut branch, opt.refine);
+        Ok(branch)
+    }
+
+    /// Follows the branch from `first` along `first.t_out` until it leaves the window for
+    /// good (beyond w_max on the post-resonance branch, or below w_min on the in-phase
+    /// low-frequency branch) or a cap is hit.
+    fn trace(
+        &self,
+        first: BranchPoint,
+        opt: &ContinuationOptions,
+        n_min: usize,
+        crossings: &mut usize,
+        stats: &mut Stats,
+    ) -> Result<(Vec<BranchPoint>, Status, String)> {
+        let cont = self;
+        let hb = self.hb;
+        let iso = *hb.isolator();
+        let linear = iso.kh == 0.0 && !iso.has_friction();
+        let d = hb.d();
+        let friction = d.is_finite();
+        let mut points = vec![first];
         let mut ds = opt.ds_initial;
         let mut status = Status::PointCap;
         let mut message = format!(
@@ -661,8 +750,6 @@ impl Continuation {
              max_points",
             opt.max_points
         );
-        let d = hb.d();
-        let friction = d.is_finite();
         while points.len() < opt.max_points {
             let p = *points.last().expect("non-empty");
             let t = p.t_out;
@@ -752,7 +839,14 @@ impl Continuation {
                         } else {
                             2.0
                         };
-                        ds = (ds * fi.min(fa)).min(opt.ds_max);
+                        // relative resolution for large responses: the cap grows with |X|/Z;
+                        // outside the window it grows with the (scaled) distance from it
+                        let yw = [opt.w_min / cont.ws, opt.w_max / cont.ws];
+                        let dist = (yw[0] - p.y[2]).max(p.y[2] - yw[1]).max(0.0);
+                        let ds_cap = opt.ds_max
+                            * (p.y[0].abs().max(p.y[1].abs()) / 10.0).max(1.0)
+                            * (1.0 + dist);
+                        ds = (ds * fi.min(fa)).min(ds_cap);
                         true
                     } else {
                         false
@@ -776,6 +870,10 @@ impl Continuation {
             }
             // termination
             let q = *points.last().expect("non-empty");
+            let pq = points[points.len() - 2];
+            if (pq.omega - opt.w_min) * (q.omega - opt.w_min) < 0.0 {
+                *crossings += 1;
+            }
             if q.omega > opt.omega_far {
                 status = Status::OmegaCap;
                 message = format!(
@@ -785,36 +883,85 @@ impl Continuation {
                 );
                 break;
             }
-            if q.omega < 0.5 * opt.w_min {
+            if q.omega < 1e-3 * opt.w_min {
                 status = Status::Complete;
-                message = "the branch left the window below w_min / 2".into();
+                message =
+                    "the branch left the window towards omega -> 0 (below w_min / 1000)".into();
                 break;
             }
-            if q.omega > opt.w_max && q.t_out[2] > 0.0 && !q.slip {
-                let far = linear || {
-                    let f = hb.element().fourier(q.u, crate::FourierMethod::Analytic)?;
-                    let mw2 = iso.m * q.omega * q.omega;
-                    (f.fs - mw2 * q.u) / (mw2 * hb.z()) < FAR_END_COS
-                };
-                if far {
-                    status = Status::Complete;
-                    message = "the branch left the window for good (beyond w_max on the \
-                               post-resonance stuck branch)"
-                        .into();
-                    break;
-                }
+            if q.u > AMPLITUDE_CAP * hb.z().max(iso.a) {
+                status = Status::AmplitudeCap;
+                message = format!(
+                    "the relative amplitude exceeds {AMPLITUDE_CAP} max(Z, a) at omega = {} rad/s: \
+                     the response grows without bound along the backbone (no viscous damping and \
+                     no friction dissipation there?); add damping or lower Z",
+                    q.omega
+                );
+                break;
+            }
+            // t_out is the direction of travel (reversed orientation when tracing backwards)
+            // (the unstable middle branch is also post-resonance: require stability)
+            if q.omega > opt.w_max
+                && q.t_out[2] > 0.0
+                && q.floquet_out.max_re <= MARGINAL_TOL * q.omega
+                && (linear || cont.cos_phase(&q)? < FAR_END_COS)
+            {
+                status = Status::Complete;
+                message = "the branch left the window for good (beyond w_max on the \
+                           post-resonance branch)"
+                    .into();
+                break;
+            }
+            if q.omega < opt.w_min && q.t_out[2] < 0.0 && (linear || *crossings >= n_min) {
+                status = Status::Complete;
+                message = format!(
+                    "the branch left the window for good (below w_min after passing all {n_min} \
+                     solution(s) at w_min)"
+                );
+                break;
             }
         }
-        let mut branch = Branch {
-            points,
-            special: Vec::new(),
-            status,
-            message,
-            stats,
-            omega_scale: cont.ws,
+        Ok((points, status, message))
+    }
+
+    /// cos of the phase of the relative motion against the base, (f_s - m w^2 U)/(m w^2 Z).
+    fn cos_phase(&self, p: &BranchPoint) -> Result<f64> {
+        let f = self
+            .hb
+            .element()
+            .fourier(p.u, crate::FourierMethod::Analytic)?;
+        let mw2 = self.hb.isolator().m * p.omega * p.omega;
+        Ok((f.fs - mw2 * p.u) / (mw2 * self.hb.z()))
+    }
+
+    /// Number of periodic solutions at frequency `w`: sign changes of the amplitude equation
+    /// `(A^2 + B^2)/(m w^2 Z)^2 - 1` (see [`Continuation::start`]) on a geometric grid of U
+    /// (ratio 1.05) from 1e-6 Z to the amplitude cap. Each root is exactly one solution (the
+    /// phase follows from U). Roots closer than 5 % in U (a fold at w itself) may be missed.
+    pub fn count_solutions(&self, w: f64) -> Result<usize> {
+        let hb = &self.hb;
+        let iso = hb.isolator();
+        let z = hb.z();
+        let mw2 = iso.m * w * w;
+        let cw = hb.c() * w;
+        let f0 = mw2 * z;
+        let el = hb.element();
+        let h = |u: f64| -> Result<f64> {
+            let f = el.fourier(u, crate::model::element::FourierMethod::Analytic)?;
+            Ok(((f.fs - mw2 * u) / f0).powi(2) + ((cw * u + f.fc) / f0).powi(2) - 1.0)
         };
-        cont.special_points(&mut branch, opt.refine);
-        Ok(branch)
+        let mut n = 0;
+        let mut u = 1e-6 * z;
+        let mut prev = h(u)?;
+        while u < AMPLITUDE_CAP * z.max(iso.a) {
+            u *= 1.05;
+            let v = h(u)?;
+            if v * prev < 0.0 {
+                n += 1;
+            }
+            prev = v;
+        }
+        Ok(n)
     }
 
     /// Detects and refines the special points of a branch.
