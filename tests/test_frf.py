@@ -141,14 +141,23 @@ def test_one_sided_jacobians_at_the_kink():
 def _qzs_residual(iso, Z, w):
     """Independent numpy/scipy residual of the frictionless isolator (f_s by scipy quad)."""
 
+    k0 = iso.kv + iso.kh * (1 - iso.L0 / iso.a)
+
     def g(s):
-        return (iso.kv + iso.kh * (1 - iso.L0 / np.sqrt(s * s + iso.a**2))) * s
+        # (kv + kh (1 - L0/r)) s rewritten as s (k0 + kh L0 s^2 / (a r (r + a))), r = |(s, a)|:
+        # the textbook form cancels at exact QZS for small s
+        r = math.hypot(s, iso.a)
+        return s * (k0 + iso.kh * iso.L0 * s * s / (iso.a * r * (r + iso.a)))
 
     def fs(U):
         if U == 0.0:
             return 0.0
         val, _ = integrate.quad(
-            lambda p: g(U * math.sin(p)) * math.sin(p), 0, math.pi / 2, epsabs=0, epsrel=1e-13
+            lambda p: g(U * math.sin(p)) * math.sin(p),
+            0,
+            math.pi / 2,
+            epsabs=1e-16 * iso.kv * Z,
+            epsrel=1e-13,
         )
         return 4 / math.pi * val
 
@@ -179,7 +188,10 @@ def _branch_solutions(r, w):
         xc = r.Xc[k] + f * (r.Xc[k + 1] - r.Xc[k])
         y, _, ok, _, _ = correct(r.iso, r.Z, [xs / r.Z, xc / r.Z, w / scale], [0, 0, 1], scale)
         assert ok
-        out.append(y[:2] * r.Z)
+        x = y[:2] * r.Z
+        # a branch point exactly at w (the start) touches two intervals: count it once
+        if not any(np.linalg.norm(x - o) < 1e-9 * r.Z for o in out):
+            out.append(x)
     return out
 
 
@@ -399,3 +411,71 @@ def test_options_are_validated():
         qf.ContinuationOptions(ds_initial=1.0, ds_max=0.1)
     with pytest.raises(ValueError, match="max_points"):
         qf.ContinuationOptions(max_points=1)
+
+
+# -- windows that start inside the hysteresis region, tiny windows, unbounded response ------
+
+
+def _multistart(iso, Z, w):
+    R = _qzs_residual(iso, Z, w)
+    found = []
+    for amp in np.geomspace(0.1, 40, 14):
+        for ph in np.linspace(0, 2 * np.pi, 10, endpoint=False):
+            x0 = [Z + amp * Z * math.cos(ph), amp * Z * math.sin(ph)]
+            sol = optimize.root(R, x0, method="hybr", options={"xtol": 1e-13})
+            if sol.success and np.max(np.abs(R(sol.x))) < 1e-10:
+                if not any(np.linalg.norm(sol.x - f) < 1e-6 * Z for f in found):
+                    found.append(sol.x)
+    return found
+
+
+def test_window_starting_inside_the_hysteresis_region_keeps_every_branch():
+    # At Omega = 0.3 the frictionless isolator has three solutions; starting there on the lower
+    # one, the branch must also be traced backwards through the jump-up fold (below the window)
+    # and the upper branch, which folds far beyond the window.
+    iso = ISO.without_friction()
+    Z = 0.055 * iso.a
+    r = qf.frf(iso, Z, omega=(0.3 * WN, 0.5 * WN))
+    assert r.status == "complete"
+    assert len(r.jump_up) == 1 and r.jump_up[0] < 0.3 * WN
+    assert len(r.jump_down) == 1 and r.jump_down[0] > 0.5 * WN
+    for W in (0.3, 0.4, 0.5):
+        on_branch = _branch_solutions(r, W * WN)
+        found = _multistart(iso, Z, W * WN)
+        assert len(on_branch) == len(found) == 3
+        for f in found:
+            assert min(np.linalg.norm(f - b) for b in on_branch) < 1e-7 * Z
+
+
+def test_tiny_window_follows_the_fold_far_outside():
+    iso = ISO.without_friction()
+    r = qf.frf(iso, 0.055 * iso.a, omega=(0.12 * WN, 0.13 * WN))
+    assert r.status == "complete"
+    np.testing.assert_allclose(
+        sorted(r.folds), sorted(qf.frf(iso, 0.055 * iso.a, omega=WINDOW).folds), rtol=1e-9
+    )
+    assert r.in_window.sum() >= 10  # resolution inside the window
+
+
+def test_unbounded_undamped_resonance_stops_with_a_clear_status():
+    iso = ISO.without_friction().replace(zeta=0.0)
+    with pytest.warns(qf.FRFWarning, match="grows without bound"):
+        r = qf.frf(iso, 0.055 * iso.a, omega=WINDOW)
+    assert r.status == "amplitude_cap"
+    assert r.U[-1] > 100 * iso.a
+    assert r.marginal.all()  # undamped, always stuck: Re = 0 exactly
+
+
+def test_start_is_a_genuine_solution_at_w_min():
+    # no quasi-static end at exact QZS (ERRATA 16): X/Z is well above 1 at Omega = 0.02
+    r = qf.frf(ISO, 0.055 * ISO.a, omega=WINDOW)
+    assert r.omega[0] == WINDOW[0]
+    R, _, _ = residual(ISO, r.Z, r.Xs[0], r.Xc[0], r.omega[0])
+    assert np.max(np.abs(R)) < 1e-12 * ISO.kv * r.Z
+    assert 1.2 < r.T_abs[0] < 1.8
+    # and it is the only one there (independent multi-start on the frictionless residual;
+    # the element is stuck at this amplitude, so friction does not enter)
+    assert r.stuck[0]
+    found = _multistart(ISO.without_friction(), r.Z, r.omega[0])
+    assert len(found) == 1
+    assert np.linalg.norm(found[0] - [r.Xs[0], r.Xc[0]]) < 1e-8 * r.Z
