@@ -7,13 +7,20 @@ random-excitation Monte Carlo. All quantities are SI (m, s, N, kg, rad/s).
 
 from __future__ import annotations
 
+import types as _types
+
 from ._core import SolverError as SolverError
 from ._core import __version__ as __version__
+from .continuation import ContinuationOptions as ContinuationOptions
 from .element import fourier_coefficients as fourier_coefficients
 from .element import hysteresis_loop as hysteresis_loop
 from .element import slip_deflection as slip_deflection
 from .element import slip_offset as slip_offset
 from .element import transition_angle as transition_angle
+from .frf import FRF as FRF
+from .frf import FRFWarning as FRFWarning
+from .frf import SpecialPoint as SpecialPoint
+from .frf import frf as frf
 from .isolator import Isolator as Isolator
 from .random import G0 as G0
 from .random import NoiseExcitation as NoiseExcitation
@@ -21,6 +28,7 @@ from .random import g2_per_hz as g2_per_hz
 from .random import psd as psd
 from .random import rms as rms
 from .random import white_noise as white_noise
+from .stability import floquet_exponents as floquet_exponents
 from .timedomain import HarmonicBase as HarmonicBase
 from .timedomain import SampledBase as SampledBase
 from .timedomain import Summary as Summary
@@ -34,10 +42,10 @@ from .timedomain import simulate as simulate
 from .timedomain import steady_hysteresis_loop as steady_hysteresis_loop
 from .timedomain import stepped_sine as stepped_sine
 
-# Public names: everything imported above (keeps merges of new modules to one import line each).
+# Public names: everything imported above except submodules (so that merging a new module
+# touches one import line, not a hand-kept list).
 __all__ = sorted(
     n
     for n, v in dict(globals()).items()
-    if not n.startswith("_") and n != "annotations" and not isinstance(v, type(annotations.__class__))
-    and type(v).__name__ != "module"
+    if not n.startswith("_") and n != "annotations" and not isinstance(v, _types.ModuleType)
 ) + ["__version__"]

@@ -87,3 +87,36 @@ def stepped_sine(
     max_step: float,
     max_steps: int,
 ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
+
+_Jac = list[list[float]]
+_C = tuple[float, float]
+
+def hb_residual(
+    params: _Params, z: float, xs: float, xc: float, omega: float, side_name: str = "auto"
+) -> tuple[list[float], _Jac, float]: ...
+def hb_correct(
+    params: _Params,
+    z: float,
+    y_pred: list[float],
+    tangent: list[float],
+    omega_scale: float,
+    max_iter: int = 12,
+) -> tuple[list[float], int, bool, _Jac, float]: ...
+def floquet_exponents(
+    m: float, c: float, omega: float, a: list[list[float]]
+) -> tuple[list[_C], list[_C]]: ...
+def hb_continue(
+    params: _Params,
+    z: float,
+    w_min: float,
+    w_max: float,
+    ds_initial: float,
+    ds_min: float,
+    ds_max: float,
+    max_angle: float,
+    max_points: int,
+    max_iter: int,
+    target_iter: int,
+    omega_far: float,
+    refine: bool,
+) -> dict[str, Any]: ...

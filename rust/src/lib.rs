@@ -9,14 +9,16 @@
 //! deflection at which the contact slips.
 
 pub mod error;
+pub mod hb;
 pub mod math;
 pub mod model;
-pub mod random;
 pub mod ode;
+pub mod random;
 
 #[cfg(feature = "python")]
 mod bindings;
 
 pub use error::{QzsError, Result};
+pub use hb::{Branch, ContinuationOptions, Hb1};
 pub use model::element::{Element, Fourier, FourierMethod};
 pub use model::params::Isolator;

@@ -9,8 +9,9 @@ use crate::error::QzsError;
 use crate::model::params::Isolator;
 
 mod element;
-mod random;
+mod hb;
 mod ode;
+mod random;
 
 pyo3::create_exception!(
     _core,
@@ -57,5 +58,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     element::register(m)?;
     random::register(m)?;
     ode::register(m)?;
+    hb::register(m)?;
     Ok(())
 }
