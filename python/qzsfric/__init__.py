@@ -22,6 +22,9 @@ from .frf import FRFWarning as FRFWarning
 from .frf import SpecialPoint as SpecialPoint
 from .frf import frf as frf
 from .isolator import Isolator as Isolator
+from .montecarlo import MonteCarloResult as MonteCarloResult
+from .montecarlo import MonteCarloWarning as MonteCarloWarning
+from .montecarlo import monte_carlo as monte_carlo
 from .random import G0 as G0
 from .random import NoiseExcitation as NoiseExcitation
 from .random import g2_per_hz as g2_per_hz

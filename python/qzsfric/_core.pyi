@@ -120,3 +120,27 @@ def hb_continue(
     omega_far: float,
     refine: bool,
 ) -> dict[str, Any]: ...
+
+class CancelToken:
+    def __init__(self) -> None: ...
+    def cancel(self) -> None: ...
+    def is_cancelled(self) -> bool: ...
+
+def mc_chunk(
+    params: _Params,
+    s0: float,
+    f_lo: float,
+    f_hi: float,
+    fs: float,
+    duration: float,
+    seed: int,
+    start: int,
+    stop: int,
+    nperseg: int,
+    noverlap: int,
+    rtol: float,
+    atol: float,
+    transient: float,
+    threads: int,
+    token: CancelToken | None = None,
+) -> tuple[_Arr, NDArray[np.float64], list[int], tuple[_Arr, ...], list[bool]]: ...

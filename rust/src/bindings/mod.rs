@@ -57,6 +57,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     element::register(m)?;
     random::register(m)?;
+    random::register_mc(m)?;
     ode::register(m)?;
     hb::register(m)?;
     Ok(())

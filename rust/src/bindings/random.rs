@@ -71,3 +71,129 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(welch, m)?)?;
     Ok(())
 }
+
+/// A cancellation flag shared with running Monte Carlo chunks (set from Python on Ctrl-C).
+#[pyclass(module = "qzsfric._core")]
+pub(crate) struct CancelToken {
+    flag: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+#[pymethods]
+impl CancelToken {
+    #[new]
+    fn new() -> Self {
+        CancelToken {
+            flag: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+        }
+    }
+    fn cancel(&self) {
+        self.flag.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+    fn is_cancelled(&self) -> bool {
+        self.flag.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// Per-run arrays of a chunk (see `RUN_FIELDS` in montecarlo.py).
+type PerRun<'py> = (
+    Arr<'py>,
+    Arr<'py>,
+    Arr<'py>,
+    Arr<'py>,
+    Arr<'py>,
+    Arr<'py>,
+    Arr<'py>,
+    Arr<'py>,
+);
+
+/// (f, psd[runs, nf], segments, per-run arrays, completed).
+type McChunk<'py> = (
+    Arr<'py>,
+    Bound<'py, numpy::PyArray2<f64>>,
+    Vec<usize>,
+    PerRun<'py>,
+    Vec<bool>,
+);
+
+/// Runs [start, stop) of a campaign: (f, psd[runs, nf], segments, per-run arrays, completed).
+#[pyfunction]
+#[pyo3(signature = (params, s0, f_lo, f_hi, fs, duration, seed, start, stop, nperseg, noverlap, rtol, atol, transient, threads, token=None))]
+#[allow(clippy::too_many_arguments)]
+fn mc_chunk<'py>(
+    py: Python<'py>,
+    params: super::Params,
+    s0: f64,
+    f_lo: f64,
+    f_hi: f64,
+    fs: f64,
+    duration: f64,
+    seed: u64,
+    start: u64,
+    stop: u64,
+    nperseg: usize,
+    noverlap: usize,
+    rtol: f64,
+    atol: f64,
+    transient: f64,
+    threads: usize,
+    token: Option<PyRef<'py, CancelToken>>,
+) -> PyResult<McChunk<'py>> {
+    use crate::random::montecarlo::{run_chunk, Campaign};
+    let iso = super::isolator(params)?;
+    let opts = crate::ode::Options {
+        rtol,
+        atol,
+        ..Default::default()
+    };
+    let c = Campaign {
+        iso,
+        noise: NoiseSpec { s0, f_lo, f_hi, fs },
+        duration,
+        seed,
+        nperseg,
+        noverlap,
+        transient,
+        opts,
+    };
+    let flag = match token {
+        Some(t) => t.flag.clone(),
+        None => std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    };
+    let runs = py
+        .detach(|| run_chunk(&c, start, stop, threads, &flag))
+        .map_err(to_pyerr)?;
+    let nf = nperseg / 2 + 1;
+    let f: Vec<f64> = (0..nf).map(|k| k as f64 * fs / nperseg as f64).collect();
+    let mut psd = Vec::with_capacity(runs.len() * nf);
+    for r in &runs {
+        psd.extend_from_slice(&r.psd);
+    }
+    let psd = numpy::ndarray::Array2::from_shape_vec((runs.len(), nf), psd)
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let col = |g: &dyn Fn(&crate::random::montecarlo::RunStats) -> f64| -> Vec<f64> {
+        runs.iter().map(g).collect()
+    };
+    let per: PerRun<'py> = (
+        col(&|r| r.rms_acc).into_pyarray(py),
+        col(&|r| r.mean_acc).into_pyarray(py),
+        col(&|r| r.rms_u).into_pyarray(py),
+        col(&|r| r.max_abs_u).into_pyarray(py),
+        col(&|r| r.slip_fraction).into_pyarray(py),
+        col(&|r| r.events as f64).into_pyarray(py),
+        col(&|r| r.accepted as f64).into_pyarray(py),
+        col(&|r| r.rejected as f64).into_pyarray(py),
+    );
+    Ok((
+        f.into_pyarray(py),
+        numpy::PyArray2::from_owned_array(py, psd),
+        runs.iter().map(|r| r.segments).collect(),
+        per,
+        runs.iter().map(|r| r.completed).collect(),
+    ))
+}
+
+pub(crate) fn register_mc(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<CancelToken>()?;
+    m.add_function(wrap_pyfunction!(mc_chunk, m)?)?;
+    Ok(())
+}

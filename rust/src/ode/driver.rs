@@ -302,6 +302,17 @@ impl Integrator {
         self.ctrl.reset();
     }
 
+    /// Restarts the clock at t = 0 with a new excitation, keeping state, mode and step size.
+    /// The model is autonomous apart from the excitation, so a long sampled record can be
+    /// streamed chunk by chunk (each chunk's first sample equal to the previous chunk's last,
+    /// so the first-order hold stays continuous) in O(chunk) memory.
+    pub fn restart_clock(&mut self, exc: Excitation) {
+        self.last_event_t -= self.t;
+        self.t = 0.0;
+        self.exc = exc;
+        self.k1 = self.rhs_now();
+    }
+
     /// Sets the relative velocity (e.g. to keep the mass's absolute velocity continuous when
     /// the base velocity jumps) and re-selects a consistent mode.
     pub fn set_velocity(&mut self, v: f64) -> Result<()> {

@@ -2,6 +2,7 @@
 //! streaming Welch power-spectral-density accumulation. Both keep O(block) memory, so a run of
 //! any duration costs the same memory.
 
+pub mod montecarlo;
 pub mod noise;
 pub mod welch;
 

@@ -1,0 +1,555 @@
+"""Random-excitation Monte Carlo campaigns: in-process on all cores, or over any
+``concurrent.futures.Executor`` (e.g. a Dask ``distributed`` client's executor), with progress,
+prompt Ctrl-C and atomic checkpoint/resume.
+
+Every run is a pure function of (isolator, excitation, numerics, seed, run index): the noise
+stream of run i depends only on (seed, i), each run is integrated and its Welch PSD accumulated
+in one thread, and statistics over runs are reduced in run order in numpy. So results are bit
+for bit the same whatever the executor, the chunking or the thread count.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import json
+import math
+import os
+import tempfile
+import threading
+import warnings
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _core
+from .isolator import Isolator
+from .random import _default_nperseg, _positive, _seed
+
+__all__ = ["MonteCarloResult", "MonteCarloWarning", "monte_carlo"]
+
+_F = NDArray[np.float64]
+
+#: Per-run arrays returned by a chunk, in this order.
+_RUN_FIELDS = (
+    "rms_acc",
+    "mean_acc",
+    "rms_u",
+    "max_abs_u",
+    "slip_fraction",
+    "events",
+    "accepted_steps",
+    "rejected_steps",
+)
+
+
+class MonteCarloWarning(UserWarning):
+    """A campaign stopped before all runs finished (interrupt); the result holds those that did."""
+
+
+@dataclass(frozen=True)
+class _Config:
+    params: tuple[float, ...]
+    S0: float
+    band: tuple[float, float]
+    duration: float
+    fs: float
+    seed: int
+    nperseg: int
+    noverlap: int
+    rtol: float
+    atol: float
+    transient: float
+
+    def key(self) -> str:
+        blob = json.dumps(asdict(self), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def _run_chunk(cfg: _Config, start: int, stop: int, threads: int = 0) -> dict[str, Any]:
+    """Runs [start, stop) of a campaign (module-level so that executors can pickle it)."""
+    out = _core.mc_chunk(
+        cfg.params,
+        cfg.S0,
+        cfg.band[0],
+        cfg.band[1],
+        cfg.fs,
+        cfg.duration,
+        cfg.seed,
+        start,
+        stop,
+        cfg.nperseg,
+        cfg.noverlap,
+        cfg.rtol,
+        cfg.atol,
+        cfg.transient,
+        threads,
+        None,
+    )
+    return _chunk_dict(out, start, stop)
+
+
+def _chunk_dict(out: Any, start: int, stop: int) -> dict[str, Any]:
+    f, psd, segments, per_run, completed = out
+    d = {
+        "start": start,
+        "stop": stop,
+        "f": np.asarray(f),
+        "psd": np.asarray(psd),
+        "segments": np.asarray(segments),
+        "completed": np.asarray(completed, dtype=bool),
+    }
+    for name, arr in zip(_RUN_FIELDS, per_run, strict=True):
+        d[name] = np.asarray(arr)
+    return d
+
+
+@dataclass
+class MonteCarloResult:
+    """Statistics of a campaign of independent random-excitation runs.
+
+    Attributes
+    ----------
+    f : array [Hz]
+        Frequencies of the Welch PSDs.
+    psd_mean, psd_std : array [(m/s^2)^2/Hz]
+        Mean and sample standard deviation over runs of each run's Welch PSD of the absolute
+        acceleration of the mass (std is NaN with one run).
+    psd_runs : array, shape (runs, len(f))
+        Each run's PSD, in run order.
+    rms : array [m/s^2]
+        RMS absolute acceleration of each run (after ``transient``).
+    rms_mean, rms_std : float [m/s^2]
+    slip_fraction : array [-]
+        Fraction of time the contact slipped, per run.
+    event_rate : array [1/s]
+        Stick/slip switches per simulated second, per run.
+    runs : array of int
+        Run indices held (all of 0..n_runs-1 unless interrupted).
+    status : str
+        "complete" or "interrupted"; ``message`` says more.
+    """
+
+    f: _F
+    psd_runs: _F
+    rms: _F
+    mean_acc: _F
+    rms_u: _F
+    max_abs_u: _F
+    slip_fraction: _F
+    event_rate: _F
+    accepted_steps: NDArray[np.int64]
+    runs: NDArray[np.int64]
+    n_runs: int
+    config: dict[str, Any]
+    status: str = "complete"
+    message: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def psd_mean(self) -> _F:
+        return self.psd_runs.mean(axis=0) if len(self.runs) else np.full_like(self.f, np.nan)
+
+    @property
+    def psd_std(self) -> _F:
+        if len(self.runs) < 2:
+            return np.full_like(self.f, np.nan)
+        return self.psd_runs.std(axis=0, ddof=1)
+
+    @property
+    def rms_mean(self) -> float:
+        return float(self.rms.mean()) if len(self.runs) else math.nan
+
+    @property
+    def rms_std(self) -> float:
+        return float(self.rms.std(ddof=1)) if len(self.runs) > 1 else math.nan
+
+    def to_dataframe(self) -> Any:
+        """Per-run statistics as a pandas DataFrame (one row per run)."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {
+                "run": self.runs,
+                "rms_acc": self.rms,
+                "mean_acc": self.mean_acc,
+                "rms_u": self.rms_u,
+                "max_abs_u": self.max_abs_u,
+                "slip_fraction": self.slip_fraction,
+                "event_rate": self.event_rate,
+                "accepted_steps": self.accepted_steps,
+            }
+        )
+
+    def plot(self, ax: Any = None, label: str | None = None, band: bool = True) -> Any:
+        """Mean PSD on log axes with a +-1 standard-deviation band over runs."""
+        if ax is None:
+            import matplotlib.pyplot as plt
+
+            _, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
+        m = self.f > 0
+        (line,) = ax.loglog(self.f[m], self.psd_mean[m], label=label)
+        if band and len(self.runs) > 1:
+            lo = np.maximum(self.psd_mean - self.psd_std, self.psd_mean * 1e-3)
+            ax.fill_between(
+                self.f[m],
+                lo[m],
+                (self.psd_mean + self.psd_std)[m],
+                color=line.get_color(),
+                alpha=0.2,
+                lw=0,
+            )
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("acceleration PSD [(m/s^2)^2/Hz]")
+        ax.grid(alpha=0.3, which="both")
+        return ax
+
+
+# -- checkpoint store ---------------------------------------------------------------------------
+class _Store:
+    """A directory of finished chunks: ``manifest.json`` (the config) and one ``.npz`` per chunk,
+    each written to a temporary file in the same directory and renamed into place (atomic on
+    POSIX), so a killed campaign never leaves a half-written chunk that would be read back."""
+
+    def __init__(self, path: str | os.PathLike[str], cfg: _Config, n_runs: int):
+        self.dir = Path(path)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.key = cfg.key()
+        manifest = self.dir / "manifest.json"
+        meta = {"key": self.key, "config": asdict(cfg), "format": 1}
+        if manifest.exists():
+            old = json.loads(manifest.read_text())
+            if old.get("key") != self.key:
+                raise ValueError(
+                    f"store = {str(self.dir)!r} holds a campaign with different settings "
+                    f"(key {old.get('key')} != {self.key}); use another directory"
+                )
+        else:
+            self._atomic_write(manifest, json.dumps(meta, indent=2).encode())
+
+    def _atomic_write(self, path: Path, data: bytes) -> None:
+        fd, tmp = tempfile.mkstemp(dir=self.dir, prefix=".tmp-", suffix=path.suffix)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    def save(self, chunk: dict[str, Any]) -> None:
+        if not chunk["completed"].all():
+            return  # only fully finished chunks are checkpointed
+        import io
+
+        buf = io.BytesIO()
+        np.savez(buf, **{k: np.asarray(v) for k, v in chunk.items()})
+        self._atomic_write(
+            self.dir / f"chunk_{chunk['start']:09d}_{chunk['stop']:09d}.npz", buf.getvalue()
+        )
+
+    def load(self) -> dict[int, dict[str, Any]]:
+        """Finished runs by index."""
+        runs: dict[int, dict[str, Any]] = {}
+        for p in sorted(self.dir.glob("chunk_*.npz")):
+            with np.load(p) as z:
+                chunk = {k: z[k] for k in z.files}
+            start = int(chunk["start"])
+            for i in range(int(chunk["stop"]) - start):
+                runs[start + i] = _row(chunk, i)
+        return runs
+
+
+def _row(chunk: dict[str, Any], i: int) -> dict[str, Any]:
+    r = {name: chunk[name][i] for name in _RUN_FIELDS}
+    r["psd"] = chunk["psd"][i]
+    r["f"] = chunk["f"]
+    r["completed"] = bool(chunk["completed"][i])
+    return r
+
+
+def _progress(total: int, done: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    return tqdm(total=total, initial=done, unit="run", desc="monte_carlo", leave=False)
+
+
+def monte_carlo(
+    iso: Isolator,
+    n_runs: int,
+    S0: float,
+    band: tuple[float, float] = (1.0, 500.0),
+    duration: float = 100.0,
+    fs: float = 5000.0,
+    seed: int = 0,
+    executor: cf.Executor | None = None,
+    *,
+    chunk_size: int | None = None,
+    store: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+    nperseg: int | None = None,
+    noverlap: int | None = None,
+    transient: float = 0.0,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+    threads: int | None = None,
+) -> MonteCarloResult:
+    """Monte Carlo campaign of white-noise base excitation (section 5 of the paper).
+
+    Each run ``i`` drives the isolator (starting at rest) with :func:`qzsfric.white_noise`
+    ``(S0, band, duration, fs, seed, run=i)``, integrates it with the event-located stick-slip
+    integrator and accumulates the Welch PSD (Hann, ``nperseg`` samples, ``noverlap``) and
+    statistics of the absolute acceleration of the mass, streaming: memory per run is
+    O(nperseg + 2^16 samples), not O(duration).
+
+    Parameters
+    ----------
+    iso : Isolator
+    n_runs : int
+        Number of runs (>= 1).
+    S0 : float
+        One-sided base-acceleration PSD [(m/s^2)^2/Hz] (``qf.g2_per_hz(0.1)`` for 0.1 g^2/Hz).
+    band, duration, fs, seed :
+        As for :func:`qzsfric.white_noise` [Hz, s, Hz, -].
+    executor : concurrent.futures.Executor, optional
+        ``None`` runs in this process on all cores (Rust threads, GIL released). Otherwise chunks
+        of runs are submitted to it (e.g. ``dask.distributed.Client(...).get_executor()`` or a
+        ``ProcessPoolExecutor``); each chunk then runs single-threaded on its worker.
+    chunk_size : int, optional
+        Runs per chunk (the unit of work, progress and checkpointing).
+    store : path, optional
+        Directory for atomic per-chunk checkpoints; rerunning the same call resumes from it.
+    progress : bool
+        Show a tqdm progress bar.
+    nperseg, noverlap : int, optional
+        Welch segment (default about 1 Hz resolution) and overlap (default half).
+    transient : float
+        Seconds at the start of each run excluded from the statistics [s].
+    rtol, atol : float
+        Integrator tolerances.
+    threads : int, optional
+        Threads for in-process runs (default: all cores).
+
+    Returns
+    -------
+    MonteCarloResult
+        On Ctrl-C the campaign stops within about 0.5 s and the runs finished so far are
+        returned with ``status == "interrupted"`` (and a :class:`MonteCarloWarning`).
+    """
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    if (
+        isinstance(n_runs, bool)
+        or not isinstance(n_runs, (int, np.integer))
+        or not 1 <= n_runs <= 10**9
+    ):
+        raise ValueError(
+            f"n_runs = {n_runs!r} is invalid: allowed range is integers 1 <= n_runs <= 1e9"
+        )
+    n_runs = int(n_runs)
+    S0 = _positive("S0", S0, "0 <= S0 < inf [(m/s^2)^2/Hz]", zero_ok=True)
+    fs = _positive("fs", fs, "0 < fs < inf [Hz]")
+    duration = _positive("duration", duration, "0 < duration < inf [s]")
+    try:
+        f_lo, f_hi = (float(b) for b in band)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"band must be a pair (f_lo, f_hi) in Hz, got {band!r}") from exc
+    if not (math.isfinite(f_lo) and math.isfinite(f_hi) and 0 <= f_lo < f_hi):
+        raise ValueError(f"band = {band!r} is invalid: allowed range is 0 <= f_lo < f_hi [Hz]")
+    if f_hi > fs / 2:
+        raise ValueError(f"fs = {fs!r} is invalid for band = {band!r}: allowed is fs >= 2 * f_hi")
+    transient = _positive("transient", transient, "0 <= transient < duration [s]", zero_ok=True)
+    if transient >= duration:
+        raise ValueError(
+            f"transient = {transient!r} is invalid: "
+            f"allowed range is 0 <= transient < duration = {duration}"
+        )
+    n_stat = int(round((duration - transient) * fs))
+    if nperseg is None:
+        nperseg = _default_nperseg(fs, n_stat)
+    if not isinstance(nperseg, (int, np.integer)) or not 8 <= nperseg <= n_stat:
+        raise ValueError(
+            f"nperseg = {nperseg!r} is invalid: allowed range is 8 <= nperseg <= "
+            f"(duration - transient) * fs = {n_stat} samples "
+            "(lengthen the duration or shorten nperseg)"
+        )
+    if noverlap is None:
+        noverlap = int(nperseg) // 2
+    if not isinstance(noverlap, (int, np.integer)) or not 0 <= noverlap < nperseg:
+        raise ValueError(
+            f"noverlap = {noverlap!r} is invalid: "
+            f"allowed range is 0 <= noverlap < nperseg = {nperseg}"
+        )
+    for name, v in (("rtol", rtol), ("atol", atol)):
+        _positive(name, v, f"0 < {name} < 1")
+    seed = _seed(seed)
+    if threads is None:
+        threads = 0  # all cores
+    if (
+        isinstance(threads, bool)
+        or not isinstance(threads, (int, np.integer))
+        or not 0 <= threads <= 4096
+    ):
+        raise ValueError(
+            f"threads = {threads!r} is invalid: allowed range is integers 0 (all) .. 4096"
+        )
+    if (
+        executor is not None
+        and not isinstance(executor, cf.Executor)
+        and not hasattr(executor, "submit")
+    ):
+        raise TypeError(
+            f"executor must be a concurrent.futures.Executor or None, got {type(executor).__name__}"
+        )
+    cfg = _Config(
+        iso._params,
+        S0,
+        (f_lo, f_hi),
+        duration,
+        fs,
+        seed,
+        int(nperseg),
+        int(noverlap),
+        float(rtol),
+        float(atol),
+        transient,
+    )
+
+    workers = os.cpu_count() or 1
+    if chunk_size is None:
+        chunk_size = max(1, min(64, math.ceil(n_runs / (4 * workers))))
+        if executor is None:
+            chunk_size = max(chunk_size, min(n_runs, workers))
+    if (
+        isinstance(chunk_size, bool)
+        or not isinstance(chunk_size, (int, np.integer))
+        or chunk_size < 1
+    ):
+        raise ValueError(f"chunk_size = {chunk_size!r} is invalid: allowed range is integers >= 1")
+
+    st = _Store(store, cfg, n_runs) if store is not None else None
+    done: dict[int, dict[str, Any]] = {
+        i: r for i, r in (st.load().items() if st else []) if i < n_runs
+    }
+    todo = []
+    i = 0
+    while i < n_runs:
+        if i in done:
+            i += 1
+            continue
+        j = i
+        while j < n_runs and j not in done and j - i < chunk_size:
+            j += 1
+        todo.append((i, j))
+        i = j
+
+    bar = _progress(n_runs, len(done), progress)
+    status, message = "complete", ""
+
+    def accept(chunk: dict[str, Any]) -> None:
+        for k in range(chunk["stop"] - chunk["start"]):
+            if chunk["completed"][k]:
+                done[chunk["start"] + k] = _row(chunk, k)
+        if st is not None:
+            st.save(chunk)
+        if bar is not None:
+            bar.update(int(chunk["completed"].sum()))
+
+    try:
+        if executor is None:
+            token = _core.CancelToken()
+            for start, stop in todo:
+                box: dict[str, Any] = {}
+
+                def work(start: int = start, stop: int = stop, box: dict[str, Any] = box) -> None:
+                    try:
+                        box["out"] = _core.mc_chunk(
+                            cfg.params,
+                            cfg.S0,
+                            f_lo,
+                            f_hi,
+                            fs,
+                            duration,
+                            seed,
+                            start,
+                            stop,
+                            cfg.nperseg,
+                            cfg.noverlap,
+                            cfg.rtol,
+                            cfg.atol,
+                            transient,
+                            threads,
+                            token,
+                        )
+                    except BaseException as exc:  # re-raised in the calling thread
+                        box["err"] = exc
+
+                th = threading.Thread(target=work, daemon=True)
+                th.start()
+                try:
+                    while th.is_alive():
+                        th.join(0.1)
+                except KeyboardInterrupt:
+                    token.cancel()
+                    th.join()
+                    if "out" in box:
+                        accept(_chunk_dict(box["out"], start, stop))
+                    raise
+                if "err" in box:
+                    raise box["err"]
+                accept(_chunk_dict(box["out"], start, stop))
+        else:
+            futures = {executor.submit(_run_chunk, cfg, a, b, 1): (a, b) for a, b in todo}
+            try:
+                for fut in cf.as_completed(futures):
+                    accept(fut.result())
+            except KeyboardInterrupt:
+                for fut in futures:
+                    fut.cancel()
+                raise
+    except KeyboardInterrupt:
+        status = "interrupted"
+        message = f"interrupted after {len(done)} of {n_runs} runs"
+        warnings.warn(f"monte_carlo: {message}", MonteCarloWarning, stacklevel=2)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    runs = np.array(sorted(done), dtype=np.int64)
+    rows = [done[i] for i in runs]
+    f = (
+        rows[0]["f"]
+        if rows
+        else np.asarray(_core.welch(np.zeros(cfg.nperseg), fs, cfg.nperseg, cfg.noverlap)[0])
+    )
+    dur = duration - transient
+
+    def col(name: str, dtype: Any = np.float64) -> Any:
+        return np.array([r[name] for r in rows], dtype=dtype)
+
+    return MonteCarloResult(
+        f=np.asarray(f),
+        psd_runs=np.array([r["psd"] for r in rows], dtype=np.float64).reshape(len(rows), len(f)),
+        rms=col("rms_acc"),
+        mean_acc=col("mean_acc"),
+        rms_u=col("rms_u"),
+        max_abs_u=col("max_abs_u"),
+        slip_fraction=col("slip_fraction"),
+        event_rate=col("events") / dur,
+        accepted_steps=col("accepted_steps", np.int64),
+        runs=runs,
+        n_runs=n_runs,
+        config=asdict(cfg),
+        status=status,
+        message=message,
+    )

@@ -1,0 +1,198 @@
+"""Monte Carlo campaigns: linear isolator against the exact spectrum, reproducibility across
+executors/chunking/threads (incl. a real Dask LocalCluster), checkpoint/resume after SIGKILL,
+Ctrl-C, and the paper's Fig 15 ordering."""
+
+import concurrent.futures as cf
+import math
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+import qzsfric as qf
+from scipy import integrate
+
+S0 = qf.g2_per_hz(0.1)
+PAPER = qf.Isolator.paper()
+
+
+def _H2(iso, f):
+    """|X''/Z''|^2 of the linear isolator (absolute acceleration over base acceleration)."""
+    w = 2 * np.pi * f
+    return (iso.kv**2 + (iso.c * w) ** 2) / ((iso.kv - iso.m * w**2) ** 2 + (iso.c * w) ** 2)
+
+
+def test_linear_isolator_psd_and_rms_against_exact_spectrum():
+    lin = PAPER.linear()
+    runs, dur, fs, nps = 8, 100.0, 5000.0, 4096
+    mc = qf.monte_carlo(
+        lin, runs, S0, duration=dur, fs=fs, seed=11, nperseg=nps, transient=5.0, progress=False
+    )
+    f = mc.f
+    # Input between samples is the first-order hold of the samples: the continuous input PSD
+    # is S0 sinc^4(f/fs) (triangle kernel), and that is what the integrator is driven with.
+    expect = S0 * _H2(lin, f) * np.sinc(f / fs) ** 4
+    # Welch: K segments per run with 50 % overlap Hann (~0.95 K effective), R runs averaged:
+    # each bin ~ chi^2 with 2 * 0.95 K R dof -> relative std 1/sqrt(0.95 K R).
+    K = (int((dur - 5.0) * fs) - nps) // (nps // 2) + 1
+    sigma = 1 / math.sqrt(0.95 * K * runs)
+    # Away from the resonance (where the 1.2 Hz resolution smooths the 0.7 Hz wide peak) and
+    # from the band edges.
+    sel = ((f > 3) & (f < 15)) | ((f > 35) & (f < 450))
+    ratio = mc.psd_mean[sel] / expect[sel]
+    assert abs(ratio.mean() - 1) < 0.02
+    assert np.max(np.abs(ratio - 1)) < 5 * sigma
+    # RMS: sigma^2 = int_band S0 |H|^2 sinc^4 df, resonance resolved by quad.
+    var, _ = integrate.quad(
+        lambda x: S0 * _H2(lin, x) * np.sinc(x / fs) ** 4,
+        1.0,
+        500.0,
+        points=[lin.f_n],
+        limit=400,
+        epsrel=1e-10,
+    )
+    # the estimate of the variance of a lightly damped response over T = 95 s has relative std
+    # ~ 1/sqrt(2 zeta omega_n T) = 6 % per run, 2.1 % over 8 runs: allow 4 sigma.
+    assert np.mean(mc.rms**2) == pytest.approx(var, rel=0.085)
+    assert mc.status == "complete" and list(mc.runs) == list(range(runs))
+
+
+def test_bit_for_bit_across_executors_chunking_and_threads(tmp_path):
+    kw = dict(duration=3.0, seed=5, progress=False)
+    ref = qf.monte_carlo(PAPER, 6, S0, **kw)
+    variants = [
+        qf.monte_carlo(PAPER, 6, S0, threads=1, chunk_size=1, **kw),
+        qf.monte_carlo(PAPER, 6, S0, threads=2, chunk_size=4, **kw),
+    ]
+    with cf.ThreadPoolExecutor(3) as ex:
+        variants.append(qf.monte_carlo(PAPER, 6, S0, executor=ex, chunk_size=2, **kw))
+    with cf.ProcessPoolExecutor(2) as ex:
+        variants.append(qf.monte_carlo(PAPER, 6, S0, executor=ex, chunk_size=3, **kw))
+    for v in variants:
+        np.testing.assert_array_equal(v.psd_runs, ref.psd_runs)
+        np.testing.assert_array_equal(v.rms, ref.rms)
+        np.testing.assert_array_equal(v.slip_fraction, ref.slip_fraction)
+        np.testing.assert_array_equal(v.event_rate, ref.event_rate)
+        assert v.psd_mean.tobytes() == ref.psd_mean.tobytes()
+
+
+def test_dask_local_cluster_gives_identical_results():
+    distributed = pytest.importorskip("distributed")
+    kw = dict(duration=2.0, seed=9, progress=False)
+    ref = qf.monte_carlo(PAPER, 4, S0, **kw)
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        res = qf.monte_carlo(PAPER, 4, S0, executor=client.get_executor(), chunk_size=1, **kw)
+    np.testing.assert_array_equal(res.psd_runs, ref.psd_runs)
+    np.testing.assert_array_equal(res.rms, ref.rms)
+
+
+_SCRIPT = textwrap.dedent(
+    """
+    import sys, qzsfric as qf
+    store = sys.argv[1]
+    mc = qf.monte_carlo(qf.Isolator.paper(), 10, qf.g2_per_hz(0.1), duration=float(sys.argv[2]),
+                        seed=3, store=store, chunk_size=1, threads=1, progress=False)
+    print(mc.status, len(mc.runs), flush=True)
+    """
+)
+
+
+def test_checkpoint_resume_after_sigkill(tmp_path):
+    store = tmp_path / "store"
+    script = tmp_path / "run.py"
+    script.write_text(_SCRIPT)
+    p = subprocess.Popen([sys.executable, str(script), str(store), "20.0"])
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if store.exists() and len(list(store.glob("chunk_*.npz"))) >= 3:
+            break
+        time.sleep(0.02)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    n_done = len(list(store.glob("chunk_*.npz")))
+    assert 3 <= n_done < 10, n_done
+    resumed = qf.monte_carlo(
+        PAPER, 10, S0, duration=20.0, seed=3, store=store, chunk_size=1, threads=1, progress=False
+    )
+    fresh = qf.monte_carlo(PAPER, 10, S0, duration=20.0, seed=3, progress=False)
+    np.testing.assert_array_equal(resumed.psd_runs, fresh.psd_runs)
+    np.testing.assert_array_equal(resumed.rms, fresh.rms)
+    assert len(list(store.glob("chunk_*.npz"))) == 10
+    # a different campaign refuses the same store
+    with pytest.raises(ValueError, match="different settings"):
+        qf.monte_carlo(PAPER, 10, S0, duration=20.0, seed=4, store=store, progress=False)
+
+
+def test_ctrl_c_stops_promptly_and_reports_what_finished(tmp_path):
+    script = tmp_path / "run.py"
+    script.write_text(
+        textwrap.dedent(
+            """
+        import qzsfric as qf, time, warnings
+        warnings.simplefilter("ignore")
+        print("start", flush=True)
+        t = time.time()
+        mc = qf.monte_carlo(qf.Isolator.paper(), 400, qf.g2_per_hz(0.1), duration=100.0,
+                            seed=1, chunk_size=2, progress=False)
+        print(mc.status, len(mc.runs), round(time.time() - t, 2), flush=True)
+        """
+        )
+    )
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    time.sleep(1.5)
+    t_int = time.time()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    elapsed = time.time() - t_int
+    status, n, _ = out.split()
+    assert status == "interrupted" and 0 <= int(n) < 400
+    assert elapsed < 5.0  # prompt: the Rust runs poll the cancel flag every ~13 s simulated
+
+
+def test_fig15_ordering_friction_10N_lowest_qzs_lowers_resonance():
+    kw = dict(duration=30.0, seed=0, progress=False, transient=2.0)
+    res = {
+        name: qf.monte_carlo(iso, 4, S0, **kw)
+        for name, iso in [
+            ("linear", PAPER.linear()),
+            ("qzs", PAPER.without_friction()),
+            ("fric10", PAPER),
+            ("fric50", PAPER.replace(slip_force=50.0)),
+        ]
+    }
+    peak = {k: r.f[1:][np.argmax(r.psd_mean[1:])] for k, r in res.items()}
+    rms = {k: r.rms_mean for k, r in res.items()}
+    assert peak["qzs"] < 0.5 * peak["linear"]  # QZS lowers the resonance (22.5 Hz linear)
+    assert abs(peak["linear"] - PAPER.f_n) < 1.5
+    assert rms["fric10"] < rms["fric50"] < rms["qzs"] < rms["linear"]
+    # the spreads over seeds are far smaller than the gaps
+    for a, b in [("fric10", "fric50"), ("fric50", "qzs")]:
+        assert rms[b] - rms[a] > 3 * (res[a].rms_std + res[b].rms_std)
+
+
+@pytest.mark.parametrize(
+    "kwargs,fragment",
+    [
+        (dict(n_runs=0), "n_runs = 0"),
+        (dict(duration=-1.0), "duration = -1.0"),
+        (dict(fs=600.0), "fs = 600.0"),
+        (dict(nperseg=10**9), "nperseg"),
+        (dict(transient=200.0), "transient = 200.0"),
+        (dict(seed=-3), "seed = -3"),
+    ],
+)
+def test_bad_inputs(kwargs, fragment):
+    args = dict(n_runs=2, S0=S0, duration=100.0)
+    args.update(kwargs)
+    n = args.pop("n_runs")
+    with pytest.raises(ValueError, match=fragment):
+        qf.monte_carlo(PAPER, n, progress=False, **args)
