@@ -61,3 +61,128 @@ def test_bad_options_give_one_line_errors_and_exit_2(tmp_path, args, fragment):
 def test_help_lists_options_with_units():
     r = _run("element", "--help")
     assert r.returncode == 0 and "[N/m]" in r.stdout and "--slip-force" in r.stdout
+
+
+def test_reproduce_quick_end_to_end(tmp_path):
+    r = _run("reproduce", "--out", str(tmp_path), "--quick")
+    assert r.returncode == 0, r.stderr
+    figs = sorted(p.stem for p in tmp_path.glob("fig*.png"))
+    expected = [
+        "fig03",
+        "fig05a",
+        "fig05b",
+        "fig06",
+        "fig07",
+        "fig09a",
+        "fig09b",
+        "fig10",
+        "fig11",
+        "fig12",
+        "fig13",
+        "fig14",
+        "fig15",
+    ]
+    assert [f.split("_")[0] for f in figs] == expected
+    import pandas as pd
+
+    for stem in figs:
+        df = pd.read_csv(tmp_path / f"{stem}.csv")
+        assert len(df) > 0 and df.shape[1] >= 2, stem
+        params = json.loads((tmp_path / f"{stem}.parameters.json").read_text())
+        assert params, stem
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    quantities = " | ".join(row["quantity"] for row in summary["rows"])
+    for needle in [
+        "Zhat = 0.035 (sec 3)",
+        "Zhat = 0.055 (sec 3)",
+        "Zhat = 0.045 (sec 4.1",
+        "Zhat = 0.065 (sec 4.1",
+        "natural frequency",
+        "dead weight",
+        "Fig 15 ordering",
+        "input PSD level",
+        "resonance peak decreases with slip force",
+    ]:
+        assert needle in quantities, needle
+    md = (tmp_path / "summary.md").read_text()
+    assert md.count("\n| ") == len(summary["rows"]) + 1  # header + one line per row
+    # the paper's numbers the reproduction must hit (HBM stick-slip ranges, within 0.002)
+    row = next(r for r in summary["rows"] if "Zhat = 0.055 (sec 3)" in r["quantity"])
+    assert "HBM [0.145, 0.183]" in row["qzsfric"]
+    assert (
+        "22.51 Hz"
+        in next(r for r in summary["rows"] if "natural frequency" in r["quantity"])["qzsfric"]
+    )
+
+
+def test_frf_sweep_random_commands_and_config(tmp_path):
+    cfg = tmp_path / "c.toml"
+    out = (tmp_path / "frf").as_posix()
+    cfg.write_text(
+        f'[isolator]\nslip_force = 20.0\n[excitation]\nZhat = 0.05\n[output]\nout = "{out}"\n'
+    )
+    r = _run("frf", "--config", str(cfg))
+    assert r.returncode == 0, r.stderr
+    df = __import__("pandas").read_csv(tmp_path / "frf" / "frf.csv")
+    res = qf.frf(
+        qf.Isolator.paper().replace(slip_force=20.0),
+        0.05 * 0.08,
+        omega=(0.02 * 141.4213562373095, 0.4 * 141.4213562373095),
+    )
+    np.testing.assert_allclose(df["T_abs"].to_numpy(), res.T_abs, rtol=1e-12)
+    params = json.loads((tmp_path / "frf" / "parameters.json").read_text())
+    assert params["slip_force"] == 20.0
+    r = _run(
+        "sweep",
+        "--out",
+        str(tmp_path / "sw"),
+        "--step",
+        "2",
+        "--settle-cycles",
+        "2",
+        "--record-cycles",
+        "2",
+    )
+    assert r.returncode == 0, r.stderr
+    assert len(__import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv")) == 47
+    r = _run(
+        "random",
+        "--out",
+        str(tmp_path / "rn"),
+        "--runs",
+        "2",
+        "--duration",
+        "4",
+        "--nperseg",
+        "1024",
+    )
+    assert r.returncode == 0, r.stderr
+    psd_ = np.loadtxt(tmp_path / "rn" / "psd.csv", delimiter=",", skiprows=1)
+    assert psd_.shape == (513, 3) and np.all(psd_[:, 1] >= 0)
+
+
+@pytest.mark.parametrize(
+    "content,fragment",
+    [
+        ("[isolator]\nslipforce = 20.0\n", "unknown key 'slipforce' in [isolator]"),
+        ("[geometry]\na = 1.0\n", "unknown table [geometry]"),
+        ("[isolator]\nzeta = -0.5\n", "zeta = -0.5 is invalid"),
+        ("[isolator\n", "not valid TOML"),
+        ("[numerics]\nnperseg = 100\n", "does not apply to 'qzsfric frf'"),
+    ],
+)
+def test_config_errors_are_one_line_exit_2(tmp_path, content, fragment):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(content)
+    r = _run("frf", "--config", str(cfg), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2
+    assert fragment in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("cmd", ["reproduce", "frf", "sweep", "random", "element"])
+def test_every_command_has_help_with_units(cmd):
+    r = _run(cmd, "--help")
+    assert r.returncode == 0 and "--out" in r.stdout
+    if cmd != "reproduce":
+        assert "[N/m]" in r.stdout and "[kg]" in r.stdout

@@ -1,4 +1,9 @@
-"""Command line: ``qzsfric element --out DIR`` (more subcommands as the library grows)."""
+"""Command line: ``qzsfric reproduce|frf|sweep|random|element``.
+
+Every subcommand takes its options on the command line or from ``--config FILE.toml`` (command
+line wins), writes CSV + PNG (+ JSON) into ``--out``, and answers a bad value or an unknown key
+with a one-line error naming it, exit code 2, no traceback.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +13,13 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from .element import fourier_coefficients, hysteresis_loop, slip_offset, transition_angle
 from .isolator import Isolator
+
+_ISO_DEFAULTS = Isolator.paper()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -20,65 +27,424 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"qzsfric: error: {message}\n")
 
 
+class _ConfigError(ValueError):
+    pass
+
+
+# option name (dest) -> TOML section; the TOML key is the option name with '-' or '_'.
+_SECTIONS = {
+    "isolator": ["m", "kv", "kh", "a", "L0", "slip_force", "zeta"],
+    "excitation": [
+        "Z",
+        "Zhat",
+        "omega_min",
+        "omega_max",
+        "Omega_min",
+        "Omega_max",
+        "w_min",
+        "w_max",
+        "step",
+        "S0",
+        "S0_g2",
+        "band",
+        "duration",
+        "fs",
+        "seed",
+        "runs",
+    ],
+    "numerics": [
+        "harmonics",
+        "settle_cycles",
+        "record_cycles",
+        "rtol",
+        "atol",
+        "nperseg",
+        "threads",
+        "transient",
+        "max_points",
+        "points",
+        "grid",
+    ],
+    "output": ["out", "quick", "no_plot"],
+}
+
+
 def _isolator_options(p: argparse.ArgumentParser) -> None:
-    d = Isolator.paper()
+    d = _ISO_DEFAULTS
     g = p.add_argument_group("isolator (defaults: Table 1 of the paper)")
-    g.add_argument("--m", type=float, default=d.m, help="mass [kg] (default %(default)s)")
+    g.add_argument("--m", type=float, help=f"mass [kg] (default {d.m})")
+    g.add_argument("--kv", type=float, help=f"vertical spring stiffness [N/m] (default {d.kv:g})")
+    g.add_argument("--kh", type=float, help=f"horizontal spring stiffness [N/m] (default {d.kh:g})")
     g.add_argument(
-        "--kv", type=float, default=d.kv, help="vertical stiffness [N/m] (default %(default)s)"
+        "--a", type=float, help=f"horizontal spring length at equilibrium [m] (default {d.a})"
     )
-    g.add_argument(
-        "--kh", type=float, default=d.kh, help="horizontal stiffness [N/m] (default %(default)s)"
-    )
-    g.add_argument(
-        "--a",
-        type=float,
-        default=d.a,
-        help="horizontal spring length at equilibrium [m] (default %(default)s)",
-    )
-    g.add_argument(
-        "--L0",
-        type=float,
-        default=d.L0,
-        help="horizontal spring free length [m] (default %(default)s)",
-    )
+    g.add_argument("--L0", type=float, help=f"horizontal spring free length [m] (default {d.L0})")
     g.add_argument(
         "--slip-force",
+        dest="slip_force",
         type=float,
-        default=d.slip_force,
-        help="slip force [N], inf = no friction (default %(default)s)",
+        help=f"slip force [N], inf = no friction (default {d.slip_force:g})",
+    )
+    g.add_argument("--zeta", type=float, help=f"viscous damping ratio [-] (default {d.zeta})")
+
+
+def _common(p: argparse.ArgumentParser, out_required: bool = True) -> None:
+    p.add_argument(
+        "--out",
+        help="output directory (created if missing)" + ("; required" if out_required else ""),
+    )
+    p.add_argument(
+        "--config", help="TOML file with [isolator], [excitation], [numerics], [output] tables"
+    )
+
+
+def _amplitude_options(g: Any) -> None:
+    g.add_argument("--Z", type=float, help="base displacement amplitude [m]")
+    g.add_argument("--Zhat", type=float, help="base amplitude over a, Z/a [-] (default 0.055)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="qzsfric", description="QZS vibration isolators with dry-friction damping (SI units)."
+    )
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser(
+        "reproduce", help="regenerate the paper's figures (PNG), data (CSV) and a summary table"
+    )
+    _common(r)
+    r.add_argument(
+        "--quick",
+        action="store_true",
+        default=None,
+        help="coarser sweeps and fewer random runs (a first look in well under a minute)",
+    )
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    f = sub.add_parser(
+        "frf", help="frequency response by harmonic balance with continuation (CSV, PNG, JSON)"
+    )
+    _common(f)
+    _isolator_options(f)
+    g = f.add_argument_group("excitation")
+    _amplitude_options(g)
+    g.add_argument(
+        "--Omega-min",
+        dest="Omega_min",
+        type=float,
+        help="window start, omega/omega_n [-] (default 0.02)",
     )
     g.add_argument(
-        "--zeta", type=float, default=d.zeta, help="viscous damping ratio [-] (default %(default)s)"
+        "--Omega-max",
+        dest="Omega_max",
+        type=float,
+        help="window end, omega/omega_n [-] (default 0.4)",
     )
+    g.add_argument(
+        "--omega-min",
+        dest="omega_min",
+        type=float,
+        help="window start [rad/s] (overrides --Omega-min)",
+    )
+    g.add_argument(
+        "--omega-max",
+        dest="omega_max",
+        type=float,
+        help="window end [rad/s] (overrides --Omega-max)",
+    )
+    n = f.add_argument_group("numerics")
+    n.add_argument("--harmonics", type=int, help="number of harmonics (default 1)")
+
+    s = sub.add_parser("sweep", help="stepped-sine time integration, up and down (CSV, PNG)")
+    _common(s)
+    _isolator_options(s)
+    g = s.add_argument_group("excitation")
+    _amplitude_options(g)
+    g.add_argument("--w-min", dest="w_min", type=float, help="lowest frequency [rad/s] (default 3)")
+    g.add_argument(
+        "--w-max", dest="w_max", type=float, help="highest frequency [rad/s] (default 50)"
+    )
+    g.add_argument("--step", type=float, help="frequency step [rad/s] (default 0.1)")
+    n = s.add_argument_group("numerics")
+    n.add_argument(
+        "--settle-cycles",
+        dest="settle_cycles",
+        type=int,
+        help="cycles per step before recording (default 10)",
+    )
+    n.add_argument(
+        "--record-cycles",
+        dest="record_cycles",
+        type=int,
+        help="cycles recorded per step (default 5)",
+    )
+    n.add_argument("--rtol", type=float, help="integrator relative tolerance (default 1e-8)")
+    n.add_argument(
+        "--atol", type=float, help="integrator absolute tolerance [m, m/s] (default 1e-12)"
+    )
+
+    m = sub.add_parser("random", help="white-noise Monte Carlo: response PSD and RMS (CSV, PNG)")
+    _common(m)
+    _isolator_options(m)
+    g = m.add_argument_group("excitation")
+    g.add_argument(
+        "--S0-g2", dest="S0_g2", type=float, help="base-acceleration PSD [g^2/Hz] (default 0.1)"
+    )
+    g.add_argument(
+        "--S0", type=float, help="base-acceleration PSD [(m/s^2)^2/Hz] (overrides --S0-g2)"
+    )
+    g.add_argument(
+        "--band", type=float, nargs=2, metavar=("F_LO", "F_HI"), help="band [Hz] (default 1 500)"
+    )
+    g.add_argument("--duration", type=float, help="length of each run [s] (default 100)")
+    g.add_argument("--fs", type=float, help="sampling rate [Hz] (default 5000)")
+    g.add_argument("--seed", type=int, help="campaign seed (default 0)")
+    g.add_argument("--runs", type=int, help="number of runs (default 8)")
+    n = m.add_argument_group("numerics")
+    n.add_argument("--nperseg", type=int, help="Welch segment [samples] (default 4096)")
+    n.add_argument(
+        "--transient", type=float, help="seconds discarded at the start of each run (default 2)"
+    )
+    n.add_argument("--threads", type=int, help="threads (default: all cores)")
+
+    e = sub.add_parser(
+        "element",
+        help="hysteresis loops and Fourier coefficients of the friction element (PNG + CSV)",
+    )
+    _common(e)
+    _isolator_options(e)
+    n = e.add_argument_group("numerics")
+    n.add_argument("--points", type=int, help="points per hysteresis loop (default 721)")
+    n.add_argument(
+        "--grid", type=int, help="amplitudes on the log grid 1e-3 a .. 10 a (default 400)"
+    )
+    return p
+
+
+def _load_config(path: str) -> dict[str, Any]:
+    try:
+        import tomllib  # type: ignore[import-not-found]
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise _ConfigError(f"--config {path!r}: cannot read it ({exc.strerror})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise _ConfigError(f"--config {path!r}: not valid TOML ({exc})") from exc
+    flat: dict[str, Any] = {}
+    for section, table in data.items():
+        if section not in _SECTIONS:
+            raise _ConfigError(
+                f"--config {path!r}: unknown table [{section}]; allowed: "
+                + ", ".join(f"[{s}]" for s in _SECTIONS)
+            )
+        if not isinstance(table, dict):
+            raise _ConfigError(f"--config {path!r}: {section} must be a table [{section}]")
+        for key, value in table.items():
+            dest = key.replace("-", "_")
+            if dest not in _SECTIONS[section]:
+                raise _ConfigError(
+                    f"--config {path!r}: unknown key {key!r} in [{section}]; allowed: "
+                    + ", ".join(_SECTIONS[section])
+                )
+            flat[dest] = value
+    return flat
+
+
+def _merge(ns: argparse.Namespace, parser: argparse.ArgumentParser) -> argparse.Namespace:
+    """Command line over config file over defaults; config keys must be options of the command."""
+    if getattr(ns, "config", None):
+        cfg = _load_config(ns.config)
+        for k, v in cfg.items():
+            if not hasattr(ns, k):
+                raise _ConfigError(
+                    f"--config {ns.config!r}: key {k!r} does not apply to 'qzsfric {ns.command}'"
+                )
+            if getattr(ns, k) is None:
+                setattr(ns, k, v)
+    if not getattr(ns, "out", None):
+        raise _ConfigError("--out is required (on the command line or as out in [output])")
+    return ns
+
+
+def _num(ns: argparse.Namespace, name: str, default: Any) -> Any:
+    v = getattr(ns, name, None)
+    return default if v is None else v
 
 
 def _isolator(ns: argparse.Namespace) -> Isolator:
-    return Isolator(
-        m=ns.m, kv=ns.kv, kh=ns.kh, a=ns.a, L0=ns.L0, slip_force=ns.slip_force, zeta=ns.zeta
-    )
+    kw = {k: _num(ns, k, getattr(_ISO_DEFAULTS, k)) for k in _SECTIONS["isolator"]}
+    for k, v in kw.items():
+        if isinstance(v, str):
+            try:
+                kw[k] = float(v)
+            except ValueError as exc:
+                raise ValueError(f"{k} = {v!r} is invalid: must be a number") from exc
+    return Isolator(**kw)
 
 
-def _cmd_element(ns: argparse.Namespace) -> int:
+def _amplitude(ns: argparse.Namespace, iso: Isolator) -> float:
+    if getattr(ns, "Z", None) is not None:
+        return float(ns.Z)
+    return float(_num(ns, "Zhat", 0.055)) * iso.a
+
+
+def _plt() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plotting import plot_fourier, plot_hysteresis
+    return plt
+
+
+def _params_json(out: Path, iso: Isolator, **extra: Any) -> None:
+    d = {k: getattr(iso, k) for k in _SECTIONS["isolator"]}
+    d.update(extra)
+    (out / "parameters.json").write_text(json.dumps(d, indent=2, default=str) + "\n")
+
+
+def _cmd_reproduce(ns: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    reproduce(ns.out, quick=bool(ns.quick), progress=not ns.quiet)
+    return 0
+
+
+def _cmd_frf(ns: argparse.Namespace) -> int:
+    from .frf import frf
 
     iso = _isolator(ns)
+    Z = _amplitude(ns, iso)
+    wn = iso.omega_n
+    w0 = _num(ns, "omega_min", None) or _num(ns, "Omega_min", 0.02) * wn
+    w1 = _num(ns, "omega_max", None) or _num(ns, "Omega_max", 0.4) * wn
+    r = frf(iso, Z, omega=(w0, w1), harmonics=int(_num(ns, "harmonics", 1)))
+    out = Path(ns.out)
+    out.mkdir(parents=True, exist_ok=True)
+    df = r.to_dataframe()
+    df.to_csv(out / "frf.csv", index=False)
+    special = [dict(s._asdict()) for s in r.special]
+    (out / "special_points.json").write_text(json.dumps(special, indent=2, default=float) + "\n")
+    plt = _plt()
+    for kind in ("abs", "rel"):
+        ax = r.plot(kind=kind)
+        ax.figure.savefig(out / f"frf_{kind}.png", dpi=120)
+        plt.close(ax.figure)
+    _params_json(out, iso, Z=Z, omega_window=[w0, w1], status=r.status, message=r.message)
+    pk = r.peak("abs")
+    print(
+        f"qzsfric frf: {len(r.omega)} points, status {r.status}; folds at Omega = "
+        + (", ".join(f"{w / wn:.4f}" for w in r.folds) or "none")
+        + (f"; peak T_abs = {pk.T_abs:.3f} at Omega = {pk.Omega:.4f}" if pk else "")
+        + f"; wrote frf.csv, frf_abs.png, frf_rel.png, special_points.json to {out}"
+    )
+    return 0
+
+
+def _cmd_sweep(ns: argparse.Namespace) -> int:
+    from .timedomain import paper_omegas, stepped_sine
+
+    iso = _isolator(ns)
+    Z = _amplitude(ns, iso)
+    oms = paper_omegas(
+        float(_num(ns, "w_min", 3.0)), float(_num(ns, "w_max", 50.0)), float(_num(ns, "step", 0.1))
+    )
+    sw = stepped_sine(
+        iso,
+        Z,
+        oms,
+        settle_cycles=int(_num(ns, "settle_cycles", 10)),
+        record_cycles=int(_num(ns, "record_cycles", 5)),
+        rtol=float(_num(ns, "rtol", 1e-8)),
+        atol=float(_num(ns, "atol", 1e-12)),
+    )
+    out = Path(ns.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sw.to_dataframe().to_csv(out / "sweep.csv", index=False)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
+    n_up = int(np.argmax(oms)) + 1
+    wn = iso.omega_n
+    ax.plot(sw.omega[:n_up] / wn, sw.T_abs[:n_up], "o", mfc="none", ms=3, label="increasing omega")
+    ax.plot(sw.omega[n_up:] / wn, sw.T_abs[n_up:], "x", ms=3, label="decreasing omega")
+    ax.set_xlabel(r"$\Omega = \omega/\omega_n$")
+    ax.set_ylabel("first-harmonic transmissibility |X1|/Z")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(out / "sweep.png", dpi=120)
+    plt.close(fig)
+    _params_json(out, iso, Z=Z, omegas=[float(oms[0]), float(oms.max()), len(oms)])
+    print(
+        f"qzsfric sweep: {len(oms)} steps, slipped at {int(sw.slipped.sum())}; "
+        f"wrote sweep.csv, sweep.png to {out}"
+    )
+    return 0
+
+
+def _cmd_random(ns: argparse.Namespace) -> int:
+    from .montecarlo import monte_carlo
+    from .random import G0, g2_per_hz
+
+    iso = _isolator(ns)
+    S0 = float(ns.S0) if ns.S0 is not None else g2_per_hz(float(_num(ns, "S0_g2", 0.1)))
+    band = tuple(_num(ns, "band", (1.0, 500.0)))
+    mc = monte_carlo(
+        iso,
+        int(_num(ns, "runs", 8)),
+        S0,
+        band=band,  # type: ignore[arg-type]
+        duration=float(_num(ns, "duration", 100.0)),
+        fs=float(_num(ns, "fs", 5000.0)),
+        seed=int(_num(ns, "seed", 0)),
+        nperseg=int(_num(ns, "nperseg", 4096)),
+        transient=float(_num(ns, "transient", 2.0)),
+        threads=_num(ns, "threads", None),
+    )
+    out = Path(ns.out)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savetxt(
+        out / "psd.csv",
+        np.column_stack([mc.f, mc.psd_mean, mc.psd_std]),
+        delimiter=",",
+        header="f_Hz,psd_mean_m2s4_per_Hz,psd_std_m2s4_per_Hz",
+        comments="",
+    )
+    mc.to_dataframe().to_csv(out / "runs.csv", index=False)
+    plt = _plt()
+    ax = mc.plot(label=f"RMS {mc.rms_mean / G0:.3f} +- {mc.rms_std / G0:.3f} g")
+    ax.legend(fontsize=8)
+    ax.figure.savefig(out / "psd.png", dpi=120)
+    plt.close(ax.figure)
+    _params_json(out, iso, S0=S0, band=list(band), runs=mc.n_runs, config=mc.config)
+    print(
+        f"qzsfric random: {len(mc.runs)} runs, RMS acceleration {mc.rms_mean:.4g} "
+        f"+- {mc.rms_std:.2g} m/s^2, slip fraction {float(np.mean(mc.slip_fraction)):.3f}; "
+        f"wrote psd.csv, runs.csv, psd.png to {out}"
+    )
+    return 0
+
+
+def _cmd_element(ns: argparse.Namespace) -> int:
+    from .element import fourier_coefficients, hysteresis_loop, slip_offset, transition_angle
+    from .plotting import plot_fourier, plot_hysteresis
+
+    plt = _plt()
+    iso = _isolator(ns)
+    points = int(_num(ns, "points", 721))
+    grid = int(_num(ns, "grid", 400))
+    if grid < 2 or grid > 10**7:
+        raise ValueError(f"grid = {grid} is invalid: allowed range is 2 <= grid <= 1e7")
     out = Path(ns.out)
     out.mkdir(parents=True, exist_ok=True)
     d = iso.slip_deflection
     base = d if math.isfinite(d) else iso.a / 4
-    ratios = [0.8, 1.5, 3.0, 6.0]
-    amps = [r * base for r in ratios]
-
-    # Hysteresis loops (paper Fig 3): CSV with one (u, F) column pair per amplitude.
+    amps = [r * base for r in (0.8, 1.5, 3.0, 6.0)]
     cols, header = [], []
     for U in amps:
-        u, F = hysteresis_loop(iso, U, ns.points)
+        u, F = hysteresis_loop(iso, U, points)
         cols += [u, F]
         header += [f"u_m@U={U:.6g}", f"F_N@U={U:.6g}"]
     np.savetxt(
@@ -88,18 +454,16 @@ def _cmd_element(ns: argparse.Namespace) -> int:
         header=",".join(header),
         comments="",
     )
-    ax = plot_hysteresis(iso, amps, n=ns.points)
+    ax = plot_hysteresis(iso, amps, n=points)
     ax.figure.savefig(out / "hysteresis_loops.png", dpi=130)
     plt.close(ax.figure)
-
-    # Fourier coefficients versus U on a log grid from 1e-3 a to 10 a.
-    U = np.geomspace(1e-3 * iso.a, 10 * iso.a, ns.grid)
+    U = np.geomspace(1e-3 * iso.a, 10 * iso.a, grid)
     fs, fc, dfs, dfc = fourier_coefficients(iso, U, derivatives=True)
-    psi1 = transition_angle(iso, U)
-    w0 = slip_offset(iso, U)
     np.savetxt(
         out / "fourier_coefficients.csv",
-        np.column_stack([U, fs, fc, dfs, dfc, w0, psi1, np.pi * U * fc]),
+        np.column_stack(
+            [U, fs, fc, dfs, dfc, slip_offset(iso, U), transition_angle(iso, U), np.pi * U * fc]
+        ),
         delimiter=",",
         header="U_m,f_s_N,f_c_N,dfs_dU_N_per_m,dfc_dU_N_per_m,w0_m,psi1_rad,dissipation_per_cycle_J",
         comments="",
@@ -107,17 +471,7 @@ def _cmd_element(ns: argparse.Namespace) -> int:
     ax = plot_fourier(iso, U)
     ax.figure.savefig(out / "fourier_coefficients.png", dpi=130)
     plt.close(ax.figure)
-    (out / "parameters.json").write_text(
-        json.dumps(
-            {
-                **{k: getattr(iso, k) for k in ("m", "kv", "kh", "a", "L0", "slip_force", "zeta")},
-                "slip_deflection_m": d,
-                "loop_amplitudes_m": amps,
-            },
-            indent=2,
-        )
-        + "\n"
-    )
+    _params_json(out, iso, slip_deflection_m=d, loop_amplitudes_m=amps)
     print(
         f"qzsfric element: slip deflection d = {d:.6g} m; wrote hysteresis_loops.{{csv,png}}, "
         f"fourier_coefficients.{{csv,png}}, parameters.json to {out}"
@@ -125,36 +479,31 @@ def _cmd_element(ns: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="qzsfric", description="QZS isolators with dry-friction damping (SI units).")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    e = sub.add_parser(
-        "element",
-        help="hysteresis loops and Fourier coefficients of the friction element (PNG + CSV)",
-    )
-    e.add_argument("--out", required=True, help="output directory (created if missing)")
-    e.add_argument(
-        "--points", type=int, default=721, help="points per hysteresis loop (default %(default)s)"
-    )
-    e.add_argument(
-        "--grid",
-        type=int,
-        default=400,
-        help="amplitudes on the log grid 1e-3 a .. 10 a (default %(default)s)",
-    )
-    _isolator_options(e)
-    e.set_defaults(func=_cmd_element)
-    return p
+_COMMANDS = {
+    "reproduce": _cmd_reproduce,
+    "frf": _cmd_frf,
+    "sweep": _cmd_sweep,
+    "random": _cmd_random,
+    "element": _cmd_element,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     ns = parser.parse_args(argv)
     try:
-        return int(ns.func(ns))
-    except (ValueError, TypeError) as exc:
-        print(f"qzsfric: error: {exc}", file=sys.stderr)
+        ns = _merge(ns, parser)
+        return int(_COMMANDS[ns.command](ns))
+    except (ValueError, TypeError, NotImplementedError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"qzsfric: error: {msg}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # qzsfric.SolverError and other numerical failures
+        print(f"qzsfric: {type(exc).__name__}: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("qzsfric: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

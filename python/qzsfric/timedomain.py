@@ -376,7 +376,7 @@ def paper_omegas(w_min: float = 3.0, w_max: float = 50.0, step: float = 0.1) -> 
     st = _positive("step", step, "rad/s")
     if hi <= lo:
         raise ValueError(f"w_max = {hi!r} is invalid: allowed range is w_max > w_min = {lo!r}")
-    n = int(round((hi - lo) / st))
+    n = int(math.floor((hi - lo) / st + 1e-9))  # never beyond w_max
     up = lo + st * np.arange(n + 1)
     return np.concatenate([up, up[-2::-1]])
 
