@@ -139,8 +139,9 @@ class Isolator:
 
     @property
     def is_bistable(self) -> bool:
-        """True when k0 < 0: the spring force is not monotone (two stable equilibria)."""
-        return self.k0 < 0.0
+        """True when k0 < 0 beyond rounding (-64 eps (kv + kh)): the spring force is not
+        monotone (two stable equilibria). A k0 of a few ulp, as from L0 = a (1 + kv/kh), is QZS."""
+        return self.k0 < -64 * 2.220446049250313e-16 * (self.kv + self.kh)
 
     @property
     def has_friction(self) -> bool:

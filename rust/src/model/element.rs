@@ -396,7 +396,7 @@ pub fn slip_deflection(iso: &Isolator) -> Result<f64> {
         return Ok(f64::INFINITY);
     }
     let k0 = iso.k0();
-    if k0 < 0.0 {
+    if iso.is_bistable() {
         return Err(QzsError::Bistable {
             k0,
             what: "the slip deflection d = g^-1(slip_force)",
@@ -409,7 +409,8 @@ pub fn slip_deflection(iso: &Isolator) -> Result<f64> {
         s = s.min(sf / k0);
     }
     if iso.kg() > 0.0 {
-        let sc = ((2.0 + 2f64.sqrt()) * iso.a.powi(3) * sf / (iso.kh * iso.l0)).cbrt();
+        // (x 1.001: margin for a k0 of a few ulp below zero, see `bistable_tolerance`)
+        let sc = 1.001 * ((2.0 + 2f64.sqrt()) * iso.a.powi(3) * sf / (iso.kh * iso.l0)).cbrt();
         if sc <= iso.a {
             s = s.min(sc);
         }
@@ -538,5 +539,30 @@ mod tests {
             assert!((f - prev).abs() < 0.05, "jump at psi={psi}");
             prev = f;
         }
+    }
+}
+
+#[cfg(test)]
+mod qzs_edge {
+    use super::*;
+
+    #[test]
+    fn qzs_set_from_the_formula_is_not_refused() {
+        // L0 = a (1 + kv/kh) in floating point gives k0 = -1.4e-14 N/m here (found by
+        // hypothesis); that is QZS, and the element must work and agree with exact QZS.
+        let iso = Isolator {
+            kv: 100.0,
+            kh: 186.71875,
+            a: 1.0,
+            l0: 1.0 * (1.0 + 100.0 / 186.71875),
+            slip_force: 100.0,
+            ..Isolator::paper()
+        };
+        assert!(iso.k0() < 0.0 && !iso.is_bistable());
+        let e = Element::new(&iso).unwrap();
+        let d = e.slip_deflection();
+        assert!((iso.spring_force(d) - 100.0).abs() < 1e-12);
+        let f = e.fourier(2.0 * d, FourierMethod::Analytic).unwrap();
+        assert!(f.fs.is_finite() && f.fc > 0.0);
     }
 }

@@ -149,9 +149,18 @@ impl Isolator {
         self.kh * self.l0 / self.a
     }
 
-    /// True when the spring force is not monotone (negative stiffness at the origin).
+    /// Stiffness at the origin below which the geometry counts as bistable: -64 eps (kv + kh).
+    /// A user who sets L0 = a (1 + kv/kh) gets k0 of a few ulp of kv + kh, of either sign; such
+    /// a spring is QZS for every purpose (its negative-stiffness region, if any, is narrower than
+    /// 1e-6 a and its force there below 1e-20 (kv + kh) a), so it is not refused.
+    pub fn bistable_tolerance(&self) -> f64 {
+        64.0 * f64::EPSILON * (self.kv + self.kh)
+    }
+
+    /// True when the spring force is not monotone (negative stiffness at the origin beyond
+    /// rounding, see [`Isolator::bistable_tolerance`]).
     pub fn is_bistable(&self) -> bool {
-        self.k0() < 0.0
+        self.k0() < -self.bistable_tolerance()
     }
 
     /// True when the friction contact can slip (finite slip force).
