@@ -20,21 +20,33 @@ from .frf import FRFWarning as FRFWarning
 from .frf import SpecialPoint as SpecialPoint
 from .frf import frf as frf
 from .isolator import Isolator as Isolator
+from .random import G0 as G0
+from .random import NoiseExcitation as NoiseExcitation
+from .random import g2_per_hz as g2_per_hz
+from .random import psd as psd
+from .random import rms as rms
+from .random import white_noise as white_noise
 from .stability import floquet_exponents as floquet_exponents
 
 __all__ = [
     "FRF",
+    "G0",
     "ContinuationOptions",
     "FRFWarning",
     "Isolator",
+    "NoiseExcitation",
     "SpecialPoint",
     "SolverError",
     "__version__",
     "floquet_exponents",
     "fourier_coefficients",
     "frf",
+    "g2_per_hz",
     "hysteresis_loop",
+    "psd",
+    "rms",
     "slip_deflection",
     "slip_offset",
     "transition_angle",
+    "white_noise",
 ]
