@@ -479,3 +479,13 @@ def test_start_is_a_genuine_solution_at_w_min():
     found = _multistart(ISO.without_friction(), r.Z, r.omega[0])
     assert len(found) == 1
     assert np.linalg.norm(found[0] - [r.Xs[0], r.Xc[0]]) < 1e-8 * r.Z
+
+
+def test_bistable_geometry_warns_that_intrawell_motion_is_not_represented():
+    iso = ISO.without_friction().replace(L0=0.17)  # k0 = -2500 N/m
+    with pytest.warns(qf.FRFWarning, match="bistable"):
+        r = qf.frf(iso, 0.3 * iso.a, omega=WINDOW)
+    # the symmetric solution about the unstable centre: still genuine harmonic-balance roots
+    for k in range(0, len(r.omega), 50):
+        R, _, _ = residual(iso, r.Z, r.Xs[k], r.Xc[k], r.omega[k])
+        assert np.max(np.abs(R)) < 1e-9 * iso.kv * r.Z

@@ -294,6 +294,9 @@ class FRF:
         for s in self.special_of("fold_jump_down", "fold_jump_up"):
             ax.plot(s.Omega, s.T_abs if kind == "abs" else s.T_rel, "kx", ms=6)
         ax.set_xlim(self.window[0] / wn, self.window[1] / wn)
+        inw = self.in_window
+        if inw.any():  # the branch may reach far outside the window (e.g. a distant fold)
+            ax.set_ylim(0.0, 1.05 * float(np.max(y[inw])))
         ax.set_xlabel(r"$\Omega = \omega/\omega_n$")
         ax.set_ylabel(
             "absolute transmissibility X/Z" if kind == "abs" else "relative transmissibility U/Z"
@@ -351,6 +354,15 @@ def frf(
         raise NotImplementedError(
             f"harmonics = {harmonics}: multi-harmonic balance is a later feature (issue 7); "
             "use harmonics=1"
+        )
+    if warn and iso.is_bistable:
+        warnings.warn(
+            f"frf: bistable geometry (k0 = {iso.k0:g} N/m < 0): single-harmonic balance without a "
+            "constant term only follows motions symmetric about the unstable centre (cross-well); "
+            "small intrawell oscillations about either stable equilibrium are not represented "
+            "(they need a bias harmonic, issue 7)",
+            FRFWarning,
+            stacklevel=2,
         )
     raw = continue_branch(iso, z, window, options)
     w = _f(raw["omega"])
