@@ -489,3 +489,25 @@ def test_bistable_geometry_warns_that_intrawell_motion_is_not_represented():
     for k in range(0, len(r.omega), 50):
         R, _, _ = residual(iso, r.Z, r.Xs[k], r.Xc[k], r.omega[k])
         assert np.max(np.abs(R)) < 1e-9 * iso.kv * r.Z
+
+
+def test_smooth_peaks_solve_the_stationarity_condition(paper_frfs, qzs_frf):
+    # along the branch, d(U^2)/ds = 2 (p t_Xs + q t_Xc) with the tangent t = row1 x row2 of the
+    # Jacobian; solved independently by fsolve from the reported peak
+    cases = [(paper_frfs[0.055], "peak_T_rel"), (qzs_frf, "peak_T_rel"), (qzs_frf, "peak_T_abs")]
+    for r, kind in cases:
+        iso, Z = r.iso, r.Z
+        (s,) = [p for p in r.special_of(kind) if p.smooth]
+
+        def F(x, kind=kind, iso=iso, Z=Z):
+            Xs, Xc, w = x[0] * Z, x[1] * Z, x[2] * WN
+            R, J, _ = residual(iso, Z, Xs, Xc, w)
+            Js = J * np.array([Z, Z, WN])
+            t = np.cross(Js[0], Js[1])
+            t /= np.linalg.norm(t)
+            v = (Xs - Z, Xc) if kind == "peak_T_rel" else (Xs, Xc)
+            return [R[0] / (iso.kv * Z), R[1] / (iso.kv * Z), (v[0] * t[0] + v[1] * t[1]) / Z]
+
+        x = optimize.fsolve(F, [s.Xs / Z, s.Xc / Z, s.Omega], xtol=1e-14)
+        assert np.max(np.abs(F(x))) < 1e-10
+        assert abs(x[2] - s.Omega) < 1e-8, (kind, x[2], s.Omega)
