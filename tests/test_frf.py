@@ -511,3 +511,27 @@ def test_smooth_peaks_solve_the_stationarity_condition(paper_frfs, qzs_frf):
         x = optimize.fsolve(F, [s.Xs / Z, s.Xc / Z, s.Omega], xtol=1e-14)
         assert np.max(np.abs(F(x))) < 1e-10
         assert abs(x[2] - s.Omega) < 1e-8, (kind, x[2], s.Omega)
+
+
+@pytest.mark.parametrize("W", [0.10, 0.13, 0.15, 0.17, 0.183])
+def test_friction_multistart_roots_lie_on_the_branch(paper_frfs, W):
+    # Coverage of the continuation in the stick-slip range (the residual is the core's own,
+    # verified against the time-domain projection above): no isolated solutions are missed.
+    r = paper_frfs[0.055]
+    Z, w = r.Z, W * WN
+
+    def R(x):
+        return residual(ISO, Z, x[0], x[1], w)[0] / (ISO.kv * Z)
+
+    found = []
+    for amp in np.geomspace(0.1, 40, 14):
+        for ph in np.linspace(0, 2 * np.pi, 10, endpoint=False):
+            x0 = [Z + amp * Z * math.cos(ph), amp * Z * math.sin(ph)]
+            sol = optimize.root(R, x0, method="hybr", options={"xtol": 1e-13})
+            if sol.success and np.max(np.abs(R(sol.x))) < 1e-11:
+                if not any(np.linalg.norm(sol.x - f) < 1e-6 * Z for f in found):
+                    found.append(sol.x)
+    on_branch = _branch_solutions(r, w)
+    assert len(found) == len(on_branch) == (1 if W < 0.1145 or W > 0.18343 else 3)
+    for f in found:
+        assert min(np.linalg.norm(f - b) for b in on_branch) < 1e-7 * Z
