@@ -535,3 +535,45 @@ def test_friction_multistart_roots_lie_on_the_branch(paper_frfs, W):
     assert len(found) == len(on_branch) == (1 if W < 0.1145 or W > 0.18343 else 3)
     for f in found:
         assert min(np.linalg.norm(f - b) for b in on_branch) < 1e-7 * Z
+
+
+def test_first_harmonic_agrees_with_steady_state_time_integration(qzs_frf):
+    # The stuck element is the QZS spring itself (slider at rest, no offset), so on stuck
+    # branches the friction isolator obeys the smooth ODE m x'' + c (x' - z') + g(x - z) = 0,
+    # integrated here with scipy DOP853 from the harmonic-balance state to the steady state.
+    # Single-harmonic truncation of the hardening spring: ~2 % on the upper branch (measured
+    # 2.1-2.3 %), <0.1 % on the nearly linear lower branch.
+    from scipy.integrate import solve_ivp
+
+    r = qzs_frf
+    iso, Z = r.iso, r.Z
+    k0, kg = iso.k0, iso.kh * iso.L0 / iso.a
+    for W, tol in ((0.05, 0.03), (0.3, 0.03), (0.3, 2e-3)):
+        w = W * WN
+        T = 2 * math.pi / w
+        # the upper (largest |X|) or the lower (smallest) stable solution; the middle one is
+        # unstable and would not persist in the time domain
+        sols = sorted(_branch_solutions(r, w), key=lambda b: np.hypot(*b))
+        xs, xc = sols[-1] if tol > 2e-3 else sols[0]
+
+        def f(t, y, w=w):
+            x, v = y
+            u = x - Z * math.sin(w * t)
+            rr = math.hypot(u, iso.a)
+            g = u * (k0 + kg * u * u / (rr * (rr + iso.a)))
+            return [v, (-iso.c * (v - Z * w * math.cos(w * t)) - g) / iso.m]
+
+        n_settle, n_rec = 60, 2
+        sol = solve_ivp(
+            f,
+            (0, (n_settle + n_rec) * T),
+            [xc, w * xs],
+            method="DOP853",
+            rtol=1e-10,
+            atol=1e-12 * Z,
+            dense_output=True,
+        )
+        t = np.linspace(n_settle * T, (n_settle + n_rec) * T, 2000, endpoint=False)
+        x = sol.sol(t)[0]
+        X1 = math.hypot(2 * np.mean(x * np.sin(w * t)), 2 * np.mean(x * np.cos(w * t)))
+        assert abs(X1 / math.hypot(xs, xc) - 1) < tol, (W, X1 / Z, math.hypot(xs, xc) / Z)
