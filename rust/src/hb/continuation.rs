@@ -936,8 +936,9 @@ impl Continuation {
 
     /// Number of periodic solutions at frequency `w`: sign changes of the amplitude equation
     /// `(A^2 + B^2)/(m w^2 Z)^2 - 1` (see [`Continuation::start`]) on a geometric grid of U
-    /// (ratio 1.05) from 1e-6 Z to the amplitude cap. Each root is exactly one solution (the
-    /// phase follows from U). Roots closer than 5 % in U (a fold at w itself) may be missed.
+    /// (ratio 1.05) from 1e-6 Z to the amplitude cap, or to 1.1 m w Z / c (no root lies beyond,
+    /// since B >= c w U). Each root is exactly one solution (the phase follows from U). Roots
+    /// closer than 5 % in U (a fold at w itself) may be missed.
     pub fn count_solutions(&self, w: f64) -> Result<usize> {
         let hb = &self.hb;
         let iso = hb.isolator();
@@ -950,10 +951,15 @@ impl Continuation {
             let f = el.fourier(u, crate::model::element::FourierMethod::Analytic)?;
             Ok(((f.fs - mw2 * u) / f0).powi(2) + ((cw * u + f.fc) / f0).powi(2) - 1.0)
         };
+        // B >= c w U, so every root has U <= m w Z / c (with viscous damping)
+        let mut u_max = AMPLITUDE_CAP * z.max(iso.a);
+        if cw > 0.0 {
+            u_max = u_max.min(1.1 * f0 / cw);
+        }
         let mut n = 0;
         let mut u = 1e-6 * z;
         let mut prev = h(u)?;
-        while u < AMPLITUDE_CAP * z.max(iso.a) {
+        while u < u_max {
             u *= 1.05;
             let v = h(u)?;
             if v * prev < 0.0 {
