@@ -683,7 +683,12 @@ impl Continuation {
             let mut b = first;
             b.t_in = rev(first.t_out);
             b.t_out = rev(first.t_in);
-            let res = cont.trace(b, opt, n_min, &mut crossings, &mut stats);
+            // one point budget for the whole branch
+            let ob = ContinuationOptions {
+                max_points: (opt.max_points + 1).saturating_sub(points.len()).max(2),
+                ..*opt
+            };
+            let res = cont.trace(b, &ob, n_min, &mut crossings, &mut stats);
             cont.orient = fwd;
             let (back, st, msg) = res?;
             let mut all: Vec<BranchPoint> = back[1..]
