@@ -711,7 +711,14 @@ impl Continuation {
             // `slip` of a plain point is its own side; of a kink, the side leaving it
             all.append(&mut points);
             points = all;
-            if st != Status::Complete {
+            if st == Status::PointCap {
+                status = st;
+                message = format!(
+                    "stopped after max_points = {} points (forward and backwards from w_min) \
+                     before the branch left the window; raise max_points",
+                    opt.max_points
+                );
+            } else if st != Status::Complete {
                 status = st;
                 message = format!("backwards from w_min: {msg}");
             } else if status == Status::Complete {
