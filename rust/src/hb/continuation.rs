@@ -1154,6 +1154,10 @@ mod tests {
     use super::*;
     use crate::model::params::Isolator;
 
+    fn hb_d(iso: &Isolator) -> f64 {
+        Hb1::new(iso, 1e-3).unwrap().d()
+    }
+
     fn run(iso: Isolator, zhat: f64, wmin: f64, wmax: f64) -> Branch {
         let wn = iso.omega_n();
         let hb = Hb1::new(&iso, zhat * iso.a).unwrap();
@@ -1161,7 +1165,7 @@ mod tests {
     }
 
     #[test]
-    fn paper_branch_summary() {
+    fn paper_branches_have_one_of_each_fold_and_slip_point() {
         let iso = Isolator::paper();
         for zhat in [0.035, 0.045, 0.055, 0.065] {
             let b = run(iso, zhat, 0.02, 0.6);
@@ -1183,6 +1187,15 @@ mod tests {
                 );
             }
             assert_eq!(b.status, Status::Complete);
+            let count = |k: SpecialKind| b.special.iter().filter(|s| s.kind == k).count();
+            assert_eq!(count(SpecialKind::FoldJumpDown), 1);
+            assert_eq!(count(SpecialKind::FoldJumpUp), 1);
+            assert_eq!(count(SpecialKind::SlipOnset), 1);
+            assert_eq!(count(SpecialKind::SlipEnd), 1);
+            // every kink point sits on U = d
+            for p in b.points.iter().filter(|p| p.kink) {
+                assert!((p.u - hb_d(&iso)).abs() < 1e-11 * hb_d(&iso));
+            }
         }
         let b = run(
             Isolator {
