@@ -1,11 +1,14 @@
 """Frequency response of the base-excited isolator by single-harmonic balance.
 
-``qf.frf(iso, Z, omega=(w_min, w_max))`` follows the WHOLE branch that starts at a genuine solution
-at ``w_min`` (found by Newton from the undamped in-phase amplitude: at exact QZS there is no
-quasi-static low-frequency end, ERRATA 16) through every fold, including the non-smooth folds at
-the slip kink U = d, until the branch has left the window for good (beyond ``w_max`` on the stuck
-post-resonance branch, the relative motion lagging the base by more than 134 degrees). Points
-beyond the window are kept (a frictionless QZS upper branch can fold far beyond it).
+``qf.frf(iso, Z, omega=(w_min, w_max))`` follows the WHOLE branch through a genuine solution at
+``w_min`` (the smallest root of the exact amplitude equation, polished by Newton: at exact QZS
+there is no quasi-static low-frequency end, ERRATA 16) through every fold, including the
+non-smooth folds at the slip kink U = d, until the branch has left the window for good: beyond
+``w_max`` on a stable post-resonance point (relative motion lagging the base by more than 134
+degrees), and below ``w_min`` once the branch has crossed ``w_min`` as often as there are
+solutions there (if ``w_min`` lies in a multi-solution range, the branch is also traced backwards
+from the start). Points outside the window are kept (a frictionless QZS upper branch can fold far
+beyond it); ``FRF.in_window`` marks the others.
 """
 
 from __future__ import annotations
