@@ -577,3 +577,10 @@ def test_first_harmonic_agrees_with_steady_state_time_integration(qzs_frf):
         x = sol.sol(t)[0]
         X1 = math.hypot(2 * np.mean(x * np.sin(w * t)), 2 * np.mean(x * np.cos(w * t)))
         assert abs(X1 / math.hypot(xs, xc) - 1) < tol, (W, X1 / Z, math.hypot(xs, xc) / Z)
+
+
+def test_every_special_point_is_refined(paper_frfs, qzs_frf):
+    for r in [*paper_frfs.values(), qzs_frf]:
+        assert r.special and all(s.refined for s in r.special)
+    r = qf.frf(ISO, 0.055 * ISO.a, omega=WINDOW, options=qf.ContinuationOptions(refine=False))
+    assert any(not s.refined for s in r.special)

@@ -40,7 +40,10 @@ class SpecialPoint(NamedTuple):
     (local minimum of omega), ``"slip_onset"`` / ``"slip_end"`` (U = d, entering / leaving
     stick-slip along the branch), ``"stability_loss"`` / ``"stability_gain"``, ``"peak_T_abs"`` /
     ``"peak_T_rel"`` (local maxima along the branch). ``smooth`` is False when the point sits on a
-    slip kink (e.g. a non-smooth fold). ``index``: branch point at or just before it."""
+    slip kink (e.g. a non-smooth fold). ``index``: branch point at or just before it. ``refined``
+    is False only when refinement was switched off or failed (then the point is the branch point
+    just after the sign change). Stability changes are reported between asymptotically stable and
+    unstable points; transitions from marginal (c = 0, stuck) points are not."""
 
     kind: str
     omega: float
@@ -52,6 +55,7 @@ class SpecialPoint(NamedTuple):
     U: float
     index: int
     smooth: bool
+    refined: bool = True
 
 
 def _f(a: Any) -> NDArray[np.float64]:
@@ -376,7 +380,7 @@ def frf(
     kink = np.asarray(raw["kink"], dtype=bool)
     wn = iso.omega_n
     special = []
-    for kind, xs, xc, om, uu, idx, smooth in raw["special"]:
+    for kind, xs, xc, om, uu, idx, smooth, refined in raw["special"]:
         special.append(
             SpecialPoint(
                 kind,
@@ -389,6 +393,7 @@ def frf(
                 uu,
                 int(idx),
                 bool(smooth),
+                bool(refined),
             )
         )
     fl = np.stack(

@@ -23,6 +23,8 @@ fn side(name: &str) -> PyResult<Side> {
 }
 
 type Jac = [[f64; 3]; 2];
+/// A special point as (kind, Xs, Xc, omega, U, index, smooth, refined).
+type Special = (&'static str, f64, f64, f64, f64, usize, bool, bool);
 /// A complex number as (re, im).
 type C = (f64, f64);
 
@@ -163,10 +165,21 @@ fn hb_continue<'py>(
             p.iter().map(|q| q.iterations as i64).collect::<Vec<i64>>(),
         ),
     )?;
-    let special: Vec<(&str, f64, f64, f64, f64, usize, bool)> = br
+    let special: Vec<Special> = br
         .special
         .iter()
-        .map(|s| (s.kind.name(), s.xs, s.xc, s.omega, s.u, s.index, s.smooth))
+        .map(|s| {
+            (
+                s.kind.name(),
+                s.xs,
+                s.xc,
+                s.omega,
+                s.u,
+                s.index,
+                s.smooth,
+                s.refined,
+            )
+        })
         .collect();
     out.set_item("special", special)?;
     out.set_item("status", br.status.name())?;

@@ -221,6 +221,9 @@ pub struct SpecialPoint {
     pub index: usize,
     /// False when the point sits on a kink (non-smooth fold, peak or stability change).
     pub smooth: bool,
+    /// True when located exactly (kinks) or by the refinement; false when refinement was off
+    /// or failed and the point is the branch point just after the sign change.
+    pub refined: bool,
 }
 
 /// Counters of the work done.
@@ -1028,6 +1031,7 @@ impl Continuation {
                     u: p.u,
                     index: i,
                     smooth: false,
+                    refined: true,
                 });
                 for (ti, (f, max_only)) in tests.iter().enumerate() {
                     let a = f(&p.y, &p.t_in, &p.floquet_in, p.omega);
@@ -1041,6 +1045,7 @@ impl Continuation {
                             u: p.u,
                             index: i,
                             smooth: false,
+                            refined: true,
                         });
                     }
                 }
@@ -1050,14 +1055,13 @@ impl Continuation {
                 let a = f(&p.y, &p.t_out, &p.floquet_out, p.omega);
                 let b = f(&q.y, &q.t_in, &q.floquet_in, q.omega);
                 if a * b < 0.0 && (!max_only || a > 0.0) {
-                    let (x, u) = if refine {
-                        match self.refine(p, q, *f, a, b, &mut br.stats) {
-                            Some(v) => v,
-                            None => ([q.xs, q.xc, q.omega], q.u),
-                        }
+                    let found = if refine {
+                        self.refine(p, q, *f, a, b, &mut br.stats)
                     } else {
-                        ([q.xs, q.xc, q.omega], q.u)
+                        None
                     };
+                    let refined = found.is_some();
+                    let (x, u) = found.unwrap_or(([q.xs, q.xc, q.omega], q.u));
                     out.push(SpecialPoint {
                         kind: kinds(ti, a),
                         xs: x[0],
@@ -1066,6 +1070,7 @@ impl Continuation {
                         u,
                         index: i,
                         smooth: true,
+                        refined,
                     });
                 }
             }
