@@ -7,6 +7,8 @@ random-excitation Monte Carlo. All quantities are SI (m, s, N, kg, rad/s).
 
 from __future__ import annotations
 
+import types as _types
+
 from ._core import SolverError as SolverError
 from ._core import __version__ as __version__
 from .continuation import ContinuationOptions as ContinuationOptions
@@ -20,6 +22,9 @@ from .frf import FRFWarning as FRFWarning
 from .frf import SpecialPoint as SpecialPoint
 from .frf import frf as frf
 from .isolator import Isolator as Isolator
+from .montecarlo import MonteCarloResult as MonteCarloResult
+from .montecarlo import MonteCarloWarning as MonteCarloWarning
+from .montecarlo import monte_carlo as monte_carlo
 from .random import G0 as G0
 from .random import NoiseExcitation as NoiseExcitation
 from .random import g2_per_hz as g2_per_hz
@@ -27,26 +32,23 @@ from .random import psd as psd
 from .random import rms as rms
 from .random import white_noise as white_noise
 from .stability import floquet_exponents as floquet_exponents
+from .timedomain import HarmonicBase as HarmonicBase
+from .timedomain import SampledBase as SampledBase
+from .timedomain import Summary as Summary
+from .timedomain import Sweep as Sweep
+from .timedomain import Trajectory as Trajectory
+from .timedomain import friction_force_history as friction_force_history
+from .timedomain import harmonic_base as harmonic_base
+from .timedomain import paper_omegas as paper_omegas
+from .timedomain import sampled_base as sampled_base
+from .timedomain import simulate as simulate
+from .timedomain import steady_hysteresis_loop as steady_hysteresis_loop
+from .timedomain import stepped_sine as stepped_sine
 
-__all__ = [
-    "FRF",
-    "G0",
-    "ContinuationOptions",
-    "FRFWarning",
-    "Isolator",
-    "NoiseExcitation",
-    "SpecialPoint",
-    "SolverError",
-    "__version__",
-    "floquet_exponents",
-    "fourier_coefficients",
-    "frf",
-    "g2_per_hz",
-    "hysteresis_loop",
-    "psd",
-    "rms",
-    "slip_deflection",
-    "slip_offset",
-    "transition_angle",
-    "white_noise",
-]
+# Public names: everything imported above except submodules (so that merging a new module
+# touches one import line, not a hand-kept list).
+__all__ = sorted(
+    n
+    for n, v in dict(globals()).items()
+    if not n.startswith("_") and n != "annotations" and not isinstance(v, _types.ModuleType)
+) + ["__version__"]

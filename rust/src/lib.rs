@@ -12,6 +12,7 @@ pub mod error;
 pub mod hb;
 pub mod math;
 pub mod model;
+pub mod ode;
 pub mod random;
 
 #[cfg(feature = "python")]

@@ -10,6 +10,7 @@ use crate::model::params::Isolator;
 
 mod element;
 mod hb;
+mod ode;
 mod random;
 
 pyo3::create_exception!(
@@ -55,7 +56,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SolverError", m.py().get_type::<SolverError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     element::register(m)?;
-    hb::register(m)?;
     random::register(m)?;
+    random::register_mc(m)?;
+    ode::register(m)?;
+    hb::register(m)?;
     Ok(())
 }
