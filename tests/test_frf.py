@@ -584,3 +584,61 @@ def test_every_special_point_is_refined(paper_frfs, qzs_frf):
         assert r.special and all(s.refined for s in r.special)
     r = qf.frf(ISO, 0.055 * ISO.a, omega=WINDOW, options=qf.ContinuationOptions(refine=False))
     assert any(not s.refined for s in r.special)
+
+
+def _steady_loop_slip(iso, U, psi):
+    """Slip w of the steady stick-slip loop at phase psi of u = U sin psi (0 when stuck)."""
+    d = iso.slip_deflection
+    if U <= d:
+        return 0.0
+    w0 = U - d
+    psi1 = 1.5 * math.pi - 2 * math.asin(math.sqrt(w0 / U))
+    p = (psi - math.pi / 2) % (2 * math.pi) + math.pi / 2  # in [pi/2, 5 pi/2)
+    if p <= psi1:
+        return w0  # stick after positive slip
+    if p <= 1.5 * math.pi:
+        return U * math.sin(p) + d  # negative slip, F = -slip_force
+    if p <= psi1 + math.pi:
+        return -w0
+    return U * math.sin(p) - d
+
+
+@pytest.mark.parametrize(
+    "W,which,tol",
+    [
+        # single-harmonic truncation, measured against qf.simulate (event-located stick-slip
+        # integration): 2.3-3.0 % on the stuck upper branch, <= 0.6 % on the lower branch,
+        # 3.2-3.6 % in T_rel (5.9-6.3 % in T_abs) on the stick-slip upper branch
+        (0.10, "upper", 0.04),
+        (0.14, "upper", 0.04),
+        (0.14, "lower", 0.01),
+        (0.30, "lower", 0.01),
+        (0.16, "upper", 0.05),
+        (0.175, "upper", 0.05),
+    ],
+)
+def test_first_harmonic_against_event_located_time_integration(paper_frfs, W, which, tol):
+    r = paper_frfs[0.055]
+    Z, w = r.Z, W * WN
+    T = 2 * math.pi / w
+    sols = sorted(_branch_solutions(r, w), key=lambda b: np.hypot(*b))
+    xs, xc = sols[-1] if which == "upper" else sols[0]
+    p, q = xs - Z, xc
+    U, phi = math.hypot(p, q), math.atan2(q, p)
+    # start on the harmonic-balance orbit (u, u', and the slip of the steady loop at t = 0)
+    init = (U * math.sin(phi), U * w * math.cos(phi), _steady_loop_slip(ISO, U, phi))
+    n_settle, n_rec = 80, 4
+    tr = qf.simulate(
+        ISO,
+        qf.harmonic_base(Z, w),
+        (n_settle + n_rec) * T,
+        fs_out=256 / T,
+        rtol=1e-10,
+        atol=1e-13,
+        initial=init,
+    )
+    m = tr.t >= n_settle * T * (1 - 1e-12)
+    t, u = tr.t[m], tr.u[m]
+    U1 = math.hypot(2 * np.mean(u * np.sin(w * t)), 2 * np.mean(u * np.cos(w * t)))
+    assert abs(U1 / U - 1) < tol, (W, which, U1 / Z, U / Z)
+    assert tr.slipping[m].any() == (U > ISO.slip_deflection)
