@@ -642,3 +642,36 @@ def test_first_harmonic_against_event_located_time_integration(paper_frfs, W, wh
     U1 = math.hypot(2 * np.mean(u * np.sin(w * t)), 2 * np.mean(u * np.cos(w * t)))
     assert abs(U1 / U - 1) < tol, (W, which, U1 / Z, U / Z)
     assert tr.slipping[m].any() == (U > ISO.slip_deflection)
+
+
+@pytest.mark.parametrize("W", [0.13, 0.16])
+def test_hill_unstable_middle_branch_leaves_in_the_time_domain(paper_frfs, W):
+    # Independent check of Hill's verdict: started on the middle (unstable) solution, the
+    # integrated motion leaves it for one of the two stable ones; started on those, it stays.
+    r = paper_frfs[0.055]
+    Z, w = r.Z, W * WN
+    T = 2 * math.pi / w
+    sols = sorted(_branch_solutions(r, w), key=lambda b: np.hypot(*b))
+    assert len(sols) == 3
+    amps = []
+    for xs, xc in sols:
+        p, q = xs - Z, xc
+        U, phi = math.hypot(p, q), math.atan2(q, p)
+        init = (U * math.sin(phi), U * w * math.cos(phi), _steady_loop_slip(ISO, U, phi))
+        tr = qf.simulate(
+            ISO,
+            qf.harmonic_base(Z, w),
+            150 * T,
+            fs_out=128 / T,
+            rtol=1e-10,
+            atol=1e-13,
+            initial=init,
+        )
+        m = tr.t >= 146 * T
+        t, u = tr.t[m], tr.u[m]
+        amps.append((U, math.hypot(2 * np.mean(u * np.sin(w * t)), 2 * np.mean(u * np.cos(w * t)))))
+    (U_lo, U1_lo), (U_mid, U1_mid), (U_up, U1_up) = amps
+    assert abs(U1_lo / U_lo - 1) < 0.05 and abs(U1_up / U_up - 1) < 0.05
+    # the middle one ends near one of the stable amplitudes, far from its own
+    assert min(abs(U1_mid - U1_lo), abs(U1_mid - U1_up)) < 0.05 * U_up
+    assert abs(U1_mid / U_mid - 1) > 0.2
