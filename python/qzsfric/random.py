@@ -26,6 +26,8 @@ def g2_per_hz(S0_g2: float) -> float:
 
 
 def _positive(name: str, value: float, allowed: str, *, zero_ok: bool = False) -> float:
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
