@@ -6,6 +6,37 @@ use super::tableau::{ERROR_ORDER, MAX_FACTOR, MIN_FACTOR, SAFETY};
 
 pub const BETA: f64 = 0.04;
 
+/// ln x for normal positive x, to ~2e-6 absolute: exponent from the bits, mantissa m in
+/// [sqrt(1/2), sqrt(2)) through ln m = 2 atanh((m - 1)/(m + 1)) (odd series to t^5, |t| < 0.172).
+/// The controller needs only a few digits; libm's ln and exp were 13 % of a step.
+#[inline]
+pub fn fast_ln(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    if m > std::f64::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
+    }
+    let t = (m - 1.0) / (m + 1.0);
+    let t2 = t * t;
+    let series = t * (2.0 + t2 * (2.0 / 3.0 + t2 * 0.4));
+    e as f64 * std::f64::consts::LN_2 + series
+}
+
+/// exp x for |x| < 700, to ~3e-6 relative: 2^k by the bits, e^r with |r| <= ln2/2 by a
+/// degree-5 Taylor polynomial. (A step-size factor needs no more.)
+#[inline]
+pub fn fast_exp(x: f64) -> f64 {
+    let x = x.clamp(-700.0, 700.0);
+    // Round to nearest by truncation of x log2(e) +- 1/2 (no libm call on baseline x86-64).
+    let y = x * std::f64::consts::LOG2_E;
+    let k = (y + 0.5f64.copysign(y)) as i64 as f64;
+    let r = x - k * std::f64::consts::LN_2;
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0)))));
+    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiController {
     /// ln of the previous error (floored at 1e-4).
@@ -28,8 +59,8 @@ impl PiController {
     pub fn accept(&mut self, h: f64, err: f64) -> f64 {
         let alpha = 1.0 / ERROR_ORDER - 0.75 * BETA;
         // One ln and one exp per step: ln(err) is reused as ln(err_prev) by the next step.
-        let ln_e = err.max(1e-10).ln();
-        let mut fac = SAFETY * (BETA * self.ln_err_prev - alpha * ln_e).exp();
+        let ln_e = fast_ln(err.max(1e-10));
+        let mut fac = SAFETY * fast_exp(BETA * self.ln_err_prev - alpha * ln_e);
         fac = fac.clamp(MIN_FACTOR, MAX_FACTOR);
         if self.last_rejected {
             fac = fac.min(1.0);
@@ -52,6 +83,19 @@ impl PiController {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_ln_exp_are_accurate_enough() {
+        let mut x = 1e-10;
+        while x < 1e3 {
+            assert!((fast_ln(x) - x.ln()).abs() < 4e-6, "{x}");
+            x *= 1.37;
+        }
+        for i in -200..=200 {
+            let y = i as f64 * 0.173;
+            assert!((fast_exp(y) / y.exp() - 1.0).abs() < 4e-6, "{y}");
+        }
+    }
 
     #[test]
     fn grows_on_small_error_and_never_after_rejection() {

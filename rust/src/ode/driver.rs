@@ -430,7 +430,7 @@ impl Integrator {
                 });
             }
             let model = self.model;
-            let fo = self.exc.forcing(self.t);
+            let fo = self.exc.forcing(self.t, h);
             let (mode, w) = (self.mode, self.w);
             let mut f = |t: f64, y: &State| -> State {
                 let force = model.force(mode, y[0], w);

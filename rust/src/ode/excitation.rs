@@ -90,7 +90,8 @@ impl Sampled {
         let k = if x <= 0.0 {
             0
         } else {
-            (x.floor() as usize).min(last)
+            // x > 0: truncation is floor (and avoids a libm call on baseline x86-64).
+            (x as usize).min(last)
         };
         (k, t - k as f64 / self.fs)
     }
@@ -116,7 +117,8 @@ impl Sampled {
     #[inline]
     fn step_index(&self, t: f64) -> usize {
         let x = t * self.fs;
-        let mut k = x.floor() + 1.0;
+        // t >= 0 in every caller: truncation is floor.
+        let mut k = (x.max(0.0) as u64) as f64 + 1.0;
         if k - x < 1e-6 {
             k += 1.0;
         }
@@ -133,7 +135,8 @@ impl Sampled {
     #[inline]
     fn next_break(&self, t: f64) -> f64 {
         let x = t * self.fs;
-        let mut k = x.floor() + 1.0;
+        // t >= 0 in every caller: truncation is floor.
+        let mut k = (x.max(0.0) as u64) as f64 + 1.0;
         if k - x < 1e-6 {
             k += 1.0;
         }
@@ -141,8 +144,11 @@ impl Sampled {
     }
 }
 
-/// The base acceleration over one step, evaluated without searching the samples: linear on
-/// the sample interval the step lies in, or the harmonic.
+/// The base acceleration over one step, evaluated without searching the samples (linear on
+/// the sample interval the step lies in) or, for the harmonic, by rotating sin/cos of the phase
+/// at the step start with short Taylor series of the phase increment (one sin_cos per step
+/// instead of one sin per stage; exact to ~1e-16 for increments below 0.25 rad, beyond which
+/// it falls back to libm).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Forcing {
     Linear {
@@ -155,7 +161,29 @@ pub enum Forcing {
         omega: f64,
         t_ref: f64,
         phase: f64,
+        /// Step start and sin/cos of the phase there; `small`: the increment series is valid.
+        t0: f64,
+        s0: f64,
+        c0: f64,
+        small: bool,
     },
+}
+
+/// (sin d, cos d) for |d| <= 0.25: Taylor to d^11 / d^12 (remainders < 1e-16 relative).
+#[inline(always)]
+fn sin_cos_small(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    let s = d
+        * (1.0
+            - d2 / 6.0
+                * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0 * (1.0 - d2 / 110.0)))));
+    let c = 1.0
+        - d2 / 2.0
+            * (1.0
+                - d2 / 12.0
+                    * (1.0
+                        - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0 * (1.0 - d2 / 132.0)))));
+    (s, c)
 }
 
 impl Forcing {
@@ -164,32 +192,61 @@ impl Forcing {
     pub fn acc(&self, t: f64) -> f64 {
         match *self {
             Forcing::Linear { t0, a0, slope } => a0 + slope * (t - t0),
+            Forcing::Harmonic { zw2, .. } => -zw2 * self.phase_sin_cos(t).0,
+        }
+    }
+
+    /// (sin, cos) of the harmonic phase omega (t - t_ref) + phase at t (harmonic only;
+    /// (0, 1) for a sampled base).
+    #[inline(always)]
+    pub fn phase_sin_cos(&self, t: f64) -> (f64, f64) {
+        match *self {
+            Forcing::Linear { .. } => (0.0, 1.0),
             Forcing::Harmonic {
-                zw2,
                 omega,
                 t_ref,
                 phase,
-            } => -zw2 * (omega * (t - t_ref) + phase).sin(),
+                t0,
+                s0,
+                c0,
+                small,
+                ..
+            } => {
+                let d = omega * (t - t0);
+                if small && d.abs() <= 0.25 {
+                    let (sd, cd) = sin_cos_small(d);
+                    (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+                } else {
+                    (omega * (t - t_ref) + phase).sin_cos()
+                }
+            }
         }
     }
 }
 
 impl Excitation {
-    /// The forcing of a step that starts at t (and ends at or before [`Excitation::next_break`]).
+    /// The forcing of a step [t, t + h] (ending at or before [`Excitation::next_break`]).
     #[inline]
-    pub fn forcing(&self, t: f64) -> Forcing {
+    pub fn forcing(&self, t: f64, h: f64) -> Forcing {
         match self {
             Excitation::Harmonic {
                 z,
                 omega,
                 t_ref,
                 phase,
-            } => Forcing::Harmonic {
-                zw2: z * omega * omega,
-                omega: *omega,
-                t_ref: *t_ref,
-                phase: *phase,
-            },
+            } => {
+                let (s0, c0) = (omega * (t - t_ref) + phase).sin_cos();
+                Forcing::Harmonic {
+                    zw2: z * omega * omega,
+                    omega: *omega,
+                    t_ref: *t_ref,
+                    phase: *phase,
+                    t0: t,
+                    s0,
+                    c0,
+                    small: omega * h <= 0.25,
+                }
+            }
             Excitation::Sampled(s) => {
                 let k = s.step_index(t);
                 let a0 = s.acc[k];
@@ -308,5 +365,18 @@ mod tests {
         assert!(Excitation::sampled(vec![1.0], 1.0).is_err());
         assert!(Excitation::sampled(vec![1.0, f64::NAN], 1.0).is_err());
         assert!(Excitation::harmonic(1.0, 0.0).is_err());
+        // The rotated harmonic forcing equals libm's sin over a step to the rounding of the
+        // phase itself: 7 t ~ 86 rad carries ~1e-14 rad of rounding either way.
+        let e = Excitation::harmonic(0.3, 7.0).unwrap();
+        let f = e.forcing(12.345, 0.03);
+        for i in 0..=30 {
+            let t = 12.345 + 0.001 * i as f64;
+            assert!(
+                (f.acc(t) - e.acc(t)).abs() < 4e-16 * 0.3 * 49.0 * 10.0,
+                "{t}"
+            );
+            let (s, c) = f.phase_sin_cos(t);
+            assert!((s - (7.0 * t).sin()).abs() < 1e-13 && (c - (7.0 * t).cos()).abs() < 1e-13);
+        }
     }
 }

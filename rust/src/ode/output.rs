@@ -255,8 +255,12 @@ impl Observer for SummaryObserver {
                 for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
                     let t = a + x * l;
                     let u = seg.dense.comp(0, seg.dense.theta(t));
-                    let (_, z) = seg.exc.vel_disp(t);
-                    let (sn, cs) = (omega * (t - t_ref) + phase).sin_cos();
+                    let (sn, cs) = seg.forcing.phase_sin_cos(t);
+                    let _ = (omega, t_ref, phase);
+                    let z = match seg.exc {
+                        Excitation::Harmonic { z, .. } => z * sn,
+                        Excitation::Sampled(_) => 0.0,
+                    };
                     let k = wgt * l;
                     self.x1s += k * (u + z) * sn;
                     self.x1c += k * (u + z) * cs;

@@ -125,7 +125,8 @@ impl Observer for Window<'_> {
             for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
                 let t = t0 + x * l;
                 let u = seg.dense.comp(0, seg.dense.theta(t));
-                let (sn, cs) = (self.omega * (t - self.t_a)).sin_cos();
+                // Same phase as the forcing (t_ref = t_a, phase 0), by rotation within the step.
+                let (sn, cs) = seg.forcing.phase_sin_cos(t);
                 let xv = u + self.z * sn;
                 let k = wgt * l;
                 self.x1s += k * xv * sn;
