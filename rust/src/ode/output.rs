@@ -147,6 +147,9 @@ pub struct SummaryObserver {
     u1s: f64,
     first: bool,
     t_end: f64,
+    /// Stored energy at the end of the last segment, from its end state (computed at finish).
+    last: Option<(f64, f64, f64, f64)>,
+    model: Option<super::model::Model>,
 }
 
 impl SummaryObserver {
@@ -186,6 +189,8 @@ impl SummaryObserver {
             u1s: 0.0,
             first: true,
             t_end,
+            last: None,
+            model: None,
         }
     }
 
@@ -207,6 +212,9 @@ impl SummaryObserver {
                 s.u1 = k * self.u1c.hypot(self.u1s);
             }
         }
+        if let (Some((m, v, u, w)), Some(model)) = (self.last, self.model) {
+            s.energy_end = 0.5 * m * v * v + model.energy(u - w);
+        }
         s.slip_fraction = if self.t_end > 0.0 {
             slip_time / self.t_end
         } else {
@@ -226,6 +234,7 @@ impl Observer for SummaryObserver {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         if self.first {
             self.s.energy_start = stored(seg, seg.t0);
+            self.model = Some(*seg.model);
             self.first = false;
         }
         // Exact integrals over the segment (Gauss-Legendre 5 on the dense output).
@@ -239,7 +248,14 @@ impl Observer for SummaryObserver {
             wi += wgt * (-m.m * seg.forcing.acc(t) * v);
             vi += wgt * m.c * v * v;
         }
-        self.s.energy_end = stored(seg, t1);
+        {
+            let [u, v] = seg.dense.eval(seg.dense.theta(t1));
+            let w = match seg.mode {
+                Mode::Stick => seg.w,
+                _ => u - seg.s_frozen,
+            };
+            self.last = Some((m.m, v, u, w));
+        }
         self.s.work_in += wi * len;
         self.s.dissipated_viscous += vi * len;
         if seg.mode != Mode::Stick {

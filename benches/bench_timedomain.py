@@ -1,0 +1,180 @@
+"""Side-by-side benchmark of the time integration (not a pass/fail test).
+
+1. 100 s of band-limited Gaussian base acceleration at fs = 5 kHz (1-500 Hz, one-sided PSD
+   S0 = 0.1 g^2/Hz as the paper's section 5; Table 1 isolator, slip force 10 N):
+   qzsfric (summary mode and full trajectory) against scipy solve_ivp RK45 with events at the
+   same tolerances on a shorter slice (extrapolated linearly to 100 s), and the accuracy of both
+   against a tight-tolerance qzsfric reference (rtol 1e-12).
+2. The paper's stepped-sine sweep 3 -> 50 -> 3 rad/s in 0.1 rad/s steps, 15 cycles per step, at
+   Zhat = 0.055.
+
+Run: python benches/bench_timedomain.py [--repeat N] [--scipy-seconds S]
+Goals (issue 4): <= 0.04 s per 100 s run (< 80 ns per accepted step); sweep <= 0.1 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+
+import numpy as np
+import qzsfric as qf
+from scipy import integrate, signal
+
+G = 9.81
+
+
+def random_base(duration: float = 100.0, fs: float = 5000.0, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    n = int(round(duration * fs)) + 1
+    sos = signal.butter(4, [1.0, 500.0], btype="band", fs=fs, output="sos")
+    x = signal.sosfilt(sos, rng.standard_normal(n + 5000))[5000:]
+    s0 = 0.1 * G**2  # (m/s^2)^2 / Hz
+    return x / x.std() * math.sqrt(s0 * 499.0)
+
+
+def median_time(fn, repeat: int) -> tuple[float, object]:
+    ts, out = [], None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts), out
+
+
+def scipy_run(iso: qf.Isolator, acc: np.ndarray, fs: float, t_end: float, rtol: float, atol: float):
+    """solve_ivp RK45 with terminal stick/slip events, restarted at each event; the base
+    acceleration linearly interpolated (np.interp), steps not aligned with the samples."""
+    m, c, sf, kv, kh, a, L0 = iso.m, iso.c, iso.slip_force, iso.kv, iso.kh, iso.a, iso.L0
+    tt = np.arange(acc.size) / fs
+
+    def g(s):
+        return (kv + kh * (1.0 - L0 / math.sqrt(s * s + a * a))) * s
+
+    t, y, mode, w, sfz = 0.0, np.zeros(2), 0, 0.0, 0.0
+    ts_all, acc_all, nfev, nev = [], [], 0, 0
+    while t < t_end:
+        if mode == 0:
+
+            def rhs(t, y, w=w):
+                return [y[1], -np.interp(t, tt, acc) - (c * y[1] + g(y[0] - w)) / m]
+
+            def ep(t, y, w=w):
+                return g(y[0] - w) - sf
+
+            def en(t, y, w=w):
+                return -g(y[0] - w) - sf
+
+            ep.terminal = en.terminal = True
+            ep.direction = en.direction = 1
+            evs = [ep, en]
+        else:
+
+            def rhs(t, y, sig=mode):
+                return [y[1], -np.interp(t, tt, acc) - (c * y[1] + sig * sf) / m]
+
+            def ev(t, y):
+                return y[1]
+
+            ev.terminal = True
+            ev.direction = -mode
+            evs = [ev]
+        t_eval = tt[(tt > t) & (tt <= t_end)]
+        sol = integrate.solve_ivp(
+            rhs, (t, t_end), y, method="RK45", rtol=rtol, atol=atol, events=evs, t_eval=t_eval
+        )
+        nfev += sol.nfev
+        if mode == 0:
+            F = np.array([g(u - w) for u in sol.y[0]]) if sol.y.size else np.zeros(0)
+        else:
+            F = np.full(sol.t.size, mode * sf)
+        ts_all.append(sol.t)
+        acc_all.append(-(c * sol.y[1] + F) / m if sol.y.size else np.zeros(0))
+        if sol.status != 1:
+            break
+        k = next(i for i, te in enumerate(sol.t_events) if len(te))
+        t = float(sol.t_events[k][0])
+        y = np.array(sol.y_events[k][0])
+        nev += 1
+        if mode == 0:
+            sfz = y[0] - w
+            mode = 1 if k == 0 else -1
+        else:
+            y[1] = 0.0
+            w = y[0] - sfz
+            mode = 0
+    return np.concatenate(ts_all), np.concatenate(acc_all), nfev, nev
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--scipy-seconds", type=float, default=1.0)
+    args = ap.parse_args()
+    print(f"cpus: {os.cpu_count()}, load average: {os.getloadavg()}")
+    iso = qf.Isolator.paper()
+    fs = 5000.0
+    acc = random_base(100.0, fs)
+    exc = qf.sampled_base(acc, fs)
+    rtol, atol = 1e-8, 1e-12
+    print("\n== 100 s random base acceleration, fs = 5 kHz, Table 1, slip force 10 N ==")
+    print(f"base acceleration RMS {acc.std():.1f} m/s^2 ({acc.std() / G:.2f} g)")
+    t_sum, s = median_time(
+        lambda: qf.simulate(iso, exc, 100.0, rtol=rtol, atol=atol, summary=True), args.repeat
+    )
+    t_tr, tr = median_time(lambda: qf.simulate(iso, exc, 100.0, rtol=rtol, atol=atol), args.repeat)
+    n = s.stats["accepted"]
+    print(
+        f"qzsfric summary   : {t_sum:.4f} s/run (median of {args.repeat}), {n} accepted steps, "
+        f"{t_sum / n * 1e9:.0f} ns/step, {s.stats['events']} events, "
+        f"slip fraction {s.slip_fraction:.3f}"
+    )
+    print(
+        f"qzsfric trajectory: {t_tr:.4f} s/run, {t_tr / n * 1e9:.0f} ns/step "
+        "(500001 samples of 8 fields)"
+    )
+    print("goal: <= 0.04 s/run, < 80 ns/step")
+    ref = qf.simulate(iso, exc, 100.0, rtol=1e-12, atol=1e-16)
+    scale = np.sqrt(np.mean(ref.acc**2))
+    err = np.abs(tr.acc - ref.acc).max() / scale
+    err_rms = np.sqrt(np.mean((tr.acc - ref.acc) ** 2)) / scale
+    print(
+        "qzsfric accuracy vs rtol 1e-12 reference (absolute acceleration, 100 s): "
+        f"max {err:.2e}, RMS {err_rms:.2e} of RMS"
+    )
+    # scipy on a slice.
+    ts = args.scipy_seconds
+    t0 = time.perf_counter()
+    t_sc, a_sc, nfev, nev = scipy_run(iso, acc, fs, ts, rtol, atol)
+    t_scipy = time.perf_counter() - t0
+    ref_slice = ref.acc[: a_sc.size]
+    m = min(a_sc.size, ref_slice.size)
+    err_sc = np.abs(a_sc[:m] - ref.acc[1 : m + 1]).max() / scale if m else float("nan")
+    print(
+        f"scipy RK45+events : {t_scipy:.2f} s for {ts:g} s ({nfev} RHS evaluations, {nev} events) "
+        f"-> extrapolated {t_scipy * 100.0 / ts:.0f} s per 100 s run "
+        f"({t_scipy * 100.0 / ts / t_sum:.0f}x qzsfric summary)"
+    )
+    print(f"scipy accuracy vs the same reference over {ts:g} s: max {err_sc:.2e} of RMS")
+    # Sweep.
+    print("\n== paper sweep 3 -> 50 -> 3 rad/s, 0.1 rad/s, 15 cycles/step, Zhat = 0.055 ==")
+    Z = 0.055 * iso.a
+    for rt in (1e-8, 1e-6):
+        t_sw, sw = median_time(
+            lambda rt=rt: qf.stepped_sine(iso, Z, rtol=rt), max(1, args.repeat // 2)
+        )
+        st = sw.stats
+        print(
+            f"rtol {rt:g}: {t_sw:.3f} s per sweep ({sw.omega.size} steps, "
+            f"{st['accepted']} accepted steps, "
+            f"{t_sw / st['accepted'] * 1e9:.0f} ns/step, {st['events']} events); peak T_abs "
+            f"{sw.T_abs.max():.4f} at omega {sw.omega[np.argmax(sw.T_abs)]:.1f} rad/s"
+        )
+    print("goal: <= 0.1 s per sweep")
+
+
+if __name__ == "__main__":
+    main()
