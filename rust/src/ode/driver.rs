@@ -561,18 +561,19 @@ impl Integrator {
         let sg = sigma as f64;
         let s = self.y[0] - self.w;
         let v = self.y[1];
-        if sg * v > 0.0 {
-            if self.model.bistable() && self.model.iso.stiffness(s) < 0.0 {
-                return Err(QzsError::Integration {
-                    t: self.t,
-                    h: self.h,
-                    detail: format!(
-                        "the bistable spring reached the slip force at deflection {s:e} m, in its \
+        let k = self.model.iso.stiffness(s);
+        if self.model.bistable() && k < 0.0 && v != 0.0 {
+            return Err(QzsError::Integration {
+                t: self.t,
+                h: self.h,
+                detail: format!(
+                    "the bistable spring reached the slip force at deflection {s:e} m, in its \
                          negative-stiffness range: a massless spring in series with a slider has \
                          no consistent motion there; use slip_force = inf or a larger slip force"
-                    ),
-                });
-            }
+                ),
+            });
+        }
+        if sg * v > 0.0 {
             self.mode = if sigma > 0 {
                 Mode::SlipPos
             } else {

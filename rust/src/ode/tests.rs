@@ -411,3 +411,66 @@ fn sweep_runs_and_reports_per_step() {
     assert_eq!(r.history.t.len(), 20 * 15 * 16);
     assert!(r.history.t.windows(2).all(|w| w[1] > w[0]));
 }
+
+#[test]
+fn bistable_spring_with_friction_locates_events_on_g_itself() {
+    // L0/a = 2.5 > 1 + kv/kh: two stable equilibria, g not monotone (local max at -s*). A slip
+    // force above the local max g(-s*) keeps every threshold crossing in a positive-stiffness
+    // range; the events are found on g(u - w) itself. Energy must balance and |F| <= sf.
+    let iso = Isolator {
+        l0: 0.2,
+        slip_force: 300.0,
+        ..Isolator::paper()
+    };
+    let m = model::Model::new(&iso).unwrap();
+    assert!(m.bistable() && m.d.is_nan());
+    assert!(m.g(-m.s_star) < iso.slip_force);
+    let exc = Excitation::harmonic(0.08, 50.0).unwrap();
+    let opts = Options {
+        rtol: 1e-11,
+        atol: 1e-15,
+        ..Options::default()
+    };
+    let (s, st) = simulate_summary(
+        &iso,
+        exc,
+        5.0,
+        None,
+        0.0,
+        5.0,
+        opts,
+        InitialState::default(),
+    )
+    .unwrap();
+    assert!(st.stick_to_slip > 5, "{st:?}");
+    assert!(s.max_abs_force <= iso.slip_force * (1.0 + 1e-12));
+    let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
+    assert!(
+        (s.work_in - rhs).abs() <= 1e-6 * s.work_in.abs(),
+        "{} {rhs}",
+        s.work_in
+    );
+    // A slip force below the local maximum can be reached where g' < 0: no consistent motion
+    // of a massless spring in series with a slider; reported as an integration error.
+    let low = Isolator {
+        slip_force: 0.5 * m.g(-m.s_star),
+        ..iso
+    };
+    let exc = Excitation::harmonic(0.05, 30.0).unwrap();
+    let r = simulate_summary(
+        &low,
+        exc,
+        5.0,
+        None,
+        0.0,
+        5.0,
+        opts,
+        InitialState::default(),
+    );
+    match r {
+        Err(crate::QzsError::Integration { detail, .. }) => {
+            assert!(detail.contains("negative-stiffness"), "{detail}")
+        }
+        other => panic!("expected the negative-stiffness error, got {other:?}"),
+    }
+}
