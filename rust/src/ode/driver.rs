@@ -186,6 +186,49 @@ impl Observer for NoObserver {
     }
 }
 
+/// Detects Zeno-like event cascades: `limit` consecutive events either without time progress
+/// (spacing <= 1e-12 (1 + |t|) s) or each less than half as far from its predecessor as that
+/// one was from its own (spacings shrinking geometrically towards an accumulation point).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZenoGuard {
+    limit: u32,
+    last_t: f64,
+    last_gap: f64,
+    stalled: u32,
+    shrinking: u32,
+}
+
+impl ZenoGuard {
+    pub fn new(limit: u32) -> Self {
+        ZenoGuard {
+            limit: limit.max(1),
+            last_t: f64::NEG_INFINITY,
+            last_gap: f64::INFINITY,
+            stalled: 0,
+            shrinking: 0,
+        }
+    }
+
+    /// Registers an event at t; returns the cascade length when it reaches the limit.
+    pub fn event(&mut self, t: f64) -> Option<u32> {
+        let gap = t - self.last_t;
+        if gap <= 1e-12 * (1.0 + t.abs()) {
+            self.stalled += 1;
+        } else {
+            self.stalled = 0;
+        }
+        if gap < 0.5 * self.last_gap {
+            self.shrinking += 1;
+        } else {
+            self.shrinking = 0;
+        }
+        self.last_t = t;
+        self.last_gap = gap;
+        let n = self.stalled.max(self.shrinking);
+        (n >= self.limit).then_some(n)
+    }
+}
+
 /// Event-located Dormand-Prince integrator of the stick-slip isolator.
 #[derive(Debug, Clone)]
 pub struct Integrator {
@@ -204,8 +247,7 @@ pub struct Integrator {
     /// Rounding level of the masked event function (see [`Integrator::threshold_tol`]).
     mask_tol: f64,
     stats: Stats,
-    zeno_count: u32,
-    last_event_t: f64,
+    zeno: ZenoGuard,
     steps: u64,
     log: Vec<EventRecord>,
 }
@@ -240,8 +282,7 @@ impl Integrator {
             mask: Mask::None,
             mask_tol: 0.0,
             stats: Stats::default(),
-            zeno_count: 0,
-            last_event_t: f64::NEG_INFINITY,
+            zeno: ZenoGuard::new(opts.zeno_limit),
             steps: 0,
             log: Vec::new(),
         };
@@ -491,25 +532,19 @@ impl Integrator {
                         }
                     }
                     // Zeno / zero-progress detection.
-                    if te - self.last_event_t <= 1e-12 * (1.0 + te.abs()) {
-                        self.zeno_count += 1;
-                        if self.zeno_count >= self.opts.zeno_limit {
-                            return Err(QzsError::Integration {
-                                t: te,
-                                h,
-                                detail: format!(
-                                    "Zeno-like cascade: {} stick/slip events without time \
-                                     progress (mode {:?}, u = {:e} m, u' = {:e} m/s); the \
-                                     contact chatters on the slip threshold, add viscous \
-                                     damping or smooth the excitation",
-                                    self.zeno_count, self.mode, self.y[0], self.y[1]
-                                ),
-                            });
-                        }
-                    } else {
-                        self.zeno_count = 0;
+                    if let Some(n) = self.zeno.event(te) {
+                        return Err(QzsError::Integration {
+                            t: te,
+                            h,
+                            detail: format!(
+                                "Zeno-like cascade: {n} stick/slip events without time \
+                                 progress or with geometrically shrinking spacing (mode {:?}, \
+                                 u = {:e} m, u' = {:e} m/s); the contact chatters on the slip \
+                                 threshold, add viscous damping or smooth the excitation",
+                                self.mode, self.y[0], self.y[1]
+                            ),
+                        });
                     }
-                    self.last_event_t = te;
                     self.t = te;
                     self.y = if theta >= 1.0 {
                         r.y1

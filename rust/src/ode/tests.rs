@@ -474,3 +474,21 @@ fn bistable_spring_with_friction_locates_events_on_g_itself() {
         other => panic!("expected the negative-stiffness error, got {other:?}"),
     }
 }
+
+#[test]
+fn zeno_guard_flags_accumulating_and_stalled_events_only() {
+    // Events at t_n = 1 - 2^-n accumulate at t = 1 (a Zeno cascade): flagged after `limit`
+    // shrinking gaps.
+    let mut g = driver::ZenoGuard::new(64);
+    let hit = (1..200).find_map(|n| g.event(1.0 - 0.5f64.powi(n)));
+    assert_eq!(hit, Some(64));
+    // Regular stick-slip (two events per period, unequal phases) never triggers.
+    let mut g = driver::ZenoGuard::new(64);
+    for n in 0..100_000 {
+        let t = n as f64 * 0.1 + if n % 2 == 1 { 0.03 } else { 0.0 };
+        assert_eq!(g.event(t), None);
+    }
+    // Events stuck at one instant: flagged.
+    let mut g = driver::ZenoGuard::new(8);
+    assert_eq!((0..20).find_map(|_| g.event(3.0)), Some(8));
+}
