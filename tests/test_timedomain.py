@@ -181,9 +181,10 @@ def test_event_times_and_states_match_scipy_solve_ivp():
     r = np.array(ref[:n])
     np.testing.assert_array_equal(to[:n], r[:, 2].astype(int))
     # Both at rtol 1e-12: trajectories agree to ~1e-10 relative over 1.5 s; event times then
-    # agree to du / |u'| ~ 1e-13 m / 1e-2 m/s, and at slip ends (u' = 0, slope u'') similarly.
-    np.testing.assert_allclose(t_ev[:n], r[:, 0], rtol=0, atol=1e-8)
-    np.testing.assert_allclose(u_ev[:n], r[:, 1], rtol=0, atol=1e-11)
+    # agree to du / |u'| ~ 1e-14 m / 1e-2 m/s, and at slip ends (u' = 0, slope u'') similarly
+    # (measured: 1e-13 s, 3e-14 m; tolerances leave two orders of margin).
+    np.testing.assert_allclose(t_ev[:n], r[:, 0], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(u_ev[:n], r[:, 1], rtol=0, atol=1e-12)
 
 
 # -- linear isolator against the exact steady state -----------------------------------------
@@ -197,7 +198,8 @@ def test_linear_isolator_matches_exact_steady_state():
         U = lin.m * om**2 * Z / (lin.kv - lin.m * om**2 + 1j * lin.c * om)
         last = tr.t > 60.0 - 3 * T  # transient decayed by exp(-zeta wn 57) ~ exp(-121)
         u_ex = np.imag(U * np.exp(1j * om * tr.t[last]))
-        np.testing.assert_allclose(tr.u[last], u_ex, rtol=0, atol=1e-8 * abs(U))
+        # Measured 5e-12 to 7e-11 of |U| at rtol 1e-11.
+        np.testing.assert_allclose(tr.u[last], u_ex, rtol=0, atol=2e-9 * abs(U))
         # Absolute transmissibility |X|/Z = |k + i c om| / |k - m om^2 + i c om|.
         s = qf.simulate(lin, qf.harmonic_base(Z, om), 60.0, rtol=1e-11, atol=1e-15, summary=True)
         T_ex = abs(lin.kv + 1j * lin.c * om) / abs(lin.kv - lin.m * om**2 + 1j * lin.c * om)
@@ -218,7 +220,8 @@ def test_sampled_base_matches_lsim_first_order_hold():
     )
     _, u_ref, _ = signal.lsim(sysm, acc, np.arange(acc.size) / fs, interp=True)
     scale = np.abs(u_ref).max()
-    np.testing.assert_allclose(tr.u, u_ref, rtol=0, atol=1e-8 * scale)
+    # Both exact for the FOH input up to their tolerances (measured 1.5e-11 of max|u|).
+    np.testing.assert_allclose(tr.u, u_ref, rtol=0, atol=1e-9 * scale)
     assert tr.stats["breaks"] >= acc.size - 2  # a step ends on every interior sample
 
 
@@ -273,7 +276,8 @@ def test_stuck_branch_first_harmonic_matches_rk4():
     assert s.stats["stick_to_slip"] == 0  # stuck branch: the friction element never slips
     # RK4 with 400 steps per period: global error ~ (om h)^4 / 120 ~ 1e-9 relative; the
     # transient decays as exp(-c t / 2m) = exp(-2.1 t): exp(-47) after 22 s.
-    assert s.x1 == pytest.approx(x1_rk4, rel=1e-7)
+    # Measured 2e-12.
+    assert s.x1 == pytest.approx(x1_rk4, rel=1e-9)
 
 
 # -- constructed event traps ----------------------------------------------------------------
