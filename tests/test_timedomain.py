@@ -354,3 +354,23 @@ def test_helpers_fig6_fig7():
     assert np.abs(Fl).max() <= ISO.slip_force * (1 + 1e-13)
     # Closed loop: the last point repeats the first after one period (steady state).
     assert abs(u[-1] - u[0]) < 1e-6 * np.ptp(u)
+
+
+def test_sweep_keeps_the_mass_velocity_continuous_across_frequency_steps():
+    """The base phase is continuous but its velocity jumps by Z (w2 - w1); the mass has inertia,
+    so x and x' must be continuous (u' jumps instead)."""
+    Z = 0.055 * A
+    w1, w2 = 20.0, 30.0
+    n = 4000
+    sw = qf.stepped_sine(ISO, Z, [w1, w2], history_per_cycle=n, rtol=1e-12, atol=1e-16)
+    h = sw.history
+    t, x = h["t"], h["x"]
+    k = 15 * n  # first sample of the second step, exactly at the boundary
+    t_a = t[k]
+    assert h["omega"][k] == w2 and h["omega"][k - 1] == w1
+    dt1, dt2 = t_a - t[k - 1], t[k + 1] - t_a
+    # Second-order one-sided differences; truncation ~ x''' dt^2 / 3 ~ 1e-6 m/s here.
+    left = (3 * x[k] - 4 * x[k - 1] + x[k - 2]) / (2 * dt1)
+    right = (-3 * x[k] + 4 * x[k + 1] - x[k + 2]) / (2 * dt2)
+    jump_if_u_dot_continuous = Z * (w2 - w1)  # 0.044 m/s
+    assert abs(left - right) < 1e-3 * jump_if_u_dot_continuous, (left, right)

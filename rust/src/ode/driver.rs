@@ -359,26 +359,23 @@ impl Integrator {
             m => {
                 let sigma = m.sign();
                 if sigma * v <= 0.0 {
-                    // The slip would reverse: stop slipping (as at a velocity zero, with v kept).
-                    self.w = self.y[0] - self.s_frozen;
-                    self.mode = Mode::Stick;
-                    self.mask = if sigma > 0.0 {
-                        Mask::StickPos
+                    // The slip would reverse: stop slipping (as at a velocity zero, with v
+                    // kept), unless v is exactly zero and the slip acceleration points outward.
+                    let a =
+                        self.model
+                            .accel(0.0, self.model.g(self.s_frozen), self.exc.acc(self.t));
+                    if v == 0.0 && sigma * a > 0.0 {
+                        self.mask = Mask::Slip;
                     } else {
-                        Mask::StickNeg
-                    };
-                    self.mask_tol = self.threshold_tol();
-                    self.stats.slip_to_stick += 1;
-                    if v == 0.0 {
-                        let a = self.model.accel(
-                            0.0,
-                            self.model.g(self.s_frozen),
-                            self.exc.acc(self.t),
-                        );
-                        if sigma * a > 0.0 {
-                            self.mode = m;
-                            self.mask = Mask::Slip;
-                        }
+                        self.w = self.y[0] - self.s_frozen;
+                        self.mode = Mode::Stick;
+                        self.mask = if sigma > 0.0 {
+                            Mask::StickPos
+                        } else {
+                            Mask::StickNeg
+                        };
+                        self.mask_tol = self.threshold_tol();
+                        self.stats.slip_to_stick += 1;
                     }
                 }
             }
