@@ -18,6 +18,20 @@ def fourier_coefficients(
     params: _Params, u: _Arr, method_name: str
 ) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
 def loop_force(params: _Params, u: float, psi: _Arr) -> _Arr: ...
+def white_noise(
+    s0: float,
+    f_lo: float,
+    f_hi: float,
+    fs: float,
+    n_samples: int,
+    seed: int,
+    run: int,
+    block: int | None = None,
+) -> _Arr: ...
+def white_noise_variance(
+    s0: float, f_lo: float, f_hi: float, fs: float, block: int | None = None
+) -> float: ...
+def welch(x: _Arr, fs: float, nperseg: int, noverlap: int) -> tuple[_Arr, _Arr, int]: ...
 
 # time integration (rust/src/bindings/ode.rs); kind is "harmonic" or "sampled"
 def simulate(
@@ -73,3 +87,60 @@ def stepped_sine(
     max_step: float,
     max_steps: int,
 ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
+
+_Jac = list[list[float]]
+_C = tuple[float, float]
+
+def hb_residual(
+    params: _Params, z: float, xs: float, xc: float, omega: float, side_name: str = "auto"
+) -> tuple[list[float], _Jac, float]: ...
+def hb_correct(
+    params: _Params,
+    z: float,
+    y_pred: list[float],
+    tangent: list[float],
+    omega_scale: float,
+    max_iter: int = 12,
+) -> tuple[list[float], int, bool, _Jac, float]: ...
+def floquet_exponents(
+    m: float, c: float, omega: float, a: list[list[float]]
+) -> tuple[list[_C], list[_C]]: ...
+def hb_continue(
+    params: _Params,
+    z: float,
+    w_min: float,
+    w_max: float,
+    ds_initial: float,
+    ds_min: float,
+    ds_max: float,
+    max_angle: float,
+    max_points: int,
+    max_iter: int,
+    target_iter: int,
+    omega_far: float,
+    refine: bool,
+) -> dict[str, Any]: ...
+
+class CancelToken:
+    def __init__(self) -> None: ...
+    def cancel(self) -> None: ...
+    def is_cancelled(self) -> bool: ...
+
+def mc_chunk(
+    params: _Params,
+    s0: float,
+    f_lo: float,
+    f_hi: float,
+    fs: float,
+    duration: float,
+    seed: int,
+    start: int,
+    stop: int,
+    nperseg: int,
+    noverlap: int,
+    rtol: float,
+    atol: float,
+    transient: float,
+    threads: int,
+    token: CancelToken | None = None,
+) -> tuple[_Arr, NDArray[np.float64], list[int], tuple[_Arr, ...], list[bool]]: ...

@@ -119,8 +119,28 @@ impl Isolator {
 
     /// Stiffness at the origin k0 = kv + kh (1 - L0/a) [N/m]; zero at exact QZS, negative for a
     /// bistable geometry.
+    ///
+    /// Near QZS this is a difference of nearly equal numbers, so it is evaluated in double-double
+    /// arithmetic (error-free transformations with FMA): correctly rounded up to a few ulp of k0
+    /// itself rather than of kv, so that g and d keep full relative accuracy close to QZS too.
+    #[inline]
     pub fn k0(&self) -> f64 {
-        self.kv + self.kh * (1.0 - self.l0 / self.a)
+        let (kv, kh, a, l0) = (self.kv, self.kh, self.a, self.l0);
+        // L0/a = q + ql exactly to double-double.
+        let q = l0 / a;
+        let ql = (-q).mul_add(a, l0) / a;
+        // kh * (q + ql) = p + pl
+        let p = kh * q;
+        let pl = kh.mul_add(q, -p) + kh * ql;
+        // (kv + kh) = s + sl (two-sum)
+        let s = kv + kh;
+        let bb = s - kv;
+        let sl = (kv - (s - bb)) + (kh - bb);
+        // (s - p) two-sum, then add the low parts.
+        let t = s - p;
+        let bb = t - s;
+        let tl = (s - (t - bb)) + (-p - bb);
+        t + (tl + sl - pl)
     }
 
     /// kh L0 / a [N/m]: the scale of the geometric (horizontal-spring) part of the stiffness.
@@ -146,7 +166,7 @@ impl Isolator {
     #[inline]
     pub fn spring_force(&self, s: f64) -> f64 {
         let a = self.a;
-        let r = s.hypot(a);
+        let r = s.mul_add(s, a * a).sqrt();
         s * (self.k0() + self.kg() * s * s / (r * (r + a)))
     }
 
@@ -157,7 +177,7 @@ impl Isolator {
     #[inline]
     pub fn stiffness(&self, s: f64) -> f64 {
         let a = self.a;
-        let r = s.hypot(a);
+        let r = s.mul_add(s, a * a).sqrt();
         let s2 = s * s;
         self.k0() + self.kg() * s2 * (r * r + r * a + a * a) / ((r + a) * r * r * r)
     }
@@ -166,13 +186,15 @@ impl Isolator {
     #[inline]
     pub fn force_and_stiffness(&self, s: f64) -> (f64, f64) {
         let a = self.a;
-        let r = s.hypot(a);
         let s2 = s * s;
+        let r = s2.mul_add(1.0, a * a).sqrt();
         let k0 = self.k0();
         let kg = self.kg();
-        let rpa = r + a;
-        let g = s * (k0 + kg * s2 / (r * rpa));
-        let k = k0 + kg * s2 * (r * r + r * a + a * a) / (rpa * r * r * r);
+        // t = s^2 / (r (r + a)) = 1 - a/r; (r^2 + r a + a^2)/r^2 = 1 + (a/r)(1 + a/r).
+        let t = s2 / (r * (r + a));
+        let ar = 1.0 - t;
+        let g = s * kg.mul_add(t, k0);
+        let k = (kg * t).mul_add(ar.mul_add(ar, 1.0 + ar), k0);
         (g, k)
     }
 }
@@ -204,6 +226,31 @@ mod tests {
                 + iso.kh * (1.0 - iso.l0 * iso.a * iso.a / (s * s + iso.a * iso.a).powf(1.5));
             assert!((iso.stiffness(s) - kn).abs() <= 1e-12 * kn.abs().max(1.0));
         }
+    }
+
+    #[test]
+    fn k0_is_accurate_near_qzs() {
+        // kv = 1, kh = 1, L0/a = 2 - 2^-40: k0 = 2^-40 exactly representable, naive form gives
+        // kv + kh*(1 - L0/a) = 1 + (1 - (2 - 2^-40)) = 2^-40 only if 1 - L0/a is exact (it is
+        // here), so use a case where L0/a rounds: a = 3, L0 = 3 * (2 - 1e-9) (rounded).
+        let a = 3.0;
+        let l0 = 3.0 * (2.0 - 1e-9);
+        let iso = Isolator {
+            kv: 1.0,
+            kh: 1.0,
+            a,
+            l0,
+            ..Isolator::paper()
+        };
+        // Exact k0 of the given doubles: 2 - l0/a with l0/a evaluated exactly; l0 and a are
+        // doubles, so 2 - l0/a = (2a - l0)/a with 2a - l0 exact (Sterbenz).
+        let exact = (2.0 * a - l0) / a;
+        assert!(
+            (iso.k0() - exact).abs() <= 2.0 * f64::EPSILON * exact.abs(),
+            "{} {}",
+            iso.k0(),
+            exact
+        );
     }
 
     #[test]
