@@ -209,6 +209,11 @@ impl ZenoGuard {
         }
     }
 
+    /// Moves the time origin (the last event time shifts by dt).
+    pub fn shift(&mut self, dt: f64) {
+        self.last_t += dt;
+    }
+
     /// Registers an event at t; returns the cascade length when it reaches the limit.
     pub fn event(&mut self, t: f64) -> Option<u32> {
         let gap = t - self.last_t;
@@ -348,7 +353,7 @@ impl Integrator {
     /// streamed chunk by chunk (each chunk's first sample equal to the previous chunk's last,
     /// so the first-order hold stays continuous) in O(chunk) memory.
     pub fn restart_clock(&mut self, exc: Excitation) {
-        self.last_event_t -= self.t;
+        self.zeno.shift(-self.t);
         self.t = 0.0;
         self.exc = exc;
         self.k1 = self.rhs_now();
