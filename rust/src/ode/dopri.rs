@@ -88,7 +88,7 @@ fn axpy(y: &State, h: f64, terms: &[(f64, &State)]) -> State {
 }
 
 /// One Dormand-Prince step from (t0, y0) with derivative `k1 = f(t0, y0)` and step `h`.
-#[inline]
+#[inline(always)]
 pub fn step<F: FnMut(f64, &State) -> State>(
     f: &mut F,
     t0: f64,

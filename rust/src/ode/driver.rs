@@ -4,7 +4,7 @@
 use super::controller::PiController;
 use super::dopri::{self, Dense, State};
 use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
-use super::excitation::{Excitation, Forcing};
+use super::excitation::{sin_cos_small, Excitation, Forcing};
 use super::model::{Mode, Model};
 use super::tableau::{MIN_FACTOR, SAFETY};
 use crate::error::{QzsError, Result};
@@ -486,19 +486,42 @@ impl Integrator {
             let model = self.model;
             let fo = self.exc.forcing(self.t, h);
             let (mode, w) = (self.mode, self.w);
-            let mut f = |t: f64, y: &State| -> State {
-                let force = model.force(mode, y[0], w);
-                [y[1], model.accel(y[1], force, fo.acc(t))]
+            let (rtol, atol) = (self.opts.rtol, self.opts.atol);
+            // One monomorphised step per forcing kind keeps each right-hand side small enough
+            // to be inlined into the stages.
+            let r = match fo {
+                Forcing::Linear { t0, a0, slope } => {
+                    let mut f = |t: f64, y: &State| -> State {
+                        let force = model.force(mode, y[0], w);
+                        [y[1], model.accel(y[1], force, a0 + slope * (t - t0))]
+                    };
+                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
+                }
+                Forcing::Harmonic {
+                    zw2,
+                    omega,
+                    t0,
+                    s0,
+                    c0,
+                    small: true,
+                    ..
+                } => {
+                    // Stage times lie in [t0, t0 + h] and omega h <= 0.25: the rotated phase.
+                    let mut f = |t: f64, y: &State| -> State {
+                        let (sd, cd) = sin_cos_small(omega * (t - t0));
+                        let force = model.force(mode, y[0], w);
+                        [y[1], model.accel(y[1], force, -zw2 * (s0 * cd + c0 * sd))]
+                    };
+                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
+                }
+                Forcing::Harmonic { .. } => {
+                    let mut f = |t: f64, y: &State| -> State {
+                        let force = model.force(mode, y[0], w);
+                        [y[1], model.accel(y[1], force, fo.acc(t))]
+                    };
+                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
+                }
             };
-            let r = dopri::step(
-                &mut f,
-                self.t,
-                &self.y,
-                &self.k1,
-                h,
-                self.opts.rtol,
-                self.opts.atol,
-            );
             self.stats.rhs_evals += 6;
             if r.err.is_nan() || r.err > 1.0 {
                 self.stats.rejected += 1;

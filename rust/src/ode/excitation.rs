@@ -171,7 +171,7 @@ pub enum Forcing {
 
 /// (sin d, cos d) for |d| <= 0.25: Taylor to d^11 / d^12 (remainders < 1e-16 relative).
 #[inline(always)]
-fn sin_cos_small(d: f64) -> (f64, f64) {
+pub fn sin_cos_small(d: f64) -> (f64, f64) {
     let d2 = d * d;
     let s = d
         * (1.0
@@ -184,6 +184,12 @@ fn sin_cos_small(d: f64) -> (f64, f64) {
                     * (1.0
                         - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0 * (1.0 - d2 / 132.0)))));
     (s, c)
+}
+
+#[cold]
+#[inline(never)]
+fn libm_sin_cos(x: f64) -> (f64, f64) {
+    x.sin_cos()
 }
 
 impl Forcing {
@@ -217,7 +223,7 @@ impl Forcing {
                     let (sd, cd) = sin_cos_small(d);
                     (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
                 } else {
-                    (omega * (t - t_ref) + phase).sin_cos()
+                    libm_sin_cos(omega * (t - t_ref) + phase)
                 }
             }
         }
