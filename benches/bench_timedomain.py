@@ -36,12 +36,20 @@ def random_base(duration: float = 100.0, fs: float = 5000.0, seed: int = 0) -> n
     return x / x.std() * math.sqrt(s0 * 499.0)
 
 
+CPU: list[float] = []
+
+
 def median_time(fn, repeat: int) -> tuple[float, object]:
-    ts, out = [], None
+    """Median wall time; the median CPU time of the same calls is appended to CPU (on a shared
+    machine the CPU time is the better estimate of the cost on a dedicated core)."""
+    ts, cs, out = [], [], None
     for _ in range(repeat):
+        c = time.process_time()
         t = time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t)
+        cs.append(time.process_time() - c)
+    CPU.append(statistics.median(cs))
     return statistics.median(ts), out
 
 
@@ -132,10 +140,13 @@ def main() -> None:
         f"{t_sum / n * 1e9:.0f} ns/step, {s.stats['events']} events, "
         f"slip fraction {s.slip_fraction:.3f}"
     )
+    c_sum = CPU[-2]
+    print(f"  (CPU time {c_sum:.4f} s/run, {c_sum / n * 1e9:.0f} ns/step)")
     print(
         f"qzsfric trajectory: {t_tr:.4f} s/run, {t_tr / n * 1e9:.0f} ns/step "
         "(500001 samples of 8 fields)"
     )
+    print(f"  (CPU time {CPU[-1]:.4f} s/run, {CPU[-1] / n * 1e9:.0f} ns/step)")
     print("goal: <= 0.04 s/run, < 80 ns/step")
     ref = qf.simulate(iso, exc, 100.0, rtol=1e-12, atol=1e-16)
     scale = np.sqrt(np.mean(ref.acc**2))
@@ -147,9 +158,10 @@ def main() -> None:
     )
     # scipy on a slice.
     ts = args.scipy_seconds
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     t_sc, a_sc, nfev, nev = scipy_run(iso, acc, fs, ts, rtol, atol)
     t_scipy = time.perf_counter() - t0
+    c_scipy = time.process_time() - c0
     ref_slice = ref.acc[: a_sc.size]
     m = min(a_sc.size, ref_slice.size)
     err_sc = np.abs(a_sc[:m] - ref.acc[1 : m + 1]).max() / scale if m else float("nan")
@@ -158,6 +170,7 @@ def main() -> None:
         f"-> extrapolated {t_scipy * 100.0 / ts:.0f} s per 100 s run "
         f"({t_scipy * 100.0 / ts / t_sum:.0f}x qzsfric summary)"
     )
+    print(f"  (CPU time {c_scipy:.2f} s -> {c_scipy * 100.0 / ts:.0f} s per 100 s)")
     print(f"scipy accuracy vs the same reference over {ts:g} s: max {err_sc:.2e} of RMS")
     # Sweep.
     print("\n== paper sweep 3 -> 50 -> 3 rad/s, 0.1 rad/s, 15 cycles/step, Zhat = 0.055 ==")
@@ -173,6 +186,7 @@ def main() -> None:
             f"{t_sw / st['accepted'] * 1e9:.0f} ns/step, {st['events']} events); peak T_abs "
             f"{sw.T_abs.max():.4f} at omega {sw.omega[np.argmax(sw.T_abs)]:.1f} rad/s"
         )
+        print(f"  (CPU time {CPU[-1]:.3f} s per sweep)")
     print("goal: <= 0.1 s per sweep")
 
 

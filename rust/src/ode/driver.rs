@@ -154,6 +154,16 @@ pub struct Segment<'a> {
 }
 
 impl Segment<'_> {
+    /// Base displacement z(t) for t in the segment [m] (harmonic: from the step's rotated phase,
+    /// no libm call).
+    #[inline]
+    pub fn base_disp(&self, t: f64) -> f64 {
+        match *self.exc {
+            Excitation::Harmonic { z, .. } => z * self.forcing.phase_sin_cos(t).0,
+            Excitation::Sampled(_) => self.exc.vel_disp(t).1,
+        }
+    }
+
     /// State and derived quantities at t in [t0, t1].
     #[inline]
     pub fn sample(&self, t: f64) -> Sample {

@@ -83,7 +83,7 @@ impl Observer for Recorder {
                 break;
             }
             let s = seg.sample(t);
-            let (_, z) = seg.exc.vel_disp(t);
+            let z = seg.base_disp(t);
             let tr = &mut self.traj;
             tr.t.push(t);
             tr.x.push(s.u + z);
@@ -295,7 +295,7 @@ impl Observer for SummaryObserver {
                 continue;
             }
             let smp = seg.sample(t);
-            let (_, z) = seg.exc.vel_disp(t);
+            let z = seg.base_disp(t);
             let s = &mut self.s;
             s.n += 1;
             self.sum_acc += smp.acc;

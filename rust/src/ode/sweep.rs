@@ -140,7 +140,7 @@ impl Observer for Window<'_> {
                     break;
                 }
                 let u = seg.dense.comp(0, seg.dense.theta(t));
-                let (_, z) = seg.exc.vel_disp(t);
+                let z = seg.base_disp(t);
                 self.xs.push(u + z);
                 self.us.push(u);
                 self.next += 1;
@@ -153,7 +153,7 @@ impl Observer for Window<'_> {
                     break;
                 }
                 let s = seg.sample(t);
-                let (_, z) = seg.exc.vel_disp(t);
+                let z = seg.base_disp(t);
                 h.t.push(t);
                 h.omega.push(self.omega);
                 h.u.push(s.u);
