@@ -70,6 +70,11 @@ impl PiController {
         h * fac
     }
 
+    /// An accepted step whose proposal the caller keeps (no growth after a rejection either).
+    pub fn accepted_unchanged(&mut self) {
+        self.last_rejected = false;
+    }
+
     pub fn rejected(&mut self) {
         self.last_rejected = true;
     }
@@ -104,5 +109,11 @@ mod tests {
         assert!(c.accept(1.0, 1.0) < 1.0);
         c.rejected();
         assert!(c.accept(1.0, 1e-6) <= 1.0);
+        // The driver's shortcut: err <= 0.06 gives a factor >= 1 for any memory >= 1e-4.
+        for prev in [1e-4, 1e-2, 0.5, 1.0] {
+            let mut c = PiController::default();
+            c.accept(1.0, prev);
+            assert!(c.accept(1.0, 0.06) >= 1.0, "{prev}");
+        }
     }
 }

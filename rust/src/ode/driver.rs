@@ -10,6 +10,9 @@ use super::tableau::{MIN_FACTOR, SAFETY};
 use crate::error::{QzsError, Result};
 use crate::model::params::Isolator;
 
+/// Error level below which the PI factor is certainly >= 1 (see `advance`).
+const PI_NO_SHRINK: f64 = 0.06;
+
 /// Integration options.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
@@ -560,9 +563,18 @@ impl Integrator {
                     self.y = r.y1;
                     self.k1 = r.k7;
                     self.mask = self.mask_after_step();
-                    let hn = self.ctrl.accept(h, r.err);
-                    // A step shortened to land on a break does not shrink the next one.
-                    self.h = if hits { hn.max(self.h) } else { hn };
+                    // A step shortened to land on a break does not shrink the next one. When
+                    // err <= PI_NO_SHRINK the controller factor is >= 1 whatever its memory
+                    // (SAFETY err^-0.17 err_prev^0.04 >= 0.9 * 1.61 * 1e-4^0.04 >= 1), so the
+                    // kept proposal self.h >= h is already the answer up to growth that the
+                    // next break would clip anyway: skip the controller (it sits on the
+                    // critical path of the next step).
+                    if hits && r.err <= PI_NO_SHRINK {
+                        self.ctrl.accepted_unchanged();
+                    } else {
+                        let hn = self.ctrl.accept(h, r.err);
+                        self.h = if hits { hn.max(self.h) } else { hn };
+                    }
                 }
                 Some((theta, ev)) => {
                     let te = if theta >= 1.0 {
