@@ -1,11 +1,14 @@
 """Frequency response of the base-excited isolator by single-harmonic balance.
 
-``qf.frf(iso, Z, omega=(w_min, w_max))`` follows the WHOLE branch that starts at a genuine solution
-at ``w_min`` (found by Newton from the undamped in-phase amplitude: at exact QZS there is no
-quasi-static low-frequency end, ERRATA 16) through every fold, including the non-smooth folds at
-the slip kink U = d, until the branch has left the window for good (beyond ``w_max`` on the stuck
-post-resonance branch, the relative motion lagging the base by more than 134 degrees). Points
-beyond the window are kept (a frictionless QZS upper branch can fold far beyond it).
+``qf.frf(iso, Z, omega=(w_min, w_max))`` follows the WHOLE branch through a genuine solution at
+``w_min`` (the smallest root of the exact amplitude equation, polished by Newton: at exact QZS
+there is no quasi-static low-frequency end, ERRATA 16) through every fold, including the
+non-smooth folds at the slip kink U = d, until the branch has left the window for good: beyond
+``w_max`` on a stable post-resonance point (relative motion lagging the base by more than 134
+degrees), and below ``w_min`` once the branch has crossed ``w_min`` as often as there are
+solutions there (if ``w_min`` lies in a multi-solution range, the branch is also traced backwards
+from the start). Points outside the window are kept (a frictionless QZS upper branch can fold far
+beyond it); ``FRF.in_window`` marks the others.
 """
 
 from __future__ import annotations
@@ -37,7 +40,10 @@ class SpecialPoint(NamedTuple):
     (local minimum of omega), ``"slip_onset"`` / ``"slip_end"`` (U = d, entering / leaving
     stick-slip along the branch), ``"stability_loss"`` / ``"stability_gain"``, ``"peak_T_abs"`` /
     ``"peak_T_rel"`` (local maxima along the branch). ``smooth`` is False when the point sits on a
-    slip kink (e.g. a non-smooth fold). ``index``: branch point at or just before it."""
+    slip kink (e.g. a non-smooth fold). ``index``: branch point at or just before it. ``refined``
+    is False only when refinement was switched off or failed (then the point is the branch point
+    just after the sign change). Stability changes are reported between asymptotically stable and
+    unstable points; transitions from marginal (c = 0, stuck) points are not."""
 
     kind: str
     omega: float
@@ -49,6 +55,7 @@ class SpecialPoint(NamedTuple):
     U: float
     index: int
     smooth: bool
+    refined: bool = True
 
 
 def _f(a: Any) -> NDArray[np.float64]:
@@ -294,6 +301,9 @@ class FRF:
         for s in self.special_of("fold_jump_down", "fold_jump_up"):
             ax.plot(s.Omega, s.T_abs if kind == "abs" else s.T_rel, "kx", ms=6)
         ax.set_xlim(self.window[0] / wn, self.window[1] / wn)
+        inw = self.in_window
+        if inw.any():  # the branch may reach far outside the window (e.g. a distant fold)
+            ax.set_ylim(0.0, 1.05 * float(np.max(y[inw])))
         ax.set_xlabel(r"$\Omega = \omega/\omega_n$")
         ax.set_ylabel(
             "absolute transmissibility X/Z" if kind == "abs" else "relative transmissibility U/Z"
@@ -352,6 +362,15 @@ def frf(
             f"harmonics = {harmonics}: multi-harmonic balance is a later feature (issue 7); "
             "use harmonics=1"
         )
+    if warn and iso.is_bistable:
+        warnings.warn(
+            f"frf: bistable geometry (k0 = {iso.k0:g} N/m < 0): single-harmonic balance without a "
+            "constant term only follows motions symmetric about the unstable centre (cross-well); "
+            "small intrawell oscillations about either stable equilibrium are not represented "
+            "(they need a bias harmonic, issue 7)",
+            FRFWarning,
+            stacklevel=2,
+        )
     raw = continue_branch(iso, z, window, options)
     w = _f(raw["omega"])
     max_re = _f(raw["max_re"])
@@ -361,7 +380,7 @@ def frf(
     kink = np.asarray(raw["kink"], dtype=bool)
     wn = iso.omega_n
     special = []
-    for kind, xs, xc, om, uu, idx, smooth in raw["special"]:
+    for kind, xs, xc, om, uu, idx, smooth, refined in raw["special"]:
         special.append(
             SpecialPoint(
                 kind,
@@ -374,6 +393,7 @@ def frf(
                 uu,
                 int(idx),
                 bool(smooth),
+                bool(refined),
             )
         )
     fl = np.stack(

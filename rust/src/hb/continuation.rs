@@ -221,6 +221,9 @@ pub struct SpecialPoint {
     pub index: usize,
     /// False when the point sits on a kink (non-smooth fold, peak or stability change).
     pub smooth: bool,
+    /// True when located exactly (kinks) or by the refinement; false when refinement was off
+    /// or failed and the point is the branch point just after the sign change.
+    pub refined: bool,
 }
 
 /// Counters of the work done.
@@ -683,7 +686,12 @@ impl Continuation {
             let mut b = first;
             b.t_in = rev(first.t_out);
             b.t_out = rev(first.t_in);
-            let res = cont.trace(b, opt, n_min, &mut crossings, &mut stats);
+            // one point budget for the whole branch
+            let ob = ContinuationOptions {
+                max_points: (opt.max_points + 1).saturating_sub(points.len()).max(2),
+                ..*opt
+            };
+            let res = cont.trace(b, &ob, n_min, &mut crossings, &mut stats);
             cont.orient = fwd;
             let (back, st, msg) = res?;
             let mut all: Vec<BranchPoint> = back[1..]
@@ -706,7 +714,14 @@ impl Continuation {
             // `slip` of a plain point is its own side; of a kink, the side leaving it
             all.append(&mut points);
             points = all;
-            if st != Status::Complete {
+            if st == Status::PointCap {
+                status = st;
+                message = format!(
+                    "stopped after max_points = {} points (forward and backwards from w_min) \
+                     before the branch left the window; raise max_points",
+                    opt.max_points
+                );
+            } else if st != Status::Complete {
                 status = st;
                 message = format!("backwards from w_min: {msg}");
             } else if status == Status::Complete {
@@ -936,8 +951,9 @@ impl Continuation {
 
     /// Number of periodic solutions at frequency `w`: sign changes of the amplitude equation
     /// `(A^2 + B^2)/(m w^2 Z)^2 - 1` (see [`Continuation::start`]) on a geometric grid of U
-    /// (ratio 1.05) from 1e-6 Z to the amplitude cap. Each root is exactly one solution (the
-    /// phase follows from U). Roots closer than 5 % in U (a fold at w itself) may be missed.
+    /// (ratio 1.05) from 1e-6 Z to the amplitude cap, or to 1.1 m w Z / c (no root lies beyond,
+    /// since B >= c w U). Each root is exactly one solution (the phase follows from U). Roots
+    /// closer than 5 % in U (a fold at w itself) may be missed.
     pub fn count_solutions(&self, w: f64) -> Result<usize> {
         let hb = &self.hb;
         let iso = hb.isolator();
@@ -950,10 +966,15 @@ impl Continuation {
             let f = el.fourier(u, crate::model::element::FourierMethod::Analytic)?;
             Ok(((f.fs - mw2 * u) / f0).powi(2) + ((cw * u + f.fc) / f0).powi(2) - 1.0)
         };
+        // B >= c w U, so every root has U <= m w Z / c (with viscous damping)
+        let mut u_max = AMPLITUDE_CAP * z.max(iso.a);
+        if cw > 0.0 {
+            u_max = u_max.min(1.1 * f0 / cw);
+        }
         let mut n = 0;
         let mut u = 1e-6 * z;
         let mut prev = h(u)?;
-        while u < AMPLITUDE_CAP * z.max(iso.a) {
+        while u < u_max {
             u *= 1.05;
             let v = h(u)?;
             if v * prev < 0.0 {
@@ -1010,6 +1031,7 @@ impl Continuation {
                     u: p.u,
                     index: i,
                     smooth: false,
+                    refined: true,
                 });
                 for (ti, (f, max_only)) in tests.iter().enumerate() {
                     let a = f(&p.y, &p.t_in, &p.floquet_in, p.omega);
@@ -1023,6 +1045,7 @@ impl Continuation {
                             u: p.u,
                             index: i,
                             smooth: false,
+                            refined: true,
                         });
                     }
                 }
@@ -1032,14 +1055,13 @@ impl Continuation {
                 let a = f(&p.y, &p.t_out, &p.floquet_out, p.omega);
                 let b = f(&q.y, &q.t_in, &q.floquet_in, q.omega);
                 if a * b < 0.0 && (!max_only || a > 0.0) {
-                    let (x, u) = if refine {
-                        match self.refine(p, q, *f, a, b, &mut br.stats) {
-                            Some(v) => v,
-                            None => ([q.xs, q.xc, q.omega], q.u),
-                        }
+                    let found = if refine {
+                        self.refine(p, q, *f, a, b, &mut br.stats)
                     } else {
-                        ([q.xs, q.xc, q.omega], q.u)
+                        None
                     };
+                    let refined = found.is_some();
+                    let (x, u) = found.unwrap_or(([q.xs, q.xc, q.omega], q.u));
                     out.push(SpecialPoint {
                         kind: kinds(ti, a),
                         xs: x[0],
@@ -1048,6 +1070,7 @@ impl Continuation {
                         u,
                         index: i,
                         smooth: true,
+                        refined,
                     });
                 }
             }
@@ -1136,6 +1159,10 @@ mod tests {
     use super::*;
     use crate::model::params::Isolator;
 
+    fn hb_d(iso: &Isolator) -> f64 {
+        Hb1::new(iso, 1e-3).unwrap().d()
+    }
+
     fn run(iso: Isolator, zhat: f64, wmin: f64, wmax: f64) -> Branch {
         let wn = iso.omega_n();
         let hb = Hb1::new(&iso, zhat * iso.a).unwrap();
@@ -1143,7 +1170,7 @@ mod tests {
     }
 
     #[test]
-    fn paper_branch_summary() {
+    fn paper_branches_have_one_of_each_fold_and_slip_point() {
         let iso = Isolator::paper();
         for zhat in [0.035, 0.045, 0.055, 0.065] {
             let b = run(iso, zhat, 0.02, 0.6);
@@ -1165,6 +1192,15 @@ mod tests {
                 );
             }
             assert_eq!(b.status, Status::Complete);
+            let count = |k: SpecialKind| b.special.iter().filter(|s| s.kind == k).count();
+            assert_eq!(count(SpecialKind::FoldJumpDown), 1);
+            assert_eq!(count(SpecialKind::FoldJumpUp), 1);
+            assert_eq!(count(SpecialKind::SlipOnset), 1);
+            assert_eq!(count(SpecialKind::SlipEnd), 1);
+            // every kink point sits on U = d
+            for p in b.points.iter().filter(|p| p.kink) {
+                assert!((p.u - hb_d(&iso)).abs() < 1e-11 * hb_d(&iso));
+            }
         }
         let b = run(
             Isolator {
