@@ -6,48 +6,47 @@ use super::tableau::{ERROR_ORDER, MAX_FACTOR, MIN_FACTOR, SAFETY};
 
 pub const BETA: f64 = 0.04;
 
-/// ln x for normal positive x, to ~2e-6 absolute: exponent from the bits, mantissa m in
-/// [sqrt(1/2), sqrt(2)) through ln m = 2 atanh((m - 1)/(m + 1)) (odd series to t^5, |t| < 0.172).
-/// The controller needs only a few digits; libm's ln and exp were 13 % of a step.
+/// log2 x for normal positive x, to ~1.5e-4 absolute, without a division: exponent from the
+/// bits, mantissa 1 + m in [1, 2) through a quartic least-squares fit of log2(1 + m) that is
+/// exact at both ends (so the result is continuous across powers of two). The step-size factor needs no
+/// more (it is multiplied by a safety factor 0.9 anyway), and this sits on the critical path
+/// from one step to the next.
 #[inline]
-pub fn fast_ln(x: f64) -> f64 {
+pub fn fast_log2(x: f64) -> f64 {
     let bits = x.to_bits();
-    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
-    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
-    if m > std::f64::consts::SQRT_2 {
-        m *= 0.5;
-        e += 1;
-    }
-    let t = (m - 1.0) / (m + 1.0);
-    let t2 = t * t;
-    let series = t * (2.0 + t2 * (2.0 / 3.0 + t2 * 0.4));
-    e as f64 * std::f64::consts::LN_2 + series
+    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000) - 1.0;
+    let p = m
+        * (1.438_073_245_399_825_5
+            + m * (-0.674_766_662_634_890_3
+                + m * (0.317_000_721_093_762_26 - m * 0.080_307_303_858_697_44)));
+    e as f64 + p
 }
 
-/// exp x for |x| < 700, to ~3e-6 relative: 2^k by the bits, e^r with |r| <= ln2/2 by a
-/// degree-5 Taylor polynomial. (A step-size factor needs no more.)
+/// 2^x for |x| < 1000, to ~1.5e-4 relative: 2^k by the bits, 2^f (f in [0, 1)) by a cubic
+/// least-squares fit exact at both ends.
 #[inline]
-pub fn fast_exp(x: f64) -> f64 {
-    let x = x.clamp(-700.0, 700.0);
-    // Round to nearest by truncation of x log2(e) +- 1/2 (no libm call on baseline x86-64).
-    let y = x * std::f64::consts::LOG2_E;
-    let k = (y + 0.5f64.copysign(y)) as i64 as f64;
-    let r = x - k * std::f64::consts::LN_2;
-    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0)))));
-    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+pub fn fast_exp2(x: f64) -> f64 {
+    let x = x.clamp(-1000.0, 1000.0);
+    let k = if x >= 0.0 { x as i64 } else { x as i64 - 1 };
+    let f = x - k as f64;
+    let p = 1.0
+        + f * (0.695_928_470_363_485_9
+            + f * (0.224_946_311_090_293_14 + f * 0.079_125_218_546_220_93));
+    p * f64::from_bits(((k + 1023) as u64) << 52)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiController {
-    /// ln of the previous error (floored at 1e-4).
-    ln_err_prev: f64,
+    /// log2 of the previous error (floored at 1e-4).
+    l2_err_prev: f64,
     last_rejected: bool,
 }
 
 impl Default for PiController {
     fn default() -> Self {
         PiController {
-            ln_err_prev: -9.210_340_371_976_184, // ln 1e-4
+            l2_err_prev: -13.287_712_379_549_45, // log2 1e-4
             last_rejected: false,
         }
     }
@@ -58,14 +57,14 @@ impl PiController {
     #[inline]
     pub fn accept(&mut self, h: f64, err: f64) -> f64 {
         let alpha = 1.0 / ERROR_ORDER - 0.75 * BETA;
-        // One ln and one exp per step: ln(err) is reused as ln(err_prev) by the next step.
-        let ln_e = fast_ln(err.max(1e-10));
-        let mut fac = SAFETY * fast_exp(BETA * self.ln_err_prev - alpha * ln_e);
+        // One log2 and one exp2 per step: log2(err) is reused as log2(err_prev) next step.
+        let l2_e = fast_log2(err.max(1e-10));
+        let mut fac = SAFETY * fast_exp2(BETA * self.l2_err_prev - alpha * l2_e);
         fac = fac.clamp(MIN_FACTOR, MAX_FACTOR);
         if self.last_rejected {
             fac = fac.min(1.0);
         }
-        self.ln_err_prev = ln_e.max(-9.210_340_371_976_184);
+        self.l2_err_prev = l2_e.max(-13.287_712_379_549_45);
         self.last_rejected = false;
         h * fac
     }
@@ -90,15 +89,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn fast_ln_exp_are_accurate_enough() {
+    fn fast_log2_exp2_are_accurate_enough() {
         let mut x = 1e-10;
         while x < 1e3 {
-            assert!((fast_ln(x) - x.ln()).abs() < 4e-6, "{x}");
-            x *= 1.37;
+            assert!(
+                (fast_log2(x) - x.log2()).abs() < 2e-4,
+                "{x} {}",
+                fast_log2(x) - x.log2()
+            );
+            x *= 1.0137;
         }
-        for i in -200..=200 {
-            let y = i as f64 * 0.173;
-            assert!((fast_exp(y) / y.exp() - 1.0).abs() < 4e-6, "{y}");
+        for i in -2000..=2000 {
+            let y = i as f64 * 0.01731;
+            assert!((fast_exp2(y) / y.exp2() - 1.0).abs() < 2e-4, "{y}");
         }
     }
 
