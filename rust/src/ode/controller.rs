@@ -6,17 +6,47 @@ use super::tableau::{ERROR_ORDER, MAX_FACTOR, MIN_FACTOR, SAFETY};
 
 pub const BETA: f64 = 0.04;
 
+/// log2 x for normal positive x, to ~1.5e-4 absolute, without a division: exponent from the
+/// bits, mantissa 1 + m in [1, 2) through a quartic least-squares fit of log2(1 + m) that is
+/// exact at both ends (so the result is continuous across powers of two). The step-size factor needs no
+/// more (it is multiplied by a safety factor 0.9 anyway), and this sits on the critical path
+/// from one step to the next.
+#[inline]
+pub fn fast_log2(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000) - 1.0;
+    let p = m
+        * (1.438_073_245_399_825_5
+            + m * (-0.674_766_662_634_890_3
+                + m * (0.317_000_721_093_762_26 - m * 0.080_307_303_858_697_44)));
+    e as f64 + p
+}
+
+/// 2^x for |x| < 1000, to ~1.5e-4 relative: 2^k by the bits, 2^f (f in [0, 1)) by a cubic
+/// least-squares fit exact at both ends.
+#[inline]
+pub fn fast_exp2(x: f64) -> f64 {
+    let x = x.clamp(-1000.0, 1000.0);
+    let k = if x >= 0.0 { x as i64 } else { x as i64 - 1 };
+    let f = x - k as f64;
+    let p = 1.0
+        + f * (0.695_928_470_363_485_9
+            + f * (0.224_946_311_090_293_14 + f * 0.079_125_218_546_220_93));
+    p * f64::from_bits(((k + 1023) as u64) << 52)
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiController {
-    /// ln of the previous error (floored at 1e-4).
-    ln_err_prev: f64,
+    /// log2 of the previous error (floored at 1e-4).
+    l2_err_prev: f64,
     last_rejected: bool,
 }
 
 impl Default for PiController {
     fn default() -> Self {
         PiController {
-            ln_err_prev: -9.210_340_371_976_184, // ln 1e-4
+            l2_err_prev: -13.287_712_379_549_45, // log2 1e-4
             last_rejected: false,
         }
     }
@@ -27,16 +57,21 @@ impl PiController {
     #[inline]
     pub fn accept(&mut self, h: f64, err: f64) -> f64 {
         let alpha = 1.0 / ERROR_ORDER - 0.75 * BETA;
-        // One ln and one exp per step: ln(err) is reused as ln(err_prev) by the next step.
-        let ln_e = err.max(1e-10).ln();
-        let mut fac = SAFETY * (BETA * self.ln_err_prev - alpha * ln_e).exp();
+        // One log2 and one exp2 per step: log2(err) is reused as log2(err_prev) next step.
+        let l2_e = fast_log2(err.max(1e-10));
+        let mut fac = SAFETY * fast_exp2(BETA * self.l2_err_prev - alpha * l2_e);
         fac = fac.clamp(MIN_FACTOR, MAX_FACTOR);
         if self.last_rejected {
             fac = fac.min(1.0);
         }
-        self.ln_err_prev = ln_e.max(-9.210_340_371_976_184);
+        self.l2_err_prev = l2_e.max(-13.287_712_379_549_45);
         self.last_rejected = false;
         h * fac
+    }
+
+    /// An accepted step whose proposal the caller keeps (no growth after a rejection either).
+    pub fn accepted_unchanged(&mut self) {
+        self.last_rejected = false;
     }
 
     pub fn rejected(&mut self) {
@@ -54,11 +89,34 @@ mod tests {
     use super::*;
 
     #[test]
+    fn fast_log2_exp2_are_accurate_enough() {
+        let mut x = 1e-10;
+        while x < 1e3 {
+            assert!(
+                (fast_log2(x) - x.log2()).abs() < 2e-4,
+                "{x} {}",
+                fast_log2(x) - x.log2()
+            );
+            x *= 1.0137;
+        }
+        for i in -2000..=2000 {
+            let y = i as f64 * 0.01731;
+            assert!((fast_exp2(y) / y.exp2() - 1.0).abs() < 2e-4, "{y}");
+        }
+    }
+
+    #[test]
     fn grows_on_small_error_and_never_after_rejection() {
         let mut c = PiController::default();
         assert!(c.accept(1.0, 1e-12) <= MAX_FACTOR);
         assert!(c.accept(1.0, 1.0) < 1.0);
         c.rejected();
         assert!(c.accept(1.0, 1e-6) <= 1.0);
+        // The driver's shortcut: err <= 0.06 gives a factor >= 1 for any memory >= 1e-4.
+        for prev in [1e-4, 1e-2, 0.5, 1.0] {
+            let mut c = PiController::default();
+            c.accept(1.0, prev);
+            assert!(c.accept(1.0, 0.06) >= 1.0, "{prev}");
+        }
     }
 }

@@ -4,11 +4,14 @@
 use super::controller::PiController;
 use super::dopri::{self, Dense, State};
 use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
-use super::excitation::{Excitation, Forcing};
+use super::excitation::{sin_cos_small, Excitation, Forcing};
 use super::model::{Mode, Model};
 use super::tableau::{MIN_FACTOR, SAFETY};
 use crate::error::{QzsError, Result};
 use crate::model::params::Isolator;
+
+/// Error level below which the PI factor is certainly >= 1 (see `advance`).
+const PI_NO_SHRINK: f64 = 0.06;
 
 /// Integration options.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -154,6 +157,16 @@ pub struct Segment<'a> {
 }
 
 impl Segment<'_> {
+    /// Base displacement z(t) for t in the segment [m] (harmonic: from the step's rotated phase,
+    /// no libm call).
+    #[inline]
+    pub fn base_disp(&self, t: f64) -> f64 {
+        match *self.exc {
+            Excitation::Harmonic { z, .. } => z * self.forcing.phase_sin_cos(t).0,
+            Excitation::Sampled(_) => self.exc.vel_disp(t).1,
+        }
+    }
+
     /// State and derived quantities at t in [t0, t1].
     #[inline]
     pub fn sample(&self, t: f64) -> Sample {
@@ -186,6 +199,54 @@ impl Observer for NoObserver {
     }
 }
 
+/// Detects Zeno-like event cascades: `limit` consecutive events either without time progress
+/// (spacing <= 1e-12 (1 + |t|) s) or each less than half as far from its predecessor as that
+/// one was from its own (spacings shrinking geometrically towards an accumulation point).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZenoGuard {
+    limit: u32,
+    last_t: f64,
+    last_gap: f64,
+    stalled: u32,
+    shrinking: u32,
+}
+
+impl ZenoGuard {
+    pub fn new(limit: u32) -> Self {
+        ZenoGuard {
+            limit: limit.max(1),
+            last_t: f64::NEG_INFINITY,
+            last_gap: f64::INFINITY,
+            stalled: 0,
+            shrinking: 0,
+        }
+    }
+
+    /// Moves the time origin (the last event time shifts by dt).
+    pub fn shift(&mut self, dt: f64) {
+        self.last_t += dt;
+    }
+
+    /// Registers an event at t; returns the cascade length when it reaches the limit.
+    pub fn event(&mut self, t: f64) -> Option<u32> {
+        let gap = t - self.last_t;
+        if gap <= 1e-12 * (1.0 + t.abs()) {
+            self.stalled += 1;
+        } else {
+            self.stalled = 0;
+        }
+        if gap < 0.5 * self.last_gap {
+            self.shrinking += 1;
+        } else {
+            self.shrinking = 0;
+        }
+        self.last_t = t;
+        self.last_gap = gap;
+        let n = self.stalled.max(self.shrinking);
+        (n >= self.limit).then_some(n)
+    }
+}
+
 /// Event-located Dormand-Prince integrator of the stick-slip isolator.
 #[derive(Debug, Clone)]
 pub struct Integrator {
@@ -204,8 +265,7 @@ pub struct Integrator {
     /// Rounding level of the masked event function (see [`Integrator::threshold_tol`]).
     mask_tol: f64,
     stats: Stats,
-    zeno_count: u32,
-    last_event_t: f64,
+    zeno: ZenoGuard,
     steps: u64,
     log: Vec<EventRecord>,
 }
@@ -240,8 +300,7 @@ impl Integrator {
             mask: Mask::None,
             mask_tol: 0.0,
             stats: Stats::default(),
-            zeno_count: 0,
-            last_event_t: f64::NEG_INFINITY,
+            zeno: ZenoGuard::new(opts.zeno_limit),
             steps: 0,
             log: Vec::new(),
         };
@@ -307,7 +366,7 @@ impl Integrator {
     /// streamed chunk by chunk (each chunk's first sample equal to the previous chunk's last,
     /// so the first-order hold stays continuous) in O(chunk) memory.
     pub fn restart_clock(&mut self, exc: Excitation) {
-        self.last_event_t -= self.t;
+        self.zeno.shift(-self.t);
         self.t = 0.0;
         self.exc = exc;
         self.k1 = self.rhs_now();
@@ -329,26 +388,23 @@ impl Integrator {
             m => {
                 let sigma = m.sign();
                 if sigma * v <= 0.0 {
-                    // The slip would reverse: stop slipping (as at a velocity zero, with v kept).
-                    self.w = self.y[0] - self.s_frozen;
-                    self.mode = Mode::Stick;
-                    self.mask = if sigma > 0.0 {
-                        Mask::StickPos
+                    // The slip would reverse: stop slipping (as at a velocity zero, with v
+                    // kept), unless v is exactly zero and the slip acceleration points outward.
+                    let a =
+                        self.model
+                            .accel(0.0, self.model.g(self.s_frozen), self.exc.acc(self.t));
+                    if v == 0.0 && sigma * a > 0.0 {
+                        self.mask = Mask::Slip;
                     } else {
-                        Mask::StickNeg
-                    };
-                    self.mask_tol = self.threshold_tol();
-                    self.stats.slip_to_stick += 1;
-                    if v == 0.0 {
-                        let a = self.model.accel(
-                            0.0,
-                            self.model.g(self.s_frozen),
-                            self.exc.acc(self.t),
-                        );
-                        if sigma * a > 0.0 {
-                            self.mode = m;
-                            self.mask = Mask::Slip;
-                        }
+                        self.w = self.y[0] - self.s_frozen;
+                        self.mode = Mode::Stick;
+                        self.mask = if sigma > 0.0 {
+                            Mask::StickPos
+                        } else {
+                            Mask::StickNeg
+                        };
+                        self.mask_tol = self.threshold_tol();
+                        self.stats.slip_to_stick += 1;
                     }
                 }
             }
@@ -441,21 +497,44 @@ impl Integrator {
                 });
             }
             let model = self.model;
-            let fo = self.exc.forcing(self.t);
+            let fo = self.exc.forcing(self.t, h);
             let (mode, w) = (self.mode, self.w);
-            let mut f = |t: f64, y: &State| -> State {
-                let force = model.force(mode, y[0], w);
-                [y[1], model.accel(y[1], force, fo.acc(t))]
+            let (rtol, atol) = (self.opts.rtol, self.opts.atol);
+            // One monomorphised step per forcing kind keeps each right-hand side small enough
+            // to be inlined into the stages.
+            let r = match fo {
+                Forcing::Linear { t0, a0, slope } => {
+                    let mut f = |t: f64, y: &State| -> State {
+                        let force = model.force(mode, y[0], w);
+                        [y[1], model.accel(y[1], force, a0 + slope * (t - t0))]
+                    };
+                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
+                }
+                Forcing::Harmonic {
+                    zw2,
+                    omega,
+                    t0,
+                    s0,
+                    c0,
+                    small: true,
+                    ..
+                } => {
+                    // Stage times lie in [t0, t0 + h] and omega h <= 0.25: the rotated phase.
+                    let mut f = |t: f64, y: &State| -> State {
+                        let (sd, cd) = sin_cos_small(omega * (t - t0));
+                        let force = model.force(mode, y[0], w);
+                        [y[1], model.accel(y[1], force, -zw2 * (s0 * cd + c0 * sd))]
+                    };
+                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
+                }
+                Forcing::Harmonic { .. } => {
+                    let mut f = |t: f64, y: &State| -> State {
+                        let force = model.force(mode, y[0], w);
+                        [y[1], model.accel(y[1], force, fo.acc(t))]
+                    };
+                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
+                }
             };
-            let r = dopri::step(
-                &mut f,
-                self.t,
-                &self.y,
-                &self.k1,
-                h,
-                self.opts.rtol,
-                self.opts.atol,
-            );
             self.stats.rhs_evals += 6;
             if r.err.is_nan() || r.err > 1.0 {
                 self.stats.rejected += 1;
@@ -484,9 +563,18 @@ impl Integrator {
                     self.y = r.y1;
                     self.k1 = r.k7;
                     self.mask = self.mask_after_step();
-                    let hn = self.ctrl.accept(h, r.err);
-                    // A step shortened to land on a break does not shrink the next one.
-                    self.h = if hits { hn.max(self.h) } else { hn };
+                    // A step shortened to land on a break does not shrink the next one. When
+                    // err <= PI_NO_SHRINK the controller factor is >= 1 whatever its memory
+                    // (SAFETY err^-0.17 err_prev^0.04 >= 0.9 * 1.61 * 1e-4^0.04 >= 1), so the
+                    // kept proposal self.h >= h is already the answer up to growth that the
+                    // next break would clip anyway: skip the controller (it sits on the
+                    // critical path of the next step).
+                    if hits && r.err <= PI_NO_SHRINK {
+                        self.ctrl.accepted_unchanged();
+                    } else {
+                        let hn = self.ctrl.accept(h, r.err);
+                        self.h = if hits { hn.max(self.h) } else { hn };
+                    }
                 }
                 Some((theta, ev)) => {
                     let te = if theta >= 1.0 {
@@ -502,25 +590,19 @@ impl Integrator {
                         }
                     }
                     // Zeno / zero-progress detection.
-                    if te - self.last_event_t <= 1e-12 * (1.0 + te.abs()) {
-                        self.zeno_count += 1;
-                        if self.zeno_count >= self.opts.zeno_limit {
-                            return Err(QzsError::Integration {
-                                t: te,
-                                h,
-                                detail: format!(
-                                    "Zeno-like cascade: {} stick/slip events without time \
-                                     progress (mode {:?}, u = {:e} m, u' = {:e} m/s); the \
-                                     contact chatters on the slip threshold, add viscous \
-                                     damping or smooth the excitation",
-                                    self.zeno_count, self.mode, self.y[0], self.y[1]
-                                ),
-                            });
-                        }
-                    } else {
-                        self.zeno_count = 0;
+                    if let Some(n) = self.zeno.event(te) {
+                        return Err(QzsError::Integration {
+                            t: te,
+                            h,
+                            detail: format!(
+                                "Zeno-like cascade: {n} stick/slip events without time \
+                                 progress or with geometrically shrinking spacing (mode {:?}, \
+                                 u = {:e} m, u' = {:e} m/s); the contact chatters on the slip \
+                                 threshold, add viscous damping or smooth the excitation",
+                                self.mode, self.y[0], self.y[1]
+                            ),
+                        });
                     }
-                    self.last_event_t = te;
                     self.t = te;
                     self.y = if theta >= 1.0 {
                         r.y1
@@ -572,18 +654,19 @@ impl Integrator {
         let sg = sigma as f64;
         let s = self.y[0] - self.w;
         let v = self.y[1];
-        if sg * v > 0.0 {
-            if self.model.bistable() && self.model.iso.stiffness(s) < 0.0 {
-                return Err(QzsError::Integration {
-                    t: self.t,
-                    h: self.h,
-                    detail: format!(
-                        "the bistable spring reached the slip force at deflection {s:e} m, in its \
+        let k = self.model.iso.stiffness(s);
+        if self.model.bistable() && k < 0.0 && v != 0.0 {
+            return Err(QzsError::Integration {
+                t: self.t,
+                h: self.h,
+                detail: format!(
+                    "the bistable spring reached the slip force at deflection {s:e} m, in its \
                          negative-stiffness range: a massless spring in series with a slider has \
                          no consistent motion there; use slip_force = inf or a larger slip force"
-                    ),
-                });
-            }
+                ),
+            });
+        }
+        if sg * v > 0.0 {
             self.mode = if sigma > 0 {
                 Mode::SlipPos
             } else {
