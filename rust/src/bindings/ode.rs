@@ -58,6 +58,14 @@ fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     Ok(d)
 }
 
+/// How often long runs poll for Ctrl-C (wall time).
+const POLL: std::time::Duration = std::time::Duration::from_millis(200);
+
+/// Re-acquires the GIL briefly and runs Python's signal handlers (KeyboardInterrupt -> stop).
+fn poll_signals() -> Result<(), QzsError> {
+    Python::attach(|py| py.check_signals()).map_err(|_| QzsError::Interrupted)
+}
+
 fn mode_code(m: Mode) -> i8 {
     match m {
         Mode::Stick => 0,
@@ -102,7 +110,10 @@ fn simulate<'py>(
         let mut it = Integrator::new(&iso, exc, opts, init)?;
         ode::check_run(it.excitation(), t_end, fs_o)?;
         let mut rec = ode::Recorder::new(fs_o, t_end);
-        it.advance(t_end, &mut rec)?;
+        {
+            let mut polled = ode::Polled::new(&mut rec, POLL, poll_signals);
+            it.advance(t_end, &mut polled)?;
+        }
         Ok((rec.traj, *it.stats(), it.events().to_vec()))
     });
     let (tr, st, ev) = res.map_err(to_pyerr)?;
@@ -179,7 +190,7 @@ fn simulate_summary<'py>(
     };
     let (s, st) = py
         .detach(move || {
-            ode::simulate_summary(
+            ode::simulate_summary_polled(
                 &iso,
                 exc,
                 t_end,
@@ -188,6 +199,7 @@ fn simulate_summary<'py>(
                 harmonic_cycles,
                 opts,
                 init,
+                poll_signals,
             )
         })
         .map_err(to_pyerr)?;

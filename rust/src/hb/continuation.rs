@@ -481,8 +481,12 @@ impl Continuation {
             Ok((a / f0).powi(2) + (b / f0).powi(2) - 1.0)
         };
         let mut amp = None;
-        let (mut lo, mut u) = (0.0, 1e-6 * z);
-        while u < 1e6 * z.max(iso.a) {
+        // Geometric scan from 1e-6 Z (kept positive: 1e-6 Z underflows to 0 for a denormal Z,
+        // which made this loop endless) with a hard cap on the number of probes.
+        let (mut lo, mut u) = (0.0, (1e-6 * z).max(f64::MIN_POSITIVE));
+        let mut probes = 0;
+        while u < 1e6 * z.max(iso.a) && probes < 10_000 {
+            probes += 1;
             if h(u)? > 0.0 {
                 let mut hi = u;
                 for _ in 0..200 {
@@ -972,9 +976,11 @@ impl Continuation {
             u_max = u_max.min(1.1 * f0 / cw);
         }
         let mut n = 0;
-        let mut u = 1e-6 * z;
+        let mut u = (1e-6 * z).max(f64::MIN_POSITIVE);
         let mut prev = h(u)?;
-        while u < u_max {
+        let mut probes = 0;
+        while u < u_max && probes < 20_000 {
+            probes += 1;
             u *= 1.05;
             let v = h(u)?;
             if v * prev < 0.0 {

@@ -191,6 +191,42 @@ pub trait Observer {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()>;
 }
 
+/// Wraps an observer and calls `check` about every `interval` of wall time (tested every 1024
+/// segments, so the clock costs nothing measurable): the hook through which bindings poll for
+/// Ctrl-C during long runs without putting any Python into the core.
+pub struct Polled<'a, O, F> {
+    inner: &'a mut O,
+    check: F,
+    interval: std::time::Duration,
+    count: u32,
+    last: std::time::Instant,
+}
+
+impl<'a, O: Observer, F: FnMut() -> Result<()>> Polled<'a, O, F> {
+    pub fn new(inner: &'a mut O, interval: std::time::Duration, check: F) -> Self {
+        Polled {
+            inner,
+            check,
+            interval,
+            count: 0,
+            last: std::time::Instant::now(),
+        }
+    }
+}
+
+impl<O: Observer, F: FnMut() -> Result<()>> Observer for Polled<'_, O, F> {
+    #[inline]
+    fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
+        self.inner.segment(seg)?;
+        self.count = self.count.wrapping_add(1);
+        if self.count & 0x3FF == 0 && self.last.elapsed() >= self.interval {
+            self.last = std::time::Instant::now();
+            (self.check)()?;
+        }
+        Ok(())
+    }
+}
+
 /// An observer that does nothing.
 pub struct NoObserver;
 impl Observer for NoObserver {
@@ -458,6 +494,38 @@ impl Integrator {
     }
 
     /// Integrates to `t_stop`, handing every accepted segment to `obs`.
+    /// Refuses up front a span that cannot be integrated within `max_steps`: an explicit
+    /// method needs h |lambda| <~ 3.3 for stability, with |lambda| up to c/m or sqrt(k/m), and at
+    /// least one step per excitation sample. Without this a stiff request (e.g. zeta = 1e12)
+    /// would run for hours before hitting `max_steps`.
+    fn check_work(&self, t_stop: f64) -> Result<()> {
+        let iso = &self.model.iso;
+        let kmax = (iso.kv + iso.kh).max(iso.k0().abs());
+        let lam = (self.model.c * self.model.inv_m).max((kmax * self.model.inv_m).sqrt());
+        let span = (t_stop - self.t).max(0.0);
+        let per_sample = match &self.exc {
+            Excitation::Sampled(smp) => span * smp.fs(),
+            Excitation::Harmonic { .. } => 0.0,
+        };
+        let est = (span * lam / 3.3).max(per_sample);
+        let left = self.opts.max_steps.saturating_sub(self.steps) as f64;
+        if est > left {
+            return Err(QzsError::Integration {
+                t: self.t,
+                h: self.h,
+                detail: format!(
+                    "about {est:.3e} steps are needed for {span:.6e} s (c/m = {:.3e} 1/s, \
+                     sqrt(k/m) = {:.3e} 1/s: explicit steps must stay below ~3.3 m/c and \
+                     ~3.3 sqrt(m/k)), more than the {left:.3e} left of max_steps; shorten \
+                     t_end, reduce zeta or the stiffness, or raise max_steps",
+                    self.model.c * self.model.inv_m,
+                    (kmax * self.model.inv_m).sqrt()
+                ),
+            });
+        }
+        Ok(())
+    }
+
     pub fn advance<O: Observer>(&mut self, t_stop: f64, obs: &mut O) -> Result<()> {
         if !(t_stop.is_finite()) || t_stop > self.exc.t_max() * (1.0 + 1e-12) {
             return Err(QzsError::InvalidParameter {
@@ -467,6 +535,7 @@ impl Integrator {
             });
         }
         let t_stop = t_stop.min(self.exc.t_max());
+        self.check_work(t_stop)?;
         while self.t < t_stop {
             self.steps += 1;
             if self.steps > self.opts.max_steps {

@@ -19,7 +19,9 @@ pub mod output;
 pub mod sweep;
 pub mod tableau;
 
-pub use driver::{EventRecord, InitialState, Integrator, Observer, Options, Segment, Stats};
+pub use driver::{
+    EventRecord, InitialState, Integrator, Observer, Options, Polled, Segment, Stats,
+};
 pub use excitation::Excitation;
 pub use model::Mode;
 pub use output::{Recorder, Summary, SummaryObserver, Trajectory};
@@ -93,6 +95,33 @@ pub fn simulate_summary(
     opts: Options,
     init: InitialState,
 ) -> Result<(Summary, Stats)> {
+    simulate_summary_polled(
+        iso,
+        exc,
+        t_end,
+        fs,
+        t_stat,
+        harmonic_cycles,
+        opts,
+        init,
+        || Ok(()),
+    )
+}
+
+/// [`simulate_summary`] calling `check` every ~0.2 s of wall time (an error from it, e.g.
+/// [`QzsError::Interrupted`], stops the run).
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_summary_polled<F: FnMut() -> Result<()>>(
+    iso: &Isolator,
+    exc: Excitation,
+    t_end: f64,
+    fs: Option<f64>,
+    t_stat: f64,
+    harmonic_cycles: f64,
+    opts: Options,
+    init: InitialState,
+    mut check: F,
+) -> Result<(Summary, Stats)> {
     let fs = fs.unwrap_or_else(|| default_fs_out(&exc));
     check_run(&exc, t_end, fs)?;
     if !(t_stat.is_finite() && t_stat >= 0.0 && t_stat <= t_end) {
@@ -111,7 +140,10 @@ pub fn simulate_summary(
     }
     let mut obs = SummaryObserver::new(&exc, fs, t_stat, t_end, harmonic_cycles);
     let mut it = Integrator::new(iso, exc, opts, init)?;
-    it.advance(t_end, &mut obs)?;
+    {
+        let mut polled = Polled::new(&mut obs, std::time::Duration::from_millis(200), &mut check);
+        it.advance(t_end, &mut polled)?;
+    }
     Ok((obs.finish(it.stats().slip_time), *it.stats()))
 }
 

@@ -1,0 +1,111 @@
+"""Hardening: no hangs (stiff or absurd requests are refused up front, long runs stop on
+Ctrl-C), typed solver errors, and unusual but valid physics."""
+
+import math
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+import qzsfric as qf
+
+PAPER = qf.Isolator.paper()
+
+
+def test_stiff_request_is_refused_up_front_not_after_hours():
+    iso = PAPER.replace(zeta=1e12)  # c/m = 2.8e14 1/s: ~1e15 explicit steps per second
+    t0 = time.perf_counter()
+    with pytest.raises(qf.SolverError, match="steps are needed") as ei:
+        qf.simulate(iso, qf.harmonic_base(0.001, 10.0), t_end=10.0)
+    assert time.perf_counter() - t0 < 1.0
+    assert "reduce zeta" in str(ei.value)
+    with pytest.raises(qf.SolverError, match="steps are needed"):
+        qf.stepped_sine(iso, 0.001, [1.0], 1, 1)
+
+
+def test_denormal_amplitude_does_not_hang_the_continuation():
+    t0 = time.perf_counter()
+    try:
+        qf.frf(PAPER, 5e-324, (1.0, 50.0), warn=False)
+    except (ValueError, qf.SolverError):
+        pass
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_ctrl_c_stops_a_long_simulation_promptly(tmp_path):
+    script = tmp_path / "run.py"
+    script.write_text(
+        textwrap.dedent(
+            """
+        import qzsfric as qf
+        print("start", flush=True)
+        try:
+            qf.simulate(qf.Isolator.paper(), qf.harmonic_base(0.004, 20.0), t_end=1e6,
+                        summary=True)
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+        """
+        )
+    )
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    time.sleep(1.0)
+    t0 = time.time()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=30)
+    assert out.strip() == "interrupted"
+    assert time.time() - t0 < 1.5  # polled every 0.2 s of wall time
+
+
+def test_errors_are_typed_and_say_what_to_change():
+    assert issubclass(qf.SolverError, RuntimeError)
+    with pytest.raises(ValueError, match=r"zeta = -1.0 is invalid: allowed range is 0 <= zeta"):
+        PAPER.replace(zeta=-1.0)
+    with pytest.raises(ValueError, match="w_max"):
+        qf.frf(PAPER, 0.004, (50.0, 10.0))
+
+
+def test_bistable_geometry_in_the_time_domain():
+    # L0/a = 2.5 with kh = kv: k0 = -0.5 kv, two stable equilibria at +-s*.
+    iso = PAPER.replace(L0=0.2, slip_force=math.inf)
+    assert iso.is_bistable
+    tr = qf.simulate(iso, qf.harmonic_base(0.002, 30.0), t_end=1.0)
+    assert np.all(np.isfinite(tr.u))
+    # with friction the threshold is located on g itself (not monotone): a slip force above
+    # the spring's local extremum (205.5 N here) runs, slips, and |F| <= muN ...
+    tr = qf.simulate(iso.replace(slip_force=600.0), qf.harmonic_base(0.05, 30.0), t_end=1.0)
+    assert np.max(np.abs(tr.force)) <= 600.0 * (1 + 1e-12) and tr.slipping.any()
+    # ... one that is reached where the spring's stiffness is negative is refused with the reason
+    with pytest.raises(qf.SolverError, match="negative-stiffness range"):
+        qf.simulate(iso.replace(slip_force=200.0), qf.harmonic_base(0.002, 30.0), t_end=1.0)
+
+
+def test_slip_force_far_below_and_above_the_spring_force_range():
+    lo = qf.simulate(PAPER.replace(slip_force=1e-6), qf.harmonic_base(0.004, 20.0), t_end=1.0)
+    assert np.max(np.abs(lo.force)) <= 1e-6 * (1 + 1e-9) and lo.slipping.mean() > 0.9
+    hi = qf.simulate(PAPER.replace(slip_force=1e6), qf.harmonic_base(0.004, 20.0), t_end=1.0)
+    ref = qf.simulate(PAPER.without_friction(), qf.harmonic_base(0.004, 20.0), t_end=1.0)
+    np.testing.assert_allclose(hi.u, ref.u, rtol=0, atol=1e-12)
+    assert not hi.slipping.any()
+
+
+def test_zero_damping_steady_states_found():
+    r = qf.frf(
+        PAPER.replace(zeta=0.0), 0.045 * PAPER.a, (0.02 * PAPER.omega_n, 0.4 * PAPER.omega_n)
+    )
+    assert r.status == "complete" and r.marginal.any()
+
+
+def test_odd_symmetry_reversing_the_excitation_reverses_the_response():
+    a = qf.simulate(
+        PAPER, qf.sampled_base(np.sin(np.linspace(0, 60, 3001)) * 30.0, 1000.0), t_end=3.0
+    )
+    b = qf.simulate(
+        PAPER, qf.sampled_base(-np.sin(np.linspace(0, 60, 3001)) * 30.0, 1000.0), t_end=3.0
+    )
+    np.testing.assert_allclose(b.u, -a.u, atol=1e-12)
+    np.testing.assert_allclose(b.force, -a.force, atol=1e-9)
