@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from . import _core
 from .isolator import Isolator
-from .random import _default_nperseg, _positive, _seed
+from .random import _check_noise, _default_nperseg, _positive, _seed
 
 __all__ = ["MonteCarloResult", "MonteCarloWarning", "monte_carlo"]
 
@@ -357,17 +357,7 @@ def monte_carlo(
             f"n_runs = {n_runs!r} is invalid: allowed range is integers 1 <= n_runs <= 1e9"
         )
     n_runs = int(n_runs)
-    S0 = _positive("S0", S0, "0 <= S0 < inf [(m/s^2)^2/Hz]", zero_ok=True)
-    fs = _positive("fs", fs, "0 < fs < inf [Hz]")
-    duration = _positive("duration", duration, "0 < duration < inf [s]")
-    try:
-        f_lo, f_hi = (float(b) for b in band)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"band must be a pair (f_lo, f_hi) in Hz, got {band!r}") from exc
-    if not (math.isfinite(f_lo) and math.isfinite(f_hi) and 0 <= f_lo < f_hi):
-        raise ValueError(f"band = {band!r} is invalid: allowed range is 0 <= f_lo < f_hi [Hz]")
-    if f_hi > fs / 2:
-        raise ValueError(f"fs = {fs!r} is invalid for band = {band!r}: allowed is fs >= 2 * f_hi")
+    S0, fs, duration, (f_lo, f_hi) = _check_noise(S0, band, duration, fs)
     transient = _positive("transient", transient, "0 <= transient < duration [s]", zero_ok=True)
     if transient >= duration:
         raise ValueError(
