@@ -18,10 +18,11 @@ PAPER = qf.Isolator.paper()
 def test_stiff_request_is_refused_up_front_not_after_hours():
     iso = PAPER.replace(zeta=1e12)  # c/m = 2.8e14 1/s: ~1e15 explicit steps per second
     t0 = time.perf_counter()
-    with pytest.raises(qf.SolverError, match="steps are needed") as ei:
+    with pytest.raises(qf.IntegrationError, match="steps are needed") as ei:
         qf.simulate(iso, qf.harmonic_base(0.001, 10.0), t_end=10.0)
     assert time.perf_counter() - t0 < 1.0
     assert "reduce zeta" in str(ei.value)
+    assert ei.value.t == 0.0 and isinstance(ei.value, qf.SolverError)
     with pytest.raises(qf.SolverError, match="steps are needed"):
         qf.stepped_sine(iso, 0.001, [1.0], 1, 1)
 
@@ -63,6 +64,13 @@ def test_ctrl_c_stops_a_long_simulation_promptly(tmp_path):
 
 def test_errors_are_typed_and_say_what_to_change():
     assert issubclass(qf.SolverError, RuntimeError)
+    assert issubclass(qf.ConvergenceError, qf.SolverError)
+    assert issubclass(qf.IntegrationError, qf.SolverError)
+    # a start that cannot converge: bistable-like absurd geometry at a denormal amplitude
+    iso = qf.Isolator(m=23.2, kv=1.5, kh=2.5e5, a=1e-12, L0=0.5, slip_force=math.inf)
+    with pytest.raises(qf.ConvergenceError) as ei:
+        qf.frf(iso, 1e-3, (1e-4, 1e4), warn=False)
+    assert ei.value.omega == pytest.approx(1e-4) and "w_min" in str(ei.value)
     with pytest.raises(ValueError, match=r"zeta = -1.0 is invalid: allowed range is 0 <= zeta"):
         PAPER.replace(zeta=-1.0)
     with pytest.raises(ValueError, match="w_max"):

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import types as _types
 
+from ._core import ConvergenceError as ConvergenceError
+from ._core import IntegrationError as IntegrationError
 from ._core import SolverError as SolverError
 from ._core import __version__ as __version__
 from .continuation import ContinuationOptions as ContinuationOptions

@@ -11,6 +11,15 @@ __version__: str
 
 class SolverError(RuntimeError): ...
 
+class ConvergenceError(SolverError):
+    omega: float | None
+    iterations: int | None
+    residual: float | None
+
+class IntegrationError(SolverError):
+    t: float
+    h: float
+
 def spring_force(params: _Params, s: _Arr) -> _Arr: ...
 def stiffness(params: _Params, s: _Arr) -> _Arr: ...
 def slip_deflection(params: _Params) -> float: ...

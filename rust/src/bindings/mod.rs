@@ -20,15 +20,55 @@ pyo3::create_exception!(
     "A numerical method failed (no convergence, step size underflow, ...)."
 );
 
-/// The one conversion from core errors to Python exceptions.
+pyo3::create_exception!(
+    _core,
+    ConvergenceError,
+    SolverError,
+    "A Newton or other iteration did not converge; attributes omega [rad/s] (None if not \
+     applicable), iterations, residual."
+);
+pyo3::create_exception!(
+    _core,
+    IntegrationError,
+    SolverError,
+    "A time integration failed (step-size underflow, Zeno-like event cascade, too stiff for \
+     max_steps, ...); attributes t [s] and h [s], the last step size."
+);
+
+/// The one conversion from core errors to Python exceptions. Solver errors carry their context
+/// as attributes as well as in the message.
 pub(crate) fn to_pyerr(e: QzsError) -> PyErr {
+    let msg = e.to_string();
     match e {
-        QzsError::InvalidParameter { .. } | QzsError::Bistable { .. } => {
-            PyValueError::new_err(e.to_string())
-        }
-        QzsError::NoConvergence { .. } | QzsError::Newton { .. } | QzsError::Integration { .. } => {
-            SolverError::new_err(e.to_string())
-        }
+        QzsError::InvalidParameter { .. } | QzsError::Bistable { .. } => PyValueError::new_err(msg),
+        QzsError::NoConvergence { .. } => Python::attach(|py| {
+            let err = ConvergenceError::new_err(msg);
+            let v = err.value(py);
+            let _ = v.setattr("omega", py.None());
+            let _ = v.setattr("iterations", py.None());
+            let _ = v.setattr("residual", py.None());
+            err
+        }),
+        QzsError::Newton {
+            omega,
+            iterations,
+            residual,
+            ..
+        } => Python::attach(|py| {
+            let err = ConvergenceError::new_err(msg);
+            let v = err.value(py);
+            let _ = v.setattr("omega", omega);
+            let _ = v.setattr("iterations", iterations);
+            let _ = v.setattr("residual", residual);
+            err
+        }),
+        QzsError::Integration { t, h, .. } => Python::attach(|py| {
+            let err = IntegrationError::new_err(msg);
+            let v = err.value(py);
+            let _ = v.setattr("t", t);
+            let _ = v.setattr("h", h);
+            err
+        }),
         QzsError::Interrupted => {
             pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted by a signal")
         }
@@ -54,6 +94,8 @@ pub(crate) fn slice<'a>(
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SolverError", m.py().get_type::<SolverError>())?;
+    m.add("ConvergenceError", m.py().get_type::<ConvergenceError>())?;
+    m.add("IntegrationError", m.py().get_type::<IntegrationError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     element::register(m)?;
     random::register(m)?;
