@@ -49,6 +49,9 @@ const N_SERIES: usize = 18;
 /// 100): 20 points on one piece and 12 per graded piece give <= 2e-15 relative for f_s and
 /// df_s/dU in every case; 16 on one piece gave 4e-14 at d/a = 0.19 as U -> d+.
 const GL_SINGLE: usize = 20;
+/// From U = 1.8 d on, the stick arc is integrated in t = sin(theta/2) (no trigonometry per
+/// node; t <= 0.75 keeps the Jacobian (1 - t^2)^-1/2 well inside its region of analyticity).
+const T_VARIABLE: f64 = 1.8;
 const GL_PIECE: usize = 12;
 
 /// Series coefficients 2 c_n c_{n+1} (c_n = binom(2n, n)/4^n), n = 1..=N_SERIES, for
@@ -283,6 +286,34 @@ impl Element {
         } else {
             GL_PIECE.max(order / 2)
         });
+        if u >= T_VARIABLE * d {
+            // t = sin(theta/2) in [0, sqrt(d/U)]: s = d - 2 U t^2, sin(psi) = 1 - 2 t^2,
+            // dtheta = 2 dt / sqrt(1 - t^2). No trigonometry per node; the factor
+            // (1 - t^2)^-1/2 is analytic on the interval since t <= 0.75 here.
+            let t_end = (d / u).sqrt();
+            let t_of = |s: f64| ((d - s) / (2.0 * u)).max(0.0).sqrt();
+            for j in 0..nb - 1 {
+                let a0 = if j == 0 { 0.0 } else { t_of(br[nb - 1 - j]) };
+                let a1 = if j + 2 == nb {
+                    t_end
+                } else {
+                    t_of(br[nb - 2 - j])
+                };
+                let (c, h) = (0.5 * (a1 + a0), 0.5 * (a1 - a0));
+                for (xi, wi) in r.x.iter().zip(&r.w) {
+                    let t = c + h * xi;
+                    let t2 = t * t;
+                    let one_minus_sin = 2.0 * t2;
+                    let sn = 1.0 - one_minus_sin;
+                    let wj = wi * h * 2.0 / (1.0 - t2).sqrt();
+                    let (g, k) = iso.force_and_stiffness(d - u * one_minus_sin);
+                    i1 += wj * g * sn;
+                    di -= wj * k * one_minus_sin * sn;
+                }
+            }
+            let fs = 2.0 / PI * (i1 - iso.slip_force * cos1);
+            return (fs, 2.0 / PI * di);
+        }
         for j in 0..nb - 1 {
             // br ascending in s; theta ascending as s descends.
             let t0 = if j == 0 {
