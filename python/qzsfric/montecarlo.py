@@ -419,7 +419,10 @@ def monte_carlo(
     if chunk_size is None:
         chunk_size = max(1, min(64, math.ceil(n_runs / (4 * workers))))
         if executor is None:
-            chunk_size = max(chunk_size, min(n_runs, workers))
+            # In process the progress bar follows finished runs (not chunks), so chunks only
+            # bound the work lost to a crash when checkpointing: large chunks keep all threads
+            # busy (one rayon pool per chunk, no tail per chunk).
+            chunk_size = n_runs if store is None else max(4 * workers, math.ceil(n_runs / 20))
     if (
         isinstance(chunk_size, bool)
         or not isinstance(chunk_size, (int, np.integer))
@@ -486,9 +489,13 @@ def monte_carlo(
 
                 th = threading.Thread(target=work, daemon=True)
                 th.start()
+                shown = 0
                 try:
                     while th.is_alive():
                         th.join(0.1)
+                        if bar is not None and token.done() > shown:
+                            bar.update(token.done() - shown)
+                            shown = token.done()
                 except KeyboardInterrupt:
                     token.cancel()
                     th.join()
@@ -497,6 +504,8 @@ def monte_carlo(
                     raise
                 if "err" in box:
                     raise box["err"]
+                if bar is not None:  # accept() adds the chunk's runs again
+                    bar.update(-shown)
                 accept(_chunk_dict(box["out"], start, stop))
         else:
             futures = {executor.submit(_run_chunk, cfg, a, b, 1): (a, b) for a, b in todo}

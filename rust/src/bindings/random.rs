@@ -76,6 +76,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 #[pyclass(module = "qzsfric._core")]
 pub(crate) struct CancelToken {
     flag: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    done: std::sync::Arc<std::sync::atomic::AtomicUsize>,
 }
 
 #[pymethods]
@@ -84,10 +85,15 @@ impl CancelToken {
     fn new() -> Self {
         CancelToken {
             flag: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+            done: std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0)),
         }
     }
     fn cancel(&self) {
         self.flag.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+    /// Runs finished so far by the chunks this token was passed to.
+    fn done(&self) -> usize {
+        self.done.load(std::sync::atomic::Ordering::Relaxed)
     }
     fn is_cancelled(&self) -> bool {
         self.flag.load(std::sync::atomic::Ordering::Relaxed)
@@ -138,7 +144,7 @@ fn mc_chunk<'py>(
     threads: usize,
     token: Option<PyRef<'py, CancelToken>>,
 ) -> PyResult<McChunk<'py>> {
-    use crate::random::montecarlo::{run_chunk, Campaign};
+    use crate::random::montecarlo::{run_chunk_counted, Campaign};
     let iso = super::isolator(params)?;
     let opts = crate::ode::Options {
         rtol,
@@ -155,12 +161,15 @@ fn mc_chunk<'py>(
         transient,
         opts,
     };
-    let flag = match token {
-        Some(t) => t.flag.clone(),
-        None => std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    let (flag, done) = match token {
+        Some(t) => (t.flag.clone(), t.done.clone()),
+        None => (
+            std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+            std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0)),
+        ),
     };
     let runs = py
-        .detach(|| run_chunk(&c, start, stop, threads, &flag))
+        .detach(|| run_chunk_counted(&c, start, stop, threads, &flag, &done))
         .map_err(to_pyerr)?;
     let nf = nperseg / 2 + 1;
     let f: Vec<f64> = (0..nf).map(|k| k as f64 * fs / nperseg as f64).collect();

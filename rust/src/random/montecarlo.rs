@@ -5,7 +5,7 @@
 //! independent and each is computed in one thread, so results do not depend on the thread
 //! count or on how runs are grouped.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
@@ -227,6 +227,18 @@ pub fn run_chunk(
     threads: usize,
     cancel: &AtomicBool,
 ) -> Result<Vec<RunStats>> {
+    run_chunk_counted(c, start, stop, threads, cancel, &AtomicUsize::new(0))
+}
+
+/// [`run_chunk`], counting finished runs in `done` as they finish (for progress bars).
+pub fn run_chunk_counted(
+    c: &Campaign,
+    start: u64,
+    stop: u64,
+    threads: usize,
+    cancel: &AtomicBool,
+    done: &AtomicUsize,
+) -> Result<Vec<RunStats>> {
     c.validate()?;
     if stop < start {
         return Err(QzsError::InvalidParameter {
@@ -245,7 +257,11 @@ pub fn run_chunk(
     pool.install(|| {
         (start..stop)
             .into_par_iter()
-            .map(|r| run(c, r, cancel))
+            .map(|r| {
+                let out = run(c, r, cancel);
+                done.fetch_add(1, Ordering::Relaxed);
+                out
+            })
             .collect()
     })
 }
