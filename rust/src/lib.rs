@@ -11,6 +11,7 @@
 pub mod error;
 pub mod hb;
 pub mod math;
+pub mod mhb;
 pub mod model;
 
 #[cfg(feature = "python")]

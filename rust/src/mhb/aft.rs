@@ -1,0 +1,738 @@
+//! Multi-harmonic balance residual and its exact Jacobian by the alternating frequency-time
+//! (AFT) scheme, for `m x'' + c (x' - z') + F(x - z) = 0`, `z = Z sin(theta)`, `theta = omega t`.
+//!
+//! Unknowns `q` are the Fourier coefficients of the ABSOLUTE motion
+//! `x(theta) = c0 + sum_k (a_k sin k theta + b_k cos k theta)` over a [`Layout`] of harmonic
+//! orders (odd orders only by default: the symmetric system has no even harmonics; the full set
+//! 0..=H with the mean is available). The residual rows are the same projections:
+//! `(1/pi) int e sin k theta`, `(1/pi) int e cos k theta`, `(1/2pi) int e` for the mean, where
+//! `e` is the equation of motion; so for H = 1 the rows are exactly those of [`crate::hb::Hb1`].
+//!
+//! Linear terms are exact. The element force `F(u)`, `u = x - z`, is obtained in the time domain
+//! by marching the nonlinear-spring Jenkins element over one period (return mapping: stick
+//! `F = g(u - w)` with `w` constant, slip `|F| = slip_force` with `w = u -+ d`), then projected
+//! with the DFT (plain DFT matrices: at these sizes, 2H+1 <= ~60 coefficients and N <= ~1024
+//! samples, one matrix product is cheaper than an FFT plus the reshuffling, and the Jacobian
+//! needs the projection matrix anyway).
+//!
+//! # The march, made exact between samples
+//! Besides the N samples the march visits every turning point of `u` (a zero of `u'`, located
+//! by safeguarded Newton on the trigonometric polynomial between samples where `u'` changes
+//! sign). Between two consecutive visited points `u` is monotone, and for monotone input the
+//! Jenkins return mapping is exact (`w_end = max(w, u_end - d)` rising, `min(w, u_end + d)`
+//! falling). So the force samples are EXACT samples of the true continuous hysteresis loop; the
+//! only AFT error is the aliasing of the slope jumps of `F` at stick->slip transitions, O(N^-2).
+//!
+//! # Consistent start, one pass
+//! If the element slips at all in the periodic state, then at the global maximum `u_M` of `u`
+//! the element is at the end of a positive slip: `w(t_M) = u_M - d` (w only grows during
+//! positive slips, where `w = u - d <= u_M - d`, and `|u_M - w| <= d` forces `w >= u_M - d`).
+//! So the march starts at the global maximum with `w = u_M - d` and one pass closes the loop
+//! exactly (a second pass reproduces the first: checked in the tests). It slips iff
+//! `u_M - u_m > 2 d`. Otherwise the element is stuck with any constant `w` in
+//! `[u_M - d, u_m + d]`; we take the one nearest zero (w = 0 for the symmetric odd-harmonic
+//! solutions, matching the single-harmonic closed form).
+//!
+//! # Exact Jacobian
+//! Every visited point `p` has a value `u_p` and a gradient `du_p/dq`: the basis vector at
+//! `theta_p` (for a turning point too, since `u'(theta_p) = 0` makes the dependence of
+//! `theta_p` on `q` drop out). The state `w` is always `u_anchor -+ d` for the anchor, the last
+//! point where the element slipped (or the start). So `dF_j/dq = k(s_j) (phi_j - phi_anchor)` in
+//! stick and 0 in slip: the derivative of the march itself, no finite differences. At a sample
+//! exactly at a transition the two one-sided derivatives differ; the classification of the
+//! march (strict `|s| > d` for slip) picks one side.
+
+use std::f64::consts::PI;
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::{QzsError, Result};
+use crate::model::element::Element;
+use crate::model::params::Isolator;
+
+/// Largest harmonic order accepted.
+pub const MAX_ORDER: usize = 200;
+/// Largest number of time samples accepted.
+pub const MAX_SAMPLES: usize = 1 << 16;
+
+/// Which harmonic orders are balanced.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Layout {
+    /// Harmonic orders k >= 1, ascending.
+    pub orders: Vec<usize>,
+    /// Is the mean (order 0) included?
+    pub mean: bool,
+}
+
+impl Layout {
+    /// Odd orders 1, 3, ..., <= h (h >= 1).
+    pub fn odd(h: usize) -> Result<Self> {
+        check_order(h)?;
+        Ok(Layout {
+            orders: (1..=h).step_by(2).collect(),
+            mean: false,
+        })
+    }
+
+    /// All orders 0 (mean), 1, 2, ..., h.
+    pub fn full(h: usize) -> Result<Self> {
+        check_order(h)?;
+        Ok(Layout {
+            orders: (1..=h).collect(),
+            mean: true,
+        })
+    }
+
+    /// Number of unknowns.
+    pub fn len(&self) -> usize {
+        2 * self.orders.len() + usize::from(self.mean)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Highest order.
+    pub fn max_order(&self) -> usize {
+        self.orders.last().copied().unwrap_or(0)
+    }
+
+    /// Offset of the first sine coefficient (1 if the mean is present).
+    pub fn offset(&self) -> usize {
+        usize::from(self.mean)
+    }
+
+    /// Index of the sine coefficient of order k, if present.
+    pub fn sin_index(&self, k: usize) -> Option<usize> {
+        self.orders
+            .iter()
+            .position(|&o| o == k)
+            .map(|i| self.offset() + 2 * i)
+    }
+
+    /// Writes the basis values at theta into `out` (length len()).
+    pub fn basis(&self, theta: f64, out: &mut [f64]) {
+        let off = self.offset();
+        if self.mean {
+            out[0] = 1.0;
+        }
+        for (i, &k) in self.orders.iter().enumerate() {
+            let (s, c) = (k as f64 * theta).sin_cos();
+            out[off + 2 * i] = s;
+            out[off + 2 * i + 1] = c;
+        }
+    }
+
+    /// Value, first and second theta-derivatives of the polynomial with coefficients q.
+    pub fn eval3(&self, q: &[f64], theta: f64) -> (f64, f64, f64) {
+        let off = self.offset();
+        let mut v = if self.mean { q[0] } else { 0.0 };
+        let (mut d1, mut d2) = (0.0, 0.0);
+        for (i, &k) in self.orders.iter().enumerate() {
+            let kf = k as f64;
+            let (s, c) = (kf * theta).sin_cos();
+            let (a, b) = (q[off + 2 * i], q[off + 2 * i + 1]);
+            v += a * s + b * c;
+            d1 += kf * (a * c - b * s);
+            d2 -= kf * kf * (a * s + b * c);
+        }
+        (v, d1, d2)
+    }
+}
+
+fn check_order(h: usize) -> Result<()> {
+    if (1..=MAX_ORDER).contains(&h) {
+        Ok(())
+    } else {
+        Err(QzsError::InvalidParameter {
+            name: "harmonics",
+            value: h as f64,
+            allowed: "1 <= harmonics <= 200 (highest harmonic order)",
+        })
+    }
+}
+
+/// The documented rule for the number of time samples per period from the highest harmonic
+/// order H: `N = max(256, 2^ceil(log2(32 H)))`.
+///
+/// Why: the samples of `F` are exact (see the module docs), and the only AFT error is the
+/// aliasing of the slope jumps of `F` at the stick->slip transitions, which decays like N^-2
+/// (measured in `tests/test_mhb.py`: the H = 1 coefficients against the closed form fall by 4x
+/// per doubling of N). Nyquist needs N > 2H; a product of two H-harmonic signals needs N > 3H
+/// without aliasing into the balanced orders; 32 samples per highest harmonic keep the kink
+/// aliasing below ~1e-5 relative to the force scale on the Table 1 curves (measured), well
+/// below the 1e-3 accuracy of the physical comparison; the floor of 256 keeps the H = 1 AFT
+/// within ~5e-5 slip_force of the closed form (64 samples: 2e-3). Use [`Mhb::sampling_error`] to check a
+/// given solution against 2N.
+pub fn default_samples(h: usize) -> usize {
+    let n = (32 * h.max(1)).next_power_of_two();
+    n.clamp(256, MAX_SAMPLES)
+}
+
+/// Kind of a visited point of the march.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Visit {
+    Sample(usize),
+    Turn(usize),
+}
+
+/// Residual, Jacobian and element summary at one point.
+#[derive(Debug, Clone)]
+pub struct MhbEval {
+    /// Residual rows [N] (layout order).
+    pub r: DVector<f64>,
+    /// dR/dq [N/m] (n x n) with dR/domega [N s/rad] as the last column (n x (n+1)).
+    pub jac: DMatrix<f64>,
+    /// True when the element never slips over the period.
+    pub stuck: bool,
+    /// Number of force samples in slip.
+    pub slip_samples: usize,
+    /// max u, min u over the period [m] (at the turning points).
+    pub u_max: f64,
+    pub u_min: f64,
+}
+
+/// Multi-harmonic balance of one isolator under one base amplitude, with its sampling tables.
+#[derive(Debug, Clone)]
+pub struct Mhb {
+    iso: Isolator,
+    z: f64,
+    c: f64,
+    d: f64,
+    layout: Layout,
+    n: usize,
+    /// Basis values at the samples, N x n (row j: phi(theta_j)).
+    phi: DMatrix<f64>,
+    /// theta-derivatives of the basis at the samples, N x n.
+    dphi: DMatrix<f64>,
+    /// Projection, n x N: coefficients of a sampled signal.
+    proj: DMatrix<f64>,
+}
+
+impl Mhb {
+    /// `z`: base amplitude [m] in (0, inf); `layout`: balanced orders; `samples`: N per period,
+    /// at least 2 max_order + 2 and at most 65536 (use [`default_samples`]).
+    pub fn new(iso: &Isolator, z: f64, layout: Layout, samples: usize) -> Result<Self> {
+        if !(z.is_finite() && z > 0.0) {
+            return Err(QzsError::InvalidParameter {
+                name: "Z",
+                value: z,
+                allowed: "0 < Z < inf [m] (base amplitude)",
+            });
+        }
+        if layout.is_empty() || layout.max_order() > MAX_ORDER {
+            return Err(QzsError::InvalidParameter {
+                name: "harmonics",
+                value: layout.max_order() as f64,
+                allowed: "1 <= harmonics <= 200 (highest harmonic order)",
+            });
+        }
+        let nmin = 2 * layout.max_order() + 2;
+        if samples < nmin.max(8) || samples > MAX_SAMPLES {
+            return Err(QzsError::InvalidParameter {
+                name: "samples",
+                value: samples as f64,
+                allowed: "max(8, 2 H + 2) <= samples <= 65536 (time samples per period)",
+            });
+        }
+        let el = Element::new(iso)?;
+        let nc = layout.len();
+        let mut phi = DMatrix::zeros(samples, nc);
+        let mut dphi = DMatrix::zeros(samples, nc);
+        let mut proj = DMatrix::zeros(nc, samples);
+        let mut row = vec![0.0; nc];
+        for j in 0..samples {
+            let th = 2.0 * PI * j as f64 / samples as f64;
+            layout.basis(th, &mut row);
+            for (c, v) in row.iter().enumerate() {
+                phi[(j, c)] = *v;
+                let w = if layout.mean && c == 0 { 1.0 } else { 2.0 };
+                proj[(c, j)] = w * v / samples as f64;
+            }
+            let off = layout.offset();
+            for (i, &k) in layout.orders.iter().enumerate() {
+                let kf = k as f64;
+                // d/dtheta: sin -> k cos, cos -> -k sin
+                dphi[(j, off + 2 * i)] = kf * row[off + 2 * i + 1];
+                dphi[(j, off + 2 * i + 1)] = -kf * row[off + 2 * i];
+            }
+        }
+        Ok(Mhb {
+            iso: *iso,
+            z,
+            c: iso.c(),
+            d: el.slip_deflection(),
+            layout,
+            n: samples,
+            phi,
+            dphi,
+            proj,
+        })
+    }
+
+    pub fn isolator(&self) -> &Isolator {
+        &self.iso
+    }
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    pub fn samples(&self) -> usize {
+        self.n
+    }
+    /// Base amplitude Z [m].
+    pub fn z(&self) -> f64 {
+        self.z
+    }
+    /// Viscous damping c [N s/m].
+    pub fn c(&self) -> f64 {
+        self.c
+    }
+    /// Slip deflection d [m] (inf without friction).
+    pub fn d(&self) -> f64 {
+        self.d
+    }
+    /// Number of unknowns.
+    pub fn len(&self) -> usize {
+        self.layout.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.layout.is_empty()
+    }
+
+    /// Coefficients of the relative motion u = x - z.
+    pub fn relative(&self, q: &[f64]) -> Vec<f64> {
+        let mut u = q.to_vec();
+        if let Some(i) = self.layout.sin_index(1) {
+            u[i] -= self.z;
+        }
+        u
+    }
+
+    /// Element force samples F_j [N] and dF_j/dq (N x n) over one period of the steady loop.
+    pub fn march(&self, q: &[f64]) -> (Vec<f64>, DMatrix<f64>, bool, usize, f64, f64) {
+        let n = self.n;
+        let nc = self.layout.len();
+        let uq = self.relative(q);
+        let lay = &self.layout;
+        // samples of u and u'
+        let uqv = DVector::from_column_slice(&uq);
+        let us: Vec<f64> = (&self.phi * &uqv).iter().copied().collect();
+        let dus: Vec<f64> = (&self.dphi * &uqv).iter().copied().collect();
+        // turning points between samples (sign change of u'), safeguarded Newton
+        let mut turns: Vec<(f64, f64)> = Vec::new(); // (theta, u)
+        let mut turn_after: Vec<Option<usize>> = vec![None; n];
+        let h = 2.0 * PI / n as f64;
+        for j in 0..n {
+            let j1 = (j + 1) % n;
+            let (a, b) = (dus[j], dus[j1]);
+            if a == 0.0 || a * b < 0.0 {
+                let (mut lo, mut hi) = (j as f64 * h, (j + 1) as f64 * h);
+                let (flo, _) = (a, b);
+                let mut th = if a == 0.0 {
+                    lo
+                } else {
+                    lo - a * (hi - lo) / (b - a)
+                };
+                for _ in 0..60 {
+                    let (_, d1, d2) = lay.eval3(&uq, th);
+                    if d1 == 0.0 {
+                        break;
+                    }
+                    if (d1 > 0.0) == (flo > 0.0) {
+                        lo = th;
+                    } else {
+                        hi = th;
+                    }
+                    let mut nt = th - d1 / d2;
+                    if !(nt > lo && nt < hi && nt.is_finite()) {
+                        nt = 0.5 * (lo + hi);
+                    }
+                    let done = (nt - th).abs() <= 1e-15 * (1.0 + th.abs()) || hi - lo < 1e-15;
+                    th = nt;
+                    if done {
+                        break;
+                    }
+                }
+                let (v, _, _) = lay.eval3(&uq, th);
+                turn_after[j] = Some(turns.len());
+                turns.push((th, v));
+            }
+        }
+        let mut dfdq = DMatrix::zeros(n, nc);
+        let mut f = vec![0.0; n];
+        // global extremes (over samples and turning points)
+        let (mut imax, mut umax) = (Visit::Sample(0), us[0]);
+        let (mut imin, mut umin) = (Visit::Sample(0), us[0]);
+        for (j, &v) in us.iter().enumerate() {
+            if v > umax {
+                (imax, umax) = (Visit::Sample(j), v);
+            }
+            if v < umin {
+                (imin, umin) = (Visit::Sample(j), v);
+            }
+        }
+        for (i, &(_, v)) in turns.iter().enumerate() {
+            if v > umax {
+                (imax, umax) = (Visit::Turn(i), v);
+            }
+            if v < umin {
+                (imin, umin) = (Visit::Turn(i), v);
+            }
+        }
+        let d = self.d;
+        let sf = self.iso.slip_force;
+        let grad = |v: Visit, out: &mut [f64]| match v {
+            Visit::Sample(j) => {
+                for (c, o) in out.iter_mut().enumerate().take(nc) {
+                    *o = self.phi[(j, c)];
+                }
+            }
+            Visit::Turn(i) => lay.basis(turns[i].0, out),
+        };
+        let mut ga = vec![0.0; nc];
+        let mut row = vec![0.0; nc];
+        let slips = d.is_finite() && umax - umin > 2.0 * d;
+        if !slips {
+            // stuck: constant w nearest zero within [umax - d, umin + d]
+            let (w, anchor) = if !d.is_finite() || (umax - d <= 0.0 && 0.0 <= umin + d) {
+                (0.0, None)
+            } else if umax - d > 0.0 {
+                (umax - d, Some(imax))
+            } else {
+                (umin + d, Some(imin))
+            };
+            if let Some(a) = anchor {
+                grad(a, &mut ga);
+            }
+            for j in 0..n {
+                let (g, k) = self.iso.force_and_stiffness(us[j] - w);
+                f[j] = g;
+                for c in 0..nc {
+                    dfdq[(j, c)] = k * (self.phi[(j, c)] - ga[c]);
+                }
+            }
+            return (f, dfdq, true, 0, umax, umin);
+        }
+        // slipping: start at the global maximum with w = umax - d
+        let mut w = umax - d;
+        let mut anchor = imax;
+        grad(anchor, &mut ga);
+        // visiting order starting right after imax: sequence of samples and turns in theta
+        // order; the start is itself a visited point (turn or sample).
+        let start_sample = match imax {
+            Visit::Sample(j) => (j + 1) % n,
+            Visit::Turn(i) => {
+                // the turn lies after sample j where turn_after[j] == i
+                let j = turn_after.iter().position(|t| *t == Some(i)).unwrap_or(0);
+                (j + 1) % n
+            }
+        };
+        let mut slip_count = 0;
+        // if the start is a sample, it is processed last (it closes the loop); if it is a turn,
+        // the sample after it is processed first.
+        for step in 0..n {
+            let j = (start_sample + step) % n;
+            // sample j
+            // (the start sample, if the maximum is a sample, comes last: s >= d there, and it
+            // slips unless s == d exactly, when g(d) = slip_force either way)
+            let s = us[j] - w;
+            if s > d || s < -d {
+                let sg = if s > 0.0 { 1.0 } else { -1.0 };
+                w = us[j] - sg * d;
+                anchor = Visit::Sample(j);
+                grad(anchor, &mut ga);
+                f[j] = sg * sf;
+                slip_count += 1;
+                // dF/dq = 0 (row stays zero)
+            } else {
+                let (g, k) = self.iso.force_and_stiffness(s);
+                f[j] = g;
+                grad(Visit::Sample(j), &mut row);
+                for c in 0..nc {
+                    dfdq[(j, c)] = k * (row[c] - ga[c]);
+                }
+            }
+            // turning point after sample j (not the start itself)
+            if let Some(i) = turn_after[j] {
+                if imax == Visit::Turn(i) {
+                    continue;
+                }
+                let v = turns[i].1;
+                let s = v - w;
+                if s > d || s < -d {
+                    let sg = if s > 0.0 { 1.0 } else { -1.0 };
+                    w = v - sg * d;
+                    anchor = Visit::Turn(i);
+                    grad(anchor, &mut ga);
+                }
+            }
+        }
+        (f, dfdq, false, slip_count, umax, umin)
+    }
+
+    /// Residual and Jacobian (with d/domega as the last column) at coefficients `q` [m] and
+    /// frequency `omega` [rad/s].
+    pub fn eval(&self, q: &[f64], omega: f64) -> Result<MhbEval> {
+        let nc = self.layout.len();
+        if q.len() != nc {
+            return Err(QzsError::InvalidParameter {
+                name: "q",
+                value: q.len() as f64,
+                allowed: "len(q) = number of unknowns of the harmonic layout",
+            });
+        }
+        if !(omega.is_finite() && omega > 0.0) || q.iter().any(|v| !v.is_finite()) {
+            return Err(QzsError::InvalidParameter {
+                name: "omega",
+                value: omega,
+                allowed: "0 < omega < inf [rad/s] with finite coefficients",
+            });
+        }
+        let (f, dfdq, stuck, slip_samples, u_max, u_min) = self.march(q);
+        let fv = DVector::from_vec(f);
+        let mut r = &self.proj * fv;
+        let jf = &self.proj * dfdq;
+        let mut jac = DMatrix::zeros(nc, nc + 1);
+        jac.view_mut((0, 0), (nc, nc)).copy_from(&jf);
+        let (m, c, z) = (self.iso.m, self.c, self.z);
+        let off = self.layout.offset();
+        for (i, &k) in self.layout.orders.iter().enumerate() {
+            let kf = k as f64;
+            let (is, ic) = (off + 2 * i, off + 2 * i + 1);
+            let (a, b) = (q[is], q[ic]);
+            let mk = m * kf * kf * omega * omega;
+            let ck = c * kf * omega;
+            let zk = if k == 1 { z } else { 0.0 };
+            r[is] += -mk * a - ck * b;
+            r[ic] += -mk * b + ck * (a - zk);
+            jac[(is, is)] -= mk;
+            jac[(is, ic)] -= ck;
+            jac[(ic, ic)] -= mk;
+            jac[(ic, is)] += ck;
+            jac[(is, nc)] = -2.0 * m * kf * kf * omega * a - c * kf * b;
+            jac[(ic, nc)] = -2.0 * m * kf * kf * omega * b + c * kf * (a - zk);
+        }
+        Ok(MhbEval {
+            r,
+            jac,
+            stuck,
+            slip_samples,
+            u_max,
+            u_min,
+        })
+    }
+
+    /// AFT sampling check: max-norm of the residual at `q` evaluated with 2N samples, relative
+    /// to kv Z (at a solution converged with N samples this is the AFT error in force units).
+    pub fn sampling_error(&self, q: &[f64], omega: f64) -> Result<f64> {
+        let fine = Mhb::new(&self.iso, self.z, self.layout.clone(), 2 * self.n)?;
+        let e = fine.eval(q, omega)?;
+        Ok(e.r.amax() / (self.iso.kv * self.z))
+    }
+}
+
+/// Half peak-to-peak (max - min)/2 [m] of the trigonometric polynomial with coefficients `q`
+/// (plus `z_sin` sin theta) over one period: the best of `n` samples, refined at the extremes by
+/// Newton on the derivative (steps limited to one sample spacing).
+pub fn half_peak_to_peak(layout: &Layout, q: &[f64], n: usize) -> f64 {
+    let n = n.clamp(8, MAX_SAMPLES);
+    let h = 2.0 * PI / n as f64;
+    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
+    for j in 0..n {
+        let th = j as f64 * h;
+        let (v, _, _) = layout.eval3(q, th);
+        if v > vmax {
+            (vmax, tmax) = (v, th);
+        }
+        if v < vmin {
+            (vmin, tmin) = (v, th);
+        }
+    }
+    let refine = |mut th: f64| -> f64 {
+        for _ in 0..20 {
+            let (_, d1, d2) = layout.eval3(q, th);
+            if d2 == 0.0 || !d2.is_finite() {
+                break;
+            }
+            let step = (d1 / d2).clamp(-h, h);
+            th -= step;
+            if step.abs() < 1e-14 {
+                break;
+            }
+        }
+        layout.eval3(q, th).0
+    };
+    // any value of the polynomial bounds the max from below and the min from above
+    vmax = vmax.max(refine(tmax));
+    vmin = vmin.min(refine(tmin));
+    0.5 * (vmax - vmin)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hb::{Hb1, Side};
+
+    fn coeffs(lay: &Layout, z: f64, u1: f64, seed: f64) -> Vec<f64> {
+        // first harmonic of u of amplitude ~u1, higher harmonics decaying like k^-2
+        let mut q = vec![0.0; lay.len()];
+        if lay.mean {
+            q[0] = 0.03 * u1 * seed.sin();
+        }
+        for (i, &k) in lay.orders.iter().enumerate() {
+            let o = lay.offset() + 2 * i;
+            let amp = u1 / (k * k) as f64;
+            q[o] = amp * (0.6 + 0.3 * (seed * k as f64).cos());
+            q[o + 1] = amp * 0.8 * (1.3 * seed + k as f64).sin();
+        }
+        q[lay.sin_index(1).unwrap()] += z;
+        q
+    }
+
+    /// Brute-force reference: return mapping on a fine grid over three periods from w = 0;
+    /// F at the coarse sample times of the last period.
+    fn brute_force(mhb: &Mhb, q: &[f64], fine: usize) -> Vec<f64> {
+        let uq = mhb.relative(q);
+        let lay = mhb.layout();
+        let n = mhb.samples();
+        let per = fine / n;
+        let d = mhb.d();
+        let iso = mhb.isolator();
+        let mut w = 0.0;
+        let mut out = vec![0.0; n];
+        for p in 0..3 {
+            for i in 0..fine {
+                let th = 2.0 * PI * i as f64 / fine as f64;
+                let u = lay.eval3(&uq, th).0;
+                let s = u - w;
+                if s > d {
+                    w = u - d;
+                } else if s < -d {
+                    w = u + d;
+                }
+                if p == 2 && i % per == 0 {
+                    out[i / per] = iso.spring_force(u - w);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn march_matches_fine_return_mapping() {
+        let iso = Isolator::paper();
+        let z = 0.055 * iso.a;
+        for lay in [Layout::odd(7).unwrap(), Layout::full(5).unwrap()] {
+            let mhb = Mhb::new(&iso, z, lay.clone(), 64).unwrap();
+            let d = mhb.d();
+            for (u1, seed) in [(0.5 * d, 0.3), (2.5 * d, 1.1), (8.0 * d, 2.0)] {
+                let q = coeffs(&lay, z, u1, seed);
+                let (f, _, stuck, _, _, _) = mhb.march(&q);
+                let fine = 64 * 4096;
+                let r = brute_force(&mhb, &q, fine);
+                for (a, b) in f.iter().zip(&r) {
+                    // the fine march misses turning points by O(h^2) in u: with h = 2 pi /
+                    // 262144, k h^2 u ~ 2e4 * 6e-10 * 0.03 ~ 4e-7 N; 1e-5 N leaves room.
+                    // (For a stuck point without mean the fine march is stuck at w = 0 too.)
+                    assert!(
+                        (a - b).abs() < 1e-5,
+                        "{lay:?} u1/d={} stuck={stuck}: {a} vs {b}",
+                        u1 / d
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn jacobian_matches_central_differences() {
+        for iso in [
+            Isolator::paper(),
+            Isolator {
+                kh: 0.0,
+                ..Isolator::paper()
+            },
+            Isolator {
+                slip_force: f64::INFINITY,
+                ..Isolator::paper()
+            },
+        ] {
+            let z = 0.045 * iso.a;
+            for lay in [Layout::odd(7).unwrap(), Layout::full(4).unwrap()] {
+                let mhb = Mhb::new(&iso, z, lay.clone(), 128).unwrap();
+                let d = if mhb.d().is_finite() { mhb.d() } else { 0.01 };
+                for (u1, seed) in [(0.4 * d, 0.7), (1.7 * d, 0.2), (5.0 * d, 2.9)] {
+                    let q = coeffs(&lay, z, u1, seed);
+                    let w = 0.17 * iso.omega_n();
+                    let e = mhb.eval(&q, w).unwrap();
+                    let n = lay.len();
+                    for j in 0..=n {
+                        let h = if j < n { 1e-7 * d } else { 1e-6 * w };
+                        let (mut qp, mut qm) = (q.clone(), q.clone());
+                        let (mut wp, mut wm) = (w, w);
+                        if j < n {
+                            qp[j] += h;
+                            qm[j] -= h;
+                        } else {
+                            wp += h;
+                            wm -= h;
+                        }
+                        let rp = mhb.eval(&qp, wp).unwrap().r;
+                        let rm = mhb.eval(&qm, wm).unwrap().r;
+                        for i in 0..n {
+                            let fd = (rp[i] - rm[i]) / (2.0 * h);
+                            // central differences of a piecewise-smooth map: exact up to
+                            // O(h^2) ~ 1e-14 relative unless a sample changes stick/slip state
+                            // within +-h (then O(1) on that sample's 1/N share: skip none, the
+                            // chosen points are away from switches); rounding eps |R|/h ~ 1e-8
+                            // relative to kv.
+                            let scale = iso.kv.max(e.jac[(i, j)].abs());
+                            assert!(
+                                (fd - e.jac[(i, j)]).abs() < 1e-6 * scale,
+                                "{lay:?} u1/d={} J[{i},{j}] = {} vs fd {}",
+                                u1 / d,
+                                e.jac[(i, j)],
+                                fd
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn single_harmonic_aft_converges_to_closed_form() {
+        let iso = Isolator::paper();
+        let z = 0.055 * iso.a;
+        let hb = Hb1::new(&iso, z).unwrap();
+        let d = hb.d();
+        let w = 0.16 * iso.omega_n();
+        for &(xs, xc) in &[
+            (z + 0.3 * d, 0.2 * d),
+            (z + 1.5 * d, -0.9 * d),
+            (z - 4.0 * d, 3.0 * d),
+        ] {
+            let exact = hb.eval(xs, xc, w, Side::Auto).unwrap();
+            let mut errs = Vec::new();
+            for n in [64, 128, 256, 512, 1024] {
+                let mhb = Mhb::new(&iso, z, Layout::odd(1).unwrap(), n).unwrap();
+                let e = mhb.eval(&[xs, xc], w).unwrap();
+                let err =
+                    (e.r[0] - exact.r[0]).abs().max((e.r[1] - exact.r[1]).abs()) / iso.slip_force;
+                eprintln!("U/d={:.2} N={n} err/slip_force={err:.3e}", exact.u / d);
+                if exact.u <= d {
+                    // stuck: F = g(u) smooth and periodic, the DFT is spectrally exact
+                    assert!(err < 1e-12, "{err}");
+                }
+                errs.push(err);
+            }
+            if exact.u > d {
+                // kinks at the stick->slip transitions: O(N^-2), not monotone per doubling (the
+                // kink's position between samples varies); over 64 -> 1024 (16x) the error must
+                // fall by more than 100 (256 for a clean N^-2, 16 for N^-1).
+                assert!(errs[4] < errs[0] / 100.0, "{errs:?}");
+            }
+        }
+    }
+}
