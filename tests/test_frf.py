@@ -393,11 +393,6 @@ def test_invalid_arguments_name_the_argument(kwargs, match):
         qf.frf(ISO, args["Z"], omega=args["omega"], harmonics=kwargs.get("harmonics", 1))
 
 
-def test_multi_harmonic_is_not_implemented_yet():
-    with pytest.raises(NotImplementedError, match="issue 7"):
-        qf.frf(ISO, 1e-3, omega=WINDOW, harmonics=3)
-
-
 def test_point_cap_warns_and_returns():
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")

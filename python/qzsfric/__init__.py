@@ -20,19 +20,25 @@ from .frf import FRFWarning as FRFWarning
 from .frf import SpecialPoint as SpecialPoint
 from .frf import frf as frf
 from .isolator import Isolator as Isolator
+from .mhb import MHBFRF as MHBFRF
+from .mhb import HarmonicConvergence as HarmonicConvergence
+from .mhb import harmonic_convergence as harmonic_convergence
 from .stability import floquet_exponents as floquet_exponents
 
 __all__ = [
     "FRF",
     "ContinuationOptions",
     "FRFWarning",
+    "HarmonicConvergence",
     "Isolator",
+    "MHBFRF",
     "SpecialPoint",
     "SolverError",
     "__version__",
     "floquet_exponents",
     "fourier_coefficients",
     "frf",
+    "harmonic_convergence",
     "hysteresis_loop",
     "slip_deflection",
     "slip_offset",

@@ -51,3 +51,37 @@ def hb_continue(
     omega_far: float,
     refine: bool,
 ) -> dict[str, Any]: ...
+
+# multi-harmonic balance (AFT), rust/src/bindings/mhb.rs
+def mhb_residual(
+    params: _Params, z: float, q: _Arr, omega: float, harmonics: int, full: bool, samples: int
+) -> tuple[_Arr, _Arr, bool]: ...
+def mhb_march(
+    params: _Params, z: float, q: _Arr, harmonics: int, full: bool, samples: int
+) -> tuple[_Arr, _Arr]: ...
+def mhb_sampling_error(
+    params: _Params, z: float, q: _Arr, omega: float, harmonics: int, full: bool, samples: int
+) -> float: ...
+def mhb_hill(
+    jac: _Arr, m: float, c: float, omega: float, harmonics: int, full: bool
+) -> tuple[list[_C], float, list[_C]]: ...
+def mhb_continue(
+    params: _Params,
+    z: float,
+    w_min: float,
+    w_max: float,
+    ds_initial: float,
+    ds_min: float,
+    ds_max: float,
+    max_angle: float,
+    max_points: int,
+    max_iter: int,
+    target_iter: int,
+    omega_far: float,
+    refine: bool,
+    harmonics: int,
+    full: bool,
+    samples: int,
+    hill: bool,
+) -> dict[str, Any]: ...
+def mhb_default_samples(harmonics: int) -> int: ...

@@ -311,8 +311,16 @@ def frf(
     *,
     options: ContinuationOptions | None = None,
     warn: bool = True,
+    aft: bool = False,
+    full_harmonics: bool = False,
+    samples: int | None = None,
+    stability: bool = True,
 ) -> FRF:
-    """Frequency response by single-harmonic balance with pseudo-arc-length continuation.
+    """Frequency response by harmonic balance with pseudo-arc-length continuation.
+
+    ``harmonics = 1`` (default) uses the closed-form single-harmonic balance; ``harmonics > 1``
+    (or ``aft=True``) the multi-harmonic balance with the AFT scheme (``qzsfric.mhb``), returning
+    an :class:`~qzsfric.mhb.MHBFRF`.
 
     Parameters
     ----------
@@ -323,11 +331,15 @@ def frf(
         Frequency window (w_min, w_max) [rad/s], ``0 < w_min < w_max < inf``. The branch starts
         at w_min and is followed until it has left the window for good.
     harmonics : int
-        Number of harmonics; only 1 is implemented (multi-harmonic balance is issue 7).
+        Highest harmonic order H (1 <= H <= 200); odd orders only unless ``full_harmonics``.
     options : ContinuationOptions, optional
         Step-size and stopping controls.
     warn : bool
         Emit an ``FRFWarning`` when the branch stopped early (status other than "complete").
+    aft : bool
+        Use the multi-harmonic AFT path even for ``harmonics = 1`` (for cross-checks).
+    full_harmonics, samples, stability
+        Multi-harmonic options (see :func:`qzsfric.mhb.frf_mhb`); ignored for the closed form.
 
     Returns
     -------
@@ -347,10 +359,19 @@ def frf(
     window = _check_window(omega)
     if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
         raise ValueError(f"harmonics = {harmonics!r} is invalid: allowed values are integers >= 1")
-    if harmonics != 1:
-        raise NotImplementedError(
-            f"harmonics = {harmonics}: multi-harmonic balance is a later feature (issue 7); "
-            "use harmonics=1"
+    if harmonics != 1 or aft:
+        from .mhb import frf_mhb
+
+        return frf_mhb(
+            iso,
+            z,
+            window,
+            int(harmonics),
+            options=options,
+            full_harmonics=full_harmonics,
+            samples=samples,
+            stability=stability,
+            warn=warn,
         )
     raw = continue_branch(iso, z, window, options)
     w = _f(raw["omega"])

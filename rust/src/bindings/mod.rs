@@ -10,6 +10,7 @@ use crate::model::params::Isolator;
 
 mod element;
 mod hb;
+mod mhb;
 
 pyo3::create_exception!(
     _core,
@@ -55,5 +56,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     element::register(m)?;
     hb::register(m)?;
+    mhb::register(m)?;
     Ok(())
 }

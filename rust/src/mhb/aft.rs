@@ -21,7 +21,11 @@
 //! sign). Between two consecutive visited points `u` is monotone, and for monotone input the
 //! Jenkins return mapping is exact (`w_end = max(w, u_end - d)` rising, `min(w, u_end + d)`
 //! falling). So the force samples are EXACT samples of the true continuous hysteresis loop; the
-//! only AFT error is the aliasing of the slope jumps of `F` at stick->slip transitions, O(N^-2).
+//! only AFT error is the aliasing of the non-smooth points of `F`. The slope jumps at the
+//! stick->slip transitions (O(N^-2) on their own) are removed by an Euler-Maclaurin correction
+//! at the located transition times (with its exact derivative, see `kink_correction`), which
+//! leaves O(N^-3) from the curvature jumps (measured: 2e-5, 1e-6, 2e-9..1e-8 slip_force at
+//! N = 64, 256, 1024 for H = 1, against 2e-3..6e-3, 5e-5..4e-4, 4e-6..2e-5 without it).
 //!
 //! # Consistent start, one pass
 //! If the element slips at all in the periodic state, then at the global maximum `u_M` of `u`
@@ -153,20 +157,18 @@ fn check_order(h: usize) -> Result<()> {
 }
 
 /// The documented rule for the number of time samples per period from the highest harmonic
-/// order H: `N = max(256, 2^ceil(log2(32 H)))`.
+/// order H: `N = max(128, 2^ceil(log2(16 H)))`.
 ///
-/// Why: the samples of `F` are exact (see the module docs), and the only AFT error is the
-/// aliasing of the slope jumps of `F` at the stick->slip transitions, which decays like N^-2
-/// (measured in `tests/test_mhb.py`: the H = 1 coefficients against the closed form fall by 4x
-/// per doubling of N). Nyquist needs N > 2H; a product of two H-harmonic signals needs N > 3H
-/// without aliasing into the balanced orders; 32 samples per highest harmonic keep the kink
-/// aliasing below ~1e-5 relative to the force scale on the Table 1 curves (measured), well
-/// below the 1e-3 accuracy of the physical comparison; the floor of 256 keeps the H = 1 AFT
-/// within ~5e-5 slip_force of the closed form (64 samples: 2e-3). Use [`Mhb::sampling_error`] to check a
-/// given solution against 2N.
+/// Why: the samples of `F` are exact and the slope jumps are corrected (see the module docs),
+/// so the AFT error decays like N^-3 (measured in `tests/test_mhb.py`). Nyquist needs N > 2H
+/// and a product of two H-harmonic signals N > 3H without aliasing into the balanced orders;
+/// 16 samples per period of the highest harmonic, and at least 128, keep the AFT error of the
+/// H = 1 coefficients below ~1e-5 slip_force (7e-6 at N = 128 measured), far below the 1e-3
+/// accuracy of the physical comparisons. Every branch point reports the residual re-evaluated
+/// with 2N samples ([`Mhb::sampling_error`]), so convergence in N is checked, not assumed.
 pub fn default_samples(h: usize) -> usize {
-    let n = (32 * h.max(1)).next_power_of_two();
-    n.clamp(256, MAX_SAMPLES)
+    let n = (16 * h.max(1)).next_power_of_two();
+    n.clamp(128, MAX_SAMPLES)
 }
 
 /// Kind of a visited point of the march.
@@ -174,6 +176,27 @@ pub fn default_samples(h: usize) -> usize {
 enum Visit {
     Sample(usize),
     Turn(usize),
+}
+
+/// Result of the march of the element over one period.
+#[derive(Debug, Clone)]
+pub struct March {
+    /// Force samples F_j [N] and dF_j/dq (N x n).
+    pub f: Vec<f64>,
+    pub dfdq: DMatrix<f64>,
+    /// The element never slips.
+    pub stuck: bool,
+    pub slip_samples: usize,
+    /// max and min of u over the period [m].
+    pub u_max: f64,
+    pub u_min: f64,
+    /// Trapezoid corrections of the projected coefficients for the kinks at the stick->slip
+    /// transitions [N], and their q-derivatives (n x n).
+    pub corr: DVector<f64>,
+    pub dcorr: DMatrix<f64>,
+    /// Mean slip over the samples [m] and its q-gradient.
+    pub w_mean: f64,
+    pub dw_mean: Vec<f64>,
 }
 
 /// Residual, Jacobian and element summary at one point.
@@ -309,7 +332,7 @@ impl Mhb {
     }
 
     /// Element force samples F_j [N] and dF_j/dq (N x n) over one period of the steady loop.
-    pub fn march(&self, q: &[f64]) -> (Vec<f64>, DMatrix<f64>, bool, usize, f64, f64) {
+    pub fn march(&self, q: &[f64]) -> March {
         let n = self.n;
         let nc = self.layout.len();
         let uq = self.relative(q);
@@ -411,7 +434,18 @@ impl Mhb {
                     dfdq[(j, c)] = k * (self.phi[(j, c)] - ga[c]);
                 }
             }
-            return (f, dfdq, true, 0, umax, umin);
+            return March {
+                f,
+                dfdq,
+                stuck: true,
+                slip_samples: 0,
+                u_max: umax,
+                u_min: umin,
+                corr: DVector::zeros(nc),
+                dcorr: DMatrix::zeros(nc, nc),
+                w_mean: w,
+                dw_mean: ga.clone(),
+            };
         }
         // slipping: start at the global maximum with w = umax - d
         let mut w = umax - d;
@@ -428,6 +462,24 @@ impl Mhb {
             }
         };
         let mut slip_count = 0;
+        let (mut w_sum, mut dw_sum) = (0.0, vec![0.0; nc]);
+        let mut corr = DVector::zeros(nc);
+        let mut dcorr = DMatrix::zeros(nc, nc);
+        // march order is increasing theta; keep it unwrapped for the transition search
+        let mut th_prev = match imax {
+            Visit::Sample(j) => j as f64 * h,
+            Visit::Turn(i) => turns[i].0,
+        };
+        let mut in_stick = false; // the start is the end of a positive slip
+        let unwrap = |th: f64, prev: f64| -> f64 {
+            let mut t = th;
+            let mut guard = 0;
+            while t < prev - 1e-12 && guard < 4 {
+                t += 2.0 * PI;
+                guard += 1;
+            }
+            t
+        };
         // if the start is a sample, it is processed last (it closes the loop); if it is a turn,
         // the sample after it is processed first.
         for step in 0..n {
@@ -435,14 +487,34 @@ impl Mhb {
             // sample j
             // (the start sample, if the maximum is a sample, comes last: s >= d there, and it
             // slips unless s == d exactly, when g(d) = slip_force either way)
+            let th_j = unwrap(j as f64 * h, th_prev);
             let s = us[j] - w;
             if s > d || s < -d {
                 let sg = if s > 0.0 { 1.0 } else { -1.0 };
+                if in_stick {
+                    // the slip lasts until the next turning point of u
+                    let mut th_end = th_j + 2.0 * PI;
+                    for m in 0..n {
+                        if let Some(i) = turn_after[(j + m) % n] {
+                            th_end = unwrap(turns[i].0, th_j);
+                            break;
+                        }
+                    }
+                    self.kink_correction(
+                        &uq,
+                        [th_prev, th_j, th_end],
+                        w + sg * d,
+                        &ga,
+                        &mut corr,
+                        &mut dcorr,
+                    );
+                }
                 w = us[j] - sg * d;
                 anchor = Visit::Sample(j);
                 grad(anchor, &mut ga);
                 f[j] = sg * sf;
                 slip_count += 1;
+                in_stick = false;
                 // dF/dq = 0 (row stays zero)
             } else {
                 let (g, k) = self.iso.force_and_stiffness(s);
@@ -451,23 +523,180 @@ impl Mhb {
                 for c in 0..nc {
                     dfdq[(j, c)] = k * (row[c] - ga[c]);
                 }
+                in_stick = true;
             }
+            w_sum += w;
+            for (a, b) in dw_sum.iter_mut().zip(&ga) {
+                *a += b;
+            }
+            th_prev = th_j;
             // turning point after sample j (not the start itself)
             if let Some(i) = turn_after[j] {
                 if imax == Visit::Turn(i) {
                     continue;
                 }
+                let th_t = unwrap(turns[i].0, th_prev);
                 let v = turns[i].1;
                 let s = v - w;
                 if s > d || s < -d {
                     let sg = if s > 0.0 { 1.0 } else { -1.0 };
+                    if in_stick {
+                        self.kink_correction(
+                            &uq,
+                            [th_prev, th_t, th_t],
+                            w + sg * d,
+                            &ga,
+                            &mut corr,
+                            &mut dcorr,
+                        );
+                    }
                     w = v - sg * d;
                     anchor = Visit::Turn(i);
                     grad(anchor, &mut ga);
                 }
+                // after a turning point u reverses: the element sticks
+                in_stick = true;
+                th_prev = th_t;
             }
         }
-        (f, dfdq, false, slip_count, umax, umin)
+        March {
+            f,
+            dfdq,
+            stuck: false,
+            slip_samples: slip_count,
+            u_max: umax,
+            u_min: umin,
+            corr,
+            dcorr,
+            w_mean: w_sum / n as f64,
+            dw_mean: dw_sum.iter().map(|v| v / n as f64).collect(),
+        }
+    }
+
+    /// Trapezoid correction for the slope jump of F at a stick->slip transition between the
+    /// visited points at `th0 < th1` (u monotone there), where `u(theta_s) = target`.
+    ///
+    /// For a slope jump `Delta` of the integrand at `theta_s` in the sample panel
+    /// `[theta_l, theta_r]`, the periodic trapezoid rule errs by `K Delta` + O(h^3),
+    /// `K = (theta_s - theta_l)(theta_r - theta_s)/2 - h^2/12` (Euler-Maclaurin with the
+    /// periodic Bernoulli polynomial B2). Here
+    /// `Delta_c = -k(d) u'(theta_s) phi_c(theta_s)` (F' = k u' in stick, 0 in slip), so the
+    /// coefficient gains `(w_c / 2 pi) K k(d) u'(theta_s) phi_c(theta_s)`; this lifts the AFT
+    /// error from O(N^-2) to O(N^-3). Its derivative is exact: with `w = target -+ d` moving with
+    /// the anchor (gradient `ga`), `dtheta_s/dq = (ga - phi(theta_s)) / u'(theta_s)`.
+    #[allow(clippy::too_many_arguments)]
+    fn kink_correction(
+        &self,
+        uq: &[f64],
+        [th0, th1, th_end]: [f64; 3],
+        target: f64,
+        ga: &[f64],
+        corr: &mut DVector<f64>,
+        dcorr: &mut DMatrix<f64>,
+    ) {
+        let lay = &self.layout;
+        let nc = lay.len();
+        let h = 2.0 * PI / self.n as f64;
+        // bracketed Newton on u(theta) - target (u monotone on [th0, th1])
+        let (mut lo, mut hi) = (th0, th1);
+        let f_lo = lay.eval3(uq, lo).0 - target;
+        let f_hi = lay.eval3(uq, hi).0 - target;
+        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+            return;
+        }
+        let mut th = if f_lo * f_hi > 0.0 {
+            // the march saw the transition inside [th0, th1]; without a sign change the root
+            // sits at an end point up to rounding (a transition exactly at a sample)
+            if f_lo.abs() <= f_hi.abs() {
+                lo
+            } else {
+                hi
+            }
+        } else {
+            lo - f_lo * (hi - lo) / (f_hi - f_lo)
+        };
+        if f_lo * f_hi <= 0.0 {
+            for _ in 0..60 {
+                let (v, d1, _) = lay.eval3(uq, th);
+                let fv = v - target;
+                if fv == 0.0 {
+                    break;
+                }
+                if (fv > 0.0) == (f_lo > 0.0) {
+                    lo = th;
+                } else {
+                    hi = th;
+                }
+                let mut nt = th - fv / d1;
+                if !(nt > lo && nt < hi && nt.is_finite()) {
+                    nt = 0.5 * (lo + hi);
+                }
+                let done = (nt - th).abs() <= 1e-15 * (1.0 + th.abs()) || hi - lo <= 1e-15;
+                th = nt;
+                if done {
+                    break;
+                }
+            }
+        }
+        let (_, u1, u2) = lay.eval3(uq, th);
+        if u1 == 0.0 || !u1.is_finite() {
+            return;
+        }
+        let l = (th / h).floor();
+        let (tl, tr) = (l * h, (l + 1.0) * h);
+        // Peano kernel of the panel minus the global h^2/12 term of the periodic rule
+        // (Euler-Maclaurin: T - I = Delta h^2 (alpha (1 - alpha) / 2 - 1/12))
+        let kk = 0.5 * (th - tl) * (tr - th) - h * h / 12.0;
+        let dk = 0.5 * (tl + tr - 2.0 * th);
+        let kd = self.iso.stiffness(self.d);
+        let mut phi = vec![0.0; nc];
+        let mut dphi = vec![0.0; nc];
+        lay.basis(th, &mut phi);
+        let off = lay.offset();
+        for (i, &k) in lay.orders.iter().enumerate() {
+            let kf = k as f64;
+            dphi[off + 2 * i] = kf * phi[off + 2 * i + 1];
+            dphi[off + 2 * i + 1] = -kf * phi[off + 2 * i];
+        }
+        // Blend for short slip arcs: the correction models an isolated slope jump; when the
+        // slip arc delta = theta_end - theta_s (up to the turning point that ends the slip) is
+        // shorter than a panel, the kink and the curvature jump at the turn are not separated
+        // and, near slip onset, u'(theta_s) ~ sqrt(U - d) would give the residual a square-root
+        // slope. rho = r/(1 + r), r = (delta/h)^2 ~ (U - d) keeps the residual C1 at the onset
+        // and differs from 1 by O(h^2/delta^2) (O(h^4) overall) once the arc is resolved.
+        let delta = (th_end - th).max(0.0);
+        let r = (delta / h).powi(2);
+        let rho = r / (1.0 + r);
+        let drho_dr = 1.0 / ((1.0 + r) * (1.0 + r));
+        let (_, _, ut2) = lay.eval3(uq, th_end);
+        let mut phi_t = vec![0.0; nc];
+        lay.basis(th_end, &mut phi_t);
+        let mut dphi_t = vec![0.0; nc];
+        for (i, &k) in lay.orders.iter().enumerate() {
+            let kf = k as f64;
+            dphi_t[off + 2 * i] = kf * phi_t[off + 2 * i + 1];
+            dphi_t[off + 2 * i + 1] = -kf * phi_t[off + 2 * i];
+        }
+        let wc = |c: usize| if lay.mean && c == 0 { 1.0 } else { 2.0 } / (2.0 * PI);
+        for c in 0..nc {
+            let wcc = wc(c);
+            let g = kk * kd * u1 * phi[c];
+            corr[c] += wcc * rho * g;
+            // d/dtheta_s of K k u' phi_c
+            let a = kd * (dk * u1 * phi[c] + kk * u2 * phi[c] + kk * u1 * dphi[c]);
+            for m in 0..nc {
+                let dth = (ga[m] - phi[m]) / u1;
+                let dg = a * dth + kd * kk * phi[c] * dphi[m];
+                // theta_end: u'(theta_end) = 0 -> dtheta_end/dq = -phi'(theta_end) / u''
+                let dth_end = if ut2 != 0.0 && delta > 0.0 {
+                    -dphi_t[m] / ut2
+                } else {
+                    0.0
+                };
+                let drho = drho_dr * 2.0 * delta / (h * h) * (dth_end - dth);
+                dcorr[(c, m)] += wcc * (rho * dg + g * drho);
+            }
+        }
     }
 
     /// Residual and Jacobian (with d/domega as the last column) at coefficients `q` [m] and
@@ -488,10 +717,23 @@ impl Mhb {
                 allowed: "0 < omega < inf [rad/s] with finite coefficients",
             });
         }
-        let (f, dfdq, stuck, slip_samples, u_max, u_min) = self.march(q);
-        let fv = DVector::from_vec(f);
-        let mut r = &self.proj * fv;
-        let jf = &self.proj * dfdq;
+        let mr = self.march(q);
+        let (stuck, slip_samples, u_max, u_min) = (mr.stuck, mr.slip_samples, mr.u_max, mr.u_min);
+        let fv = DVector::from_vec(mr.f);
+        let mut r = &self.proj * fv + &mr.corr;
+        let mut jf = &self.proj * mr.dfdq + &mr.dcorr;
+        if self.layout.mean && !stuck {
+            // Gauge of the free slider offset: in stick-slip, shifting u by a constant shifts w
+            // by the same and leaves F unchanged (ERRATA 14), so the mean column of dR/dq
+            // vanishes and the solutions form a family. The mean row becomes
+            // mean(F) + kv mean(w) = 0: at the symmetric solutions (mean F = 0) it selects
+            // mean(w) = 0, continuous with the stuck convention w = 0.
+            let kv = self.iso.kv;
+            r[0] += kv * mr.w_mean;
+            for (c, g) in mr.dw_mean.iter().enumerate() {
+                jf[(0, c)] += kv * g;
+            }
+        }
         let mut jac = DMatrix::zeros(nc, nc + 1);
         jac.view_mut((0, 0), (nc, nc)).copy_from(&jf);
         let (m, c, z) = (self.iso.m, self.c, self.z);
@@ -627,7 +869,8 @@ mod tests {
             let d = mhb.d();
             for (u1, seed) in [(0.5 * d, 0.3), (2.5 * d, 1.1), (8.0 * d, 2.0)] {
                 let q = coeffs(&lay, z, u1, seed);
-                let (f, _, stuck, _, _, _) = mhb.march(&q);
+                let mr = mhb.march(&q);
+                let (f, stuck) = (mr.f, mr.stuck);
                 let fine = 64 * 4096;
                 let r = brute_force(&mhb, &q, fine);
                 for (a, b) in f.iter().zip(&r) {
@@ -661,7 +904,12 @@ mod tests {
             for lay in [Layout::odd(7).unwrap(), Layout::full(4).unwrap()] {
                 let mhb = Mhb::new(&iso, z, lay.clone(), 128).unwrap();
                 let d = if mhb.d().is_finite() { mhb.d() } else { 0.01 };
-                for (u1, seed) in [(0.4 * d, 0.7), (1.7 * d, 0.2), (5.0 * d, 2.9)] {
+                for (u1, seed) in [
+                    (0.4 * d, 0.7),
+                    (1.02 * d, 0.0),
+                    (1.7 * d, 0.2),
+                    (5.0 * d, 2.9),
+                ] {
                     let q = coeffs(&lay, z, u1, seed);
                     let w = 0.17 * iso.omega_n();
                     let e = mhb.eval(&q, w).unwrap();

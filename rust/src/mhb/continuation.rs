@@ -110,6 +110,8 @@ pub struct MhbPoint {
     pub floquet: [Complex64; 2],
     pub max_re: f64,
     pub hill_accuracy: f64,
+    /// AFT sampling check: max |R| with 2N samples at this solution, over kv Z.
+    pub aft_error: f64,
 }
 
 /// A special point.
@@ -160,6 +162,8 @@ pub struct MhbContinuation {
     mhb: Mhb,
     /// The full-set problem for Hill (same samples), when the layout is odd-only.
     full: Option<Mhb>,
+    /// The same layout with 2N samples (sampling check per point).
+    fine: Mhb,
     ws: f64,
     rs: f64,
     evals: std::cell::Cell<usize>,
@@ -185,9 +189,16 @@ impl MhbContinuation {
             )?)
         };
         let rs = mhb.isolator().kv * mhb.z();
+        let fine = Mhb::new(
+            mhb.isolator(),
+            mhb.z(),
+            mhb.layout().clone(),
+            (2 * mhb.samples()).min(crate::mhb::aft::MAX_SAMPLES),
+        )?;
         Ok(MhbContinuation {
             mhb,
             full,
+            fine,
             ws: omega_scale,
             rs,
             evals: std::cell::Cell::new(0),
@@ -311,11 +322,11 @@ impl MhbContinuation {
         let (floquet, max_re, acc) = if hill {
             let iso = self.mhb.isolator();
             let f = match &self.full {
-                None => hill_floquet(lay, &e.jac, iso.m, self.mhb.c(), w)?,
+                None => hill_on(lay, e, iso.m, self.mhb.c(), w)?,
                 Some(full) => {
                     let qf = embed(lay, full.layout(), &q);
                     let ef = full.eval(&qf, w)?;
-                    hill_floquet(full.layout(), &ef.jac, iso.m, self.mhb.c(), w)?
+                    hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w)?
                 }
             };
             (f.exponents, f.max_re, f.accuracy)
@@ -323,7 +334,9 @@ impl MhbContinuation {
             let nan = Complex64::new(f64::NAN, f64::NAN);
             ([nan, nan], f64::NAN, f64::NAN)
         };
+        let aft_error = self.fine.eval(&q, w)?.r.amax() / self.rs;
         Ok(MhbPoint {
+            aft_error,
             x_pp: half_peak_to_peak(lay, &q, ns),
             u_pp: half_peak_to_peak(lay, &uq, ns),
             q,
@@ -518,12 +531,13 @@ impl MhbContinuation {
         let tests: Vec<(Test, u8)> = vec![
             (Box::new(move |p: &MhbPoint| p.t[n]), 0),
             (
+                // marginal counts as stable; an exponent passes exactly through 0 at a fold
                 Box::new(move |p: &MhbPoint| {
                     let r = p.max_re / p.omega;
-                    if r.abs() <= MARGINAL_TOL || r.is_nan() {
-                        0.0
+                    if r.is_nan() {
+                        -1.0
                     } else {
-                        r
+                        r - MARGINAL_TOL
                     }
                 }),
                 1,
@@ -645,6 +659,30 @@ impl MhbContinuation {
             }
         }
         best
+    }
+}
+
+/// Hill on the evaluation `e` of `layout`. In stick-slip the mean offset of the slider is free
+/// (a neutral drift: the true mean column of dR/dq vanishes, and the AFT residual carries a
+/// gauge row instead); the mean coordinate is then slaved and contributes only the exponents
+/// {0, -c/m} of the drift, so Hill runs on the orders k >= 1 without the mean.
+fn hill_on(
+    layout: &Layout,
+    e: &MhbEval,
+    m: f64,
+    c: f64,
+    w: f64,
+) -> Result<crate::mhb::hill::HillFloquet> {
+    if layout.mean && !e.stuck {
+        let n = layout.len();
+        let sub = e.jac.view((1, 1), (n - 1, n - 1)).into_owned();
+        let lay = Layout {
+            orders: layout.orders.clone(),
+            mean: false,
+        };
+        hill_floquet(&lay, &sub, m, c, w)
+    } else {
+        hill_floquet(layout, &e.jac, m, c, w)
     }
 }
 

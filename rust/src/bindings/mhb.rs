@@ -1,0 +1,240 @@
+//! Bindings of the multi-harmonic balance (AFT): residual + Jacobian, Hill, sampling check and
+//! the whole continuation (a dict of numpy arrays).
+
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::{isolator, slice, to_pyerr, Params};
+use crate::mhb::continuation::{MhbContinuation, MhbOptions};
+use crate::mhb::{hill_floquet, Layout, Mhb};
+
+type C = (f64, f64);
+type Arr1<'py> = Bound<'py, PyArray1<f64>>;
+type Arr2<'py> = Bound<'py, PyArray2<f64>>;
+
+fn layout(harmonics: usize, full: bool) -> PyResult<Layout> {
+    if full {
+        Layout::full(harmonics)
+    } else {
+        Layout::odd(harmonics)
+    }
+    .map_err(to_pyerr)
+}
+
+fn build(params: Params, z: f64, harmonics: usize, full: bool, samples: usize) -> PyResult<Mhb> {
+    let iso = isolator(params)?;
+    Mhb::new(&iso, z, layout(harmonics, full)?, samples).map_err(to_pyerr)
+}
+
+fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let rows: Vec<Vec<f64>> = (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect();
+    PyArray2::from_vec2(py, &rows)
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+}
+
+/// (R [N], dR/d(q, omega) (n, n+1), stuck) at coefficients q [m] and omega [rad/s].
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn mhb_residual<'py>(
+    py: Python<'py>,
+    params: Params,
+    z: f64,
+    q: PyReadonlyArray1<'py, f64>,
+    omega: f64,
+    harmonics: usize,
+    full: bool,
+    samples: usize,
+) -> PyResult<(Arr1<'py>, Arr2<'py>, bool)> {
+    let mhb = build(params, z, harmonics, full, samples)?;
+    let e = mhb.eval(slice(&q, "q")?, omega).map_err(to_pyerr)?;
+    Ok((
+        e.r.iter().copied().collect::<Vec<_>>().into_pyarray(py),
+        mat(py, &e.jac)?,
+        e.stuck,
+    ))
+}
+
+/// Element force samples F_j [N] over one period and dF_j/dq (N, n).
+#[pyfunction]
+fn mhb_march<'py>(
+    py: Python<'py>,
+    params: Params,
+    z: f64,
+    q: PyReadonlyArray1<'py, f64>,
+    harmonics: usize,
+    full: bool,
+    samples: usize,
+) -> PyResult<(Arr1<'py>, Arr2<'py>)> {
+    let mhb = build(params, z, harmonics, full, samples)?;
+    let q = slice(&q, "q")?;
+    if q.len() != mhb.len() {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "q has {} coefficients; the layout needs {}",
+            q.len(),
+            mhb.len()
+        )));
+    }
+    let mr = mhb.march(q);
+    Ok((mr.f.into_pyarray(py), mat(py, &mr.dfdq)?))
+}
+
+/// max |R| with 2N samples at q over kv Z.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn mhb_sampling_error(
+    params: Params,
+    z: f64,
+    q: PyReadonlyArray1<'_, f64>,
+    omega: f64,
+    harmonics: usize,
+    full: bool,
+    samples: usize,
+) -> PyResult<f64> {
+    let mhb = build(params, z, harmonics, full, samples)?;
+    mhb.sampling_error(slice(&q, "q")?, omega).map_err(to_pyerr)
+}
+
+/// Hill: (two exponents [1/s], accuracy indicator, spectrum [1/s]) from a Jacobian on the
+/// layout (full = True for the full set).
+#[pyfunction]
+fn mhb_hill(
+    jac: numpy::PyReadonlyArray2<'_, f64>,
+    m: f64,
+    c: f64,
+    omega: f64,
+    harmonics: usize,
+    full: bool,
+) -> PyResult<([C; 2], f64, Vec<C>)> {
+    let lay = layout(harmonics, full)?;
+    let a = jac.as_array();
+    let j = nalgebra::DMatrix::from_fn(a.nrows(), a.ncols(), |i, k| a[(i, k)]);
+    let f = hill_floquet(&lay, &j, m, c, omega).map_err(to_pyerr)?;
+    let cc = |z: &num_complex::Complex64| (z.re, z.im);
+    Ok((
+        f.exponents.map(|z| cc(&z)),
+        f.accuracy,
+        f.spectrum.iter().map(cc).collect(),
+    ))
+}
+
+/// The whole multi-harmonic continuation.
+#[pyfunction]
+#[pyo3(signature = (params, z, w_min, w_max, ds_initial, ds_min, ds_max, max_angle, max_points,
+                    max_iter, target_iter, omega_far, refine, harmonics, full, samples, hill))]
+#[allow(clippy::too_many_arguments)]
+fn mhb_continue<'py>(
+    py: Python<'py>,
+    params: Params,
+    z: f64,
+    w_min: f64,
+    w_max: f64,
+    ds_initial: f64,
+    ds_min: f64,
+    ds_max: f64,
+    max_angle: f64,
+    max_points: usize,
+    max_iter: usize,
+    target_iter: usize,
+    omega_far: f64,
+    refine: bool,
+    harmonics: usize,
+    full: bool,
+    samples: usize,
+    hill: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mhb = build(params, z, harmonics, full, samples)?;
+    let opt = MhbOptions {
+        w_min,
+        w_max,
+        ds_initial,
+        ds_min,
+        ds_max,
+        max_angle,
+        max_points,
+        max_iter,
+        target_iter,
+        omega_far,
+        hill,
+        refine,
+    };
+    let br = py
+        .detach(|| MhbContinuation::run(mhb, &opt))
+        .map_err(to_pyerr)?;
+    let p = &br.points;
+    let n = p.first().map(|x| x.q.len()).unwrap_or(0);
+    let col = |f: &dyn Fn(&crate::mhb::MhbPoint) -> f64| {
+        p.iter().map(f).collect::<Vec<f64>>().into_pyarray(py)
+    };
+    let out = PyDict::new(py);
+    let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
+    let qa = if q.is_empty() {
+        PyArray2::zeros(py, [0, n], false)
+    } else {
+        PyArray2::from_vec2(py, &q)
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
+    };
+    out.set_item("q", qa)?;
+    out.set_item("omega", col(&|x| x.omega))?;
+    out.set_item("domega_ds", col(&|x| x.t[n]))?;
+    out.set_item("x_pp", col(&|x| x.x_pp))?;
+    out.set_item("u_pp", col(&|x| x.u_pp))?;
+    out.set_item("u_half_range", col(&|x| x.u_half_range))?;
+    out.set_item("max_re", col(&|x| x.max_re))?;
+    out.set_item("hill_accuracy", col(&|x| x.hill_accuracy))?;
+    out.set_item("aft_error", col(&|x| x.aft_error))?;
+    out.set_item("floquet1_re", col(&|x| x.floquet[0].re))?;
+    out.set_item("floquet1_im", col(&|x| x.floquet[0].im))?;
+    out.set_item("floquet2_re", col(&|x| x.floquet[1].re))?;
+    out.set_item("floquet2_im", col(&|x| x.floquet[1].im))?;
+    out.set_item(
+        "stuck",
+        p.iter()
+            .map(|x| x.stuck)
+            .collect::<Vec<bool>>()
+            .into_pyarray(py),
+    )?;
+    out.set_item(
+        "iterations",
+        p.iter()
+            .map(|x| x.iterations as i64)
+            .collect::<Vec<i64>>()
+            .into_pyarray(py),
+    )?;
+    let special: Vec<(&str, Vec<f64>, f64, usize, bool)> = br
+        .special
+        .iter()
+        .map(|s| (s.kind.name(), s.q.clone(), s.omega, s.index, s.refined))
+        .collect();
+    out.set_item("special", special)?;
+    out.set_item("status", br.status.name())?;
+    out.set_item("message", br.message.clone())?;
+    out.set_item("omega_scale", br.omega_scale)?;
+    out.set_item("samples", br.samples)?;
+    let st = PyDict::new(py);
+    st.set_item("steps_accepted", br.stats.steps_accepted)?;
+    st.set_item("steps_rejected", br.stats.steps_rejected)?;
+    st.set_item("newton_iterations", br.stats.newton_iterations)?;
+    st.set_item("evaluations", br.stats.evaluations)?;
+    st.set_item("refine_evaluations", br.stats.refine_evaluations)?;
+    out.set_item("stats", st)?;
+    Ok(out)
+}
+
+/// The documented sample-count rule N(H).
+#[pyfunction]
+fn mhb_default_samples(harmonics: usize) -> usize {
+    crate::mhb::default_samples(harmonics)
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(mhb_residual, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb_march, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb_sampling_error, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb_hill, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb_continue, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb_default_samples, m)?)?;
+    Ok(())
+}

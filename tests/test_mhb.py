@@ -1,0 +1,312 @@
+"""Multi-harmonic balance (AFT): checks against independent computations.
+
+References: the closed-form single-harmonic balance (elliptic integrals, verified to 1e-13 against
+mpmath in the element tests); central finite differences; brute-force steady-state time
+integration (``tests/_timeint.py``: fixed-step RK4 with a return-mapping friction element, no
+harmonic balance inside); the linear oscillator's exact Floquet exponents.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import qzsfric as qf
+from _timeint import spring, steady_state
+from qzsfric.continuation import residual as hb1_residual
+from qzsfric.mhb import element_march, hill, mhb_residual
+from scipy.optimize import brentq
+
+ISO = qf.Isolator.paper()
+WN = ISO.omega_n
+WINDOW = (0.02 * WN, 0.6 * WN)
+LIN_JENKINS = qf.Isolator(m=1.0, kv=2e4, kh=0.0, a=0.08, L0=0.16, slip_force=10.0, zeta=0.015)
+
+
+# -- H = 1 through AFT against the closed form -------------------------------------------------
+
+
+def test_h1_aft_residual_converges_to_closed_form_as_samples_grow():
+    Z = 0.055 * ISO.a
+    d = ISO.slip_deflection
+    w = 0.16 * WN
+    for xs, xc in [(Z + 0.3 * d, 0.2 * d), (Z + 1.5 * d, -0.9 * d), (Z - 4.0 * d, 3.0 * d)]:
+        r_exact, j_exact, U = hb1_residual(ISO, Z, xs, xc, w)
+        errs = []
+        for n in (64, 128, 256, 512, 1024, 2048):
+            r, j, stuck = mhb_residual(ISO, Z, [xs, xc], w, 1, samples=n)
+            assert stuck == (U <= d)
+            errs.append(np.abs(r - r_exact).max() / ISO.slip_force)
+        errs = np.array(errs)
+        if U <= d:
+            # stuck: F = g(u) is smooth and periodic, the DFT is spectrally exact
+            assert errs.max() < 1e-12, errs
+        else:
+            # stick-slip: samples are exact and the slope jumps at the stick->slip transitions
+            # are corrected (Euler-Maclaurin), leaving O(N^-3) from the curvature jumps, with an
+            # oscillating constant (transition position between samples). Over 64 -> 2048 (32x):
+            # N^-2 would give 1024x, N^-3 32768x; demand > 3000x and a fitted slope < -2.5.
+            slope = np.polyfit(np.log([64, 128, 256, 512, 1024, 2048]), np.log(errs), 1)[0]
+            assert errs[-1] < errs[0] / 3000 and slope < -2.5, (errs, slope)
+            # at the default N (128 for H = 1): measured ~7e-6 slip force
+            assert errs[1] < 3e-5, errs
+
+
+def test_h1_aft_branch_matches_closed_form_branch():
+    Z = 0.055 * ISO.a
+    ref = qf.frf(ISO, Z, omega=WINDOW)
+    errs = []
+    for n in (128, 1024):
+        r = qf.frf(ISO, Z, omega=WINDOW, aft=True, samples=n)
+        assert isinstance(r, qf.MHBFRF) and r.status == "complete"
+        assert len(r.folds) == len(ref.folds) == 2
+        e = max(abs(a - b) / WN for a, b in zip(r.folds, ref.folds, strict=True))
+        pk = abs(r.peak("rel").omega - ref.peak("rel").omega) / WN
+        errs.append(max(e, pk))
+        # one harmonic: half peak-to-peak equals the first-harmonic amplitude exactly
+        np.testing.assert_allclose(r.T_abs_pp, r.T_abs, rtol=1e-9)
+        np.testing.assert_allclose(r.T_rel_pp, r.T_rel, rtol=1e-9)
+        # the stick-slip stretches agree (slip onset/end located on both)
+        for (a0, a1), (b0, b1) in zip(r.slip_ranges, ref.slip_ranges, strict=True):
+            assert abs(a0 - b0) / WN < 5e-4 and abs(a1 - b1) / WN < 5e-4
+    # AFT force error ~1e-5 slip force at N = 128 shifts folds and peaks by up to ~2e-5 in
+    # Omega (measured; the flat peak of T_rel moves most; refined points are located to 1e-8);
+    # 8x the samples must bring it down by more than 8^2 = 64 (N^-3 expected: 512).
+    print("H=1 AFT vs closed form, max |dOmega| of folds and peak:", errs)
+    assert errs[0] < 5e-5 and errs[1] < errs[0] / 64, errs
+
+
+# -- exact Jacobian ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("full", [False, True])
+@pytest.mark.parametrize("amp", [0.5, 2.0, 6.0])
+def test_jacobian_matches_finite_differences(full, amp):
+    Z = 0.045 * ISO.a
+    d = ISO.slip_deflection
+    H = 7
+    orders, mean = qf.mhb.harmonic_orders(H, full)
+    rng = np.random.default_rng(3)
+    q = []
+    if mean:
+        q.append(0.02 * amp * d)
+    for k in orders:
+        q += list(amp * d * rng.normal(size=2) / k**2)
+    q = np.array(q)
+    q[1 if mean else 0] += Z
+    w = 0.17 * WN
+    r, J, stuck = mhb_residual(ISO, Z, q, w, H, full_harmonics=full)
+    assert stuck == (amp < 1.0 and not full) or amp < 1.0 or not stuck
+    n = len(q)
+    for j in range(n + 1):
+        h = 1e-7 * d if j < n else 1e-6 * w
+        qp, qm = q.copy(), q.copy()
+        wp = wm = w
+        if j < n:
+            qp[j] += h
+            qm[j] -= h
+        else:
+            wp, wm = w + h, w - h
+        fd = (
+            mhb_residual(ISO, Z, qp, wp, H, full_harmonics=full)[0]
+            - mhb_residual(ISO, Z, qm, wm, H, full_harmonics=full)[0]
+        ) / (2 * h)
+        # piecewise-smooth map: central differences exact to O(h^2) ~ 1e-14 unless a sample
+        # switches stick/slip within +-h (not at these points); rounding eps |R| / h ~ 1e-8 kv.
+        np.testing.assert_allclose(J[:, j], fd, rtol=0, atol=1e-6 * ISO.kv)
+
+
+def test_march_force_is_the_exact_loop_for_one_harmonic():
+    # u = U sin(theta + phi): the marched samples must be the element's steady loop
+    Z = 0.055 * ISO.a
+    d = ISO.slip_deflection
+    xs, xc = Z + 1.2 * d, 1.6 * d
+    U, phi = math.hypot(xs - Z, xc), math.atan2(xc, xs - Z)
+    th, F, _ = element_march(ISO, Z, [xs, xc], 1, samples=128)
+    loop = qf.hysteresis_loop(ISO, U, n=721)  # only to check the API agrees in range
+    assert np.abs(F).max() <= ISO.slip_force * (1 + 1e-12) and np.abs(loop[1]).max() <= 10.0001
+    ref = np.array([_loop_force(U, t + phi) for t in th])
+    # both exact: rounding only
+    np.testing.assert_allclose(F, ref, rtol=0, atol=1e-10)
+
+
+def _loop_force(U, psi):
+    d = ISO.slip_deflection
+    w0 = U - d
+    psi1 = 1.5 * math.pi - 2 * math.asin(math.sqrt(w0 / U))
+    p = (psi - math.pi / 2) % (2 * math.pi) + math.pi / 2
+    sign = 1.0
+    if p >= 1.5 * math.pi:
+        p -= math.pi
+        sign = -1.0
+    return sign * (float(spring(ISO, U * math.sin(p) - w0)) if p <= psi1 else -ISO.slip_force)
+
+
+# -- against brute-force time integration ------------------------------------------------------
+
+
+def _initial_state(iso, Z, r, i):
+    """(u, u', w) at t = 0 of branch point i (selects the branch for the time integration)."""
+    c = r.coefficients[i]
+    off = 1 if r.full_harmonics else 0
+    x0 = (c[0] if off else 0.0) + c[off + 1 :: 2].sum()
+    xd0 = r.omega[i] * sum(k * c[off + 2 * j] for j, k in enumerate(r.orders))
+    _, F, _ = element_march(iso, Z, c, r.harmonics, samples=r.samples)
+    s = brentq(lambda s: float(spring(iso, s)) - F[0], -1.0, 1.0, xtol=1e-16)
+    return x0, xd0 - r.omega[i] * Z, x0 - s
+
+
+def _compare(iso, Z, r, targets, steps=500):
+    idx = []
+    for target in targets:
+        cand = [i for i in range(len(r.omega)) if r.stable[i] and abs(r.Omega[i] - target) < 0.004]
+        assert cand, target
+        # upper branch where multivalued, then the point nearest the target
+        top = max(r.T_abs[i] for i in cand)
+        cand = [i for i in cand if r.T_abs[i] > 0.8 * top]
+        idx.append(min(cand, key=lambda i: abs(r.Omega[i] - target)))
+    st = [_initial_state(iso, Z, r, i) for i in idx]
+    xs, xc, hpp, periods, change = steady_state(
+        iso, Z, r.omega[idx], *zip(*st, strict=True), steps=steps, tol=1e-10, min_periods=10
+    )
+    assert (change < 1e-10).all(), change
+    t_ti = np.hypot(xs, xc) / Z
+    return np.array(idx), t_ti / r.T_abs[idx] - 1, hpp / Z / r.T_abs_pp[idx] - 1
+
+
+@pytest.mark.parametrize(
+    "Z,targets",
+    [(0.5e-3, (0.5, 0.8, 0.95, 1.0, 1.1, 1.5, 2.0)), (2e-3, (0.5, 0.8, 1.0, 1.2, 2.0))],
+)
+def test_linear_spring_jenkins_matches_time_integration(Z, targets):
+    iso = LIN_JENKINS
+    wn = iso.omega_n
+    r = qf.frf(iso, Z, omega=(0.5 * wn, 2.0 * wn), harmonics=7)
+    assert r.status == "complete"
+    targets = [min(max(t, 0.502), 1.998) for t in targets]
+    idx, e1, epp = _compare(iso, Z, r, targets)
+    print("linear Jenkins Z", Z, "Omega", r.Omega[idx].round(3), "stuck", r.stuck[idx])
+    print("  T_abs rel err", e1, "T_abs_pp rel err", epp)
+    # H = 7 truncation (measured against H = 15: < 1e-4 here), the RK4/return-mapping reference
+    # at 500 steps per period (changes < 2e-5 when doubled), AFT sampling (~1e-5): 1e-3 is a
+    # bound with a 5x margin that still catches a wrong loop, phase or sign (those give >1 %).
+    assert np.abs(e1).max() < 1e-3
+    # peak-to-peak: the reference takes the max over 500 samples per period (O(dt^2) ~ 2e-5)
+    assert np.abs(epp).max() < 1e-3
+    if Z == 0.5e-3:
+        assert r.stuck.any() and (~r.stuck).any()  # both regimes on this curve
+
+
+@pytest.mark.parametrize(
+    "zhat,targets",
+    [(0.035, (0.08, 0.12, 0.158, 0.3)), (0.055, (0.08, 0.13, 0.157, 0.175, 0.3))],
+)
+def test_table1_h7_first_harmonic_matches_time_integration(zhat, targets):
+    Z = zhat * ISO.a
+    r = qf.frf(ISO, Z, omega=WINDOW, harmonics=7)
+    assert r.status == "complete"
+    idx, e1, epp = _compare(ISO, Z, r, targets)
+    print("Table 1 Zhat", zhat, "Omega", r.Omega[idx].round(4), "stuck", r.stuck[idx])
+    print("  T_abs rel err", e1, "T_abs_pp rel err", epp, "aft_error", r.aft_error[idx])
+    # both stuck and stick-slip points are compared
+    assert r.stuck[idx].any() and (~r.stuck[idx]).any()
+    # 0.1 %: measured H = 7 truncation on the stick-slip upper branch is 3-5e-4 (H = 15 gives
+    # 1-4e-5 against the same reference), stuck points ~1e-8; reference error ~1e-5.
+    assert np.abs(e1).max() < 1e-3
+    assert np.abs(epp).max() < 1e-3
+
+
+# -- Hill ----------------------------------------------------------------------------------------
+
+
+def test_hill_linear_oscillator_exponents():
+    iso = ISO.linear()
+    w = 1.3 * WN
+    H = 5
+    orders, _ = qf.mhb.harmonic_orders(H, True)
+    n = 2 * H + 1
+    J = np.zeros((n, n))
+    J[0, 0] = iso.kv
+    for i, k in enumerate(orders):
+        a, b = 1 + 2 * i, 2 + 2 * i
+        J[a, a] = J[b, b] = iso.kv - iso.m * (k * w) ** 2
+        J[a, b] = -iso.c * k * w
+        J[b, a] = iso.c * k * w
+    ex, acc, spec = hill(iso, w, J, H)
+    # exact: s = -c/2m +- i omega_d, shifted by i k omega
+    np.testing.assert_allclose(ex.real, -iso.c / (2 * iso.m), atol=1e-9 * w)
+    assert acc < 1e-9 and len(spec) == 2 * n
+
+
+def test_hill_stability_unstable_exactly_between_folds():
+    Z = 0.055 * ISO.a
+    r = qf.frf(ISO, Z, omega=WINDOW, harmonics=7)
+    jd, ju = r.special_of("fold_jump_down")[0], r.special_of("fold_jump_up")[0]
+    inner = np.arange(len(r.omega))
+    between = (inner > jd.index) & (inner <= ju.index)
+    assert not r.stable[between].any()
+    assert r.stable[~between].all()
+    # the stability changes are located at the folds
+    loss = r.special_of("stability_loss")[0].Omega
+    gain = r.special_of("stability_gain")[0].Omega
+    assert abs(loss - jd.Omega) < 1e-6 and abs(gain - ju.Omega) < 1e-6
+    # on the stable stuck branches the sibling indicator is small (converged spectrum)
+    stuck_stable = r.stuck & r.stable & (r.Omega > 0.05)
+    assert np.median(r.hill_accuracy[stuck_stable]) < 1e-3
+
+
+# -- convergence helpers --------------------------------------------------------------------------
+
+
+def test_aft_error_is_reported_and_small_at_the_default_rule():
+    r = qf.frf(ISO, 0.055 * ISO.a, omega=WINDOW, harmonics=7)
+    assert r.samples == qf.mhb.default_samples(7) == 128
+    # residual with 2N at the N solution, over kv Z (Z = 4.4 mm, kv Z = 88 N): measured ~1e-7
+    # on stick-slip points, rounding when stuck (smooth, spectrally exact)
+    print("aft_error max", r.aft_error.max())
+    assert r.aft_error.max() < 1e-5
+    assert r.aft_error[r.stuck].max() < 1e-12
+    r2 = qf.frf(ISO, 0.055 * ISO.a, omega=WINDOW, harmonics=7, samples=1024)
+    assert r2.aft_error.max() < r.aft_error.max() / 8
+
+
+def test_harmonic_convergence_shows_when_one_harmonic_suffices():
+    hc = qf.harmonic_convergence(ISO, 0.055 * ISO.a, WINDOW, harmonics=[1, 3, 7, 11])
+    df = hc.to_dataframe()
+    print(df.to_string())
+    assert list(df["harmonics"]) == [1, 3, 7, 11]
+    jd = np.array([j[0] for j in hc.jump_down])
+    # the jump-down fold moves by ~1 % from H = 1 to H = 3 and then settles (differences shrink)
+    assert abs(jd[0] / jd[-1] - 1) > abs(jd[1] / jd[-1] - 1) > abs(jd[2] / jd[-1] - 1)
+    assert hc.relative_change()[-1] == 0.0
+
+
+def test_odd_harmonics_have_no_even_content_and_full_set_agrees():
+    Z = 0.055 * ISO.a
+    ro = qf.frf(ISO, Z, omega=WINDOW, harmonics=5)
+    rf = qf.frf(ISO, Z, omega=WINDOW, harmonics=5, full_harmonics=True)
+    # the full set converges to the symmetric solution: even coefficients vanish to the Newton
+    # tolerance (measured <= 4e-7 Z, right after the slip onset where the mean is fixed only by
+    # the gauge row mean(F) + kv mean(w) = 0; 1e-10 Z elsewhere)
+    even = rf.coefficients[:, [0, 3, 4, 7, 8]]
+    assert np.abs(even).max() < 2e-6 * Z
+    assert np.median(np.abs(even)) < 1e-10 * Z
+    for a, b in zip(ro.folds, rf.folds, strict=True):
+        assert abs(a - b) / WN < 1e-8
+    # the same stability (Hill on the full set for both: the odd layout embeds its solution)
+    assert ro.stable.sum() == rf.stable.sum()
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"harmonics": 0}, "harmonics = 0"),
+        ({"harmonics": 201}, "harmonics = 201"),
+        ({"harmonics": 7, "samples": 10}, "samples = 10"),
+        ({"harmonics": 3, "samples": 2**17}, "samples = 131072"),
+    ],
+)
+def test_invalid_arguments_name_the_argument(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        qf.frf(ISO, 1e-3, omega=WINDOW, **kwargs)
