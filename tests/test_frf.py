@@ -474,3 +474,199 @@ def test_start_is_a_genuine_solution_at_w_min():
     found = _multistart(ISO.without_friction(), r.Z, r.omega[0])
     assert len(found) == 1
     assert np.linalg.norm(found[0] - [r.Xs[0], r.Xc[0]]) < 1e-8 * r.Z
+
+
+def test_bistable_geometry_warns_that_intrawell_motion_is_not_represented():
+    iso = ISO.without_friction().replace(L0=0.17)  # k0 = -2500 N/m
+    with pytest.warns(qf.FRFWarning, match="bistable"):
+        r = qf.frf(iso, 0.3 * iso.a, omega=WINDOW)
+    # the symmetric solution about the unstable centre: still genuine harmonic-balance roots
+    for k in range(0, len(r.omega), 50):
+        R, _, _ = residual(iso, r.Z, r.Xs[k], r.Xc[k], r.omega[k])
+        assert np.max(np.abs(R)) < 1e-9 * iso.kv * r.Z
+
+
+def test_smooth_peaks_solve_the_stationarity_condition(paper_frfs, qzs_frf):
+    # along the branch, d(U^2)/ds = 2 (p t_Xs + q t_Xc) with the tangent t = row1 x row2 of the
+    # Jacobian; solved independently by fsolve from the reported peak
+    cases = [(paper_frfs[0.055], "peak_T_rel"), (qzs_frf, "peak_T_rel"), (qzs_frf, "peak_T_abs")]
+    for r, kind in cases:
+        iso, Z = r.iso, r.Z
+        (s,) = [p for p in r.special_of(kind) if p.smooth]
+
+        def F(x, kind=kind, iso=iso, Z=Z):
+            Xs, Xc, w = x[0] * Z, x[1] * Z, x[2] * WN
+            R, J, _ = residual(iso, Z, Xs, Xc, w)
+            Js = J * np.array([Z, Z, WN])
+            t = np.cross(Js[0], Js[1])
+            t /= np.linalg.norm(t)
+            v = (Xs - Z, Xc) if kind == "peak_T_rel" else (Xs, Xc)
+            return [R[0] / (iso.kv * Z), R[1] / (iso.kv * Z), (v[0] * t[0] + v[1] * t[1]) / Z]
+
+        x = optimize.fsolve(F, [s.Xs / Z, s.Xc / Z, s.Omega], xtol=1e-14)
+        assert np.max(np.abs(F(x))) < 1e-10
+        assert abs(x[2] - s.Omega) < 1e-8, (kind, x[2], s.Omega)
+
+
+@pytest.mark.parametrize("W", [0.10, 0.13, 0.15, 0.17, 0.183])
+def test_friction_multistart_roots_lie_on_the_branch(paper_frfs, W):
+    # Coverage of the continuation in the stick-slip range (the residual is the core's own,
+    # verified against the time-domain projection above): no isolated solutions are missed.
+    r = paper_frfs[0.055]
+    Z, w = r.Z, W * WN
+
+    def R(x):
+        return residual(ISO, Z, x[0], x[1], w)[0] / (ISO.kv * Z)
+
+    found = []
+    for amp in np.geomspace(0.1, 40, 14):
+        for ph in np.linspace(0, 2 * np.pi, 10, endpoint=False):
+            x0 = [Z + amp * Z * math.cos(ph), amp * Z * math.sin(ph)]
+            sol = optimize.root(R, x0, method="hybr", options={"xtol": 1e-13})
+            if sol.success and np.max(np.abs(R(sol.x))) < 1e-11:
+                if not any(np.linalg.norm(sol.x - f) < 1e-6 * Z for f in found):
+                    found.append(sol.x)
+    on_branch = _branch_solutions(r, w)
+    assert len(found) == len(on_branch) == (1 if W < 0.1145 or W > 0.18343 else 3)
+    for f in found:
+        assert min(np.linalg.norm(f - b) for b in on_branch) < 1e-7 * Z
+
+
+def test_first_harmonic_agrees_with_steady_state_time_integration(qzs_frf):
+    # The stuck element is the QZS spring itself (slider at rest, no offset), so on stuck
+    # branches the friction isolator obeys the smooth ODE m x'' + c (x' - z') + g(x - z) = 0,
+    # integrated here with scipy DOP853 from the harmonic-balance state to the steady state.
+    # Single-harmonic truncation of the hardening spring: ~2 % on the upper branch (measured
+    # 2.1-2.3 %), <0.1 % on the nearly linear lower branch.
+    from scipy.integrate import solve_ivp
+
+    r = qzs_frf
+    iso, Z = r.iso, r.Z
+    k0, kg = iso.k0, iso.kh * iso.L0 / iso.a
+    for W, tol in ((0.05, 0.03), (0.3, 0.03), (0.3, 2e-3)):
+        w = W * WN
+        T = 2 * math.pi / w
+        # the upper (largest |X|) or the lower (smallest) stable solution; the middle one is
+        # unstable and would not persist in the time domain
+        sols = sorted(_branch_solutions(r, w), key=lambda b: np.hypot(*b))
+        xs, xc = sols[-1] if tol > 2e-3 else sols[0]
+
+        def f(t, y, w=w):
+            x, v = y
+            u = x - Z * math.sin(w * t)
+            rr = math.hypot(u, iso.a)
+            g = u * (k0 + kg * u * u / (rr * (rr + iso.a)))
+            return [v, (-iso.c * (v - Z * w * math.cos(w * t)) - g) / iso.m]
+
+        n_settle, n_rec = 60, 2
+        sol = solve_ivp(
+            f,
+            (0, (n_settle + n_rec) * T),
+            [xc, w * xs],
+            method="DOP853",
+            rtol=1e-10,
+            atol=1e-12 * Z,
+            dense_output=True,
+        )
+        t = np.linspace(n_settle * T, (n_settle + n_rec) * T, 2000, endpoint=False)
+        x = sol.sol(t)[0]
+        X1 = math.hypot(2 * np.mean(x * np.sin(w * t)), 2 * np.mean(x * np.cos(w * t)))
+        assert abs(X1 / math.hypot(xs, xc) - 1) < tol, (W, X1 / Z, math.hypot(xs, xc) / Z)
+
+
+def test_every_special_point_is_refined(paper_frfs, qzs_frf):
+    for r in [*paper_frfs.values(), qzs_frf]:
+        assert r.special and all(s.refined for s in r.special)
+    r = qf.frf(ISO, 0.055 * ISO.a, omega=WINDOW, options=qf.ContinuationOptions(refine=False))
+    assert any(not s.refined for s in r.special)
+
+
+def _steady_loop_slip(iso, U, psi):
+    """Slip w of the steady stick-slip loop at phase psi of u = U sin psi (0 when stuck)."""
+    d = iso.slip_deflection
+    if U <= d:
+        return 0.0
+    w0 = U - d
+    psi1 = 1.5 * math.pi - 2 * math.asin(math.sqrt(w0 / U))
+    p = (psi - math.pi / 2) % (2 * math.pi) + math.pi / 2  # in [pi/2, 5 pi/2)
+    if p <= psi1:
+        return w0  # stick after positive slip
+    if p <= 1.5 * math.pi:
+        return U * math.sin(p) + d  # negative slip, F = -slip_force
+    if p <= psi1 + math.pi:
+        return -w0
+    return U * math.sin(p) - d
+
+
+@pytest.mark.parametrize(
+    "W,which,tol",
+    [
+        # single-harmonic truncation, measured against qf.simulate (event-located stick-slip
+        # integration): 2.3-3.0 % on the stuck upper branch, <= 0.6 % on the lower branch,
+        # 3.2-3.6 % in T_rel (5.9-6.3 % in T_abs) on the stick-slip upper branch
+        (0.10, "upper", 0.04),
+        (0.14, "upper", 0.04),
+        (0.14, "lower", 0.01),
+        (0.30, "lower", 0.01),
+        (0.16, "upper", 0.05),
+        (0.175, "upper", 0.05),
+    ],
+)
+def test_first_harmonic_against_event_located_time_integration(paper_frfs, W, which, tol):
+    r = paper_frfs[0.055]
+    Z, w = r.Z, W * WN
+    T = 2 * math.pi / w
+    sols = sorted(_branch_solutions(r, w), key=lambda b: np.hypot(*b))
+    xs, xc = sols[-1] if which == "upper" else sols[0]
+    p, q = xs - Z, xc
+    U, phi = math.hypot(p, q), math.atan2(q, p)
+    # start on the harmonic-balance orbit (u, u', and the slip of the steady loop at t = 0)
+    init = (U * math.sin(phi), U * w * math.cos(phi), _steady_loop_slip(ISO, U, phi))
+    n_settle, n_rec = 80, 4
+    tr = qf.simulate(
+        ISO,
+        qf.harmonic_base(Z, w),
+        (n_settle + n_rec) * T,
+        fs_out=256 / T,
+        rtol=1e-10,
+        atol=1e-13,
+        initial=init,
+    )
+    m = tr.t >= n_settle * T * (1 - 1e-12)
+    t, u = tr.t[m], tr.u[m]
+    U1 = math.hypot(2 * np.mean(u * np.sin(w * t)), 2 * np.mean(u * np.cos(w * t)))
+    assert abs(U1 / U - 1) < tol, (W, which, U1 / Z, U / Z)
+    assert tr.slipping[m].any() == (U > ISO.slip_deflection)
+
+
+@pytest.mark.parametrize("W", [0.13, 0.16])
+def test_hill_unstable_middle_branch_leaves_in_the_time_domain(paper_frfs, W):
+    # Independent check of Hill's verdict: started on the middle (unstable) solution, the
+    # integrated motion leaves it for one of the two stable ones; started on those, it stays.
+    r = paper_frfs[0.055]
+    Z, w = r.Z, W * WN
+    T = 2 * math.pi / w
+    sols = sorted(_branch_solutions(r, w), key=lambda b: np.hypot(*b))
+    assert len(sols) == 3
+    amps = []
+    for xs, xc in sols:
+        p, q = xs - Z, xc
+        U, phi = math.hypot(p, q), math.atan2(q, p)
+        init = (U * math.sin(phi), U * w * math.cos(phi), _steady_loop_slip(ISO, U, phi))
+        tr = qf.simulate(
+            ISO,
+            qf.harmonic_base(Z, w),
+            150 * T,
+            fs_out=128 / T,
+            rtol=1e-10,
+            atol=1e-13,
+            initial=init,
+        )
+        m = tr.t >= 146 * T
+        t, u = tr.t[m], tr.u[m]
+        amps.append((U, math.hypot(2 * np.mean(u * np.sin(w * t)), 2 * np.mean(u * np.cos(w * t)))))
+    (U_lo, U1_lo), (U_mid, U1_mid), (U_up, U1_up) = amps
+    assert abs(U1_lo / U_lo - 1) < 0.05 and abs(U1_up / U_up - 1) < 0.05
+    # the middle one ends near one of the stable amplitudes, far from its own
+    assert min(abs(U1_mid - U1_lo), abs(U1_mid - U1_up)) < 0.05 * U_up
+    assert abs(U1_mid / U_mid - 1) > 0.2

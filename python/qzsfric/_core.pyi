@@ -18,6 +18,75 @@ def fourier_coefficients(
     params: _Params, u: _Arr, method_name: str
 ) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
 def loop_force(params: _Params, u: float, psi: _Arr) -> _Arr: ...
+def white_noise(
+    s0: float,
+    f_lo: float,
+    f_hi: float,
+    fs: float,
+    n_samples: int,
+    seed: int,
+    run: int,
+    block: int | None = None,
+) -> _Arr: ...
+def white_noise_variance(
+    s0: float, f_lo: float, f_hi: float, fs: float, block: int | None = None
+) -> float: ...
+def welch(x: _Arr, fs: float, nperseg: int, noverlap: int) -> tuple[_Arr, _Arr, int]: ...
+
+# time integration (rust/src/bindings/ode.rs); kind is "harmonic" or "sampled"
+def simulate(
+    params: _Params,
+    kind: str,
+    z: float,
+    omega: float,
+    acc: _Arr | None,
+    fs: float,
+    t_end: float,
+    fs_out: float | None,
+    rtol: float,
+    atol: float,
+    max_step: float,
+    max_steps: int,
+    u0: float,
+    v0: float,
+    w0: float,
+    log_events: bool,
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
+def simulate_summary(
+    params: _Params,
+    kind: str,
+    z: float,
+    omega: float,
+    acc: _Arr | None,
+    fs: float,
+    t_end: float,
+    fs_out: float | None,
+    t_stat: float,
+    harmonic_cycles: float,
+    rtol: float,
+    atol: float,
+    max_step: float,
+    max_steps: int,
+    u0: float,
+    v0: float,
+    w0: float,
+) -> tuple[dict[str, Any], dict[str, Any]]: ...
+def stepped_sine(
+    params: _Params,
+    z: float,
+    omegas: _Arr,
+    settle_cycles: int,
+    record_cycles: int,
+    samples_per_cycle: int,
+    until_converged: bool,
+    conv_tol: float,
+    max_cycles: int,
+    history_per_cycle: int,
+    rtol: float,
+    atol: float,
+    max_step: float,
+    max_steps: int,
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
 
 _Jac = list[list[float]]
 _C = tuple[float, float]
@@ -85,3 +154,26 @@ def mhb_continue(
     hill: bool,
 ) -> dict[str, Any]: ...
 def mhb_default_samples(harmonics: int) -> int: ...
+class CancelToken:
+    def __init__(self) -> None: ...
+    def cancel(self) -> None: ...
+    def is_cancelled(self) -> bool: ...
+
+def mc_chunk(
+    params: _Params,
+    s0: float,
+    f_lo: float,
+    f_hi: float,
+    fs: float,
+    duration: float,
+    seed: int,
+    start: int,
+    stop: int,
+    nperseg: int,
+    noverlap: int,
+    rtol: float,
+    atol: float,
+    transient: float,
+    threads: int,
+    token: CancelToken | None = None,
+) -> tuple[_Arr, NDArray[np.float64], list[int], tuple[_Arr, ...], list[bool]]: ...

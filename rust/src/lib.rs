@@ -13,6 +13,8 @@ pub mod hb;
 pub mod math;
 pub mod mhb;
 pub mod model;
+pub mod ode;
+pub mod random;
 
 #[cfg(feature = "python")]
 mod bindings;

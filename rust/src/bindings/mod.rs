@@ -11,6 +11,8 @@ use crate::model::params::Isolator;
 mod element;
 mod hb;
 mod mhb;
+mod ode;
+mod random;
 
 pyo3::create_exception!(
     _core,
@@ -55,6 +57,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SolverError", m.py().get_type::<SolverError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     element::register(m)?;
+    random::register(m)?;
+    random::register_mc(m)?;
+    ode::register(m)?;
     hb::register(m)?;
     mhb::register(m)?;
     Ok(())
