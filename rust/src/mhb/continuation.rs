@@ -24,7 +24,6 @@ use crate::error::{QzsError, Result};
 use crate::hb::continuation::{Continuation as Hb1Continuation, SpecialKind, Status};
 use crate::hb::Hb1;
 use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
-use crate::mhb::hill::hill_floquet;
 use crate::model::params::Isolator;
 
 const TOL_STEP: f64 = 1e-10;
@@ -318,15 +317,15 @@ impl MhbContinuation {
         })?;
         let lay = self.mhb.layout();
         let uq = self.mhb.relative(&q);
-        let ns = 4 * self.mhb.samples();
+        let ns = self.mhb.samples();
         let (floquet, max_re, acc) = if hill {
             let iso = self.mhb.isolator();
             let f = match &self.full {
-                None => hill_on(lay, e, iso.m, self.mhb.c(), w)?,
+                None => hill_on(lay, e, iso.m, self.mhb.c(), w, false)?,
                 Some(full) => {
                     let qf = embed(lay, full.layout(), &q);
                     let ef = full.eval(&qf, w)?;
-                    hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w)?
+                    hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)?
                 }
             };
             (f.exponents, f.max_re, f.accuracy)
@@ -666,24 +665,56 @@ impl MhbContinuation {
 /// (a neutral drift: the true mean column of dR/dq vanishes, and the AFT residual carries a
 /// gauge row instead); the mean coordinate is then slaved and contributes only the exponents
 /// {0, -c/m} of the drift, so Hill runs on the orders k >= 1 without the mean.
+///
+/// `symmetric`: the solution has odd harmonics only (it came from the odd layout). Then the
+/// full-set Jacobian is block diagonal between the odd orders and the even orders with the mean
+/// (half-period symmetry, exact up to rounding on an even number of samples), and the two
+/// blocks are solved separately: the union of their spectra is the spectrum, at a quarter of
+/// the cost of the whole (2(2H+1))^3 Schur form.
 fn hill_on(
     layout: &Layout,
     e: &MhbEval,
     m: f64,
     c: f64,
     w: f64,
+    symmetric: bool,
 ) -> Result<crate::mhb::hill::HillFloquet> {
-    if layout.mean && !e.stuck {
-        let n = layout.len();
-        let sub = e.jac.view((1, 1), (n - 1, n - 1)).into_owned();
-        let lay = Layout {
-            orders: layout.orders.clone(),
-            mean: false,
-        };
-        hill_floquet(&lay, &sub, m, c, w)
+    use crate::mhb::hill::{hill_spectrum, select_exponents};
+    let keep_mean = layout.mean && e.stuck;
+    // index lists of the blocks
+    let mut blocks: Vec<(Layout, Vec<usize>)> = Vec::new();
+    let off = layout.offset();
+    let split = |pred: &dyn Fn(usize) -> bool, mean: bool| -> (Layout, Vec<usize>) {
+        let mut idx = Vec::new();
+        let mut orders = Vec::new();
+        if mean {
+            idx.push(0);
+        }
+        for (i, &k) in layout.orders.iter().enumerate() {
+            if pred(k) {
+                orders.push(k);
+                idx.push(off + 2 * i);
+                idx.push(off + 2 * i + 1);
+            }
+        }
+        (Layout { orders, mean }, idx)
+    };
+    if symmetric {
+        blocks.push(split(&|k| k % 2 == 1, false));
+        blocks.push(split(&|k| k % 2 == 0, keep_mean));
     } else {
-        hill_floquet(layout, &e.jac, m, c, w)
+        blocks.push(split(&|_| true, keep_mean));
     }
+    let mut mu = Vec::new();
+    for (lay, idx) in blocks {
+        if idx.is_empty() {
+            continue;
+        }
+        let nb = idx.len();
+        let sub = DMatrix::from_fn(nb, nb, |i, j| e.jac[(idx[i], idx[j])]);
+        mu.extend(hill_spectrum(&lay, &sub, m, c, w)?);
+    }
+    Ok(select_exponents(&mu, w))
 }
 
 /// Coefficients on layout `from` copied into layout `to` (missing orders zero).

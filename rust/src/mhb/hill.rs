@@ -51,6 +51,18 @@ pub fn hill_floquet(
     c: f64,
     omega: f64,
 ) -> Result<HillFloquet> {
+    let mu = hill_spectrum(layout, jac, m, c, omega)?;
+    Ok(select_exponents(&mu, omega))
+}
+
+/// The whole Hill spectrum in `mu = lambda / omega` (dimensionless), see [`hill_floquet`].
+pub fn hill_spectrum(
+    layout: &Layout,
+    jac: &DMatrix<f64>,
+    m: f64,
+    c: f64,
+    omega: f64,
+) -> Result<Vec<Complex64>> {
     let n = layout.len();
     if jac.nrows() != n || jac.ncols() < n {
         return Err(QzsError::InvalidParameter {
@@ -66,6 +78,9 @@ pub fn hill_floquet(
             value: omega,
             allowed: "0 < m, 0 <= c, 0 < omega, all finite",
         });
+    }
+    if n == 0 {
+        return Ok(Vec::new());
     }
     // work in mu = lambda / omega so that the entries are O(1)
     let mw2 = m * omega * omega;
@@ -96,7 +111,22 @@ pub fn hill_floquet(
         what: "Hill eigenvalues (real Schur form)",
         detail: format!("omega = {omega} rad/s, {} x {}", 2 * n, 2 * n),
     })?;
-    let mu: Vec<Complex64> = schur.complex_eigenvalues().iter().copied().collect();
+    Ok(schur.complex_eigenvalues().iter().copied().collect())
+}
+
+/// The two exponents with the smallest |Im mu| (ties: larger Re first, so that an unstable
+/// real exponent is never hidden) and the sibling-consistency indicator, from a spectrum in
+/// `mu = lambda / omega`; the result is in 1/s.
+pub fn select_exponents(mu: &[Complex64], omega: f64) -> HillFloquet {
+    let nan = Complex64::new(f64::NAN, f64::NAN);
+    if mu.len() < 2 {
+        return HillFloquet {
+            exponents: [nan, nan],
+            max_re: f64::NAN,
+            accuracy: f64::NAN,
+            spectrum: mu.iter().map(|z| z * omega).collect(),
+        };
+    }
     let mut idx: Vec<usize> = (0..mu.len()).collect();
     idx.sort_by(|&i, &j| {
         mu[i]
@@ -121,12 +151,12 @@ pub fn hill_floquet(
         }
     }
     let ew = [e[0] * omega, e[1] * omega];
-    Ok(HillFloquet {
+    HillFloquet {
         exponents: ew,
         max_re: ew[0].re,
         accuracy: acc,
         spectrum: mu.iter().map(|z| z * omega).collect(),
-    })
+    }
 }
 
 #[cfg(test)]
