@@ -310,3 +310,63 @@ def test_odd_harmonics_have_no_even_content_and_full_set_agrees():
 def test_invalid_arguments_name_the_argument(kwargs, match):
     with pytest.raises(ValueError, match=match):
         qf.frf(ISO, 1e-3, omega=WINDOW, **kwargs)
+
+
+# -- Hill against the monodromy matrix of the event-located time integrator --------------------
+
+
+def _period_map(iso, Z, w, s0):
+    T = 2 * math.pi / w
+    tr = qf.simulate(
+        iso, qf.harmonic_base(Z, w), T, fs_out=10 / T, rtol=1e-12, atol=1e-16, initial=tuple(s0)
+    )
+    return np.array([tr.u[-1], tr.v[-1], tr.w[-1]])
+
+
+def test_hill_multipliers_match_the_monodromy_of_qf_simulate():
+    """Floquet multipliers exp(lambda T) from Hill (H = 7, AFT Jacobian) against the monodromy
+    matrix of ``qf.simulate`` (Dormand-Prince with located stick/slip events, so the saltation at
+    the switches is in the map), by central differences of the period map in (u, v, w).
+
+    The state has three components; one multiplier is exactly 1 (the free offset: a constant w
+    when stuck, u and w together in stick-slip) and is dropped (the one nearest 1)."""
+    iso, Z = ISO, 0.055 * ISO.a
+    r = qf.frf(iso, Z, omega=WINDOW, harmonics=7)
+    for target, stable in ((0.08, True), (0.157, True), (0.165, False), (0.3, True)):
+        cand = [
+            i
+            for i in range(len(r.omega))
+            if r.stable[i] == stable and abs(r.Omega[i] - target) < 0.005
+        ]
+        top = max(r.T_abs[i] for i in cand)
+        i = min((i for i in cand if r.T_abs[i] > 0.8 * top), key=lambda i: abs(r.Omega[i] - target))
+        w = r.omega[i]
+        s0 = np.array(_initial_state(iso, Z, r, i))
+        scale = np.array([Z, Z * w, Z])
+        mono = np.zeros((3, 3))
+        for j in range(3):
+            h = 1e-6 * scale[j]
+            sp, sm = s0.copy(), s0.copy()
+            sp[j] += h
+            sm[j] -= h
+            mono[:, j] = (_period_map(iso, Z, w, sp) - _period_map(iso, Z, w, sm)) / (2 * h)
+        mu = np.linalg.eigvals(mono)
+        mu = np.delete(mu, np.argmin(np.abs(mu - 1)))
+        mu_m = np.sort(np.abs(mu))
+        mu_h = np.sort(np.abs(np.exp(r.floquet[i] * 2 * math.pi / w)))
+        print(
+            f"Omega {r.Omega[i]:.4f} stuck {r.stuck[i]}: monodromy {mu_m}, Hill {mu_h}, "
+            f"accuracy {r.hill_accuracy[i]:.1e}"
+        )
+        assert (mu_m.max() < 1) == stable == (mu_h.max() < 1)
+        if r.stuck[i]:
+            # smooth (stuck) points: both multipliers, measured <= 1e-4 relative (central
+            # differences with h = 1e-6 and rtol = 1e-12 are good to ~1e-6; H = 7 truncation)
+            np.testing.assert_allclose(mu_h, mu_m, rtol=1e-3)
+            assert r.hill_accuracy[i] < 1e-3
+        else:
+            # stick-slip: the dominant multiplier (which decides stability) agrees (measured
+            # 0.5 %); the second one is ~0 in the time domain (the slip erases w) and Hill's
+            # smooth-basis approximation of it is poor, which the indicator flags
+            assert abs(mu_h[-1] / mu_m[-1] - 1) < 0.02
+            assert r.hill_accuracy[i] > 0.1
