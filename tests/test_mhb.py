@@ -370,3 +370,30 @@ def test_hill_multipliers_match_the_monodromy_of_qf_simulate():
             # smooth-basis approximation of it is poor, which the indicator flags
             assert abs(mu_h[-1] / mu_m[-1] - 1) < 0.02
             assert r.hill_accuracy[i] > 0.1
+
+
+def test_residual_is_continuous_along_a_branch_with_tiny_slip_arcs():
+    """The AFT residual must be continuous (only its Jacobian may jump where a sample changes
+    stick/slip state). Slip force 2 N puts the jump-down fold where the slip arcs are shorter
+    than a sample spacing. Regression: before the start of the march was visited last, a slip
+    arc ending at the global maximum without containing a sample lost its kink correction, R
+    jumped by ~7e-10 kv Z when the arc grew past a sample, and Newton stalled there (step
+    underflow at 64 and 128 samples: the completion asserted below)."""
+    iso = ISO.replace(slip_force=2.0)
+    Z = 0.055 * iso.a
+    for n in (64, 128):
+        r = qf.frf(iso, Z, omega=WINDOW, harmonics=7, samples=n)
+        assert r.status == "complete", r.message
+        assert len(r.jump_down) == 1 and abs(r.jump_down[0] / WN - 0.12574) < 2e-4
+        q = r.coefficients
+        for i in range(0, len(q) - 1, 3):
+            dq = q[i + 1] - q[i]
+            dq /= np.abs(dq).max()
+            r0, j0, _ = mhb_residual(iso, Z, q[i], r.omega[i], 7, samples=n)
+            s = 1e-10 * Z
+            r1, _, _ = mhb_residual(iso, Z, q[i] + s * dq, r.omega[i], 7, samples=n)
+            # first-order model: the mismatch is bounded by the Jacobian's own jump when a
+            # sample switches within s (<= ~1e-2 kv; measured 2e-3 kv) times s, plus rounding
+            # (1e-13 kv Z); a value jump like the old 7e-10 kv Z fails this by 100x
+            mismatch = np.abs(r1 - r0 - j0[:, :-1] @ (s * dq)).max()
+            assert mismatch <= 0.05 * iso.kv * s + 1e-13 * iso.kv * Z, (i, r.Omega[i], mismatch)

@@ -341,44 +341,85 @@ impl Mhb {
         let uqv = DVector::from_column_slice(&uq);
         let us: Vec<f64> = (&self.phi * &uqv).iter().copied().collect();
         let dus: Vec<f64> = (&self.dphi * &uqv).iter().copied().collect();
-        // turning points between samples (sign change of u'), safeguarded Newton
+        // turning points between samples: a sign change of u' (one turn), or, without one, a
+        // pair hidden in one interval (|u'| has an interior minimum, located as the zero of
+        // u'', where u' changes sign); safeguarded Newton on the trigonometric polynomial.
+        // Missing a hidden pair would make w jump when the pair moves apart across a sample.
+        let mut uq2 = uq.clone();
+        for (i, &k) in lay.orders.iter().enumerate() {
+            let k2 = (k * k) as f64;
+            uq2[lay.offset() + 2 * i] *= -k2;
+            uq2[lay.offset() + 2 * i + 1] *= -k2;
+        }
+        if lay.mean {
+            uq2[0] = 0.0;
+        }
+        let d2us: Vec<f64> = (&self.phi * DVector::from_column_slice(&uq2))
+            .iter()
+            .copied()
+            .collect();
         let mut turns: Vec<(f64, f64)> = Vec::new(); // (theta, u)
-        let mut turn_after: Vec<Option<usize>> = vec![None; n];
+        let mut turn_after: Vec<[Option<usize>; 2]> = vec![[None, None]; n];
         let h = 2.0 * PI / n as f64;
+        // root of the `deriv`-th theta-derivative (1: u', 2: u'') on [lo, hi] with a sign change
+        let root = |deriv: usize, lo0: f64, hi0: f64, flo: f64| -> f64 {
+            let (mut lo, mut hi) = (lo0, hi0);
+            let mut th = 0.5 * (lo + hi);
+            for _ in 0..60 {
+                let (_, d1, d2) = lay.eval3(&uq, th);
+                let (f, df) = if deriv == 1 {
+                    (d1, d2)
+                } else {
+                    // the third derivative by a central difference of u'' steers the bisection
+                    let e = 1e-7;
+                    (
+                        d2,
+                        (lay.eval3(&uq, th + e).2 - lay.eval3(&uq, th - e).2) / (2.0 * e),
+                    )
+                };
+                if f == 0.0 {
+                    break;
+                }
+                if (f > 0.0) == (flo > 0.0) {
+                    lo = th;
+                } else {
+                    hi = th;
+                }
+                let mut nt = th - f / df;
+                if !(nt > lo && nt < hi && nt.is_finite()) {
+                    nt = 0.5 * (lo + hi);
+                }
+                let done = (nt - th).abs() <= 1e-15 * (1.0 + th.abs()) || hi - lo < 1e-15;
+                th = nt;
+                if done {
+                    break;
+                }
+            }
+            th
+        };
         for j in 0..n {
             let j1 = (j + 1) % n;
             let (a, b) = (dus[j], dus[j1]);
-            if a == 0.0 || a * b < 0.0 {
-                let (mut lo, mut hi) = (j as f64 * h, (j + 1) as f64 * h);
-                let (flo, _) = (a, b);
-                let mut th = if a == 0.0 {
-                    lo
-                } else {
-                    lo - a * (hi - lo) / (b - a)
-                };
-                for _ in 0..60 {
-                    let (_, d1, d2) = lay.eval3(&uq, th);
-                    if d1 == 0.0 {
-                        break;
-                    }
-                    if (d1 > 0.0) == (flo > 0.0) {
-                        lo = th;
-                    } else {
-                        hi = th;
-                    }
-                    let mut nt = th - d1 / d2;
-                    if !(nt > lo && nt < hi && nt.is_finite()) {
-                        nt = 0.5 * (lo + hi);
-                    }
-                    let done = (nt - th).abs() <= 1e-15 * (1.0 + th.abs()) || hi - lo < 1e-15;
-                    th = nt;
-                    if done {
-                        break;
-                    }
+            let (lo, hi) = (j as f64 * h, (j + 1) as f64 * h);
+            if a == 0.0 {
+                turn_after[j][0] = Some(turns.len());
+                turns.push((lo, us[j]));
+            } else if a * b < 0.0 {
+                let th = root(1, lo, hi, a);
+                turn_after[j][0] = Some(turns.len());
+                turns.push((th, lay.eval3(&uq, th).0));
+            } else if b != 0.0 && d2us[j] * a < 0.0 && d2us[j1] * a > 0.0 {
+                // |u'| falls then rises inside: is there a pair of turns?
+                let te = root(2, lo, hi, d2us[j]);
+                let (_, d1e, _) = lay.eval3(&uq, te);
+                if d1e * a < 0.0 {
+                    let t1 = root(1, lo, te, a);
+                    let t2 = root(1, te, hi, d1e);
+                    turn_after[j][0] = Some(turns.len());
+                    turns.push((t1, lay.eval3(&uq, t1).0));
+                    turn_after[j][1] = Some(turns.len());
+                    turns.push((t2, lay.eval3(&uq, t2).0));
                 }
-                let (v, _, _) = lay.eval3(&uq, th);
-                turn_after[j] = Some(turns.len());
-                turns.push((th, v));
             }
         }
         let mut dfdq = DMatrix::zeros(n, nc);
@@ -453,14 +494,41 @@ impl Mhb {
         grad(anchor, &mut ga);
         // visiting order starting right after imax: sequence of samples and turns in theta
         // order; the start is itself a visited point (turn or sample).
-        let start_sample = match imax {
-            Visit::Sample(j) => (j + 1) % n,
-            Visit::Turn(i) => {
-                // the turn lies after sample j where turn_after[j] == i
-                let j = turn_after.iter().position(|t| *t == Some(i)).unwrap_or(0);
-                (j + 1) % n
+        // visiting order, starting right after the start (imax) and ending with it
+        let turns_of =
+            |j: usize| -> Vec<usize> { turn_after[j].iter().flatten().copied().collect() };
+        let mut order: Vec<Visit> = Vec::with_capacity(n + turns.len());
+        let (js, k_start) = match imax {
+            Visit::Sample(j0) => (j0, None),
+            Visit::Turn(it) => {
+                let js = turn_after
+                    .iter()
+                    .position(|t| t.contains(&Some(it)))
+                    .unwrap_or(0);
+                let k = turns_of(js).iter().position(|&x| x == it).unwrap_or(0);
+                (js, Some(k))
             }
         };
+        let first = turns_of(js);
+        let skip = k_start.map_or(0, |k| k + 1);
+        order.extend(first.iter().skip(skip).map(|&i| Visit::Turn(i)));
+        for step in 1..=n {
+            let j = (js + step) % n;
+            order.push(Visit::Sample(j));
+            let ts = turns_of(j);
+            let upto = if step == n {
+                // the interval of the start: only the turns before it (none for a sample start)
+                k_start.unwrap_or(0)
+            } else {
+                ts.len()
+            };
+            order.extend(ts.iter().take(upto).map(|&i| Visit::Turn(i)));
+        }
+        if let Visit::Turn(it) = imax {
+            // the start closes the loop: visiting it applies the kink correction of a slip arc
+            // that ends there without containing a sample (w = u_max - d is restored exactly)
+            order.push(Visit::Turn(it));
+        }
         let mut slip_count = 0;
         let (mut w_sum, mut dw_sum) = (0.0, vec![0.0; nc]);
         let mut corr = DVector::zeros(nc);
@@ -482,8 +550,35 @@ impl Mhb {
         };
         // if the start is a sample, it is processed last (it closes the loop); if it is a turn,
         // the sample after it is processed first.
-        for step in 0..n {
-            let j = (start_sample + step) % n;
+        for visit in order {
+            let j = match visit {
+                Visit::Sample(j) => j,
+                Visit::Turn(i) => {
+                    let th_t = unwrap(turns[i].0, th_prev);
+                    let v = turns[i].1;
+                    let s = v - w;
+                    if s > d || s < -d {
+                        let sg = if s > 0.0 { 1.0 } else { -1.0 };
+                        if in_stick {
+                            self.kink_correction(
+                                &uq,
+                                [th_prev, th_t, th_t],
+                                w + sg * d,
+                                &ga,
+                                &mut corr,
+                                &mut dcorr,
+                            );
+                        }
+                        w = v - sg * d;
+                        anchor = Visit::Turn(i);
+                        grad(anchor, &mut ga);
+                    }
+                    // after a turning point u reverses: the element sticks
+                    in_stick = true;
+                    th_prev = th_t;
+                    continue;
+                }
+            };
             // sample j
             // (the start sample, if the maximum is a sample, comes last: s >= d there, and it
             // slips unless s == d exactly, when g(d) = slip_force either way)
@@ -495,7 +590,7 @@ impl Mhb {
                     // the slip lasts until the next turning point of u
                     let mut th_end = th_j + 2.0 * PI;
                     for m in 0..n {
-                        if let Some(i) = turn_after[(j + m) % n] {
+                        if let Some(i) = turn_after[(j + m) % n][0] {
                             th_end = unwrap(turns[i].0, th_j);
                             break;
                         }
@@ -530,34 +625,6 @@ impl Mhb {
                 *a += b;
             }
             th_prev = th_j;
-            // turning point after sample j (not the start itself)
-            if let Some(i) = turn_after[j] {
-                if imax == Visit::Turn(i) {
-                    continue;
-                }
-                let th_t = unwrap(turns[i].0, th_prev);
-                let v = turns[i].1;
-                let s = v - w;
-                if s > d || s < -d {
-                    let sg = if s > 0.0 { 1.0 } else { -1.0 };
-                    if in_stick {
-                        self.kink_correction(
-                            &uq,
-                            [th_prev, th_t, th_t],
-                            w + sg * d,
-                            &ga,
-                            &mut corr,
-                            &mut dcorr,
-                        );
-                    }
-                    w = v - sg * d;
-                    anchor = Visit::Turn(i);
-                    grad(anchor, &mut ga);
-                }
-                // after a turning point u reverses: the element sticks
-                in_stick = true;
-                th_prev = th_t;
-            }
         }
         March {
             f,

@@ -26,8 +26,12 @@ use crate::hb::Hb1;
 use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
 use crate::model::params::Isolator;
 
+/// Newton convergence: last step (scaled, inf-norm, relative to max(1, |y|)) and scaled residual
+/// |R| / (kv Z). 1e-9 is three orders below the AFT error at the default samples (~1e-6 kv Z)
+/// and leaves room for the rounding of the march near non-smooth folds, where the augmented
+/// Jacobian is ill-conditioned and Newton stalls at ~1e-9 (measured, slip force 2 N).
 const TOL_STEP: f64 = 1e-10;
-const TOL_RES: f64 = 1e-10;
+const TOL_RES: f64 = 1e-9;
 const FAR_END_COS: f64 = -0.7;
 const AMPLITUDE_CAP: f64 = 100.0;
 /// |max Re| / omega at or below which a point is marginal (Hill eigenvalues of the linearised
