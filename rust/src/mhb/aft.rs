@@ -362,9 +362,13 @@ impl Mhb {
         let mut turn_after: Vec<[Option<usize>; 2]> = vec![[None, None]; n];
         let h = 2.0 * PI / n as f64;
         // root of the `deriv`-th theta-derivative (1: u', 2: u'') on [lo, hi] with a sign change
-        let root = |deriv: usize, lo0: f64, hi0: f64, flo: f64| -> f64 {
+        let root = |deriv: usize, lo0: f64, hi0: f64, flo: f64, guess: f64| -> f64 {
             let (mut lo, mut hi) = (lo0, hi0);
-            let mut th = 0.5 * (lo + hi);
+            let mut th = if guess > lo && guess < hi {
+                guess
+            } else {
+                0.5 * (lo + hi)
+            };
             for _ in 0..60 {
                 let (_, d1, d2) = lay.eval3(&uq, th);
                 let (f, df) = if deriv == 1 {
@@ -397,7 +401,21 @@ impl Mhb {
             }
             th
         };
+        // Certainly stuck without a slip offset (|u| < d everywhere, with the sampled extremes
+        // widened by twice the interpolation bound max|u''| h^2 / 8): the turning points are
+        // not needed (F = g(u) at the samples, w = 0), which saves most of the march there.
+        let (smax, smin) = us
+            .iter()
+            .fold((f64::NEG_INFINITY, f64::INFINITY), |(a, b), &v| {
+                (a.max(v), b.min(v))
+            });
+        let bound = 2.0 * d2us.iter().fold(0.0f64, |m, v| m.max(v.abs())) * h * h / 8.0;
+        let d_el = self.d;
+        let surely_stuck = !d_el.is_finite() || (smax + bound < d_el && smin - bound > -d_el);
         for j in 0..n {
+            if surely_stuck {
+                break;
+            }
             let j1 = (j + 1) % n;
             let (a, b) = (dus[j], dus[j1]);
             let (lo, hi) = (j as f64 * h, (j + 1) as f64 * h);
@@ -405,16 +423,16 @@ impl Mhb {
                 turn_after[j][0] = Some(turns.len());
                 turns.push((lo, us[j]));
             } else if a * b < 0.0 {
-                let th = root(1, lo, hi, a);
+                let th = root(1, lo, hi, a, lo - a * (hi - lo) / (b - a));
                 turn_after[j][0] = Some(turns.len());
                 turns.push((th, lay.eval3(&uq, th).0));
             } else if b != 0.0 && d2us[j] * a < 0.0 && d2us[j1] * a > 0.0 {
                 // |u'| falls then rises inside: is there a pair of turns?
-                let te = root(2, lo, hi, d2us[j]);
+                let te = root(2, lo, hi, d2us[j], f64::NAN);
                 let (_, d1e, _) = lay.eval3(&uq, te);
                 if d1e * a < 0.0 {
-                    let t1 = root(1, lo, te, a);
-                    let t2 = root(1, te, hi, d1e);
+                    let t1 = root(1, lo, te, a, f64::NAN);
+                    let t2 = root(1, te, hi, d1e, f64::NAN);
                     turn_after[j][0] = Some(turns.len());
                     turns.push((t1, lay.eval3(&uq, t1).0));
                     turn_after[j][1] = Some(turns.len());
