@@ -397,3 +397,16 @@ def test_residual_is_continuous_along_a_branch_with_tiny_slip_arcs():
             # (1e-13 kv Z); a value jump like the old 7e-10 kv Z fails this by 100x
             mismatch = np.abs(r1 - r0 - j0[:, :-1] @ (s * dq)).max()
             assert mismatch <= 0.05 * iso.kv * s + 1e-13 * iso.kv * Z, (i, r.Omega[i], mismatch)
+
+
+def test_undamped_stuck_points_are_marginal_with_many_harmonics():
+    # c = 0: a fully stuck solution is conservative, its Floquet exponents have Re = 0 up to the
+    # eigenvalue rounding (MARGINAL_TOL = 1e-9 omega); stick-slip points dissipate (Re < 0)
+    iso = ISO.replace(zeta=0.0)
+    r = qf.frf(iso, 0.055 * iso.a, omega=WINDOW, harmonics=7)
+    assert r.status == "complete"
+    assert r.marginal.any()
+    assert r.stuck[r.marginal].all()
+    assert not r.marginal[~r.stuck].any()
+    # stuck and stable <=> marginal (unstable stuck points on the middle branch have Re > 0)
+    assert (r.marginal == (r.stuck & r.stable)).all()
