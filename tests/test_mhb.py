@@ -410,3 +410,21 @@ def test_undamped_stuck_points_are_marginal_with_many_harmonics():
     assert not r.marginal[~r.stuck].any()
     # stuck and stable <=> marginal (unstable stuck points on the middle branch have Re > 0)
     assert (r.marginal == (r.stuck & r.stable)).all()
+
+
+def test_window_starting_inside_the_hysteresis_region_keeps_every_branch():
+    # At Omega = 0.3 the frictionless isolator has three solutions; starting on the lower one,
+    # the branch is also traced backwards through the jump-up fold (below the window) and along
+    # the upper branch, which folds far beyond the window: the same folds as from Omega = 0.02
+    iso = ISO.without_friction()
+    Z = 0.055 * iso.a
+    r = qf.frf(iso, Z, omega=(0.3 * WN, 0.5 * WN), harmonics=5)
+    ref = qf.frf(iso, Z, omega=WINDOW, harmonics=5)
+    assert r.status == "complete", r.message
+    assert len(r.jump_up) == 1 and r.jump_up[0] < 0.3 * WN
+    assert len(r.jump_down) == 1 and r.jump_down[0] > 0.5 * WN
+    # refined folds located to ~1e-11 in the scaled arc length on both runs
+    np.testing.assert_allclose(sorted(r.folds), sorted(ref.folds), rtol=1e-8)
+    # three solutions at Omega = 0.4 on the branch (sign changes of omega - 0.4 omega_n)
+    s = np.sign(r.omega - 0.4 * WN)
+    assert np.count_nonzero(s[1:] != s[:-1]) == 3

@@ -412,8 +412,80 @@ impl MhbContinuation {
             residual: c0.residual,
             hint: "singular Jacobian at the start point (a fold at w_min); move w_min".into(),
         })?;
-        let mut points = vec![cont.make_point(&c0, t0, opt.hill)?];
+        let first = cont.make_point(&c0, t0, opt.hill)?;
         let mut stats = MhbStats::default();
+        // Every periodic solution at w_min is (to the harmonic truncation) one of the roots of the
+        // single-harmonic amplitude equation; the branch has left the window below w_min for good
+        // once it has crossed omega = w_min that often.
+        let n_min = Hb1Continuation::new(hb, cont.ws)?
+            .count_solutions(opt.w_min)?
+            .max(1);
+        let linear = iso.kh == 0.0 && !iso.has_friction();
+        let mut crossings = 1usize;
+        let (mut points, mut status, mut message) = cont.trace(
+            first.clone(),
+            opt,
+            n_min,
+            linear,
+            &mut crossings,
+            &mut stats,
+        )?;
+        if crossings < n_min && !linear {
+            // several solutions at w_min: the branch also continues to lower frequencies from the
+            // start (through a jump-up fold below w_min and back): traced backwards, prepended
+            let mut b = first;
+            b.t = -b.t;
+            let (back, st, msg) = cont.trace(b, opt, n_min, linear, &mut crossings, &mut stats)?;
+            let mut all: Vec<MhbPoint> = back[1..]
+                .iter()
+                .rev()
+                .map(|p| {
+                    let mut r = p.clone();
+                    r.t = -r.t;
+                    r
+                })
+                .collect();
+            all.append(&mut points);
+            points = all;
+            if st != Status::Complete {
+                status = st;
+                message = format!("backwards from w_min: {msg}");
+            } else if status == Status::Complete {
+                message = format!("{message}; backwards from w_min: {msg}");
+            }
+        }
+        stats.evaluations = cont.evals.get();
+        let mut br = MhbBranch {
+            points,
+            special: Vec::new(),
+            status,
+            message,
+            stats,
+            omega_scale: cont.ws,
+            samples,
+        };
+        cont.special_points(&mut br, opt);
+        br.stats.evaluations = cont.evals.get();
+        Ok(br)
+    }
+
+    /// Follows the branch from `first` along `first.t` until it leaves the window for good or
+    /// a cap is hit.
+    #[allow(clippy::too_many_arguments)]
+    fn trace(
+        &self,
+        first: MhbPoint,
+        opt: &MhbOptions,
+        n_min: usize,
+        linear: bool,
+        crossings: &mut usize,
+        stats: &mut MhbStats,
+    ) -> Result<(Vec<MhbPoint>, Status, String)> {
+        let cont = self;
+        let n = cont.n();
+        let z = cont.mhb.z();
+        let iso = *cont.mhb.isolator();
+        let mut points = vec![first];
         let mut ds = opt.ds_initial;
         let mut status = Status::PointCap;
         let mut message = format!(
@@ -472,6 +544,10 @@ impl MhbContinuation {
                 continue;
             }
             let q = points.last().expect("non-empty");
+            let pq = &points[points.len() - 2];
+            if (pq.omega - opt.w_min) * (q.omega - opt.w_min) < 0.0 {
+                *crossings += 1;
+            }
             if q.omega > opt.omega_far {
                 status = Status::OmegaCap;
                 message = format!(
@@ -498,25 +574,22 @@ impl MhbContinuation {
                     .into();
                 break;
             }
-            if q.omega < opt.w_min && q.t[n] < 0.0 {
+            if q.omega < 1e-3 * opt.w_min {
                 status = Status::Complete;
-                message = "the branch left the window below w_min".into();
+                message =
+                    "the branch left the window towards omega -> 0 (below w_min / 1000)".into();
+                break;
+            }
+            if q.omega < opt.w_min && q.t[n] < 0.0 && (linear || *crossings >= n_min) {
+                status = Status::Complete;
+                message = format!(
+                    "the branch left the window for good (below w_min after passing all {n_min} \
+                     solution(s) at w_min)"
+                );
                 break;
             }
         }
-        stats.evaluations = cont.evals.get();
-        let mut br = MhbBranch {
-            points,
-            special: Vec::new(),
-            status,
-            message,
-            stats,
-            omega_scale: cont.ws,
-            samples,
-        };
-        cont.special_points(&mut br, opt);
-        br.stats.evaluations = cont.evals.get();
-        Ok(br)
+        Ok((points, status, message))
     }
 
     fn special_points(&self, br: &mut MhbBranch, opt: &MhbOptions) {
