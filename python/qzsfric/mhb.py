@@ -303,7 +303,7 @@ def frf_mhb(
     u1 = np.hypot(xs - z, xc)
     wn = iso.omega_n
     special = []
-    for kind, qs, om, idx, _refined in raw["special"]:
+    for kind, qs, om, idx, refined in raw["special"]:
         a, b = qs[i1], qs[i1 + 1]
         special.append(
             SpecialPoint(
@@ -317,6 +317,7 @@ def frf_mhb(
                 math.hypot(a - z, b),
                 int(idx),
                 kind not in ("slip_onset", "slip_end"),
+                bool(refined),
             )
         )
     max_re = np.asarray(raw["max_re"], dtype=np.float64)
