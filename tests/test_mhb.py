@@ -428,3 +428,18 @@ def test_window_starting_inside_the_hysteresis_region_keeps_every_branch():
     # three solutions at Omega = 0.4 on the branch (sign changes of omega - 0.4 omega_n)
     s = np.sign(r.omega - 0.4 * WN)
     assert np.count_nonzero(s[1:] != s[:-1]) == 3
+
+
+def test_helpers_validate_their_arguments():
+    with pytest.raises(ValueError, match="harmonics = "):
+        qf.harmonic_convergence(ISO, 1e-3, WINDOW, harmonics=[3, 1])
+    with pytest.raises(ValueError, match="omega = "):
+        hill(ISO, -1.0, np.eye(3), 1)
+    with pytest.raises(ValueError, match="jacobian"):
+        hill(ISO, 10.0, np.full((3, 3), np.nan), 1)
+    with pytest.raises(ValueError, match="jac"):
+        hill(ISO, 10.0, np.eye(4), 1)  # full set 0..1 has 3 unknowns
+    with pytest.raises(ValueError, match="q has 3 coefficients"):
+        element_march(ISO, 1e-3, [1e-3, 0.0, 0.0], 1)
+    with pytest.raises(ValueError, match="q = 3"):
+        mhb_residual(ISO, 1e-3, [1e-3, 0.0, 0.0], 10.0, 1)
