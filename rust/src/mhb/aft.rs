@@ -32,7 +32,9 @@
 //! the element is at the end of a positive slip: `w(t_M) = u_M - d` (w only grows during
 //! positive slips, where `w = u - d <= u_M - d`, and `|u_M - w| <= d` forces `w >= u_M - d`).
 //! So the march starts at the global maximum with `w = u_M - d` and one pass closes the loop
-//! exactly (a second pass reproduces the first: checked in the tests). It slips iff
+//! exactly: no second pass is needed (the tests compare with a brute-force return mapping
+//! marched over three periods from w = 0 on a 2^18-point grid). The start itself is visited
+//! last, which closes the loop. It slips iff
 //! `u_M - u_m > 2 d`. Otherwise the element is stuck with any constant `w` in
 //! `[u_M - d, u_m + d]`; we take the one nearest zero (w = 0 for the symmetric odd-harmonic
 //! solutions, matching the single-harmonic closed form).
