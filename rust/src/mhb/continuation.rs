@@ -313,6 +313,48 @@ impl MhbContinuation {
         out
     }
 
+    /// Damped Newton on R(q) = 0 at the fixed omega of `y0` (backtracking on |R|, at most 100
+    /// iterations); returns the best iterate (the corrector then polishes and judges it).
+    fn damped_start(&self, y0: DVector<f64>) -> DVector<f64> {
+        let n = self.n();
+        let mut y = y0;
+        let Ok((_, mut r, mut js)) = self.eval(&y) else {
+            return y;
+        };
+        for _ in 0..100 {
+            let rn = r.amax();
+            if rn <= TOL_RES {
+                break;
+            }
+            let a = js.view((0, 0), (n, n)).into_owned();
+            let Some(dq) = a.lu().solve(&(-&r)) else {
+                break;
+            };
+            let mut lam = 1.0;
+            let mut moved = false;
+            for _ in 0..30 {
+                let mut yt = y.clone();
+                for i in 0..n {
+                    yt[i] += lam * dq[i];
+                }
+                if let Ok((_, rt, jt)) = self.eval(&yt) {
+                    if rt.amax() < rn {
+                        y = yt;
+                        r = rt;
+                        js = jt;
+                        moved = true;
+                        break;
+                    }
+                }
+                lam *= 0.5;
+            }
+            if !moved {
+                break;
+            }
+        }
+        y
+    }
+
     fn make_point(&self, c: &Corr, t: DVector<f64>, hill: bool) -> Result<MhbPoint> {
         let (q, w) = self.physical(&c.y);
         let e = c.eval.as_ref().ok_or_else(|| QzsError::NoConvergence {
@@ -395,6 +437,9 @@ impl MhbContinuation {
         y0[n] = opt.w_min / cont.ws;
         let mut e_w = DVector::zeros(n + 1);
         e_w[n] = 1.0;
+        // damped Newton at fixed omega first (the single-harmonic guess can be far off when the
+        // higher harmonics are large), then the corrector for the converged evaluation
+        let y0 = cont.damped_start(y0);
         let c0 = cont.correct(&y0, &e_w, &y0, 4 * opt.max_iter);
         if !c0.converged {
             return Err(QzsError::Newton {
