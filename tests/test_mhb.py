@@ -370,6 +370,9 @@ def test_hill_multipliers_match_the_monodromy_of_qf_simulate():
             # smooth-basis approximation of it is poor, which the indicator flags
             assert abs(mu_h[-1] / mu_m[-1] - 1) < 0.02
             assert r.hill_accuracy[i] > 0.1
+            # while the dominant exponent's own indicator stays small (measured ~1e-2)
+            print("dominant accuracy", r.hill_accuracy_dominant[i])
+            assert r.hill_accuracy_dominant[i] < 0.05
 
 
 def test_residual_is_continuous_along_a_branch_with_tiny_slip_arcs():

@@ -179,7 +179,12 @@ class MHBFRF(FRF):
         Residual re-evaluated with 2N samples at each solution, over kv Z [-]: the AFT sampling
         error; converged in N when it is small against the accuracy you need.
     hill_accuracy : array
-        Hill accuracy indicator per point [-] (sibling consistency of the two exponents).
+        Hill accuracy indicator per point [-] (sibling consistency of the two exponents: how far
+        lambda +- i omega are from the computed spectrum, over omega; ~1e-12 when converged).
+    hill_accuracy_dominant : array
+        The same for the exponent with the largest real part, the one that decides stability
+        (in stick-slip the second exponent is a poorly resolved fast decay: its indicator is
+        large while the dominant one stays small).
     """
 
     harmonics: int = 1
@@ -191,6 +196,7 @@ class MHBFRF(FRF):
     u_pp: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     aft_error: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     hill_accuracy: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    hill_accuracy_dominant: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
     def T_abs_pp(self) -> NDArray[np.float64]:
@@ -223,6 +229,7 @@ class MHBFRF(FRF):
         df = super().to_dataframe()
         df["aft_error"] = self.aft_error
         df["hill_accuracy"] = self.hill_accuracy
+        df["hill_accuracy_dominant"] = self.hill_accuracy_dominant
         return df
 
 
@@ -363,6 +370,7 @@ def frf_mhb(
         u_pp=np.asarray(raw["u_pp"], dtype=np.float64),
         aft_error=np.asarray(raw["aft_error"], dtype=np.float64),
         hill_accuracy=np.asarray(raw["hill_accuracy"], dtype=np.float64),
+        hill_accuracy_dominant=np.asarray(raw["hill_accuracy_dominant"], dtype=np.float64),
     )
     if warn and res.status != "complete":
         warnings.warn(f"frf: {res.status}: {res.message}", FRFWarning, stacklevel=3)

@@ -184,6 +184,7 @@ fn mhb_continue<'py>(
     out.set_item("u_half_range", col(&|x| x.u_half_range))?;
     out.set_item("max_re", col(&|x| x.max_re))?;
     out.set_item("hill_accuracy", col(&|x| x.hill_accuracy))?;
+    out.set_item("hill_accuracy_dominant", col(&|x| x.hill_accuracy_dominant))?;
     out.set_item("aft_error", col(&|x| x.aft_error))?;
     out.set_item("floquet1_re", col(&|x| x.floquet[0].re))?;
     out.set_item("floquet1_im", col(&|x| x.floquet[0].im))?;

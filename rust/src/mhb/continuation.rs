@@ -113,6 +113,8 @@ pub struct MhbPoint {
     pub floquet: [Complex64; 2],
     pub max_re: f64,
     pub hill_accuracy: f64,
+    /// Indicator of the exponent with the largest real part (the one deciding stability).
+    pub hill_accuracy_dominant: f64,
     /// AFT sampling check: max |R| with 2N samples at this solution, over kv Z.
     pub aft_error: f64,
 }
@@ -374,10 +376,10 @@ impl MhbContinuation {
                     hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)?
                 }
             };
-            (f.exponents, f.max_re, f.accuracy)
+            (f.exponents, f.max_re, f.accuracies)
         } else {
             let nan = Complex64::new(f64::NAN, f64::NAN);
-            ([nan, nan], f64::NAN, f64::NAN)
+            ([nan, nan], f64::NAN, [f64::NAN; 2])
         };
         let aft_error = self.fine.eval(&q, w)?.r.amax() / self.rs;
         Ok(MhbPoint {
@@ -393,7 +395,8 @@ impl MhbContinuation {
             u_half_range: 0.5 * (e.u_max - e.u_min),
             floquet,
             max_re,
-            hill_accuracy: acc,
+            hill_accuracy: acc[0].max(acc[1]),
+            hill_accuracy_dominant: acc[0],
         })
     }
 

@@ -36,8 +36,11 @@ pub struct HillFloquet {
     pub exponents: [Complex64; 2],
     /// max Re of the two [1/s].
     pub max_re: f64,
-    /// Sibling-consistency indicator (dimensionless, see the module docs).
+    /// Sibling-consistency indicator (dimensionless, see the module docs): the max of
+    /// `accuracies`.
     pub accuracy: f64,
+    /// The indicator of each exponent (same order as `exponents`; the first decides stability).
+    pub accuracies: [f64; 2],
     /// The whole spectrum [1/s].
     pub spectrum: Vec<Complex64>,
 }
@@ -124,6 +127,7 @@ pub fn select_exponents(mu: &[Complex64], omega: f64) -> HillFloquet {
             exponents: [nan, nan],
             max_re: f64::NAN,
             accuracy: f64::NAN,
+            accuracies: [f64::NAN; 2],
             spectrum: mu.iter().map(|z| z * omega).collect(),
         };
     }
@@ -139,22 +143,23 @@ pub fn select_exponents(mu: &[Complex64], omega: f64) -> HillFloquet {
     if e[1].re > e[0].re {
         e.swap(0, 1);
     }
-    let mut acc: f64 = 0.0;
-    for ex in e {
+    let mut accs = [0.0f64; 2];
+    for (a, ex) in accs.iter_mut().zip(e) {
         for sh in [1.0, -1.0] {
             let target = ex + Complex64::new(0.0, sh);
             let dist = mu
                 .iter()
                 .map(|z| (z - target).norm())
                 .fold(f64::INFINITY, f64::min);
-            acc = acc.max(dist);
+            *a = a.max(dist);
         }
     }
     let ew = [e[0] * omega, e[1] * omega];
     HillFloquet {
         exponents: ew,
         max_re: ew[0].re,
-        accuracy: acc,
+        accuracy: accs[0].max(accs[1]),
+        accuracies: accs,
         spectrum: mu.iter().map(|z| z * omega).collect(),
     }
 }
