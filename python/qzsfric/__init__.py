@@ -24,6 +24,9 @@ from .frf import FRFWarning as FRFWarning
 from .frf import SpecialPoint as SpecialPoint
 from .frf import frf as frf
 from .isolator import Isolator as Isolator
+from .mhb import MHBFRF as MHBFRF
+from .mhb import HarmonicConvergence as HarmonicConvergence
+from .mhb import harmonic_convergence as harmonic_convergence
 from .montecarlo import MonteCarloResult as MonteCarloResult
 from .montecarlo import MonteCarloWarning as MonteCarloWarning
 from .montecarlo import monte_carlo as monte_carlo

@@ -10,6 +10,7 @@ use crate::model::params::Isolator;
 
 mod element;
 mod hb;
+mod mhb;
 mod ode;
 mod random;
 
@@ -102,5 +103,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     random::register_mc(m)?;
     ode::register(m)?;
     hb::register(m)?;
+    mhb::register(m)?;
     Ok(())
 }
