@@ -102,6 +102,7 @@ def test_reproduce_quick_end_to_end(tmp_path):
         "Fig 15 ordering",
         "input PSD level",
         "resonance peak decreases with slip force",
+        "one harmonic is sufficient",
     ]:
         assert needle in quantities, needle
     md = (tmp_path / "summary.md").read_text()

@@ -298,6 +298,28 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
             "earlier on the way up, from the transient after each step",
         )
 
+    # one harmonic against seven (the paper: "minor deviations around the resonance region")
+    r1 = state["frf0.055"]
+    r7 = frf(
+        iso,
+        0.055 * iso.a,
+        omega=(OMEGA_WINDOW[0] * wn, OMEGA_WINDOW[1] * wn),
+        harmonics=7,
+        warn=False,
+    )
+    jd1 = r1.jump_down[0] / wn if r1.jump_down else math.nan
+    jd7 = r7.jump_down[0] / wn if r7.jump_down else math.nan
+    p1, p7 = r1.peak("abs"), r7.peak("abs")
+    R.row(
+        "one harmonic is sufficient (sec 3), Zhat = 0.055",
+        "minor deviations around resonance",
+        f"jump-down Omega {jd1:.4f} (H = 1) vs {jd7:.4f} (H = 7, {100 * (jd1 / jd7 - 1):+.1f} %); "
+        f"peak X1/Z {p1.T_abs:.3f} vs {p7.T_abs:.3f}"
+        if p1 and p7
+        else "n/a",
+        "multi-harmonic balance with AFT; H = 7 agrees with converged time integration to 5e-4",
+    )
+
     # ---- Fig 6 and 7: friction-force history and a loop -------------------------------------
     def fig6() -> None:
         sw = state["sweep0.055"]
