@@ -390,6 +390,21 @@ impl Integrator {
         }
     }
 
+    /// Slip in direction `sigma` (+1/-1) -> stick at the current state: the slip is frozen at
+    /// w = u - s_frozen and the stick threshold on the side just left is masked (it is exactly
+    /// zero here).
+    fn enter_stick(&mut self, sigma: f64) {
+        self.w = self.y[0] - self.s_frozen;
+        self.mode = Mode::Stick;
+        self.mask = if sigma > 0.0 {
+            Mask::StickPos
+        } else {
+            Mask::StickNeg
+        };
+        self.mask_tol = self.threshold_tol();
+        self.stats.slip_to_stick += 1;
+    }
+
     /// Replaces the excitation from the current time on (state kept).
     pub fn set_excitation(&mut self, exc: Excitation) {
         self.exc = exc;
@@ -432,15 +447,7 @@ impl Integrator {
                     if v == 0.0 && sigma * a > 0.0 {
                         self.mask = Mask::Slip;
                     } else {
-                        self.w = self.y[0] - self.s_frozen;
-                        self.mode = Mode::Stick;
-                        self.mask = if sigma > 0.0 {
-                            Mask::StickPos
-                        } else {
-                            Mask::StickNeg
-                        };
-                        self.mask_tol = self.threshold_tol();
-                        self.stats.slip_to_stick += 1;
+                        self.enter_stick(sigma);
                     }
                 }
             }
@@ -784,15 +791,7 @@ impl Integrator {
             .model
             .accel(0.0, self.model.g(self.s_frozen), self.exc.acc(self.t));
         if sigma * a <= 0.0 {
-            self.w = self.y[0] - self.s_frozen;
-            self.mode = Mode::Stick;
-            self.mask = if sigma > 0.0 {
-                Mask::StickPos
-            } else {
-                Mask::StickNeg
-            };
-            self.mask_tol = self.threshold_tol();
-            self.stats.slip_to_stick += 1;
+            self.enter_stick(sigma);
         } else {
             self.mask = Mask::Slip;
             self.stats.kept += 1;
