@@ -62,6 +62,42 @@ def test_ctrl_c_stops_a_long_simulation_promptly(tmp_path):
     assert time.time() - t0 < 1.5  # polled every 0.2 s of wall time
 
 
+def test_ctrl_c_stops_a_long_multi_harmonic_continuation_promptly(tmp_path):
+    # H = 40 with ds <= 0.005: ~4100 points at ~8 ms each (Hill on 162 x 162 per point), 33 s
+    # uninterrupted on the development machine (measured), so the run is deep in the branch
+    # loop when the signal arrives after 1.5 s.
+    script = tmp_path / "run_mhb.py"
+    script.write_text(
+        textwrap.dedent(
+            """
+        import qzsfric as qf
+        iso = qf.Isolator.paper()
+        wn = iso.omega_n
+        o = qf.ContinuationOptions(ds_initial=0.005, ds_max=0.005, max_points=200_000)
+        print("start", flush=True)
+        try:
+            qf.frf(iso, 0.055 * iso.a, (0.02 * wn, 0.6 * wn), harmonics=40, options=o,
+                   warn=False)
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+        """
+        )
+    )
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    time.sleep(1.5)
+    t0 = time.time()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=30)
+    dt = time.time() - t0
+    assert out.strip() == "interrupted"
+    # The loop checks every 0.2 s of wall time, between Newton iterations and points (one
+    # iteration or point costs ~10 ms at H = 40), so the stop takes <= ~0.25 s; the rest of
+    # the bound is the interpreter's exit (measured in total: ~0.2 s).
+    assert dt < 1.5, dt
+
+
 def test_errors_are_typed_and_say_what_to_change():
     assert issubclass(qf.SolverError, RuntimeError)
     assert issubclass(qf.ConvergenceError, qf.SolverError)

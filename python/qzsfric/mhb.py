@@ -268,6 +268,13 @@ def frf_mhb(
         Hill's method per point (on the full set 0..H).
     warn : bool
         Warn (``FRFWarning``) when the branch stopped early.
+
+    Notes
+    -----
+    Ctrl-C raises ``KeyboardInterrupt`` (no partial branch): the loop checks for signals every
+    0.2 s of wall time between Newton iterations and points, so it stops within about 0.2 s plus
+    one point (~10 ms at H = 40; one Hill eigenproblem, ~2 s at H = 200 with the full set, cannot
+    be cut short).
     """
     if not isinstance(iso, Isolator):
         raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")

@@ -14,6 +14,7 @@ pub mod math;
 pub mod mhb;
 pub mod model;
 pub mod ode;
+pub mod poll;
 pub mod random;
 
 #[cfg(feature = "python")]
@@ -23,3 +24,4 @@ pub use error::{QzsError, Result};
 pub use hb::{Branch, ContinuationOptions, Hb1};
 pub use model::element::{Element, Fourier, FourierMethod};
 pub use model::params::Isolator;
+pub use poll::Poll;

@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{isolator, to_pyerr, Params};
+use super::{isolator, poll_signals, to_pyerr, Params};
 use crate::hb::continuation::{Constraint, Continuation};
 use crate::hb::{floquet, ContinuationOptions, Hb1, Side};
 use num_complex::Complex64;
@@ -127,7 +127,7 @@ fn hb_continue<'py>(
         refine,
     };
     let br = py
-        .detach(|| Continuation::run(hb, &opt))
+        .detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))
         .map_err(to_pyerr)?;
     let p = &br.points;
     let col = |f: &dyn Fn(&crate::hb::BranchPoint) -> f64| p.iter().map(f).collect::<Vec<f64>>();

@@ -5,7 +5,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{isolator, slice, to_pyerr, Params};
+use super::{isolator, poll_signals, slice, to_pyerr, Params};
 use crate::mhb::continuation::{MhbContinuation, MhbOptions};
 use crate::mhb::{hill_floquet, Layout, Mhb};
 
@@ -161,7 +161,7 @@ fn mhb_continue<'py>(
         refine,
     };
     let br = py
-        .detach(|| MhbContinuation::run(mhb, &opt))
+        .detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))
         .map_err(to_pyerr)?;
     let p = &br.points;
     let n = p.first().map(|x| x.q.len()).unwrap_or(0);

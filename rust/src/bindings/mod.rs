@@ -36,6 +36,16 @@ pyo3::create_exception!(
      max_steps, ...); attributes t [s] and h [s], the last step size."
 );
 
+/// How often long runs poll for Ctrl-C (wall time); the continuations use the same interval
+/// ([`crate::poll::INTERVAL`]).
+pub(crate) const POLL: std::time::Duration = crate::poll::INTERVAL;
+
+/// Re-acquires the GIL briefly and runs Python's signal handlers (KeyboardInterrupt -> stop).
+/// Passed as the check of every long core loop that runs with the GIL released.
+pub(crate) fn poll_signals() -> Result<(), QzsError> {
+    Python::attach(|py| py.check_signals()).map_err(|_| QzsError::Interrupted)
+}
+
 /// The one conversion from core errors to Python exceptions. Solver errors carry their context
 /// as attributes as well as in the message.
 pub(crate) fn to_pyerr(e: QzsError) -> PyErr {

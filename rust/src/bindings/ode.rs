@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{isolator, slice, to_pyerr, Params};
+use super::{isolator, poll_signals, slice, to_pyerr, Params, POLL};
 use crate::error::QzsError;
 use crate::ode::{self, Excitation, InitialState, Integrator, Mode, Options, Stats, SweepOptions};
 
@@ -56,14 +56,6 @@ fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("breaks", s.breaks)?;
     d.set_item("slip_time", s.slip_time)?;
     Ok(d)
-}
-
-/// How often long runs poll for Ctrl-C (wall time).
-const POLL: std::time::Duration = std::time::Duration::from_millis(200);
-
-/// Re-acquires the GIL briefly and runs Python's signal handlers (KeyboardInterrupt -> stop).
-fn poll_signals() -> Result<(), QzsError> {
-    Python::attach(|py| py.check_signals()).map_err(|_| QzsError::Interrupted)
 }
 
 fn mode_code(m: Mode) -> i8 {
@@ -257,11 +249,7 @@ fn stepped_sine<'py>(
         ode: options(rtol, atol, max_step, max_steps, false)?,
     };
     let r = py
-        .detach(move || {
-            ode::stepped_sine(&iso, z, &om, &so, || {
-                Python::attach(|py| py.check_signals()).map_err(|_| QzsError::Interrupted)
-            })
-        })
+        .detach(move || ode::stepped_sine(&iso, z, &om, &so, poll_signals))
         .map_err(to_pyerr)?;
     let d = PyDict::new(py);
     let col = |f: &dyn Fn(&ode::SweepStep) -> f64| r.steps.iter().map(f).collect::<Vec<f64>>();

@@ -20,6 +20,7 @@
 use crate::error::{QzsError, Result};
 use crate::hb::hill::{floquet, Floquet, MARGINAL_TOL};
 use crate::hb::residual::{Hb1, HbEval, Side};
+use crate::poll::{self, Poll};
 
 /// Newton convergence: last step (scaled, inf-norm, relative to max(1, |y|)).
 const TOL_STEP: f64 = 1e-10;
@@ -632,6 +633,23 @@ impl Continuation {
 
     /// Runs the whole continuation.
     pub fn run(hb: Hb1, opt: &ContinuationOptions) -> Result<Branch> {
+        Self::run_polled(hb, opt, &mut Poll::never())
+    }
+
+    /// [`run`](Self::run) calling `check` about every 0.2 s of wall time (between points and
+    /// in the special-point pass); an error from it (e.g. [`QzsError::Interrupted`]) aborts the
+    /// run and is returned. A point costs microseconds: this matters only for huge
+    /// `max_points`.
+    pub fn run_with_check(
+        hb: Hb1,
+        opt: &ContinuationOptions,
+        check: &mut dyn FnMut() -> Result<()>,
+    ) -> Result<Branch> {
+        Self::run_polled(hb, opt, &mut Poll::new(poll::INTERVAL, check))
+    }
+
+    /// [`run`](Self::run) with a caller-made [`Poll`] (any interval).
+    pub fn run_polled(hb: Hb1, opt: &ContinuationOptions, poll: &mut Poll) -> Result<Branch> {
         opt.validate()?;
         let mut cont = Continuation::new(hb, (opt.w_max - opt.w_min) / 10.0)?;
         let x0 = cont.start(opt.w_min)?;
@@ -679,7 +697,7 @@ impl Continuation {
         let n_min = cont.count_solutions(opt.w_min)?.max(1);
         let mut crossings = 1usize; // the start point
         let (mut points, mut status, mut message) =
-            cont.trace(first, opt, n_min, &mut crossings, &mut stats)?;
+            cont.trace(first, opt, n_min, &mut crossings, &mut stats, poll)?;
         // With several solutions at w_min the branch also continues to lower frequencies from
         // the start (e.g. to a jump-up fold below w_min and back along the middle and upper
         // branches): traced backwards and prepended.
@@ -695,7 +713,7 @@ impl Continuation {
                 max_points: (opt.max_points + 1).saturating_sub(points.len()).max(2),
                 ..*opt
             };
-            let res = cont.trace(b, &ob, n_min, &mut crossings, &mut stats);
+            let res = cont.trace(b, &ob, n_min, &mut crossings, &mut stats, poll);
             cont.orient = fwd;
             let (back, st, msg) = res?;
             let mut all: Vec<BranchPoint> = back[1..]
@@ -740,7 +758,7 @@ impl Continuation {
             stats,
             omega_scale: cont.ws,
         };
-        cont.special_points(&mut branch, opt.refine);
+        cont.special_points(&mut branch, opt.refine, poll)?;
         Ok(branch)
     }
 
@@ -754,6 +772,7 @@ impl Continuation {
         n_min: usize,
         crossings: &mut usize,
         stats: &mut Stats,
+        poll: &mut Poll,
     ) -> Result<(Vec<BranchPoint>, Status, String)> {
         let cont = self;
         let hb = self.hb;
@@ -770,6 +789,7 @@ impl Continuation {
             opt.max_points
         );
         while points.len() < opt.max_points {
+            poll.tick()?;
             let p = *points.last().expect("non-empty");
             let t = p.t_out;
             let pred = [p.y[0] + ds * t[0], p.y[1] + ds * t[1], p.y[2] + ds * t[2]];
@@ -992,7 +1012,7 @@ impl Continuation {
     }
 
     /// Detects and refines the special points of a branch.
-    fn special_points(&self, br: &mut Branch, refine: bool) {
+    fn special_points(&self, br: &mut Branch, refine: bool, poll: &mut Poll) -> Result<()> {
         type Test = fn(&[f64; 3], &[f64; 3], &Floquet, f64) -> f64;
         let fold: Test = |_, t, _, _| t[2];
         let peak_abs: Test = |y, t, _, _| y[0] * t[0] + y[1] * t[1];
@@ -1024,6 +1044,7 @@ impl Continuation {
         let pts = br.points.clone();
         let mut out = Vec::new();
         for (i, p) in pts.iter().enumerate() {
+            poll.tick()?;
             if p.kink {
                 out.push(SpecialPoint {
                     kind: if p.slip {
@@ -1082,6 +1103,7 @@ impl Continuation {
             }
         }
         br.special = out;
+        Ok(())
     }
 
     /// Safeguarded Illinois iteration on the arc parameter of the interval (p, q).
@@ -1173,6 +1195,46 @@ mod tests {
         let wn = iso.omega_n();
         let hb = Hb1::new(&iso, zhat * iso.a).unwrap();
         Continuation::run(hb, &ContinuationOptions::new(wmin * wn, wmax * wn)).unwrap()
+    }
+
+    /// A check that fails on its `n`-th call stops the run with that error; one that always
+    /// passes leaves the branch unchanged.
+    #[test]
+    fn check_error_aborts_the_run() {
+        let iso = Isolator::paper();
+        let wn = iso.omega_n();
+        let hb = Hb1::new(&iso, 0.055 * iso.a).unwrap();
+        let opt = ContinuationOptions::new(0.02 * wn, 0.6 * wn);
+        let plain = Continuation::run(hb, &opt).unwrap();
+        let mut calls = 0usize;
+        let mut ok = || {
+            calls += 1;
+            Ok(())
+        };
+        let polled =
+            Continuation::run_polled(hb, &opt, &mut Poll::new(std::time::Duration::ZERO, &mut ok))
+                .unwrap();
+        assert_eq!(polled.points.len(), plain.points.len());
+        assert_eq!(polled.special.len(), plain.special.len());
+        assert!(calls >= plain.points.len(), "{calls}");
+        for n in [1, calls / 2, calls] {
+            let mut k = 0usize;
+            let mut stop = || {
+                k += 1;
+                if k >= n {
+                    Err(QzsError::Interrupted)
+                } else {
+                    Ok(())
+                }
+            };
+            let r = Continuation::run_polled(
+                hb,
+                &opt,
+                &mut Poll::new(std::time::Duration::ZERO, &mut stop),
+            );
+            assert!(matches!(r, Err(QzsError::Interrupted)), "n = {n}: {r:?}");
+            assert_eq!(k, n);
+        }
     }
 
     #[test]

@@ -25,6 +25,7 @@ use crate::hb::continuation::{Continuation as Hb1Continuation, SpecialKind, Stat
 use crate::hb::Hb1;
 use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
 use crate::model::params::Isolator;
+use crate::poll::{self, Poll};
 
 /// Newton convergence: last step (scaled, inf-norm, relative to max(1, |y|)) and scaled residual
 /// |R| / (kv Z). 1e-9 is three orders below the AFT error at the default samples (~1e-6 kv Z)
@@ -263,7 +264,8 @@ impl MhbContinuation {
         t: &DVector<f64>,
         y_pred: &DVector<f64>,
         max_iter: usize,
-    ) -> Corr {
+        poll: &mut Poll,
+    ) -> Result<Corr> {
         let n = self.n();
         let mut y = y0.clone();
         let mut last = f64::INFINITY;
@@ -276,8 +278,9 @@ impl MhbContinuation {
             residual: f64::INFINITY,
         };
         for it in 0..=max_iter {
+            poll.tick()?;
             let Ok((e, r, js)) = self.eval(&y) else {
-                return out;
+                return Ok(out);
             };
             let g = t.dot(&(&y - y_pred));
             let rn = r.amax().max(g.abs());
@@ -291,7 +294,7 @@ impl MhbContinuation {
                 residual: rn,
             };
             if done || it == max_iter {
-                return out;
+                return Ok(out);
             }
             let mut a = DMatrix::zeros(n + 1, n + 1);
             a.view_mut((0, 0), (n, n + 1)).copy_from(&js);
@@ -304,24 +307,24 @@ impl MhbContinuation {
             }
             b[n] = -g;
             let Some(dy) = a.lu().solve(&b) else {
-                return out;
+                return Ok(out);
             };
             last = dy.amax();
             y += &dy;
             if !last.is_finite() || y[n] <= 0.0 {
-                return out;
+                return Ok(out);
             }
         }
-        out
+        Ok(out)
     }
 
     /// Damped Newton on R(q) = 0 at the fixed omega of `y0` (backtracking on |R|, at most 100
     /// iterations); returns the best iterate (the corrector then polishes and judges it).
-    fn damped_start(&self, y0: DVector<f64>) -> DVector<f64> {
+    fn damped_start(&self, y0: DVector<f64>, poll: &mut Poll) -> Result<DVector<f64>> {
         let n = self.n();
         let mut y = y0;
         let Ok((_, mut r, mut js)) = self.eval(&y) else {
-            return y;
+            return Ok(y);
         };
         for _ in 0..100 {
             let rn = r.amax();
@@ -335,6 +338,7 @@ impl MhbContinuation {
             let mut lam = 1.0;
             let mut moved = false;
             for _ in 0..30 {
+                poll.tick()?;
                 let mut yt = y.clone();
                 for i in 0..n {
                     yt[i] += lam * dq[i];
@@ -354,7 +358,7 @@ impl MhbContinuation {
                 break;
             }
         }
-        y
+        Ok(y)
     }
 
     fn make_point(&self, c: &Corr, t: DVector<f64>, hill: bool) -> Result<MhbPoint> {
@@ -419,6 +423,22 @@ impl MhbContinuation {
 
     /// Runs the whole continuation.
     pub fn run(mhb: Mhb, opt: &MhbOptions) -> Result<MhbBranch> {
+        Self::run_polled(mhb, opt, &mut Poll::never())
+    }
+
+    /// [`run`](Self::run) calling `check` about every 0.2 s of wall time (between corrector
+    /// iterations, points and refinement steps); an error from it (e.g.
+    /// [`QzsError::Interrupted`]) aborts the run and is returned.
+    pub fn run_with_check(
+        mhb: Mhb,
+        opt: &MhbOptions,
+        check: &mut dyn FnMut() -> Result<()>,
+    ) -> Result<MhbBranch> {
+        Self::run_polled(mhb, opt, &mut Poll::new(poll::INTERVAL, check))
+    }
+
+    /// [`run`](Self::run) with a caller-made [`Poll`] (any interval).
+    pub fn run_polled(mhb: Mhb, opt: &MhbOptions, poll: &mut Poll) -> Result<MhbBranch> {
         opt.as_hb().validate()?;
         let iso: Isolator = *mhb.isolator();
         let z = mhb.z();
@@ -442,8 +462,8 @@ impl MhbContinuation {
         e_w[n] = 1.0;
         // damped Newton at fixed omega first (the single-harmonic guess can be far off when the
         // higher harmonics are large), then the corrector for the converged evaluation
-        let y0 = cont.damped_start(y0);
-        let c0 = cont.correct(&y0, &e_w, &y0, 4 * opt.max_iter);
+        let y0 = cont.damped_start(y0, poll)?;
+        let c0 = cont.correct(&y0, &e_w, &y0, 4 * opt.max_iter, poll)?;
         if !c0.converged {
             return Err(QzsError::Newton {
                 omega: opt.w_min,
@@ -477,13 +497,15 @@ impl MhbContinuation {
             linear,
             &mut crossings,
             &mut stats,
+            poll,
         )?;
         if crossings < n_min && !linear {
             // several solutions at w_min: the branch also continues to lower frequencies from the
             // start (through a jump-up fold below w_min and back): traced backwards, prepended
             let mut b = first;
             b.t = -b.t;
-            let (back, st, msg) = cont.trace(b, opt, n_min, linear, &mut crossings, &mut stats)?;
+            let (back, st, msg) =
+                cont.trace(b, opt, n_min, linear, &mut crossings, &mut stats, poll)?;
             let mut all: Vec<MhbPoint> = back[1..]
                 .iter()
                 .rev()
@@ -512,7 +534,7 @@ impl MhbContinuation {
             omega_scale: cont.ws,
             samples,
         };
-        cont.special_points(&mut br, opt);
+        cont.special_points(&mut br, opt, poll)?;
         br.stats.evaluations = cont.evals.get();
         Ok(br)
     }
@@ -528,6 +550,7 @@ impl MhbContinuation {
         linear: bool,
         crossings: &mut usize,
         stats: &mut MhbStats,
+        poll: &mut Poll,
     ) -> Result<(Vec<MhbPoint>, Status, String)> {
         let cont = self;
         let n = cont.n();
@@ -549,7 +572,7 @@ impl MhbContinuation {
             }
             let p = points.last().expect("non-empty").clone();
             let pred = &p.y + &p.t * ds;
-            let c = cont.correct(&pred, &p.t, &pred, opt.max_iter);
+            let c = cont.correct(&pred, &p.t, &pred, opt.max_iter, poll)?;
             stats.newton_iterations += c.iterations;
             let tn = if c.converged {
                 cont.tangent(&c.js, &p.t)
@@ -640,10 +663,12 @@ impl MhbContinuation {
         Ok((points, status, message))
     }
 
-    fn special_points(&self, br: &mut MhbBranch, opt: &MhbOptions) {
+    fn special_points(&self, br: &mut MhbBranch, opt: &MhbOptions, poll: &mut Poll) -> Result<()> {
         let n = self.n();
         let lay = self.mhb.layout().clone();
-        let Some(i1) = lay.sin_index(1) else { return };
+        let Some(i1) = lay.sin_index(1) else {
+            return Ok(());
+        };
         let d = self.mhb.d();
         let zd = if d.is_finite() {
             d / self.mhb.z()
@@ -704,7 +729,7 @@ impl MhbContinuation {
                 let max_only = *tag == 2 || *tag == 3;
                 if a * b < 0.0 && (!max_only || a > 0.0) {
                     let refined = if opt.refine {
-                        self.refine(p, q, f.as_ref(), a, b, opt, &mut br.stats)
+                        self.refine(p, q, f.as_ref(), a, b, opt, &mut br.stats, poll)?
                     } else {
                         None
                     };
@@ -723,6 +748,7 @@ impl MhbContinuation {
             }
         }
         br.special = out;
+        Ok(())
     }
 
     /// Illinois iteration on the arc parameter between p and q.
@@ -736,23 +762,29 @@ impl MhbContinuation {
         fb: f64,
         opt: &MhbOptions,
         stats: &mut MhbStats,
-    ) -> Option<(Vec<f64>, f64)> {
+        poll: &mut Poll,
+    ) -> Result<Option<(Vec<f64>, f64)>> {
         let t = &p.t;
         let dq = &q.y - &p.y;
         let s_end = t.dot(&dq);
         if s_end <= 0.0 {
-            return None;
+            return Ok(None);
         }
-        let at = |s: f64| -> Option<(f64, Vec<f64>, f64)> {
+        // Ok(None): no converged point at s (the refinement gives up, as before)
+        let mut at = |s: f64| -> Result<Option<(f64, Vec<f64>, f64)>> {
             let guess = &p.y + &dq * (s / s_end);
             let pred = &p.y + t * s;
-            let c = self.correct(&guess, t, &pred, 20);
+            let c = self.correct(&guess, t, &pred, 20, poll)?;
             if !c.converged {
-                return None;
+                return Ok(None);
             }
-            let tn = self.tangent(&c.js, t)?;
-            let pt = self.make_point(&c, tn, opt.hill).ok()?;
-            Some((f(&pt), pt.q.clone(), pt.omega))
+            let Some(tn) = self.tangent(&c.js, t) else {
+                return Ok(None);
+            };
+            let Ok(pt) = self.make_point(&c, tn, opt.hill) else {
+                return Ok(None);
+            };
+            Ok(Some((f(&pt), pt.q.clone(), pt.omega)))
         };
         let (mut s0, mut f0, mut s1, mut f1) = (0.0, fa, s_end, fb);
         let mut best = None;
@@ -764,7 +796,9 @@ impl MhbContinuation {
                 s = 0.5 * (s0 + s1);
             }
             wprev = w;
-            let (fs, qq, om) = at(s)?;
+            let Some((fs, qq, om)) = at(s)? else {
+                return Ok(None);
+            };
             stats.refine_evaluations += 1;
             best = Some((qq, om));
             if fs == 0.0 {
@@ -782,7 +816,7 @@ impl MhbContinuation {
                 break;
             }
         }
-        best
+        Ok(best)
     }
 }
 
@@ -862,6 +896,60 @@ mod tests {
     use super::*;
     use crate::hb::{Continuation, ContinuationOptions};
     use crate::mhb::aft::default_samples;
+
+    /// A check that fails on its `n`-th call stops the run with that error, after exactly `n`
+    /// calls; a check that always passes leaves the branch unchanged.
+    #[test]
+    fn check_error_aborts_the_run() {
+        use crate::poll::Poll;
+        let iso = Isolator::paper();
+        let wn = iso.omega_n();
+        let z = 0.055 * iso.a;
+        let mk = || Mhb::new(&iso, z, Layout::odd(3).unwrap(), default_samples(3)).unwrap();
+        let opt = MhbOptions::new(0.02 * wn, 0.6 * wn);
+        let plain = MhbContinuation::run(mk(), &opt).unwrap();
+        let mut calls = 0usize;
+        let mut ok = || {
+            calls += 1;
+            Ok(())
+        };
+        let polled = MhbContinuation::run_polled(
+            mk(),
+            &opt,
+            &mut Poll::new(std::time::Duration::ZERO, &mut ok),
+        )
+        .unwrap();
+        assert_eq!(polled.points.len(), plain.points.len());
+        assert_eq!(polled.special.len(), plain.special.len());
+        assert_eq!(polled.stats, plain.stats);
+        // at least once per corrector iteration
+        assert!(calls >= plain.stats.newton_iterations, "{calls}");
+        for n in [1, 5, calls / 2, calls] {
+            let mut k = 0usize;
+            let mut stop = || {
+                k += 1;
+                if k >= n {
+                    Err(QzsError::Interrupted)
+                } else {
+                    Ok(())
+                }
+            };
+            let r = MhbContinuation::run_polled(
+                mk(),
+                &opt,
+                &mut Poll::new(std::time::Duration::ZERO, &mut stop),
+            );
+            assert!(matches!(r, Err(QzsError::Interrupted)), "n = {n}: {r:?}");
+            assert_eq!(k, n);
+        }
+        // the 0.2 s entry point: a short run never reaches the first check
+        let mut never = || Err(QzsError::Interrupted);
+        let t = std::time::Instant::now();
+        let r = MhbContinuation::run_with_check(mk(), &opt, &mut never);
+        if t.elapsed() < crate::poll::INTERVAL {
+            assert!(r.is_ok());
+        }
+    }
 
     #[test]
     fn table1_branch_h1_matches_closed_form_and_h7_close() {
