@@ -130,5 +130,63 @@ fn bench_sweep(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_step, bench_random, bench_sweep);
+/// Four independent steps of the sampled-forcing right-hand side: one at a time against
+/// interleaved ([`ode::compute_lanes`]), the latency-hiding that Monte Carlo relies on.
+fn bench_lanes(c: &mut Criterion) {
+    let iso = Isolator::paper();
+    let fs = 5000.0;
+    let acc: Vec<f64> = (0..64).map(|k| (k as f64 * 0.7).sin()).collect();
+    let exc = Excitation::sampled(acc, fs).unwrap();
+    let opts = Options::default();
+    let m = ode::model::Model::new(&iso).unwrap();
+    let mut atts = [ode::Attempt::default(); 4];
+    for (l, a) in atts.iter_mut().enumerate() {
+        let init = InitialState {
+            u: 1e-3 * (l as f64 + 1.0),
+            v: 0.01 * l as f64,
+            w: 0.0,
+        };
+        let mut it = Integrator::new(&iso, exc.clone(), opts, init).unwrap();
+        assert!(it.begin(it.start(0.01).unwrap(), a).unwrap());
+    }
+    let mut out = [dopri::EMPTY; 4];
+    let mut g = c.benchmark_group("four_steps");
+    g.bench_function("one_at_a_time", |b| {
+        b.iter(|| {
+            for l in 0..4 {
+                ode::compute_lanes::<1>(
+                    &m,
+                    opts.rtol,
+                    opts.atol,
+                    black_box(&[atts[l]]),
+                    (&mut out[l..l + 1]).try_into().unwrap(),
+                );
+            }
+            out[3].err
+        })
+    });
+    g.bench_function("interleaved_4", |b| {
+        b.iter(|| {
+            ode::compute_lanes::<4>(&m, opts.rtol, opts.atol, black_box(&atts), &mut out);
+            out[3].err
+        })
+    });
+    g.bench_function("interleaved_2x2", |b| {
+        b.iter(|| {
+            for l in [0, 2] {
+                ode::compute_lanes::<2>(
+                    &m,
+                    opts.rtol,
+                    opts.atol,
+                    black_box((&atts[l..l + 2]).try_into().unwrap()),
+                    (&mut out[l..l + 2]).try_into().unwrap(),
+                );
+            }
+            out[3].err
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_lanes, bench_step, bench_random, bench_sweep);
 criterion_main!(benches);

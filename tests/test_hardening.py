@@ -27,6 +27,18 @@ def test_stiff_request_is_refused_up_front_not_after_hours():
         qf.stepped_sine(iso, 0.001, [1.0], 1, 1)
 
 
+def test_impossible_monte_carlo_duration_is_refused_up_front():
+    # Found by the long fuzz run (200,000 calls): duration 9e15 s at 2 kHz ran for 988 s
+    # before this check, because every 4096-sample chunk was checked on its own. At least one
+    # step per sample: 1.8e19 steps, far beyond max_steps = 2e9.
+    t0 = time.perf_counter()
+    with pytest.raises(qf.SolverError, match="max_steps") as e:
+        qf.monte_carlo(qf.Isolator.paper(), 2, qf.g2_per_hz(0.1), duration=9e15, fs=2000.0,
+                       progress=False)
+    assert time.perf_counter() - t0 < 5.0
+    assert "duration" in str(e.value)
+
+
 def test_denormal_amplitude_does_not_hang_the_continuation():
     t0 = time.perf_counter()
     try:

@@ -63,6 +63,19 @@ impl Dense {
     }
 }
 
+/// A placeholder result (all zero).
+pub const EMPTY: StepResult = StepResult {
+    y1: [0.0; 2],
+    k7: [0.0; 2],
+    err: 0.0,
+    dense: Dense {
+        t0: 0.0,
+        h: 0.0,
+        y0: [0.0; 2],
+        q: [[0.0; 2]; 4],
+    },
+};
+
 /// Result of one attempted step.
 #[derive(Debug, Clone, Copy)]
 pub struct StepResult {
@@ -74,17 +87,38 @@ pub struct StepResult {
     pub dense: Dense,
 }
 
-#[inline]
-fn axpy(y: &State, h: f64, terms: &[(f64, &State)]) -> State {
+/// States of K independent lanes, component-major: `y[c][lane]`.
+pub type Lanes<const K: usize> = [[f64; K]; 2];
+
+#[inline(always)]
+fn axpy<const K: usize>(y: &Lanes<K>, h: &[f64; K], terms: &[(f64, &Lanes<K>)]) -> Lanes<K> {
     let mut out = *y;
     for c in 0..2 {
-        let mut s = 0.0;
-        for (a, k) in terms {
-            s += a * k[c];
+        for l in 0..K {
+            let mut s = 0.0;
+            for (a, k) in terms {
+                s += a * k[c][l];
+            }
+            out[c][l] += h[l] * s;
         }
-        out[c] += h * s;
     }
     out
+}
+
+/// A right-hand side evaluated on K lanes at once.
+pub trait LaneRhs<const K: usize> {
+    fn eval(&mut self, t: &[f64; K], y: &Lanes<K>) -> Lanes<K>;
+}
+
+/// One-lane adapter of a scalar right-hand side.
+struct OneLane<'a, F>(&'a mut F);
+
+impl<F: FnMut(f64, &State) -> State> LaneRhs<1> for OneLane<'_, F> {
+    #[inline(always)]
+    fn eval(&mut self, t: &[f64; 1], y: &Lanes<1>) -> Lanes<1> {
+        let r = (self.0)(t[0], &[y[0][0], y[1][0]]);
+        [[r[0]], [r[1]]]
+    }
 }
 
 /// One Dormand-Prince step from (t0, y0) with derivative `k1 = f(t0, y0)` and step `h`.
@@ -98,14 +132,50 @@ pub fn step<F: FnMut(f64, &State) -> State>(
     rtol: f64,
     atol: f64,
 ) -> StepResult {
-    let k2 = f(t0 + C[1] * h, &axpy(y0, h, &[(A_1[0], k1)]));
-    let k3 = f(t0 + C[2] * h, &axpy(y0, h, &[(A_2[0], k1), (A_2[1], &k2)]));
+    let lane = |y: &State| [[y[0]], [y[1]]];
+    let mut out = [EMPTY];
+    step_lanes(
+        &mut OneLane(f),
+        &[t0],
+        &lane(y0),
+        &lane(k1),
+        &[h],
+        rtol,
+        atol,
+        &mut out,
+    );
+    out[0]
+}
+
+/// K independent Dormand-Prince steps computed together, one per lane (lane l from
+/// (t0[l], y0[.][l]) with derivative k1[.][l] and step h[l]; `f` evaluates all lanes at once).
+/// The lanes share no data, so the out-of-order core overlaps their dependency chains (and the
+/// compiler may use SIMD across them); every lane performs exactly the floating-point
+/// operations of a one-lane step in the same order, so its result is bit-for-bit that of
+/// [`step`], whatever the other lanes hold.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
+    f: &mut F,
+    t0: &[f64; K],
+    y0: &Lanes<K>,
+    k1: &Lanes<K>,
+    h: &[f64; K],
+    rtol: f64,
+    atol: f64,
+    out: &mut [StepResult; K],
+) {
+    let at = |c: f64| -> [f64; K] { std::array::from_fn(|l| t0[l] + c * h[l]) };
+    let t_end: [f64; K] = std::array::from_fn(|l| t0[l] + h[l]);
+    let mut f = |t: &[f64; K], y: &Lanes<K>| f.eval(t, y);
+    let k2 = f(&at(C[1]), &axpy(y0, h, &[(A_1[0], k1)]));
+    let k3 = f(&at(C[2]), &axpy(y0, h, &[(A_2[0], k1), (A_2[1], &k2)]));
     let k4 = f(
-        t0 + C[3] * h,
+        &at(C[3]),
         &axpy(y0, h, &[(A_3[0], k1), (A_3[1], &k2), (A_3[2], &k3)]),
     );
     let k5 = f(
-        t0 + C[4] * h,
+        &at(C[4]),
         &axpy(
             y0,
             h,
@@ -113,7 +183,7 @@ pub fn step<F: FnMut(f64, &State) -> State>(
         ),
     );
     let k6 = f(
-        t0 + h,
+        &t_end,
         &axpy(
             y0,
             h,
@@ -138,33 +208,40 @@ pub fn step<F: FnMut(f64, &State) -> State>(
             (B[5], &k6),
         ],
     );
-    let k7 = f(t0 + h, &y1);
-    let ks: [&State; 7] = [k1, &k2, &k3, &k4, &k5, &k6, &k7];
-    let mut err2 = 0.0;
-    for c in 0..2 {
-        let mut e = 0.0;
-        for j in 0..7 {
-            e += E[j] * ks[j][c];
-        }
-        let sc = atol + rtol * y0[c].abs().max(y1[c].abs());
-        let r = h * e / sc;
-        err2 += r * r;
-    }
-    let mut q = [[0.0; 2]; 4];
-    for (i, qi) in q.iter_mut().enumerate() {
+    let k7 = f(&t_end, &y1);
+    let ks: [&Lanes<K>; 7] = [k1, &k2, &k3, &k4, &k5, &k6, &k7];
+    for (l, o) in out.iter_mut().enumerate() {
+        let mut err2 = 0.0;
         for c in 0..2 {
-            let mut s = 0.0;
+            let mut e = 0.0;
             for j in 0..7 {
-                s += P[j][i] * ks[j][c];
+                e += E[j] * ks[j][c][l];
             }
-            qi[c] = h * s;
+            let sc = atol + rtol * y0[c][l].abs().max(y1[c][l].abs());
+            let r = h[l] * e / sc;
+            err2 += r * r;
         }
-    }
-    StepResult {
-        y1,
-        k7,
-        err: (0.5 * err2).sqrt(),
-        dense: Dense { t0, h, y0: *y0, q },
+        let mut q = [[0.0; 2]; 4];
+        for (i, qi) in q.iter_mut().enumerate() {
+            for c in 0..2 {
+                let mut s = 0.0;
+                for j in 0..7 {
+                    s += P[j][i] * ks[j][c][l];
+                }
+                qi[c] = h[l] * s;
+            }
+        }
+        *o = StepResult {
+            y1: [y1[0][l], y1[1][l]],
+            k7: [k7[0][l], k7[1][l]],
+            err: (0.5 * err2).sqrt(),
+            dense: Dense {
+                t0: t0[l],
+                h: h[l],
+                y0: [y0[0][l], y0[1][l]],
+                q,
+            },
+        };
     }
 }
 

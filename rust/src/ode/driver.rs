@@ -142,7 +142,7 @@ pub struct Sample {
 /// One accepted (possibly event-truncated) step, handed to observers.
 #[derive(Debug, Clone, Copy)]
 pub struct Segment<'a> {
-    pub dense: Dense,
+    pub dense: &'a Dense,
     pub t0: f64,
     pub t1: f64,
     pub mode: Mode,
@@ -153,7 +153,10 @@ pub struct Segment<'a> {
     pub model: &'a Model,
     pub exc: &'a Excitation,
     /// Base acceleration over this segment.
-    pub forcing: Forcing,
+    pub forcing: &'a Forcing,
+    /// The whole step when the segment is one (not cut short by an event): its end state
+    /// `y1` and derivative `k7` at t1 are then exact, not interpolated.
+    pub step: Option<&'a dopri::StepResult>,
 }
 
 impl Segment<'_> {
@@ -164,6 +167,20 @@ impl Segment<'_> {
         match *self.exc {
             Excitation::Harmonic { z, .. } => z * self.forcing.phase_sin_cos(t).0,
             Excitation::Sampled(_) => self.exc.vel_disp(t).1,
+        }
+    }
+
+    /// (u, absolute acceleration) at t in [t0, t1]: at t == t1 of a whole step from the step's
+    /// end state and derivative (no interpolation, no spring-force evaluation; the
+    /// acceleration to the rounding of the base acceleration), otherwise as [`Segment::sample`].
+    #[inline]
+    pub fn u_acc(&self, t: f64) -> (f64, f64) {
+        match self.step {
+            Some(r) if t == self.t1 => (r.y1[0], r.k7[1] + self.forcing.acc(t)),
+            _ => {
+                let s = self.sample(t);
+                (s.u, s.acc)
+            }
         }
     }
 
@@ -182,6 +199,46 @@ impl Segment<'_> {
             force,
             acc: -(self.model.c * v + force) * self.model.inv_m,
             slipping: self.mode != Mode::Stick,
+        }
+    }
+}
+
+/// One planned step attempt of an [`Integrator`] (see [`Integrator::begin`]): where it starts,
+/// its size and the right-hand side it integrates.
+#[derive(Debug, Clone, Copy)]
+pub struct Attempt {
+    pub t0: f64,
+    pub y0: State,
+    /// f(t0, y0) (FSAL).
+    pub k1: State,
+    pub h: f64,
+    hits: bool,
+    brk: f64,
+    t_stop: f64,
+    /// Base acceleration over the step.
+    pub forcing: Forcing,
+    /// Contact mode over the step; `w` is the slip in stick.
+    pub mode: Mode,
+    pub w: f64,
+}
+
+impl Default for Attempt {
+    fn default() -> Self {
+        Attempt {
+            t0: 0.0,
+            y0: [0.0; 2],
+            k1: [0.0; 2],
+            h: 0.0,
+            hits: false,
+            brk: 0.0,
+            t_stop: 0.0,
+            forcing: Forcing::Linear {
+                t0: 0.0,
+                a0: 0.0,
+                slope: 0.0,
+            },
+            mode: Mode::Stick,
+            w: 0.0,
         }
     }
 }
@@ -412,6 +469,20 @@ impl Integrator {
         self.ctrl.reset();
     }
 
+    /// The excitation, replaced by a placeholder (call [`Integrator::restart_clock`] before
+    /// advancing again): lets a stream reuse a chunk's sample buffer for the next chunk.
+    pub fn take_excitation(&mut self) -> Excitation {
+        std::mem::replace(
+            &mut self.exc,
+            Excitation::Harmonic {
+                z: 0.0,
+                omega: 1.0,
+                t_ref: 0.0,
+                phase: 0.0,
+            },
+        )
+    }
+
     /// Restarts the clock at t = 0 with a new excitation, keeping state, mode and step size.
     /// The model is autonomous apart from the excitation, so a long sampled record can be
     /// streamed chunk by chunk (each chunk's first sample equal to the previous chunk's last,
@@ -506,34 +577,35 @@ impl Integrator {
     /// least one step per excitation sample. Without this a stiff request (e.g. zeta = 1e12)
     /// would run for hours before hitting `max_steps`.
     fn check_work(&self, t_stop: f64) -> Result<()> {
-        let iso = &self.model.iso;
-        let kmax = (iso.kv + iso.kh).max(iso.k0().abs());
-        let lam = (self.model.c * self.model.inv_m).max((kmax * self.model.inv_m).sqrt());
         let span = (t_stop - self.t).max(0.0);
-        let per_sample = match &self.exc {
-            Excitation::Sampled(smp) => span * smp.fs(),
+        let fs = match &self.exc {
+            Excitation::Sampled(smp) => smp.fs(),
             Excitation::Harmonic { .. } => 0.0,
         };
-        let est = (span * lam / 3.3).max(per_sample);
         let left = self.opts.max_steps.saturating_sub(self.steps) as f64;
-        if est > left {
-            return Err(QzsError::Integration {
-                t: self.t,
-                h: self.h,
-                detail: format!(
-                    "about {est:.3e} steps are needed for {span:.6e} s (c/m = {:.3e} 1/s, \
-                     sqrt(k/m) = {:.3e} 1/s: explicit steps must stay below ~3.3 m/c and \
-                     ~3.3 sqrt(m/k)), more than the {left:.3e} left of max_steps; shorten \
-                     t_end, reduce zeta or the stiffness, or raise max_steps",
-                    self.model.c * self.model.inv_m,
-                    (kmax * self.model.inv_m).sqrt()
-                ),
-            });
+        check_steps(&self.model.iso, span, fs, left).map_err(|detail| QzsError::Integration {
+            t: self.t,
+            h: self.h,
+            detail,
+        })
+    }
+
+    pub fn advance<O: Observer>(&mut self, t_stop: f64, obs: &mut O) -> Result<()> {
+        let t_stop = self.start(t_stop)?;
+        let mut a = Attempt::default();
+        while self.begin(t_stop, &mut a)? {
+            let r = self.compute(&a);
+            self.finish(&a, &r, obs)?;
         }
         Ok(())
     }
 
-    pub fn advance<O: Observer>(&mut self, t_stop: f64, obs: &mut O) -> Result<()> {
+    /// Validates `t_stop` for an advance and checks the work it needs (see `check_work`);
+    /// returns it clipped to the excitation's end. Drive the steps with [`Integrator::begin`],
+    /// [`Integrator::compute`] (or a batched [`dopri::step_lanes`]) and
+    /// [`Integrator::finish`]: that is [`Integrator::advance`] taken apart, so that independent
+    /// integrators can compute their steps together.
+    pub fn start(&self, t_stop: f64) -> Result<f64> {
         if !(t_stop.is_finite()) || t_stop > self.exc.t_max() * (1.0 + 1e-12) {
             return Err(QzsError::InvalidParameter {
                 name: "t_end",
@@ -543,173 +615,182 @@ impl Integrator {
         }
         let t_stop = t_stop.min(self.exc.t_max());
         self.check_work(t_stop)?;
-        while self.t < t_stop {
-            self.steps += 1;
-            if self.steps > self.opts.max_steps {
-                return Err(QzsError::Integration {
-                    t: self.t,
-                    h: self.h,
-                    detail: format!(
-                        "max_steps = {} reached; raise max_steps or loosen rtol",
-                        self.opts.max_steps
-                    ),
-                });
-            }
-            let brk = self.exc.next_break(self.t).min(t_stop);
-            let mut h = self.h.min(self.opts.max_step);
-            let mut hits = false;
-            if self.t + h >= brk {
-                h = brk - self.t;
-                hits = true;
-            }
-            let h_min = 16.0 * f64::EPSILON * self.t.abs().max(1e-3);
-            if (h.is_nan() || h <= h_min) && !hits {
-                return Err(QzsError::Integration {
-                    t: self.t,
-                    h,
-                    detail: "step size underflow: the solution is not resolvable at this \
-                             tolerance (check the excitation and parameters, or loosen rtol)"
-                        .into(),
-                });
-            }
-            let model = self.model;
-            let fo = self.exc.forcing(self.t, h);
-            let (mode, w) = (self.mode, self.w);
-            let (rtol, atol) = (self.opts.rtol, self.opts.atol);
-            // One monomorphised step per forcing kind keeps each right-hand side small enough
-            // to be inlined into the stages.
-            let r = match fo {
-                Forcing::Linear { t0, a0, slope } => {
-                    let mut f = |t: f64, y: &State| -> State {
-                        let force = model.force(mode, y[0], w);
-                        [y[1], model.accel(y[1], force, a0 + slope * (t - t0))]
-                    };
-                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
-                }
-                Forcing::Harmonic {
-                    zw2,
-                    omega,
-                    t0,
-                    s0,
-                    c0,
-                    small: true,
-                    ..
-                } => {
-                    // Stage times lie in [t0, t0 + h] and omega h <= 0.25: the rotated phase.
-                    let mut f = |t: f64, y: &State| -> State {
-                        let (sd, cd) = sin_cos_small(omega * (t - t0));
-                        let force = model.force(mode, y[0], w);
-                        [y[1], model.accel(y[1], force, -zw2 * (s0 * cd + c0 * sd))]
-                    };
-                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
-                }
-                Forcing::Harmonic { .. } => {
-                    let mut f = |t: f64, y: &State| -> State {
-                        let force = model.force(mode, y[0], w);
-                        [y[1], model.accel(y[1], force, fo.acc(t))]
-                    };
-                    dopri::step(&mut f, self.t, &self.y, &self.k1, h, rtol, atol)
-                }
+        Ok(t_stop)
+    }
+
+    /// Plans the next step attempt towards `t_stop` (as returned by [`Integrator::start`]) in
+    /// `a`; false (and `a` untouched) when t_stop is reached.
+    #[inline(always)]
+    pub fn begin(&mut self, t_stop: f64, a: &mut Attempt) -> Result<bool> {
+        if self.t >= t_stop {
+            return Ok(false);
+        }
+        self.steps += 1;
+        if self.steps > self.opts.max_steps {
+            return Err(QzsError::Integration {
+                t: self.t,
+                h: self.h,
+                detail: format!(
+                    "max_steps = {} reached; raise max_steps or loosen rtol",
+                    self.opts.max_steps
+                ),
+            });
+        }
+        let brk = self.exc.next_break(self.t).min(t_stop);
+        let mut h = self.h.min(self.opts.max_step);
+        let mut hits = false;
+        if self.t + h >= brk {
+            h = brk - self.t;
+            hits = true;
+        }
+        let h_min = 16.0 * f64::EPSILON * self.t.abs().max(1e-3);
+        if (h.is_nan() || h <= h_min) && !hits {
+            return Err(QzsError::Integration {
+                t: self.t,
+                h,
+                detail: "step size underflow: the solution is not resolvable at this \
+                         tolerance (check the excitation and parameters, or loosen rtol)"
+                    .into(),
+            });
+        }
+        *a = Attempt {
+            t0: self.t,
+            y0: self.y,
+            k1: self.k1,
+            h,
+            hits,
+            brk,
+            t_stop,
+            forcing: self.exc.forcing(self.t, h),
+            mode: self.mode,
+            w: self.w,
+        };
+        Ok(true)
+    }
+
+    /// The Dormand-Prince step of an attempt.
+    #[inline]
+    pub fn compute(&self, a: &Attempt) -> dopri::StepResult {
+        compute_one(&self.model, self.opts.rtol, self.opts.atol, a)
+    }
+
+    /// Accepts or rejects the computed step `r` of attempt `a` (from [`Integrator::begin`] on
+    /// this integrator, with no other call in between), locates events in it, hands the
+    /// accepted segments to `obs` and restarts after an event.
+    #[inline(always)]
+    pub fn finish<O: Observer>(
+        &mut self,
+        a: &Attempt,
+        r: &dopri::StepResult,
+        obs: &mut O,
+    ) -> Result<()> {
+        let (h, hits, brk, t_stop) = (a.h, a.hits, a.brk, a.t_stop);
+        let fo = &a.forcing;
+        self.stats.rhs_evals += 6;
+        if r.err.is_nan() || r.err > 1.0 {
+            self.stats.rejected += 1;
+            let fac = if r.err.is_finite() {
+                (SAFETY * r.err.powf(-0.2)).max(MIN_FACTOR)
+            } else {
+                MIN_FACTOR
             };
-            self.stats.rhs_evals += 6;
-            if r.err.is_nan() || r.err > 1.0 {
-                self.stats.rejected += 1;
-                let fac = if r.err.is_finite() {
-                    (SAFETY * r.err.powf(-0.2)).max(MIN_FACTOR)
+            self.h = h * fac;
+            self.ctrl.rejected();
+            return Ok(());
+        }
+        self.stats.accepted += 1;
+        let t1 = if hits { brk } else { self.t + h };
+        match self.detect(&r.dense)? {
+            None => {
+                let seg = self.segment(&r.dense, self.t, t1, fo, Some(r));
+                obs.segment(&seg)?;
+                if self.mode != Mode::Stick {
+                    self.stats.slip_time += t1 - self.t;
+                }
+                if hits && brk < t_stop {
+                    self.stats.breaks += 1;
+                }
+                self.t = t1;
+                self.y = r.y1;
+                self.k1 = r.k7;
+                self.mask = self.mask_after_step();
+                // A step shortened to land on a break does not shrink the next one. When
+                // err <= PI_NO_SHRINK the controller factor is >= 1 whatever its memory
+                // (SAFETY err^-0.17 err_prev^0.04 >= 0.9 * 1.61 * 1e-4^0.04 >= 1), so the
+                // kept proposal self.h >= h is already the answer up to growth that the
+                // next break would clip anyway: skip the controller (it sits on the
+                // critical path of the next step).
+                if hits && r.err <= PI_NO_SHRINK {
+                    self.ctrl.accepted_unchanged();
                 } else {
-                    MIN_FACTOR
-                };
-                self.h = h * fac;
-                self.ctrl.rejected();
-                continue;
+                    let hn = self.ctrl.accept(h, r.err);
+                    self.h = if hits { hn.max(self.h) } else { hn };
+                }
             }
-            self.stats.accepted += 1;
-            let t1 = if hits { brk } else { self.t + h };
-            match self.detect(&r.dense)? {
-                None => {
-                    let seg = self.segment(r.dense, self.t, t1, fo);
+            Some((theta, ev)) => {
+                let te = if theta >= 1.0 {
+                    t1
+                } else {
+                    (self.t + theta * h).min(t1)
+                };
+                if te > self.t {
+                    let seg = self.segment(&r.dense, self.t, te, fo, None);
                     obs.segment(&seg)?;
                     if self.mode != Mode::Stick {
-                        self.stats.slip_time += t1 - self.t;
-                    }
-                    if hits && brk < t_stop {
-                        self.stats.breaks += 1;
-                    }
-                    self.t = t1;
-                    self.y = r.y1;
-                    self.k1 = r.k7;
-                    self.mask = self.mask_after_step();
-                    // A step shortened to land on a break does not shrink the next one. When
-                    // err <= PI_NO_SHRINK the controller factor is >= 1 whatever its memory
-                    // (SAFETY err^-0.17 err_prev^0.04 >= 0.9 * 1.61 * 1e-4^0.04 >= 1), so the
-                    // kept proposal self.h >= h is already the answer up to growth that the
-                    // next break would clip anyway: skip the controller (it sits on the
-                    // critical path of the next step).
-                    if hits && r.err <= PI_NO_SHRINK {
-                        self.ctrl.accepted_unchanged();
-                    } else {
-                        let hn = self.ctrl.accept(h, r.err);
-                        self.h = if hits { hn.max(self.h) } else { hn };
+                        self.stats.slip_time += te - self.t;
                     }
                 }
-                Some((theta, ev)) => {
-                    let te = if theta >= 1.0 {
-                        t1
-                    } else {
-                        (self.t + theta * h).min(t1)
-                    };
-                    if te > self.t {
-                        let seg = self.segment(r.dense, self.t, te, fo);
-                        obs.segment(&seg)?;
-                        if self.mode != Mode::Stick {
-                            self.stats.slip_time += te - self.t;
-                        }
-                    }
-                    // Zeno / zero-progress detection.
-                    if let Some(n) = self.zeno.event(te) {
-                        return Err(QzsError::Integration {
-                            t: te,
-                            h,
-                            detail: format!(
-                                "Zeno-like cascade: {n} stick/slip events without time \
-                                 progress or with geometrically shrinking spacing (mode {:?}, \
-                                 u = {:e} m, u' = {:e} m/s); the contact chatters on the slip \
-                                 threshold, add viscous damping or smooth the excitation",
-                                self.mode, self.y[0], self.y[1]
-                            ),
-                        });
-                    }
-                    self.t = te;
-                    self.y = if theta >= 1.0 {
-                        r.y1
-                    } else {
-                        r.dense.eval(theta)
-                    };
-                    let from = self.mode;
-                    match ev {
-                        Event::Threshold(sigma) => self.on_threshold(sigma)?,
-                        Event::VelocityZero => self.on_velocity_zero(),
-                    }
-                    if self.opts.log_events {
-                        self.log.push(EventRecord {
-                            t: te,
-                            u: self.y[0],
-                            v: self.y[1],
-                            from,
-                            to: self.mode,
-                        });
-                    }
-                    self.k1 = self.rhs_now();
-                    self.ctrl.reset();
-                    // Keep h: the truncated step was accepted at its full length.
-                    self.h = h;
+                // Zeno / zero-progress detection.
+                if let Some(n) = self.zeno.event(te) {
+                    return Err(QzsError::Integration {
+                        t: te,
+                        h,
+                        detail: format!(
+                            "Zeno-like cascade: {n} stick/slip events without time \
+                             progress or with geometrically shrinking spacing (mode {:?}, \
+                             u = {:e} m, u' = {:e} m/s); the contact chatters on the slip \
+                             threshold, add viscous damping or smooth the excitation",
+                            self.mode, self.y[0], self.y[1]
+                        ),
+                    });
                 }
+                self.t = te;
+                self.y = if theta >= 1.0 {
+                    r.y1
+                } else {
+                    r.dense.eval(theta)
+                };
+                let from = self.mode;
+                match ev {
+                    Event::Threshold(sigma) => self.on_threshold(sigma)?,
+                    Event::VelocityZero => self.on_velocity_zero(),
+                }
+                if self.opts.log_events {
+                    self.log.push(EventRecord {
+                        t: te,
+                        u: self.y[0],
+                        v: self.y[1],
+                        from,
+                        to: self.mode,
+                    });
+                }
+                self.k1 = self.rhs_now();
+                self.ctrl.reset();
+                // Keep h: the truncated step was accepted at its full length.
+                self.h = h;
             }
         }
         Ok(())
     }
 
-    fn segment(&self, dense: Dense, t0: f64, t1: f64, forcing: Forcing) -> Segment<'_> {
+    fn segment<'a>(
+        &'a self,
+        dense: &'a Dense,
+        t0: f64,
+        t1: f64,
+        forcing: &'a Forcing,
+        step: Option<&'a dopri::StepResult>,
+    ) -> Segment<'a> {
         Segment {
             dense,
             forcing,
@@ -720,6 +801,7 @@ impl Integrator {
             s_frozen: self.s_frozen,
             model: &self.model,
             exc: &self.exc,
+            step,
         }
     }
 
@@ -914,4 +996,140 @@ impl Integrator {
             }
         }
     }
+}
+
+/// The Dormand-Prince step of an attempt of an integrator of `model`.
+#[inline(always)]
+fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepResult {
+    let model = *model;
+    let (mode, w, h) = (a.mode, a.w, a.h);
+    // One monomorphised step per forcing kind keeps each right-hand side small enough
+    // to be inlined into the stages.
+    match a.forcing {
+        Forcing::Linear { t0, a0, slope } => {
+            let mut f = |t: f64, y: &State| -> State {
+                let force = model.force(mode, y[0], w);
+                [y[1], model.accel(y[1], force, a0 + slope * (t - t0))]
+            };
+            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+        }
+        Forcing::Harmonic {
+            zw2,
+            omega,
+            t0,
+            s0,
+            c0,
+            small: true,
+            ..
+        } => {
+            // Stage times lie in [t0, t0 + h] and omega h <= 0.25: the rotated phase.
+            let mut f = |t: f64, y: &State| -> State {
+                let (sd, cd) = sin_cos_small(omega * (t - t0));
+                let force = model.force(mode, y[0], w);
+                [y[1], model.accel(y[1], force, -zw2 * (s0 * cd + c0 * sd))]
+            };
+            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+        }
+        fo @ Forcing::Harmonic { .. } => {
+            let mut f = |t: f64, y: &State| -> State {
+                let force = model.force(mode, y[0], w);
+                [y[1], model.accel(y[1], force, fo.acc(t))]
+            };
+            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+        }
+    }
+}
+
+/// Right-hand side of K lanes with sampled (linear) forcing.
+struct LinearLanes<const K: usize> {
+    m: Model,
+    stick: [bool; K],
+    slip_force: [f64; K],
+    w: [f64; K],
+    lin: [(f64, f64, f64); K],
+}
+
+impl<const K: usize> dopri::LaneRhs<K> for LinearLanes<K> {
+    #[inline(always)]
+    fn eval(&mut self, t: &[f64; K], y: &dopri::Lanes<K>) -> dopri::Lanes<K> {
+        let mut out = [[0.0; K]; 2];
+        for l in 0..K {
+            let (u, v) = (y[0][l], y[1][l]);
+            let g = self.m.g(u - self.w[l]);
+            let force = if self.stick[l] { g } else { self.slip_force[l] };
+            let (t0, a0, slope) = self.lin[l];
+            out[0][l] = v;
+            out[1][l] = self.m.accel(v, force, a0 + slope * (t[l] - t0));
+        }
+        out
+    }
+}
+
+/// The steps of K attempts of integrators that share `model`, `rtol` and `atol` (e.g. the runs
+/// of a Monte Carlo campaign), computed together with [`dopri::step_lanes`] when all of them
+/// have a sampled (linear) forcing, one by one otherwise, into `out`. Each result is
+/// bit-for-bit what [`Integrator::compute`] gives for that attempt alone.
+#[inline(always)]
+pub fn compute_lanes<const K: usize>(
+    model: &Model,
+    rtol: f64,
+    atol: f64,
+    a: &[Attempt; K],
+    out: &mut [dopri::StepResult; K],
+) {
+    let mut lin = [(0.0, 0.0, 0.0); K];
+    for (l, at) in a.iter().enumerate() {
+        match at.forcing {
+            Forcing::Linear { t0, a0, slope } => lin[l] = (t0, a0, slope),
+            _ => {
+                for (o, at) in out.iter_mut().zip(a) {
+                    *o = compute_one(model, rtol, atol, at);
+                }
+                return;
+            }
+        }
+    }
+    let mut f = LinearLanes {
+        m: *model,
+        stick: std::array::from_fn(|l| a[l].mode == Mode::Stick),
+        slip_force: std::array::from_fn(|l| a[l].mode.sign() * model.sf),
+        w: std::array::from_fn(|l| a[l].w),
+        lin,
+    };
+    let t0: [f64; K] = std::array::from_fn(|l| a[l].t0);
+    let h: [f64; K] = std::array::from_fn(|l| a[l].h);
+    let y0: dopri::Lanes<K> = [
+        std::array::from_fn(|l| a[l].y0[0]),
+        std::array::from_fn(|l| a[l].y0[1]),
+    ];
+    let k1: dopri::Lanes<K> = [
+        std::array::from_fn(|l| a[l].k1[0]),
+        std::array::from_fn(|l| a[l].k1[1]),
+    ];
+    dopri::step_lanes(&mut f, &t0, &y0, &k1, &h, rtol, atol, out);
+}
+
+/// Lower bound on the steps needed to integrate `span` seconds of the isolator with an
+/// excitation sampled at `fs` (0: harmonic): an explicit method needs h |lambda| <~ 3.3 for
+/// stability, with |lambda| up to c/m or sqrt(k/m), and at least one step per sample. Err with
+/// an explanation when it exceeds `budget` steps.
+pub fn check_steps(
+    iso: &Isolator,
+    span: f64,
+    fs: f64,
+    budget: f64,
+) -> std::result::Result<(), String> {
+    let kmax = (iso.kv + iso.kh).max(iso.k0().abs());
+    let (cm, wk) = (iso.c() / iso.m, (kmax / iso.m).sqrt());
+    let est = (span * cm.max(wk) / 3.3).max(span * fs);
+    if est > budget {
+        return Err(format!(
+            "about {est:.3e} steps are needed for {span:.6e} s (c/m = {cm:.3e} 1/s, \
+             sqrt(k/m) = {wk:.3e} 1/s: explicit steps must stay below ~3.3 m/c and \
+             ~3.3 sqrt(m/k); one step at least per sample at fs = {fs:.6e} Hz), more than \
+             the {budget:.3e} left of max_steps; shorten the duration, reduce zeta or the \
+             stiffness, or raise max_steps"
+        ));
+    }
+    Ok(())
 }

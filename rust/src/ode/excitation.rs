@@ -19,13 +19,21 @@ pub enum Excitation {
     Sampled(Sampled),
 }
 
-/// Sampled base acceleration with its exact integrals at the sample times.
-#[derive(Debug, Clone, PartialEq)]
+/// Sampled base acceleration with its exact integrals at the sample times (computed on first
+/// use: the equation of motion needs only the acceleration, so a Monte Carlo run never pays
+/// for them).
+#[derive(Debug, Clone)]
 pub struct Sampled {
     acc: Vec<f64>,
     fs: f64,
-    vel: Vec<f64>,
-    disp: Vec<f64>,
+    integrals: std::sync::OnceLock<(Vec<f64>, Vec<f64>)>,
+}
+
+/// Equal samples and rate (the integrals follow from them, computed or not).
+impl PartialEq for Sampled {
+    fn eq(&self, other: &Self) -> bool {
+        self.fs == other.fs && self.acc == other.acc
+    }
 }
 
 impl Sampled {
@@ -52,8 +60,28 @@ impl Sampled {
                 allowed: "finite samples [m/s^2]",
             });
         }
+        Ok(Sampled {
+            acc,
+            fs,
+            integrals: std::sync::OnceLock::new(),
+        })
+    }
+
+    /// The samples back, for reuse as the buffer of the next chunk of a stream.
+    pub fn into_samples(self) -> Vec<f64> {
+        self.acc
+    }
+
+    /// Base velocity and displacement at the sample times.
+    fn integrals(&self) -> (&[f64], &[f64]) {
+        let (v, z) = self.integrals.get_or_init(|| self.integrate());
+        (v, z)
+    }
+
+    fn integrate(&self) -> (Vec<f64>, Vec<f64>) {
+        let acc = &self.acc;
         let n = acc.len();
-        let dt = 1.0 / fs;
+        let dt = 1.0 / self.fs;
         let mut vel = Vec::with_capacity(n);
         let mut disp = Vec::with_capacity(n);
         let (mut v, mut z) = (0.0, 0.0);
@@ -67,7 +95,7 @@ impl Sampled {
             vel.push(v);
             disp.push(z);
         }
-        Ok(Sampled { acc, fs, vel, disp })
+        (vel, disp)
     }
 
     pub fn fs(&self) -> f64 {
@@ -107,8 +135,9 @@ impl Sampled {
         let (k, tau) = self.locate(t);
         let a0 = self.acc[k];
         let s = (self.acc[k + 1] - a0) * self.fs;
-        let v = self.vel[k] + tau * (a0 + 0.5 * s * tau);
-        let z = self.disp[k] + tau * (self.vel[k] + tau * (0.5 * a0 + s * tau / 6.0));
+        let (vel, disp) = self.integrals();
+        let v = vel[k] + tau * (a0 + 0.5 * s * tau);
+        let z = disp[k] + tau * (vel[k] + tau * (0.5 * a0 + s * tau / 6.0));
         (v, z)
     }
 

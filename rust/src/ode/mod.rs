@@ -20,7 +20,8 @@ pub mod sweep;
 pub mod tableau;
 
 pub use driver::{
-    EventRecord, InitialState, Integrator, Observer, Options, Polled, Segment, Stats,
+    compute_lanes, Attempt, EventRecord, InitialState, Integrator, Observer, Options, Polled,
+    Segment, Stats,
 };
 pub use excitation::Excitation;
 pub use model::Mode;

@@ -6,6 +6,7 @@
 //! count or on how runs are grouped.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use rayon::prelude::*;
 
@@ -13,10 +14,14 @@ use super::noise::{NoiseSpec, NoiseStream};
 use super::welch::Welch;
 use crate::error::{QzsError, Result};
 use crate::model::params::Isolator;
-use crate::ode::{Excitation, InitialState, Integrator, Observer, Options, Segment};
+use crate::ode::dopri::{StepResult, EMPTY};
+use crate::ode::model::{Mode, Model};
+use crate::ode::{
+    compute_lanes, Attempt, Excitation, InitialState, Integrator, Observer, Options, Segment,
+};
 
 /// Samples per integration chunk (the excitation is rebuilt every chunk).
-pub const CHUNK: usize = 1 << 16;
+pub const CHUNK: usize = 1 << 12;
 
 /// One campaign's settings (everything but the run index).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,7 +87,20 @@ impl Campaign {
                 allowed: "nperseg <= (duration - transient) * fs samples",
             });
         }
-        Welch::new(self.nperseg, self.noverlap, self.noise.fs).map(|_| ())
+        Welch::new(self.nperseg, self.noverlap, self.noise.fs)?;
+        // Each run is integrated in chunks, each checked on its own: refuse up front a run
+        // that cannot finish within max_steps (a huge duration would otherwise run for days).
+        crate::ode::driver::check_steps(
+            &self.iso,
+            self.duration,
+            self.noise.fs,
+            self.opts.max_steps as f64,
+        )
+        .map_err(|detail| QzsError::Integration {
+            t: 0.0,
+            h: 0.0,
+            detail: format!("each run of this campaign: {detail}"),
+        })
     }
 
     /// Number of samples of a run.
@@ -119,12 +137,12 @@ impl Observer for Sampler {
                 break;
             }
             if self.base + self.next >= self.first_stat {
-                let s = seg.sample(t.min(seg.t1));
-                self.welch.push(s.acc);
+                let (u, acc) = seg.u_acc(t.min(seg.t1));
+                self.welch.push(acc);
                 self.n += 1;
-                self.s_u2 += s.u * s.u;
-                self.max_u = self.max_u.max(s.u.abs());
-                self.slipping += s.slipping as u64;
+                self.s_u2 += u * u;
+                self.max_u = self.max_u.max(u.abs());
+                self.slipping += (seg.mode != Mode::Stick) as u64;
             }
             self.next += 1;
         }
@@ -132,92 +150,203 @@ impl Observer for Sampler {
     }
 }
 
-/// Runs one member of the campaign. `cancel` is polled every chunk (~13 s simulated at 5 kHz,
-/// a few ms of wall time).
-pub fn run(c: &Campaign, run: u64, cancel: &AtomicBool) -> Result<RunStats> {
-    c.validate()?;
-    let fs = c.noise.fs;
-    let n = c.samples();
-    let mut noise = NoiseStream::new(&c.noise, c.seed, run, None)?;
-    let mut sampler = Sampler {
-        fs,
-        next: 0,
-        last: 0,
-        base: 0,
-        first_stat: c.first_stat_sample(),
-        welch: Welch::new(c.nperseg, c.noverlap, fs)?,
-        n: 0,
-        s_u2: 0.0,
-        max_u: 0.0,
-        slipping: 0,
-    };
-    let mut buf = vec![0.0; CHUNK.min(n) + 1];
-    let mut it: Option<Integrator> = None;
-    let mut start = 0usize; // global index of the chunk's first sample
-    let mut completed = true;
-    while start + 1 < n {
+/// One run in progress: its noise stream, the current chunk of excitation, the integrator
+/// and the accumulators. Driven either alone ([`run`]) or interleaved with other runs
+/// ([`run_chunk_lanes`]); both take exactly the same steps.
+struct LaneRun {
+    run: u64,
+    seed: u64,
+    fs: f64,
+    n: usize,
+    noise: NoiseStream,
+    sampler: Sampler,
+    /// Last sample of the current chunk (the first of the next).
+    last: f64,
+    it: Integrator,
+    /// Global index of the current chunk's first sample.
+    start: usize,
+    /// End of the current chunk [s, chunk clock] (as returned by `Integrator::start`).
+    t_end: f64,
+    completed: bool,
+}
+
+impl LaneRun {
+    /// Sets up the run and its first chunk; `None` if the campaign was cancelled first.
+    fn new(c: &Campaign, run: u64, cancel: &AtomicBool) -> Result<Option<LaneRun>> {
+        let fs = c.noise.fs;
+        let n = c.samples();
+        let mut noise = NoiseStream::new(&c.noise, c.seed, run, None)?;
+        let sampler = Sampler {
+            fs,
+            next: 0,
+            last: 0,
+            base: 0,
+            first_stat: c.first_stat_sample(),
+            welch: Welch::new(c.nperseg, c.noverlap, fs)?,
+            n: 0,
+            s_u2: 0.0,
+            max_u: 0.0,
+            slipping: 0,
+        };
         if cancel.load(Ordering::Relaxed) {
-            completed = false;
-            break;
+            return Ok(None);
         }
-        let end = (start + CHUNK).min(n - 1); // global index of the chunk's last sample
-        let len = end - start + 1;
-        if start == 0 {
-            noise.fill(&mut buf[..len]);
-        } else {
-            // first sample of this chunk = last sample of the previous one
-            let prev_last = buf[CHUNK];
-            buf[0] = prev_last;
-            noise.fill(&mut buf[1..len]);
+        let len = CHUNK.min(n - 1) + 1;
+        let mut buf = vec![0.0; len];
+        noise.fill(&mut buf);
+        let last = buf[len - 1];
+        let exc = Excitation::sampled(buf, fs)?;
+        let it = Integrator::new(&c.iso, exc, c.opts, InitialState::default())?;
+        let mut lr = LaneRun {
+            run,
+            seed: c.seed,
+            fs,
+            n,
+            noise,
+            sampler,
+            last,
+            it,
+            start: 0,
+            t_end: 0.0,
+            completed: true,
+        };
+        lr.enter_chunk(len)?;
+        Ok(Some(lr))
+    }
+
+    fn enter_chunk(&mut self, len: usize) -> Result<()> {
+        self.sampler.base = self.start;
+        self.sampler.next = if self.start == 0 { 0 } else { 1 };
+        self.sampler.last = len - 1;
+        self.t_end = (len - 1) as f64 / self.fs;
+        self.t_end = self.it.start(self.t_end).map_err(|e| self.locate(e))?;
+        Ok(())
+    }
+
+    /// Moves on to the next chunk once the current one is integrated; false when the run is
+    /// over (finished, or cancelled: polled here, every chunk).
+    fn next_chunk(&mut self, cancel: &AtomicBool) -> Result<bool> {
+        let end = (self.start + CHUNK).min(self.n - 1);
+        self.start = end;
+        if self.start + 1 >= self.n {
+            return Ok(false);
         }
-        let exc = Excitation::sampled(buf[..len].to_vec(), fs)?;
-        match it.as_mut() {
-            None => {
-                it = Some(Integrator::new(
-                    &c.iso,
-                    exc,
-                    c.opts,
-                    InitialState::default(),
-                )?)
-            }
-            Some(i) => i.restart_clock(exc),
+        if cancel.load(Ordering::Relaxed) {
+            self.completed = false;
+            return Ok(false);
         }
-        sampler.base = start;
-        sampler.next = if start == 0 { 0 } else { 1 };
-        sampler.last = len - 1;
-        let integ = it.as_mut().ok_or(QzsError::NoConvergence {
-            what: "Monte Carlo run",
-            detail: "integrator missing".into(),
-        })?;
-        let t_end = (len - 1) as f64 / fs;
-        integ.advance(t_end, &mut sampler).map_err(|e| match e {
+        let end = (self.start + CHUNK).min(self.n - 1);
+        let len = end - self.start + 1;
+        // First sample of this chunk = last sample of the previous one; the previous chunk's
+        // sample vector is reused (no allocation, no fresh pages per chunk).
+        let mut acc = match self.it.take_excitation() {
+            Excitation::Sampled(s) => s.into_samples(),
+            Excitation::Harmonic { .. } => Vec::new(),
+        };
+        acc.resize(len, 0.0);
+        acc[0] = self.last;
+        self.noise.fill(&mut acc[1..len]);
+        self.last = acc[len - 1];
+        let exc = Excitation::sampled(acc, self.fs)?;
+        self.it.restart_clock(exc);
+        self.enter_chunk(len)?;
+        Ok(true)
+    }
+
+    /// Integration errors carry the campaign time and the run.
+    fn locate(&self, e: QzsError) -> QzsError {
+        match e {
             QzsError::Integration { t, h, detail } => QzsError::Integration {
-                t: t + start as f64 / fs,
+                t: t + self.start as f64 / self.fs,
                 h,
-                detail: format!("run {run} of seed {}: {detail}", c.seed),
+                detail: format!("run {} of seed {}: {detail}", self.run, self.seed),
             },
             other => other,
-        })?;
-        start = end;
+        }
     }
-    let stats = it.as_ref().map(|i| *i.stats()).unwrap_or_default();
-    let (_, mean_acc, rms_acc) = sampler.welch.moments();
-    let nn = sampler.n.max(1) as f64;
+
+    /// Next step attempt of the run into `a`, moving through chunks; false when the run is
+    /// over.
+    #[inline(never)]
+    fn begin(&mut self, cancel: &AtomicBool, a: &mut Attempt) -> Result<bool> {
+        loop {
+            match self.it.begin(self.t_end, a) {
+                Ok(true) => return Ok(true),
+                Ok(false) => {
+                    if !self.next_chunk(cancel)? {
+                        return Ok(false);
+                    }
+                }
+                Err(e) => return Err(self.locate(e)),
+            }
+        }
+    }
+
+    #[inline(never)]
+    fn finish(&mut self, a: &Attempt, r: &StepResult) -> Result<()> {
+        self.it
+            .finish(a, r, &mut self.sampler)
+            .map_err(|e| self.locate(e))
+    }
+
+    fn stats(self) -> RunStats {
+        let stats = *self.it.stats();
+        let (_, mean_acc, rms_acc) = self.sampler.welch.moments();
+        let nn = self.sampler.n.max(1) as f64;
+        RunStats {
+            run: self.run,
+            psd: self.sampler.welch.psd(),
+            segments: self.sampler.welch.segments(),
+            rms_acc,
+            mean_acc,
+            rms_u: (self.sampler.s_u2 / nn).sqrt(),
+            max_abs_u: self.sampler.max_u,
+            slip_fraction: self.sampler.slipping as f64 / nn,
+            events: stats.events(),
+            accepted: stats.accepted,
+            rejected: stats.rejected,
+            completed: self.completed,
+        }
+    }
+}
+
+/// Statistics of a run cancelled before it started.
+fn cancelled(c: &Campaign, run: u64) -> Result<RunStats> {
+    let w = Welch::new(c.nperseg, c.noverlap, c.noise.fs)?;
+    let (_, mean_acc, rms_acc) = w.moments();
     Ok(RunStats {
         run,
-        psd: sampler.welch.psd(),
-        segments: sampler.welch.segments(),
+        psd: w.psd(),
+        segments: 0,
         rms_acc,
         mean_acc,
-        rms_u: (sampler.s_u2 / nn).sqrt(),
-        max_abs_u: sampler.max_u,
-        slip_fraction: sampler.slipping as f64 / nn,
-        events: stats.events(),
-        accepted: stats.accepted,
-        rejected: stats.rejected,
-        completed,
+        rms_u: 0.0,
+        max_abs_u: 0.0,
+        slip_fraction: 0.0,
+        events: 0,
+        accepted: 0,
+        rejected: 0,
+        completed: false,
     })
 }
+
+/// Runs one member of the campaign, alone. `cancel` is polled every chunk (~13 s simulated at
+/// 5 kHz, a few ms of wall time).
+pub fn run(c: &Campaign, run: u64, cancel: &AtomicBool) -> Result<RunStats> {
+    c.validate()?;
+    let Some(mut lr) = LaneRun::new(c, run, cancel)? else {
+        return cancelled(c, run);
+    };
+    let mut a = Attempt::default();
+    while lr.begin(cancel, &mut a)? {
+        let r = lr.it.compute(&a);
+        lr.finish(&a, &r)?;
+    }
+    Ok(lr.stats())
+}
+
+/// Runs interleaved per thread by default ([`run_chunk_lanes`]).
+pub const DEFAULT_LANES: usize = 4;
 
 /// Runs `start..stop` on `threads` threads (0: all cores), results in run order.
 pub fn run_chunk(
@@ -239,6 +368,24 @@ pub fn run_chunk_counted(
     cancel: &AtomicBool,
     done: &AtomicUsize,
 ) -> Result<Vec<RunStats>> {
+    run_chunk_lanes(c, start, stop, threads, DEFAULT_LANES, cancel, done)
+}
+
+/// [`run_chunk_counted`] with `lanes` runs interleaved on each thread (1, 2, 4 or 8; 1 is one
+/// run at a time). Each thread keeps `lanes` runs in flight and computes their
+/// Dormand-Prince steps together ([`crate::ode::compute_lanes`]): the stages of one run form a
+/// chain of dependent square roots and divisions, and independent runs fill the latency. Each
+/// run takes exactly the steps it takes alone, so the results are bit-for-bit those of [`run`]
+/// whatever `lanes` and `threads` are.
+pub fn run_chunk_lanes(
+    c: &Campaign,
+    start: u64,
+    stop: u64,
+    threads: usize,
+    lanes: usize,
+    cancel: &AtomicBool,
+    done: &AtomicUsize,
+) -> Result<Vec<RunStats>> {
     c.validate()?;
     if stop < start {
         return Err(QzsError::InvalidParameter {
@@ -254,18 +401,142 @@ pub fn run_chunk_counted(
             what: "thread pool",
             detail: e.to_string(),
         })?;
+    let total = (stop - start) as usize;
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let results: Vec<Mutex<Option<RunStats>>> = (0..total).map(|_| Mutex::new(None)).collect();
+    let workers = pool.current_num_threads().min(total).max(1);
+    let q = Queue {
+        c,
+        start,
+        total,
+        next: &next,
+        failed: &failed,
+        cancel,
+        done,
+        results: &results,
+    };
     pool.install(|| {
-        (start..stop)
+        (0..workers)
             .into_par_iter()
-            .map(|r| {
-                let out = run(c, r, cancel);
-                done.fetch_add(1, Ordering::Relaxed);
-                out
+            .map(|_| match lanes {
+                1 => worker::<1>(&q),
+                2 => worker::<2>(&q),
+                4 => worker::<4>(&q),
+                8 => worker::<8>(&q),
+                _ => Err(QzsError::InvalidParameter {
+                    name: "lanes",
+                    value: lanes as f64,
+                    allowed: "1, 2, 4 or 8 runs interleaved per thread",
+                }),
             })
-            .collect()
-    })
+            .collect::<Result<Vec<()>>>()
+    })?;
+    results
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .ok()
+                .flatten()
+                .ok_or(QzsError::NoConvergence {
+                    what: "Monte Carlo chunk",
+                    detail: "a run produced no result".into(),
+                })
+        })
+        .collect()
 }
 
+/// Work shared by the threads of a chunk: runs are handed out in order from `next`.
+struct Queue<'a> {
+    c: &'a Campaign,
+    start: u64,
+    total: usize,
+    next: &'a AtomicUsize,
+    failed: &'a AtomicBool,
+    cancel: &'a AtomicBool,
+    done: &'a AtomicUsize,
+    results: &'a [Mutex<Option<RunStats>>],
+}
+
+impl Queue<'_> {
+    /// Starts the next run of the chunk (cancelled ones are recorded at once); `None` when
+    /// none is left.
+    fn take(&self) -> Result<Option<(usize, LaneRun)>> {
+        loop {
+            if self.failed.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            let i = self.next.fetch_add(1, Ordering::Relaxed);
+            if i >= self.total {
+                return Ok(None);
+            }
+            let run = self.start + i as u64;
+            match LaneRun::new(self.c, run, self.cancel)? {
+                Some(lr) => return Ok(Some((i, lr))),
+                None => self.store(i, cancelled(self.c, run)?),
+            }
+        }
+    }
+
+    fn store(&self, i: usize, r: RunStats) {
+        if let Ok(mut slot) = self.results[i].lock() {
+            *slot = Some(r);
+        }
+        self.done.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// One thread's loop: keeps K runs in flight, plans one attempt for each, computes the K steps
+/// together and hands each result back to its run.
+fn worker<const K: usize>(q: &Queue<'_>) -> Result<()> {
+    let out = worker_inner::<K>(q);
+    if out.is_err() {
+        q.failed.store(true, Ordering::Relaxed);
+    }
+    out
+}
+
+fn worker_inner<const K: usize>(q: &Queue<'_>) -> Result<()> {
+    let c = q.c;
+    // The model every run of the campaign builds for itself (same parameters, same values).
+    let model = Model::new(&c.iso)?;
+    let mut lanes: [Option<(usize, LaneRun)>; K] = std::array::from_fn(|_| None);
+    for slot in lanes.iter_mut() {
+        *slot = q.take()?;
+    }
+    // Idle lanes keep their last attempt, computed again and discarded.
+    let mut batch = [Attempt::default(); K];
+    let mut active = [false; K];
+    let mut out = [EMPTY; K];
+    loop {
+        if q.failed.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        for l in 0..K {
+            active[l] = false;
+            while let Some((i, lr)) = lanes[l].as_mut() {
+                if lr.begin(q.cancel, &mut batch[l])? {
+                    active[l] = true;
+                    break;
+                }
+                let i = *i;
+                if let Some((_, lr)) = lanes[l].take() {
+                    q.store(i, lr.stats());
+                }
+                lanes[l] = q.take()?;
+            }
+        }
+        if !active.iter().any(|&x| x) {
+            return Ok(());
+        }
+        compute_lanes(&model, c.opts.rtol, c.opts.atol, &batch, &mut out);
+        for l in 0..K {
+            if let (true, Some((_, lr))) = (active[l], lanes[l].as_mut()) {
+                lr.finish(&batch[l], &out[l])?;
+            }
+        }
+    }
+}
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -330,6 +601,56 @@ mod tests {
         let single: Vec<RunStats> = (0..4).map(|r| run(&c, r, &never).unwrap()).collect();
         assert_eq!(a, b);
         assert_eq!(a, single);
+    }
+
+    #[test]
+    fn interleaved_runs_are_bit_for_bit_the_runs_alone() {
+        // 5 runs (not a multiple of the lane count) over several chunks, with and without
+        // friction, with a transient: every lane count and thread count gives exactly the
+        // results of each run integrated alone.
+        let never = AtomicBool::new(false);
+        for iso in [
+            Isolator::paper(),
+            Isolator {
+                slip_force: f64::INFINITY,
+                ..Isolator::paper()
+            },
+        ] {
+            let mut c = campaign(iso, 3.7);
+            c.transient = 0.5;
+            let single: Vec<RunStats> = (0..5).map(|r| run(&c, r, &never).unwrap()).collect();
+            if iso.has_friction() {
+                assert!(
+                    single.iter().all(|r| r.events > 0),
+                    "no slip: test is vacuous"
+                );
+            }
+            for lanes in [1, 2, 4, 8] {
+                for threads in [1, 2] {
+                    let done = AtomicUsize::new(0);
+                    let got = run_chunk_lanes(&c, 0, 5, threads, lanes, &never, &done).unwrap();
+                    assert_eq!(got, single, "lanes {lanes} threads {threads}");
+                    assert_eq!(done.load(Ordering::Relaxed), 5);
+                }
+            }
+        }
+        let done = AtomicUsize::new(0);
+        let c = campaign(Isolator::paper(), 1.0);
+        let e = run_chunk_lanes(&c, 0, 2, 1, 3, &never, &done).unwrap_err();
+        assert!(e.to_string().contains("lanes"), "{e}");
+    }
+
+    #[test]
+    fn cancelled_chunk_reports_unfinished_runs() {
+        let c = campaign(Isolator::paper(), 10.0);
+        let stop = AtomicBool::new(true);
+        let r = run_chunk(&c, 0, 6, 2, &stop).unwrap();
+        assert_eq!(r.len(), 6);
+        assert!(r.iter().all(|s| !s.completed && s.accepted == 0));
+        assert_eq!(
+            r.iter().map(|s| s.run).collect::<Vec<_>>(),
+            (0..6).collect::<Vec<_>>()
+        );
     }
 
     #[test]
