@@ -4,6 +4,8 @@
 
 * throughput: simulated seconds per wall second per core (Table 1 isolator, slip force 10 N,
   white noise 1-500 Hz, S0 = 0.1 g^2/Hz, fs = 5 kHz);
+* the same with one run at a time per thread (lanes=1) against the default 4 runs interleaved
+  per thread (goal: better than one run at a time);
 * speed-up of 2 threads over 1 on 16 runs of 100 s (goal >= 1.9);
 * peak RSS of a 1-hour PSD-only run, measured in a fresh subprocess (goal < 50 MB), against the
   RSS of the same interpreter with qzsfric imported and nothing run.
@@ -51,11 +53,20 @@ def main() -> None:
     cores = os.cpu_count()
     print(f"cores: {cores}; {runs} runs of {dur:g} s; median of {rep}")
     t1 = timed(lambda: qf.monte_carlo(ISO, runs, S0, duration=dur, threads=1, progress=False), rep)
+    t1_alone = timed(
+        lambda: qf.monte_carlo(ISO, runs, S0, duration=dur, threads=1, lanes=1, progress=False),
+        rep,
+    )
     t2 = timed(lambda: qf.monte_carlo(ISO, runs, S0, duration=dur, threads=2, progress=False), rep)
     sim = runs * dur
     print(
-        f"1 thread : {t1:7.3f} s  -> {sim / t1:8.0f} simulated s per wall s per core "
-        f"({t1 / runs * 1e3:.1f} ms per {dur:g} s run)"
+        f"1 thread, one run at a time (lanes=1): {t1_alone:7.3f} s  -> "
+        f"{sim / t1_alone:8.0f} simulated s per wall s per core"
+    )
+    print(
+        f"1 thread, 4 runs interleaved (default): {t1:7.3f} s  -> {sim / t1:8.0f} simulated s "
+        f"per wall s per core ({t1 / runs * 1e3:.1f} ms per {dur:g} s run); "
+        f"{t1_alone / t1:.2f}x one run at a time"
     )
     print(f"2 threads: {t2:7.3f} s  -> speed-up {t1 / t2:.2f} (goal >= 1.9)")
     mc = qf.monte_carlo(ISO, 1, S0, duration=dur, threads=1, progress=False)

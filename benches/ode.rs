@@ -14,7 +14,11 @@ use std::hint::black_box;
 /// then a 2nd-order low-pass (500 Hz) and a DC-blocking high-pass (1 Hz); scaled to an RMS of
 /// sqrt(S0 * 499 Hz) with S0 = 0.1 g^2/Hz (the paper's section 5 level).
 fn noise(n: usize, fs: f64) -> Vec<f64> {
-    let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+    noise_seeded(n, fs, 0)
+}
+
+fn noise_seeded(n: usize, fs: f64, seed: u64) -> Vec<f64> {
+    let mut s: u64 = 0x9E37_79B9_7F4A_7C15 ^ seed.wrapping_mul(0xD1B5_4A32_D192_ED03);
     let mut uni = || {
         s ^= s << 13;
         s ^= s >> 7;
@@ -65,6 +69,38 @@ fn bench_random(c: &mut Criterion) {
             let mut it = Integrator::new(&iso, exc.clone(), opts, InitialState::default()).unwrap();
             it.advance(black_box(100.0), &mut NoObserver).unwrap();
             it.stats().accepted
+        })
+    });
+    // Four independent 100 s runs (four noise records) interleaved on one thread, as Monte
+    // Carlo does: the time per iteration / 4 is the cost of one run.
+    let excs: Vec<Excitation> = (0..4u64)
+        .map(|i| Excitation::sampled(noise_seeded(500_001, fs, i + 1), fs).unwrap())
+        .collect();
+    let model = ode::model::Model::new(&iso).unwrap();
+    g.bench_function("integrate_only_4_runs_interleaved", |b| {
+        b.iter(|| {
+            let mut its: Vec<Integrator> = excs
+                .iter()
+                .map(|e| Integrator::new(&iso, e.clone(), opts, InitialState::default()).unwrap())
+                .collect();
+            let stops: Vec<f64> = its.iter().map(|i| i.start(100.0).unwrap()).collect();
+            let mut att = [ode::Attempt::default(); 4];
+            let mut out = [dopri::EMPTY; 4];
+            let mut active = [true; 4];
+            while active.iter().any(|&a| a) {
+                for l in 0..4 {
+                    if active[l] {
+                        active[l] = its[l].begin(stops[l], &mut att[l]).unwrap();
+                    }
+                }
+                ode::compute_lanes(&model, opts.rtol, opts.atol, &att, &mut out);
+                for l in 0..4 {
+                    if active[l] {
+                        its[l].finish(&att[l], &out[l], &mut NoObserver).unwrap();
+                    }
+                }
+            }
+            its.iter().map(|i| i.stats().accepted).sum::<u64>()
         })
     });
     g.bench_function("summary", |b| {

@@ -66,6 +66,10 @@ def test_bit_for_bit_across_executors_chunking_and_threads(tmp_path):
     variants = [
         qf.monte_carlo(PAPER, 6, S0, threads=1, chunk_size=1, **kw),
         qf.monte_carlo(PAPER, 6, S0, threads=2, chunk_size=4, **kw),
+        # one run at a time, and 2 or 8 runs interleaved per thread (default 4)
+        qf.monte_carlo(PAPER, 6, S0, threads=1, lanes=1, **kw),
+        qf.monte_carlo(PAPER, 6, S0, threads=2, lanes=2, chunk_size=5, **kw),
+        qf.monte_carlo(PAPER, 6, S0, threads=1, lanes=8, **kw),
     ]
     with cf.ThreadPoolExecutor(3) as ex:
         variants.append(qf.monte_carlo(PAPER, 6, S0, executor=ex, chunk_size=2, **kw))
@@ -188,6 +192,7 @@ def test_fig15_ordering_friction_10N_lowest_qzs_lowers_resonance():
         (dict(nperseg=10**9), "nperseg"),
         (dict(transient=200.0), "transient = 200.0"),
         (dict(seed=-3), "seed = -3"),
+        (dict(lanes=3), "lanes = 3"),
     ],
 )
 def test_bad_inputs(kwargs, fragment):

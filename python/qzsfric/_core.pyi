@@ -186,4 +186,5 @@ def mc_chunk(
     transient: float,
     threads: int,
     token: CancelToken | None = None,
+    lanes: int = 4,
 ) -> tuple[_Arr, NDArray[np.float64], list[int], tuple[_Arr, ...], list[bool]]: ...

@@ -69,7 +69,9 @@ class _Config:
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
-def _run_chunk(cfg: _Config, start: int, stop: int, threads: int = 0) -> dict[str, Any]:
+def _run_chunk(
+    cfg: _Config, start: int, stop: int, threads: int = 0, lanes: int = 4
+) -> dict[str, Any]:
     """Runs [start, stop) of a campaign (module-level so that executors can pickle it)."""
     out = _core.mc_chunk(
         cfg.params,
@@ -88,6 +90,7 @@ def _run_chunk(cfg: _Config, start: int, stop: int, threads: int = 0) -> dict[st
         cfg.transient,
         threads,
         None,
+        lanes,
     )
     return _chunk_dict(out, start, stop)
 
@@ -303,6 +306,7 @@ def monte_carlo(
     rtol: float = 1e-8,
     atol: float = 1e-12,
     threads: int | None = None,
+    lanes: int = 4,
 ) -> MonteCarloResult:
     """Monte Carlo campaign of white-noise base excitation (section 5 of the paper).
 
@@ -310,7 +314,7 @@ def monte_carlo(
     ``(S0, band, duration, fs, seed, run=i)``, integrates it with the event-located stick-slip
     integrator and accumulates the Welch PSD (Hann, ``nperseg`` samples, ``noverlap``) and
     statistics of the absolute acceleration of the mass, streaming: memory per run is
-    O(nperseg + 2^16 samples), not O(duration).
+    O(nperseg + noise block), not O(duration).
 
     Parameters
     ----------
@@ -339,6 +343,11 @@ def monte_carlo(
         Integrator tolerances.
     threads : int, optional
         Threads for in-process runs (default: all cores).
+    lanes : int
+        Runs interleaved on each thread: 1, 2, 4 (default) or 8. Each thread keeps ``lanes``
+        runs in flight and computes their Dormand-Prince steps together, which hides the
+        latency of one run's sequential stages. Every run takes exactly the steps it takes
+        alone, so results are bit-for-bit the same for any value; 1 is one run at a time.
 
     Returns
     -------
@@ -383,6 +392,8 @@ def monte_carlo(
     for name, v in (("rtol", rtol), ("atol", atol)):
         _positive(name, v, f"0 < {name} < 1")
     seed = _seed(seed)
+    if isinstance(lanes, bool) or lanes not in (1, 2, 4, 8):
+        raise ValueError(f"lanes = {lanes!r} is invalid: allowed values are 1, 2, 4 or 8")
     if threads is None:
         threads = 0  # all cores
     if (
@@ -483,6 +494,7 @@ def monte_carlo(
                             transient,
                             threads,
                             token,
+                            lanes,
                         )
                     except BaseException as exc:  # re-raised in the calling thread
                         box["err"] = exc
@@ -508,7 +520,7 @@ def monte_carlo(
                     bar.update(-shown)
                 accept(_chunk_dict(box["out"], start, stop))
         else:
-            futures = {executor.submit(_run_chunk, cfg, a, b, 1): (a, b) for a, b in todo}
+            futures = {executor.submit(_run_chunk, cfg, a, b, 1, lanes): (a, b) for a, b in todo}
             try:
                 for fut in cf.as_completed(futures):
                     accept(fut.result())

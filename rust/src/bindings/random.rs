@@ -123,7 +123,7 @@ type McChunk<'py> = (
 
 /// Runs [start, stop) of a campaign: (f, psd[runs, nf], segments, per-run arrays, completed).
 #[pyfunction]
-#[pyo3(signature = (params, s0, f_lo, f_hi, fs, duration, seed, start, stop, nperseg, noverlap, rtol, atol, transient, threads, token=None))]
+#[pyo3(signature = (params, s0, f_lo, f_hi, fs, duration, seed, start, stop, nperseg, noverlap, rtol, atol, transient, threads, token=None, lanes=4))]
 #[allow(clippy::too_many_arguments)]
 fn mc_chunk<'py>(
     py: Python<'py>,
@@ -143,8 +143,9 @@ fn mc_chunk<'py>(
     transient: f64,
     threads: usize,
     token: Option<PyRef<'py, CancelToken>>,
+    lanes: usize,
 ) -> PyResult<McChunk<'py>> {
-    use crate::random::montecarlo::{run_chunk_counted, Campaign};
+    use crate::random::montecarlo::{run_chunk_lanes, Campaign};
     let iso = super::isolator(params)?;
     let opts = crate::ode::Options {
         rtol,
@@ -169,7 +170,7 @@ fn mc_chunk<'py>(
         ),
     };
     let runs = py
-        .detach(|| run_chunk_counted(&c, start, stop, threads, &flag, &done))
+        .detach(|| run_chunk_lanes(&c, start, stop, threads, lanes, &flag, &done))
         .map_err(to_pyerr)?;
     let nf = nperseg / 2 + 1;
     let f: Vec<f64> = (0..nf).map(|k| k as f64 * fs / nperseg as f64).collect();

@@ -55,8 +55,9 @@ impl Dense {
         let b2 = a0 + 0.5 * a1 + a2 / 6.0;
         let b3 = a0 + 0.75 * a1 + 0.5 * a2 + 0.25 * a3;
         let b4 = a0 + a1 + a2 + a3 + a4;
-        let lo = a0.min(b1).min(b2).min(b3).min(b4);
-        let hi = a0.max(b1).max(b2).max(b3).max(b4);
+        // Balanced reductions (shorter dependency chains than a linear fold).
+        let lo = a0.min(b1).min(b2.min(b3)).min(b4);
+        let hi = a0.max(b1).max(b2.max(b3)).max(b4);
         // Rounding of the b_j: widen by a few ulps of their size.
         let pad = 8.0 * f64::EPSILON * (a0.abs() + a1.abs() + a2.abs() + a3.abs() + a4.abs());
         (lo - pad, hi + pad)

@@ -700,7 +700,12 @@ impl Integrator {
         }
         self.stats.accepted += 1;
         let t1 = if hits { brk } else { self.t + h };
-        match self.detect(&r.dense)? {
+        let ev = if self.quiet(&r.dense) {
+            None
+        } else {
+            self.detect(&r.dense)?
+        };
+        match ev {
             None => {
                 let seg = self.segment(&r.dense, self.t, t1, fo, Some(r));
                 obs.segment(&seg)?;
@@ -927,8 +932,34 @@ impl Integrator {
         }
     }
 
+    /// True when the step certainly holds no event: no mask, and the Bernstein bounds of the
+    /// quartic keep the spring deflection inside (-d, d) (stick; monotone spring) or the
+    /// velocity away from zero (slip). The common case, kept inline; [`Integrator::detect`]
+    /// does the rest (and repeats this test).
+    #[inline(always)]
+    fn quiet(&self, d: &Dense) -> bool {
+        let m = &self.model;
+        if !m.has_friction() {
+            return true;
+        }
+        if self.mask != Mask::None {
+            return false;
+        }
+        match self.mode {
+            Mode::Stick => {
+                if m.bistable() {
+                    return false;
+                }
+                let (lo, hi) = d.bounds(0);
+                hi - self.w < m.d && lo - self.w > -m.d
+            }
+            Mode::SlipPos => d.bounds(1).0 > 0.0,
+            Mode::SlipNeg => d.bounds(1).1 < 0.0,
+        }
+    }
+
     /// First event in the step, as (theta, event).
-    #[inline]
+    #[inline(never)]
     fn detect(&self, d: &Dense) -> Result<Option<(f64, Event)>> {
         let m = &self.model;
         if !m.has_friction() {
