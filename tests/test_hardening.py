@@ -33,8 +33,9 @@ def test_impossible_monte_carlo_duration_is_refused_up_front():
     # step per sample: 1.8e19 steps, far beyond max_steps = 2e9.
     t0 = time.perf_counter()
     with pytest.raises(qf.SolverError, match="max_steps") as e:
-        qf.monte_carlo(qf.Isolator.paper(), 2, qf.g2_per_hz(0.1), duration=9e15, fs=2000.0,
-                       progress=False)
+        qf.monte_carlo(
+            qf.Isolator.paper(), 2, qf.g2_per_hz(0.1), duration=9e15, fs=2000.0, progress=False
+        )
     assert time.perf_counter() - t0 < 5.0
     assert "duration" in str(e.value)
 
