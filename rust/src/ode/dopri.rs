@@ -91,16 +91,23 @@ pub struct StepResult {
 /// States of K independent lanes, component-major: `y[c][lane]`.
 pub type Lanes<const K: usize> = [[f64; K]; 2];
 
+/// y + h sum_i a_i k_i, arranged for latency: the stage that was just computed (the last
+/// term) enters through one multiply and one add, ((y + sum_{i<last} (h a_i) k_i) +
+/// (h a_last) k_last), the rest is summed while that stage is still being evaluated.
 #[inline(always)]
 fn axpy<const K: usize>(y: &Lanes<K>, h: &[f64; K], terms: &[(f64, &Lanes<K>)]) -> Lanes<K> {
     let mut out = *y;
+    let (last, early) = match terms.split_last() {
+        Some(x) => x,
+        None => return out,
+    };
     for c in 0..2 {
         for l in 0..K {
             let mut s = 0.0;
-            for (a, k) in terms {
-                s += a * k[c][l];
+            for (a, k) in early {
+                s += (a * h[l]) * k[c][l];
             }
-            out[c][l] += h[l] * s;
+            out[c][l] = (out[c][l] + s) + (last.0 * h[l]) * last.1[c][l];
         }
     }
     out

@@ -4,7 +4,7 @@
 use super::controller::PiController;
 use super::dopri::{self, Dense, State};
 use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
-use super::excitation::{sin_cos_small, Excitation, Forcing};
+use super::excitation::{sin_cos_short, sin_cos_small, Excitation, Forcing};
 use super::model::{Mode, Model};
 use super::tableau::{MIN_FACTOR, SAFETY};
 use crate::error::{QzsError, Result};
@@ -531,10 +531,11 @@ impl Integrator {
     #[inline]
     fn rhs_now(&mut self) -> State {
         self.stats.rhs_evals += 1;
-        let f = self.model.force(self.mode, self.y[0], self.w);
+        let base = self.exc.acc(self.t);
         [
             self.y[1],
-            self.model.accel(self.y[1], f, self.exc.acc(self.t)),
+            self.model
+                .stage_accel(self.mode, self.y[0], self.w, self.y[1], base),
         ]
     }
 
@@ -556,10 +557,11 @@ impl Integrator {
             0.01 * d0 / d1
         };
         let y1 = [y0[0] + h0 * f0[0], y0[1] + h0 * f0[1]];
-        let force = self.model.force(self.mode, y1[0], self.w);
+        let base = self.exc.acc(self.t + h0);
         let f1 = [
             y1[1],
-            self.model.accel(y1[1], force, self.exc.acc(self.t + h0)),
+            self.model
+                .stage_accel(self.mode, y1[0], self.w, y1[1], base),
         ];
         self.stats.rhs_evals += 1;
         let d2 = norm([f1[0] - f0[0], f1[1] - f0[1]]) / h0;
@@ -1039,8 +1041,30 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
     match a.forcing {
         Forcing::Linear { t0, a0, slope } => {
             let mut f = |t: f64, y: &State| -> State {
-                let force = model.force(mode, y[0], w);
-                [y[1], model.accel(y[1], force, a0 + slope * (t - t0))]
+                [
+                    y[1],
+                    model.stage_accel(mode, y[0], w, y[1], a0 + slope * (t - t0)),
+                ]
+            };
+            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+        }
+        Forcing::Harmonic {
+            zw2,
+            omega,
+            t0,
+            s0,
+            c0,
+            small: true,
+            short: true,
+            ..
+        } => {
+            // Stage times lie in [t0, t0 + h] and omega h <= SHORT_PHASE: the rotated phase.
+            let mut f = |t: f64, y: &State| -> State {
+                let (sd, cd) = sin_cos_short(omega * (t - t0));
+                [
+                    y[1],
+                    model.stage_accel(mode, y[0], w, y[1], -zw2 * (s0 * cd + c0 * sd)),
+                ]
             };
             dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
         }
@@ -1053,18 +1077,19 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
             small: true,
             ..
         } => {
-            // Stage times lie in [t0, t0 + h] and omega h <= 0.25: the rotated phase.
+            // Stage times lie in [t0, t0 + h] and omega h <= SMALL_PHASE: the rotated phase.
             let mut f = |t: f64, y: &State| -> State {
                 let (sd, cd) = sin_cos_small(omega * (t - t0));
-                let force = model.force(mode, y[0], w);
-                [y[1], model.accel(y[1], force, -zw2 * (s0 * cd + c0 * sd))]
+                [
+                    y[1],
+                    model.stage_accel(mode, y[0], w, y[1], -zw2 * (s0 * cd + c0 * sd)),
+                ]
             };
             dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
         }
         fo @ Forcing::Harmonic { .. } => {
             let mut f = |t: f64, y: &State| -> State {
-                let force = model.force(mode, y[0], w);
-                [y[1], model.accel(y[1], force, fo.acc(t))]
+                [y[1], model.stage_accel(mode, y[0], w, y[1], fo.acc(t))]
             };
             dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
         }
@@ -1075,7 +1100,8 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
 struct LinearLanes<const K: usize> {
     m: Model,
     stick: [bool; K],
-    slip_force: [f64; K],
+    slip_accel: [f64; K],
+    c_m: f64,
     w: [f64; K],
     lin: [(f64, f64, f64); K],
 }
@@ -1085,12 +1111,14 @@ impl<const K: usize> dopri::LaneRhs<K> for LinearLanes<K> {
     fn eval(&mut self, t: &[f64; K], y: &dopri::Lanes<K>) -> dopri::Lanes<K> {
         let mut out = [[0.0; K]; 2];
         for l in 0..K {
+            // Model::stage_accel with the mode as a select (both branches computed).
             let (u, v) = (y[0][l], y[1][l]);
-            let g = self.m.g(u - self.w[l]);
-            let force = if self.stick[l] { g } else { self.slip_force[l] };
             let (t0, a0, slope) = self.lin[l];
+            let lin = -(a0 + slope * (t[l] - t0)) - self.c_m * v;
+            let stick = lin - self.m.g_over_m(u - self.w[l]);
+            let slip = lin - self.slip_accel[l];
             out[0][l] = v;
-            out[1][l] = self.m.accel(v, force, a0 + slope * (t[l] - t0));
+            out[1][l] = if self.stick[l] { stick } else { slip };
         }
         out
     }
@@ -1123,7 +1151,8 @@ pub fn compute_lanes<const K: usize>(
     let mut f = LinearLanes {
         m: *model,
         stick: std::array::from_fn(|l| a[l].mode == Mode::Stick),
-        slip_force: std::array::from_fn(|l| a[l].mode.sign() * model.sf),
+        slip_accel: std::array::from_fn(|l| model.slip_accel(a[l].mode)),
+        c_m: model.c_m(),
         w: std::array::from_fn(|l| a[l].w),
         lin,
     };

@@ -176,7 +176,7 @@ impl Sampled {
 /// The base acceleration over one step, evaluated without searching the samples (linear on
 /// the sample interval the step lies in) or, for the harmonic, by rotating sin/cos of the phase
 /// at the step start with short Taylor series of the phase increment (one sin_cos per step
-/// instead of one sin per stage; exact to ~1e-16 for increments below 0.25 rad, beyond which
+/// instead of one sin per stage; exact to ~1e-16 for increments below 0.6 rad, beyond which
 /// it falls back to libm).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Forcing {
@@ -190,17 +190,24 @@ pub enum Forcing {
         omega: f64,
         t_ref: f64,
         phase: f64,
-        /// Step start and sin/cos of the phase there; `small`: the increment series is valid.
+        /// Step start and sin/cos of the phase there; `small` / `short`: omega h is within
+        /// [`SMALL_PHASE`] / [`SHORT_PHASE`], so [`sin_cos_small`] / [`sin_cos_short`] of
+        /// the increment serves every time in the step.
         t0: f64,
         s0: f64,
         c0: f64,
         small: bool,
+        short: bool,
     },
 }
 
-/// (sin d, cos d) for |d| <= 0.25: Taylor to d^11 / d^12 (remainders < 1e-16 relative).
+/// Largest phase increment [rad] for [`sin_cos_short`].
+pub const SHORT_PHASE: f64 = 0.25;
+
+/// (sin d, cos d) for |d| <= [`SHORT_PHASE`] = 0.25: Taylor to d^11 / d^12 (remainders
+/// < 1e-16 relative). Cheaper than [`sin_cos_small`]; used when the whole step allows it.
 #[inline(always)]
-pub fn sin_cos_small(d: f64) -> (f64, f64) {
+pub fn sin_cos_short(d: f64) -> (f64, f64) {
     // Horner in d^2 with the Taylor coefficients as constants (multiplications only).
     const S: [f64; 6] = [
         1.0,
@@ -223,6 +230,47 @@ pub fn sin_cos_small(d: f64) -> (f64, f64) {
     let s = d * (S[0] + d2 * (S[1] + d2 * (S[2] + d2 * (S[3] + d2 * (S[4] + d2 * S[5])))));
     let c = C[0] + d2 * (C[1] + d2 * (C[2] + d2 * (C[3] + d2 * (C[4] + d2 * (C[5] + d2 * C[6])))));
     (s, c)
+}
+
+/// Largest phase increment [rad] for [`sin_cos_small`].
+pub const SMALL_PHASE: f64 = 0.6;
+
+/// (sin d, cos d) for |d| <= [`SMALL_PHASE`] = 0.6: Taylor to d^15 / d^16 (remainders
+/// 0.6^17/17! = 5e-19 and 0.6^18/18! = 1.6e-20, far below 1e-16).
+#[inline(always)]
+pub fn sin_cos_small(d: f64) -> (f64, f64) {
+    // Horner in d^2 with the Taylor coefficients as constants (multiplications only).
+    const S: [f64; 8] = [
+        1.0,
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 1_307_674_368_000.0,
+    ];
+    const C: [f64; 9] = [
+        1.0,
+        -0.5,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 87_178_291_200.0,
+        1.0 / 20_922_789_888_000.0,
+    ];
+    let d2 = d * d;
+    let mut s = S[7];
+    for k in (0..7).rev() {
+        s = S[k] + d2 * s;
+    }
+    let mut c = C[8];
+    for k in (0..8).rev() {
+        c = C[k] + d2 * c;
+    }
+    (d * s, c)
 }
 
 #[cold]
@@ -258,8 +306,12 @@ impl Forcing {
                 ..
             } => {
                 let d = omega * (t - t0);
-                if small && d.abs() <= 0.25 {
-                    let (sd, cd) = sin_cos_small(d);
+                if small && d.abs() <= SMALL_PHASE {
+                    let (sd, cd) = if d.abs() <= SHORT_PHASE {
+                        sin_cos_short(d)
+                    } else {
+                        sin_cos_small(d)
+                    };
                     (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
                 } else {
                     libm_sin_cos(omega * (t - t_ref) + phase)
@@ -289,7 +341,8 @@ impl Excitation {
                     t0: t,
                     s0,
                     c0,
-                    small: omega * h <= 0.25,
+                    small: omega * h <= SMALL_PHASE,
+                    short: omega * h <= SHORT_PHASE,
                 }
             }
             Excitation::Sampled(s) => {
@@ -392,6 +445,23 @@ impl Excitation {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn phase_series_match_libm_within_two_ulps() {
+        // 20001 points over each series' range: the truncation remainders (<= 5e-19) are
+        // far below rounding, so both agree with libm to rounding (|sin|, |cos| <= 1).
+        for (f, r) in [
+            (sin_cos_short as fn(f64) -> (f64, f64), SHORT_PHASE),
+            (sin_cos_small, SMALL_PHASE),
+        ] {
+            for i in 0..=20_000 {
+                let d = -r + 2.0 * r * i as f64 / 20_000.0;
+                let (s, c) = f(d);
+                assert!((s - d.sin()).abs() <= 2.3e-16, "sin {d}: {}", s - d.sin());
+                assert!((c - d.cos()).abs() <= 2.3e-16, "cos {d}: {}", c - d.cos());
+            }
+        }
+    }
 
     #[test]
     fn sampled_integrals_are_exact_for_a_quadratic_velocity() {

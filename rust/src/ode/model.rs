@@ -39,6 +39,11 @@ pub struct Model {
     kg: f64,
     a: f64,
     a2: f64,
+    /// c/m, k0/m, (kh L0/a)/m, slip_force/m (for [`Model::stage_accel`]).
+    c_m: f64,
+    k0_m: f64,
+    kg_m: f64,
+    sf_m: f64,
     /// Slip deflection d = g^-1(slip_force) for a monotone spring (infinite without friction;
     /// NaN for a bistable spring with friction, where the threshold is located on g itself).
     pub d: f64,
@@ -80,6 +85,10 @@ impl Model {
             kg: iso.kg(),
             a: iso.a,
             a2: iso.a * iso.a,
+            c_m: iso.c() / iso.m,
+            k0_m: iso.k0() / iso.m,
+            kg_m: iso.kg() / iso.m,
+            sf_m: iso.slip_force / iso.m,
             d,
             s_star,
         })
@@ -138,6 +147,40 @@ impl Model {
             Mode::SlipPos => self.sf,
             Mode::SlipNeg => -self.sf,
         }
+    }
+
+    /// u'' in `mode` at (u, u' = v) with slip w and base acceleration `base`: the right-hand
+    /// side of every integration stage. Arranged for latency, since one run's stages form a
+    /// dependency chain through it: 1/m is folded into the constants, the viscous and base
+    /// terms are formed while the spring force is still being computed, and the spring force
+    /// enters last, g(s)/m = s k0/m + (kg/m) s^3 / (r (r + a)) (the form of [`Model::g`]).
+    #[inline(always)]
+    pub fn stage_accel(&self, mode: Mode, u: f64, w: f64, v: f64, base: f64) -> f64 {
+        let lin = -base - self.c_m * v;
+        match mode {
+            Mode::Stick => lin - self.g_over_m(u - w),
+            m => lin - m.sign() * self.sf_m,
+        }
+    }
+
+    /// g(s) / m, as used by [`Model::stage_accel`].
+    #[inline(always)]
+    pub fn g_over_m(&self, s: f64) -> f64 {
+        let s2 = s * s;
+        let r = (s2 + self.a2).sqrt();
+        s * self.k0_m + (self.kg_m * s * s2) / (r * (r + self.a))
+    }
+
+    /// c / m [1/s].
+    #[inline(always)]
+    pub fn c_m(&self) -> f64 {
+        self.c_m
+    }
+
+    /// Slip force / m with the sign of a slip mode (+-slip_force/m; NaN for stick).
+    #[inline(always)]
+    pub fn slip_accel(&self, mode: Mode) -> f64 {
+        mode.sign() * self.sf_m
     }
 
     /// u'' for a given element force and base acceleration.
