@@ -205,6 +205,10 @@ def run(n):
             return
         if iso and isinstance(fs, float) and fs < 1e6:
             call(qf.simulate, iso, exc, t_end)
+            # two copies interleaved, hostile lane and thread counts
+            lanes = int(t_end * 1e4) % 10
+            call(qf.simulate_many, iso, [exc, exc], t_end, lanes=lanes, threads=1 + lanes % 3)
+            call(qf.simulate_many, iso, [exc, None], t_end)
 
     @S(per)
     @given(
@@ -306,6 +310,7 @@ def run(n):
         for fn in (
             qf.frf,
             qf.simulate,
+            qf.simulate_many,
             qf.stepped_sine,
             qf.monte_carlo,
             qf.fourier_coefficients,

@@ -374,3 +374,49 @@ def test_sweep_keeps_the_mass_velocity_continuous_across_frequency_steps():
     right = (-3 * x[k] + 4 * x[k + 1] - x[k + 2]) / (2 * dt2)
     jump_if_u_dot_continuous = Z * (w2 - w1)  # 0.044 m/s
     assert abs(left - right) < 1e-3 * jump_if_u_dot_continuous, (left, right)
+
+
+def test_simulate_many_is_bit_for_bit_simulate_whatever_lanes_and_threads():
+    # Five noise records and a harmonic base, Table 1 with 10 N (events in every record):
+    # the interleaved runs take exactly the steps of the runs alone.
+    iso = qf.Isolator.paper()
+    excs = [
+        qf.white_noise(qf.g2_per_hz(0.1), (1.0, 500.0), 2.0, 5000.0, seed=4, run=i)
+        for i in range(5)
+    ]
+    excs.append(qf.harmonic_base(0.055 * iso.a, 20.0))
+    alone = [qf.simulate(iso, e, 1.5) for e in excs]
+    assert all(t.stats["events"] > 0 for t in alone[:5])
+    for lanes, threads in [(1, 1), (2, 2), (4, 1), (8, 2)]:
+        many = qf.simulate_many(iso, excs, 1.5, lanes=lanes, threads=threads)
+        for a, m in zip(alone, many, strict=True):
+            for name in ("t", "x", "u", "v", "w", "force", "acc", "slipping"):
+                np.testing.assert_array_equal(getattr(m, name), getattr(a, name))
+            assert m.stats == a.stats
+    s_alone = [qf.simulate(iso, e, 1.5, summary=True, t_stat=0.5) for e in excs]
+    s_many = qf.simulate_many(iso, excs, 1.5, summary=True, t_stat=0.5)
+    for a, m in zip(s_alone, s_many, strict=True):
+        assert m.rms_acc == a.rms_acc and m.work_in == a.work_in and m.stats == a.stats
+
+
+@pytest.mark.parametrize(
+    "kwargs,err,fragment",
+    [
+        (dict(excs=[]), ValueError, "excs = \\[\\]"),
+        (dict(excs=[None]), TypeError, "excs\\[0\\]"),
+        (dict(lanes=3), ValueError, "lanes = 3"),
+        (dict(threads=0), ValueError, "threads = 0"),
+        (dict(t_end=5.0), ValueError, "excs\\[1\\]"),
+        (dict(rtol=2.0), ValueError, "rtol = 2.0"),
+    ],
+)
+def test_simulate_many_bad_inputs(kwargs, err, fragment):
+    iso = qf.Isolator.paper()
+    base = [
+        qf.harmonic_base(0.001, 10.0),
+        qf.sampled_base(np.zeros(1001), 1000.0),  # last sample at 1 s
+    ]
+    args = dict(excs=base, t_end=0.5)
+    args.update(kwargs)
+    with pytest.raises(err, match=fragment):
+        qf.simulate_many(iso, **args)

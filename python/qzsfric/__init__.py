@@ -47,6 +47,7 @@ from .timedomain import harmonic_base as harmonic_base
 from .timedomain import paper_omegas as paper_omegas
 from .timedomain import sampled_base as sampled_base
 from .timedomain import simulate as simulate
+from .timedomain import simulate_many as simulate_many
 from .timedomain import steady_hysteresis_loop as steady_hysteresis_loop
 from .timedomain import stepped_sine as stepped_sine
 

@@ -170,6 +170,28 @@ class CancelToken:
     def done(self) -> int: ...
     def is_cancelled(self) -> bool: ...
 
+def simulate_many(
+    params: _Params,
+    kinds: list[str],
+    zs: list[float],
+    omegas: list[float],
+    accs: list[NDArray[np.float64] | None],
+    fss: list[float],
+    t_end: float,
+    fs_out: float | None,
+    summary: bool,
+    t_stat: float,
+    harmonic_cycles: float,
+    rtol: float,
+    atol: float,
+    max_step: float,
+    max_steps: int,
+    u0: float,
+    v0: float,
+    w0: float,
+    threads: int,
+    lanes: int,
+) -> list[tuple[dict[str, Any], dict[str, Any]]]: ...
 def mc_chunk(
     params: _Params,
     s0: float,

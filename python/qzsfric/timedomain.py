@@ -14,6 +14,7 @@ one step, grazing the threshold and short stick intervals. All quantities are SI
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,6 +35,7 @@ __all__ = [
     "paper_omegas",
     "sampled_base",
     "simulate",
+    "simulate_many",
     "steady_hysteresis_loop",
     "stepped_sine",
 ]
@@ -177,13 +179,22 @@ def sampled_base(acc: ArrayLike, fs: float) -> SampledBase:
     return SampledBase(a, f)
 
 
+def _as_base(exc: object) -> object:
+    """A :func:`qzsfric.white_noise` record is a sampled base acceleration."""
+    from .random import NoiseExcitation  # random imports nothing from here; no cycle
+
+    if isinstance(exc, NoiseExcitation):
+        return SampledBase(np.ascontiguousarray(exc.acc, dtype=np.float64), float(exc.fs))
+    return exc
+
+
 def _exc_args(exc: object) -> tuple[str, float, float, _F | None, float]:
     if isinstance(exc, HarmonicBase):
         return "harmonic", exc.Z, exc.omega, None, 1.0
     if isinstance(exc, SampledBase):
         return "sampled", 0.0, 1.0, np.ascontiguousarray(exc.acc), exc.fs
     raise TypeError(
-        "exc must come from qzsfric.harmonic_base or qzsfric.sampled_base, "
+        "exc must come from qzsfric.harmonic_base, qzsfric.sampled_base or qzsfric.white_noise, "
         f"got {type(exc).__name__}"
     )
 
@@ -295,7 +306,7 @@ def simulate(
     ----------
     iso : Isolator
     exc : HarmonicBase or SampledBase
-        From :func:`harmonic_base` or :func:`sampled_base`.
+        From :func:`harmonic_base` or :func:`sampled_base` (or a :func:`white_noise` record).
     t_end : float
         End time [s], 0 < t_end (<= the last sample time of a sampled base).
     fs_out : float, optional
@@ -332,31 +343,14 @@ def simulate(
         Step-size underflow, max_steps reached, or a Zeno-like cascade of events.
     """
     iso = _check_iso(iso)
+    exc = _as_base(exc)
     kind, z, omega, acc, fs = _exc_args(exc)
     te = _positive("t_end", t_end, "s")
-    if isinstance(exc, SampledBase) and te > exc.duration * (1 + 1e-12):
-        raise ValueError(
-            f"t_end = {te!r} is invalid: allowed range is 0 < t_end <= {exc.duration!r} "
-            "(the last sample of the excitation) [s]"
-        )
-    fo = None if fs_out is None else _positive("fs_out", fs_out, "Hz")
-    r, a, h = _tolerances(rtol, atol, max_step)
-    ms = _int("max_steps", max_steps, 1, 2**62)
-    if initial is None:
-        u0 = v0 = w0 = 0.0
-    else:
-        if len(initial) != 3:
-            raise ValueError(f"initial = {initial!r} is invalid: allowed is a tuple (u0, v0, w0)")
-        u0, v0, w0 = (_real(n, x) for n, x in zip(("u0", "v0", "w0"), initial, strict=True))
-        for n, x in zip(("u0", "v0", "w0"), (u0, v0, w0), strict=True):
-            if not math.isfinite(x):
-                raise ValueError(f"{n} = {x!r} is invalid: allowed range is finite values")
+    _check_t_end(exc, te)
+    fo, r, a, h, ms, (u0, v0, w0) = _run_args(fs_out, rtol, atol, max_step, max_steps, initial)
     p = iso._params
     if summary:
-        ts = _real("t_stat", t_stat)
-        if not (0.0 <= ts <= te):
-            raise ValueError(f"t_stat = {ts!r} is invalid: allowed range is 0 <= t_stat <= t_end")
-        hc = _positive("harmonic_cycles", harmonic_cycles, "-")
+        ts, hc = _summary_args(t_stat, harmonic_cycles, te)
         d, st = _core.simulate_summary(
             p, kind, z, omega, acc, fs, te, fo, ts, hc, r, a, h, ms, u0, v0, w0
         )
@@ -365,6 +359,126 @@ def simulate(
         p, kind, z, omega, acc, fs, te, fo, r, a, h, ms, u0, v0, w0, bool(log_events)
     )
     return Trajectory(**d, stats=st, events=ev)
+
+
+def _check_t_end(exc: object, te: float, name: str = "t_end") -> None:
+    if isinstance(exc, SampledBase) and te > exc.duration * (1 + 1e-12):
+        raise ValueError(
+            f"{name} = {te!r} is invalid: allowed range is 0 < t_end <= {exc.duration!r} "
+            "(the last sample of the excitation) [s]"
+        )
+
+
+def _run_args(
+    fs_out: Any, rtol: Any, atol: Any, max_step: Any, max_steps: Any, initial: Any
+) -> tuple[float | None, float, float, float, int, tuple[float, float, float]]:
+    fo = None if fs_out is None else _positive("fs_out", fs_out, "Hz")
+    r, a, h = _tolerances(rtol, atol, max_step)
+    ms = _int("max_steps", max_steps, 1, 2**62)
+    if initial is None:
+        return fo, r, a, h, ms, (0.0, 0.0, 0.0)
+    if len(initial) != 3:
+        raise ValueError(f"initial = {initial!r} is invalid: allowed is a tuple (u0, v0, w0)")
+    u0, v0, w0 = (_real(n, x) for n, x in zip(("u0", "v0", "w0"), initial, strict=True))
+    for n, x in zip(("u0", "v0", "w0"), (u0, v0, w0), strict=True):
+        if not math.isfinite(x):
+            raise ValueError(f"{n} = {x!r} is invalid: allowed range is finite values")
+    return fo, r, a, h, ms, (u0, v0, w0)
+
+
+def _summary_args(t_stat: Any, harmonic_cycles: Any, te: float) -> tuple[float, float]:
+    ts = _real("t_stat", t_stat)
+    if not (0.0 <= ts <= te):
+        raise ValueError(f"t_stat = {ts!r} is invalid: allowed range is 0 <= t_stat <= t_end")
+    return ts, _positive("harmonic_cycles", harmonic_cycles, "-")
+
+
+def simulate_many(
+    iso: Isolator,
+    excs: Sequence[HarmonicBase | SampledBase],
+    t_end: float,
+    fs_out: float | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-12,
+    *,
+    max_step: float = math.inf,
+    max_steps: int = 2_000_000_000,
+    initial: tuple[float, float, float] | None = None,
+    summary: bool = False,
+    t_stat: float = 0.0,
+    harmonic_cycles: float = 10.0,
+    threads: int | None = None,
+    lanes: int = 4,
+) -> list[Trajectory] | list[Summary]:
+    """:func:`simulate` for many excitations of one isolator at once, interleaved.
+
+    Each thread keeps ``lanes`` runs in flight and computes their Dormand-Prince steps
+    together: one run's stages are a chain of dependent square roots and divisions, and
+    independent runs fill the latency (about 2x the throughput of one run at a time for
+    sampled excitations). Every run takes exactly the steps it takes alone, so each result is
+    bit-for-bit that of ``simulate(iso, excs[i], t_end, ...)``, whatever ``lanes`` and
+    ``threads`` are. The runs share ``t_end`` and the options; event logging is not available
+    here (use :func:`simulate`).
+
+    Parameters
+    ----------
+    iso : Isolator
+    excs : sequence of HarmonicBase, SampledBase or white_noise records
+        One excitation per run (at least one); sampled ones must reach ``t_end``.
+    t_end, fs_out, rtol, atol, max_step, max_steps, initial, summary, t_stat, harmonic_cycles :
+        As for :func:`simulate` (``fs_out=None``: each excitation's own default).
+    threads : int, optional
+        Threads (default: all cores).
+    lanes : int
+        Runs interleaved per thread: 1, 2, 4 (default) or 8.
+
+    Returns
+    -------
+    list of Trajectory, or of Summary with ``summary=True``, in the order of ``excs``.
+
+    Raises
+    ------
+    ValueError, TypeError
+        A bad argument (named, with its allowed range; ``excs[i]`` for an excitation).
+    qzsfric.SolverError
+        A run failed (the message names the run).
+    KeyboardInterrupt
+        Ctrl-C: all runs stop within about 0.25 s.
+    """
+    iso = _check_iso(iso)
+    try:
+        items = list(excs)
+    except TypeError as exc:
+        raise TypeError(
+            f"excs must be a sequence of excitations, got {type(excs).__name__}"
+        ) from exc
+    if not items:
+        raise ValueError("excs = [] is invalid: allowed is at least one excitation")
+    te = _positive("t_end", t_end, "s")
+    args = []
+    for i, e in enumerate(items):
+        e = _as_base(e)
+        try:
+            args.append(_exc_args(e))
+        except TypeError as exc:
+            raise TypeError(f"excs[{i}]: {exc}") from None
+        _check_t_end(e, te, f"t_end (for excs[{i}])")
+    fo, r, a, h, ms, (u0, v0, w0) = _run_args(fs_out, rtol, atol, max_step, max_steps, initial)
+    ts, hc = _summary_args(t_stat, harmonic_cycles, te) if summary else (0.0, 1.0)
+    if threads is None:
+        th = 0
+    else:
+        th = _int("threads", threads, 1, 4096)
+    if isinstance(lanes, bool) or lanes not in (1, 2, 4, 8):
+        raise ValueError(f"lanes = {lanes!r} is invalid: allowed values are 1, 2, 4 or 8")
+    kinds, zs, omegas, accs, fss = (list(c) for c in zip(*args, strict=True))
+    out = _core.simulate_many(
+        iso._params, kinds, zs, omegas, accs, fss, te, fo, bool(summary), ts, hc,
+        r, a, h, ms, u0, v0, w0, th, int(lanes),
+    )  # fmt: skip
+    if summary:
+        return [Summary(**d, stats=st) for d, st in out]
+    return [Trajectory(**d, stats=st) for d, st in out]
 
 
 # -- stepped sine ---------------------------------------------------------------------------

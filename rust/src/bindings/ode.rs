@@ -58,6 +58,40 @@ fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     Ok(d)
 }
 
+fn summary_dict<'py>(py: Python<'py>, s: &ode::Summary) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("n", s.n)?;
+    d.set_item("mean_acc", s.mean_acc)?;
+    d.set_item("rms_acc", s.rms_acc)?;
+    d.set_item("mean_u", s.mean_u)?;
+    d.set_item("rms_u", s.rms_u)?;
+    d.set_item("max_abs_x", s.max_abs_x)?;
+    d.set_item("max_abs_u", s.max_abs_u)?;
+    d.set_item("max_abs_force", s.max_abs_force)?;
+    d.set_item("x1", s.x1)?;
+    d.set_item("u1", s.u1)?;
+    d.set_item("slip_fraction", s.slip_fraction)?;
+    d.set_item("work_in", s.work_in)?;
+    d.set_item("dissipated_viscous", s.dissipated_viscous)?;
+    d.set_item("dissipated_friction", s.dissipated_friction)?;
+    d.set_item("energy_start", s.energy_start)?;
+    d.set_item("energy_end", s.energy_end)?;
+    Ok(d)
+}
+
+fn trajectory_dict(py: Python<'_>, tr: ode::Trajectory) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("t", tr.t.into_pyarray(py))?;
+    d.set_item("x", tr.x.into_pyarray(py))?;
+    d.set_item("u", tr.u.into_pyarray(py))?;
+    d.set_item("v", tr.v.into_pyarray(py))?;
+    d.set_item("w", tr.w.into_pyarray(py))?;
+    d.set_item("force", tr.force.into_pyarray(py))?;
+    d.set_item("acc", tr.acc.into_pyarray(py))?;
+    d.set_item("slipping", tr.slipping.into_pyarray(py))?;
+    Ok(d)
+}
+
 fn mode_code(m: Mode) -> i8 {
     match m {
         Mode::Stick => 0,
@@ -109,15 +143,7 @@ fn simulate<'py>(
         Ok((rec.traj, *it.stats(), it.events().to_vec()))
     });
     let (tr, st, ev) = res.map_err(to_pyerr)?;
-    let d = PyDict::new(py);
-    d.set_item("t", tr.t.into_pyarray(py))?;
-    d.set_item("x", tr.x.into_pyarray(py))?;
-    d.set_item("u", tr.u.into_pyarray(py))?;
-    d.set_item("v", tr.v.into_pyarray(py))?;
-    d.set_item("w", tr.w.into_pyarray(py))?;
-    d.set_item("force", tr.force.into_pyarray(py))?;
-    d.set_item("acc", tr.acc.into_pyarray(py))?;
-    d.set_item("slipping", tr.slipping.into_pyarray(py))?;
+    let d = trajectory_dict(py, tr)?;
     let e = PyDict::new(py);
     e.set_item(
         "t",
@@ -195,24 +221,7 @@ fn simulate_summary<'py>(
             )
         })
         .map_err(to_pyerr)?;
-    let d = PyDict::new(py);
-    d.set_item("n", s.n)?;
-    d.set_item("mean_acc", s.mean_acc)?;
-    d.set_item("rms_acc", s.rms_acc)?;
-    d.set_item("mean_u", s.mean_u)?;
-    d.set_item("rms_u", s.rms_u)?;
-    d.set_item("max_abs_x", s.max_abs_x)?;
-    d.set_item("max_abs_u", s.max_abs_u)?;
-    d.set_item("max_abs_force", s.max_abs_force)?;
-    d.set_item("x1", s.x1)?;
-    d.set_item("u1", s.u1)?;
-    d.set_item("slip_fraction", s.slip_fraction)?;
-    d.set_item("work_in", s.work_in)?;
-    d.set_item("dissipated_viscous", s.dissipated_viscous)?;
-    d.set_item("dissipated_friction", s.dissipated_friction)?;
-    d.set_item("energy_start", s.energy_start)?;
-    d.set_item("energy_end", s.energy_end)?;
-    Ok((d, stats_dict(py, &st)?))
+    Ok((summary_dict(py, &s)?, stats_dict(py, &st)?))
 }
 
 /// Stepped-sine sweep; polls for Ctrl-C once per frequency step.
@@ -281,9 +290,107 @@ fn stepped_sine<'py>(
     Ok((d, stats_dict(py, &r.stats)?, h))
 }
 
+/// Many runs of one isolator, interleaved (`lanes` per thread, `threads` threads): a list of
+/// (trajectory or summary dict, stats dict), each bit-for-bit as from `simulate` /
+/// `simulate_summary`. The calling thread polls for Ctrl-C every 50 ms while the runs go on.
+#[pyfunction]
+#[pyo3(signature = (params, kinds, zs, omegas, accs, fss, t_end, fs_out, summary, t_stat, harmonic_cycles, rtol, atol, max_step, max_steps, u0, v0, w0, threads, lanes))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_many<'py>(
+    py: Python<'py>,
+    params: Params,
+    kinds: Vec<String>,
+    zs: Vec<f64>,
+    omegas: Vec<f64>,
+    accs: Vec<Option<PyReadonlyArray1<'py, f64>>>,
+    fss: Vec<f64>,
+    t_end: f64,
+    fs_out: Option<f64>,
+    summary: bool,
+    t_stat: f64,
+    harmonic_cycles: f64,
+    rtol: f64,
+    atol: f64,
+    max_step: f64,
+    max_steps: u64,
+    u0: f64,
+    v0: f64,
+    w0: f64,
+    threads: usize,
+    lanes: usize,
+) -> PyResult<Vec<(Bound<'py, PyDict>, Bound<'py, PyDict>)>> {
+    use crate::ode::many::{Keep, RunOutput};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let n = kinds.len();
+    if zs.len() != n || omegas.len() != n || accs.len() != n || fss.len() != n {
+        return Err(PyValueError::new_err(
+            "kinds, zs, omegas, accs and fss must have the same length",
+        ));
+    }
+    let iso = isolator(params)?;
+    let mut excs = Vec::with_capacity(n);
+    for (i, acc) in accs.into_iter().enumerate() {
+        excs.push(excitation(&kinds[i], zs[i], omegas[i], acc, fss[i])?);
+    }
+    let opts = options(rtol, atol, max_step, max_steps, false)?;
+    let init = InitialState {
+        u: u0,
+        v: v0,
+        w: w0,
+    };
+    let keep = if summary {
+        Keep::Summary {
+            t_stat,
+            harmonic_cycles,
+        }
+    } else {
+        Keep::Trajectory
+    };
+    let stop = AtomicBool::new(false);
+    let check = || {
+        if stop.load(Ordering::Relaxed) {
+            Err(QzsError::Interrupted)
+        } else {
+            Ok(())
+        }
+    };
+    let res = py.detach(|| {
+        std::thread::scope(|sc| {
+            let h = sc.spawn(|| {
+                ode::many::simulate_many(
+                    &iso, excs, t_end, fs_out, keep, opts, init, threads, lanes, &check,
+                )
+            });
+            while !h.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                if poll_signals().is_err() {
+                    stop.store(true, Ordering::Relaxed);
+                }
+            }
+            h.join().unwrap_or_else(|_| {
+                Err(QzsError::NoConvergence {
+                    what: "simulate_many",
+                    detail: "a worker thread panicked".into(),
+                })
+            })
+        })
+    });
+    let runs = res.map_err(to_pyerr)?;
+    runs.into_iter()
+        .map(|(out, st)| {
+            let d = match out {
+                RunOutput::Trajectory(tr) => trajectory_dict(py, tr)?,
+                RunOutput::Summary(s) => summary_dict(py, &s)?,
+            };
+            Ok((d, stats_dict(py, &st)?))
+        })
+        .collect()
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_summary, m)?)?;
     m.add_function(wrap_pyfunction!(stepped_sine, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
     Ok(())
 }

@@ -426,6 +426,9 @@ impl Integrator {
     pub fn mode(&self) -> Mode {
         self.mode
     }
+    pub fn options(&self) -> &Options {
+        &self.opts
+    }
     pub fn model(&self) -> &Model {
         &self.model
     }

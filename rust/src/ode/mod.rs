@@ -14,6 +14,7 @@ pub mod dopri;
 pub mod driver;
 pub mod events;
 pub mod excitation;
+pub mod many;
 pub mod model;
 pub mod output;
 pub mod sweep;

@@ -1,0 +1,343 @@
+//! Many independent runs of one isolator, interleaved: each thread keeps up to K runs in
+//! flight and computes their Dormand-Prince steps together ([`compute_lanes`]), which hides
+//! the latency of one run's sequential stages. Every run takes exactly the steps it takes
+//! alone, so each result is bit-for-bit that of [`super::simulate`] /
+//! [`super::simulate_summary`] for the same excitation, whatever the lane and thread counts.
+
+use rayon::prelude::*;
+
+use super::dopri::EMPTY;
+use super::driver::{compute_lanes, Attempt, InitialState, Integrator, Observer, Options};
+use super::output::{Recorder, Summary, SummaryObserver, Trajectory};
+use super::{check_run, default_fs_out, Excitation, Segment, Stats};
+use crate::error::{QzsError, Result};
+use crate::model::params::Isolator;
+
+/// What a run of [`simulate_many`] keeps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Keep {
+    /// The sampled trajectory (as [`super::simulate`]).
+    Trajectory,
+    /// Running statistics only (as [`super::simulate_summary`]): statistics window start
+    /// t_stat [s] and the number of final periods for the first harmonic.
+    Summary { t_stat: f64, harmonic_cycles: f64 },
+}
+
+/// The result of one run of [`simulate_many`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunOutput {
+    Trajectory(Trajectory),
+    Summary(Summary),
+}
+
+// Boxing the summary would put a pointer chase in every segment call; a few hundred bytes per
+// run do not matter.
+#[allow(clippy::large_enum_variant)]
+enum Obs {
+    Rec(Recorder),
+    Sum(SummaryObserver),
+}
+
+impl Observer for Obs {
+    #[inline]
+    fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
+        match self {
+            Obs::Rec(r) => r.segment(seg),
+            Obs::Sum(s) => s.segment(seg),
+        }
+    }
+}
+
+/// Advances every (integrator, observer) pair of `runs` (at most K; all of the same model and
+/// tolerances) to `t_stop`, computing their steps together. `check` is called about every
+/// 0.2 s of wall time; its error stops all runs. An integration error is returned with the
+/// index of its run.
+pub fn advance_lanes<const K: usize, O: Observer>(
+    runs: &mut [(Integrator, O)],
+    t_stop: f64,
+    check: &(dyn Fn() -> Result<()> + Sync),
+) -> std::result::Result<(), (usize, QzsError)> {
+    let n = runs.len();
+    if n == 0 {
+        return Ok(());
+    }
+    if n > K {
+        let e = QzsError::InvalidParameter {
+            name: "runs",
+            value: n as f64,
+            allowed: "at most K runs per call of advance_lanes",
+        };
+        return Err((0, e));
+    }
+    let model = *runs[0].0.model();
+    let opts = *runs[0].0.options();
+    for (i, (it, _)) in runs.iter().enumerate() {
+        if it.model().iso != model.iso || it.options() != &opts {
+            let e = QzsError::InvalidParameter {
+                name: "runs",
+                value: i as f64,
+                allowed: "runs of one isolator with the same tolerances",
+            };
+            return Err((i, e));
+        }
+    }
+    let mut stops = [0.0; K];
+    for (l, (it, _)) in runs.iter().enumerate() {
+        stops[l] = it.start(t_stop).map_err(|e| (l, e))?;
+    }
+    let mut att = [Attempt::default(); K];
+    let mut active = [false; K];
+    let mut out = [EMPTY; K];
+    let mut count: u32 = 0;
+    let mut last = std::time::Instant::now();
+    loop {
+        let mut any = false;
+        for (l, (it, _)) in runs.iter_mut().enumerate() {
+            active[l] = it.begin(stops[l], &mut att[l]).map_err(|e| (l, e))?;
+            any |= active[l];
+        }
+        if !any {
+            return Ok(());
+        }
+        compute_lanes(&model, opts.rtol, opts.atol, &att, &mut out);
+        for (l, (it, obs)) in runs.iter_mut().enumerate() {
+            if active[l] {
+                it.finish(&att[l], &out[l], obs).map_err(|e| (l, e))?;
+            }
+        }
+        count = count.wrapping_add(1);
+        if count & 0x3FF == 0 && last.elapsed() >= std::time::Duration::from_millis(200) {
+            last = std::time::Instant::now();
+            check().map_err(|e| (0, e))?;
+        }
+    }
+}
+
+/// Integrates the isolator from `init` to `t_end` under each excitation of `excs`, `lanes` runs
+/// interleaved per thread (1, 2, 4 or 8) on `threads` threads (0: all cores); `fs_out` as for
+/// [`super::simulate`] (None: each excitation's default). Results in the order of `excs`.
+/// `check` is polled about every 0.2 s by every thread (an error from it stops the runs).
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_many(
+    iso: &Isolator,
+    excs: Vec<Excitation>,
+    t_end: f64,
+    fs_out: Option<f64>,
+    keep: Keep,
+    opts: Options,
+    init: InitialState,
+    threads: usize,
+    lanes: usize,
+    check: &(dyn Fn() -> Result<()> + Sync),
+) -> Result<Vec<(RunOutput, Stats)>> {
+    if ![1, 2, 4, 8].contains(&lanes) {
+        return Err(QzsError::InvalidParameter {
+            name: "lanes",
+            value: lanes as f64,
+            allowed: "1, 2, 4 or 8 runs interleaved per thread",
+        });
+    }
+    if let Keep::Summary {
+        t_stat,
+        harmonic_cycles,
+    } = keep
+    {
+        if !(t_stat.is_finite() && t_stat >= 0.0 && t_stat <= t_end) {
+            return Err(QzsError::InvalidParameter {
+                name: "t_stat",
+                value: t_stat,
+                allowed: "0 <= t_stat <= t_end [s]",
+            });
+        }
+        if !(harmonic_cycles.is_finite() && harmonic_cycles > 0.0) {
+            return Err(QzsError::InvalidParameter {
+                name: "harmonic_cycles",
+                value: harmonic_cycles,
+                allowed: "0 < harmonic_cycles < inf",
+            });
+        }
+    }
+    let mut runs = Vec::with_capacity(excs.len());
+    for exc in excs {
+        let fs = fs_out.unwrap_or_else(|| default_fs_out(&exc));
+        check_run(&exc, t_end, fs)?;
+        let obs = match keep {
+            Keep::Trajectory => Obs::Rec(Recorder::new(fs, t_end)),
+            Keep::Summary {
+                t_stat,
+                harmonic_cycles,
+            } => Obs::Sum(SummaryObserver::new(
+                &exc,
+                fs,
+                t_stat,
+                t_end,
+                harmonic_cycles,
+            )),
+        };
+        runs.push((Integrator::new(iso, exc, opts, init)?, obs));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| QzsError::NoConvergence {
+            what: "thread pool",
+            detail: e.to_string(),
+        })?;
+    pool.install(|| {
+        runs.par_chunks_mut(lanes)
+            .enumerate()
+            .try_for_each(|(g, group)| {
+                let r = match lanes {
+                    1 => advance_lanes::<1, Obs>(group, t_end, check),
+                    2 => advance_lanes::<2, Obs>(group, t_end, check),
+                    4 => advance_lanes::<4, Obs>(group, t_end, check),
+                    _ => advance_lanes::<8, Obs>(group, t_end, check),
+                };
+                r.map_err(|(l, e)| match e {
+                    QzsError::Integration { t, h, detail } => QzsError::Integration {
+                        t,
+                        h,
+                        detail: format!("run {}: {detail}", g * lanes + l),
+                    },
+                    other => other,
+                })
+            })
+    })?;
+    Ok(runs
+        .into_iter()
+        .map(|(it, obs)| {
+            let st = *it.stats();
+            let out = match obs {
+                Obs::Rec(r) => RunOutput::Trajectory(r.traj),
+                Obs::Sum(s) => RunOutput::Summary(s.finish(st.slip_time)),
+            };
+            (out, st)
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::random::noise::{generate, NoiseSpec};
+
+    #[test]
+    fn interleaved_runs_are_bit_for_bit_the_runs_alone() {
+        // Five sampled records (not a multiple of the lane count) and a harmonic one, with and
+        // without friction: every lane and thread count reproduces simulate / simulate_summary.
+        let spec = NoiseSpec {
+            s0: 0.1 * 9.81 * 9.81,
+            f_lo: 1.0,
+            f_hi: 500.0,
+            fs: 5000.0,
+        };
+        let mut excs: Vec<Excitation> = (0..5)
+            .map(|i| Excitation::sampled(generate(&spec, 9, i, 10_001, None).unwrap(), 5000.0))
+            .collect::<Result<_>>()
+            .unwrap();
+        excs.push(Excitation::harmonic(0.055 * 0.1, 20.0).unwrap());
+        let never = || Ok(());
+        for iso in [
+            Isolator::paper(),
+            Isolator {
+                slip_force: f64::INFINITY,
+                ..Isolator::paper()
+            },
+        ] {
+            let opts = Options::default();
+            let init = InitialState::default();
+            let alone: Vec<(Trajectory, Stats)> = excs
+                .iter()
+                .map(|e| super::super::simulate(&iso, e.clone(), 2.0, None, opts, init).unwrap())
+                .collect();
+            let sums: Vec<(Summary, Stats)> = excs
+                .iter()
+                .map(|e| {
+                    super::super::simulate_summary(&iso, e.clone(), 2.0, None, 0.5, 3.0, opts, init)
+                        .unwrap()
+                })
+                .collect();
+            if iso.has_friction() {
+                assert!(alone[..5].iter().all(|(_, s)| s.events() > 0), "no slip");
+            }
+            for (lanes, threads) in [(1, 1), (2, 2), (4, 1), (4, 2), (8, 1)] {
+                let got = simulate_many(
+                    &iso,
+                    excs.clone(),
+                    2.0,
+                    None,
+                    Keep::Trajectory,
+                    opts,
+                    init,
+                    threads,
+                    lanes,
+                    &never,
+                )
+                .unwrap();
+                for ((out, st), (tr, st0)) in got.iter().zip(&alone) {
+                    assert_eq!(out, &RunOutput::Trajectory(tr.clone()), "lanes {lanes}");
+                    assert_eq!(st, st0);
+                }
+                let keep = Keep::Summary {
+                    t_stat: 0.5,
+                    harmonic_cycles: 3.0,
+                };
+                let got = simulate_many(
+                    &iso,
+                    excs.clone(),
+                    2.0,
+                    None,
+                    keep,
+                    opts,
+                    init,
+                    threads,
+                    lanes,
+                    &never,
+                )
+                .unwrap();
+                // Debug text compares bit patterns, NaN included (no first harmonic of a
+                // sampled base).
+                for ((out, _), (s, _)) in got.iter().zip(&sums) {
+                    let want = RunOutput::Summary(*s);
+                    assert_eq!(format!("{out:?}"), format!("{want:?}"), "lanes {lanes}");
+                }
+            }
+        }
+        // Errors name the run; a failing check stops everything.
+        let e = simulate_many(
+            &Isolator::paper(),
+            excs.clone(),
+            2.0,
+            None,
+            Keep::Trajectory,
+            Options::default(),
+            InitialState::default(),
+            1,
+            3,
+            &never,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("lanes"), "{e}");
+        let long: Vec<Excitation> = (0..2)
+            .map(|i| Excitation::sampled(generate(&spec, 9, i, 2_000_001, None).unwrap(), 5000.0))
+            .collect::<Result<_>>()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        let stop = || Err(QzsError::Interrupted);
+        let e = simulate_many(
+            &Isolator::paper(),
+            long,
+            400.0,
+            Some(10.0),
+            Keep::Trajectory,
+            Options::default(),
+            InitialState::default(),
+            1,
+            2,
+            &stop,
+        )
+        .unwrap_err();
+        assert!(matches!(e, QzsError::Interrupted), "{e}");
+        assert!(t0.elapsed().as_secs_f64() < 5.0);
+    }
+}
