@@ -147,6 +147,22 @@ def main() -> None:
         "(500001 samples of 8 fields)"
     )
     print(f"  (CPU time {CPU[-1]:.4f} s/run, {CPU[-1] / n * 1e9:.0f} ns/step)")
+    # Four records (four seeds) one at a time against interleaved on one thread.
+    excs = [exc] + [qf.sampled_base(random_base(100.0, fs, seed=k), fs) for k in (1, 2, 3)]
+    t_one, _ = median_time(
+        lambda: [qf.simulate(iso, e, 100.0, rtol=rtol, atol=atol, summary=True) for e in excs],
+        args.repeat,
+    )
+    t_many, many = median_time(
+        lambda: qf.simulate_many(iso, excs, 100.0, rtol=rtol, atol=atol, summary=True, threads=1),
+        args.repeat,
+    )
+    n4 = sum(m.stats["accepted"] for m in many)
+    print(
+        f"4 records, summary, one thread: one at a time {t_one / 4:.4f} s/run; simulate_many "
+        f"(4 interleaved) {t_many / 4:.4f} s/run, {t_many / n4 * 1e9:.0f} ns/step "
+        f"({t_one / t_many:.2f}x)"
+    )
     print("goal: <= 0.04 s/run, < 80 ns/step")
     ref = qf.simulate(iso, exc, 100.0, rtol=1e-12, atol=1e-16)
     scale = np.sqrt(np.mean(ref.acc**2))
