@@ -206,7 +206,7 @@ def run(n):
         if iso and isinstance(fs, float) and fs < 1e6:
             call(qf.simulate, iso, exc, t_end)
             # two copies interleaved, hostile lane and thread counts
-            lanes = int(t_end * 1e4) % 10
+            lanes = COUNT["calls"] % 10
             call(qf.simulate_many, iso, [exc, exc], t_end, lanes=lanes, threads=1 + lanes % 3)
             call(qf.simulate_many, iso, [exc, None], t_end)
 

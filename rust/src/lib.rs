@@ -25,3 +25,14 @@ pub use hb::{Branch, ContinuationOptions, Hb1};
 pub use model::element::{Element, Fourier, FourierMethod};
 pub use model::params::Isolator;
 pub use poll::Poll;
+
+/// A rayon pool of `threads` threads (0: all cores).
+pub(crate) fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| QzsError::NoConvergence {
+            what: "thread pool",
+            detail: e.to_string(),
+        })
+}

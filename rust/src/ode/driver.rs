@@ -1058,37 +1058,17 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
             s0,
             c0,
             small: true,
-            short: true,
+            short,
             ..
         } => {
-            // Stage times lie in [t0, t0 + h] and omega h <= SHORT_PHASE: the rotated phase.
-            let mut f = |t: f64, y: &State| -> State {
-                let (sd, cd) = sin_cos_short(omega * (t - t0));
-                [
-                    y[1],
-                    model.stage_accel(mode, y[0], w, y[1], -zw2 * (s0 * cd + c0 * sd)),
-                ]
-            };
-            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
-        }
-        Forcing::Harmonic {
-            zw2,
-            omega,
-            t0,
-            s0,
-            c0,
-            small: true,
-            ..
-        } => {
-            // Stage times lie in [t0, t0 + h] and omega h <= SMALL_PHASE: the rotated phase.
-            let mut f = |t: f64, y: &State| -> State {
-                let (sd, cd) = sin_cos_small(omega * (t - t0));
-                [
-                    y[1],
-                    model.stage_accel(mode, y[0], w, y[1], -zw2 * (s0 * cd + c0 * sd)),
-                ]
-            };
-            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+            // Stage times lie in [t0, t0 + h] and omega h <= SMALL_PHASE (SHORT_PHASE for
+            // the shorter series): the phase rotated from the step start.
+            let rot = (zw2, omega, t0, s0, c0);
+            if short {
+                harmonic_step(model, a, rtol, atol, rot, sin_cos_short)
+            } else {
+                harmonic_step(model, a, rtol, atol, rot, sin_cos_small)
+            }
         }
         fo @ Forcing::Harmonic { .. } => {
             let mut f = |t: f64, y: &State| -> State {
@@ -1097,6 +1077,28 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
             dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
         }
     }
+}
+
+/// The step of an attempt under harmonic forcing -zw2 sin(phase), the phase rotated from the
+/// step start by `series` (monomorphised per series, so each stage inlines it).
+#[inline(always)]
+fn harmonic_step<S: Fn(f64) -> (f64, f64)>(
+    model: Model,
+    a: &Attempt,
+    rtol: f64,
+    atol: f64,
+    (zw2, omega, t0, s0, c0): (f64, f64, f64, f64, f64),
+    series: S,
+) -> dopri::StepResult {
+    let (mode, w) = (a.mode, a.w);
+    let mut f = |t: f64, y: &State| -> State {
+        let (sd, cd) = series(omega * (t - t0));
+        [
+            y[1],
+            model.stage_accel(mode, y[0], w, y[1], -zw2 * (s0 * cd + c0 * sd)),
+        ]
+    };
+    dopri::step(&mut f, a.t0, &a.y0, &a.k1, a.h, rtol, atol)
 }
 
 /// Right-hand side of K lanes with sampled (linear) forcing.

@@ -226,10 +226,28 @@ pub fn sin_cos_short(d: f64) -> (f64, f64) {
         -1.0 / 3_628_800.0,
         1.0 / 479_001_600.0,
     ];
+    sin_cos_taylor(d, &S, &C)
+}
+
+/// d * S(d^2) and C(d^2) by Horner's rule (the highest coefficient last in each array).
+#[inline(always)]
+fn sin_cos_taylor<const NS: usize, const NC: usize>(
+    d: f64,
+    s: &[f64; NS],
+    c: &[f64; NC],
+) -> (f64, f64) {
     let d2 = d * d;
-    let s = d * (S[0] + d2 * (S[1] + d2 * (S[2] + d2 * (S[3] + d2 * (S[4] + d2 * S[5])))));
-    let c = C[0] + d2 * (C[1] + d2 * (C[2] + d2 * (C[3] + d2 * (C[4] + d2 * (C[5] + d2 * C[6])))));
-    (s, c)
+    let sp = s
+        .iter()
+        .rev()
+        .skip(1)
+        .fold(s[NS - 1], |acc, &k| k + d2 * acc);
+    let cp = c
+        .iter()
+        .rev()
+        .skip(1)
+        .fold(c[NC - 1], |acc, &k| k + d2 * acc);
+    (d * sp, cp)
 }
 
 /// Largest phase increment [rad] for [`sin_cos_small`].
@@ -261,16 +279,7 @@ pub fn sin_cos_small(d: f64) -> (f64, f64) {
         -1.0 / 87_178_291_200.0,
         1.0 / 20_922_789_888_000.0,
     ];
-    let d2 = d * d;
-    let mut s = S[7];
-    for k in (0..7).rev() {
-        s = S[k] + d2 * s;
-    }
-    let mut c = C[8];
-    for k in (0..8).rev() {
-        c = C[k] + d2 * c;
-    }
-    (d * s, c)
+    sin_cos_taylor(d, &S, &C)
 }
 
 #[cold]

@@ -142,20 +142,7 @@ pub fn simulate_many(
         harmonic_cycles,
     } = keep
     {
-        if !(t_stat.is_finite() && t_stat >= 0.0 && t_stat <= t_end) {
-            return Err(QzsError::InvalidParameter {
-                name: "t_stat",
-                value: t_stat,
-                allowed: "0 <= t_stat <= t_end [s]",
-            });
-        }
-        if !(harmonic_cycles.is_finite() && harmonic_cycles > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "harmonic_cycles",
-                value: harmonic_cycles,
-                allowed: "0 < harmonic_cycles < inf",
-            });
-        }
+        super::check_summary(t_end, t_stat, harmonic_cycles)?;
     }
     let mut runs = Vec::with_capacity(excs.len());
     for exc in excs {
@@ -176,13 +163,7 @@ pub fn simulate_many(
         };
         runs.push((Integrator::new(iso, exc, opts, init)?, obs));
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| QzsError::NoConvergence {
-            what: "thread pool",
-            detail: e.to_string(),
-        })?;
+    let pool = crate::thread_pool(threads)?;
     pool.install(|| {
         runs.par_chunks_mut(lanes)
             .enumerate()

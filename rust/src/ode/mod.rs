@@ -66,6 +66,25 @@ pub fn check_run(exc: &Excitation, t_end: f64, fs_out: f64) -> Result<()> {
     Ok(())
 }
 
+/// Validates the statistics window start and the first-harmonic cycle count of a summary.
+pub fn check_summary(t_end: f64, t_stat: f64, harmonic_cycles: f64) -> Result<()> {
+    if !(t_stat.is_finite() && t_stat >= 0.0 && t_stat <= t_end) {
+        return Err(QzsError::InvalidParameter {
+            name: "t_stat",
+            value: t_stat,
+            allowed: "0 <= t_stat <= t_end [s]",
+        });
+    }
+    if !(harmonic_cycles.is_finite() && harmonic_cycles > 0.0) {
+        return Err(QzsError::InvalidParameter {
+            name: "harmonic_cycles",
+            value: harmonic_cycles,
+            allowed: "0 < harmonic_cycles < inf",
+        });
+    }
+    Ok(())
+}
+
 /// Integrates from `init` (stuck) to `t_end`, sampling at `fs_out` (None: [`default_fs_out`]).
 pub fn simulate(
     iso: &Isolator,
@@ -126,20 +145,7 @@ pub fn simulate_summary_polled<F: FnMut() -> Result<()>>(
 ) -> Result<(Summary, Stats)> {
     let fs = fs.unwrap_or_else(|| default_fs_out(&exc));
     check_run(&exc, t_end, fs)?;
-    if !(t_stat.is_finite() && t_stat >= 0.0 && t_stat <= t_end) {
-        return Err(QzsError::InvalidParameter {
-            name: "t_stat",
-            value: t_stat,
-            allowed: "0 <= t_stat <= t_end [s]",
-        });
-    }
-    if !(harmonic_cycles.is_finite() && harmonic_cycles > 0.0) {
-        return Err(QzsError::InvalidParameter {
-            name: "harmonic_cycles",
-            value: harmonic_cycles,
-            allowed: "0 < harmonic_cycles < inf",
-        });
-    }
+    check_summary(t_end, t_stat, harmonic_cycles)?;
     let mut obs = SummaryObserver::new(&exc, fs, t_stat, t_end, harmonic_cycles);
     let mut it = Integrator::new(iso, exc, opts, init)?;
     {

@@ -394,13 +394,7 @@ pub fn run_chunk_lanes(
             allowed: "stop >= start",
         });
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| QzsError::NoConvergence {
-            what: "thread pool",
-            detail: e.to_string(),
-        })?;
+    let pool = crate::thread_pool(threads)?;
     let total = (stop - start) as usize;
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
