@@ -49,15 +49,32 @@ print(float(hwm.split()[1]) / 1024)
 def main() -> None:
     quick = "--quick" in sys.argv
     runs, dur = (4, 25.0) if quick else (16, 100.0)
-    rep = 1 if quick else 3
+    rep = 1 if quick else 5
     cores = os.cpu_count()
     print(f"cores: {cores}; {runs} runs of {dur:g} s; median of {rep}")
-    t1 = timed(lambda: qf.monte_carlo(ISO, runs, S0, duration=dur, threads=1, progress=False), rep)
-    t1_alone = timed(
-        lambda: qf.monte_carlo(ISO, runs, S0, duration=dur, threads=1, lanes=1, progress=False),
-        rep,
+    # The configurations alternate within each repeat, so that slow drifts of a shared machine
+    # hit them alike; medians over the repeats.
+    configs = {
+        "alone": dict(threads=1, lanes=1),
+        "t1": dict(threads=1),
+        "t2": dict(threads=2),
+    }
+    ts: dict[str, list[float]] = {k: [] for k in configs}
+    for _ in range(rep):
+        for k, kw in configs.items():
+            ts[k].append(
+                timed(
+                    lambda kw=kw: qf.monte_carlo(ISO, runs, S0, duration=dur, progress=False, **kw),
+                    1,
+                )
+            )
+    t1_alone, t1, t2 = (statistics.median(ts[k]) for k in ("alone", "t1", "t2"))
+    # Noise from other tenants only ever adds time: the minima are the other robust estimate.
+    m_alone, m1, m2 = (min(ts[k]) for k in ("alone", "t1", "t2"))
+    print(
+        f"minima: one at a time {m_alone:.3f} s, interleaved {m1:.3f} s "
+        f"({m_alone / m1:.2f}x), 2 threads {m2:.3f} s (speed-up {m1 / m2:.2f})"
     )
-    t2 = timed(lambda: qf.monte_carlo(ISO, runs, S0, duration=dur, threads=2, progress=False), rep)
     sim = runs * dur
     print(
         f"1 thread, one run at a time (lanes=1): {t1_alone:7.3f} s  -> "
