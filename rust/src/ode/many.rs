@@ -88,8 +88,10 @@ pub fn advance_lanes<const K: usize, O: Observer>(
     let mut att = [Attempt::default(); K];
     let mut active = [false; K];
     let mut out = [EMPTY; K];
+    // The project's rate-limited check (read the clock only every 1024 batches).
+    let mut call = || check();
+    let mut poll = crate::poll::Poll::new(crate::poll::INTERVAL, &mut call);
     let mut count: u32 = 0;
-    let mut last = std::time::Instant::now();
     loop {
         let mut any = false;
         for (l, (it, _)) in runs.iter_mut().enumerate() {
@@ -106,9 +108,8 @@ pub fn advance_lanes<const K: usize, O: Observer>(
             }
         }
         count = count.wrapping_add(1);
-        if count & 0x3FF == 0 && last.elapsed() >= std::time::Duration::from_millis(200) {
-            last = std::time::Instant::now();
-            check().map_err(|e| (0, e))?;
+        if count & 0x3FF == 0 {
+            poll.tick().map_err(|e| (0, e))?;
         }
     }
 }
