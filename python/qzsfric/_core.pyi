@@ -60,6 +60,7 @@ def simulate(
     v0: float,
     w0: float,
     log_events: bool,
+    method: str = ...,
 ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
 def simulate_summary(
     params: _Params,
@@ -79,6 +80,7 @@ def simulate_summary(
     u0: float,
     v0: float,
     w0: float,
+    method: str = ...,
 ) -> tuple[dict[str, Any], dict[str, Any]]: ...
 def stepped_sine(
     params: _Params,
@@ -95,6 +97,7 @@ def stepped_sine(
     atol: float,
     max_step: float,
     max_steps: int,
+    method: str = ...,
 ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
 
 _Jac = list[list[float]]
@@ -191,6 +194,7 @@ def simulate_many(
     w0: float,
     threads: int,
     lanes: int,
+    method: str = ...,
 ) -> list[tuple[dict[str, Any], dict[str, Any]]]: ...
 def mc_chunk(
     params: _Params,

@@ -84,6 +84,17 @@ def _tolerances(rtol: Any, atol: Any, max_step: Any) -> tuple[float, float, floa
     return r, a, h
 
 
+METHODS = ("auto", "dopri5", "dop853")
+
+
+def _method(method: Any) -> str:
+    if not isinstance(method, str) or method not in METHODS:
+        raise ValueError(
+            f"method = {method!r} is invalid: allowed values are 'auto', 'dopri5', 'dop853'"
+        )
+    return method
+
+
 # -- excitations ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class HarmonicBase:
@@ -298,6 +309,7 @@ def simulate(
     summary: bool = False,
     t_stat: float = 0.0,
     harmonic_cycles: float = 10.0,
+    method: str = "auto",
     log_events: bool = False,
 ) -> Trajectory | Summary:
     """Integrates the isolator from rest (stuck, no slip offset) to ``t_end``.
@@ -313,7 +325,7 @@ def simulate(
         Output sample rate [Hz]. None: the excitation's sample rate (sampled base) or 64 points
         per period (harmonic base).
     rtol, atol : float
-        Local error tolerances of the Dormand-Prince 5(4) step (atol in m and m/s).
+        Local error tolerances of each step (atol in m and m/s).
     max_step : float
         Largest step [s].
     max_steps : int
@@ -328,6 +340,12 @@ def simulate(
         Summary only: start of the statistics window [s].
     harmonic_cycles : float
         Summary only: number of final periods for the first harmonic.
+    method : {"auto", "dopri5", "dop853"}
+        Runge-Kutta pair. "dop853" (Hairer's 8(5,3)) takes the smooth stretches, about a
+        quarter of the steps of "dopri5" at rtol 1e-8; a step that may hold a stick/slip event
+        is done again by Dormand-Prince 5(4), whose event location is exhaustive. "auto"
+        (default): dop853 for a harmonic base, dopri5 for a sampled one (its steps end on every
+        sample, where the first-order hold has kinks).
     log_events : bool
         Keep every located event in ``Trajectory.events``.
 
@@ -348,15 +366,16 @@ def simulate(
     te = _positive("t_end", t_end, "s")
     _check_t_end(exc, te)
     fo, r, a, h, ms, (u0, v0, w0) = _run_args(fs_out, rtol, atol, max_step, max_steps, initial)
+    meth = _method(method)
     p = iso._params
     if summary:
         ts, hc = _summary_args(t_stat, harmonic_cycles, te)
         d, st = _core.simulate_summary(
-            p, kind, z, omega, acc, fs, te, fo, ts, hc, r, a, h, ms, u0, v0, w0
+            p, kind, z, omega, acc, fs, te, fo, ts, hc, r, a, h, ms, u0, v0, w0, meth
         )
         return Summary(**d, stats=st)
     d, st, ev = _core.simulate(
-        p, kind, z, omega, acc, fs, te, fo, r, a, h, ms, u0, v0, w0, bool(log_events)
+        p, kind, z, omega, acc, fs, te, fo, r, a, h, ms, u0, v0, w0, bool(log_events), meth
     )
     return Trajectory(**d, stats=st, events=ev)
 
@@ -409,6 +428,7 @@ def simulate_many(
     harmonic_cycles: float = 10.0,
     threads: int | None = None,
     lanes: int = 4,
+    method: str = "auto",
 ) -> list[Trajectory] | list[Summary]:
     """:func:`simulate` for many excitations of one isolator at once, interleaved.
 
@@ -430,7 +450,10 @@ def simulate_many(
     threads : int, optional
         Threads (default: all cores).
     lanes : int
-        Runs interleaved per thread: 1, 2, 4 (default) or 8.
+        Runs interleaved per thread: 1, 2, 4 (default) or 8 (sampled bases; runs that take
+        DOP853 steps, harmonic bases with ``method="auto"``, go one at a time per thread).
+    method : str
+        As for :func:`simulate`.
 
     Returns
     -------
@@ -464,6 +487,7 @@ def simulate_many(
             raise TypeError(f"excs[{i}]: {exc}") from None
         _check_t_end(e, te, f"t_end (for excs[{i}])")
     fo, r, a, h, ms, (u0, v0, w0) = _run_args(fs_out, rtol, atol, max_step, max_steps, initial)
+    meth = _method(method)
     ts, hc = _summary_args(t_stat, harmonic_cycles, te) if summary else (0.0, 1.0)
     if threads is None:
         th = 0
@@ -474,7 +498,7 @@ def simulate_many(
     kinds, zs, omegas, accs, fss = (list(c) for c in zip(*args, strict=True))
     out = _core.simulate_many(
         iso._params, kinds, zs, omegas, accs, fss, te, fo, bool(summary), ts, hc,
-        r, a, h, ms, u0, v0, w0, th, int(lanes),
+        r, a, h, ms, u0, v0, w0, th, int(lanes), meth,
     )  # fmt: skip
     if summary:
         return [Summary(**d, stats=st) for d, st in out]
@@ -578,6 +602,7 @@ def stepped_sine(
     atol: float = 1e-12,
     max_step: float = math.inf,
     max_steps: int = 2_000_000_000,
+    method: str = "auto",
 ) -> Sweep:
     """Stepped-sine sweep following the paper (section 3).
 
@@ -605,8 +630,9 @@ def stepped_sine(
         Samples per cycle for X_max and the half peak-to-peak (parabolic peak refinement).
     history_per_cycle : int
         Keep a time history (t, omega, u, x, w, force) at this many points per cycle (0: none).
-    rtol, atol, max_step, max_steps
-        Integrator settings as in :func:`simulate`.
+    rtol, atol, max_step, max_steps, method
+        Integrator settings as in :func:`simulate` (``method="auto"``: DOP853 away from the
+        stick/slip events, Dormand-Prince 5(4) at them).
 
     Returns
     -------
@@ -633,9 +659,10 @@ def stepped_sine(
     hpc = _int("history_per_cycle", history_per_cycle, 0, 10**6)
     ct = _positive("conv_tol", conv_tol, "-")
     r, a, h = _tolerances(rtol, atol, max_step)
+    meth = _method(method)
     ms = _int("max_steps", max_steps, 1, 2**62)
     d, st, hist = _core.stepped_sine(
-        iso._params, z, om, sc, rc, spc, bool(until_converged), ct, mc, hpc, r, a, h, ms
+        iso._params, z, om, sc, rc, spc, bool(until_converged), ct, mc, hpc, r, a, h, ms, meth
     )
     return Sweep(
         omega=d["omega"],

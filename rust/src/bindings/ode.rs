@@ -8,7 +8,9 @@ use pyo3::types::PyDict;
 
 use super::{isolator, poll_signals, slice, to_pyerr, Params, POLL};
 use crate::error::QzsError;
-use crate::ode::{self, Excitation, InitialState, Integrator, Mode, Options, Stats, SweepOptions};
+use crate::ode::{
+    self, Excitation, InitialState, Integrator, Method, Mode, Options, Stats, SweepOptions,
+};
 
 fn excitation(
     kind: &str,
@@ -31,13 +33,31 @@ fn excitation(
     }
 }
 
-fn options(rtol: f64, atol: f64, max_step: f64, max_steps: u64, log: bool) -> PyResult<Options> {
+fn options(
+    rtol: f64,
+    atol: f64,
+    max_step: f64,
+    max_steps: u64,
+    log: bool,
+    method: &str,
+) -> PyResult<Options> {
+    let method = match method {
+        "auto" => Method::Auto,
+        "dopri5" => Method::Dopri5,
+        "dop853" => Method::Dop853,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "method = {other:?} is invalid: allowed values are 'auto', 'dopri5', 'dop853'"
+            )))
+        }
+    };
     let o = Options {
         rtol,
         atol,
         max_step,
         max_steps,
         log_events: log,
+        method,
         ..Options::default()
     };
     o.validate().map_err(to_pyerr)?;
@@ -55,6 +75,8 @@ fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("events", s.events())?;
     d.set_item("breaks", s.breaks)?;
     d.set_item("slip_time", s.slip_time)?;
+    d.set_item("high_order", s.high_order)?;
+    d.set_item("handed", s.handed)?;
     Ok(d)
 }
 
@@ -102,7 +124,7 @@ fn mode_code(m: Mode) -> i8 {
 
 /// Samples at fs_out from the dense output; returns (arrays, stats, events).
 #[pyfunction]
-#[pyo3(signature = (params, kind, z, omega, acc, fs, t_end, fs_out, rtol, atol, max_step, max_steps, u0, v0, w0, log_events))]
+#[pyo3(signature = (params, kind, z, omega, acc, fs, t_end, fs_out, rtol, atol, max_step, max_steps, u0, v0, w0, log_events, method="auto"))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -122,10 +144,11 @@ fn simulate<'py>(
     v0: f64,
     w0: f64,
     log_events: bool,
+    method: &str,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let iso = isolator(params)?;
     let exc = excitation(kind, z, omega, acc, fs)?;
-    let opts = options(rtol, atol, max_step, max_steps, log_events)?;
+    let opts = options(rtol, atol, max_step, max_steps, log_events, method)?;
     let init = InitialState {
         u: u0,
         v: v0,
@@ -176,7 +199,7 @@ fn simulate<'py>(
 
 /// Running statistics only (no history).
 #[pyfunction]
-#[pyo3(signature = (params, kind, z, omega, acc, fs, t_end, fs_out, t_stat, harmonic_cycles, rtol, atol, max_step, max_steps, u0, v0, w0))]
+#[pyo3(signature = (params, kind, z, omega, acc, fs, t_end, fs_out, t_stat, harmonic_cycles, rtol, atol, max_step, max_steps, u0, v0, w0, method="auto"))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_summary<'py>(
     py: Python<'py>,
@@ -197,10 +220,11 @@ fn simulate_summary<'py>(
     u0: f64,
     v0: f64,
     w0: f64,
+    method: &str,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let iso = isolator(params)?;
     let exc = excitation(kind, z, omega, acc, fs)?;
-    let opts = options(rtol, atol, max_step, max_steps, false)?;
+    let opts = options(rtol, atol, max_step, max_steps, false, method)?;
     let init = InitialState {
         u: u0,
         v: v0,
@@ -226,7 +250,7 @@ fn simulate_summary<'py>(
 
 /// Stepped-sine sweep; polls for Ctrl-C once per frequency step.
 #[pyfunction]
-#[pyo3(signature = (params, z, omegas, settle_cycles, record_cycles, samples_per_cycle, until_converged, conv_tol, max_cycles, history_per_cycle, rtol, atol, max_step, max_steps))]
+#[pyo3(signature = (params, z, omegas, settle_cycles, record_cycles, samples_per_cycle, until_converged, conv_tol, max_cycles, history_per_cycle, rtol, atol, max_step, max_steps, method="auto"))]
 #[allow(clippy::too_many_arguments)]
 fn stepped_sine<'py>(
     py: Python<'py>,
@@ -244,6 +268,7 @@ fn stepped_sine<'py>(
     atol: f64,
     max_step: f64,
     max_steps: u64,
+    method: &str,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let iso = isolator(params)?;
     let om = slice(&omegas, "omegas")?.to_vec();
@@ -255,7 +280,7 @@ fn stepped_sine<'py>(
         conv_tol,
         max_cycles,
         history_per_cycle,
-        ode: options(rtol, atol, max_step, max_steps, false)?,
+        ode: options(rtol, atol, max_step, max_steps, false, method)?,
     };
     let r = py
         .detach(move || ode::stepped_sine(&iso, z, &om, &so, poll_signals))
@@ -294,7 +319,7 @@ fn stepped_sine<'py>(
 /// (trajectory or summary dict, stats dict), each bit-for-bit as from `simulate` /
 /// `simulate_summary`. The calling thread polls for Ctrl-C every 50 ms while the runs go on.
 #[pyfunction]
-#[pyo3(signature = (params, kinds, zs, omegas, accs, fss, t_end, fs_out, summary, t_stat, harmonic_cycles, rtol, atol, max_step, max_steps, u0, v0, w0, threads, lanes))]
+#[pyo3(signature = (params, kinds, zs, omegas, accs, fss, t_end, fs_out, summary, t_stat, harmonic_cycles, rtol, atol, max_step, max_steps, u0, v0, w0, threads, lanes, method="auto"))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_many<'py>(
     py: Python<'py>,
@@ -318,6 +343,7 @@ fn simulate_many<'py>(
     w0: f64,
     threads: usize,
     lanes: usize,
+    method: &str,
 ) -> PyResult<Vec<(Bound<'py, PyDict>, Bound<'py, PyDict>)>> {
     use crate::ode::many::{Keep, RunOutput};
     use std::sync::atomic::{AtomicBool, Ordering};
@@ -332,7 +358,7 @@ fn simulate_many<'py>(
     for (i, acc) in accs.into_iter().enumerate() {
         excs.push(excitation(&kinds[i], zs[i], omegas[i], acc, fss[i])?);
     }
-    let opts = options(rtol, atol, max_step, max_steps, false)?;
+    let opts = options(rtol, atol, max_step, max_steps, false, method)?;
     let init = InitialState {
         u: u0,
         v: v0,

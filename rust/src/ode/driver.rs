@@ -2,6 +2,7 @@
 //! accepted step, a consistent restart exactly on the switching manifold, and Zeno detection.
 
 use super::controller::PiController;
+use super::dop853::{self, Dense8};
 use super::dopri::{self, Dense, State};
 use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
 use super::excitation::{sin_cos_short, sin_cos_small, Excitation, Forcing};
@@ -29,6 +30,24 @@ pub struct Options {
     pub zeno_limit: u32,
     /// Keep a log of every event (time, state, modes) in [`Integrator::events`].
     pub log_events: bool,
+    /// Integration method (see [`Method`]).
+    pub method: Method,
+}
+
+/// Which Runge-Kutta pair integrates the smooth stretches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// DOP853 for a harmonic base (smooth forcing: about a quarter of the DOPRI5 steps at rtol
+    /// 1e-8), DOPRI5 for a sampled one (steps end on every sample anyway, the kinks of the
+    /// first-order hold cap the order).
+    #[default]
+    Auto,
+    /// Dormand-Prince 5(4) throughout.
+    Dopri5,
+    /// DOP853 (8(5,3)) wherever its step certainly holds no event (Bernstein bounds of its
+    /// degree-7 dense output); a step that may hold one is done again by DOPRI5, whose event
+    /// location is exhaustive, and DOP853 resumes after it.
+    Dop853,
 }
 
 impl Default for Options {
@@ -40,6 +59,7 @@ impl Default for Options {
             max_steps: 2_000_000_000,
             zeno_limit: 64,
             log_events: false,
+            method: Method::Auto,
         }
     }
 }
@@ -83,6 +103,10 @@ pub struct Stats {
     pub breaks: u64,
     /// Total time spent slipping [s].
     pub slip_time: f64,
+    /// Accepted DOP853 steps (included in `accepted`).
+    pub high_order: u64,
+    /// DOP853 steps handed to DOPRI5 because they might hold an event (not in `accepted`).
+    pub handed: u64,
 }
 
 impl Stats {
@@ -142,7 +166,7 @@ pub struct Sample {
 /// One accepted (possibly event-truncated) step, handed to observers.
 #[derive(Debug, Clone, Copy)]
 pub struct Segment<'a> {
-    pub dense: &'a Dense,
+    pub dense: DenseRef<'a>,
     pub t0: f64,
     pub t1: f64,
     pub mode: Mode,
@@ -154,9 +178,45 @@ pub struct Segment<'a> {
     pub exc: &'a Excitation,
     /// Base acceleration over this segment.
     pub forcing: &'a Forcing,
-    /// The whole step when the segment is one (not cut short by an event): its end state
-    /// `y1` and derivative `k7` at t1 are then exact, not interpolated.
-    pub step: Option<&'a dopri::StepResult>,
+    /// When the segment is a whole step (not cut short by an event): its end state y1 and
+    /// derivative f(t1, y1), exact rather than interpolated.
+    pub end: Option<(State, State)>,
+}
+
+/// The dense output of the step a segment belongs to.
+#[derive(Debug, Clone, Copy)]
+pub enum DenseRef<'a> {
+    Dopri5(&'a Dense),
+    Dop853(&'a Dense8),
+}
+
+impl DenseRef<'_> {
+    /// Component `c` at theta.
+    #[inline]
+    pub fn comp(&self, c: usize, th: f64) -> f64 {
+        match self {
+            DenseRef::Dopri5(d) => d.comp(c, th),
+            DenseRef::Dop853(d) => d.comp(c, th),
+        }
+    }
+
+    /// Both components at theta.
+    #[inline]
+    pub fn eval(&self, th: f64) -> State {
+        match self {
+            DenseRef::Dopri5(d) => d.eval(th),
+            DenseRef::Dop853(d) => d.eval(th),
+        }
+    }
+
+    /// theta of time t (not clamped).
+    #[inline]
+    pub fn theta(&self, t: f64) -> f64 {
+        match self {
+            DenseRef::Dopri5(d) => d.theta(t),
+            DenseRef::Dop853(d) => d.theta(t),
+        }
+    }
 }
 
 impl Segment<'_> {
@@ -175,8 +235,8 @@ impl Segment<'_> {
     /// acceleration to the rounding of the base acceleration), otherwise as [`Segment::sample`].
     #[inline]
     pub fn u_acc(&self, t: f64) -> (f64, f64) {
-        match self.step {
-            Some(r) if t == self.t1 => (r.y1[0], r.k7[1] + self.forcing.acc(t)),
+        match self.end {
+            Some((y1, f1)) if t == self.t1 => (y1[0], f1[1] + self.forcing.acc(t)),
             _ => {
                 let s = self.sample(t);
                 (s.u, s.acc)
@@ -246,6 +306,13 @@ impl Default for Attempt {
 /// Receives every accepted segment in time order.
 pub trait Observer {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()>;
+
+    /// Whether the observer reads the dense output of the segments it is given now (false
+    /// lets a DOP853 step of a frictionless model skip its three dense-output stages; a
+    /// segment's `dense` must then not be read).
+    fn needs_dense(&self) -> bool {
+        true
+    }
 }
 
 /// Wraps an observer and calls `check` about every `interval` of wall time (tested every 1024
@@ -272,6 +339,10 @@ impl<'a, O: Observer, F: FnMut() -> Result<()>> Polled<'a, O, F> {
 }
 
 impl<O: Observer, F: FnMut() -> Result<()>> Observer for Polled<'_, O, F> {
+    fn needs_dense(&self) -> bool {
+        self.inner.needs_dense()
+    }
+
     #[inline]
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         self.inner.segment(seg)?;
@@ -289,6 +360,10 @@ pub struct NoObserver;
 impl Observer for NoObserver {
     fn segment(&mut self, _seg: &Segment<'_>) -> Result<()> {
         Ok(())
+    }
+
+    fn needs_dense(&self) -> bool {
+        false
     }
 }
 
@@ -361,6 +436,14 @@ pub struct Integrator {
     zeno: ZenoGuard,
     steps: u64,
     log: Vec<EventRecord>,
+    /// DOP853 step proposal [s] (0: not yet known).
+    h8: f64,
+    /// DOP853 resumes at this time (DOPRI5 handles the steps before it).
+    dp5_until: f64,
+    /// Consecutive DOP853 steps handed to DOPRI5 (the DOPRI5 stretch doubles with each).
+    handed_run: u32,
+    /// The last DOP853 attempt was rejected (no growth on the next).
+    rejected8: bool,
 }
 
 impl Integrator {
@@ -396,6 +479,10 @@ impl Integrator {
             zeno: ZenoGuard::new(opts.zeno_limit),
             steps: 0,
             log: Vec::new(),
+            h8: 0.0,
+            dp5_until: f64::NEG_INFINITY,
+            handed_run: 0,
+            rejected8: false,
         };
         if model.has_friction() {
             let f = model.g(init.u - it.w);
@@ -492,6 +579,7 @@ impl Integrator {
     /// so the first-order hold stays continuous) in O(chunk) memory.
     pub fn restart_clock(&mut self, exc: Excitation) {
         self.zeno.shift(-self.t);
+        self.dp5_until -= self.t;
         self.t = 0.0;
         self.exc = exc;
         self.k1 = self.rhs_now();
@@ -598,10 +686,150 @@ impl Integrator {
     pub fn advance<O: Observer>(&mut self, t_stop: f64, obs: &mut O) -> Result<()> {
         let t_stop = self.start(t_stop)?;
         let mut a = Attempt::default();
+        if self.uses_dop853() {
+            loop {
+                if self.t >= self.dp5_until && self.mask == Mask::None {
+                    if self.h8 <= 0.0 {
+                        self.h8 = 4.0 * self.h;
+                    }
+                    if !self.plan(t_stop, self.h8, &mut a)? {
+                        break;
+                    }
+                    self.step8(&a, obs)?;
+                } else {
+                    if !self.begin(t_stop, &mut a)? {
+                        break;
+                    }
+                    let r = self.compute(&a);
+                    self.finish(&a, &r, obs)?;
+                }
+            }
+            return Ok(());
+        }
         while self.begin(t_stop, &mut a)? {
             let r = self.compute(&a);
             self.finish(&a, &r, obs)?;
         }
+        Ok(())
+    }
+
+    /// Whether [`Integrator::advance`] takes DOP853 steps (see [`Method`]); the step-by-step
+    /// interface ([`Integrator::begin`] ...) always takes DOPRI5 steps.
+    pub fn uses_dop853(&self) -> bool {
+        match self.opts.method {
+            Method::Dopri5 => false,
+            Method::Dop853 => true,
+            Method::Auto => matches!(self.exc, Excitation::Harmonic { .. }),
+        }
+    }
+
+    /// One DOP853 attempt `a` (planned with the DOP853 proposal): rejected (smaller proposal),
+    /// handed to DOPRI5 when its dense output may hold an event, or accepted as one segment.
+    fn step8<O: Observer>(&mut self, a: &Attempt, obs: &mut O) -> Result<()> {
+        let model = self.model;
+        let (mode, w, fo) = (a.mode, a.w, a.forcing);
+        let mut f = |t: f64, y: &State| -> State {
+            [y[1], model.stage_accel(mode, y[0], w, y[1], fo.acc(t))]
+        };
+        let h = a.h;
+        let mut s = dop853::step(
+            &mut f,
+            a.t0,
+            &a.y0,
+            &a.k1,
+            h,
+            self.opts.rtol,
+            self.opts.atol,
+        );
+        self.stats.rhs_evals += 12;
+        let l2 = super::controller::fast_log2(s.err.max(1e-30));
+        if s.err.is_nan() || s.err > 1.0 {
+            self.stats.rejected += 1;
+            let fac = if s.err.is_finite() {
+                (dop853::SAFETY * super::controller::fast_exp2(-l2 / dop853::ERROR_ORDER))
+                    .max(dop853::MIN_FACTOR)
+            } else {
+                dop853::MIN_FACTOR
+            };
+            self.h8 = h * fac;
+            self.rejected8 = true;
+            return Ok(());
+        }
+        // Stuck far from the threshold by an energy bound, no dense output needed for the
+        // event test: with E = u'^2/2 + G(u - w)/m, dE/dt = -(c/m) u'^2 - u' z'' <=
+        // sqrt(2 E) max|z''|, so sqrt(E) grows by at most max|z''| h / sqrt(2) over the step,
+        // and G(u - w)/m <= E keeps |u - w| below d while E < G(d)/m (G even and increasing
+        // in |s| for a monotone spring). That holds for the exact solution; the 10 % margin
+        // in sqrt(E) covers the step's own error by orders of magnitude.
+        let friction = model.has_friction();
+        let far = friction && self.mode == Mode::Stick && !model.bistable() && {
+            let (s0, v0) = (a.y0[0] - self.w, a.y0[1]);
+            let e0 = 0.5 * v0 * v0 + model.energy(s0) * model.inv_m;
+            let r = e0.sqrt() + fo.acc_bound(a.t0, h) * h * std::f64::consts::FRAC_1_SQRT_2;
+            r * r <= 0.81 * model.e_slip_m
+        };
+        let check = friction && !far;
+        let d8 = if check || obs.needs_dense() {
+            self.stats.rhs_evals += 3;
+            Some(s.dense(&mut f))
+        } else {
+            None
+        };
+        if check {
+            let d = d8.as_ref().expect("dense output computed with friction");
+            if !self.quiet_within(|c| d.bounds(c)) {
+                // May hold an event: DOPRI5 takes [t0, t0 + h] (and twice as long after each
+                // further hand-over in a row, so that a contact hovering at the threshold
+                // does not waste a DOP853 step every h), starting at a quarter of h.
+                self.stats.handed += 1;
+                self.dp5_until = a.t0 + h * f64::from(1u32 << self.handed_run.min(4));
+                self.handed_run += 1;
+                self.h = 0.25 * h;
+                self.ctrl.reset();
+                return Ok(());
+            }
+        }
+        self.handed_run = 0;
+        self.stats.accepted += 1;
+        self.stats.high_order += 1;
+        let t1 = if a.hits { a.brk } else { self.t + h };
+        let dense8 = d8.unwrap_or(Dense8 {
+            t0: a.t0,
+            h,
+            y0: a.y0,
+            f: [[f64::NAN; 2]; 7],
+        });
+        let seg = Segment {
+            dense: DenseRef::Dop853(&dense8),
+            forcing: &fo,
+            t0: self.t,
+            t1,
+            mode: self.mode,
+            w: self.w,
+            s_frozen: self.s_frozen,
+            model: &self.model,
+            exc: &self.exc,
+            end: Some((s.y1, s.k[12])),
+        };
+        obs.segment(&seg)?;
+        if self.mode != Mode::Stick {
+            self.stats.slip_time += t1 - self.t;
+        }
+        if a.hits && a.brk < a.t_stop {
+            self.stats.breaks += 1;
+        }
+        self.t = t1;
+        self.y = s.y1;
+        self.k1 = s.k[12];
+        let mut fac = (dop853::SAFETY * super::controller::fast_exp2(-l2 / dop853::ERROR_ORDER))
+            .clamp(dop853::MIN_FACTOR, dop853::MAX_FACTOR);
+        if self.rejected8 {
+            fac = fac.min(1.0);
+        }
+        self.rejected8 = false;
+        let hn = h * fac;
+        // A step shortened to land on a break does not shrink the proposal.
+        self.h8 = if a.hits { hn.max(self.h8) } else { hn };
         Ok(())
     }
 
@@ -627,6 +855,12 @@ impl Integrator {
     /// `a`; false (and `a` untouched) when t_stop is reached.
     #[inline(always)]
     pub fn begin(&mut self, t_stop: f64, a: &mut Attempt) -> Result<bool> {
+        self.plan(t_stop, self.h, a)
+    }
+
+    /// [`Integrator::begin`] with the step proposal `h_prop`.
+    #[inline(always)]
+    fn plan(&mut self, t_stop: f64, h_prop: f64, a: &mut Attempt) -> Result<bool> {
         if self.t >= t_stop {
             return Ok(false);
         }
@@ -642,7 +876,7 @@ impl Integrator {
             });
         }
         let brk = self.exc.next_break(self.t).min(t_stop);
-        let mut h = self.h.min(self.opts.max_step);
+        let mut h = h_prop.min(self.opts.max_step);
         let mut hits = false;
         if self.t + h >= brk {
             h = brk - self.t;
@@ -802,7 +1036,7 @@ impl Integrator {
         step: Option<&'a dopri::StepResult>,
     ) -> Segment<'a> {
         Segment {
-            dense,
+            dense: DenseRef::Dopri5(dense),
             forcing,
             t0,
             t1,
@@ -811,7 +1045,7 @@ impl Integrator {
             s_frozen: self.s_frozen,
             model: &self.model,
             exc: &self.exc,
-            step,
+            end: step.map(|r| (r.y1, r.k7)),
         }
     }
 
@@ -943,6 +1177,12 @@ impl Integrator {
     /// does the rest (and repeats this test).
     #[inline(always)]
     fn quiet(&self, d: &Dense) -> bool {
+        self.quiet_within(|c| d.bounds(c))
+    }
+
+    /// [`Integrator::quiet`] for a dense output whose component bounds `bounds` gives.
+    #[inline(always)]
+    fn quiet_within<B: Fn(usize) -> (f64, f64)>(&self, bounds: B) -> bool {
         let m = &self.model;
         if !m.has_friction() {
             return true;
@@ -955,11 +1195,11 @@ impl Integrator {
                 if m.bistable() {
                     return false;
                 }
-                let (lo, hi) = d.bounds(0);
+                let (lo, hi) = bounds(0);
                 hi - self.w < m.d && lo - self.w > -m.d
             }
-            Mode::SlipPos => d.bounds(1).0 > 0.0,
-            Mode::SlipNeg => d.bounds(1).1 < 0.0,
+            Mode::SlipPos => bounds(1).0 > 0.0,
+            Mode::SlipNeg => bounds(1).1 < 0.0,
         }
     }
 

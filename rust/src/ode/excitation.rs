@@ -289,6 +289,15 @@ fn libm_sin_cos(x: f64) -> (f64, f64) {
 }
 
 impl Forcing {
+    /// An upper bound of |z''| over [t, t + h] [m/s^2].
+    #[inline]
+    pub fn acc_bound(&self, t: f64, h: f64) -> f64 {
+        match *self {
+            Forcing::Linear { .. } => self.acc(t).abs().max(self.acc(t + h).abs()),
+            Forcing::Harmonic { zw2, .. } => zw2.abs(),
+        }
+    }
+
     /// z''(t) [m/s^2].
     #[inline(always)]
     pub fn acc(&self, t: f64) -> f64 {

@@ -7,7 +7,7 @@
 use rayon::prelude::*;
 
 use super::dopri::EMPTY;
-use super::driver::{compute_lanes, Attempt, InitialState, Integrator, Observer, Options};
+use super::driver::{compute_lanes, Attempt, InitialState, Integrator, Observer, Options, Polled};
 use super::output::{Recorder, Summary, SummaryObserver, Trajectory};
 use super::{check_run, default_fs_out, Excitation, Segment, Stats};
 use crate::error::{QzsError, Result};
@@ -82,8 +82,16 @@ pub fn advance_lanes<const K: usize, O: Observer>(
         }
     }
     let mut stops = [0.0; K];
-    for (l, (it, _)) in runs.iter().enumerate() {
-        stops[l] = it.start(t_stop).map_err(|e| (l, e))?;
+    for (l, (it, obs)) in runs.iter_mut().enumerate() {
+        if it.uses_dop853() {
+            // DOP853 steps are taken one run at a time (harmonic bases: no sample grid to
+            // share), with the same check.
+            let mut p = Polled::new(obs, crate::poll::INTERVAL, check);
+            it.advance(t_stop, &mut p).map_err(|e| (l, e))?;
+            stops[l] = f64::NEG_INFINITY;
+        } else {
+            stops[l] = it.start(t_stop).map_err(|e| (l, e))?;
+        }
     }
     let mut att = [Attempt::default(); K];
     let mut active = [false; K];

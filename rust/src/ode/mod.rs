@@ -10,6 +10,7 @@
 //! exactly on the switching manifold ([`driver`]).
 
 pub mod controller;
+pub mod dop853;
 pub mod dopri;
 pub mod driver;
 pub mod events;
@@ -19,10 +20,11 @@ pub mod model;
 pub mod output;
 pub mod sweep;
 pub mod tableau;
+pub mod tableau8;
 
 pub use driver::{
-    compute_lanes, Attempt, EventRecord, InitialState, Integrator, Observer, Options, Polled,
-    Segment, Stats,
+    compute_lanes, Attempt, EventRecord, InitialState, Integrator, Method, Observer, Options,
+    Polled, Segment, Stats,
 };
 pub use excitation::Excitation;
 pub use model::Mode;

@@ -50,6 +50,9 @@ pub struct Model {
     /// For a bistable spring: deflection s* > 0 where g' = 0 (g has a local max at -s* and a
     /// local min at +s*); NaN otherwise.
     pub s_star: f64,
+    /// G(d)/m: specific spring energy at the slip deflection [J/kg] (infinite without
+    /// friction, NaN for a bistable spring with friction).
+    pub e_slip_m: f64,
 }
 
 impl Model {
@@ -75,7 +78,7 @@ impl Model {
                 allowed: "a slip force whose slip deflection g^-1(slip_force) is > 0",
             });
         }
-        Ok(Model {
+        let mut m = Model {
             iso: *iso,
             m: iso.m,
             inv_m: 1.0 / iso.m,
@@ -91,7 +94,12 @@ impl Model {
             sf_m: iso.slip_force / iso.m,
             d,
             s_star,
-        })
+            e_slip_m: f64::INFINITY,
+        };
+        if m.has_friction() {
+            m.e_slip_m = m.energy(d) / iso.m;
+        }
+        Ok(m)
     }
 
     #[inline]

@@ -115,6 +115,10 @@ struct Window<'h> {
 }
 
 impl Observer for Window<'_> {
+    fn needs_dense(&self) -> bool {
+        self.record || self.hist.is_some()
+    }
+
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         let (t0, t1) = (seg.t0, seg.t1);
         if self.record {

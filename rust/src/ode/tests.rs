@@ -265,31 +265,45 @@ fn micro_stick_inside_one_step() {
         max_step: 1e-6,
         ..tight()
     };
-    let a = run(&iso, exc.clone(), 0.03, loose, init);
-    let b = run(&iso, exc, 0.03, fine, init);
-    let (ea, eb) = (a.events(), b.events());
-    assert!(ea.len() >= 2 && eb.len() >= 2, "{ea:?}");
-    assert_eq!((ea[0].from, ea[0].to), (Mode::SlipPos, Mode::Stick));
-    assert_eq!((ea[1].from, ea[1].to), (Mode::Stick, Mode::SlipPos));
-    // t_a: the root is located to ulps; the remaining error is the integration error of v over
-    // 0.01 s at rtol 1e-7, divided by |v'(t_a)| ~ sqrt(2 delta j): a few 1e-9 s.
-    assert!((ea[0].t - t_a).abs() < 1e-8, "{} vs {t_a}", ea[0].t);
+    let b = run(&iso, exc.clone(), 0.03, fine, init);
+    let eb = b.events();
+    assert!(eb.len() >= 2, "{eb:?}");
     let stick = eb[1].t - eb[0].t;
     assert!(stick > 0.0 && stick < 3e-4, "stick interval {stick}");
-    // t_b is ill-conditioned: u returns to the threshold with the small velocity v_b, so an
-    // error du ~ 10 rtol |u| of the loose run moves it by du / v_b.
-    let dt_b = 10.0 * loose.rtol * eb[1].u.abs() / eb[1].v.abs();
-    assert!(
-        (ea[1].t - eb[1].t).abs() < dt_b,
-        "{} vs {} (tol {dt_b})",
-        ea[1].t,
-        eb[1].t
-    );
-    let mean_step = 0.03 / a.stats().accepted as f64;
-    assert!(
-        stick < 0.2 * mean_step,
-        "stick {stick} vs mean step {mean_step}"
-    );
+    // Both methods: DOPRI5 throughout, and DOP853 handing the step with the velocity zero
+    // to DOPRI5.
+    for method in [driver::Method::Dopri5, driver::Method::Dop853] {
+        let o = Options { method, ..loose };
+        let a = run(&iso, exc.clone(), 0.03, o, init);
+        let ea = a.events();
+        assert!(ea.len() >= 2, "{method:?} {ea:?}");
+        assert_eq!((ea[0].from, ea[0].to), (Mode::SlipPos, Mode::Stick));
+        assert_eq!((ea[1].from, ea[1].to), (Mode::Stick, Mode::SlipPos));
+        // t_a: the root is located to ulps; what remains is the integration error of v at
+        // rtol 1e-7 divided by |v'(t_a)| = sqrt(2 delta v''(t1)) = 0.037 m/s^2: up to 1e-7 s
+        // for an error of 4e-9 m/s (observed 1e-8 s with DOPRI5, 2.4e-8 s with DOP853), three
+        // orders below the stick interval and the steps (~3e-3 s), so the first root is the
+        // one found.
+        assert!(
+            (ea[0].t - t_a).abs() < 1e-7,
+            "{method:?} {} vs {t_a}",
+            ea[0].t
+        );
+        // t_b is ill-conditioned: u returns to the threshold with the small velocity v_b, so
+        // an error du ~ 10 rtol |u| of the loose run moves it by du / v_b.
+        let dt_b = 10.0 * loose.rtol * eb[1].u.abs() / eb[1].v.abs();
+        assert!(
+            (ea[1].t - eb[1].t).abs() < dt_b,
+            "{method:?} {} vs {} (tol {dt_b})",
+            ea[1].t,
+            eb[1].t
+        );
+        let mean_step = 0.03 / a.stats().accepted as f64;
+        assert!(
+            stick < 0.2 * mean_step,
+            "{method:?} stick {stick} vs mean step {mean_step}"
+        );
+    }
 }
 
 #[test]
