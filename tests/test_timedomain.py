@@ -42,6 +42,8 @@ def G_ref(iso: qf.Isolator, s):
         (lambda: qf.stepped_sine(ISO, 0.0), "Z"),
         (lambda: qf.stepped_sine(ISO, 0.004, [10.0, -1.0]), "omegas[1]"),
         (lambda: qf.stepped_sine(ISO, 0.004, [10.0], record_cycles=0), "record_cycles"),
+        (lambda: qf.stepped_sine(ISO, 0.004, [10.0], method="rk4"), "method"),
+        (lambda: qf.simulate(ISO, qf.harmonic_base(0.01, 10.0), 1.0, method=None), "method"),
         (
             lambda: qf.simulate(ISO, qf.harmonic_base(0.01, 10.0), 1.0, initial=(0.1, 0, 0)),
             "u0 - w0",
@@ -320,6 +322,26 @@ def test_summary_statistics_equal_those_of_the_samples():
     assert s.max_abs_force == pytest.approx(np.abs(tr.force).max(), rel=1e-14)
     assert s.slip_fraction == pytest.approx(tr.stats["slip_time"] / 2.0)
     assert s.stats["accepted"] == tr.stats["accepted"]
+
+
+def test_sweep_dop853_and_dopri5_agree_and_dop853_takes_fewer_steps():
+    # Two independent integrations of the same sweep (20 -> 26 -> 20 rad/s, where the slider
+    # sticks and slips): DOPRI5 throughout, and DOP853 handing every step that may hold an
+    # event to DOPRI5. At rtol 1e-10 both are within ~1e-8 of the exact sweep, so X_max, the
+    # first harmonic and the slip flags must agree to 1e-6 (relative; the sweep's X_max has a
+    # sensitivity of ~100 to the state at jumps).
+    om = np.concatenate([np.arange(200, 261), np.arange(259, 199, -1)]) / 10.0
+    Z = 0.055 * A
+    a = qf.stepped_sine(ISO, Z, om, rtol=1e-10, atol=1e-14, method="dopri5")
+    b = qf.stepped_sine(ISO, Z, om, rtol=1e-10, atol=1e-14, method="dop853")
+    c = qf.stepped_sine(ISO, Z, om, rtol=1e-10, atol=1e-14)  # auto: DOP853 for harmonic
+    assert a.slipped.any() and not a.slipped.all()
+    np.testing.assert_array_equal(a.slipped, b.slipped)
+    np.testing.assert_allclose(b.X_max, a.X_max, rtol=1e-6)
+    np.testing.assert_allclose(np.abs(b.X1), np.abs(a.X1), rtol=1e-6)
+    np.testing.assert_array_equal(b.X_max, c.X_max)
+    assert a.stats["high_order"] == 0 and b.stats["high_order"] > 0 and b.stats["handed"] > 0
+    assert 3 * b.stats["accepted"] < a.stats["accepted"], (a.stats, b.stats)
 
 
 def test_stepped_sine_protocol_and_against_single_runs():

@@ -16,13 +16,37 @@ fn linear_friction(sf: f64) -> Isolator {
     }
 }
 
-fn tight() -> Options {
+thread_local! {
+    /// Method of the options made by `tight()` and `with_method()` in this test thread.
+    static METHOD: std::cell::Cell<Method> = const { std::cell::Cell::new(Method::Auto) };
+}
+
+/// Runs a test body once with DOPRI5 throughout and once with DOP853 (which hands every step
+/// that may hold an event to DOPRI5), so that each event trap is checked on both paths.
+fn both_methods(body: impl Fn()) {
+    for m in [Method::Dopri5, Method::Dop853] {
+        METHOD.with(|c| c.set(m));
+        eprintln!("method {m:?}");
+        body();
+    }
+    METHOD.with(|c| c.set(Method::Auto));
+}
+
+/// `o` with the method of the current `both_methods` pass.
+fn with_method(o: Options) -> Options {
     Options {
+        method: METHOD.with(|c| c.get()),
+        ..o
+    }
+}
+
+fn tight() -> Options {
+    with_method(Options {
         rtol: 1e-12,
         atol: 1e-16,
         log_events: true,
         ..Options::default()
-    }
+    })
 }
 
 fn run(
@@ -39,71 +63,73 @@ fn run(
 
 #[test]
 fn free_stick_slip_stick_matches_closed_form() {
-    // Stick: u = A sin(wn t), A = v0/wn > d = sf/k. Slip+ when u = d at t1 = asin(d/A)/wn with
-    // v1 = wn sqrt(A^2 - d^2); then u'' = -sf/m until v = 0 at t2 = t1 + m v1/sf, where
-    // u2 = d + m v1^2/(2 sf). Then stuck for ever with s = d cos(wn (t - t2)), which only
-    // touches -d (grazing: must not slip).
-    let iso = linear_friction(10.0);
-    let (m, k, sf) = (iso.m, iso.kv, iso.slip_force);
-    let wn = (k / m).sqrt();
-    let d = sf / k;
-    let a_amp = 3.0 * d;
-    let v0 = a_amp * wn;
-    let t1 = (d / a_amp).asin() / wn;
-    let v1 = wn * (a_amp * a_amp - d * d).sqrt();
-    let t2 = t1 + m * v1 / sf;
-    let u2 = d + m * v1 * v1 / (2.0 * sf);
-    let exc = Excitation::harmonic(0.0, 1.0).unwrap();
-    let t_end = t2 + 50.0 * 2.0 * std::f64::consts::PI / wn;
-    let init = InitialState {
-        u: 0.0,
-        v: v0,
-        w: 0.0,
-    };
-    for rtol in [1e-12, 1e-6, 1e-3] {
-        let opts = Options {
-            rtol,
-            atol: rtol * 1e-4,
-            ..tight()
+    both_methods(|| {
+        // Stick: u = A sin(wn t), A = v0/wn > d = sf/k. Slip+ when u = d at t1 = asin(d/A)/wn with
+        // v1 = wn sqrt(A^2 - d^2); then u'' = -sf/m until v = 0 at t2 = t1 + m v1/sf, where
+        // u2 = d + m v1^2/(2 sf). Then stuck for ever with s = d cos(wn (t - t2)), which only
+        // touches -d (grazing: must not slip).
+        let iso = linear_friction(10.0);
+        let (m, k, sf) = (iso.m, iso.kv, iso.slip_force);
+        let wn = (k / m).sqrt();
+        let d = sf / k;
+        let a_amp = 3.0 * d;
+        let v0 = a_amp * wn;
+        let t1 = (d / a_amp).asin() / wn;
+        let v1 = wn * (a_amp * a_amp - d * d).sqrt();
+        let t2 = t1 + m * v1 / sf;
+        let u2 = d + m * v1 * v1 / (2.0 * sf);
+        let exc = Excitation::harmonic(0.0, 1.0).unwrap();
+        let t_end = t2 + 50.0 * 2.0 * std::f64::consts::PI / wn;
+        let init = InitialState {
+            u: 0.0,
+            v: v0,
+            w: 0.0,
         };
-        let it = run(&iso, exc.clone(), t_end, opts, init);
-        let st = it.stats();
-        if rtol <= 1e-6 {
-            assert_eq!(st.stick_to_slip, 1, "rtol {rtol}: {st:?}");
-            assert_eq!(st.slip_to_stick, 1, "rtol {rtol}: {st:?}");
+        for rtol in [1e-12, 1e-6, 1e-3] {
+            let opts = Options {
+                rtol,
+                atol: rtol * 1e-4,
+                ..tight()
+            };
+            let it = run(&iso, exc.clone(), t_end, opts, init);
+            let st = it.stats();
+            if rtol <= 1e-6 {
+                assert_eq!(st.stick_to_slip, 1, "rtol {rtol}: {st:?}");
+                assert_eq!(st.slip_to_stick, 1, "rtol {rtol}: {st:?}");
+            }
+            // At rtol 1e-3 the final stuck oscillation (amplitude exactly d: it grazes +-d) may
+            // slip by the integration error at each graze; the slip stays at that level.
+            let ev = it.events();
+            let switches: Vec<_> = ev.iter().filter(|e| e.from != e.to).collect();
+            // Event times: the root is located on the dense output to ~ulps; what remains is the
+            // integration error, ~rtol relative (global error grows slowly over 1.5 cycles).
+            let tol = 50.0 * rtol.max(1e-14);
+            assert!(
+                (switches[0].t - t1).abs() <= tol * t1,
+                "rtol {rtol}: t1 {} vs {t1}",
+                switches[0].t
+            );
+            assert!(
+                (switches[1].t - t2).abs() <= tol * t2,
+                "rtol {rtol}: t2 {} vs {t2}",
+                switches[1].t
+            );
+            assert!((switches[1].u - u2).abs() <= tol * u2);
+            assert_eq!(switches[1].v, 0.0);
+            // Final state: stuck oscillation about w = u2 - d with amplitude d.
+            let t = it.t();
+            let u_ex = (u2 - d) + d * (wn * (t - t2)).cos();
+            // 50 undamped cycles: phase error accumulates ~ rtol * (cycles) at most.
+            assert!(
+                (it.state()[0] - u_ex).abs() <= 1e3 * rtol.max(1e-13) * d,
+                "rtol {rtol}"
+            );
+            assert!(
+                (it.w() - (u2 - d)).abs() <= 1e3 * rtol.max(1e-13) * u2,
+                "rtol {rtol}"
+            );
         }
-        // At rtol 1e-3 the final stuck oscillation (amplitude exactly d: it grazes +-d) may
-        // slip by the integration error at each graze; the slip stays at that level.
-        let ev = it.events();
-        let switches: Vec<_> = ev.iter().filter(|e| e.from != e.to).collect();
-        // Event times: the root is located on the dense output to ~ulps; what remains is the
-        // integration error, ~rtol relative (global error grows slowly over 1.5 cycles).
-        let tol = 50.0 * rtol.max(1e-14);
-        assert!(
-            (switches[0].t - t1).abs() <= tol * t1,
-            "rtol {rtol}: t1 {} vs {t1}",
-            switches[0].t
-        );
-        assert!(
-            (switches[1].t - t2).abs() <= tol * t2,
-            "rtol {rtol}: t2 {} vs {t2}",
-            switches[1].t
-        );
-        assert!((switches[1].u - u2).abs() <= tol * u2);
-        assert_eq!(switches[1].v, 0.0);
-        // Final state: stuck oscillation about w = u2 - d with amplitude d.
-        let t = it.t();
-        let u_ex = (u2 - d) + d * (wn * (t - t2)).cos();
-        // 50 undamped cycles: phase error accumulates ~ rtol * (cycles) at most.
-        assert!(
-            (it.state()[0] - u_ex).abs() <= 1e3 * rtol.max(1e-13) * d,
-            "rtol {rtol}"
-        );
-        assert!(
-            (it.w() - (u2 - d)).abs() <= 1e3 * rtol.max(1e-13) * u2,
-            "rtol {rtol}"
-        );
-    }
+    });
 }
 
 /// Collects the segment boundaries.
@@ -117,109 +143,113 @@ impl driver::Observer for Steps {
 
 #[test]
 fn double_crossing_inside_one_step_is_found_and_grazing_below_is_not() {
-    // u = A sin(wn t) with A = d (1 + eps): u exceeds d only on (t_in, t_out),
-    // t_in = asin(1/(1+eps))/wn, t_out = pi/wn - t_in. We check on the frictionless run (same
-    // steps up to the first event) that one step contains the whole excursion, so end-point
-    // sign checks would miss it, then that the friction run finds t_in. Just below d nothing
-    // may happen even though the dense output is probed only at monotone-piece ends.
-    let iso = linear_friction(10.0);
-    let wn = (iso.kv / iso.m).sqrt();
-    let d = iso.slip_force / iso.kv;
-    let exc = Excitation::harmonic(0.0, 1.0).unwrap();
-    let per = 2.0 * std::f64::consts::PI / wn;
-    for (eps, rtol, slips) in [
-        (1e-3, 1e-6, true),
-        (1e-7, 1e-10, true),
-        (1e-9, 1e-12, true),
-        (-1e-9, 1e-12, false),
-        (-1e-4, 1e-7, false),
-    ] {
-        let a_amp = d * (1.0 + eps);
-        let opts = Options {
-            rtol,
-            atol: rtol * 1e-6,
-            ..tight()
-        };
-        // Start at phase 0.3 so that the excursion does not sit on a step boundary.
-        let ph: f64 = 0.3;
-        let init = InitialState {
-            u: a_amp * ph.sin(),
-            v: a_amp * wn * ph.cos(),
-            w: 0.0,
-        };
-        let t_in = ((1.0 / (1.0 + eps)).asin() - ph) / wn;
-        let t_out = (std::f64::consts::PI - (1.0 / (1.0 + eps)).asin() - ph) / wn;
-        if slips && eps <= 1e-7 {
-            let mut steps = Steps(Vec::new());
-            let free = Isolator {
-                slip_force: f64::INFINITY,
-                ..iso
+    both_methods(|| {
+        // u = A sin(wn t) with A = d (1 + eps): u exceeds d only on (t_in, t_out),
+        // t_in = asin(1/(1+eps))/wn, t_out = pi/wn - t_in. We check on the frictionless run (same
+        // steps up to the first event) that one step contains the whole excursion, so end-point
+        // sign checks would miss it, then that the friction run finds t_in. Just below d nothing
+        // may happen even though the dense output is probed only at monotone-piece ends.
+        let iso = linear_friction(10.0);
+        let wn = (iso.kv / iso.m).sqrt();
+        let d = iso.slip_force / iso.kv;
+        let exc = Excitation::harmonic(0.0, 1.0).unwrap();
+        let per = 2.0 * std::f64::consts::PI / wn;
+        for (eps, rtol, slips) in [
+            (1e-3, 1e-6, true),
+            (1e-7, 1e-10, true),
+            (1e-9, 1e-12, true),
+            (-1e-9, 1e-12, false),
+            (-1e-4, 1e-7, false),
+        ] {
+            let a_amp = d * (1.0 + eps);
+            let opts = Options {
+                rtol,
+                atol: rtol * 1e-6,
+                ..tight()
             };
-            let mut it = Integrator::new(&free, exc.clone(), opts, init).unwrap();
-            it.advance(per, &mut steps).unwrap();
-            assert!(
-                steps.0.iter().any(|&(a, b)| a < t_in && b > t_out),
-                "eps {eps}: no single step spans the excursion ({t_in}, {t_out}): {:?}",
-                steps
-                    .0
-                    .iter()
-                    .filter(|s| s.1 > t_in - 0.003 && s.0 < t_out + 0.003)
-                    .collect::<Vec<_>>()
-            );
+            // Start at phase 0.3 so that the excursion does not sit on a step boundary.
+            let ph: f64 = 0.3;
+            let init = InitialState {
+                u: a_amp * ph.sin(),
+                v: a_amp * wn * ph.cos(),
+                w: 0.0,
+            };
+            let t_in = ((1.0 / (1.0 + eps)).asin() - ph) / wn;
+            let t_out = (std::f64::consts::PI - (1.0 / (1.0 + eps)).asin() - ph) / wn;
+            if slips && eps <= 1e-7 {
+                let mut steps = Steps(Vec::new());
+                let free = Isolator {
+                    slip_force: f64::INFINITY,
+                    ..iso
+                };
+                let mut it = Integrator::new(&free, exc.clone(), opts, init).unwrap();
+                it.advance(per, &mut steps).unwrap();
+                assert!(
+                    steps.0.iter().any(|&(a, b)| a < t_in && b > t_out),
+                    "eps {eps}: no single step spans the excursion ({t_in}, {t_out}): {:?}",
+                    steps
+                        .0
+                        .iter()
+                        .filter(|s| s.1 > t_in - 0.003 && s.0 < t_out + 0.003)
+                        .collect::<Vec<_>>()
+                );
+            }
+            let it = run(&iso, exc.clone(), 3.0 * per, opts, init);
+            let st = it.stats();
+            assert_eq!(st.stick_to_slip > 0, slips, "eps {eps}: {st:?}");
+            if slips {
+                let e = it.events().iter().find(|e| e.from == Mode::Stick).unwrap();
+                // The crossing time near the maximum is ill-conditioned: dt ~ du / u' with
+                // u' = wn d sqrt(2 eps) and du ~ 10 rtol d (dense-output error).
+                let dt_tol = 10.0 * rtol / (wn * (2.0 * eps).sqrt());
+                assert!((e.t - t_in).abs() < dt_tol, "eps {eps}: {} vs {t_in}", e.t);
+            }
         }
-        let it = run(&iso, exc.clone(), 3.0 * per, opts, init);
-        let st = it.stats();
-        assert_eq!(st.stick_to_slip > 0, slips, "eps {eps}: {st:?}");
-        if slips {
-            let e = it.events().iter().find(|e| e.from == Mode::Stick).unwrap();
-            // The crossing time near the maximum is ill-conditioned: dt ~ du / u' with
-            // u' = wn d sqrt(2 eps) and du ~ 10 rtol d (dense-output error).
-            let dt_tol = 10.0 * rtol / (wn * (2.0 * eps).sqrt());
-            assert!((e.t - t_in).abs() < dt_tol, "eps {eps}: {} vs {t_in}", e.t);
-        }
-    }
+    });
 }
 
 #[test]
 fn restart_exactly_on_the_threshold_neither_chatters_nor_stalls() {
-    let iso = linear_friction(10.0);
-    let (m, sf) = (iso.m, iso.slip_force);
-    let d = sf / iso.kv;
-    let wn = (iso.kv / iso.m).sqrt();
-    let per = 2.0 * std::f64::consts::PI / wn;
-    let at_d = InitialState {
-        u: d,
-        v: 0.0,
-        w: 0.0,
-    };
-    // (a) No forcing: the spring pulls back inside, s = d cos(wn t) grazes +-d every half
-    // period for ever; no slip, no Zeno error.
-    let it = run(
-        &iso,
-        Excitation::harmonic(0.0, 1.0).unwrap(),
-        100.0 * per,
-        tight(),
-        at_d,
-    );
-    assert_eq!(it.stats().stick_to_slip, 0, "{:?}", it.stats());
-    assert!(it.stats().kept <= 202, "{:?}", it.stats());
-    let u_ex = d * (wn * it.t()).cos();
-    assert!((it.state()[0] - u_ex).abs() < 1e-9 * d);
-    // (b) Constant base acceleration -2 sf/m pushes outward: slip+ at once with
-    // u'' = 2 sf/m - sf/m = sf/m, so u = d + (sf/m) t^2 / 2 exactly, and it never sticks.
-    let n = 1001;
-    let exc = Excitation::sampled(vec![-2.0 * sf / m; n], 1000.0).unwrap();
-    let it = run(&iso, exc, 1.0, tight(), at_d);
-    assert_eq!(it.stats().stick_to_slip, 1);
-    assert_eq!(it.stats().slip_to_stick, 0);
-    assert_eq!(it.mode(), Mode::SlipPos);
-    assert!((it.state()[0] - (d + 0.5 * sf / m)).abs() < 1e-12);
-    // (c) Base acceleration -sf/m: equilibrium exactly on the threshold (u'' = 0 in both
-    // modes). It must stay put without chattering.
-    let exc = Excitation::sampled(vec![-sf / m; n], 1000.0).unwrap();
-    let it = run(&iso, exc, 1.0, tight(), at_d);
-    assert!(it.stats().events() <= 2, "{:?}", it.stats());
-    assert!((it.state()[0] - d).abs() < 1e-15 && it.state()[1].abs() < 1e-15);
+    both_methods(|| {
+        let iso = linear_friction(10.0);
+        let (m, sf) = (iso.m, iso.slip_force);
+        let d = sf / iso.kv;
+        let wn = (iso.kv / iso.m).sqrt();
+        let per = 2.0 * std::f64::consts::PI / wn;
+        let at_d = InitialState {
+            u: d,
+            v: 0.0,
+            w: 0.0,
+        };
+        // (a) No forcing: the spring pulls back inside, s = d cos(wn t) grazes +-d every half
+        // period for ever; no slip, no Zeno error.
+        let it = run(
+            &iso,
+            Excitation::harmonic(0.0, 1.0).unwrap(),
+            100.0 * per,
+            tight(),
+            at_d,
+        );
+        assert_eq!(it.stats().stick_to_slip, 0, "{:?}", it.stats());
+        assert!(it.stats().kept <= 202, "{:?}", it.stats());
+        let u_ex = d * (wn * it.t()).cos();
+        assert!((it.state()[0] - u_ex).abs() < 1e-9 * d);
+        // (b) Constant base acceleration -2 sf/m pushes outward: slip+ at once with
+        // u'' = 2 sf/m - sf/m = sf/m, so u = d + (sf/m) t^2 / 2 exactly, and it never sticks.
+        let n = 1001;
+        let exc = Excitation::sampled(vec![-2.0 * sf / m; n], 1000.0).unwrap();
+        let it = run(&iso, exc, 1.0, tight(), at_d);
+        assert_eq!(it.stats().stick_to_slip, 1);
+        assert_eq!(it.stats().slip_to_stick, 0);
+        assert_eq!(it.mode(), Mode::SlipPos);
+        assert!((it.state()[0] - (d + 0.5 * sf / m)).abs() < 1e-12);
+        // (c) Base acceleration -sf/m: equilibrium exactly on the threshold (u'' = 0 in both
+        // modes). It must stay put without chattering.
+        let exc = Excitation::sampled(vec![-sf / m; n], 1000.0).unwrap();
+        let it = run(&iso, exc, 1.0, tight(), at_d);
+        assert!(it.stats().events() <= 2, "{:?}", it.stats());
+        assert!((it.state()[0] - d).abs() < 1e-15 && it.state()[1].abs() < 1e-15);
+    });
 }
 
 #[test]
@@ -308,75 +338,79 @@ fn micro_stick_inside_one_step() {
 
 #[test]
 fn energy_balance_closes_and_force_stays_in_the_cone() {
-    // Input work = viscous + friction dissipation + change of stored energy, integrated on the
-    // dense output with 5-point Gauss (exact for the interpolant); the interpolant itself is
-    // accurate to ~rtol, so the balance closes to ~1e-9 relative at rtol 1e-11.
-    let iso = Isolator::paper();
-    let z = 0.055 * iso.a;
-    for omega in [22.0, 25.0, 60.0] {
-        let exc = Excitation::harmonic(z, omega).unwrap();
-        let opts = Options {
-            rtol: 1e-11,
-            atol: 1e-15,
-            ..Options::default()
-        };
-        let (s, st) = simulate_summary(
-            &iso,
-            exc,
-            20.0,
-            None,
-            0.0,
-            5.0,
-            opts,
-            InitialState::default(),
-        )
-        .unwrap();
-        let lhs = s.work_in;
-        let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
-        assert!(
-            (lhs - rhs).abs() <= 1e-6 * lhs.abs(),
-            "omega {omega}: {lhs} vs {rhs} {st:?}"
-        );
-        assert!(s.max_abs_force <= iso.slip_force * (1.0 + 1e-12));
-        assert!(s.dissipated_friction >= 0.0);
-    }
+    both_methods(|| {
+        // Input work = viscous + friction dissipation + change of stored energy, integrated on the
+        // dense output with 5-point Gauss (exact for the interpolant); the interpolant itself is
+        // accurate to ~rtol, so the balance closes to ~1e-9 relative at rtol 1e-11.
+        let iso = Isolator::paper();
+        let z = 0.055 * iso.a;
+        for omega in [22.0, 25.0, 60.0] {
+            let exc = Excitation::harmonic(z, omega).unwrap();
+            let opts = with_method(Options {
+                rtol: 1e-11,
+                atol: 1e-15,
+                ..Options::default()
+            });
+            let (s, st) = simulate_summary(
+                &iso,
+                exc,
+                20.0,
+                None,
+                0.0,
+                5.0,
+                opts,
+                InitialState::default(),
+            )
+            .unwrap();
+            let lhs = s.work_in;
+            let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
+            assert!(
+                (lhs - rhs).abs() <= 1e-6 * lhs.abs(),
+                "omega {omega}: {lhs} vs {rhs} {st:?}"
+            );
+            assert!(s.max_abs_force <= iso.slip_force * (1.0 + 1e-12));
+            assert!(s.dissipated_friction >= 0.0);
+        }
+    });
 }
 
 #[test]
 fn linear_isolator_steady_state_matches_closed_form() {
-    // m u'' + c u' + k u = m w^2 Z sin(w t): U = m w^2 Z / |k - m w^2 + i c w|. After 40 s the
-    // transient has decayed by exp(-zeta wn 40) = exp(-85).
-    let iso = Isolator {
-        kh: 0.0,
-        slip_force: f64::INFINITY,
-        ..Isolator::paper()
-    };
-    let z = 0.004;
-    for omega in [50.0, 141.0, 400.0] {
-        let exc = Excitation::harmonic(z, omega).unwrap();
-        let (s, _) = simulate_summary(
-            &iso,
-            exc,
-            40.0,
-            None,
-            0.0,
-            10.0,
-            Options {
-                rtol: 1e-10,
-                atol: 1e-14,
-                ..Options::default()
-            },
-            InitialState::default(),
-        )
-        .unwrap();
-        let (m, k, c) = (iso.m, iso.kv, iso.c());
-        let u_ex = m * omega * omega * z / ((k - m * omega * omega).hypot(c * omega));
-        assert!(
-            (s.u1 - u_ex).abs() < 1e-7 * u_ex,
-            "omega {omega}: {} vs {u_ex}",
-            s.u1
-        );
-    }
+    both_methods(|| {
+        // m u'' + c u' + k u = m w^2 Z sin(w t): U = m w^2 Z / |k - m w^2 + i c w|. After 40 s the
+        // transient has decayed by exp(-zeta wn 40) = exp(-85).
+        let iso = Isolator {
+            kh: 0.0,
+            slip_force: f64::INFINITY,
+            ..Isolator::paper()
+        };
+        let z = 0.004;
+        for omega in [50.0, 141.0, 400.0] {
+            let exc = Excitation::harmonic(z, omega).unwrap();
+            let (s, _) = simulate_summary(
+                &iso,
+                exc,
+                40.0,
+                None,
+                0.0,
+                10.0,
+                with_method(Options {
+                    rtol: 1e-10,
+                    atol: 1e-14,
+                    ..Options::default()
+                }),
+                InitialState::default(),
+            )
+            .unwrap();
+            let (m, k, c) = (iso.m, iso.kv, iso.c());
+            let u_ex = m * omega * omega * z / ((k - m * omega * omega).hypot(c * omega));
+            assert!(
+                (s.u1 - u_ex).abs() < 1e-7 * u_ex,
+                "omega {omega}: {} vs {u_ex}",
+                s.u1
+            );
+        }
+    });
 }
 
 #[test]
@@ -406,87 +440,91 @@ fn sampled_excitation_steps_land_on_every_sample() {
 
 #[test]
 fn sweep_runs_and_reports_per_step() {
-    let iso = Isolator::paper();
-    let omegas: Vec<f64> = (0..20).map(|i| 20.0 + i as f64).collect();
-    let so = SweepOptions {
-        ode: Options {
-            rtol: 1e-8,
-            ..Options::default()
-        },
-        history_per_cycle: 16,
-        ..SweepOptions::default()
-    };
-    let r = stepped_sine(&iso, 0.055 * iso.a, &omegas, &so, || Ok(())).unwrap();
-    assert_eq!(r.steps.len(), 20);
-    for s in &r.steps {
-        assert!(s.x_max >= s.x_half_pp * (1.0 - 1e-9));
-        assert!(s.x1 > 0.0 && s.cycles == 15);
-    }
-    assert_eq!(r.history.t.len(), 20 * 15 * 16);
-    assert!(r.history.t.windows(2).all(|w| w[1] > w[0]));
+    both_methods(|| {
+        let iso = Isolator::paper();
+        let omegas: Vec<f64> = (0..20).map(|i| 20.0 + i as f64).collect();
+        let so = SweepOptions {
+            ode: with_method(Options {
+                rtol: 1e-8,
+                ..Options::default()
+            }),
+            history_per_cycle: 16,
+            ..SweepOptions::default()
+        };
+        let r = stepped_sine(&iso, 0.055 * iso.a, &omegas, &so, || Ok(())).unwrap();
+        assert_eq!(r.steps.len(), 20);
+        for s in &r.steps {
+            assert!(s.x_max >= s.x_half_pp * (1.0 - 1e-9));
+            assert!(s.x1 > 0.0 && s.cycles == 15);
+        }
+        assert_eq!(r.history.t.len(), 20 * 15 * 16);
+        assert!(r.history.t.windows(2).all(|w| w[1] > w[0]));
+    });
 }
 
 #[test]
 fn bistable_spring_with_friction_locates_events_on_g_itself() {
-    // L0/a = 2.5 > 1 + kv/kh: two stable equilibria, g not monotone (local max at -s*). A slip
-    // force above the local max g(-s*) keeps every threshold crossing in a positive-stiffness
-    // range; the events are found on g(u - w) itself. Energy must balance and |F| <= sf.
-    let iso = Isolator {
-        l0: 0.2,
-        slip_force: 300.0,
-        ..Isolator::paper()
-    };
-    let m = model::Model::new(&iso).unwrap();
-    assert!(m.bistable() && m.d.is_nan());
-    assert!(m.g(-m.s_star) < iso.slip_force);
-    let exc = Excitation::harmonic(0.08, 50.0).unwrap();
-    let opts = Options {
-        rtol: 1e-11,
-        atol: 1e-15,
-        ..Options::default()
-    };
-    let (s, st) = simulate_summary(
-        &iso,
-        exc,
-        5.0,
-        None,
-        0.0,
-        5.0,
-        opts,
-        InitialState::default(),
-    )
-    .unwrap();
-    assert!(st.stick_to_slip > 5, "{st:?}");
-    assert!(s.max_abs_force <= iso.slip_force * (1.0 + 1e-12));
-    let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
-    assert!(
-        (s.work_in - rhs).abs() <= 1e-6 * s.work_in.abs(),
-        "{} {rhs}",
-        s.work_in
-    );
-    // A slip force below the local maximum can be reached where g' < 0: no consistent motion
-    // of a massless spring in series with a slider; reported as an integration error.
-    let low = Isolator {
-        slip_force: 0.5 * m.g(-m.s_star),
-        ..iso
-    };
-    let exc = Excitation::harmonic(0.05, 30.0).unwrap();
-    let r = simulate_summary(
-        &low,
-        exc,
-        5.0,
-        None,
-        0.0,
-        5.0,
-        opts,
-        InitialState::default(),
-    );
-    match r {
-        Err(crate::QzsError::Integration { detail, .. }) => {
-            assert!(detail.contains("negative-stiffness"), "{detail}")
+    both_methods(|| {
+        // L0/a = 2.5 > 1 + kv/kh: two stable equilibria, g not monotone (local max at -s*). A slip
+        // force above the local max g(-s*) keeps every threshold crossing in a positive-stiffness
+        // range; the events are found on g(u - w) itself. Energy must balance and |F| <= sf.
+        let iso = Isolator {
+            l0: 0.2,
+            slip_force: 300.0,
+            ..Isolator::paper()
+        };
+        let m = model::Model::new(&iso).unwrap();
+        assert!(m.bistable() && m.d.is_nan());
+        assert!(m.g(-m.s_star) < iso.slip_force);
+        let exc = Excitation::harmonic(0.08, 50.0).unwrap();
+        let opts = with_method(Options {
+            rtol: 1e-11,
+            atol: 1e-15,
+            ..Options::default()
+        });
+        let (s, st) = simulate_summary(
+            &iso,
+            exc,
+            5.0,
+            None,
+            0.0,
+            5.0,
+            opts,
+            InitialState::default(),
+        )
+        .unwrap();
+        assert!(st.stick_to_slip > 5, "{st:?}");
+        assert!(s.max_abs_force <= iso.slip_force * (1.0 + 1e-12));
+        let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
+        assert!(
+            (s.work_in - rhs).abs() <= 1e-6 * s.work_in.abs(),
+            "{} {rhs}",
+            s.work_in
+        );
+        // A slip force below the local maximum can be reached where g' < 0: no consistent motion
+        // of a massless spring in series with a slider; reported as an integration error.
+        let low = Isolator {
+            slip_force: 0.5 * m.g(-m.s_star),
+            ..iso
+        };
+        let exc = Excitation::harmonic(0.05, 30.0).unwrap();
+        let r = simulate_summary(
+            &low,
+            exc,
+            5.0,
+            None,
+            0.0,
+            5.0,
+            opts,
+            InitialState::default(),
+        );
+        match r {
+            Err(crate::QzsError::Integration { detail, .. }) => {
+                assert!(detail.contains("negative-stiffness"), "{detail}")
+            }
+            other => panic!("expected the negative-stiffness error, got {other:?}"),
         }
-        other => panic!("expected the negative-stiffness error, got {other:?}"),
-    }
+    });
 }
 
 #[test]
@@ -505,4 +543,63 @@ fn zeno_guard_flags_accumulating_and_stalled_events_only() {
     // Events stuck at one instant: flagged.
     let mut g = driver::ZenoGuard::new(8);
     assert_eq!((0..20).find_map(|_| g.event(3.0)), Some(8));
+}
+
+#[test]
+fn dop853_agrees_with_dopri5_on_an_event_rich_run_and_takes_fewer_steps() {
+    // Paper isolator at omega = 20 rad/s, Zhat = 0.055: it sticks and slips twice per cycle.
+    // Two independent integrations (DOPRI5 throughout; DOP853 with the event steps handed to
+    // DOPRI5) at rtol 1e-11 must give the same events and states to well within the
+    // difference their tolerances allow (1e-8 s, 1e-8 relative).
+    let iso = Isolator::paper();
+    let exc = Excitation::harmonic(0.055 * iso.a, 20.0).unwrap();
+    let t_end = 40.0 * 2.0 * std::f64::consts::PI / 20.0;
+    let o = |method| Options {
+        rtol: 1e-11,
+        atol: 1e-15,
+        log_events: true,
+        method,
+        ..Options::default()
+    };
+    let a = run(&iso, exc.clone(), t_end, o(Method::Dopri5), InitialState::default());
+    let b = run(&iso, exc.clone(), t_end, o(Method::Dop853), InitialState::default());
+    let (ea, eb) = (a.events(), b.events());
+    assert!(ea.len() > 100, "{}", ea.len());
+    assert_eq!(ea.len(), eb.len());
+    for (x, y) in ea.iter().zip(eb) {
+        assert_eq!((x.from, x.to), (y.from, y.to));
+        assert!((x.t - y.t).abs() < 1e-8, "{x:?} {y:?}");
+        assert!((x.u - y.u).abs() < 1e-8 * iso.a, "{x:?} {y:?}");
+    }
+    let (ya, yb) = (a.state(), b.state());
+    assert!((ya[0] - yb[0]).abs() < 1e-8 * iso.a && (ya[1] - yb[1]).abs() < 1e-7 * iso.a);
+    let (sa, sb) = (a.stats(), b.stats());
+    assert_eq!(sa.high_order, 0);
+    assert!(sb.high_order > 0 && sb.handed > 0, "{sb:?}");
+    assert!(
+        3 * sb.accepted < sa.accepted,
+        "DOP853 {} vs DOPRI5 {} accepted steps",
+        sb.accepted,
+        sa.accepted
+    );
+    // Whether the observer reads the dense output changes nothing in the trajectory.
+    let mut c = Integrator::new(&iso, exc.clone(), o(Method::Dop853), InitialState::default())
+        .unwrap();
+    let mut rec = Recorder::new(100.0, t_end);
+    c.advance(t_end, &mut rec).unwrap();
+    assert_eq!(c.state(), b.state());
+    assert_eq!(c.stats().accepted, b.stats().accepted);
+    // Without friction no step is handed over.
+    let free = run(
+        &Isolator {
+            slip_force: f64::INFINITY,
+            ..iso
+        },
+        exc,
+        t_end,
+        o(Method::Dop853),
+        InitialState::default(),
+    );
+    assert_eq!(free.stats().handed, 0);
+    assert_eq!(free.stats().high_order, free.stats().accepted);
 }
