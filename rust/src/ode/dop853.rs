@@ -45,9 +45,10 @@ fn comb<const N: usize>(y0: &State, h: f64, a: &[(usize, f64); N], k: &[State; 1
     out
 }
 
-/// One DOP853 step from (t0, y0) with `k1 = f(t0, y0)` and step `h`.
+/// One DOP853 step from (t0, y0) with `k1 = f(t0, y0)` and step `h`; `f(i, t, y)` is the
+/// right-hand side at stage i (time t = t0 + C[i] h).
 #[inline(always)]
-pub fn step<F: FnMut(f64, &State) -> State>(
+pub fn step<F: FnMut(usize, f64, &State) -> State>(
     f: &mut F,
     t0: f64,
     y0: &State,
@@ -60,7 +61,7 @@ pub fn step<F: FnMut(f64, &State) -> State>(
     k[0] = *k1;
     macro_rules! stage {
         ($i:expr, $a:expr) => {
-            k[$i] = f(t0 + C[$i] * h, &comb(y0, h, &$a, &k));
+            k[$i] = f($i, t0 + C[$i] * h, &comb(y0, h, &$a, &k));
         };
     }
     stage!(1, A_1);
@@ -76,7 +77,7 @@ pub fn step<F: FnMut(f64, &State) -> State>(
     stage!(11, A_11);
     let y1 = comb(y0, h, &B, &k);
     let t1 = t0 + h;
-    k[12] = f(t1, &y1);
+    k[12] = f(12, t1, &y1);
     let (mut e5, mut e3) = (0.0, 0.0);
     for c in 0..2 {
         let sc = atol + rtol * y0[c].abs().max(y1[c].abs());
@@ -105,15 +106,58 @@ pub fn step<F: FnMut(f64, &State) -> State>(
     }
 }
 
+/// Stage values of the harmonic oscillator s' = omega c, c' = -omega s integrated by this
+/// tableau over one step, from (s0, c0) = (sin, cos) of the phase at t0, with x = omega h:
+/// `S[i]` approximates sin(phase(t0 + C[i] h)) to the order of the method. A harmonically
+/// forced isolator is exactly the isolator augmented by this oscillator (its forcing is
+/// -Z omega^2 s), and the oscillator does not depend on the isolator, so its stages can be
+/// computed first: the step is then DOP853 on the augmented system, with the oscillator put
+/// back on the exact phase at every step start, and each stage's forcing costs a few
+/// multiply-adds instead of a sine. Stage 12 (the FSAL derivative at t0 + h) takes the exact
+/// (s1, c1) given, so that the next step starts from the exact forcing.
+#[inline(always)]
+pub fn oscillator_stages(s0: f64, c0: f64, x: f64, s1: f64, c1: f64) -> [f64; 16] {
+    // k_j = (C_j, -S_j) in units of x.
+    let mut k = [[0.0; 2]; 16];
+    let mut sv = [0.0; 16];
+    let y0 = [s0, c0];
+    sv[0] = s0;
+    k[0] = [c0, -s0];
+    macro_rules! stage {
+        ($i:expr, $a:expr) => {
+            let y = comb(&y0, x, &$a, &k);
+            sv[$i] = y[0];
+            k[$i] = [y[1], -y[0]];
+        };
+    }
+    stage!(1, A_1);
+    stage!(2, A_2);
+    stage!(3, A_3);
+    stage!(4, A_4);
+    stage!(5, A_5);
+    stage!(6, A_6);
+    stage!(7, A_7);
+    stage!(8, A_8);
+    stage!(9, A_9);
+    stage!(10, A_10);
+    stage!(11, A_11);
+    sv[12] = s1;
+    k[12] = [c1, -s1];
+    stage!(13, A_13);
+    stage!(14, A_14);
+    sv[15] = comb(&y0, x, &A_15, &k)[0];
+    sv
+}
+
 impl Step8 {
     /// The dense output of this (accepted) step: three more right-hand side evaluations.
     #[inline(always)]
-    pub fn dense<F: FnMut(f64, &State) -> State>(&mut self, f: &mut F) -> Dense8 {
+    pub fn dense<F: FnMut(usize, f64, &State) -> State>(&mut self, f: &mut F) -> Dense8 {
         let (t0, h, y0) = (self.t0, self.h, self.y0);
         let k = &mut self.k;
-        k[13] = f(t0 + C[13] * h, &comb(&y0, h, &A_13, k));
-        k[14] = f(t0 + C[14] * h, &comb(&y0, h, &A_14, k));
-        k[15] = f(t0 + C[15] * h, &comb(&y0, h, &A_15, k));
+        k[13] = f(13, t0 + C[13] * h, &comb(&y0, h, &A_13, k));
+        k[14] = f(14, t0 + C[14] * h, &comb(&y0, h, &A_14, k));
+        k[15] = f(15, t0 + C[15] * h, &comb(&y0, h, &A_15, k));
         let mut fr = [[0.0; 2]; 7];
         for c in 0..2 {
             let dy = self.y1[c] - y0[c];
@@ -245,10 +289,10 @@ mod tests {
 
     fn run(n: usize) -> (f64, Dense8) {
         // y'' = -y: exact y = cos t. Eighth order: halving h divides the global error by ~256.
-        let mut f = |_t: f64, y: &State| [y[1], -y[0]];
+        let mut f = |_i: usize, _t: f64, y: &State| [y[1], -y[0]];
         let h = 2.0 / n as f64;
         let (mut t, mut y) = (0.0, [1.0, 0.0]);
-        let mut k = f(t, &y);
+        let mut k = f(0, t, &y);
         let mut last = None;
         for _ in 0..n {
             let mut s = step(&mut f, t, &y, &k, h, 1e-6, 1e-9);
@@ -275,9 +319,9 @@ mod tests {
     #[test]
     fn dense_output_is_seventh_order_and_bounded() {
         // Single step of h from t = 0; the dense output's error at theta = 0.37 scales ~h^8.
-        let mut f = |_t: f64, y: &State| [y[1], -y[0]];
-        let err_at = |h: f64, f: &mut dyn FnMut(f64, &State) -> State| {
-            let mut g = |t: f64, y: &State| f(t, y);
+        let mut f = |_i: usize, _t: f64, y: &State| [y[1], -y[0]];
+        let err_at = |h: f64, f: &mut dyn FnMut(usize, f64, &State) -> State| {
+            let mut g = |i: usize, t: f64, y: &State| f(i, t, y);
             let mut s = step(&mut g, 0.0, &[1.0, 0.0], &[0.0, -1.0], h, 1e-6, 1e-9);
             let d = s.dense(&mut g);
             let e = (d.comp(0, 0.37) - (0.37 * h).cos()).abs();
@@ -304,12 +348,91 @@ mod tests {
     }
 
     #[test]
+    fn oscillator_stages_keep_the_eighth_order() {
+        // u'' = -u + sin(omega t + p) with the forcing taken from the oscillator stages: the
+        // step is DOP853 on the augmented system, so 20 steps over [0, 2] converge at order 8
+        // (halving h: error / ~256) against the exact solution, like exact forcing does.
+        let (om, p): (f64, f64) = (3.0, 0.4);
+        let exact = |t: f64| {
+            // Particular sin(om t + p)/(1 - om^2) plus the homogeneous part from u(0) = v(0) = 0.
+            let k = 1.0 / (1.0 - om * om);
+            let (a, b) = (-k * p.sin(), -k * om * p.cos());
+            [
+                k * (om * t + p).sin() + a * t.cos() + b * t.sin(),
+                k * om * (om * t + p).cos() - a * t.sin() + b * t.cos(),
+            ]
+        };
+        let run = |n: usize, exact_forcing: bool| {
+            let h = 2.0 / n as f64;
+            let (mut t, mut y) = (0.0, [0.0, 0.0]);
+            let mut k = [0.0, p.sin()];
+            for _ in 0..n {
+                let (s0, c0) = (om * t + p).sin_cos();
+                let (s1, c1) = (om * (t + h) + p).sin_cos();
+                let st = oscillator_stages(s0, c0, om * h, s1, c1);
+                let t0 = t;
+                let mut f = |i: usize, tt: f64, y: &State| {
+                    let fo = if exact_forcing {
+                        (om * tt + p).sin()
+                    } else {
+                        st[i]
+                    };
+                    [y[1], -y[0] + fo]
+                };
+                let s = step(&mut f, t0, &y, &k, h, 1e-6, 1e-9);
+                y = s.y1;
+                k = s.k[12];
+                t += h;
+            }
+            let e = exact(2.0);
+            (y[0] - e[0]).abs().max((y[1] - e[1]).abs())
+        };
+        let (a, b) = (run(10, false), run(20, false));
+        assert!(a / b > 180.0 && a / b < 400.0 && b < 1e-10, "{a} {b}");
+        let (c, d) = (run(10, true), run(20, true));
+        assert!(c / d > 180.0 && c / d < 400.0, "{c} {d}");
+        // Same order; the error constant is larger than with exact forcing (the stage values
+        // of the oscillator are only low-order approximations of the stage-time sines, which
+        // the order conditions cancel in the result): 27x here, measured 2.9e-11 vs 8.0e-10 at
+        // omega h = 0.6. The error estimate sees it: one step from the exact state, the
+        // estimate (atol 1, rtol 0) is within a factor 3 of the true local error.
+        assert!(b < 50.0 * d, "{b} {d}");
+        for (h, exact_forcing) in [(0.2, false), (0.2, true), (0.1, false)] {
+            let t0 = 0.7;
+            let y0 = exact(t0);
+            let (s0, c0) = (om * t0 + p).sin_cos();
+            let (s1, c1) = (om * (t0 + h) + p).sin_cos();
+            let st = oscillator_stages(s0, c0, om * h, s1, c1);
+            let mut f = |i: usize, tt: f64, y: &State| {
+                let fo = if exact_forcing {
+                    (om * tt + p).sin()
+                } else {
+                    st[i]
+                };
+                [y[1], -y[0] + fo]
+            };
+            let k = f(0, t0, &y0);
+            let s = step(&mut f, t0, &y0, &k, h, 0.0, 1.0);
+            let e = exact(t0 + h);
+            let true_err = (((s.y1[0] - e[0]).powi(2) + (s.y1[1] - e[1]).powi(2)) / 2.0).sqrt();
+            assert!(
+                true_err < 3.0 * s.err && s.err < 1e3 * true_err,
+                "h {h} exact forcing {exact_forcing}: true {true_err:e} estimate {:e}",
+                s.err
+            );
+        }
+        // Stage 12 (FSAL) and stage 0 are the exact end values.
+        let st = oscillator_stages(0.3f64.sin(), 0.3f64.cos(), 0.5, 0.8f64.sin(), 0.8f64.cos());
+        assert_eq!((st[0], st[12]), (0.3f64.sin(), 0.8f64.sin()));
+    }
+
+    #[test]
     fn error_estimate_scales_with_the_eighth_power() {
         // Local error estimate ~ h^8 (the err5 part dominates for small h); check against the
         // true local error too: the estimate must not be far below it.
-        let mut f = |_t: f64, y: &State| [y[1], -(1.0 + y[0] * y[0]) * y[0]];
-        let est = |h: f64, f: &mut dyn FnMut(f64, &State) -> State| {
-            let mut g = |t: f64, y: &State| f(t, y);
+        let mut f = |_i: usize, _t: f64, y: &State| [y[1], -(1.0 + y[0] * y[0]) * y[0]];
+        let est = |h: f64, f: &mut dyn FnMut(usize, f64, &State) -> State| {
+            let mut g = |i: usize, t: f64, y: &State| f(i, t, y);
             step(
                 &mut g,
                 0.0,

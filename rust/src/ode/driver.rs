@@ -8,6 +8,7 @@ use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BR
 use super::excitation::{sin_cos_short, sin_cos_small, Excitation, Forcing};
 use super::model::{Mode, Model};
 use super::tableau::{MIN_FACTOR, SAFETY};
+use super::tableau8;
 use crate::error::{QzsError, Result};
 use crate::model::params::Isolator;
 
@@ -728,10 +729,26 @@ impl Integrator {
     fn step8<O: Observer>(&mut self, a: &Attempt, obs: &mut O) -> Result<()> {
         let model = self.model;
         let (mode, w, fo) = (a.mode, a.w, a.forcing);
-        let mut f = |t: f64, y: &State| -> State {
-            [y[1], model.stage_accel(mode, y[0], w, y[1], fo.acc(t))]
-        };
         let h = a.h;
+        // Base acceleration at the stages: harmonic through the oscillator stages of the
+        // tableau (see `dop853::oscillator_stages`), exact at both ends; sampled exactly.
+        let base: [f64; 16] = match fo {
+            Forcing::Harmonic {
+                zw2,
+                omega,
+                t0,
+                s0,
+                c0,
+                ..
+            } if t0 == a.t0 => {
+                let (s1, c1) = fo.phase_sin_cos(a.t0 + h);
+                dop853::oscillator_stages(s0, c0, omega * h, s1, c1).map(|s| -zw2 * s)
+            }
+            _ => std::array::from_fn(|i| fo.acc(a.t0 + tableau8::C[i] * h)),
+        };
+        let mut f = |i: usize, _t: f64, y: &State| -> State {
+            [y[1], model.stage_accel(mode, y[0], w, y[1], base[i])]
+        };
         let mut s = dop853::step(
             &mut f,
             a.t0,

@@ -561,8 +561,20 @@ fn dop853_agrees_with_dopri5_on_an_event_rich_run_and_takes_fewer_steps() {
         method,
         ..Options::default()
     };
-    let a = run(&iso, exc.clone(), t_end, o(Method::Dopri5), InitialState::default());
-    let b = run(&iso, exc.clone(), t_end, o(Method::Dop853), InitialState::default());
+    let a = run(
+        &iso,
+        exc.clone(),
+        t_end,
+        o(Method::Dopri5),
+        InitialState::default(),
+    );
+    let b = run(
+        &iso,
+        exc.clone(),
+        t_end,
+        o(Method::Dop853),
+        InitialState::default(),
+    );
     let (ea, eb) = (a.events(), b.events());
     assert!(ea.len() > 100, "{}", ea.len());
     assert_eq!(ea.len(), eb.len());
@@ -583,8 +595,13 @@ fn dop853_agrees_with_dopri5_on_an_event_rich_run_and_takes_fewer_steps() {
         sa.accepted
     );
     // Whether the observer reads the dense output changes nothing in the trajectory.
-    let mut c = Integrator::new(&iso, exc.clone(), o(Method::Dop853), InitialState::default())
-        .unwrap();
+    let mut c = Integrator::new(
+        &iso,
+        exc.clone(),
+        o(Method::Dop853),
+        InitialState::default(),
+    )
+    .unwrap();
     let mut rec = Recorder::new(100.0, t_end);
     c.advance(t_end, &mut rec).unwrap();
     assert_eq!(c.state(), b.state());
