@@ -188,21 +188,29 @@ def main() -> None:
     )
     print(f"  (CPU time {c_scipy:.2f} s -> {c_scipy * 100.0 / ts:.0f} s per 100 s)")
     print(f"scipy accuracy vs the same reference over {ts:g} s: max {err_sc:.2e} of RMS")
-    # Sweep.
+    # Sweep: methods alternated within each repeat, errors against an rtol-1e-12 sweep.
     print("\n== paper sweep 3 -> 50 -> 3 rad/s, 0.1 rad/s, 15 cycles/step, Zhat = 0.055 ==")
     Z = 0.055 * iso.a
-    for rt in (1e-8, 1e-6):
-        t_sw, sw = median_time(
-            lambda rt=rt: qf.stepped_sine(iso, Z, rtol=rt), max(1, args.repeat // 2)
-        )
-        st = sw.stats
+    ref_sw = qf.stepped_sine(iso, Z, rtol=1e-12, atol=1e-16, method="dopri5")
+    configs = [("auto", 1e-8), ("dopri5", 1e-8), ("auto", 1e-6), ("dopri5", 1e-6)]
+    times: dict[tuple[str, float], list[float]] = {c: [] for c in configs}
+    last = {}
+    for _ in range(max(3, args.repeat)):
+        for m, rt in configs:
+            t0 = time.perf_counter()
+            last[(m, rt)] = qf.stepped_sine(iso, Z, rtol=rt, method=m)
+            times[(m, rt)].append(time.perf_counter() - t0)
+    for m, rt in configs:
+        sw, st = last[(m, rt)], last[(m, rt)].stats
+        t_sw = float(np.median(times[(m, rt)]))
+        e = np.abs(sw.X_max / ref_sw.X_max - 1.0)
+        name = "auto (DOP853, DOPRI5 at events)" if m == "auto" else "dopri5"
         print(
-            f"rtol {rt:g}: {t_sw:.3f} s per sweep ({sw.omega.size} steps, "
-            f"{st['accepted']} accepted steps, "
-            f"{t_sw / st['accepted'] * 1e9:.0f} ns/step, {st['events']} events); peak T_abs "
-            f"{sw.T_abs.max():.4f} at omega {sw.omega[np.argmax(sw.T_abs)]:.1f} rad/s"
+            f"{name}, rtol {rt:g}: {t_sw:.3f} s per sweep (median; min "
+            f"{min(times[(m, rt)]):.3f}), {st['accepted']} accepted + {st['rejected']} rejected "
+            f"steps ({st['high_order']} DOP853), {st['events']} events; X_max vs rtol 1e-12: "
+            f"max {e.max():.1e}, median {np.median(e):.1e}"
         )
-        print(f"  (CPU time {CPU[-1]:.3f} s per sweep)")
     print("goal: <= 0.1 s per sweep")
 
 

@@ -5,7 +5,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use qzsfric::ode::{
-    self, dopri, driver::NoObserver, Excitation, InitialState, Integrator, Options, SweepOptions,
+    self, dopri, driver::NoObserver, Excitation, InitialState, Integrator, Method, Options,
+    SweepOptions,
 };
 use qzsfric::Isolator;
 use std::hint::black_box;
@@ -149,17 +150,22 @@ fn bench_sweep(c: &mut Criterion) {
     let z = 0.055 * iso.a;
     let mut g = c.benchmark_group("stepped_sine_paper_Zhat_0.055");
     g.sample_size(10);
-    for rtol in [1e-8, 1e-6] {
+    for (method, rtol) in [
+        (Method::Auto, 1e-8),
+        (Method::Dopri5, 1e-8),
+        (Method::Auto, 1e-6),
+    ] {
         let so = SweepOptions {
             ode: Options {
                 rtol,
+                method,
                 ..Options::default()
             },
             ..SweepOptions::default()
         };
         let r = ode::stepped_sine(&iso, z, &omegas, &so, || Ok(())).unwrap();
-        eprintln!("sweep rtol {rtol}: {:?}", r.stats);
-        g.bench_function(format!("rtol_{rtol:e}"), |b| {
+        eprintln!("sweep {method:?} rtol {rtol}: {:?}", r.stats);
+        g.bench_function(format!("{method:?}_rtol_{rtol:e}"), |b| {
             b.iter(|| ode::stepped_sine(&iso, z, black_box(&omegas), &so, || Ok(())).unwrap())
         });
     }
