@@ -56,8 +56,14 @@ def median_time(fn, repeat: int) -> tuple[float, object]:
 def scipy_run(iso: qf.Isolator, acc: np.ndarray, fs: float, t_end: float, rtol: float, atol: float):
     """solve_ivp RK45 with terminal stick/slip events, restarted at each event; the base
     acceleration linearly interpolated (np.interp), steps not aligned with the samples."""
-    m, c, sf, kv, kh, a, L0 = iso.m, iso.c, iso.slip_force, iso.kv, iso.kh, iso.a, iso.L0
     tt = np.arange(acc.size) / fs
+    return scipy_stick_slip(iso, lambda t: np.interp(t, tt, acc), t_end, rtol, atol, tt)
+
+
+def scipy_stick_slip(iso: qf.Isolator, base_acc, t_end: float, rtol: float, atol: float, tt):
+    """The stick/slip model in solve_ivp RK45 with terminal events from rest; base_acc(t) is
+    z''; output at the times tt."""
+    m, c, sf, kv, kh, a, L0 = iso.m, iso.c, iso.slip_force, iso.kv, iso.kh, iso.a, iso.L0
 
     def g(s):
         return (kv + kh * (1.0 - L0 / math.sqrt(s * s + a * a))) * s
@@ -68,7 +74,7 @@ def scipy_run(iso: qf.Isolator, acc: np.ndarray, fs: float, t_end: float, rtol: 
         if mode == 0:
 
             def rhs(t, y, w=w):
-                return [y[1], -np.interp(t, tt, acc) - (c * y[1] + g(y[0] - w)) / m]
+                return [y[1], -base_acc(t) - (c * y[1] + g(y[0] - w)) / m]
 
             def ep(t, y, w=w):
                 return g(y[0] - w) - sf
@@ -82,7 +88,7 @@ def scipy_run(iso: qf.Isolator, acc: np.ndarray, fs: float, t_end: float, rtol: 
         else:
 
             def rhs(t, y, sig=mode):
-                return [y[1], -np.interp(t, tt, acc) - (c * y[1] + sig * sf) / m]
+                return [y[1], -base_acc(t) - (c * y[1] + sig * sf) / m]
 
             def ev(t, y):
                 return y[1]
@@ -95,12 +101,13 @@ def scipy_run(iso: qf.Isolator, acc: np.ndarray, fs: float, t_end: float, rtol: 
             rhs, (t, t_end), y, method="RK45", rtol=rtol, atol=atol, events=evs, t_eval=t_eval
         )
         nfev += sol.nfev
+        ys = np.asarray(sol.y, dtype=float).reshape(2, -1)  # no output times: a list
         if mode == 0:
-            F = np.array([g(u - w) for u in sol.y[0]]) if sol.y.size else np.zeros(0)
+            F = np.array([g(u - w) for u in ys[0]])
         else:
-            F = np.full(sol.t.size, mode * sf)
-        ts_all.append(sol.t)
-        acc_all.append(-(c * sol.y[1] + F) / m if sol.y.size else np.zeros(0))
+            F = np.full(ys.shape[1], mode * sf)
+        ts_all.append(np.asarray(sol.t, dtype=float))
+        acc_all.append(-(c * ys[1] + F) / m)
         if sol.status != 1:
             break
         k = next(i for i, te in enumerate(sol.t_events) if len(te))
@@ -188,9 +195,42 @@ def main() -> None:
     )
     print(f"  (CPU time {c_scipy:.2f} s -> {c_scipy * 100.0 / ts:.0f} s per 100 s)")
     print(f"scipy accuracy vs the same reference over {ts:g} s: max {err_sc:.2e} of RMS")
+    # Sweep, plain alternative: solve_ivp RK45 with events, 15 cycles from rest at a few
+    # frequencies; its cost per cycle, interpolated in omega, extrapolated to the sweep's 941
+    # steps of 15 cycles. qzsfric (DOP853 auto) on the same runs for the ratio and agreement.
+    print("\n== sweep plain alternative: scipy RK45 + events, 15 cycles from rest ==")
+    Z = 0.055 * iso.a
+    w_s = np.array([3.0, 10.0, 20.0, 30.0, 40.0, 50.0])
+    per_cycle, per_cycle_qf = [], []
+    for w in w_s:
+        T = 2 * math.pi / w
+        tt = np.linspace(10 * T, 15 * T, 5 * 64 + 1)
+        t0 = time.perf_counter()
+        ts_sc, acc_sc, nfev, nev = scipy_stick_slip(
+            iso, lambda t, w=w: -Z * w * w * math.sin(w * t), 15 * T, 1e-8, 1e-12, tt
+        )
+        el = time.perf_counter() - t0
+        per_cycle.append(el / 15)
+        t0 = time.perf_counter()
+        tr = qf.simulate(iso, qf.harmonic_base(Z, w), 15 * T, fs_out=64 / T)
+        per_cycle_qf.append((time.perf_counter() - t0) / 15)
+        a_qf = np.interp(ts_sc, tr.t, tr.acc)
+        dev = np.abs(a_qf - acc_sc).max() / np.abs(a_qf).max()
+        print(
+            f"omega {w:4.1f}: scipy {el:.3f} s ({nfev} RHS evaluations, {nev} events); "
+            f"qzsfric {per_cycle_qf[-1] * 15 * 1e3:.2f} ms; absolute acceleration over cycles "
+            f"11-15 differs by {dev:.1e} of its max"
+        )
+    om_all = qf.paper_omegas()
+    t_scipy_sweep = float(np.sum(15 * np.interp(om_all, w_s, per_cycle)))
+    t_qf_runs = float(np.sum(15 * np.interp(om_all, w_s, per_cycle_qf)))
+    print(
+        f"scipy sweep extrapolated: {t_scipy_sweep:.0f} s (qzsfric runs alike, extrapolated the "
+        f"same way: {t_qf_runs:.3f} s)"
+    )
+
     # Sweep: methods alternated within each repeat, errors against an rtol-1e-12 sweep.
     print("\n== paper sweep 3 -> 50 -> 3 rad/s, 0.1 rad/s, 15 cycles/step, Zhat = 0.055 ==")
-    Z = 0.055 * iso.a
     ref_sw = qf.stepped_sine(iso, Z, rtol=1e-12, atol=1e-16, method="dopri5")
     configs = [("auto", 1e-8), ("dopri5", 1e-8), ("auto", 1e-6), ("dopri5", 1e-6)]
     times: dict[tuple[str, float], list[float]] = {c: [] for c in configs}

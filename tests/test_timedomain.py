@@ -225,6 +225,19 @@ def test_sampled_base_matches_lsim_first_order_hold():
     # Both exact for the FOH input up to their tolerances (measured 1.5e-11 of max|u|).
     np.testing.assert_allclose(tr.u, u_ref, rtol=0, atol=1e-9 * scale)
     assert tr.stats["breaks"] >= acc.size - 2  # a step ends on every interior sample
+    assert tr.stats["high_order"] == 0  # auto: Dormand-Prince 5(4) for a sampled base
+    # DOP853 forced on the sampled base, with friction (events handed to DOPRI5): the same
+    # FOH solution. Against lsim for the linear isolator, and against DOPRI5 with friction.
+    t8 = qf.simulate(lin, qf.sampled_base(acc, fs), 2.0, rtol=1e-11, atol=1e-15, method="dop853")
+    np.testing.assert_allclose(t8.u, u_ref, rtol=0, atol=1e-9 * scale)
+    assert t8.stats["high_order"] > 0.9 * t8.stats["accepted"]
+    fr, base = ISO.replace(slip_force=2.0), qf.sampled_base(10.0 * acc, fs)
+    d5 = qf.simulate(fr, base, 2.0, rtol=1e-11, atol=1e-15, method="dopri5")
+    d8 = qf.simulate(fr, base, 2.0, rtol=1e-11, atol=1e-15, method="dop853")
+    assert d5.stats["events"] > 10 and d8.stats["handed"] > 0
+    assert d5.stats["events"] == d8.stats["events"]
+    # Both at rtol 1e-11: they differ by ~1e2 rtol at most (measured 5.5e-11 of max|u|).
+    np.testing.assert_allclose(d8.u, d5.u, rtol=0, atol=1e-9 * np.abs(d5.u).max())
 
 
 # -- steady first harmonic against brute-force RK4 ------------------------------------------

@@ -777,14 +777,19 @@ impl Integrator {
         // sqrt(2 E) max|z''|, so sqrt(E) grows by at most max|z''| h / sqrt(2) over the step,
         // and G(u - w)/m <= E keeps |u - w| below d while E < G(d)/m (G even and increasing
         // in |s| for a monotone spring). That holds for the exact solution; the 10 % margin
-        // in sqrt(E) covers the step's own error by orders of magnitude.
+        // in sqrt(E) covers the step's own error by orders of magnitude at rtol <= 1e-4 (at
+        // looser tolerances the dense output decides).
         let friction = model.has_friction();
-        let far = friction && self.mode == Mode::Stick && !model.bistable() && {
-            let (s0, v0) = (a.y0[0] - self.w, a.y0[1]);
-            let e0 = 0.5 * v0 * v0 + model.energy(s0) * model.inv_m;
-            let r = e0.sqrt() + fo.acc_bound(a.t0, h) * h * std::f64::consts::FRAC_1_SQRT_2;
-            r * r <= 0.81 * model.e_slip_m
-        };
+        let far = friction
+            && self.mode == Mode::Stick
+            && !model.bistable()
+            && self.opts.rtol <= 1e-4
+            && {
+                let (s0, v0) = (a.y0[0] - self.w, a.y0[1]);
+                let e0 = 0.5 * v0 * v0 + model.energy(s0) * model.inv_m;
+                let r = e0.sqrt() + fo.acc_bound(a.t0, h) * h * std::f64::consts::FRAC_1_SQRT_2;
+                r * r <= 0.81 * model.e_slip_m
+            };
         let check = friction && !far;
         let d8 = if check || obs.needs_dense() {
             self.stats.rhs_evals += 3;
