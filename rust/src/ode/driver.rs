@@ -445,6 +445,12 @@ pub struct Integrator {
     handed_run: u32,
     /// The last DOP853 attempt was rejected (no growth on the next).
     rejected8: bool,
+    /// (t, sin, cos) of the harmonic phase at t, kept for the next attempt from t: a retry
+    /// after a rejection, or the step after an accepted DOP853 step (whose end phase is
+    /// rotated from its start by a series accurate to an ulp; `phase_rotations` in a row at
+    /// most, then the phase is computed afresh).
+    phase_at: Option<(f64, f64, f64)>,
+    phase_rotations: u32,
 }
 
 impl Integrator {
@@ -484,6 +490,8 @@ impl Integrator {
             dp5_until: f64::NEG_INFINITY,
             handed_run: 0,
             rejected8: false,
+            phase_at: None,
+            phase_rotations: 0,
         };
         if model.has_friction() {
             let f = model.g(init.u - it.w);
@@ -556,6 +564,7 @@ impl Integrator {
     /// Replaces the excitation from the current time on (state kept).
     pub fn set_excitation(&mut self, exc: Excitation) {
         self.exc = exc;
+        self.phase_at = None;
         self.k1 = self.rhs_now();
         self.ctrl.reset();
     }
@@ -583,6 +592,7 @@ impl Integrator {
         self.dp5_until -= self.t;
         self.t = 0.0;
         self.exc = exc;
+        self.phase_at = None;
         self.k1 = self.rhs_now();
     }
 
@@ -730,6 +740,7 @@ impl Integrator {
         let model = self.model;
         let (mode, w, fo) = (a.mode, a.w, a.forcing);
         let h = a.h;
+        let mut end_phase = None;
         // Base acceleration at the stages: harmonic through the oscillator stages of the
         // tableau (see `dop853::oscillator_stages`), exact at both ends; sampled exactly.
         let base: [f64; 16] = match fo {
@@ -742,6 +753,7 @@ impl Integrator {
                 ..
             } if t0 == a.t0 => {
                 let (s1, c1) = fo.phase_sin_cos(a.t0 + h);
+                end_phase = Some((s1, c1));
                 dop853::oscillator_stages(s0, c0, omega * h, s1, c1).map(|s| -zw2 * s)
             }
             _ => std::array::from_fn(|i| fo.acc(a.t0 + tableau8::C[i] * h)),
@@ -843,6 +855,12 @@ impl Integrator {
         self.t = t1;
         self.y = s.y1;
         self.k1 = s.k[12];
+        if let (Some((s1, c1)), false) = (end_phase, a.hits) {
+            self.phase_rotations += 1;
+            if self.phase_rotations < 256 {
+                self.phase_at = Some((t1, s1, c1));
+            }
+        }
         let mut fac = (dop853::SAFETY * super::controller::fast_exp2(-l2 / dop853::ERROR_ORDER))
             .clamp(dop853::MIN_FACTOR, dop853::MAX_FACTOR);
         if self.rejected8 {
@@ -914,6 +932,17 @@ impl Integrator {
                     .into(),
             });
         }
+        let sc = match self.phase_at {
+            Some((t, s, c)) if t == self.t => Some((s, c)),
+            _ => None,
+        };
+        let forcing = self.exc.forcing_with(self.t, h, sc);
+        if let Forcing::Harmonic { s0, c0, .. } = forcing {
+            if sc.is_none() {
+                self.phase_at = Some((self.t, s0, c0));
+                self.phase_rotations = 0;
+            }
+        }
         *a = Attempt {
             t0: self.t,
             y0: self.y,
@@ -922,7 +951,7 @@ impl Integrator {
             hits,
             brk,
             t_stop,
-            forcing: self.exc.forcing(self.t, h),
+            forcing,
             mode: self.mode,
             w: self.w,
         };

@@ -343,6 +343,13 @@ impl Excitation {
     /// The forcing of a step [t, t + h] (ending at or before [`Excitation::next_break`]).
     #[inline]
     pub fn forcing(&self, t: f64, h: f64) -> Forcing {
+        self.forcing_with(t, h, None)
+    }
+
+    /// [`Excitation::forcing`] with (sin, cos) of the harmonic phase at t given (e.g. rotated
+    /// from the previous step) instead of computed; ignored for a sampled base.
+    #[inline]
+    pub fn forcing_with(&self, t: f64, h: f64, sc: Option<(f64, f64)>) -> Forcing {
         match self {
             Excitation::Harmonic {
                 z,
@@ -350,7 +357,7 @@ impl Excitation {
                 t_ref,
                 phase,
             } => {
-                let (s0, c0) = (omega * (t - t_ref) + phase).sin_cos();
+                let (s0, c0) = sc.unwrap_or_else(|| (omega * (t - t_ref) + phase).sin_cos());
                 Forcing::Harmonic {
                     zw2: z * omega * omega,
                     omega: *omega,
