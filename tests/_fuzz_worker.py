@@ -164,8 +164,9 @@ def run(n):
         fs_out=st.one_of(any_float, st.none()),
         rtol=st.one_of(st.just(1e-8), any_float),
         summary=st.booleans(),
+        method=st.sampled_from(["auto", "dopri5", "dop853", "rk4", None]),
     )
-    def simulate(kw, Z, om, t_end, fs_out, rtol, summary):
+    def simulate(kw, Z, om, t_end, fs_out, rtol, summary, method):
         iso = make_iso(kw)
         if iso:
             exc = None
@@ -187,6 +188,7 @@ def run(n):
                     else None,
                     rtol=rtol,
                     summary=summary,
+                    method=method,
                 )
 
     @S(per)
@@ -205,6 +207,7 @@ def run(n):
             return
         if iso and isinstance(fs, float) and fs < 1e6:
             call(qf.simulate, iso, exc, t_end)
+            call(qf.simulate, iso, exc, t_end, method="dop853")
             # two copies interleaved, hostile lane and thread counts
             lanes = COUNT["calls"] % 10
             call(qf.simulate_many, iso, [exc, exc], t_end, lanes=lanes, threads=1 + lanes % 3)

@@ -437,7 +437,7 @@ pub struct Integrator {
     zeno: ZenoGuard,
     steps: u64,
     log: Vec<EventRecord>,
-    /// DOP853 step proposal [s] (0: not yet known).
+    /// DOP853 step proposal [s] (NaN: not yet known).
     h8: f64,
     /// DOP853 resumes at this time (DOPRI5 handles the steps before it).
     dp5_until: f64,
@@ -486,7 +486,7 @@ impl Integrator {
             zeno: ZenoGuard::new(opts.zeno_limit),
             steps: 0,
             log: Vec::new(),
-            h8: 0.0,
+            h8: f64::NAN,
             dp5_until: f64::NEG_INFINITY,
             handed_run: 0,
             rejected8: false,
@@ -700,7 +700,10 @@ impl Integrator {
         if self.uses_dop853() {
             loop {
                 if self.t >= self.dp5_until && self.mask == Mask::None {
-                    if self.h8 <= 0.0 {
+                    if self.h8.is_nan() {
+                        // First DOP853 step: four DOPRI5 steps' worth. (Set once: a proposal
+                        // that later shrinks to zero must end in the step-size underflow
+                        // error, not be reset.)
                         self.h8 = 4.0 * self.h;
                     }
                     if !self.plan(t_stop, self.h8, &mut a)? {

@@ -620,3 +620,37 @@ fn dop853_agrees_with_dopri5_on_an_event_rich_run_and_takes_fewer_steps() {
     assert_eq!(free.stats().handed, 0);
     assert_eq!(free.stats().high_order, free.stats().accepted);
 }
+
+#[test]
+fn dop853_rejection_at_a_tiny_break_ends_in_an_error_not_a_loop() {
+    // Found by the fuzz run: a degenerate spring (a = 1e-300) whose every step is rejected,
+    // with t_end = 5e-324 so that each attempt lands on the end. DOP853 used to reset a
+    // proposal that had shrunk to zero and retry until max_steps (hours at the default).
+    let iso = Isolator {
+        m: 22.92418896829644,
+        kv: 664409.7972529387,
+        kh: 1.0,
+        a: 1e-300,
+        l0: 0.44,
+        slip_force: f64::INFINITY,
+        zeta: 0.015,
+    };
+    let fs = f64::MIN_POSITIVE;
+    let acc = vec![5e-324, 5e-324, fs, 1e-300, 1e-300];
+    let exc = Excitation::sampled(acc, fs).unwrap();
+    for method in [Method::Dopri5, Method::Dop853] {
+        let opts = Options {
+            method,
+            ..Options::default()
+        };
+        let mut it = Integrator::new(&iso, exc.clone(), opts, InitialState::default()).unwrap();
+        let r = it.advance(5e-324, &mut driver::NoObserver);
+        match r {
+            Err(QzsError::Integration { detail, .. }) => {
+                assert!(detail.contains("underflow"), "{method:?}: {detail}")
+            }
+            other => panic!("{method:?}: {other:?}"),
+        }
+        assert!(it.stats().rejected < 100, "{method:?} {:?}", it.stats());
+    }
+}
