@@ -236,7 +236,8 @@ class Trajectory:
     stats : dict
         accepted, rejected, rhs_evals, stick_to_slip, slip_to_stick, kept (located events after
         which the mode was kept: grazing), events, breaks (steps ended on excitation samples),
-        slip_time [s].
+        slip_time [s], high_order (accepted DOP853 steps, included in accepted), handed (DOP853
+        steps redone by Dormand-Prince 5(4) because they might hold an event).
     events : dict
         With ``log_events=True``: arrays t, u, v, from_mode, to_mode (0 stick, +1/-1 slip) of
         every located event; empty arrays otherwise.
