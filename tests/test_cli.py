@@ -145,7 +145,28 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
         "2",
     )
     assert r.returncode == 0, r.stderr
-    assert len(__import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv")) == 47
+    sw = __import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv")
+    assert len(sw) == 47
+    # --method dopri5: the same sweep by Dormand-Prince throughout, within the tolerance-level
+    # difference of two rtol-1e-8 integrations (1e-4 relative; measured ~1e-6).
+    r = _run(
+        "sweep",
+        "--out",
+        str(tmp_path / "sw5"),
+        "--step",
+        "2",
+        "--settle-cycles",
+        "2",
+        "--record-cycles",
+        "2",
+        "--method",
+        "dopri5",
+    )
+    assert r.returncode == 0, r.stderr
+    sw5 = __import__("pandas").read_csv(tmp_path / "sw5" / "sweep.csv")
+    np.testing.assert_allclose(sw5["X_max"], sw["X_max"], rtol=1e-4)
+    r = _run("sweep", "--out", str(tmp_path / "sw6"), "--method", "rk4")
+    assert r.returncode == 2 and "--method: invalid choice" in r.stderr
     r = _run(
         "random",
         "--out",

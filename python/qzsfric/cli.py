@@ -58,6 +58,7 @@ _SECTIONS = {
         "record_cycles",
         "rtol",
         "atol",
+        "method",
         "nperseg",
         "threads",
         "transient",
@@ -181,6 +182,12 @@ def build_parser() -> argparse.ArgumentParser:
     n.add_argument("--rtol", type=float, help="integrator relative tolerance (default 1e-8)")
     n.add_argument(
         "--atol", type=float, help="integrator absolute tolerance [m, m/s] (default 1e-12)"
+    )
+    n.add_argument(
+        "--method",
+        choices=["auto", "dopri5", "dop853"],
+        help="Runge-Kutta pair: auto (default) takes DOP853 steps away from the stick/slip "
+        "events and Dormand-Prince 5(4) at them; dopri5 throughout",
     )
 
     m = sub.add_parser("random", help="white-noise Monte Carlo: response PSD and RMS (CSV, PNG)")
@@ -360,6 +367,7 @@ def _cmd_sweep(ns: argparse.Namespace) -> int:
         record_cycles=int(_num(ns, "record_cycles", 5)),
         rtol=float(_num(ns, "rtol", 1e-8)),
         atol=float(_num(ns, "atol", 1e-12)),
+        method=str(_num(ns, "method", "auto")),
     )
     out = Path(ns.out)
     out.mkdir(parents=True, exist_ok=True)
