@@ -133,35 +133,14 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
     np.testing.assert_allclose(df["T_abs"].to_numpy(), res.T_abs, rtol=1e-12)
     params = json.loads((tmp_path / "frf" / "parameters.json").read_text())
     assert params["slip_force"] == 20.0
-    r = _run(
-        "sweep",
-        "--out",
-        str(tmp_path / "sw"),
-        "--step",
-        "2",
-        "--settle-cycles",
-        "2",
-        "--record-cycles",
-        "2",
-    )
+    short = ["--step", "2", "--settle-cycles", "2", "--record-cycles", "2"]
+    r = _run("sweep", "--out", str(tmp_path / "sw"), *short)
     assert r.returncode == 0, r.stderr
     sw = __import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv")
     assert len(sw) == 47
     # --method dopri5: the same sweep by Dormand-Prince throughout, within the tolerance-level
     # difference of two rtol-1e-8 integrations (1e-4 relative; measured ~1e-6).
-    r = _run(
-        "sweep",
-        "--out",
-        str(tmp_path / "sw5"),
-        "--step",
-        "2",
-        "--settle-cycles",
-        "2",
-        "--record-cycles",
-        "2",
-        "--method",
-        "dopri5",
-    )
+    r = _run("sweep", "--out", str(tmp_path / "sw5"), *short, "--method", "dopri5")
     assert r.returncode == 0, r.stderr
     sw5 = __import__("pandas").read_csv(tmp_path / "sw5" / "sweep.csv")
     np.testing.assert_allclose(sw5["X_max"], sw["X_max"], rtol=1e-4)
