@@ -36,6 +36,27 @@ pub fn fast_exp2(x: f64) -> f64 {
     p * f64::from_bits(((k + 1023) as u64) << 52)
 }
 
+/// Spectral radius of the Jacobian [[0, 1], [-k/m, -c/m]] of m u'' + c u' + k u bounded from
+/// above: rho = c/(2m) + sqrt(c^2/(4m^2) + |k|/m) >= |lambda| for both eigenvalues
+/// lambda = -c/(2m) +- sqrt(c^2/(4m^2) - k/m) (equal to max |lambda| when k <= 0 or c = 0, at
+/// most max |lambda| + c/m otherwise). `c_2m` = c/(2m), `k_m` = |k|/m [1/s, 1/s^2].
+#[inline]
+pub fn spectral_radius(c_2m: f64, k_m: f64) -> f64 {
+    c_2m + c_2m.mul_add(c_2m, k_m.abs()).sqrt()
+}
+
+/// The step h limited to h rho <= radius (rho the spectral radius of the local Jacobian, see
+/// [`spectral_radius`]; `radius` the method's trusted |h lambda|, e.g.
+/// [`super::dop853::DENSE_RADIUS`]).
+#[inline]
+pub fn stability_cap(h: f64, rho: f64, radius: f64) -> f64 {
+    if rho * h > radius {
+        radius / rho
+    } else {
+        h
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiController {
     /// log2 of the previous error (floored at 1e-4).
@@ -103,6 +124,40 @@ mod tests {
             let y = i as f64 * 0.01731;
             assert!((fast_exp2(y) / y.exp2() - 1.0).abs() < 2e-4, "{y}");
         }
+    }
+
+    #[test]
+    fn spectral_radius_bounds_the_eigenvalues() {
+        // Against the eigenvalues of [[0, 1], [-k/m, -c/m]] from the characteristic polynomial
+        // lambda^2 + (c/m) lambda + k/m = 0: rho >= max|lambda|, with equality (to rounding)
+        // when k <= 0 or c = 0, and rho <= max|lambda| + c/m otherwise.
+        for &(c_m, k_m) in &[
+            (0.0f64, 1.0f64),
+            (0.0, 100.0),
+            (1.0, 100.0),
+            (30.0, 100.0),
+            (0.5, -50.0),
+            (2.0, 0.0),
+            (5.0, 1e6),
+        ] {
+            let disc = 0.25 * c_m * c_m - k_m;
+            let lam = if disc >= 0.0 {
+                (0.5 * c_m + disc.sqrt()).max((0.5 * c_m - disc.sqrt()).abs())
+            } else {
+                // |lambda|^2 = (c/2m)^2 + (k/m - (c/2m)^2) = k/m.
+                k_m.sqrt()
+            };
+            let rho = spectral_radius(0.5 * c_m, k_m.abs());
+            assert!(rho >= lam * (1.0 - 1e-15), "{c_m} {k_m}: {rho} < {lam}");
+            if k_m <= 0.0 || c_m == 0.0 {
+                assert!((rho - lam).abs() <= 1e-14 * lam.max(1.0), "{c_m} {k_m}");
+            } else {
+                assert!(rho <= lam + c_m + 1e-14 * lam, "{c_m} {k_m}");
+                assert!(rho > lam * (1.0 + 1e-3), "{c_m} {k_m}");
+            }
+        }
+        assert_eq!(stability_cap(0.1, 10.0, 2.9), 0.1);
+        assert_eq!(stability_cap(1.0, 10.0, 2.9), 0.29);
     }
 
     #[test]

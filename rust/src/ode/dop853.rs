@@ -14,6 +14,23 @@ pub const MIN_FACTOR: f64 = 0.333;
 pub const MAX_FACTOR: f64 = 6.0;
 pub const SAFETY: f64 = 0.9;
 
+/// Largest |h rho| (rho the spectral radius of the local Jacobian) at which a DOP853 step's
+/// dense output is trusted. Applied to y' = z y (h = 1, y0 = 1), the step's degree-7 dense
+/// output is a polynomial R_theta(z) in z; with |z| <= DENSE_RADIUS,
+/// max over theta in [0, 1] of |R_theta(z) - exp(theta z)| <= 1e-2 in every direction of the
+/// left half-plane (the tightest direction is the imaginary axis, where the bound holds up to
+/// |z| = 2.91: 9.94e-3 at 2.9; elsewhere it holds further out, e.g. to 3.4..3.7 at 135..180
+/// degrees). The error is relative to the state's content along that eigenvector, so it is
+/// small where the stiff content is small. The step's own stability function
+/// stays below 1 in modulus to |z| ~ 6, so without this cap the error estimate (which sees only
+/// the step end) lets the controller grow h until |h lambda| = 11..13 on a slow, quasi-static
+/// motion, where the interior of the dense polynomial amplifies the small stiff content of the
+/// state by orders of magnitude (sampled output off by 1e-6..1e-4 of max|u| at rtol 1e-10).
+/// Capped, the dense output adds at most 1 % of the stiff content the step already carries,
+/// which the step's error estimate bounds. Checked against the tableau by the unit test
+/// `dense_radius_bounds_the_dense_stability_error`.
+pub const DENSE_RADIUS: f64 = 2.9;
+
 /// Result of one attempted DOP853 step.
 #[derive(Debug, Clone, Copy)]
 pub struct Step8 {
@@ -424,6 +441,58 @@ mod tests {
         // Stage 12 (FSAL) and stage 0 are the exact end values.
         let st = oscillator_stages(0.3f64.sin(), 0.3f64.cos(), 0.5, 0.8f64.sin(), 0.8f64.cos());
         assert_eq!((st[0], st[12]), (0.3f64.sin(), 0.8f64.sin()));
+    }
+
+    /// max over theta in [0, 1] (401 points) of |R_theta(z) - exp(theta z)| for z = r e^(i phi):
+    /// one step of h = 1 of y' = z y from y0 = 1, the complex y as the real pair (Re, Im).
+    fn dense_stability_error(r: f64, phi_deg: f64) -> f64 {
+        let (zr, zi) = (
+            r * phi_deg.to_radians().cos(),
+            r * phi_deg.to_radians().sin(),
+        );
+        let mut f = |_i: usize, _t: f64, y: &State| [zr * y[0] - zi * y[1], zi * y[0] + zr * y[1]];
+        let y0 = [1.0, 0.0];
+        let k1 = f(0, 0.0, &y0);
+        let mut s = step(&mut f, 0.0, &y0, &k1, 1.0, 1e-6, 1e-9);
+        let d = s.dense(&mut f);
+        (0..=400)
+            .map(|i| {
+                let th = i as f64 / 400.0;
+                let e = (zr * th).exp();
+                let (ex, ey) = (e * (zi * th).cos(), e * (zi * th).sin());
+                let [a, b] = d.eval(th);
+                (a - ex).hypot(b - ey)
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn dense_radius_bounds_the_dense_stability_error() {
+        // At |z| = DENSE_RADIUS the dense output is within 1e-2 of exp(theta z) in every
+        // direction from 90 to 180 degrees (measured: worst 9.94e-3 on the imaginary axis,
+        // 1.7e-3 .. 2.3e-3 at 150 .. 180 degrees); at 1.3 DENSE_RADIUS the claim fails
+        // (measured: 0.117 on the imaginary axis, 6.4e-3 at its best direction, 155 degrees),
+        // so the constant is the tableau's limit and not a loose one.
+        let (mut worst, mut worst_far): (f64, f64) = (0.0, 0.0);
+        for i in 0..=180 {
+            let phi = 90.0 + 0.5 * i as f64;
+            worst = worst.max(dense_stability_error(DENSE_RADIUS, phi));
+            worst_far = worst_far.max(dense_stability_error(1.3 * DENSE_RADIUS, phi));
+        }
+        assert!(worst <= 1e-2, "{worst}");
+        assert!(worst_far > 1e-2, "{worst_far}");
+        // The step end alone is stable well beyond (|R(z)| <= 1 at 1.3 DENSE_RADIUS in every
+        // direction): the cap is the dense output's, not the step's.
+        for i in 0..=90 {
+            let phi = (90.0 + i as f64).to_radians();
+            let r = 1.3 * DENSE_RADIUS;
+            let (zr, zi) = (r * phi.cos(), r * phi.sin());
+            let mut f =
+                |_i: usize, _t: f64, y: &State| [zr * y[0] - zi * y[1], zi * y[0] + zr * y[1]];
+            let k1 = f(0, 0.0, &[1.0, 0.0]);
+            let s = step(&mut f, 0.0, &[1.0, 0.0], &k1, 1.0, 1e-6, 1e-9);
+            assert!(s.y1[0].hypot(s.y1[1]) <= 1.0, "{phi} {:?}", s.y1);
+        }
     }
 
     #[test]

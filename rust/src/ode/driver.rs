@@ -1,7 +1,7 @@
 //! The stick-slip driver: one accept/reject loop around [`dopri::step`], event location on each
 //! accepted step, a consistent restart exactly on the switching manifold, and Zeno detection.
 
-use super::controller::PiController;
+use super::controller::{spectral_radius, stability_cap, PiController};
 use super::dop853::{self, Dense8};
 use super::dopri::{self, Dense, State};
 use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
@@ -451,6 +451,10 @@ pub struct Integrator {
     /// most, then the phase is computed afresh).
     phase_at: Option<(f64, f64, f64)>,
     phase_rotations: u32,
+    /// |k(0)| / m [1/s^2] (for the spectral radius bound of DOP853 steps).
+    k0_abs_m: f64,
+    /// Largest |u - w| over the last accepted DOP853 step in stick (0 after other steps) [m].
+    s_prev8: f64,
 }
 
 impl Integrator {
@@ -492,6 +496,8 @@ impl Integrator {
             rejected8: false,
             phase_at: None,
             phase_rotations: 0,
+            k0_abs_m: iso.k0().abs() / iso.m,
+            s_prev8: 0.0,
         };
         if model.has_friction() {
             let f = model.g(init.u - it.w);
@@ -706,11 +712,20 @@ impl Integrator {
                         // error, not be reset.)
                         self.h8 = 4.0 * self.h;
                     }
-                    if !self.plan(t_stop, self.h8, &mut a)? {
+                    // A priori stability cap (see `dop853::DENSE_RADIUS`): the spring stretch
+                    // now and over the previous DOP853 step; the accepted step checks it again
+                    // on its own range.
+                    let s_now = match self.mode {
+                        Mode::Stick => (self.y[0] - self.w).abs().max(self.s_prev8),
+                        _ => 0.0,
+                    };
+                    let hp = stability_cap(self.h8, self.rho8(s_now), dop853::DENSE_RADIUS);
+                    if !self.plan(t_stop, hp, &mut a)? {
                         break;
                     }
                     self.step8(&a, obs)?;
                 } else {
+                    self.s_prev8 = 0.0;
                     if !self.begin(t_stop, &mut a)? {
                         break;
                     }
@@ -734,6 +749,24 @@ impl Integrator {
             Method::Dopri5 => false,
             Method::Dop853 => true,
             Method::Auto => matches!(self.exc, Excitation::Harmonic { .. }),
+        }
+    }
+
+    /// Upper bound of the spectral radius of the local Jacobian over a step in the current mode
+    /// on which the spring stretch stays within |u - w| <= s_max (see
+    /// [`spectral_radius`]): in stick k = g'(u - w), and g'(s) = k(0) + (kh L0/a) f(|s|) with
+    /// f increasing, so max |k| over |s| <= s_max is max(|k(0)|, |k(s_max)|) for a monotone and
+    /// a bistable spring alike; in slip the spring force is constant and rho = c/m.
+    #[inline]
+    fn rho8(&self, s_max: f64) -> f64 {
+        let m = &self.model;
+        let c_2m = 0.5 * m.c * m.inv_m;
+        match self.mode {
+            Mode::Stick => {
+                let k_m = (m.iso.stiffness(s_max).abs() * m.inv_m).max(self.k0_abs_m);
+                spectral_radius(c_2m, k_m)
+            }
+            _ => spectral_radius(c_2m, 0.0),
         }
     }
 
@@ -812,8 +845,39 @@ impl Integrator {
         } else {
             None
         };
+        // A posteriori stability cap: h rho <= DENSE_RADIUS with rho from the largest stretch
+        // of the step (end points, and the Bernstein bounds of the dense output when computed).
+        // A step beyond it is done again at h = DENSE_RADIUS / rho (its error estimate was
+        // fine, so no caution flag for the controller).
+        let s_max = match self.mode {
+            Mode::Stick => {
+                let w = self.w;
+                let mut sm = (a.y0[0] - w).abs().max((s.y1[0] - w).abs());
+                if let Some(d) = d8.as_ref() {
+                    let (lo, hi) = d.bounds(0);
+                    sm = sm.max((lo - w).abs()).max((hi - w).abs());
+                }
+                sm
+            }
+            _ => 0.0,
+        };
+        let rho = self.rho8(s_max);
+        if h * rho > dop853::DENSE_RADIUS * (1.0 + 1e-9) {
+            self.stats.rejected += 1;
+            self.h8 = dop853::DENSE_RADIUS / rho;
+            return Ok(());
+        }
         if check {
             let d = d8.as_ref().expect("dense output computed with friction");
+            // The event test trusts the Bernstein bounds of this polynomial. After the cap
+            // (h rho <= DENSE_RADIUS) the polynomial is within the step's own error of the
+            // true solution: the dense output of the smooth part is of order 7 and the stiff
+            // part is reproduced to 1 % of the stiff content the step carries (see
+            // `dop853::DENSE_RADIUS`), which the error estimate bounds. A crossing of the
+            // threshold that these bounds exclude is therefore a grazing within that error of
+            // the threshold: the same guarantee as DOPRI5's exhaustive location on its own
+            // quartic, whose step error is the same tolerance. Anything closer is handed to
+            // DOPRI5 below.
             if !self.quiet_within(|c| d.bounds(c)) {
                 // May hold an event: DOPRI5 takes [t0, t0 + h] (and twice as long after each
                 // further hand-over in a row, so that a contact hovering at the threshold
@@ -827,6 +891,7 @@ impl Integrator {
             }
         }
         self.handed_run = 0;
+        self.s_prev8 = s_max;
         self.stats.accepted += 1;
         self.stats.high_order += 1;
         let t1 = if a.hits { a.brk } else { self.t + h };
