@@ -324,7 +324,9 @@ def simulate(
         End time [s], 0 < t_end (<= the last sample time of a sampled base).
     fs_out : float, optional
         Output sample rate [Hz]. None: the excitation's sample rate (sampled base) or 64 points
-        per period (harmonic base).
+        per period (harmonic base). Samples at t = j / fs_out in [0, t_end]; when t_end is a
+        sample time to within rounding (e.g. t_end = n T and fs_out = 64 / T) the last sample
+        is at t_end exactly.
     rtol, atol : float
         Local error tolerances of each step (atol in m and m/s).
     max_step : float
@@ -714,7 +716,8 @@ def steady_hysteresis_loop(
 ) -> tuple[_F, _F]:
     """Steady hysteresis loop u -> F under harmonic base motion (paper Fig 7).
 
-    Integrates ``cycles`` periods from rest and returns the last period, ``n`` points:
+    Integrates ``cycles`` periods from rest and returns the last period sampled at ``n``
+    points per period, both ends included (``n + 1`` points, so the loop closes):
     (u [m], F [N]). With friction the settled loop carries the slider's offset in u.
     """
     exc = harmonic_base(Z, omega)
@@ -723,4 +726,9 @@ def steady_hysteresis_loop(
     T = exc.period
     tr = simulate(iso, exc, nc * T, fs_out=npts / T, rtol=rtol, atol=atol)
     assert isinstance(tr, Trajectory)
-    return tr.u[-npts - 1 :], tr.force[-npts - 1 :]
+    # The record holds nc * npts + 1 samples, the last at t_end (see simulate): the last
+    # period is samples (nc - 1) npts .. nc npts.
+    if tr.t.size != nc * npts + 1:
+        raise RuntimeError(f"expected {nc * npts + 1} samples over {nc} periods, got {tr.t.size}")
+    j0 = (nc - 1) * npts
+    return tr.u[j0:], tr.force[j0:]

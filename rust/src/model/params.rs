@@ -19,6 +19,10 @@ pub struct Isolator {
     pub zeta: f64,
 }
 
+/// Smallest slip force accepted [N] (exclusive): below it the slip deflection is a few ulps
+/// of any motion, so a run can only end in a Zeno cascade of rounding-level stick/slip events.
+pub const MIN_SLIP_FORCE: f64 = 1e-100;
+
 fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<()> {
     if ok {
         Ok(())
@@ -95,8 +99,9 @@ impl Isolator {
         check(
             "slip_force",
             self.slip_force,
-            !self.slip_force.is_nan() && self.slip_force > 0.0,
-            "0 < slip_force <= inf [N] (inf: no friction)",
+            !self.slip_force.is_nan() && self.slip_force > MIN_SLIP_FORCE,
+            "1e-100 < slip_force <= inf [N] (inf: no friction; smaller slip forces, subnormal \
+             ones included, can only end in a Zeno cascade of stick/slip events)",
         )?;
         check(
             "zeta",

@@ -250,7 +250,16 @@ impl Segment<'_> {
     pub fn sample(&self, t: f64) -> Sample {
         let [u, v] = self.dense.eval(self.dense.theta(t));
         let (w, force) = match self.mode {
-            Mode::Stick => (self.w, self.model.g(u - self.w)),
+            // Clamped to the friction cone: stuck, |g(u - w)| <= slip_force holds for the
+            // exact state, and u - w carries a rounding error of ulp(u), which exceeds the
+            // cone by ulp(u)/d relative when the slip deflection d is only a few thousand
+            // ulps of |u| (a tiny slip force on a drifting mass). No-op without friction.
+            Mode::Stick => (
+                self.w,
+                self.model
+                    .g(u - self.w)
+                    .clamp(-self.model.sf, self.model.sf),
+            ),
             m => (u - self.s_frozen, m.sign() * self.model.sf),
         };
         Sample {

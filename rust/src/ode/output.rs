@@ -24,9 +24,52 @@ pub const GL5_W: [f64; 5] = [
     0.118_463_442_528_094_54,
 ];
 
-/// Sample times j / fs, j = 0, 1, ... while j / fs <= t_end (plus 1e-9 / fs of rounding slack).
+/// Relative rounding within which a sample index j counts as j = t fs (t_end fs and t_stat fs
+/// are products of quantities the caller rounded, e.g. t_end = n T and fs = 64 / T with
+/// T = 2 pi / omega: a few ulps; 64 ulps leave a wide margin and still no sample moves by a
+/// measurable time).
+const SAMPLE_ROUNDING: f64 = 64.0 * f64::EPSILON;
+
+/// Number of sample times j / fs, j = 0, 1, ..., in [0, t_end]: t_end itself is one when
+/// t_end fs is an integer to within rounding (then the last sample is reported at t_end, see
+/// [`sample_time`]), so that e.g. 31 periods sampled at 64 per period give 31 * 64 + 1 samples
+/// whichever way the product rounds.
 pub fn sample_count(fs: f64, t_end: f64) -> u64 {
-    (t_end * fs * (1.0 + 1e-12) + 1e-9).floor() as u64 + 1
+    let x = t_end * fs;
+    let k = x.round();
+    let last = if (x - k).abs() <= SAMPLE_ROUNDING * k {
+        k
+    } else {
+        x.floor()
+    };
+    last.max(0.0) as u64 + 1
+}
+
+/// Index of the first sample time j / fs >= t_start (to within rounding, as [`sample_count`]).
+pub fn first_sample(fs: f64, t_start: f64) -> u64 {
+    let x = t_start * fs;
+    let k = x.round();
+    let first = if (x - k).abs() <= SAMPLE_ROUNDING * k {
+        k
+    } else {
+        x.ceil()
+    };
+    first.max(0.0) as u64
+}
+
+/// Time of sample j of a record at rate fs ending at t_end: j / fs, never beyond t_end (the
+/// last one of [`sample_count`] may lie above t_end by rounding; it is t_end).
+#[inline]
+pub fn sample_time(j: u64, fs: f64, t_end: f64) -> f64 {
+    (j as f64 / fs).min(t_end)
+}
+
+/// Whether sample `j` (of `n`) at time t belongs to a segment ending at t1: t <= t1, or the
+/// last sample within rounding of t1 (the run may end a rounding amount before t_end, e.g.
+/// at the last sample of a sampled base; the sample is then taken at t1).
+#[inline]
+fn in_segment(j: u64, n: u64, t: f64, t1: f64) -> bool {
+    t <= t1 || (j + 1 == n && t - t1 <= SAMPLE_ROUNDING * t)
 }
 
 /// Recorded time history.
@@ -44,9 +87,10 @@ pub struct Trajectory {
     pub slipping: Vec<bool>,
 }
 
-/// Records samples at t = j / fs.
+/// Records samples at t = j / fs (see [`sample_count`], [`sample_time`]).
 pub struct Recorder {
     fs: f64,
+    t_end: f64,
     next: u64,
     n: u64,
     pub traj: Trajectory,
@@ -59,6 +103,7 @@ impl Recorder {
         let v = || Vec::with_capacity(cap);
         Recorder {
             fs,
+            t_end,
             next: 0,
             n,
             traj: Trajectory {
@@ -78,12 +123,12 @@ impl Recorder {
 impl Observer for Recorder {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         while self.next < self.n {
-            let t = self.next as f64 / self.fs;
-            if t > seg.t1 {
+            let t = sample_time(self.next, self.fs, self.t_end);
+            if !in_segment(self.next, self.n, t, seg.t1) {
                 break;
             }
-            let s = seg.sample(t);
-            let z = seg.base_disp(t);
+            let s = seg.sample(t.min(seg.t1));
+            let z = seg.base_disp(t.min(seg.t1));
             let tr = &mut self.traj;
             tr.t.push(t);
             tr.x.push(s.u + z);
@@ -133,7 +178,6 @@ pub struct SummaryObserver {
     fs: f64,
     next: u64,
     n: u64,
-    t_stat: f64,
     /// (omega, t_ref, phase, window start) for the first harmonic.
     harm: Option<(f64, f64, f64, f64)>,
     s: Summary,
@@ -170,9 +214,8 @@ impl SummaryObserver {
         };
         SummaryObserver {
             fs,
-            next: (t_stat * fs).ceil().max(0.0) as u64,
+            next: first_sample(fs, t_stat),
             n: sample_count(fs, t_end),
-            t_stat,
             harm,
             s: Summary {
                 x1: f64::NAN,
@@ -286,14 +329,14 @@ impl Observer for SummaryObserver {
             }
         }
         while self.next < self.n {
-            let t = self.next as f64 / self.fs;
-            if t > t1 {
+            // From first_sample(fs, t_stat) on: no time comparison with t_stat (a sample at
+            // t_stat to within rounding belongs to the window).
+            let t = sample_time(self.next, self.fs, self.t_end);
+            if !in_segment(self.next, self.n, t, t1) {
                 break;
             }
             self.next += 1;
-            if t < self.t_stat {
-                continue;
-            }
+            let t = t.min(t1);
             let smp = seg.sample(t);
             let z = seg.base_disp(t);
             let s = &mut self.s;
@@ -307,5 +350,42 @@ impl Observer for SummaryObserver {
             s.max_abs_force = s.max_abs_force.max(smp.force.abs());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sample_counts_include_t_end_within_rounding_and_nothing_beyond() {
+        // 31 periods at 64 samples per period: t_end fs = 1983.9999999999998 in floating point
+        // for omega = 16.11, and 1984 / fs lies one ulp above t_end.
+        let per = 2.0 * std::f64::consts::PI / 16.11;
+        let (t_end, fs) = (31.0 * per, 64.0 / per);
+        assert!(t_end * fs < 1984.0 && 1984.0 / fs > t_end);
+        assert_eq!(sample_count(fs, t_end), 1985);
+        assert_eq!(sample_time(1984, fs, t_end), t_end);
+        assert_eq!(sample_time(1983, fs, t_end), 1983.0 / fs);
+        // Over many frequencies and lengths: always n * 64 + 1 samples, the last one at t_end.
+        for i in 0..400 {
+            let om = 15.0 + 0.0375 * i as f64;
+            let per = 2.0 * std::f64::consts::PI / om;
+            for n in [1.0, 7.0, 31.0, 200.0] {
+                let (t_end, fs) = (n * per, 64.0 / per);
+                let c = sample_count(fs, t_end);
+                assert_eq!(c, n as u64 * 64 + 1, "{om} {n}");
+                assert!(sample_time(c - 1, fs, t_end) <= t_end);
+                assert!((sample_time(c - 1, fs, t_end) - t_end).abs() <= 1e-15 * t_end);
+            }
+        }
+        // Not a sample time: t_end fs = 10.5, and 10 - 1e-9 (far beyond rounding): 11 and 10.
+        assert_eq!(sample_count(100.0, 0.105), 11);
+        assert_eq!(sample_count(1.0, 10.0 - 1e-9), 10);
+        assert_eq!(sample_count(3.0, 0.0), 1);
+        // The first sample at or after t_start: 0.3 * 10 = 3.0000000000000004 is sample 3.
+        assert_eq!(first_sample(10.0, 0.3), 3);
+        assert_eq!(first_sample(10.0, 0.31), 4);
+        assert_eq!(first_sample(10.0, 0.0), 0);
     }
 }
