@@ -243,6 +243,35 @@ mod tests {
     }
 
     #[test]
+    fn tiny_slip_forces_are_refused() {
+        // <= 1e-100 N (subnormal included) only ends in a Zeno cascade: refused, naming
+        // slip_force; just above it and inf (no friction) are accepted.
+        for sf in [1e-100, 1e-200, 2.2e-308, 5e-324, 0.0, -1.0, f64::NAN] {
+            let iso = Isolator {
+                slip_force: sf,
+                ..Isolator::paper()
+            };
+            match iso.validate() {
+                Err(QzsError::InvalidParameter { name, allowed, .. }) => {
+                    assert_eq!(name, "slip_force");
+                    assert!(
+                        allowed.starts_with("1e-100 < slip_force <= inf"),
+                        "{allowed}"
+                    );
+                }
+                other => panic!("{sf:e}: {other:?}"),
+            }
+        }
+        for sf in [1.0000000000000001e-100, 1e-99, 1e-9, 10.0, f64::INFINITY] {
+            let iso = Isolator {
+                slip_force: sf,
+                ..Isolator::paper()
+            };
+            assert!(iso.validate().is_ok(), "{sf:e}");
+        }
+    }
+
+    #[test]
     fn k0_is_accurate_near_qzs() {
         // kv = 1, kh = 1, L0/a = 2 - 2^-40: k0 = 2^-40 exactly representable, naive form gives
         // kv + kh*(1 - L0/a) = 1 + (1 - (2 - 2^-40)) = 2^-40 only if 1 - L0/a is exact (it is

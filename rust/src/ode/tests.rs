@@ -654,3 +654,61 @@ fn dop853_rejection_at_a_tiny_break_ends_in_an_error_not_a_loop() {
         assert!(it.stats().rejected < 100, "{method:?} {:?}", it.stats());
     }
 }
+
+#[test]
+fn stuck_force_is_clamped_to_the_friction_cone() {
+    // Stuck at |u| ~ 7e-3 m with a slip deflection d = 5e-14 m (slip force 1e-9 N on kv = 2e4
+    // N/m): d is ~6e4 ulps of u, so with w = fl(u - d) (as a slip -> stick restart freezes it)
+    // the computed u - w is d to within ulp(u), and g(u - w) can exceed the slip force by
+    // ulp(u)/d ~ 1.7e-5 relative. Find such a w, then check that the sample reports exactly
+    // the slip force (and a w a few ulps further in keeps the unclamped value).
+    let iso = Isolator {
+        m: 1.0,
+        kv: 2e4,
+        kh: 0.0,
+        a: 0.08,
+        l0: 0.16,
+        slip_force: 1e-9,
+        zeta: 0.05,
+    };
+    let model = model::Model::new(&iso).unwrap();
+    let u = 7e-3;
+    let ulp = u * f64::EPSILON;
+    let mut w = u - model.d;
+    while model.g(u - w) <= iso.slip_force {
+        w -= ulp;
+    }
+    let excess = model.g(u - w) / iso.slip_force - 1.0;
+    assert!(excess > 0.0 && excess < 1e-4, "{excess}");
+    let exc = Excitation::harmonic(0.0, 1.0).unwrap();
+    let forcing = exc.forcing(0.0, 1e-3);
+    let sample_at = |w: f64| {
+        let dense = dopri::Dense {
+            t0: 0.0,
+            h: 1e-3,
+            y0: [u, 0.0],
+            q: [[0.0; 2]; 4],
+        };
+        let seg = Segment {
+            dense: driver::DenseRef::Dopri5(&dense),
+            t0: 0.0,
+            t1: 1e-3,
+            mode: Mode::Stick,
+            w,
+            s_frozen: 0.0,
+            model: &model,
+            exc: &exc,
+            forcing: &forcing,
+            end: None,
+        };
+        seg.sample(5e-4)
+    };
+    let s = sample_at(w);
+    assert_eq!(s.force, iso.slip_force);
+    assert_eq!(s.acc, -iso.slip_force / iso.m);
+    let inner = w + 8.0 * ulp;
+    assert!(model.g(u - inner) < iso.slip_force);
+    assert_eq!(sample_at(inner).force, model.g(u - inner));
+    let s = sample_at(2.0 * u - w);
+    assert_eq!(s.force, -iso.slip_force);
+}
