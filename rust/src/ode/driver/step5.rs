@@ -1,0 +1,298 @@
+//! The DOPRI5 step path: one Dormand-Prince 5(4) attempt per call ([`Integrator::compute`],
+//! or K attempts of independent integrators together with [`compute_lanes`]) and its
+//! acceptance with exhaustive event location ([`Integrator::finish`]).
+
+use super::super::dopri::{self, Dense, State};
+use super::super::excitation::{sin_cos_short, sin_cos_small, Forcing};
+use super::super::model::{Mode, Model};
+use super::super::tableau::{MIN_FACTOR, SAFETY};
+use super::contact::Event;
+use super::{Attempt, DenseRef, EventRecord, Integrator, Observer, Segment};
+use crate::error::{QzsError, Result};
+
+/// Error level below which the PI factor is certainly >= 1 (see `finish`).
+const PI_NO_SHRINK: f64 = 0.06;
+
+impl Integrator {
+    /// The Dormand-Prince step of an attempt.
+    #[inline]
+    pub fn compute(&self, a: &Attempt) -> dopri::StepResult {
+        compute_one(&self.model, self.opts.rtol, self.opts.atol, a)
+    }
+
+    /// Accepts or rejects the computed step `r` of attempt `a` (from [`Integrator::begin`] on
+    /// this integrator, with no other call in between), locates events in it, hands the
+    /// accepted segments to `obs` and restarts after an event.
+    #[inline(always)]
+    pub fn finish<O: Observer>(
+        &mut self,
+        a: &Attempt,
+        r: &dopri::StepResult,
+        obs: &mut O,
+    ) -> Result<()> {
+        let (h, hits, brk, t_stop) = (a.h, a.hits, a.brk, a.t_stop);
+        let fo = &a.forcing;
+        self.stats.rhs_evals += 6;
+        if r.err.is_nan() || r.err > 1.0 {
+            self.stats.rejected += 1;
+            let fac = if r.err.is_finite() {
+                (SAFETY * r.err.powf(-0.2)).max(MIN_FACTOR)
+            } else {
+                MIN_FACTOR
+            };
+            self.h = h * fac;
+            self.ctrl.rejected();
+            return Ok(());
+        }
+        self.stats.accepted += 1;
+        let t1 = if hits { brk } else { self.t + h };
+        let ev = if self.quiet(&r.dense) {
+            None
+        } else {
+            self.detect(&r.dense)?
+        };
+        match ev {
+            None => {
+                let seg = self.segment(&r.dense, self.t, t1, fo, Some(r));
+                obs.segment(&seg)?;
+                if self.mode != Mode::Stick {
+                    self.stats.slip_time += t1 - self.t;
+                }
+                if hits && brk < t_stop {
+                    self.stats.breaks += 1;
+                }
+                self.t = t1;
+                self.y = r.y1;
+                self.k1 = r.k7;
+                self.mask = self.mask_after_step();
+                // A step shortened to land on a break does not shrink the next one. When
+                // err <= PI_NO_SHRINK the controller factor is >= 1 whatever its memory
+                // (SAFETY err^-0.17 err_prev^0.04 >= 0.9 * 1.61 * 1e-4^0.04 >= 1), so the
+                // kept proposal self.h >= h is already the answer up to growth that the
+                // next break would clip anyway: skip the controller (it sits on the
+                // critical path of the next step).
+                if hits && r.err <= PI_NO_SHRINK {
+                    self.ctrl.accepted_unchanged();
+                } else {
+                    let hn = self.ctrl.accept(h, r.err);
+                    self.h = if hits { hn.max(self.h) } else { hn };
+                }
+            }
+            Some((theta, ev)) => {
+                let te = if theta >= 1.0 {
+                    t1
+                } else {
+                    (self.t + theta * h).min(t1)
+                };
+                if te > self.t {
+                    let seg = self.segment(&r.dense, self.t, te, fo, None);
+                    obs.segment(&seg)?;
+                    if self.mode != Mode::Stick {
+                        self.stats.slip_time += te - self.t;
+                    }
+                }
+                // Zeno / zero-progress detection.
+                if let Some(n) = self.zeno.event(te) {
+                    return Err(QzsError::Integration {
+                        t: te,
+                        h,
+                        detail: format!(
+                            "Zeno-like cascade: {n} stick/slip events without time \
+                             progress or with geometrically shrinking spacing (mode {:?}, \
+                             u = {:e} m, u' = {:e} m/s); the contact chatters on the slip \
+                             threshold, add viscous damping or smooth the excitation",
+                            self.mode, self.y[0], self.y[1]
+                        ),
+                    });
+                }
+                self.t = te;
+                self.y = if theta >= 1.0 {
+                    r.y1
+                } else {
+                    r.dense.eval(theta)
+                };
+                let from = self.mode;
+                match ev {
+                    Event::Threshold(sigma) => self.on_threshold(sigma)?,
+                    Event::VelocityZero => self.on_velocity_zero(),
+                }
+                if self.opts.log_events {
+                    self.log.push(EventRecord {
+                        t: te,
+                        u: self.y[0],
+                        v: self.y[1],
+                        from,
+                        to: self.mode,
+                    });
+                }
+                self.k1 = self.rhs_now();
+                self.ctrl.reset();
+                // Keep h: the truncated step was accepted at its full length.
+                self.h = h;
+            }
+        }
+        Ok(())
+    }
+
+    fn segment<'a>(
+        &'a self,
+        dense: &'a Dense,
+        t0: f64,
+        t1: f64,
+        forcing: &'a Forcing,
+        step: Option<&'a dopri::StepResult>,
+    ) -> Segment<'a> {
+        Segment {
+            dense: DenseRef::Dopri5(dense),
+            forcing,
+            t0,
+            t1,
+            mode: self.mode,
+            w: self.w,
+            s_frozen: self.s_frozen,
+            model: &self.model,
+            exc: &self.exc,
+            end: step.map(|r| (r.y1, r.k7)),
+        }
+    }
+}
+
+/// The Dormand-Prince step of an attempt of an integrator of `model`.
+#[inline(always)]
+fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepResult {
+    let model = *model;
+    let (mode, w, h) = (a.mode, a.w, a.h);
+    // One monomorphised step per forcing kind keeps each right-hand side small enough
+    // to be inlined into the stages.
+    match a.forcing {
+        Forcing::Linear { t0, a0, slope } => {
+            let mut f = |t: f64, y: &State| -> State {
+                [
+                    y[1],
+                    model.stage_accel(mode, y[0], w, y[1], a0 + slope * (t - t0)),
+                ]
+            };
+            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+        }
+        Forcing::Harmonic {
+            zw2,
+            omega,
+            t0,
+            s0,
+            c0,
+            small: true,
+            short,
+            ..
+        } => {
+            // Stage times lie in [t0, t0 + h] and omega h <= SMALL_PHASE (SHORT_PHASE for
+            // the shorter series): the phase rotated from the step start.
+            let rot = (zw2, omega, t0, s0, c0);
+            if short {
+                harmonic_step(model, a, rtol, atol, rot, sin_cos_short)
+            } else {
+                harmonic_step(model, a, rtol, atol, rot, sin_cos_small)
+            }
+        }
+        fo @ Forcing::Harmonic { .. } => {
+            let mut f = |t: f64, y: &State| -> State {
+                [y[1], model.stage_accel(mode, y[0], w, y[1], fo.acc(t))]
+            };
+            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+        }
+    }
+}
+
+/// The step of an attempt under harmonic forcing -zw2 sin(phase), the phase rotated from the
+/// step start by `series` (monomorphised per series, so each stage inlines it).
+#[inline(always)]
+fn harmonic_step<S: Fn(f64) -> (f64, f64)>(
+    model: Model,
+    a: &Attempt,
+    rtol: f64,
+    atol: f64,
+    (zw2, omega, t0, s0, c0): (f64, f64, f64, f64, f64),
+    series: S,
+) -> dopri::StepResult {
+    let (mode, w) = (a.mode, a.w);
+    let mut f = |t: f64, y: &State| -> State {
+        let (sd, cd) = series(omega * (t - t0));
+        [
+            y[1],
+            model.stage_accel(mode, y[0], w, y[1], -zw2 * (s0 * cd + c0 * sd)),
+        ]
+    };
+    dopri::step(&mut f, a.t0, &a.y0, &a.k1, a.h, rtol, atol)
+}
+
+/// Right-hand side of K lanes with sampled (linear) forcing.
+struct LinearLanes<const K: usize> {
+    m: Model,
+    stick: [bool; K],
+    slip_accel: [f64; K],
+    c_m: f64,
+    w: [f64; K],
+    lin: [(f64, f64, f64); K],
+}
+
+impl<const K: usize> dopri::LaneRhs<K> for LinearLanes<K> {
+    #[inline(always)]
+    fn eval(&mut self, t: &[f64; K], y: &dopri::Lanes<K>) -> dopri::Lanes<K> {
+        let mut out = [[0.0; K]; 2];
+        for l in 0..K {
+            // Model::stage_accel with the mode as a select (both branches computed).
+            let (u, v) = (y[0][l], y[1][l]);
+            let (t0, a0, slope) = self.lin[l];
+            let lin = -(a0 + slope * (t[l] - t0)) - self.c_m * v;
+            let stick = lin - self.m.g_over_m(u - self.w[l]);
+            let slip = lin - self.slip_accel[l];
+            out[0][l] = v;
+            out[1][l] = if self.stick[l] { stick } else { slip };
+        }
+        out
+    }
+}
+
+/// The steps of K attempts of integrators that share `model`, `rtol` and `atol` (e.g. the runs
+/// of a Monte Carlo campaign), computed together with [`dopri::step_lanes`] when all of them
+/// have a sampled (linear) forcing, one by one otherwise, into `out`. Each result is
+/// bit-for-bit what [`Integrator::compute`] gives for that attempt alone.
+#[inline(always)]
+pub fn compute_lanes<const K: usize>(
+    model: &Model,
+    rtol: f64,
+    atol: f64,
+    a: &[Attempt; K],
+    out: &mut [dopri::StepResult; K],
+) {
+    let mut lin = [(0.0, 0.0, 0.0); K];
+    for (l, at) in a.iter().enumerate() {
+        match at.forcing {
+            Forcing::Linear { t0, a0, slope } => lin[l] = (t0, a0, slope),
+            _ => {
+                for (o, at) in out.iter_mut().zip(a) {
+                    *o = compute_one(model, rtol, atol, at);
+                }
+                return;
+            }
+        }
+    }
+    let mut f = LinearLanes {
+        m: *model,
+        stick: std::array::from_fn(|l| a[l].mode == Mode::Stick),
+        slip_accel: std::array::from_fn(|l| model.slip_accel(a[l].mode)),
+        c_m: model.c_m(),
+        w: std::array::from_fn(|l| a[l].w),
+        lin,
+    };
+    let t0: [f64; K] = std::array::from_fn(|l| a[l].t0);
+    let h: [f64; K] = std::array::from_fn(|l| a[l].h);
+    let y0: dopri::Lanes<K> = [
+        std::array::from_fn(|l| a[l].y0[0]),
+        std::array::from_fn(|l| a[l].y0[1]),
+    ];
+    let k1: dopri::Lanes<K> = [
+        std::array::from_fn(|l| a[l].k1[0]),
+        std::array::from_fn(|l| a[l].k1[1]),
+    ];
+    dopri::step_lanes(&mut f, &t0, &y0, &k1, &h, rtol, atol, out);
+}
