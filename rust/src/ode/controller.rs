@@ -1,10 +1,20 @@
-//! PI step-size controller (Hairer, Norsett & Wanner, Solving ODEs I, sec. II.4; the DOPRI5
-//! code): h_new = h * SAFETY * err^-(1/5 - 0.75 beta) * err_prev^beta, beta = 0.04, with the
-//! factor limited to [MIN_FACTOR, MAX_FACTOR] and no increase right after a rejection.
+//! All step-size control of the integrator. DOPRI5: the PI controller (Hairer, Norsett &
+//! Wanner, Solving ODEs I, sec. II.4; the DOPRI5 code), h_new = h * SAFETY *
+//! err^-(1/5 - 0.75 beta) * err_prev^beta, beta = 0.04, with the factor limited to
+//! [MIN_FACTOR, MAX_FACTOR] and no increase right after a rejection; a rejected step shrinks by
+//! SAFETY err^-1/5 (at least MIN_FACTOR). DOP853: the I controller of dop853.f
+//! (SAFETY err^-1/8 within [1/3, 6], no growth after a rejection) and the stability cap
+//! h rho <= [`dop853::DENSE_RADIUS`] that keeps its dense output trustworthy
+//! ([`Dop853Controller`]).
 
+use super::dop853;
+use super::model::{Mode, Model};
 use super::tableau::{ERROR_ORDER, MAX_FACTOR, MIN_FACTOR, SAFETY};
 
 pub const BETA: f64 = 0.04;
+
+/// Error level below which the PI factor is certainly >= 1 (see [`PiController::next`]).
+const PI_NO_SHRINK: f64 = 0.06;
 
 /// log2 x for normal positive x, to ~1.5e-4 absolute, without a division: exponent from the
 /// bits, mantissa 1 + m in [1, 2) through a quartic least-squares fit of log2(1 + m) that is
@@ -103,6 +113,163 @@ impl PiController {
     pub fn reset(&mut self) {
         *self = PiController::default();
     }
+
+    /// Proposal after a rejected step of size h with scaled error err > 1 (or NaN): h SAFETY
+    /// err^-1/5, at least h MIN_FACTOR (MIN_FACTOR for a non-finite error); the next accepted
+    /// step does not grow.
+    #[inline]
+    pub fn reject(&mut self, h: f64, err: f64) -> f64 {
+        let fac = if err.is_finite() {
+            (SAFETY * err.powf(-0.2)).max(MIN_FACTOR)
+        } else {
+            MIN_FACTOR
+        };
+        self.rejected();
+        h * fac
+    }
+
+    /// Proposal after an accepted whole step of size h with scaled error err <= 1, planned with
+    /// the proposal `h_prop`; `hits`: the step was shortened to land on a break, which does not
+    /// shrink the next one. When err <= PI_NO_SHRINK the factor is >= 1 whatever the memory
+    /// (SAFETY err^-0.17 err_prev^0.04 >= 0.9 * 1.61 * 1e-4^0.04 >= 1), so for a shortened
+    /// step the kept proposal h_prop >= h is already the answer up to growth that the next
+    /// break would clip anyway: the controller is skipped (it sits on the critical path of the
+    /// next step).
+    #[inline(always)]
+    pub fn next(&mut self, h: f64, err: f64, hits: bool, h_prop: f64) -> f64 {
+        if hits && err <= PI_NO_SHRINK {
+            self.accepted_unchanged();
+            h_prop
+        } else {
+            let hn = self.accept(h, err);
+            if hits {
+                hn.max(h_prop)
+            } else {
+                hn
+            }
+        }
+    }
+
+    /// Proposal after an event restart inside an accepted step of size h: h kept (the
+    /// truncated step was accepted at its full length), the history forgotten.
+    #[inline]
+    pub fn restart(&mut self, h: f64) -> f64 {
+        self.reset();
+        h
+    }
+
+    /// DOPRI5 proposal when a DOP853 step of size h8 is handed over to DOPRI5: a quarter of it,
+    /// the history forgotten.
+    #[inline]
+    pub fn hand_over(&mut self, h8: f64) -> f64 {
+        self.reset();
+        0.25 * h8
+    }
+}
+
+/// Step-size control of the DOP853 steps: the proposal (dop853.f's controller, exponent
+/// 1/[`dop853::ERROR_ORDER`]) and the stability cap h rho <= [`dop853::DENSE_RADIUS`], with rho
+/// the [`spectral_radius`] bound of the local Jacobian over the step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dop853Controller {
+    /// Proposal [s] (NaN: not yet known).
+    h: f64,
+    /// The last attempt was rejected (no growth on the next).
+    rejected: bool,
+    /// |k(0)| / m [1/s^2].
+    k0_abs_m: f64,
+}
+
+impl Dop853Controller {
+    /// For an isolator with |k(0)| / m = `k0_abs_m` [1/s^2] (k(0) its stiffness at zero
+    /// deflection).
+    pub fn new(k0_abs_m: f64) -> Self {
+        Dop853Controller {
+            h: f64::NAN,
+            rejected: false,
+            k0_abs_m,
+        }
+    }
+
+    /// The current proposal [s] (NaN before the first DOP853 step).
+    pub fn proposal(&self) -> f64 {
+        self.h
+    }
+
+    /// The next DOP853 step from a state in `mode` whose spring stretch is at most `s_now` [m]
+    /// (now and over the previous step): the proposal capped a priori at h rho <=
+    /// DENSE_RADIUS. The first proposal is four DOPRI5 steps' worth, 4 `h5`. (Set once: a
+    /// proposal that later shrinks to zero must end in the step-size underflow error, not be
+    /// reset.)
+    #[inline]
+    pub fn propose(&mut self, h5: f64, model: &Model, mode: Mode, s_now: f64) -> f64 {
+        if self.h.is_nan() {
+            self.h = 4.0 * h5;
+        }
+        stability_cap(self.h, self.rho(model, mode, s_now), dop853::DENSE_RADIUS)
+    }
+
+    /// Upper bound of the spectral radius of the local Jacobian over a step in `mode` on which
+    /// the spring stretch stays within |u - w| <= s_max (see [`spectral_radius`]): in stick
+    /// k = g'(u - w), and g'(s) = k(0) + (kh L0/a) f(|s|) with f increasing, so max |k| over
+    /// |s| <= s_max is max(|k(0)|, |k(s_max)|) for a monotone and a bistable spring alike; in
+    /// slip the spring force is constant and rho = c/m.
+    #[inline]
+    pub fn rho(&self, model: &Model, mode: Mode, s_max: f64) -> f64 {
+        let m = model;
+        let c_2m = 0.5 * m.c * m.inv_m;
+        match mode {
+            Mode::Stick => {
+                let k_m = (m.iso.stiffness(s_max).abs() * m.inv_m).max(self.k0_abs_m);
+                spectral_radius(c_2m, k_m)
+            }
+            _ => spectral_radius(c_2m, 0.0),
+        }
+    }
+
+    /// A posteriori stability cap of a step of size h in `mode` whose stretch reached `s_max`
+    /// [m]: true (and the proposal set to DENSE_RADIUS / rho) when h rho exceeds DENSE_RADIUS;
+    /// such a step is done again, with no caution flag (its error estimate was fine).
+    #[inline]
+    pub fn beyond_cap(&mut self, h: f64, model: &Model, mode: Mode, s_max: f64) -> bool {
+        let rho = self.rho(model, mode, s_max);
+        if h * rho > dop853::DENSE_RADIUS * (1.0 + 1e-9) {
+            self.h = dop853::DENSE_RADIUS / rho;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// After a rejected step of size h with scaled error err > 1 (or NaN): the proposal
+    /// shrinks by SAFETY err^-1/8, at least by MIN_FACTOR (MIN_FACTOR for a non-finite error).
+    #[inline]
+    pub fn reject(&mut self, h: f64, err: f64) {
+        let fac = if err.is_finite() {
+            let l2 = fast_log2(err.max(1e-30));
+            (dop853::SAFETY * fast_exp2(-l2 / dop853::ERROR_ORDER)).max(dop853::MIN_FACTOR)
+        } else {
+            dop853::MIN_FACTOR
+        };
+        self.h = h * fac;
+        self.rejected = true;
+    }
+
+    /// After an accepted step of size h with scaled error err <= 1: proposal h SAFETY
+    /// err^-1/8 within [MIN_FACTOR, MAX_FACTOR], no growth right after a rejection; a step
+    /// shortened to land on a break (`hits`) does not shrink the proposal.
+    #[inline]
+    pub fn accept(&mut self, h: f64, err: f64, hits: bool) {
+        let l2 = fast_log2(err.max(1e-30));
+        let mut fac = (dop853::SAFETY * fast_exp2(-l2 / dop853::ERROR_ORDER))
+            .clamp(dop853::MIN_FACTOR, dop853::MAX_FACTOR);
+        if self.rejected {
+            fac = fac.min(1.0);
+        }
+        self.rejected = false;
+        let hn = h * fac;
+        self.h = if hits { hn.max(self.h) } else { hn };
+    }
 }
 
 #[cfg(test)]
@@ -161,17 +328,84 @@ mod tests {
     }
 
     #[test]
+    fn rejection_factors_follow_the_error_exponents() {
+        // DOPRI5: exactly h SAFETY err^-1/5 (powf), floored at MIN_FACTOR.
+        let mut c = PiController::default();
+        for err in [1.5f64, 3.0, 20.0] {
+            let want = (0.9 * err.powf(-0.2)).max(MIN_FACTOR);
+            assert_eq!(c.reject(2.0, err), 2.0 * want, "{err}");
+        }
+        assert_eq!(c.reject(2.0, f64::NAN), 2.0 * MIN_FACTOR);
+        assert_eq!(c.reject(2.0, 1e300), 2.0 * MIN_FACTOR);
+        // DOP853: h 0.9 err^-1/8 through fast_log2/fast_exp2 (each ~1.5e-4 relative, so
+        // 5e-4 with margin), floored at 0.333; then no growth on the next accepted step.
+        let mut d = Dop853Controller::new(1.0);
+        for err in [1.5f64, 3.0, 20.0, 1e6] {
+            d.reject(2.0, err);
+            let want = 2.0 * (0.9 * err.powf(-1.0 / 8.0)).max(0.333);
+            assert!(
+                (d.proposal() / want - 1.0).abs() < 5e-4,
+                "{err}: {}",
+                d.proposal()
+            );
+        }
+        d.reject(2.0, f64::NAN);
+        assert_eq!(d.proposal(), 2.0 * 0.333);
+        d.accept(1.0, 1e-12, false);
+        assert_eq!(d.proposal(), 1.0);
+        // Accepted: 0.9 err^-1/8 within [0.333, 6]; a shortened step does not shrink it.
+        for err in [1e-12f64, 1e-6, 0.01, 0.5, 1.0] {
+            d.accept(1.0, err, false);
+            let want = (0.9 * err.powf(-1.0 / 8.0)).clamp(0.333, 6.0);
+            assert!(
+                (d.proposal() / want - 1.0).abs() < 5e-4,
+                "{err}: {}",
+                d.proposal()
+            );
+        }
+        let before = d.proposal();
+        d.accept(0.1 * before, 1.0, true);
+        assert_eq!(d.proposal(), before);
+    }
+
+    #[test]
+    fn dop853_stability_cap_uses_the_stiffest_stretch() {
+        // rho from the eigenvalues of [[0, 1], [-k/m, -c/m]] in stick (k the largest |g'| over
+        // |s| <= s_max, at s_max or 0), and c/m in slip; the a priori proposal and the a
+        // posteriori check both keep h rho <= DENSE_RADIUS.
+        let iso = crate::model::params::Isolator::paper();
+        let model = Model::new(&iso).unwrap();
+        let k0_m = iso.k0().abs() / iso.m;
+        let mut d = Dop853Controller::new(k0_m);
+        let s_max = 0.05;
+        let k_m = (iso.stiffness(s_max).abs() * model.inv_m).max(k0_m);
+        let c_m = iso.c() / iso.m;
+        let rho = d.rho(&model, Mode::Stick, s_max);
+        assert_eq!(rho, spectral_radius(0.5 * model.c * model.inv_m, k_m));
+        assert!(rho >= k_m.sqrt() && rho <= k_m.sqrt() + c_m * (1.0 + 1e-12));
+        assert!((d.rho(&model, Mode::SlipPos, s_max) - c_m).abs() <= 1e-14 * c_m);
+        // First proposal 4 h5, capped.
+        let hp = d.propose(10.0, &model, Mode::Stick, s_max);
+        assert_eq!(d.proposal(), 40.0);
+        assert!((hp * rho - dop853::DENSE_RADIUS).abs() <= 1e-12 * dop853::DENSE_RADIUS);
+        assert_eq!(d.propose(1e-6, &model, Mode::Stick, s_max), 40f64.min(hp));
+        assert!(!d.beyond_cap(hp, &model, Mode::Stick, s_max));
+        assert!(d.beyond_cap(1.01 * hp, &model, Mode::Stick, s_max));
+        assert_eq!(d.proposal(), dop853::DENSE_RADIUS / rho);
+    }
+
+    #[test]
     fn grows_on_small_error_and_never_after_rejection() {
         let mut c = PiController::default();
         assert!(c.accept(1.0, 1e-12) <= MAX_FACTOR);
         assert!(c.accept(1.0, 1.0) < 1.0);
         c.rejected();
         assert!(c.accept(1.0, 1e-6) <= 1.0);
-        // The driver's shortcut: err <= 0.06 gives a factor >= 1 for any memory >= 1e-4.
+        // The shortcut of `next`: err <= PI_NO_SHRINK gives a factor >= 1 for any memory >= 1e-4.
         for prev in [1e-4, 1e-2, 0.5, 1.0] {
             let mut c = PiController::default();
             c.accept(1.0, prev);
-            assert!(c.accept(1.0, 0.06) >= 1.0, "{prev}");
+            assert!(c.accept(1.0, PI_NO_SHRINK) >= 1.0, "{prev}");
         }
     }
 }

@@ -2,10 +2,10 @@
 //! restart, the quiet-step tests and exhaustive event detection on a DOPRI5 dense output, the
 //! mode switches that put the state exactly on the switching manifold, and Zeno detection.
 
-use super::super::dopri::Dense;
+use super::super::dopri::{Dense, State};
 use super::super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
 use super::super::model::Mode;
-use super::Integrator;
+use super::{Attempt, DenseRef, EventRecord, Integrator, Observer};
 use crate::error::{QzsError, Result};
 
 /// Which event function is exactly zero at the current restart point.
@@ -87,6 +87,62 @@ impl Integrator {
         };
         self.mask_tol = self.threshold_tol();
         self.stats.slip_to_stick += 1;
+    }
+
+    /// The event `ev` located at theta of the accepted DOPRI5 step of attempt `a` (dense
+    /// output `d`, end state `y1`): hands the segment up to the event to `obs`, checks for a
+    /// Zeno cascade, puts the state on the event and restarts in the mode the contact takes
+    /// there (logged with [`super::Options::log_events`]).
+    pub(super) fn restart_at_event<O: Observer>(
+        &mut self,
+        a: &Attempt,
+        d: &Dense,
+        y1: State,
+        theta: f64,
+        ev: Event,
+        obs: &mut O,
+    ) -> Result<()> {
+        let t1 = a.t1();
+        let te = if theta >= 1.0 {
+            t1
+        } else {
+            (self.t + theta * a.h).min(t1)
+        };
+        if te > self.t {
+            self.emit(DenseRef::Dopri5(d), te, &a.forcing, None, obs)?;
+        }
+        // Zeno / zero-progress detection.
+        if let Some(n) = self.zeno.event(te) {
+            return Err(QzsError::Integration {
+                t: te,
+                h: a.h,
+                detail: format!(
+                    "Zeno-like cascade: {n} stick/slip events without time \
+                     progress or with geometrically shrinking spacing (mode {:?}, \
+                     u = {:e} m, u' = {:e} m/s); the contact chatters on the slip \
+                     threshold, add viscous damping or smooth the excitation",
+                    self.mode, self.y[0], self.y[1]
+                ),
+            });
+        }
+        self.t = te;
+        self.y = if theta >= 1.0 { y1 } else { d.eval(theta) };
+        let from = self.mode;
+        match ev {
+            Event::Threshold(sigma) => self.on_threshold(sigma)?,
+            Event::VelocityZero => self.on_velocity_zero(),
+        }
+        if self.opts.log_events {
+            self.log.push(EventRecord {
+                t: te,
+                u: self.y[0],
+                v: self.y[1],
+                from,
+                to: self.mode,
+            });
+        }
+        self.k1 = self.rhs_now();
+        Ok(())
     }
 
     /// Restart after |g(u - w)| reached slip_force with sign sigma: slip in that direction if

@@ -1,9 +1,9 @@
 //! The stick-slip driver: the [`Integrator`] and its shared state, planning and restarts.
-//! Each method's step path is its own room: [`step5`] (DOPRI5: the step-by-step interface,
-//! batched lanes, exhaustive event location) and [`step8`] (DOP853 on event-free stretches,
-//! handing suspect steps to DOPRI5); [`contact`] holds the stick/slip event logic (masks,
+//! Each method's step path is its own room: `step5` (DOPRI5: the step-by-step interface,
+//! batched lanes, exhaustive event location) and `step8` (DOP853 on event-free stretches,
+//! handing suspect steps to DOPRI5); `contact` holds the stick/slip event logic (masks,
 //! event detection on the dense output, restarts exactly on the switching manifold, Zeno
-//! detection) and [`segment`] what observers receive.
+//! detection) and `segment` what observers receive.
 
 mod contact;
 mod segment;
@@ -161,6 +161,18 @@ pub struct Attempt {
     pub w: f64,
 }
 
+impl Attempt {
+    /// End of the step: the break it was shortened to land on, or t0 + h.
+    #[inline(always)]
+    fn t1(&self) -> f64 {
+        if self.hits {
+            self.brk
+        } else {
+            self.t0 + self.h
+        }
+    }
+}
+
 impl Default for Attempt {
     fn default() -> Self {
         Attempt {
@@ -203,24 +215,14 @@ pub struct Integrator {
     zeno: ZenoGuard,
     steps: u64,
     log: Vec<EventRecord>,
-    /// DOP853 step proposal [s] (NaN: not yet known).
-    h8: f64,
-    /// DOP853 resumes at this time (DOPRI5 handles the steps before it).
-    dp5_until: f64,
-    /// Consecutive DOP853 steps handed to DOPRI5 (the DOPRI5 stretch doubles with each).
-    handed_run: u32,
-    /// The last DOP853 attempt was rejected (no growth on the next).
-    rejected8: bool,
+    /// The DOP853 path's state (see `step8`).
+    hi: step8::HighOrder,
     /// (t, sin, cos) of the harmonic phase at t, kept for the next attempt from t: a retry
     /// after a rejection, or the step after an accepted DOP853 step (whose end phase is
     /// rotated from its start by a series accurate to an ulp; `phase_rotations` in a row at
     /// most, then the phase is computed afresh).
     phase_at: Option<(f64, f64, f64)>,
     phase_rotations: u32,
-    /// |k(0)| / m [1/s^2] (for the spectral radius bound of DOP853 steps).
-    k0_abs_m: f64,
-    /// Largest |u - w| over the last accepted DOP853 step in stick (0 after other steps) [m].
-    s_prev8: f64,
 }
 
 impl Integrator {
@@ -256,14 +258,9 @@ impl Integrator {
             zeno: ZenoGuard::new(opts.zeno_limit),
             steps: 0,
             log: Vec::new(),
-            h8: f64::NAN,
-            dp5_until: f64::NEG_INFINITY,
-            handed_run: 0,
-            rejected8: false,
+            hi: step8::HighOrder::new(iso.k0().abs() / iso.m),
             phase_at: None,
             phase_rotations: 0,
-            k0_abs_m: iso.k0().abs() / iso.m,
-            s_prev8: 0.0,
         };
         if model.has_friction() {
             let f = model.g(init.u - it.w);
@@ -346,7 +343,7 @@ impl Integrator {
     /// so the first-order hold stays continuous) in O(chunk) memory.
     pub fn restart_clock(&mut self, exc: Excitation) {
         self.zeno.shift(-self.t);
-        self.dp5_until -= self.t;
+        self.hi.dp5_until -= self.t;
         self.t = 0.0;
         self.exc = exc;
         self.phase_at = None;
@@ -534,6 +531,61 @@ impl Integrator {
             w: self.w,
         };
         Ok(true)
+    }
+
+    /// The accepted step of attempt `a`, whole (no event in it), of either method: handed to
+    /// `obs` as one segment over `dense` with the exact end state `y1` and derivative
+    /// `f1 = f(t1, y1)`, and the integrator moved to its end.
+    #[inline(always)]
+    fn commit_step<O: Observer>(
+        &mut self,
+        a: &Attempt,
+        dense: DenseRef<'_>,
+        y1: State,
+        f1: State,
+        obs: &mut O,
+    ) -> Result<()> {
+        let t1 = a.t1();
+        self.emit(dense, t1, &a.forcing, Some((y1, f1)), obs)?;
+        if a.hits && a.brk < a.t_stop {
+            self.stats.breaks += 1;
+        }
+        self.t = t1;
+        self.y = y1;
+        self.k1 = f1;
+        self.mask = self.mask_after_step();
+        Ok(())
+    }
+
+    /// Hands the segment [t, t1] of the current step (dense output `dense`, base acceleration
+    /// `forcing`; `end` the exact end state and derivative when it is the whole step) to `obs`
+    /// and counts its slip time.
+    #[inline(always)]
+    fn emit<O: Observer>(
+        &mut self,
+        dense: DenseRef<'_>,
+        t1: f64,
+        forcing: &Forcing,
+        end: Option<(State, State)>,
+        obs: &mut O,
+    ) -> Result<()> {
+        let seg = Segment {
+            dense,
+            forcing,
+            t0: self.t,
+            t1,
+            mode: self.mode,
+            w: self.w,
+            s_frozen: self.s_frozen,
+            model: &self.model,
+            exc: &self.exc,
+            end,
+        };
+        obs.segment(&seg)?;
+        if self.mode != Mode::Stick {
+            self.stats.slip_time += t1 - self.t;
+        }
+        Ok(())
     }
 }
 

@@ -2,16 +2,11 @@
 //! or K attempts of independent integrators together with [`compute_lanes`]) and its
 //! acceptance with exhaustive event location ([`Integrator::finish`]).
 
-use super::super::dopri::{self, Dense, State};
+use super::super::dopri::{self, State};
 use super::super::excitation::{sin_cos_short, sin_cos_small, Forcing};
 use super::super::model::{Mode, Model};
-use super::super::tableau::{MIN_FACTOR, SAFETY};
-use super::contact::Event;
-use super::{Attempt, DenseRef, EventRecord, Integrator, Observer, Segment};
-use crate::error::{QzsError, Result};
-
-/// Error level below which the PI factor is certainly >= 1 (see `finish`).
-const PI_NO_SHRINK: f64 = 0.06;
+use super::{Attempt, DenseRef, Integrator, Observer};
+use crate::error::Result;
 
 impl Integrator {
     /// The Dormand-Prince step of an attempt.
@@ -30,22 +25,13 @@ impl Integrator {
         r: &dopri::StepResult,
         obs: &mut O,
     ) -> Result<()> {
-        let (h, hits, brk, t_stop) = (a.h, a.hits, a.brk, a.t_stop);
-        let fo = &a.forcing;
         self.stats.rhs_evals += 6;
         if r.err.is_nan() || r.err > 1.0 {
             self.stats.rejected += 1;
-            let fac = if r.err.is_finite() {
-                (SAFETY * r.err.powf(-0.2)).max(MIN_FACTOR)
-            } else {
-                MIN_FACTOR
-            };
-            self.h = h * fac;
-            self.ctrl.rejected();
+            self.h = self.ctrl.reject(a.h, r.err);
             return Ok(());
         }
         self.stats.accepted += 1;
-        let t1 = if hits { brk } else { self.t + h };
         let ev = if self.quiet(&r.dense) {
             None
         } else {
@@ -53,107 +39,15 @@ impl Integrator {
         };
         match ev {
             None => {
-                let seg = self.segment(&r.dense, self.t, t1, fo, Some(r));
-                obs.segment(&seg)?;
-                if self.mode != Mode::Stick {
-                    self.stats.slip_time += t1 - self.t;
-                }
-                if hits && brk < t_stop {
-                    self.stats.breaks += 1;
-                }
-                self.t = t1;
-                self.y = r.y1;
-                self.k1 = r.k7;
-                self.mask = self.mask_after_step();
-                // A step shortened to land on a break does not shrink the next one. When
-                // err <= PI_NO_SHRINK the controller factor is >= 1 whatever its memory
-                // (SAFETY err^-0.17 err_prev^0.04 >= 0.9 * 1.61 * 1e-4^0.04 >= 1), so the
-                // kept proposal self.h >= h is already the answer up to growth that the
-                // next break would clip anyway: skip the controller (it sits on the
-                // critical path of the next step).
-                if hits && r.err <= PI_NO_SHRINK {
-                    self.ctrl.accepted_unchanged();
-                } else {
-                    let hn = self.ctrl.accept(h, r.err);
-                    self.h = if hits { hn.max(self.h) } else { hn };
-                }
+                self.commit_step(a, DenseRef::Dopri5(&r.dense), r.y1, r.k7, obs)?;
+                self.h = self.ctrl.next(a.h, r.err, a.hits, self.h);
             }
             Some((theta, ev)) => {
-                let te = if theta >= 1.0 {
-                    t1
-                } else {
-                    (self.t + theta * h).min(t1)
-                };
-                if te > self.t {
-                    let seg = self.segment(&r.dense, self.t, te, fo, None);
-                    obs.segment(&seg)?;
-                    if self.mode != Mode::Stick {
-                        self.stats.slip_time += te - self.t;
-                    }
-                }
-                // Zeno / zero-progress detection.
-                if let Some(n) = self.zeno.event(te) {
-                    return Err(QzsError::Integration {
-                        t: te,
-                        h,
-                        detail: format!(
-                            "Zeno-like cascade: {n} stick/slip events without time \
-                             progress or with geometrically shrinking spacing (mode {:?}, \
-                             u = {:e} m, u' = {:e} m/s); the contact chatters on the slip \
-                             threshold, add viscous damping or smooth the excitation",
-                            self.mode, self.y[0], self.y[1]
-                        ),
-                    });
-                }
-                self.t = te;
-                self.y = if theta >= 1.0 {
-                    r.y1
-                } else {
-                    r.dense.eval(theta)
-                };
-                let from = self.mode;
-                match ev {
-                    Event::Threshold(sigma) => self.on_threshold(sigma)?,
-                    Event::VelocityZero => self.on_velocity_zero(),
-                }
-                if self.opts.log_events {
-                    self.log.push(EventRecord {
-                        t: te,
-                        u: self.y[0],
-                        v: self.y[1],
-                        from,
-                        to: self.mode,
-                    });
-                }
-                self.k1 = self.rhs_now();
-                self.ctrl.reset();
-                // Keep h: the truncated step was accepted at its full length.
-                self.h = h;
+                self.restart_at_event(a, &r.dense, r.y1, theta, ev, obs)?;
+                self.h = self.ctrl.restart(a.h);
             }
         }
         Ok(())
-    }
-
-    fn segment<'a>(
-        &'a self,
-        dense: &'a Dense,
-        t0: f64,
-        t1: f64,
-        forcing: &'a Forcing,
-        step: Option<&'a dopri::StepResult>,
-    ) -> Segment<'a> {
-        Segment {
-            dense: DenseRef::Dopri5(dense),
-            forcing,
-            t0,
-            t1,
-            mode: self.mode,
-            w: self.w,
-            s_frozen: self.s_frozen,
-            model: &self.model,
-            exc: &self.exc,
-            end: step.map(|r| (r.y1, r.k7)),
-        }
     }
 }
 

@@ -1,16 +1,42 @@
 //! The DOP853 step path of [`Integrator::advance`]: DOP853 (8(5,3)) attempts on stretches that
 //! certainly hold no event, with the dense-output stability cap; a step that may hold an event
-//! is handed to the DOPRI5 path ([`super::step5`]) for a while.
+//! is handed to the DOPRI5 path (`step5`) for a while.
 
-use super::super::controller::{spectral_radius, stability_cap};
+use super::super::controller::Dop853Controller;
 use super::super::dop853::{self, Dense8};
 use super::super::dopri::State;
 use super::super::excitation::{Excitation, Forcing};
 use super::super::model::Mode;
 use super::super::tableau8;
 use super::contact::Mask;
-use super::{Attempt, DenseRef, Integrator, Method, Observer, Segment};
+use super::{Attempt, DenseRef, Integrator, Method, Observer};
 use crate::error::Result;
+
+/// The state of the DOP853 path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct HighOrder {
+    /// Step-size control of the DOP853 steps (proposal, stability cap).
+    pub(super) ctrl: Dop853Controller,
+    /// DOP853 resumes at this time (DOPRI5 handles the steps before it).
+    pub(super) dp5_until: f64,
+    /// Consecutive DOP853 steps handed to DOPRI5 (the DOPRI5 stretch doubles with each).
+    pub(super) handed_run: u32,
+    /// Largest |u - w| over the last accepted DOP853 step in stick (0 after other steps) [m].
+    pub(super) s_prev: f64,
+}
+
+impl HighOrder {
+    /// For an isolator of stiffness k(0) at zero deflection and mass m: `k0_abs_m` = |k(0)|/m
+    /// [1/s^2].
+    pub(super) fn new(k0_abs_m: f64) -> Self {
+        HighOrder {
+            ctrl: Dop853Controller::new(k0_abs_m),
+            dp5_until: f64::NEG_INFINITY,
+            handed_run: 0,
+            s_prev: 0.0,
+        }
+    }
+}
 
 impl Integrator {
     pub fn advance<O: Observer>(&mut self, t_stop: f64, obs: &mut O) -> Result<()> {
@@ -18,27 +44,21 @@ impl Integrator {
         let mut a = Attempt::default();
         if self.uses_dop853() {
             loop {
-                if self.t >= self.dp5_until && self.mask == Mask::None {
-                    if self.h8.is_nan() {
-                        // First DOP853 step: four DOPRI5 steps' worth. (Set once: a proposal
-                        // that later shrinks to zero must end in the step-size underflow
-                        // error, not be reset.)
-                        self.h8 = 4.0 * self.h;
-                    }
+                if self.t >= self.hi.dp5_until && self.mask == Mask::None {
                     // A priori stability cap (see `dop853::DENSE_RADIUS`): the spring stretch
                     // now and over the previous DOP853 step; the accepted step checks it again
                     // on its own range.
                     let s_now = match self.mode {
-                        Mode::Stick => (self.y[0] - self.w).abs().max(self.s_prev8),
+                        Mode::Stick => (self.y[0] - self.w).abs().max(self.hi.s_prev),
                         _ => 0.0,
                     };
-                    let hp = stability_cap(self.h8, self.rho8(s_now), dop853::DENSE_RADIUS);
+                    let hp = self.hi.ctrl.propose(self.h, &self.model, self.mode, s_now);
                     if !self.plan(t_stop, hp, &mut a)? {
                         break;
                     }
                     self.step8(&a, obs)?;
                 } else {
-                    self.s_prev8 = 0.0;
+                    self.hi.s_prev = 0.0;
                     if !self.begin(t_stop, &mut a)? {
                         break;
                     }
@@ -62,24 +82,6 @@ impl Integrator {
             Method::Dopri5 => false,
             Method::Dop853 => true,
             Method::Auto => matches!(self.exc, Excitation::Harmonic { .. }),
-        }
-    }
-
-    /// Upper bound of the spectral radius of the local Jacobian over a step in the current mode
-    /// on which the spring stretch stays within |u - w| <= s_max (see
-    /// [`spectral_radius`]): in stick k = g'(u - w), and g'(s) = k(0) + (kh L0/a) f(|s|) with
-    /// f increasing, so max |k| over |s| <= s_max is max(|k(0)|, |k(s_max)|) for a monotone and
-    /// a bistable spring alike; in slip the spring force is constant and rho = c/m.
-    #[inline]
-    fn rho8(&self, s_max: f64) -> f64 {
-        let m = &self.model;
-        let c_2m = 0.5 * m.c * m.inv_m;
-        match self.mode {
-            Mode::Stick => {
-                let k_m = (m.iso.stiffness(s_max).abs() * m.inv_m).max(self.k0_abs_m);
-                spectral_radius(c_2m, k_m)
-            }
-            _ => spectral_radius(c_2m, 0.0),
         }
     }
 
@@ -120,17 +122,9 @@ impl Integrator {
             self.opts.atol,
         );
         self.stats.rhs_evals += 12;
-        let l2 = super::super::controller::fast_log2(s.err.max(1e-30));
         if s.err.is_nan() || s.err > 1.0 {
             self.stats.rejected += 1;
-            let fac = if s.err.is_finite() {
-                (dop853::SAFETY * super::super::controller::fast_exp2(-l2 / dop853::ERROR_ORDER))
-                    .max(dop853::MIN_FACTOR)
-            } else {
-                dop853::MIN_FACTOR
-            };
-            self.h8 = h * fac;
-            self.rejected8 = true;
+            self.hi.ctrl.reject(h, s.err);
             return Ok(());
         }
         // Stuck far from the threshold by an energy bound, no dense output needed for the
@@ -174,10 +168,8 @@ impl Integrator {
             }
             _ => 0.0,
         };
-        let rho = self.rho8(s_max);
-        if h * rho > dop853::DENSE_RADIUS * (1.0 + 1e-9) {
+        if self.hi.ctrl.beyond_cap(h, &self.model, self.mode, s_max) {
             self.stats.rejected += 1;
-            self.h8 = dop853::DENSE_RADIUS / rho;
             return Ok(());
         }
         if check {
@@ -196,62 +188,30 @@ impl Integrator {
                 // further hand-over in a row, so that a contact hovering at the threshold
                 // does not waste a DOP853 step every h), starting at a quarter of h.
                 self.stats.handed += 1;
-                self.dp5_until = a.t0 + h * f64::from(1u32 << self.handed_run.min(4));
-                self.handed_run += 1;
-                self.h = 0.25 * h;
-                self.ctrl.reset();
+                self.hi.dp5_until = a.t0 + h * f64::from(1u32 << self.hi.handed_run.min(4));
+                self.hi.handed_run += 1;
+                self.h = self.ctrl.hand_over(h);
                 return Ok(());
             }
         }
-        self.handed_run = 0;
-        self.s_prev8 = s_max;
+        self.hi.handed_run = 0;
+        self.hi.s_prev = s_max;
         self.stats.accepted += 1;
         self.stats.high_order += 1;
-        let t1 = if a.hits { a.brk } else { self.t + h };
         let dense8 = d8.unwrap_or(Dense8 {
             t0: a.t0,
             h,
             y0: a.y0,
             f: [[f64::NAN; 2]; 7],
         });
-        let seg = Segment {
-            dense: DenseRef::Dop853(&dense8),
-            forcing: &fo,
-            t0: self.t,
-            t1,
-            mode: self.mode,
-            w: self.w,
-            s_frozen: self.s_frozen,
-            model: &self.model,
-            exc: &self.exc,
-            end: Some((s.y1, s.k[12])),
-        };
-        obs.segment(&seg)?;
-        if self.mode != Mode::Stick {
-            self.stats.slip_time += t1 - self.t;
-        }
-        if a.hits && a.brk < a.t_stop {
-            self.stats.breaks += 1;
-        }
-        self.t = t1;
-        self.y = s.y1;
-        self.k1 = s.k[12];
+        self.commit_step(a, DenseRef::Dop853(&dense8), s.y1, s.k[12], obs)?;
         if let (Some((s1, c1)), false) = (end_phase, a.hits) {
             self.phase_rotations += 1;
             if self.phase_rotations < 256 {
-                self.phase_at = Some((t1, s1, c1));
+                self.phase_at = Some((self.t, s1, c1));
             }
         }
-        let mut fac = (dop853::SAFETY
-            * super::super::controller::fast_exp2(-l2 / dop853::ERROR_ORDER))
-        .clamp(dop853::MIN_FACTOR, dop853::MAX_FACTOR);
-        if self.rejected8 {
-            fac = fac.min(1.0);
-        }
-        self.rejected8 = false;
-        let hn = h * fac;
-        // A step shortened to land on a break does not shrink the proposal.
-        self.h8 = if a.hits { hn.max(self.h8) } else { hn };
+        self.hi.ctrl.accept(h, s.err, a.hits);
         Ok(())
     }
 }
