@@ -122,7 +122,7 @@ def test_errors_are_typed_and_say_what_to_change():
     assert ei.value.omega == pytest.approx(1e-4) and "w_min" in str(ei.value)
     with pytest.raises(ValueError, match=r"zeta = -1.0 is invalid: allowed range is 0 <= zeta"):
         PAPER.replace(zeta=-1.0)
-    with pytest.raises(ValueError, match="w_max"):
+    with pytest.raises(ValueError, match=r"^omega = \(50.0, 10.0\) is invalid"):
         qf.frf(PAPER, 0.004, (50.0, 10.0))
 
 

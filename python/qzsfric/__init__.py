@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import types as _types
 
-from ._core import ConvergenceError as ConvergenceError
-from ._core import IntegrationError as IntegrationError
-from ._core import SolverError as SolverError
 from ._core import __version__ as __version__
+from ._errors import ConvergenceError as ConvergenceError
+from ._errors import IntegrationError as IntegrationError
+from ._errors import SolverError as SolverError
 from .continuation import ContinuationOptions as ContinuationOptions
 from .element import fourier_coefficients as fourier_coefficients
 from .element import hysteresis_loop as hysteresis_loop

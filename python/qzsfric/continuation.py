@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _core
+from ._errors import check_omega_window
 from .isolator import Isolator
 
 __all__ = ["ContinuationOptions", "continue_branch", "correct", "residual"]
@@ -102,22 +103,7 @@ def _check_z(Z: Any) -> float:
 
 
 def _check_window(omega: Any) -> tuple[float, float]:
-    try:
-        w_min, w_max = (float(v) for v in omega)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(
-            f"omega = {omega!r} is invalid: expected a pair (w_min, w_max) [rad/s]"
-        ) from exc
-    if not (math.isfinite(w_min) and w_min > 0):
-        raise ValueError(
-            f"w_min = {w_min!r} is invalid: allowed range is 0 < w_min < w_max < inf [rad/s]"
-        )
-    if not (math.isfinite(w_max) and w_max > w_min):
-        raise ValueError(
-            f"w_max = {w_max!r} is invalid: "
-            f"allowed range is w_min = {w_min!r} < w_max < inf [rad/s]"
-        )
-    return w_min, w_max
+    return check_omega_window(omega)  # one message for every entry point, naming ``omega``
 
 
 def continue_branch(

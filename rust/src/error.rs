@@ -8,7 +8,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum QzsError {
     /// A parameter or argument outside its allowed range (non-finite, wrong sign, ...).
-    #[error("{name} = {value} is invalid: allowed range is {allowed}")]
+    #[error("{name} = {} is invalid: allowed range is {allowed}", num(*.value))]
     InvalidParameter {
         name: &'static str,
         value: f64,
@@ -18,9 +18,10 @@ pub enum QzsError {
     /// The spring is not monotone (negative stiffness at the origin), so the slip deflection
     /// `d = g^-1(slip_force)` is not unique and the function called assumes it is.
     #[error(
-        "bistable geometry: stiffness at the origin kv + kh*(1 - L0/a) = {k0} N/m < 0, so the \
+        "bistable geometry: stiffness at the origin kv + kh*(1 - L0/a) = {} N/m < 0, so the \
          spring force is not monotone and {what} is undefined; use slip_force = inf (no friction) \
-         or a geometry with L0/a <= 1 + kv/kh"
+         or a geometry with L0/a <= 1 + kv/kh",
+        num(*.k0)
     )]
     Bistable { k0: f64, what: &'static str },
 
@@ -30,8 +31,9 @@ pub enum QzsError {
 
     /// A Newton iteration of the harmonic balance failed; `hint` says what to change.
     #[error(
-        "Newton iteration failed at omega = {omega} rad/s after {iterations} iterations \
-         (residual norm {residual:e}): {hint}"
+        "Newton iteration failed at omega = {} rad/s after {iterations} iterations \
+         (residual norm {residual:e}): {hint}",
+        num(*.omega)
     )]
     Newton {
         omega: f64,
@@ -41,7 +43,7 @@ pub enum QzsError {
     },
 
     /// A time integration failed (step-size underflow, Zeno-like event cascade, ...).
-    #[error("time integration failed at t = {t} s (step size {h:e} s): {detail}")]
+    #[error("time integration failed at t = {} s (step size {h:e} s): {detail}", num(*.t))]
     Integration { t: f64, h: f64, detail: String },
 
     /// Long work stopped because the caller asked (Ctrl-C / signal check returned an error).
@@ -49,4 +51,39 @@ pub enum QzsError {
     Interrupted,
 }
 
+/// A number as every message prints it: shortest round-trip digits, in scientific form for
+/// magnitudes below 1e-4 or from 1e16 on (as Python's `repr`), so that no message prints
+/// hundreds of zeros.
+pub fn num(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-4..1e16).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 pub type Result<T> = std::result::Result<T, QzsError>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_in_messages_are_short() {
+        assert_eq!(num(1e-200), "1e-200");
+        assert_eq!(num(0.25), "0.25");
+        assert_eq!(num(50.0), "50");
+        assert_eq!(num(-3.5e20), "-3.5e20");
+        assert_eq!(num(f64::INFINITY), "inf");
+        let e = QzsError::InvalidParameter {
+            name: "Z",
+            value: 1e-300,
+            allowed: "0 < Z",
+        };
+        assert_eq!(
+            e.to_string(),
+            "Z = 1e-300 is invalid: allowed range is 0 < Z"
+        );
+    }
+}

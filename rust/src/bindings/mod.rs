@@ -2,7 +2,7 @@
 //! run the core with the GIL released where the work is long, convert results back. Every core
 //! error becomes a Python exception through [`to_pyerr`]; nothing here panics.
 
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::error::QzsError;
@@ -14,27 +14,12 @@ mod mhb;
 mod ode;
 mod random;
 
-pyo3::create_exception!(
-    _core,
-    SolverError,
-    PyRuntimeError,
-    "A numerical method failed (no convergence, step size underflow, ...)."
-);
-
-pyo3::create_exception!(
-    _core,
-    ConvergenceError,
-    SolverError,
-    "A Newton or other iteration did not converge; attributes omega [rad/s] (None if not \
-     applicable), iterations, residual."
-);
-pyo3::create_exception!(
-    _core,
-    IntegrationError,
-    SolverError,
-    "A time integration failed (step-size underflow, Zeno-like event cascade, too stiff for \
-     max_steps, ...); attributes t [s] and h [s], the last step size."
-);
+// The typed errors are Python classes of `qzsfric` (python/qzsfric/_errors.py), raised from
+// here: so they report their module as `qzsfric` and pickle to themselves with their
+// attributes (a failure in a process-pool or Dask worker comes back as itself).
+pyo3::import_exception!(qzsfric._errors, SolverError);
+pyo3::import_exception!(qzsfric._errors, ConvergenceError);
+pyo3::import_exception!(qzsfric._errors, IntegrationError);
 
 /// How often long runs poll for Ctrl-C (wall time); the continuations use the same interval
 /// ([`crate::poll::INTERVAL`]).
@@ -52,34 +37,16 @@ pub(crate) fn to_pyerr(e: QzsError) -> PyErr {
     let msg = e.to_string();
     match e {
         QzsError::InvalidParameter { .. } | QzsError::Bistable { .. } => PyValueError::new_err(msg),
-        QzsError::NoConvergence { .. } => Python::attach(|py| {
-            let err = ConvergenceError::new_err(msg);
-            let v = err.value(py);
-            let _ = v.setattr("omega", py.None());
-            let _ = v.setattr("iterations", py.None());
-            let _ = v.setattr("residual", py.None());
-            err
-        }),
+        QzsError::NoConvergence { .. } => {
+            ConvergenceError::new_err((msg, None::<f64>, None::<usize>, None::<f64>))
+        }
         QzsError::Newton {
             omega,
             iterations,
             residual,
             ..
-        } => Python::attach(|py| {
-            let err = ConvergenceError::new_err(msg);
-            let v = err.value(py);
-            let _ = v.setattr("omega", omega);
-            let _ = v.setattr("iterations", iterations);
-            let _ = v.setattr("residual", residual);
-            err
-        }),
-        QzsError::Integration { t, h, .. } => Python::attach(|py| {
-            let err = IntegrationError::new_err(msg);
-            let v = err.value(py);
-            let _ = v.setattr("t", t);
-            let _ = v.setattr("h", h);
-            err
-        }),
+        } => ConvergenceError::new_err((msg, omega, iterations, residual)),
+        QzsError::Integration { t, h, .. } => IntegrationError::new_err((msg, t, h)),
         QzsError::Interrupted => {
             pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted by a signal")
         }
