@@ -21,6 +21,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ._errors import omega_scale_warning
 from .continuation import ContinuationOptions, _check_window, _check_z, continue_branch
 from .isolator import Isolator
 from .stability import MARGINAL_TOL
@@ -367,6 +368,8 @@ def frf(
         raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
     z = _check_z(Z)
     window = _check_window(omega)
+    if warn and (looks_normalised := omega_scale_warning(window[1], iso.omega_n)):
+        warnings.warn(f"frf: {looks_normalised}", FRFWarning, stacklevel=2)
     if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
         raise ValueError(f"harmonics = {harmonics!r} is invalid: allowed values are integers >= 1")
     if harmonics != 1 or aft:
@@ -383,12 +386,12 @@ def frf(
             stability=stability,
             warn=warn,
         )
-    if warn and iso.is_bistable:
+    if warn and iso.is_bistable and not iso.has_friction:  # with friction: ValueError below
         warnings.warn(
             f"frf: bistable geometry (k0 = {iso.k0:g} N/m < 0): single-harmonic balance without a "
             "constant term only follows motions symmetric about the unstable centre (cross-well); "
             "small intrawell oscillations about either stable equilibrium are not represented "
-            "(they need a bias harmonic, issue 7)",
+            "(they need a constant term in the balance)",
             FRFWarning,
             stacklevel=2,
         )
