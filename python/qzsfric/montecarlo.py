@@ -213,25 +213,60 @@ class MonteCarloResult:
 
 # -- checkpoint store ---------------------------------------------------------------------------
 class _Store:
-    """A directory of finished chunks: ``manifest.json`` (the config) and one ``.npz`` per chunk,
-    each written to a temporary file in the same directory and renamed into place (atomic on
-    POSIX), so a killed campaign never leaves a half-written chunk that would be read back."""
+    """A directory of finished chunks: ``manifest.json`` (the config and the SHA-256 of every
+    chunk) and one ``.npz`` per chunk, each written to a temporary file in the same directory
+    and renamed into place (atomic on POSIX), so a killed campaign never leaves a half-written
+    chunk that would be read back. A chunk whose bytes do not match its checksum (a truncated
+    copy, a full disk) or that cannot be read is named in a :class:`MonteCarloWarning` and
+    recomputed; runs are pure functions of their index, so the resumed campaign is bit for bit
+    the uninterrupted one."""
 
     def __init__(self, path: str | os.PathLike[str], cfg: _Config, n_runs: int):
         self.dir = Path(path)
-        self.dir.mkdir(parents=True, exist_ok=True)
+        if self.dir.exists() and not self.dir.is_dir():
+            raise ValueError(
+                f"store = {str(self.dir)!r} is invalid: it is an existing file; "
+                "allowed is a directory (created if missing)"
+            )
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(
+                f"store = {str(self.dir)!r} is invalid: cannot create the directory "
+                f"({exc.strerror})"
+            ) from exc
         self.key = cfg.key()
-        manifest = self.dir / "manifest.json"
-        meta = {"key": self.key, "config": asdict(cfg), "format": 1}
-        if manifest.exists():
-            old = json.loads(manifest.read_text())
+        self.manifest = self.dir / "manifest.json"
+        self.meta: dict[str, Any] = {
+            "key": self.key,
+            "config": asdict(cfg),
+            "format": 2,
+            "chunks": {},
+        }
+        if self.manifest.exists():
+            try:
+                old = json.loads(self.manifest.read_text())
+                if not isinstance(old, dict):
+                    raise ValueError("not a JSON object")
+            except (OSError, ValueError) as exc:
+                raise ValueError(
+                    f"store = {str(self.dir)!r}: its manifest.json is damaged ({exc}); "
+                    "delete the manifest to recompute every chunk, or use another directory"
+                ) from exc
             if old.get("key") != self.key:
                 raise ValueError(
                     f"store = {str(self.dir)!r} holds a campaign with different settings "
                     f"(key {old.get('key')} != {self.key}); use another directory"
                 )
+            # format 1 (no checksums): its chunks are read unverified (but still checked)
+            self.meta["chunks"] = dict(old.get("chunks", {}))
+            self.verified = old.get("format", 1) >= 2
         else:
-            self._atomic_write(manifest, json.dumps(meta, indent=2).encode())
+            self.verified = True
+            self._write_manifest()
+
+    def _write_manifest(self) -> None:
+        self._atomic_write(self.manifest, json.dumps(self.meta, indent=2).encode())
 
     def _atomic_write(self, path: Path, data: bytes) -> None:
         fd, tmp = tempfile.mkstemp(dir=self.dir, prefix=".tmp-", suffix=path.suffix)
@@ -253,19 +288,55 @@ class _Store:
 
         buf = io.BytesIO()
         np.savez(buf, **{k: np.asarray(v) for k, v in chunk.items()})
-        self._atomic_write(
-            self.dir / f"chunk_{chunk['start']:09d}_{chunk['stop']:09d}.npz", buf.getvalue()
+        data = buf.getvalue()
+        name = f"chunk_{chunk['start']:09d}_{chunk['stop']:09d}.npz"
+        # the chunk first, then its checksum: a crash in between leaves a chunk without an
+        # entry, which load() recomputes
+        self._atomic_write(self.dir / name, data)
+        self.meta["chunks"][name] = hashlib.sha256(data).hexdigest()
+        self._write_manifest()
+
+    def _damaged(self, p: Path, why: str) -> None:
+        warnings.warn(
+            f"monte_carlo: store chunk {str(p)!r} is damaged ({why}; a truncated copy or a "
+            "full disk?): its runs are recomputed and the chunk rewritten (the damaged file is "
+            "kept as .damaged)",
+            MonteCarloWarning,
+            stacklevel=4,
         )
+        self.meta["chunks"].pop(p.name, None)
+        try:
+            os.replace(p, p.with_name(p.name + ".damaged"))
+        except OSError:
+            pass
 
     def load(self) -> dict[int, dict[str, Any]]:
-        """Finished runs by index."""
+        """Finished runs by index (damaged chunks left out, with a warning)."""
         runs: dict[int, dict[str, Any]] = {}
         for p in sorted(self.dir.glob("chunk_*.npz")):
-            with np.load(p) as z:
-                chunk = {k: z[k] for k in z.files}
-            start = int(chunk["start"])
-            for i in range(int(chunk["stop"]) - start):
-                runs[start + i] = _row(chunk, i)
+            try:
+                data = p.read_bytes()
+            except OSError as exc:
+                self._damaged(p, f"cannot read it: {exc.strerror}")
+                continue
+            want = self.meta["chunks"].get(p.name)
+            if want is None and self.verified:
+                self._damaged(p, "no checksum in manifest.json")
+                continue
+            if want is not None and hashlib.sha256(data).hexdigest() != want:
+                self._damaged(p, "its SHA-256 does not match manifest.json")
+                continue
+            try:
+                import io
+
+                with np.load(io.BytesIO(data), allow_pickle=False) as z:
+                    chunk = {k: z[k] for k in z.files}
+                start, stop = int(chunk["start"]), int(chunk["stop"])
+                rows = {start + i: _row(chunk, i) for i in range(stop - start)}
+            except Exception as exc:  # any unreadable content: recompute, never trust
+                self._damaged(p, f"unreadable: {type(exc).__name__}")
+                continue
+            runs.update(rows)
         return runs
 
 
