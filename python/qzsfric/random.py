@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -77,6 +78,12 @@ class NoiseExcitation:
     Attributes: ``acc`` [m/s^2] samples at ``fs`` [Hz], ``S0`` one-sided PSD
     [(m/s^2)^2/Hz] on ``band`` [Hz], ``seed`` and ``run`` (the stream is a function of both),
     ``variance`` the exact per-sample variance (S0 times the in-band bandwidth).
+
+    A record of ``duration`` T holds ``round(T fs)`` samples at t = k/fs and is simulated up to
+    ``t_end = T``: the stream's next sample (at t = T, the first sample of a longer record)
+    closes the last interval. The base displacement and velocity that go with it
+    (:meth:`base_motion`) are band-limited like the acceleration, so the absolute displacement
+    ``x = u + z`` of a simulation does not drift.
     """
 
     acc: NDArray[np.float64] = field(repr=False)
@@ -86,6 +93,8 @@ class NoiseExcitation:
     seed: int
     run: int
     variance: float
+    #: The stream's sample at t = duration (closes the last interval of the record).
+    next_sample: float = field(default=math.nan, repr=False)
 
     @property
     def duration(self) -> float:
@@ -96,6 +105,64 @@ class NoiseExcitation:
     def t(self) -> NDArray[np.float64]:
         """Sample times [s]."""
         return np.arange(self.acc.size) / self.fs
+
+    def _samples(self) -> NDArray[np.float64]:
+        """The samples the integrator follows: ``acc`` and the stream's next sample."""
+        if math.isfinite(self.next_sample):
+            return np.append(self.acc, self.next_sample)
+        return np.asarray(self.acc, dtype=np.float64)
+
+    def base_motion(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Base displacement z [m] and velocity z' [m/s] at the sample times (``acc.size + 1``
+        samples, t = 0 .. duration), band-limited like the acceleration.
+
+        Computed in the frequency domain from the same record (taken as one period):
+        Z(f) = -A(f) / (2 pi f)^2 and Z'(f) = A(f) / (i 2 pi f) on the bins from the band's lower
+        edge less the synthesis leakage (4 fs / 2^16), at least f_lo / 2 and one cycle per
+        record, and zero below: the components below the band, which white noise in the band
+        does not have, would make the displacement a random walk. So z'' is ``acc`` without
+        those components (measured for the paper's 100 s record: 0.06 % of its RMS, mostly at
+        the two ends of the record), and z, z' are stationary: no drift of twice-integrated
+        samples.
+        """
+        a = self._samples()
+        n = a.size
+        A = np.fft.rfft(a)
+        f = np.fft.rfftfreq(n, 1.0 / self.fs)
+        keep = f >= self._f_cut(n)
+        w = 2.0 * np.pi * np.where(keep, f, 1.0)
+        z = np.fft.irfft(np.where(keep, -A / w**2, 0.0), n)
+        v = np.fft.irfft(np.where(keep, A / (1j * w), 0.0), n)
+        return z, v
+
+    def _f_cut(self, n: int) -> float:
+        # the band and its synthesis leakage (a few bins fs / 2^16 below f_lo, see white_noise),
+        # never below one cycle per record
+        return max(self.band[0] - 4.0 * self.fs / 2**16, 0.5 * self.band[0], self.fs / n)
+
+    def displacement(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Band-limited base displacement z(t) [m] at times ``t`` [s] in [0, duration]
+        (:meth:`base_motion` at the samples, cubic Hermite in z and z' between them)."""
+        z, v = self.base_motion()
+        tt = np.asarray(t, dtype=np.float64)
+        h = 1.0 / self.fs
+        k = np.clip(np.floor(tt * self.fs).astype(np.int64), 0, z.size - 2)
+        s = tt * self.fs - k
+        h00 = (1 + 2 * s) * (1 - s) ** 2
+        h10 = s * (1 - s) ** 2
+        h01 = s * s * (3 - 2 * s)
+        h11 = s * s * (s - 1)
+        return h00 * z[k] + h10 * h * v[k] + h01 * z[k + 1] + h11 * h * v[k + 1]
+
+
+def _band_limited_x(exc: object, d: dict[str, Any]) -> dict[str, Any]:
+    """A simulation's output ``d`` with ``x = u + z`` taken with the band-limited base
+    displacement of a :func:`white_noise` record (``u``, the physics, is untouched); any other
+    excitation passes through."""
+    if isinstance(exc, NoiseExcitation) and "x" in d and "u" in d and "t" in d:
+        d = dict(d)
+        d["x"] = np.asarray(d["u"]) + exc.displacement(np.asarray(d["t"]))
+    return d
 
 
 def white_noise(
@@ -137,10 +204,20 @@ def white_noise(
         raise ValueError(f"duration * fs = {duration * fs!r} samples is invalid: allowed 1 .. 2^34")
     seed = _seed(seed)
     run = _seed(run, "run")
-    acc = np.asarray(_core.white_noise(S0, f_lo, f_hi, fs, n, seed, run))
+    # one sample more than the record: the stream is prefix-stable (a longer record starts with
+    # the shorter one), and the extra sample closes the last interval so t_end = duration runs
+    ext = np.asarray(_core.white_noise(S0, f_lo, f_hi, fs, n + 1, seed, run))
+    acc = np.ascontiguousarray(ext[:n])
     var = float(_core.white_noise_variance(S0, f_lo, f_hi, fs))
     return NoiseExcitation(
-        acc=acc, fs=fs, S0=S0, band=(f_lo, f_hi), seed=seed, run=run, variance=var
+        acc=acc,
+        fs=fs,
+        S0=S0,
+        band=(f_lo, f_hi),
+        seed=seed,
+        run=run,
+        variance=var,
+        next_sample=float(ext[n]),
     )
 
 

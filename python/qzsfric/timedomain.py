@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from .isolator import Isolator
+from .random import _band_limited_x
 
 __all__ = [
     "HarmonicBase",
@@ -126,9 +127,13 @@ class SampledBase:
     """Sampled base ACCELERATION at rate fs from t = 0, linear in between (first-order hold).
 
     The integrator ends a step at every sample time, so the kinks of the interpolant never fall
-    inside a step. The base displacement reported in ``x = u + z`` is the exact double integral
-    of the interpolated acceleration with z(0) = z'(0) = 0 (it drifts with any mean in ``acc``;
-    the absolute acceleration ``acc`` of the mass does not depend on it).
+    inside a step. The base displacement reported in ``x = u + z`` ASSUMES the base at rest at
+    t = 0: it is the exact double integral of the interpolated acceleration with z(0) = z'(0) =
+    0, so it drifts like ``z'(0) t`` with any velocity the base really had at t = 0 and like
+    ``t^2`` with any mean in ``acc`` (twice-integrated measured samples always drift). The
+    relative motion ``u``, the force and the absolute acceleration ``acc`` of the mass do not
+    depend on this assumption; compare those, or pass a :func:`qzsfric.white_noise` record,
+    whose band-limited displacement does not drift.
 
     Attributes
     ----------
@@ -171,6 +176,9 @@ def harmonic_base(Z: float, omega: float) -> HarmonicBase:
 def sampled_base(acc: ArrayLike, fs: float) -> SampledBase:
     """Base acceleration samples ``acc`` [m/s^2] at rate ``fs`` [Hz], linear in between.
 
+    The base is assumed at rest at t = 0 (z(0) = z'(0) = 0) for the absolute displacement
+    ``x`` (see :class:`SampledBase`); ``u``, the force and ``acc`` do not depend on it.
+
     Raises ValueError for fewer than two samples, non-finite samples, or fs outside (0, inf).
     """
     f = _positive("fs", fs, "Hz")
@@ -194,8 +202,8 @@ def _as_base(exc: object) -> object:
     """A :func:`qzsfric.white_noise` record is a sampled base acceleration."""
     from .random import NoiseExcitation  # random imports nothing from here; no cycle
 
-    if isinstance(exc, NoiseExcitation):
-        return SampledBase(np.ascontiguousarray(exc.acc, dtype=np.float64), float(exc.fs))
+    if isinstance(exc, NoiseExcitation):  # with the stream's next sample: runs to its duration
+        return SampledBase(np.ascontiguousarray(exc._samples(), dtype=np.float64), float(exc.fs))
     return exc
 
 
@@ -220,7 +228,10 @@ class Trajectory:
     t : ndarray
         Times [s].
     x : ndarray
-        Absolute displacement of the mass x = u + z [m].
+        Absolute displacement of the mass x = u + z [m]: z exact for a harmonic base,
+        band-limited (no drift) for a :func:`qzsfric.white_noise` record, and for
+        :func:`sampled_base` samples the double integral from a base at rest at t = 0 (see
+        :class:`SampledBase`).
     u : ndarray
         Relative displacement u = x - z [m].
     v : ndarray
@@ -362,7 +373,7 @@ def simulate(
         Step-size underflow, max_steps reached, or a Zeno-like cascade of events.
     """
     iso = _check_iso(iso)
-    exc = _as_base(exc)
+    noise, exc = exc, _as_base(exc)
     kind, z, omega, acc, fs = _exc_args(exc)
     te = _positive("t_end", t_end, "s")
     _check_t_end(exc, te)
@@ -378,7 +389,7 @@ def simulate(
     d, st, ev = _core.simulate(
         p, kind, z, omega, acc, fs, te, fo, r, a, h, ms, u0, v0, w0, bool(log_events), meth
     )
-    return Trajectory(**d, stats=st, events=ev)
+    return Trajectory(**_band_limited_x(noise, d), stats=st, events=ev)
 
 
 def _check_t_end(exc: object, te: float, name: str = "t_end") -> None:
@@ -503,7 +514,9 @@ def simulate_many(
     )  # fmt: skip
     if summary:
         return [Summary(**d, stats=st) for d, st in out]
-    return [Trajectory(**d, stats=st) for d, st in out]
+    return [
+        Trajectory(**_band_limited_x(e, d), stats=st) for e, (d, st) in zip(items, out, strict=True)
+    ]
 
 
 # -- stepped sine ---------------------------------------------------------------------------
