@@ -10,7 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import tempfile
+import threading
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -66,7 +70,7 @@ _SECTIONS = {
         "points",
         "grid",
     ],
-    "output": ["out", "quick", "no_plot"],
+    "output": ["out", "quick", "no_plot", "quiet"],
 }
 
 
@@ -89,7 +93,7 @@ def _isolator_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--zeta", type=float, help=f"viscous damping ratio [-] (default {d.zeta})")
 
 
-def _common(p: argparse.ArgumentParser, out_required: bool = True) -> None:
+def _common(p: argparse.ArgumentParser, out_required: bool = True, quiet: bool = True) -> None:
     p.add_argument(
         "--out",
         help="output directory (created if missing)" + ("; required" if out_required else ""),
@@ -97,6 +101,15 @@ def _common(p: argparse.ArgumentParser, out_required: bool = True) -> None:
     p.add_argument(
         "--config", help="TOML file with [isolator], [excitation], [numerics], [output] tables"
     )
+    p.add_argument(
+        "--example",
+        action="store_true",
+        help="print an example --config TOML file of this command and exit",
+    )
+    if quiet:
+        p.add_argument(
+            "--quiet", action="store_true", help="no progress bar (it is off when not a terminal)"
+        )
 
 
 def _amplitude_options(g: Any) -> None:
@@ -113,12 +126,12 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "reproduce", help="regenerate the paper's figures (PNG), data (CSV) and a summary table"
     )
-    _common(r)
+    _common(r, quiet=False)
     r.add_argument(
         "--quick",
         action="store_true",
         default=None,
-        help="coarser sweeps and fewer random runs (a first look in well under a minute)",
+        help="coarser sweeps and fewer, shorter random runs (a first look in about 5 s)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -273,7 +286,90 @@ def _merge(ns: argparse.Namespace, parser: argparse.ArgumentParser) -> argparse.
                 setattr(ns, k, v)
     if not getattr(ns, "out", None):
         raise _ConfigError("--out is required (on the command line or as out in [output])")
+    for a, b in _CONFLICTS:
+        va, vb = getattr(ns, a, None), getattr(ns, b, None)
+        if va is not None and vb is not None:
+            raise _ConfigError(
+                f"{_flag(a)} = {va!r} and {_flag(b)} = {vb!r} conflict (both given, on the "
+                "command line or in --config): give only one of them"
+            )
     return ns
+
+
+#: Options that say the same thing in two ways: giving both is refused, never silently resolved.
+_CONFLICTS = [
+    ("Z", "Zhat"),
+    ("S0", "S0_g2"),
+    ("omega_min", "Omega_min"),
+    ("omega_max", "Omega_max"),
+]
+
+
+def _flag(dest: str) -> str:
+    return "--" + (dest if dest in ("Z", "Zhat", "S0", "L0") else dest.replace("_", "-"))
+
+
+def _check_out(out: str) -> Path:
+    """--out as a writable directory (created if missing), checked BEFORE any computation."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise _ConfigError(
+            f"--out {out!r} is invalid: it is an existing file; allowed is a directory "
+            "(created if missing)"
+        )
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _ConfigError(
+            f"--out {out!r} is invalid: cannot create the directory ({exc.strerror})"
+        ) from exc
+    try:
+        fd, probe = tempfile.mkstemp(dir=p, prefix=".qzsfric-write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise _ConfigError(
+            f"--out {out!r} is invalid: the directory is not writable ({exc.strerror})"
+        ) from exc
+    return p
+
+
+def _progress_on(ns: argparse.Namespace) -> bool:
+    """Progress bars go to stderr, only to a terminal, and not with --quiet."""
+    return not getattr(ns, "quiet", False) and sys.stderr.isatty()
+
+
+class _Elapsed:
+    """A progress line on stderr for one long call that reports no progress of its own
+    (the stepped-sine sweep runs in one call of the core): what runs and the time elapsed,
+    refreshed twice a second from a helper thread while the main thread computes (and still
+    answers Ctrl-C)."""
+
+    def __init__(self, desc: str, enabled: bool):
+        self.bar: Any = None
+        self.stop = threading.Event()
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=None, desc=desc, bar_format="{desc}: {elapsed} elapsed", file=sys.stderr
+            )
+            self.th = threading.Thread(target=self._tick, daemon=True)
+
+    def _tick(self) -> None:
+        while not self.stop.wait(0.5):
+            self.bar.refresh()
+
+    def __enter__(self) -> _Elapsed:
+        if self.bar is not None:
+            self.th.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.bar is not None:
+            self.stop.set()
+            self.th.join()
+            self.bar.close()
 
 
 def _num(ns: argparse.Namespace, name: str, default: Any) -> Any:
@@ -313,6 +409,67 @@ def _params_json(out: Path, iso: Isolator, **extra: Any) -> None:
     (out / "parameters.json").write_text(json.dumps(d, indent=2, default=str) + "\n")
 
 
+#: CSV column names with their units ([-] quantities keep their name).
+_FRF_UNITS = {
+    "omega": "omega_rad_s",
+    "Xs": "Xs_m",
+    "Xc": "Xc_m",
+    "U": "U_m",
+    "floquet1": "floquet1_1_per_s",
+    "floquet2": "floquet2_1_per_s",
+}
+_RUN_UNITS = {
+    "rms_acc": "rms_acc_m_s2",
+    "mean_acc": "mean_acc_m_s2",
+    "rms_u": "rms_u_m",
+    "max_abs_u": "max_abs_u_m",
+    "event_rate": "event_rate_1_per_s",
+}
+
+
+def _csv_with_units(df: Any, units: dict[str, str]) -> Any:
+    """Columns renamed with their units; a complex column becomes two real ones, NAME_re and
+    NAME_im (unit after), so every CSV cell holds one real number or a boolean."""
+    import pandas as pd
+
+    cols: dict[str, Any] = {}
+    for name in df.columns:
+        new = units.get(name, name)
+        v = df[name].to_numpy()
+        if np.iscomplexobj(v):
+            stem, _, unit = new.partition("_")
+            head = stem if unit else new
+            tail = f"_{unit}" if unit else ""
+            cols[f"{head}_re{tail}"] = v.real
+            cols[f"{head}_im{tail}"] = v.imag
+        else:
+            cols[new] = v
+    return pd.DataFrame(cols)
+
+
+def _sweep_table(sw: Any, omega_n: float, n_up: int) -> Any:
+    """The sweep as a self-describing table: step number, direction, omega and Omega."""
+    import pandas as pd
+
+    n = len(sw.omega)
+    return pd.DataFrame(
+        {
+            "step": np.arange(n),
+            "direction": np.where(np.arange(n) < n_up, "up", "down"),
+            "omega_rad_s": sw.omega,
+            "Omega": sw.omega / omega_n,
+            "X_max_m": sw.X_max,
+            "T_abs_first_harmonic": sw.T_abs,
+            "T_rel_first_harmonic": sw.T_rel,
+            "T_abs_half_pp": sw.T_abs_pp,
+            "x_mean_m": sw.x_mean,
+            "slipped": sw.slipped,
+            "cycles": sw.cycles.astype(np.int64),
+            "events": sw.events.astype(np.int64),
+        }
+    )
+
+
 def _cmd_reproduce(ns: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
@@ -330,9 +487,7 @@ def _cmd_frf(ns: argparse.Namespace) -> int:
     w1 = _num(ns, "omega_max", None) or _num(ns, "Omega_max", 0.4) * wn
     r = frf(iso, Z, omega=(w0, w1), harmonics=int(_num(ns, "harmonics", 1)))
     out = Path(ns.out)
-    out.mkdir(parents=True, exist_ok=True)
-    df = r.to_dataframe()
-    df.to_csv(out / "frf.csv", index=False)
+    _csv_with_units(r.to_dataframe(), _FRF_UNITS).to_csv(out / "frf.csv", index=False)
     special = [dict(s._asdict()) for s in r.special]
     (out / "special_points.json").write_text(json.dumps(special, indent=2, default=float) + "\n")
     plt = _plt()
@@ -359,23 +514,23 @@ def _cmd_sweep(ns: argparse.Namespace) -> int:
     oms = paper_omegas(
         float(_num(ns, "w_min", 3.0)), float(_num(ns, "w_max", 50.0)), float(_num(ns, "step", 0.1))
     )
-    sw = stepped_sine(
-        iso,
-        Z,
-        oms,
-        settle_cycles=int(_num(ns, "settle_cycles", 10)),
-        record_cycles=int(_num(ns, "record_cycles", 5)),
-        rtol=float(_num(ns, "rtol", 1e-8)),
-        atol=float(_num(ns, "atol", 1e-12)),
-        method=str(_num(ns, "method", "auto")),
-    )
+    with _Elapsed(f"qzsfric sweep: {len(oms)} frequency steps", _progress_on(ns)):
+        sw = stepped_sine(
+            iso,
+            Z,
+            oms,
+            settle_cycles=int(_num(ns, "settle_cycles", 10)),
+            record_cycles=int(_num(ns, "record_cycles", 5)),
+            rtol=float(_num(ns, "rtol", 1e-8)),
+            atol=float(_num(ns, "atol", 1e-12)),
+            method=str(_num(ns, "method", "auto")),
+        )
     out = Path(ns.out)
-    out.mkdir(parents=True, exist_ok=True)
-    sw.to_dataframe().to_csv(out / "sweep.csv", index=False)
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
     n_up = int(np.argmax(oms)) + 1
     wn = iso.omega_n
+    _sweep_table(sw, wn, n_up).to_csv(out / "sweep.csv", index=False)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
     ax.plot(sw.omega[:n_up] / wn, sw.T_abs[:n_up], "o", mfc="none", ms=3, label="increasing omega")
     ax.plot(sw.omega[n_up:] / wn, sw.T_abs[n_up:], "x", ms=3, label="decreasing omega")
     ax.set_xlabel(r"$\Omega = \omega/\omega_n$")
@@ -386,8 +541,8 @@ def _cmd_sweep(ns: argparse.Namespace) -> int:
     plt.close(fig)
     _params_json(out, iso, Z=Z, omegas=[float(oms[0]), float(oms.max()), len(oms)])
     print(
-        f"qzsfric sweep: {len(oms)} steps, slipped at {int(sw.slipped.sum())}; "
-        f"wrote sweep.csv, sweep.png to {out}"
+        f"qzsfric sweep: {len(oms)} frequency steps, the contact slipped in "
+        f"{int(sw.slipped.sum())} of them; wrote sweep.csv, sweep.png to {out}"
     )
     return 0
 
@@ -410,9 +565,9 @@ def _cmd_random(ns: argparse.Namespace) -> int:
         nperseg=int(_num(ns, "nperseg", 4096)),
         transient=float(_num(ns, "transient", 2.0)),
         threads=_num(ns, "threads", None),
+        progress=_progress_on(ns),
     )
     out = Path(ns.out)
-    out.mkdir(parents=True, exist_ok=True)
     np.savetxt(
         out / "psd.csv",
         np.column_stack([mc.f, mc.psd_mean, mc.psd_std]),
@@ -420,7 +575,7 @@ def _cmd_random(ns: argparse.Namespace) -> int:
         header="f_Hz,psd_mean_m2s4_per_Hz,psd_std_m2s4_per_Hz",
         comments="",
     )
-    mc.to_dataframe().to_csv(out / "runs.csv", index=False)
+    _csv_with_units(mc.to_dataframe(), _RUN_UNITS).to_csv(out / "runs.csv", index=False)
     plt = _plt()
     ax = mc.plot(label=f"RMS {mc.rms_mean / G0:.3f} +- {mc.rms_std / G0:.3f} g")
     ax.legend(fontsize=8)
@@ -446,7 +601,6 @@ def _cmd_element(ns: argparse.Namespace) -> int:
     if grid < 2 or grid > 10**7:
         raise ValueError(f"grid = {grid} is invalid: allowed range is 2 <= grid <= 1e7")
     out = Path(ns.out)
-    out.mkdir(parents=True, exist_ok=True)
     d = iso.slip_deflection
     base = d if math.isfinite(d) else iso.a / 4
     amps = [r * base for r in (0.8, 1.5, 3.0, 6.0)]
@@ -496,11 +650,37 @@ _COMMANDS = {
 }
 
 
+def _example(command: str) -> str:
+    """The example --config file of a command (shipped in the package)."""
+    from importlib import resources
+
+    return (resources.files("qzsfric") / "_examples" / f"{command}.toml").read_text()
+
+
+def _one_line_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """Warnings in the CLI: one line on stderr, no file name or source line."""
+    text = str(message).splitlines()[0] if str(message) else category.__name__
+    print(f"qzsfric: warning: {text}", file=sys.stderr if file is None else file)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     ns = parser.parse_args(argv)
+    if getattr(ns, "example", False):
+        sys.stdout.write(_example(ns.command))
+        return 0
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warning
     try:
         ns = _merge(ns, parser)
+        _check_out(ns.out)  # before any computation: a bad --out never loses a campaign
         return int(_COMMANDS[ns.command](ns))
     except (ValueError, TypeError, NotImplementedError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
@@ -509,9 +689,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RuntimeError as exc:  # qzsfric.SolverError and other numerical failures
         print(f"qzsfric: {type(exc).__name__}: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 1
+    except OSError as exc:  # e.g. the disk filled up while writing the results
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"qzsfric: error: cannot write the results{where}: {exc.strerror}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("qzsfric: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":
