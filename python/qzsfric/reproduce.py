@@ -1,7 +1,7 @@
 """``qzsfric reproduce``: every figure of the paper that has data, with its data (CSV), the
 parameters used (JSON) and a summary table of the paper's stated numbers against ours.
 
-The paper leaves several values unstated (ERRATA item 15); the choices made here (``CHOICES``)
+The paper leaves several values unstated (see the README's Errata); the choices made here (``CHOICES``)
 are written into the ``parameters.json`` next to each figure and listed in ``summary.md``.
 """
 
@@ -27,7 +27,7 @@ __all__ = ["reproduce"]
 
 PAPER = Isolator.paper()
 
-#: Values the paper leaves unstated (ERRATA item 15), as chosen here.
+#: Values the paper leaves unstated (see the README's Errata), as chosen here.
 CHOICES = [
     "Fig 9: low levels Zhat = 0.015, 0.025, 0.035; high levels 0.045, 0.055, 0.065 (the text "
     "names 0.035, 0.045, 0.055 and 0.065).",
@@ -38,7 +38,7 @@ CHOICES = [
     "named).",
     "Figs 5-7: the paper's sweep 3 -> 50 -> 3 rad/s in 0.1 rad/s steps, 15 cycles per step "
     "(0.5 rad/s with --quick); the time-domain measure plotted is the first harmonic |X1|/Z "
-    "(max|x|/Z, which carries the slider's offset after a jump, ERRATA 14, is in the CSV).",
+    "(max|x|/Z, which carries the slider's offset after a jump, see the README's Errata, is in the CSV).",
     "Figs 14-15: white noise 1-500 Hz, S0 = 0.1 g^2/Hz, fs = 5 kHz, 100 s per run (20 s with "
     "--quick), first 2 s of each run discarded, Welch with 4096-sample Hann segments (1.22 Hz), "
     "16 seeds (4 with --quick).",
@@ -115,10 +115,17 @@ def _frf(iso: Isolator, zhat: float, window: tuple[float, float] = OMEGA_WINDOW)
 
 
 def _plot_frf(
-    ax: Any, r: FRF, label: str, color: str, kind: str = "abs", alpha: float = 1.0, lw: float = 1.5
+    ax: Any,
+    r: FRF,
+    label: str,
+    color: str,
+    kind: str = "abs",
+    alpha: float = 1.0,
+    lw: float = 1.5,
+    unstable_label: str | None = None,
 ) -> None:
     """A branch with stable parts solid and unstable parts dashed; circles at unstable points
-    (the paper's 'circle' marks the unstable range)."""
+    (the paper's 'circle' marks the unstable range), in the legend as ``unstable_label``."""
     x = r.Omega
     y = r.T_abs if kind == "abs" else r.T_rel
     m = r.in_window
@@ -127,8 +134,8 @@ def _plot_frf(
     yu = np.where(~st, y, np.nan)
     ax.plot(x[m], ys[m], "-", color=color, lw=lw, alpha=alpha, label=label)
     if np.any(~st & m):
-        ax.plot(x[m], yu[m], "--", color=color, lw=0.8 * lw, alpha=alpha)
         idx = np.flatnonzero(~st & m)
+        ax.plot(x[m], yu[m], "--", color=color, lw=0.8 * lw, alpha=alpha)
         ax.plot(
             x[idx[:: max(1, len(idx) // 12)]],
             y[idx[:: max(1, len(idx) // 12)]],
@@ -138,6 +145,8 @@ def _plot_frf(
             ms=5,
             alpha=alpha,
         )
+        if unstable_label:  # legend proxy: the dashed line with its circles
+            ax.plot([], [], "--o", mfc="none", color=color, ms=5, lw=0.8 * lw, label=unstable_label)
 
 
 def _frf_columns(prefix: str, r: FRF) -> dict[str, Any]:
@@ -225,11 +234,17 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
         state[f"frf{zhat}"] = r
         n_up = int(np.argmax(oms)) + 1
         fig, ax = _fig()
-        _plot_frf(ax, r, "HBM (1 harmonic)", "C0")
+        _plot_frf(
+            ax,
+            r,
+            "HBM (1 harmonic), stable",
+            "C0",
+            unstable_label="HBM unstable (dashed, circles)",
+        )
         ax.plot(
             sw.omega[:n_up] / wn,
             sw.T_abs[:n_up],
-            "o",
+            "^",
             mfc="none",
             color="C2",
             ms=4,
@@ -243,14 +258,14 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
             ms=4,
             label="time integration, decreasing omega",
         )
-        for a, b in _ranges(r):
-            ax.axvspan(a, b, color="C1", alpha=0.12, lw=0)
+        for k, (a, b) in enumerate(_ranges(r)):
+            ax.axvspan(
+                a, b, color="C1", alpha=0.12, lw=0, label="stick-slip (HBM)" if k == 0 else None
+            )
         ax.set_xlim(*OMEGA_WINDOW)
         ax.set_xlabel(r"$\Omega = \omega/\omega_n$")
         ax.set_ylabel("absolute transmissibility X1/Z (first harmonic)")
-        ax.set_title(
-            f"Fig 5{letter}: Zhat = {zhat}, slip force 10 N, zeta 0.015 (stick-slip shaded)"
-        )
+        ax.set_title(f"Fig 5{letter}: Zhat = {zhat}, slip force 10 N, zeta 0.015")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
         R.csv(
@@ -275,7 +290,7 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
                 "sweep_rad_s": [3.0, 50.0, sweep_step],
                 "cycles_per_step": "10 settle + 5 record (15, as the paper)",
                 "time_measure": "first harmonic |X1|/Z (max|x| carries the slider offset, "
-                "ERRATA 14); "
+                "see the README's Errata); "
                 "max|x|/Z in the CSV",
             },
         )
@@ -398,7 +413,7 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
         ax.set_xlabel("relative displacement u [mm]")
         ax.set_ylabel("friction force F [N]")
         ax.set_title(
-            f"Fig 7: hysteresis loop at Omega = {w_sel / wn:.4f} (upward sweep, Zhat = 0.055)"
+            f"Fig 7: hysteresis loop at Omega = {w_sel / wn:.4f}\n(upward sweep, Zhat = 0.055)"
         )
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
@@ -413,7 +428,7 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
 
     # ---- Fig 9: friction vs QZS vs linear -----------------------------------------------------
     def fig9(zhats: list[float], letter: str) -> None:
-        fig, ax = _fig()
+        fig, ax = _fig(w=8.4)
         cols: dict[str, Any] = {}
         win = (0.02, 1.6)  # wide enough for the linear isolator's resonance at Omega = 1
         lin = _frf(iso.linear(), zhats[0], win)
@@ -432,7 +447,8 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
         ax.set_xlabel(r"$\Omega$")
         ax.set_ylabel("absolute transmissibility X/Z")
         ax.set_title(f"Fig 9{letter}: slip force 10 N, zeta 0.015 (faint: QZS; circles: unstable)")
-        ax.legend(fontsize=7)
+        # outside the axes: inside, any corner covers one of the curves (the linear isolator's)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
         ax.grid(alpha=0.3, which="both")
         R.csv(f"fig09{letter}_friction_vs_qzs_vs_linear", cols)
         R.save(
@@ -454,8 +470,8 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
             "read off plots in the paper; ours located to 1e-8 on the continued branch",
         )
     R.row(
-        "X/Z at Omega = 0.02 (no quasi-static end at QZS, ERRATA 16)",
-        "1.2-1.8 (ERRATA 16)",
+        "X/Z at Omega = 0.02 (no quasi-static end at QZS, README Errata)",
+        "1.2-1.8 (read off its Fig 9; README Errata)",
         ", ".join(
             f"{float(state[f'fig9_{zh}'][0].T_abs[0]):.2f} at Zhat = {zh}"
             for zh in (0.035, 0.045, 0.055, 0.065)
@@ -530,7 +546,8 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
             )
             cols.update(_frf_columns(f"sf{sf:g}", r))
             pk = r.peak("abs")
-            peaks[sf] = pk.T_abs if pk else float(np.max(r.T_abs[r.in_window]))
+            # no resonance peak in the window: its largest value, at the window edge
+            peaks[sf] = (pk.T_abs, True) if pk else (float(np.max(r.T_abs[r.in_window])), False)
         ax.set_xlim(*OMEGA_WINDOW)
         ax.set_yscale("log")
         ax.set_xlabel(r"$\Omega$")
@@ -555,8 +572,13 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
     R.row(
         "resonance peak decreases with slip force (sec 4.4)",
         "smaller slip force, smaller peak",
-        ", ".join(f"{'inf' if math.isinf(k) else f'{k:g}'} N: {v:.2f}" for k, v in pk.items()),
-        "peak X/Z on the continued branch in the window",
+        ", ".join(
+            f"{'inf' if math.isinf(k) else f'{k:g}'} N: {v:.2f}"
+            + ("" if is_peak else " (no peak: largest value, at the window edge)")
+            for k, (v, is_peak) in pk.items()
+        ),
+        "peak X/Z on the continued branch in the window (or its largest value, at the window "
+        "edge, where the branch has no peak inside the window)",
     )
     R.row(
         "dead weight the slip force must exceed (sec 4.4)",
@@ -574,23 +596,23 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
         f, S = psd(exc.acc, exc.fs, nperseg=4096)
         fig, (a1, a2) = _fig(2, w=5.6)
         n = int(2.0 * exc.fs)
-        a1.plot(exc.t[:n], exc.acc[:n] / G0, lw=0.5)
+        a1.plot(exc.t[:n], exc.acc[:n], lw=0.5)
         a1.set_xlabel("time [s]")
-        a1.set_ylabel("base acceleration [g]")
+        a1.set_ylabel("base acceleration [m/s^2]")
         a1.set_title("Fig 14a: random base acceleration (first 2 s)")
-        a2.semilogy(f, S / G0**2, lw=0.8, label="Welch PSD")
-        a2.axhline(0.1, color="C3", ls="--", label="S0 = 0.1 g^2/Hz")
+        a2.semilogy(f, S, lw=0.8, label="Welch PSD")
+        a2.axhline(S0, color="C3", ls="--", label=f"S0 = {S0:.3f} (m/s^2)^2/Hz (0.1 g^2/Hz)")
         a2.set_xlim(0, 1000)
-        a2.set_ylim(1e-6, 1)
+        a2.set_ylim(1e-6 * G0**2, G0**2)
         a2.set_xlabel("frequency [Hz]")
-        a2.set_ylabel("PSD [g^2/Hz]")
+        a2.set_ylabel("acceleration PSD [(m/s^2)^2/Hz]")
         a2.set_title("Fig 14b: its PSD")
         a2.legend(fontsize=8)
         for a in (a1, a2):
             a.grid(alpha=0.3)
         R.csv(
             "fig14_random_base_acceleration",
-            {"f_Hz": f, "psd_g2_per_Hz": S / G0**2, "t_s": exc.t[:n], "acc_g": exc.acc[:n] / G0},
+            {"f_Hz": f, "psd_m2_s-4_per_Hz": S, "t_s": exc.t[:n], "acc_m_s2": exc.acc[:n]},
         )
         R.save(
             fig,
@@ -605,13 +627,13 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
             },
         )
         inband = (f > 2) & (f < 498)
-        state["fig14_level"] = float(np.mean(S[inband]) / G0**2)
+        state["fig14_level"] = float(np.mean(S[inband]))
 
     R.step("Fig 14 random base acceleration and its PSD", fig14)
     R.row(
         "input PSD level in band (sec 5)",
-        "0.1 g^2/Hz",
-        f"{state['fig14_level']:.4f} g^2/Hz",
+        f"0.1 g^2/Hz = {S0:.4f} (m/s^2)^2/Hz",
+        f"{state['fig14_level']:.4f} (m/s^2)^2/Hz = {state['fig14_level'] / G0**2:.4f} g^2/Hz",
         "Welch mean over 2-498 Hz of one record",
     )
 
@@ -638,11 +660,11 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
                 progress=False,
             )
             kept.append(mc)
-            mc.plot(ax, label=f"{name}: RMS {mc.rms_mean / G0:.2f} +- {mc.rms_std / G0:.2f} g")
+            mc.plot(ax, label=f"{name}: RMS {mc.rms_mean:.2f} +- {mc.rms_std:.2f} m/s^2")
             key = name.split(",")[-1].strip().replace(" ", "_")
             cols["f_Hz"] = mc.f
-            cols[f"{key}_psd_mean"] = mc.psd_mean
-            cols[f"{key}_psd_std"] = mc.psd_std
+            cols[f"{key}_psd_mean_m2_s-4_per_Hz"] = mc.psd_mean
+            cols[f"{key}_psd_std_m2_s-4_per_Hz"] = mc.psd_std
             peak_f = float(mc.f[1:][np.argmax(mc.psd_mean[1:])])
             stats[name] = (mc.rms_mean, mc.rms_std, peak_f, float(mc.slip_fraction.mean()))
         ax.set_xlim(1, 500)
@@ -681,7 +703,7 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
         "Fig 15 ordering of the response",
         "10 N smallest; 50 N between 10 N and QZS; QZS lowers the resonance",
         "; ".join(
-            f"{k}: RMS {st[k][0] / G0:.2f} +- {st[k][1] / G0:.2f} g, peak {st[k][2]:.1f} Hz"
+            f"{k}: RMS {st[k][0]:.2f} +- {st[k][1]:.2f} m/s^2, peak {st[k][2]:.1f} Hz"
             for k in order
         ),
         "mean +- std over seeds; the paper shows one record",
@@ -703,7 +725,7 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
         lines.append(f"| {r['quantity']} | {r['paper']} | {r['qzsfric']} | {r['note']} |")
     lines += [
         "",
-        "Values the paper leaves unstated (ERRATA 15), as chosen here:",
+        "Values the paper leaves unstated (see the README's Errata), as chosen here:",
         "",
         *(f"- {c}" for c in CHOICES),
     ]
