@@ -143,7 +143,7 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
     r = _run("sweep", "--out", str(tmp_path / "sw5"), *short, "--method", "dopri5")
     assert r.returncode == 0, r.stderr
     sw5 = __import__("pandas").read_csv(tmp_path / "sw5" / "sweep.csv")
-    np.testing.assert_allclose(sw5["X_max"], sw["X_max"], rtol=1e-4)
+    np.testing.assert_allclose(sw5["X_max_m"], sw["X_max_m"], rtol=1e-4)
     r = _run("sweep", "--out", str(tmp_path / "sw6"), "--method", "rk4")
     assert r.returncode == 2 and "--method: invalid choice" in r.stderr
     r = _run(

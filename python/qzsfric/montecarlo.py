@@ -258,11 +258,8 @@ class _Store:
                     f"store = {str(self.dir)!r} holds a campaign with different settings "
                     f"(key {old.get('key')} != {self.key}); use another directory"
                 )
-            # format 1 (no checksums): its chunks are read unverified (but still checked)
             self.meta["chunks"] = dict(old.get("chunks", {}))
-            self.verified = old.get("format", 1) >= 2
         else:
-            self.verified = True
             self._write_manifest()
 
     def _write_manifest(self) -> None:
@@ -319,10 +316,9 @@ class _Store:
             except OSError as exc:
                 self._damaged(p, f"cannot read it: {exc.strerror}")
                 continue
+            # a chunk without a checksum (a crash between writing it and the manifest, or a
+            # store of format 1) is kept if it reads back whole (zip CRCs, every field)
             want = self.meta["chunks"].get(p.name)
-            if want is None and self.verified:
-                self._damaged(p, "no checksum in manifest.json")
-                continue
             if want is not None and hashlib.sha256(data).hexdigest() != want:
                 self._damaged(p, "its SHA-256 does not match manifest.json")
                 continue
@@ -333,10 +329,13 @@ class _Store:
                     chunk = {k: z[k] for k in z.files}
                 start, stop = int(chunk["start"]), int(chunk["stop"])
                 rows = {start + i: _row(chunk, i) for i in range(stop - start)}
+                if not all(len(chunk[k]) == stop - start for k in _RUN_FIELDS):
+                    raise ValueError("fields of unequal length")
             except Exception as exc:  # any unreadable content: recompute, never trust
                 self._damaged(p, f"unreadable: {type(exc).__name__}")
                 continue
             runs.update(rows)
+            self.meta["chunks"][p.name] = hashlib.sha256(data).hexdigest()
         return runs
 
 

@@ -146,8 +146,11 @@ class NoiseExcitation:
         z, v = self.base_motion()
         tt = np.asarray(t, dtype=np.float64)
         h = 1.0 / self.fs
-        k = np.clip(np.floor(tt * self.fs).astype(np.int64), 0, z.size - 2)
-        s = tt * self.fs - k
+        x = tt * self.fs
+        near = np.rint(x)
+        x = np.where(np.abs(x - near) < 1e-9, near, x)  # on a sample: that sample exactly
+        k = np.clip(np.floor(x).astype(np.int64), 0, z.size - 2)
+        s = x - k
         h00 = (1 + 2 * s) * (1 - s) ** 2
         h10 = s * (1 - s) ** 2
         h01 = s * s * (3 - 2 * s)
