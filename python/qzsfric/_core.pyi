@@ -4,21 +4,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+# The typed errors are the classes of qzsfric._errors (raised from Rust, re-exported here).
+from ._errors import ConvergenceError as ConvergenceError
+from ._errors import IntegrationError as IntegrationError
+from ._errors import SolverError as SolverError
+
 _Params = tuple[float, float, float, float, float, float, float]
 _Arr = NDArray[np.float64]
 
 __version__: str
-
-class SolverError(RuntimeError): ...
-
-class ConvergenceError(SolverError):
-    omega: float | None
-    iterations: int | None
-    residual: float | None
-
-class IntegrationError(SolverError):
-    t: float
-    h: float
 
 def spring_force(params: _Params, s: _Arr) -> _Arr: ...
 def stiffness(params: _Params, s: _Arr) -> _Arr: ...

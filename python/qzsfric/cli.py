@@ -549,7 +549,7 @@ def _cmd_sweep(ns: argparse.Namespace) -> int:
 
 def _cmd_random(ns: argparse.Namespace) -> int:
     from .montecarlo import monte_carlo
-    from .random import G0, g2_per_hz
+    from .random import g2_per_hz
 
     iso = _isolator(ns)
     S0 = float(ns.S0) if ns.S0 is not None else g2_per_hz(float(_num(ns, "S0_g2", 0.1)))
@@ -577,7 +577,7 @@ def _cmd_random(ns: argparse.Namespace) -> int:
     )
     _csv_with_units(mc.to_dataframe(), _RUN_UNITS).to_csv(out / "runs.csv", index=False)
     plt = _plt()
-    ax = mc.plot(label=f"RMS {mc.rms_mean / G0:.3f} +- {mc.rms_std / G0:.3f} g")
+    ax = mc.plot(label=f"RMS {mc.rms_mean:.4g} +- {mc.rms_std:.2g} m/s^2")
     ax.legend(fontsize=8)
     ax.figure.savefig(out / "psd.png", dpi=120)
     plt.close(ax.figure)

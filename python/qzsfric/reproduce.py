@@ -1,8 +1,9 @@
 """``qzsfric reproduce``: every figure of the paper that has data, with its data (CSV), the
 parameters used (JSON) and a summary table of the paper's stated numbers against ours.
 
-The paper leaves several values unstated (see the README's Errata); the choices made here (``CHOICES``)
-are written into the ``parameters.json`` next to each figure and listed in ``summary.md``.
+The paper leaves several values unstated (see the README's Errata); the choices made here
+(``CHOICES``) are written into the ``parameters.json`` next to each figure and listed in
+``summary.md``.
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ CHOICES = [
     "named).",
     "Figs 5-7: the paper's sweep 3 -> 50 -> 3 rad/s in 0.1 rad/s steps, 15 cycles per step "
     "(0.5 rad/s with --quick); the time-domain measure plotted is the first harmonic |X1|/Z "
-    "(max|x|/Z, which carries the slider's offset after a jump, see the README's Errata, is in the CSV).",
+    "(max|x|/Z, which carries the slider's offset after a jump, see the README's Errata, is in "
+    "the CSV).",
     "Figs 14-15: white noise 1-500 Hz, S0 = 0.1 g^2/Hz, fs = 5 kHz, 100 s per run (20 s with "
     "--quick), first 2 s of each run discarded, Welch with 4096-sample Hann segments (1.22 Hz), "
     "16 seeds (4 with --quick).",
@@ -272,7 +274,8 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
             f"fig05{letter}_hbm_vs_time_integration",
             {
                 **_frf_columns("hbm", r),
-                "sweep_omega": sw.omega,
+                "sweep_direction": np.where(np.arange(len(sw.omega)) < n_up, "up", "down"),
+                "sweep_omega_rad_s": sw.omega,
                 "sweep_Omega": sw.omega / wn,
                 "sweep_T_abs_first_harmonic": sw.T_abs,
                 "sweep_T_abs_max_abs_x": sw.X_max / Z,
