@@ -341,7 +341,7 @@ def test_band_limited_base_motion_is_consistent_and_does_not_drift():
     a = exc._samples()
     mid = slice(10_000, -10_000)  # away from the record's ends (taken as one period)
     # z'' = acc and z' = v by 4th-order central differences, independent of the FFT: their
-    # truncation error (w h)^4 / 90 is 1.7e-3 at 500 Hz; measured relative RMS 6e-4 and 3e-4
+    # truncation error (w h)^4 / 90 is 1.7e-3 at 500 Hz; measured relative RMS 6e-4 and 8e-5
     zpp = (-z[4:] + 16 * z[3:-1] - 30 * z[2:-2] + 16 * z[1:-3] - z[:-4]) / (12 * h * h)
     zp = (-z[4:] + 8 * z[3:-1] - 8 * z[1:-3] + z[:-4]) / (12 * h)
     rel = np.sqrt(np.mean((zpp - a[2:-2])[mid] ** 2)) / np.std(a)
@@ -350,16 +350,17 @@ def test_band_limited_base_motion_is_consistent_and_does_not_drift():
     assert relv < 2e-3, relv
     # stationary, with the closed-form displacement variance of white noise S0 in the band:
     # sigma_z^2 = S0 / (3 (2 pi)^4) (f_lo^-3 - f_hi^-3). The ~1 Hz components dominate, so a
-    # 100 s record has few independent cycles: measured ratio 1.08 (seeds 0-3: 1.0-1.1); 30 %
+    # 100 s record has few independent cycles: measured ratio 1.04 (seeds 0-3: 0.93-1.04); 30 %
     sz = math.sqrt(S0 / (3 * (2 * math.pi) ** 4) * (1.0 - 500.0**-3))
     assert np.std(z) == pytest.approx(sz, rel=0.3)
     halves = np.array_split(z, 2)
     assert abs(np.mean(halves[0]) - np.mean(halves[1])) < sz  # no ramp
-    # the paper's 100 s run: the mass moves about as much as the base (max|x| was 75.7 m)
+    # the paper's 100 s run: x stays within max|z| + max|u| (0.16 + 0.40 m; measured max|x|
+    # 0.45 m, where the double integral of the samples from a base at rest drifted to 15.7 m)
     tr = qf.simulate(PAPER, exc, t_end=100.0)
     np.testing.assert_allclose(tr.x, tr.u + exc.displacement(tr.t), rtol=0, atol=1e-15)
-    assert np.max(np.abs(tr.x)) < np.max(np.abs(z)) + np.max(np.abs(tr.u))
-    assert np.max(np.abs(tr.x)) < 0.5
+    assert np.max(np.abs(tr.x)) <= np.max(np.abs(z)) + np.max(np.abs(tr.u))
+    assert np.max(np.abs(z)) < 0.2 and np.max(np.abs(tr.u)) < 0.5
 
 
 def test_displacement_between_samples_is_smooth():
