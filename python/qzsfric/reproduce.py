@@ -178,8 +178,9 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
     out : path
         Output directory (created).
     quick : bool
-        Coarser sweeps (0.5 rad/s steps), fewer and shorter random runs: a first look in well
-        under a minute. The FRFs are computed in full either way (they take milliseconds).
+        Coarser sweeps (0.5 rad/s steps), fewer and shorter random runs: a first look in about
+        10 s (mostly drawing the figures). The FRFs are computed in full either way (they take
+        milliseconds).
     progress : bool
         Print one line per figure.
 
