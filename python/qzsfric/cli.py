@@ -352,7 +352,11 @@ class _Elapsed:
             from tqdm import tqdm
 
             self.bar = tqdm(
-                total=None, desc=desc, bar_format="{desc}: {elapsed} elapsed", file=sys.stderr
+                total=None,
+                desc=desc,
+                bar_format="{desc}: {elapsed} elapsed",
+                file=sys.stderr,
+                leave=False,
             )
             self.th = threading.Thread(target=self._tick, daemon=True)
 
@@ -485,7 +489,10 @@ def _cmd_frf(ns: argparse.Namespace) -> int:
     wn = iso.omega_n
     w0 = _num(ns, "omega_min", None) or _num(ns, "Omega_min", 0.02) * wn
     w1 = _num(ns, "omega_max", None) or _num(ns, "Omega_max", 0.4) * wn
-    r = frf(iso, Z, omega=(w0, w1), harmonics=int(_num(ns, "harmonics", 1)))
+    H = int(_num(ns, "harmonics", 1))
+    # one harmonic takes milliseconds; many take seconds: then show that it runs
+    with _Elapsed(f"qzsfric frf: {H} harmonics", _progress_on(ns) and H > 1):
+        r = frf(iso, Z, omega=(w0, w1), harmonics=H)
     out = Path(ns.out)
     _csv_with_units(r.to_dataframe(), _FRF_UNITS).to_csv(out / "frf.csv", index=False)
     special = [dict(s._asdict()) for s in r.special]
