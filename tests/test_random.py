@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import qzsfric as qf
+import scipy.constants as sc
 import scipy.signal as ss
 import scipy.stats as st
 
@@ -18,18 +19,50 @@ def long_record():
 
 
 def test_g2_conversion():
-    assert qf.g2_per_hz(1.0) == pytest.approx(9.80665**2, rel=1e-15)
+    # g2_per_hz multiplies by G0^2 with G0 the standard gravity (CODATA/ISO 80000-3 value,
+    # scipy.constants.g): a 1 % error in either fails.
+    assert qf.G0 == sc.g == 9.80665
+    assert qf.g2_per_hz(1.0) == pytest.approx(sc.g**2, rel=1e-15)
+    assert qf.g2_per_hz(0.1) == pytest.approx(0.1 * sc.g**2, rel=1e-15)
+    assert S0 == pytest.approx(9.6170, abs=5e-5)  # the docstring's worked value
 
 
-def test_in_band_psd_within_2_percent(long_record):
+# Relative standard deviation of a variance estimate of Gaussian noise band-limited to B over T
+# seconds: sigma = 1/sqrt(B T). Measured over independent records (seeds 1000..): 0.88 % at
+# T = 25 s (100 records), 0.51 % at 100 s (100), 0.25 % at 400 s (40), against 0.90, 0.45,
+# 0.22 % from the formula; the mean over the 40 x 400 s records was +0.013 % +- 0.039 %
+# (no bias). The in-band Welch mean over ~400 bins is such an estimate (its bins are the
+# record's variance spread over the band).
+def _sigma_level(bandwidth, duration):
+    return 1.0 / math.sqrt(bandwidth * duration)
+
+
+def test_in_band_psd_level_within_four_sigma(long_record):
     e = long_record
     f, S = qf.psd(e.acc, e.fs, nperseg=4096)
     df = f[1] - f[0]
     inband = (f >= 1.0 + 2 * df) & (f <= 500.0 - 2 * df)
-    # ~976 segments, ~2000 in-band bins: statistical spread of the band mean ~0.1 %.
-    assert abs(S[inband].mean() / S0 - 1) < 0.02
-    # every in-band bin within the chi-square spread of a 976-segment average (+-15 % is > 4 sigma)
+    level = S[inband].mean() / S0 - 1
+    # Measured -0.50 % on this record (seed 2024, 400 s): -2.2 sigma with sigma = 0.22 %.
+    assert abs(level) < 4 * _sigma_level(499.0, 400.0), level  # 0.90 %
+    # every in-band bin within the chi-square spread of a 976-segment average (+-15 % is > 4 sigma;
+    # measured max 10.3 %)
     assert np.all(np.abs(S[inband] / S0 - 1) < 0.15)
+
+
+def test_white_noise_level_within_half_a_percent_over_1600_s():
+    """The generated level S0 itself (not only its spread): eight independent 200 s records
+    (1600 s in all, sigma = 1/sqrt(499 Hz 1600 s) = 0.11 %) average to S0 within 4 sigma
+    = 0.45 %, so a 1 % error in the generator's level fails. Measured +0.036 %."""
+    levels = []
+    for run in range(8):
+        e = qf.white_noise(S0, band=(1.0, 500.0), duration=200.0, fs=5000.0, seed=0, run=run)
+        f, S = qf.psd(e.acc, e.fs, nperseg=4096)
+        df = f[1] - f[0]
+        inband = (f >= 1.0 + 2 * df) & (f <= 500.0 - 2 * df)
+        levels.append(S[inband].mean() / S0)
+    level = np.mean(levels) - 1
+    assert abs(level) < 4 * _sigma_level(499.0, 1600.0), (level, levels)
 
 
 def test_out_of_band_at_least_40_dB_below():
@@ -53,7 +86,9 @@ def test_out_of_band_at_least_40_dB_below():
 def test_variance_zero_mean_and_gaussian_marginal(long_record):
     x = long_record.acc
     var = long_record.variance
-    assert var == pytest.approx(S0 * 499.0, rel=1e-3)  # within one bin of S0 * bandwidth
+    # The declared variance is S0 times the band summed over the generator's 2^16-sample block
+    # bins (0.076 Hz wide, 1.5e-4 of the band): measured 7.5e-5 below S0 * 499 Hz.
+    assert var == pytest.approx(S0 * 499.0, rel=1.6e-4)
     n_eff = 2 * 499.0 * 400.0
     sigma = math.sqrt(var)
     assert abs(x.mean()) < 5 * sigma / math.sqrt(n_eff)
@@ -86,7 +121,9 @@ def test_psd_equals_scipy_welch(nperseg, noverlap):
     f, S = qf.psd(x, 2000.0, nperseg, noverlap)
     f2, S2 = ss.welch(x, 2000.0, "hann", nperseg, noverlap)
     np.testing.assert_array_equal(f, f2)
-    np.testing.assert_allclose(S, S2, rtol=1e-12, atol=1e-14 * S2.max())
+    # Same operations in another order: measured <= 3.0e-14 relative per bin (the largest at
+    # the DC bin, which the mean removal leaves ~1e-3 of the level); 1e-13 keeps a 3x margin.
+    np.testing.assert_allclose(S, S2, rtol=1e-13, atol=0)
 
 
 def test_psd_integrates_to_variance_and_rms():
