@@ -96,7 +96,8 @@ def test_energy_balance_internal_and_from_samples():
     s = qf.simulate(ISO, exc, 10.0, rtol=1e-11, atol=1e-15, summary=True)
     assert s.dissipated_friction > 0.05 * s.work_in  # a genuinely stick-slip run
     # Gauss integrals of the dense output: exact for the interpolant, whose error is ~rtol.
-    assert abs(s.energy_residual) <= 1e-6 * s.work_in, (s.energy_residual, s.work_in)
+    # Measured 7.4e-12 of work_in at rtol 1e-11; 3e-11 is a 4x margin.
+    assert abs(s.energy_residual) <= 3e-11 * s.work_in, (s.energy_residual, s.work_in)
     # Independent: composite Simpson on 400 kHz samples, spring energy in closed form.
     fs = 400_000.0
     tr = qf.simulate(ISO, exc, 10.0, fs_out=fs, rtol=1e-11, atol=1e-15)
@@ -108,12 +109,61 @@ def test_energy_balance_internal_and_from_samples():
     e0 = 0.0
     e1 = 0.5 * ISO.m * tr.v[-1] ** 2 + G_ref(ISO, tr.u[-1] - tr.w[-1])
     # Simpson's error at the kinks of the integrands (u''' jumps at every event, 2 per slip
-    # phase) is ~ dt^3 |jump| per event: ~1e-8 relative here.
-    assert abs(work - (visc + fric + e1 - e0)) <= 1e-6 * work
+    # phase) is ~ dt^3 |jump| per event, far below the integrator's here: the balance from the
+    # samples measured 7.4e-12 of the work (the integrator's own residual), asserted 3e-11.
+    assert abs(work - (visc + fric + e1 - e0)) <= 3e-11 * work
+    # Each term against the Summary's Gauss integrals: measured 3.4e-15, 2.7e-15, 1.1e-14;
+    # 1e-12 leaves a 100x margin for Simpson's kink error (a 1 % error in any term fails).
     np.testing.assert_allclose(
-        [work, visc, fric], [s.work_in, s.dissipated_viscous, s.dissipated_friction], rtol=1e-6
+        [work, visc, fric], [s.work_in, s.dissipated_viscous, s.dissipated_friction], rtol=1e-12
     )
-    np.testing.assert_allclose(e1, s.energy_end, rtol=1e-9)
+    # measured 4.1e-13 (the last sample's state against the run's end state)
+    np.testing.assert_allclose(e1, s.energy_end, rtol=2e-12)
+    assert s.energy_start == 0.0  # from rest
+
+
+@pytest.mark.parametrize("base", ["harmonic", "sampled"])
+def test_energy_balance_from_a_moving_and_strained_start(base):
+    """energy_start from a non-rest initial state: m v0^2/2 + G(u0 - w0) in closed form, and
+    the balance from 400 kHz samples closes only with it (a sizeable part of the input work)."""
+    d = ISO.slip_deflection
+    u0, v0, w0 = 0.7 * d + 2e-4, 0.8, 2e-4  # spring at 70 % of the slip deflection, moving
+    if base == "harmonic":
+        Z, om = 0.055 * A, 24.0
+        exc = qf.harmonic_base(Z, om)
+
+        def zdd_of(t):
+            return -Z * om**2 * np.sin(om * t)
+    else:
+        rng = np.random.default_rng(5)
+        acc = 3.0 * rng.standard_normal(2001)
+        exc = qf.sampled_base(acc, 1000.0)
+
+        def zdd_of(t):
+            return np.interp(t, np.arange(acc.size) / 1000.0, acc)
+
+    kw = dict(rtol=1e-11, atol=1e-15, initial=(u0, v0, w0))
+    s = qf.simulate(ISO, exc, 2.0, summary=True, **kw)
+    e0 = 0.5 * ISO.m * v0**2 + G_ref(ISO, u0 - w0)
+    # measured 4.3e-15: G(s) cancels ~125-fold at exact QZS (kv s^2/2 against kh L0 (r - a)),
+    # so a few hundred ulp of G are allowed; a 1 % error in either energy term fails
+    assert s.energy_start == pytest.approx(e0, rel=1e-13)
+    assert e0 > 0.3 * s.work_in and s.dissipated_friction > 0.2 * e0
+    fs = 400_000.0
+    tr = qf.simulate(ISO, exc, 2.0, fs_out=fs, **kw)
+    assert tr.u[0] == u0 and tr.v[0] == v0 and tr.w[0] == w0
+    work = integrate.simpson(-ISO.m * zdd_of(tr.t) * tr.v, x=tr.t)
+    visc = integrate.simpson(ISO.c * tr.v**2, x=tr.t)
+    fric = ISO.slip_force * np.abs(np.diff(tr.w)).sum()
+    e1 = 0.5 * ISO.m * tr.v[-1] ** 2 + G_ref(ISO, tr.u[-1] - tr.w[-1])
+    # Measured, relative to max(|work|, e0): harmonic 2.8e-12, sampled 1.0e-11 (both from the
+    # samples and the Summary's own residual); asserted 5e-11.
+    scale = max(abs(work), e0)
+    assert abs(work - (visc + fric + e1 - e0)) <= 5e-11 * scale
+    assert abs(s.energy_residual) <= 5e-11 * scale
+    # The last sample (dense output at t_end) against the run's end state: measured 1.5e-13
+    # (harmonic) and 8.3e-11 (sampled: Dormand-Prince's 4th-order interpolant, ~10 rtol).
+    np.testing.assert_allclose(e1, s.energy_end, rtol=5e-10)
 
 
 # -- against scipy solve_ivp with events ----------------------------------------------------
@@ -184,9 +234,10 @@ def test_event_times_and_states_match_scipy_solve_ivp():
     np.testing.assert_array_equal(to[:n], r[:, 2].astype(int))
     # Both at rtol 1e-12: trajectories agree to ~1e-10 relative over 1.5 s; event times then
     # agree to du / |u'| ~ 1e-14 m / 1e-2 m/s, and at slip ends (u' = 0, slope u'') similarly
-    # (measured: 1e-13 s, 3e-14 m; tolerances leave two orders of margin).
-    np.testing.assert_allclose(t_ev[:n], r[:, 0], rtol=0, atol=1e-11)
-    np.testing.assert_allclose(u_ev[:n], r[:, 1], rtol=0, atol=1e-12)
+    # (measured: 2.7e-14 s, 2.2e-14 m over the 16 events; asserted 2e-13 s, 1e-13 m).
+    assert n == len(ref) == len(t_ev) == 16
+    np.testing.assert_allclose(t_ev[:n], r[:, 0], rtol=0, atol=2e-13)
+    np.testing.assert_allclose(u_ev[:n], r[:, 1], rtol=0, atol=1e-13)
 
 
 # -- linear isolator against the exact steady state -----------------------------------------
