@@ -56,11 +56,13 @@ def _tol_fc(iso, ref_fc):
     ids=lambda i: f"kv{i.kv:.3g}_kh{i.kh:.3g}_a{i.a:.3g}_L0{i.L0:.3g}_sf{i.slip_force:.3g}",
 )
 def test_fourier_coefficients_match_30_digit_quadrature(iso):
-    """Default method to 1e-13 relative over U in [1e-6 a, 100 a], incl. U just around d."""
+    """Default method to 1e-13 relative over U in [1e-6 a, 100 a], incl. U = d (1 +- 1e-9)
+    and d (1 +- 1e-6) around the slip onset."""
     U = list(np.geomspace(1e-6 * iso.a, 100 * iso.a, 17))
     if iso.has_friction:
         d = iso.slip_deflection
-        U += [d * (1 - 1e-6), d * (1 + 1e-9), d * (1 + 1e-6), d * (1 + 1e-3), 1.5 * d, 3 * d]
+        U += [d * (1 - 1e-6), d * (1 - 1e-9), d * (1 + 1e-9), d * (1 + 1e-6), d * (1 + 1e-3)]
+        U += [1.5 * d, 3 * d]
     U = np.array(U)
     fs, fc = qf.fourier_coefficients(iso, U)
     fsq, fcq = qf.fourier_coefficients(iso, U, method="quadrature")
