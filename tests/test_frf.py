@@ -46,10 +46,11 @@ def test_linear_isolator_matches_closed_form():
     den = np.hypot(k - m * w**2, c * w)
     T_abs = np.hypot(k, c * w) / den
     T_rel = m * w**2 / den
-    # Newton stops after a step <= 1e-10 (scaled); for a linear residual the next error is at
-    # rounding level, so 1e-10 relative is a genuine bound (we see ~1e-14).
-    np.testing.assert_allclose(r.T_abs, T_abs, rtol=1e-10, atol=0)
-    np.testing.assert_allclose(r.T_rel, T_rel, rtol=1e-10, atol=0)
+    # Newton stops after a step <= 1e-10 (scaled); for a linear residual the next iterate is
+    # exact to rounding: measured 1.2e-14 (T_abs) and 1.5e-14 (T_rel) over the 1154 points,
+    # asserted 5e-14.
+    np.testing.assert_allclose(r.T_abs, T_abs, rtol=5e-14, atol=0)
+    np.testing.assert_allclose(r.T_rel, T_rel, rtol=5e-14, atol=0)
     assert r.folds == []
     assert r.stable.all() and not r.marginal.any() and r.stuck.all()
     assert r.omega[0] == pytest.approx(0.1 * WN) and r.omega[-1] > 3.0 * WN
@@ -58,6 +59,20 @@ def test_linear_isolator_matches_closed_form():
     w_pk = WN * math.sqrt(math.sqrt(1 + 8 * z * z) - 1) / (2 * z)
     pk = r.peak("abs")
     assert pk is not None and abs(pk.omega - w_pk) < 1e-8 * WN
+    # and T_rel peaks at omega_n / sqrt(1 - 2 zeta^2). The refined points' T_abs / T_rel (what
+    # peak(), the CLI and reproduce report) against the closed forms at their own omega:
+    # measured <= 4.4e-16 relative, asserted 1e-13.
+    pr = r.peak("rel")
+    assert pr is not None and abs(pr.omega - WN / math.sqrt(1 - 2 * z * z)) < 1e-8 * WN
+    assert r.special, "no special points"
+    for s in r.special:
+        den = math.hypot(k - m * s.omega**2, c * s.omega)
+        assert s.T_abs == pytest.approx(math.hypot(k, c * s.omega) / den, rel=1e-13), s
+        assert s.T_rel == pytest.approx(m * s.omega**2 / den, rel=1e-13), s
+        assert s.Omega == pytest.approx(s.omega / WN, rel=1e-15)
+    # the peak value itself: 1/(2 zeta) at resonance to O(zeta^2), exactly from the closed form
+    den = math.hypot(k - m * w_pk**2, c * w_pk)
+    assert pk.T_abs == pytest.approx(math.hypot(k, c * w_pk) / den, rel=1e-13)
     # Floquet exponents of a linear system: Re = -c / (2 m) at every point
     np.testing.assert_allclose(r.floquet.real, -c / (2 * m), rtol=1e-8)
 
@@ -252,17 +267,45 @@ def test_smooth_folds_solve_the_fold_conditions(qzs_frf):
 # -- friction isolator: the paper's stick-slip ranges ---------------------------------------
 
 
-@pytest.mark.parametrize("zhat,lo,hi", [(0.045, 0.148, 0.176), (0.055, 0.145, 0.183)])
-def test_paper_stick_slip_ranges_on_the_upper_branch(paper_frfs, zhat, lo, hi):
+# The paper's ranges (sec 3 for 0.035 and 0.055, sec 4.1 / Fig 9b for 0.045 and 0.065) and
+# ours (slip onset and end located to 1e-11 in U, see below). Measured differences in Omega,
+# ours minus the paper's (lower, upper end): 0.035: -0.0018, -0.0020; 0.045: +0.0014, -0.0012;
+# 0.055: -0.0004, +0.0004; 0.065: -0.0052, +0.0011. The paper read them off its plots, to
+# about 0.002-0.0025 (asserted: 0.0025). The 0.065 lower end is the exception: the paper takes
+# the range from Fig 9b "where the results for QZS dry friction isolator and the QZS isolator
+# are split", and the curves part smoothly at the slip onset (U = d): they differ by 0.02 %
+# at our onset 0.1408, 0.8 % at 0.142 and 3.5 % at the paper's 0.146 (checked below).
+@pytest.mark.parametrize(
+    "zhat,lo,hi,tol_lo",
+    [
+        (0.035, 0.161, 0.164, 0.0025),
+        (0.045, 0.148, 0.176, 0.0025),
+        (0.055, 0.145, 0.183, 0.0025),
+        (0.065, 0.146, 0.191, 0.006),
+    ],
+)
+def test_paper_stick_slip_ranges_on_the_upper_branch(paper_frfs, zhat, lo, hi, tol_lo):
     r = paper_frfs[zhat]
     assert r.status == "complete"
     ext = r.slip_extents
     assert len(ext) == 1
-    # the paper read these off plots: 0.002 in Omega
-    assert abs(ext[0][0] / WN - lo) < 0.002 and abs(ext[0][1] / WN - hi) < 0.002, ext[0]
+    assert abs(ext[0][0] / WN - lo) < tol_lo and abs(ext[0][1] / WN - hi) < 0.0025, ext[0]
     # the stretch is on the upper branch: entered before the jump-down fold
     onset = r.special_of("slip_onset")[0]
     assert onset.index < r.special_of("fold_jump_down")[0].index
+    if zhat == 0.065:
+        # why the paper's lower end is later: the frictionless QZS curve (the same Z) is within
+        # 0.1 % of ours at our onset and 2-5 % apart only at the paper's 0.146
+        q = qf.frf(ISO.without_friction(), r.Z, omega=WINDOW)
+        kq = q.special_of("fold_jump_down")[0].index
+        kf = r.special_of("fold_jump_down")[0].index
+
+        def gap(om):
+            tf = np.interp(om, r.Omega[: kf + 1], r.T_abs[: kf + 1])
+            tq = np.interp(om, q.Omega[: kq + 1], q.T_abs[: kq + 1])
+            return abs(tf / tq - 1)
+
+        assert gap(onset.Omega) < 1e-3 and 0.02 < gap(lo) < 0.05, (gap(onset.Omega), gap(lo))
 
 
 def test_slip_kinks_are_located_exactly(paper_frfs):
@@ -287,6 +330,30 @@ def test_non_smooth_fold_at_the_kink(paper_frfs):
     assert r.kink[k] and abs(r.U[k] - ISO.slip_deflection) < 1e-11 * ISO.slip_deflection
     # omega is a strict local maximum along the branch there
     assert r.omega[k] > r.omega[k - 1] and r.omega[k] > r.omega[k + 1]
+
+
+def test_special_points_are_solutions_and_report_their_own_transmissibility(paper_frfs):
+    """Every refined special point (what peak(), the CLI's special_points.json and reproduce
+    report): (Xs, Xc, omega) solves the independent time-domain projection of the equation of
+    motion (the steady loop of the return-mapping-verified element, projected on sin/cos), and
+    T_abs, T_rel, U, Omega are |X|/Z, |X - Z|/Z, |X - Z|, omega/omega_n of those coordinates
+    (eqs 29-30). A 1 % error in any field fails."""
+    worst = 0.0
+    for r in paper_frfs.values():
+        assert len(r.special) >= 6
+        for s in r.special:
+            assert s.refined, s
+            U = math.hypot(s.Xs - r.Z, s.Xc)
+            assert s.T_abs == pytest.approx(math.hypot(s.Xs, s.Xc) / r.Z, rel=1e-14), s
+            assert s.T_rel == pytest.approx(U / r.Z, rel=1e-14), s
+            assert s.U == pytest.approx(U, rel=1e-14), s
+            assert s.Omega == pytest.approx(s.omega / WN, rel=1e-15), s
+            R = _projected_residual(ISO, r.Z, s.Xs, s.Xc, s.omega, n=20000)
+            worst = max(worst, np.abs(R).max() / (ISO.m * s.omega**2 * math.hypot(s.Xs, s.Xc)))
+    # The projection's own error (linear interpolation of the loop, 20000 points) is
+    # ~1e-8 of the inertia force; measured max 1.2e-8. A 1 % error in Xs or Xc gives ~1e-2.
+    print("special points: max projected residual / (m omega^2 |X|)", worst)
+    assert worst < 1e-7, worst
 
 
 def test_peak_is_refined(paper_frfs):
