@@ -49,8 +49,10 @@ def test_h1_aft_residual_converges_to_closed_form_as_samples_grow():
             # N^-2 would give 1024x, N^-3 32768x; demand > 3000x and a fitted slope < -2.5.
             slope = np.polyfit(np.log([64, 128, 256, 512, 1024, 2048]), np.log(errs), 1)[0]
             assert errs[-1] < errs[0] / 3000 and slope < -2.5, (errs, slope)
-            # at the default N (128 for H = 1): measured ~7e-6 slip force
-            assert errs[1] < 3e-5, errs
+            # at the default N (128 for H = 1): measured 5.7e-6 and 7.1e-6 of the slip force
+            assert errs[1] < 1e-5, errs
+            # at N = 1024 (the README's validation row): measured 2.3e-9 and 1.15e-8
+            assert errs[4] < 2e-8, errs
 
 
 def test_h1_aft_branch_matches_closed_form_branch():
@@ -211,10 +213,15 @@ def test_table1_h7_first_harmonic_matches_time_integration(zhat, targets):
     print("  T_abs rel err", e1, "T_abs_pp rel err", epp, "aft_error", r.aft_error[idx])
     # both stuck and stick-slip points are compared
     assert r.stuck[idx].any() and (~r.stuck[idx]).any()
-    # 0.1 %: measured H = 7 truncation on the stick-slip upper branch is 3-5e-4 (H = 15 gives
-    # 1-4e-5 against the same reference), stuck points ~1e-8; reference error ~1e-5.
-    assert np.abs(e1).max() < 1e-3
-    assert np.abs(epp).max() < 1e-3
+    # H = 7 truncation on the stick-slip upper branch: measured 2.8e-5 (0.035), 2.9e-4 and
+    # 4.7e-4 (0.055) (H = 15 gives 1-4e-5 against the same reference), asserted 7e-4; stuck
+    # points measured <= 4.3e-8 (the RK4 reference's own error), asserted 2e-7.
+    st = r.stuck[idx]
+    assert np.abs(e1[~st]).max() < 7e-4, e1
+    assert np.abs(e1[st]).max() < 2e-7, e1
+    # half peak-to-peak: the reference's max over 500 samples per period (O(dt^2)); measured
+    # <= 2.4e-4, asserted 5e-4
+    assert np.abs(epp).max() < 5e-4, epp
 
 
 # -- Hill ----------------------------------------------------------------------------------------
@@ -359,20 +366,24 @@ def test_hill_multipliers_match_the_monodromy_of_qf_simulate():
             f"accuracy {r.hill_accuracy[i]:.1e}"
         )
         assert (mu_m.max() < 1) == stable == (mu_h.max() < 1)
+        print("relative", mu_h / mu_m - 1)
         if r.stuck[i]:
-            # smooth (stuck) points: both multipliers, measured <= 1e-4 relative (central
-            # differences with h = 1e-6 and rtol = 1e-12 are good to ~1e-6; H = 7 truncation)
-            np.testing.assert_allclose(mu_h, mu_m, rtol=1e-3)
-            assert r.hill_accuracy[i] < 1e-3
+            # smooth (stuck) points: both multipliers, measured 6.4e-9, 1.4e-6 and 5.2e-10
+            # relative at Omega 0.079, 0.165, 0.300 (central differences with h = 1e-6 and
+            # rtol = 1e-12 are good to ~1e-7; H = 7 truncation); asserted 1e-5
+            np.testing.assert_allclose(mu_h, mu_m, rtol=1e-5)
+            # the sibling indicator: measured 3.2e-5, 2.9e-7, 1e-14
+            assert r.hill_accuracy[i] < 1e-4
         else:
             # stick-slip: the dominant multiplier (which decides stability) agrees (measured
-            # 0.5 %); the second one is ~0 in the time domain (the slip erases w) and Hill's
-            # smooth-basis approximation of it is poor, which the indicator flags
-            assert abs(mu_h[-1] / mu_m[-1] - 1) < 0.02
+            # 0.497 % at Omega 0.157, asserted 0.75 %); the second one is ~0 in the time domain
+            # (the slip erases w) and Hill's smooth-basis approximation of it is poor, which the
+            # indicator flags
+            assert abs(mu_h[-1] / mu_m[-1] - 1) < 0.0075
             assert r.hill_accuracy[i] > 0.1
-            # while the dominant exponent's own indicator stays small (measured ~1e-2)
+            # while the dominant exponent's own indicator stays small (measured 1.07e-2)
             print("dominant accuracy", r.hill_accuracy_dominant[i])
-            assert r.hill_accuracy_dominant[i] < 0.05
+            assert r.hill_accuracy_dominant[i] < 0.02
 
 
 def test_residual_is_continuous_along_a_branch_with_tiny_slip_arcs():
