@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import _eventint
 import numpy as np
 import pytest
 import qzsfric as qf
@@ -506,3 +507,34 @@ def test_simulate_many_bad_inputs(kwargs, err, fragment):
     args.update(kwargs)
     with pytest.raises(err, match=fragment):
         qf.simulate_many(iso, **args)
+
+
+def test_stepped_sine_outputs_against_a_separately_written_event_integrator():
+    """Every per-step field of a Sweep (the Fig 5 data) against the protocol re-run step by
+    step with scipy solve_ivp and event restarts (tests/_eventint.py): a stuck step (18 rad/s)
+    and three stick-slip steps up and down (23 -> 24.5 -> 23 rad/s), Zhat = 0.055."""
+    Z = 0.055 * A
+    om = [18.0, 23.0, 24.5, 23.0]
+    ref = _eventint.stepped_sine(ISO, Z, om, 10, 5, points_per_cycle=2000, rtol=1e-10, atol=1e-14)
+    sw = qf.stepped_sine(ISO, Z, om)
+    np.testing.assert_array_equal(sw.slipped, ref["slipped"])
+    np.testing.assert_array_equal(sw.slipped, [False, True, True, True])
+    np.testing.assert_array_equal(sw.events, ref["events"])  # 0, 57, 59, 61
+    np.testing.assert_array_equal(sw.cycles, 15)
+    # First harmonics: measured 4.3e-8 (T_abs) and 7.0e-8 (T_rel) relative at the default
+    # rtol 1e-8; asserted 1e-6.
+    np.testing.assert_allclose(sw.T_abs, ref["X1"] / Z, rtol=1e-6)
+    np.testing.assert_allclose(sw.T_rel, ref["U1"] / Z, rtol=1e-6)
+    np.testing.assert_allclose(sw.X1, ref["X1"], rtol=1e-6)
+    np.testing.assert_allclose(sw.U1, ref["U1"], rtol=1e-6)
+    # Extremes and mean from the sweep's 64 samples per cycle (parabolic refinement of the
+    # peaks) against 2000 per cycle: measured 1.8e-5 relative (X_max, X_half_pp) and 4e-7 of
+    # X1 (x_mean); asserted 1e-4 and 1e-5 of X1.
+    np.testing.assert_allclose(sw.X_max, ref["X_max"], rtol=1e-4)
+    np.testing.assert_allclose(sw.X_half_pp, ref["X_half_pp"], rtol=1e-4)
+    np.testing.assert_allclose(sw.T_abs_pp, ref["X_half_pp"] / Z, rtol=1e-4)
+    np.testing.assert_allclose(sw.x_mean, ref["x_mean"], rtol=0, atol=1e-5 * ref["X1"].min())
+    assert np.all(np.abs(sw.x_mean[1:]) > 0.03 * sw.X1[1:])  # the slider's offset (~5 %)
+    df = sw.to_dataframe()
+    np.testing.assert_array_equal(df["T_abs"], sw.T_abs)
+    np.testing.assert_array_equal(df["T_rel"], sw.T_rel)
