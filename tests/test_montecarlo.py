@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 import qzsfric as qf
+import scipy.signal as ss
 from scipy import integrate
 
 S0 = qf.g2_per_hz(0.1)
@@ -201,3 +202,93 @@ def test_bad_inputs(kwargs, fragment):
     n = args.pop("n_runs")
     with pytest.raises(ValueError, match=fragment):
         qf.monte_carlo(PAPER, n, progress=False, **args)
+
+
+def _campaign_and_single_runs(transient):
+    """A small campaign, and each of its runs re-done alone with qf.simulate on the same record
+    (qf.white_noise(seed, run=i)), up to its last sample (duration - 1/fs)."""
+    dur, fs, nps = 4.0, 5000.0, 2048
+    mc = qf.monte_carlo(
+        PAPER,
+        3,
+        S0,
+        duration=dur,
+        fs=fs,
+        seed=7,
+        transient=transient,
+        nperseg=nps,
+        progress=False,
+    )
+    runs = []
+    for i in range(3):
+        e = qf.white_noise(S0, (1.0, 500.0), dur, fs, seed=7, run=i)
+        t_end = (e.acc.size - 1) / fs
+        tr = qf.simulate(PAPER, e, t_end, log_events=True)
+        runs.append((tr, t_end))
+    return mc, runs, fs, nps
+
+
+def test_every_per_run_field_against_single_runs_and_scipy_welch():
+    """rms, mean_acc, rms_u, max_abs_u, slip_fraction, accepted_steps, psd_runs, psd_mean,
+    psd_std, rms_mean, rms_std, f of a campaign (transient 1 s) against the same records run
+    alone (qf.simulate, itself checked against a separate integrator in test_differential) with
+    statistics over the samples after the transient and scipy.signal.welch."""
+    transient = 1.0
+    mc, runs, fs, nps = _campaign_and_single_runs(transient)
+    psds = []
+    for i, (tr, _) in enumerate(runs):
+        k = tr.t >= transient - 1e-12
+        a = tr.acc[k]
+        # measured <= 2e-14 relative (the same integration, summed in another order)
+        assert mc.rms[i] == pytest.approx(np.sqrt(np.mean(a**2)), rel=1e-12)
+        assert mc.mean_acc[i] == pytest.approx(np.mean(a), rel=1e-10)
+        assert mc.rms_u[i] == pytest.approx(np.sqrt(np.mean(tr.u[k] ** 2)), rel=1e-12)
+        assert mc.max_abs_u[i] == pytest.approx(np.abs(tr.u[k]).max(), rel=1e-12)
+        assert mc.slip_fraction[i] == pytest.approx(tr.slipping[k].mean(), rel=1e-12)
+        assert mc.slip_fraction[i] > 0.2
+        assert mc.accepted_steps[i] == tr.stats["accepted"]
+        f, S = ss.welch(a, fs, "hann", nps, nps // 2)
+        np.testing.assert_array_equal(mc.f, f)
+        # measured 1.7e-10 relative (largest where the spectrum is smallest, above the band)
+        np.testing.assert_allclose(mc.psd_runs[i], S, rtol=1e-8)
+        psds.append(S)
+    psds = np.array(psds)
+    np.testing.assert_allclose(mc.psd_mean, psds.mean(axis=0), rtol=1e-8)
+    np.testing.assert_allclose(mc.psd_std, psds.std(axis=0, ddof=1), rtol=1e-6)
+    assert mc.rms_mean == pytest.approx(mc.rms.mean(), rel=1e-15)
+    assert mc.rms_std == pytest.approx(np.std(mc.rms, ddof=1), rel=1e-12)
+    df = mc.to_dataframe()
+    assert len(df) == 3
+
+
+def _switches_after(tr, t0):
+    ev = tr.events
+    return int(np.count_nonzero((ev["from_mode"] != ev["to_mode"]) & (ev["t"] >= t0)))
+
+
+def test_event_rate_without_transient_is_switches_per_second():
+    mc, runs, _, _ = _campaign_and_single_runs(0.0)
+    for i, (tr, t_end) in enumerate(runs):
+        n = _switches_after(tr, 0.0)
+        assert n > 50
+        # divided by the nominal duration 4 s (the run ends at its last sample, 4 s - 1/fs:
+        # 5e-5 relative); a 1 % error fails
+        assert mc.event_rate[i] == pytest.approx(n / t_end, rel=1e-4)
+
+
+def test_event_rate_with_a_transient_counts_the_switches_after_it():
+    """Like every other per-run statistic, the rate is taken after the transient: the switches
+    in [transient, t_end] per second of that window.
+
+    Fails on the library as of this test: monte_carlo divides the switches of the WHOLE run
+    (transient included: 90, 87, ... here) by duration - transient (3 s), so the rate is
+    overstated (30.0/s against 25.3/s for run 0, +18 %); with transient = 0 it is right."""
+    transient = 1.0
+    mc, runs, _, _ = _campaign_and_single_runs(transient)
+    for i, (tr, t_end) in enumerate(runs):
+        n = _switches_after(tr, transient)
+        assert mc.event_rate[i] == pytest.approx(n / (t_end - transient), rel=1e-4), (
+            mc.event_rate[i] * (t_end - transient),
+            n,
+            _switches_after(tr, 0.0),
+        )
