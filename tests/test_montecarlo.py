@@ -44,7 +44,12 @@ def test_linear_isolator_psd_and_rms_against_exact_spectrum():
     # from the band edges.
     sel = ((f > 3) & (f < 15)) | ((f > 35) & (f < 450))
     ratio = mc.psd_mean[sel] / expect[sel]
-    assert abs(ratio.mean() - 1) < 0.02
+    # The band mean over these ~350 bins is an estimate of the input's level over the 427 Hz
+    # they span and the 8 x 95 s recorded: sigma = 1/sqrt(B T) = 0.17 % (see test_random);
+    # measured -0.012 %, asserted 4 sigma = 0.70 %.
+    band = 12.0 + 415.0
+    sigma_band = 1 / math.sqrt(band * (dur - 5.0) * runs)
+    assert abs(ratio.mean() - 1) < 4 * sigma_band, (ratio.mean() - 1, sigma_band)
     assert np.max(np.abs(ratio - 1)) < 5 * sigma
     # RMS: sigma^2 = int_band S0 |H|^2 sinc^4 df, resonance resolved by quad.
     var, _ = integrate.quad(
@@ -56,7 +61,8 @@ def test_linear_isolator_psd_and_rms_against_exact_spectrum():
         epsrel=1e-10,
     )
     # the estimate of the variance of a lightly damped response over T = 95 s has relative std
-    # ~ 1/sqrt(2 zeta omega_n T) = 6 % per run, 2.1 % over 8 runs: allow 4 sigma.
+    # ~ 1/sqrt(2 zeta omega_n T) = 6 % per run, 2.1 % over 8 runs: allow 4 sigma (measured
+    # -0.30 %).
     assert np.mean(mc.rms**2) == pytest.approx(var, rel=0.085)
     assert mc.status == "complete" and list(mc.runs) == list(range(runs))
 
