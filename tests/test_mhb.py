@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import _eventint
 import numpy as np
 import pytest
 import qzsfric as qf
@@ -323,17 +324,23 @@ def test_invalid_arguments_name_the_argument(kwargs, match):
 
 
 def _period_map(iso, Z, w, s0):
+    """One forcing period from state s0 = (u, u', w) by the separately written event-located
+    integrator of tests/_eventint.py (solve_ivp per mode, restarted at each stick/slip event):
+    independent of qzsfric's integrator."""
     T = 2 * math.pi / w
-    tr = qf.simulate(
-        iso, qf.harmonic_base(Z, w), T, fs_out=10 / T, rtol=1e-12, atol=1e-16, initial=tuple(s0)
-    )
-    return np.array([tr.u[-1], tr.v[-1], tr.w[-1]])
+
+    def zdd(t):
+        return -Z * w * w * math.sin(w * t)
+
+    out, _ = _eventint.simulate(iso, zdd, T, [T], initial=tuple(s0), rtol=1e-12, atol=1e-16)
+    return np.array([out["u"][-1], out["v"][-1], out["w"][-1]])
 
 
 def test_hill_multipliers_match_the_monodromy_of_qf_simulate():
     """Floquet multipliers exp(lambda T) from Hill (H = 7, AFT Jacobian) against the monodromy
-    matrix of ``qf.simulate`` (Dormand-Prince with located stick/slip events, so the saltation at
-    the switches is in the map), by central differences of the period map in (u, v, w).
+    matrix of a separately written event-located integrator (tests/_eventint.py: located
+    stick/slip events, so the saltation at the switches is in the map), by central differences
+    of the period map in (u, v, w).
 
     The state has three components; one multiplier is exactly 1 (the free offset: a constant w
     when stuck, u and w together in stick-slip) and is dropped (the one nearest 1)."""
@@ -368,9 +375,9 @@ def test_hill_multipliers_match_the_monodromy_of_qf_simulate():
         assert (mu_m.max() < 1) == stable == (mu_h.max() < 1)
         print("relative", mu_h / mu_m - 1)
         if r.stuck[i]:
-            # smooth (stuck) points: both multipliers, measured 6.4e-9, 1.4e-6 and 5.2e-10
-            # relative at Omega 0.079, 0.165, 0.300 (central differences with h = 1e-6 and
-            # rtol = 1e-12 are good to ~1e-7; H = 7 truncation); asserted 1e-5
+            # smooth (stuck) points: both multipliers, measured 8.5e-8, 1.5e-6 and 7.8e-9
+            # relative at Omega 0.079, 0.165, 0.300 (central differences with h = 1e-6 of
+            # solve_ivp at rtol 1e-12 are good to ~1e-7; H = 7 truncation); asserted 1e-5
             np.testing.assert_allclose(mu_h, mu_m, rtol=1e-5)
             # the sibling indicator: measured 3.2e-5, 2.9e-7, 1e-14
             assert r.hill_accuracy[i] < 1e-4
