@@ -382,6 +382,11 @@ def test_unstable_exactly_between_jump_down_and_jump_up(paper_frfs, qzs_frf, whi
 
 
 def test_floquet_exponents_match_numpy_roots(paper_frfs):
+    """Consistency check, not validation: the package's own Hill quartic (built from its own
+    Jacobian) solved by numpy.roots against floquet_exponents' root finder. Hill's stability is
+    validated independently by the closed-form exponents of the linear isolator
+    (test_linear_isolator_matches_closed_form), the fold theory (unstable exactly between the
+    folds) and the time domain (test_hill_unstable_middle_branch_leaves_in_the_time_domain)."""
     r = paper_frfs[0.055]
     for k in range(0, len(r.omega), 37):
         _, J, _ = residual(ISO, r.Z, r.Xs[k], r.Xc[k], r.omega[k])
@@ -680,6 +685,8 @@ def _steady_loop_slip(iso, U, psi):
     ],
 )
 def test_first_harmonic_against_event_located_time_integration(paper_frfs, W, which, tol):
+    """Cross-check of two of the package's methods (qf.simulate is validated against a separate
+    integrator in test_differential): the single-harmonic truncation error."""
     r = paper_frfs[0.055]
     Z, w = r.Z, W * WN
     T = 2 * math.pi / w

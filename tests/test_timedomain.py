@@ -390,7 +390,9 @@ def test_summary_statistics_equal_those_of_the_samples():
 
 
 def test_sweep_dop853_and_dopri5_agree_and_dop853_takes_fewer_steps():
-    # Two independent integrations of the same sweep (20 -> 26 -> 20 rad/s, where the slider
+    # Consistency check between the package's two methods (validation against a separate
+    # integrator: test_stepped_sine_outputs_against_a_separately_written_event_integrator).
+    # Two integrations of the same sweep (20 -> 26 -> 20 rad/s, where the slider
     # sticks and slips): DOPRI5 throughout, and DOP853 handing every step that may hold an
     # event to DOPRI5. At rtol 1e-10 both are within ~1e-8 of the exact sweep, so X_max, the
     # first harmonic and the slip flags must agree to 1e-6 (relative; the sweep's X_max has a
