@@ -21,6 +21,9 @@ pairs the qzsfric run with the cheapest pyHarm run whose error is no larger (or 
 accurate run if none is). Peaks: refined local maximum of T_rel (qzsfric), parabola through the
 three highest points (pyHarm).
 
+Times are medians of --repeat calls (pyHarm: of repeat // 2). The ratios use the like-for-like
+qzsfric run: orders 0..7 (pyHarm's nh = 7 set) without Hill stability (pyHarm has none).
+
 Run: python benches/bench_mhb.py [--repeat N] [--nti 128,512,2048]
 """
 
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import time
 
 import numpy as np
@@ -42,13 +46,14 @@ WINDOW = (0.5 * WN, 2.0 * WN)
 H = 7
 
 
-def best_of(f, repeat):
+def median_of(f, repeat):
+    """Median wall time of ``repeat`` calls (and the last result)."""
     ts, out = [], None
     for _ in range(repeat):
         t = time.perf_counter()
         out = f()
         ts.append(time.perf_counter() - t)
-    return min(ts), out
+    return statistics.median(ts), out
 
 
 class Reference:
@@ -140,9 +145,11 @@ def main():
         ("qzsfric odd 1..7, Hill", {}),
         ("qzsfric odd 1..7, no Hill", {"stability": False}),
         ("qzsfric full 0..7, Hill", {"full_harmonics": True}),
+        # like for like with pyHarm nh = 7: orders 0..7, no stability
+        ("qzsfric full 0..7, no Hill", {"full_harmonics": True, "stability": False}),
     ]:
         ours(**kw)  # warm-up
-        t, r = best_of(lambda kw=kw: ours(**kw), args.repeat)
+        t, r = median_of(lambda kw=kw: ours(**kw), args.repeat)
         err = max(abs(tr / ref.t_rel(w) - 1) for w, tr in zip(r.omega, r.T_rel, strict=True))
         pk = r.peak("rel")
         rows.append((name, t, len(r.omega), err, pk.Omega, pk.T_rel))
@@ -164,19 +171,21 @@ def main():
             t_jit = time.perf_counter() - t0
             print(f"pyHarm first run (numba/jax compilation + run): {t_jit:.2f} s")
             for nti in [int(v) for v in args.nti.split(",")]:
-                t, (w, tr) = best_of(lambda nti=nti: pyharm_run(H, nti), max(1, args.repeat // 2))
+                t, (w, tr) = median_of(lambda nti=nti: pyharm_run(H, nti), max(1, args.repeat // 2))
                 err = max(abs(y / ref.t_rel(x) - 1) for x, y in zip(w, tr, strict=True))
                 wp, yp = parabola_peak(w, tr)
                 rows.append((f"pyHarm nh=7 nti={nti}", t, len(w), err, wp / WN, yp))
         except Exception as exc:  # pragma: no cover
             print(f"pyHarm failed to run ({exc!r}); skipped")
     print(
-        f"\n{'run':32s} {'time':>10s} {'points':>7s} {'max rel err T_rel':>18s} "
+        f"\n{'run':32s} {'median time':>11s} {'points':>7s} {'max rel err T_rel':>18s} "
         f"{'peak Omega':>11s} {'peak T_rel':>11s}"
     )
     for name, t, n, err, po, pt in rows:
-        print(f"{name:32s} {t * 1e3:8.1f} ms {n:7d} {err:18.2e} {po:11.6f} {pt:11.6f}")
-    base = rows[0]
+        print(f"{name:32s} {t * 1e3:9.1f} ms {n:7d} {err:18.2e} {po:11.6f} {pt:11.6f}")
+    # the ratios compare like with like: the same harmonic orders 0..7 as pyHarm's nh = 7, and
+    # no stability (pyHarm computes none)
+    base = rows[3]
     ph = [r for r in rows if r[0].startswith("pyHarm")]
     if ph:
         same = [r for r in ph if r[3] <= base[3]]

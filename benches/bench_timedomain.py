@@ -8,7 +8,7 @@
 2. The paper's stepped-sine sweep 3 -> 50 -> 3 rad/s in 0.1 rad/s steps, 15 cycles per step, at
    Zhat = 0.055.
 
-Run: python benches/bench_timedomain.py [--repeat N] [--scipy-seconds S]
+Run: python benches/bench_timedomain.py [--repeat N] [--scipy-seconds S] [--only random|sweep]
 Goals (issue 4): <= 0.04 s per 100 s run (< 80 ns per accepted step); sweep <= 0.1 s.
 """
 
@@ -128,6 +128,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--scipy-seconds", type=float, default=1.0)
+    ap.add_argument("--only", choices=["all", "random", "sweep"], default="all")
     args = ap.parse_args()
     print(f"cpus: {os.cpu_count()}, load average: {os.getloadavg()}")
     iso = qf.Isolator.paper()
@@ -135,6 +136,15 @@ def main() -> None:
     acc = random_base(100.0, fs)
     exc = qf.sampled_base(acc, fs)
     rtol, atol = 1e-8, 1e-12
+    if args.only != "sweep":
+        random_part(args, iso, acc, exc, fs, rtol, atol)
+    if args.only != "random":
+        sweep_part(args, iso)
+
+
+def random_part(args, iso, acc, exc, fs, rtol, atol) -> None:
+    """Every number of the README's random-run row, from this one run on this script's noise
+    (random_base, seed 0; the interleaved runs add seeds 1-3)."""
     print("\n== 100 s random base acceleration, fs = 5 kHz, Table 1, slip force 10 N ==")
     print(f"base acceleration RMS {acc.std():.1f} m/s^2 ({acc.std() / G:.2f} g)")
     t_sum, s = median_time(
@@ -195,6 +205,9 @@ def main() -> None:
     )
     print(f"  (CPU time {c_scipy:.2f} s -> {c_scipy * 100.0 / ts:.0f} s per 100 s)")
     print(f"scipy accuracy vs the same reference over {ts:g} s: max {err_sc:.2e} of RMS")
+
+
+def sweep_part(args, iso) -> None:
     # Sweep, plain alternative: solve_ivp RK45 with events, 15 cycles from rest at a few
     # frequencies; its cost per cycle, interpolated in omega, extrapolated to the sweep's 941
     # steps of 15 cycles. qzsfric (DOP853 auto) on the same runs for the ratio and agreement.
