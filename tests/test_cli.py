@@ -131,13 +131,29 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
         omega=(0.02 * 141.4213562373095, 0.4 * 141.4213562373095),
     )
     np.testing.assert_allclose(df["T_abs"].to_numpy(), res.T_abs, rtol=1e-12)
+    np.testing.assert_allclose(df["T_rel"].to_numpy(), res.T_rel, rtol=1e-12)
     params = json.loads((tmp_path / "frf" / "parameters.json").read_text())
     assert params["slip_force"] == 20.0
+    # special_points.json: the refined points, with T_abs = |X|/Z of their own coordinates
+    sp = json.loads((tmp_path / "frf" / "special_points.json").read_text())
+    assert [p["kind"] for p in sp] == [s.kind for s in res.special] and len(sp) >= 4
+    for p, s in zip(sp, res.special, strict=True):
+        for key in ("omega", "Omega", "T_abs", "T_rel", "Xs", "Xc", "U"):
+            assert p[key] == pytest.approx(getattr(s, key), rel=1e-12), (key, p, s)
+        assert p["T_abs"] == pytest.approx(np.hypot(p["Xs"], p["Xc"]) / (0.05 * 0.08), rel=1e-12)
+    # the printed peak is the refined one
+    pk = res.peak("abs")
+    assert f"peak T_abs = {pk.T_abs:.3f} at Omega = {pk.Omega:.4f}" in r.stdout, r.stdout
     short = ["--step", "2", "--settle-cycles", "2", "--record-cycles", "2"]
     r = _run("sweep", "--out", str(tmp_path / "sw"), *short)
     assert r.returncode == 0, r.stderr
     sw = __import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv")
     assert len(sw) == 47
+    # the CSV holds the library's sweep (itself checked against a separate integrator)
+    ref = qf.stepped_sine(qf.Isolator.paper(), 0.055 * 0.08, qf.paper_omegas(step=2.0), 2, 2)
+    for col in ("omega", "X_max", "T_abs", "T_rel", "T_abs_pp", "x_mean"):
+        np.testing.assert_allclose(sw[col].to_numpy(), getattr(ref, col), rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(sw["slipped"].to_numpy(), ref.slipped)
     # --method dopri5: the same sweep by Dormand-Prince throughout, within the tolerance-level
     # difference of two rtol-1e-8 integrations (1e-4 relative; measured ~1e-6).
     r = _run("sweep", "--out", str(tmp_path / "sw5"), *short, "--method", "dopri5")
@@ -160,6 +176,20 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
     assert r.returncode == 0, r.stderr
     psd_ = np.loadtxt(tmp_path / "rn" / "psd.csv", delimiter=",", skiprows=1)
     assert psd_.shape == (513, 3) and np.all(psd_[:, 1] >= 0)
+    mc = qf.monte_carlo(
+        qf.Isolator.paper(),
+        2,
+        qf.g2_per_hz(0.1),
+        duration=4.0,
+        nperseg=1024,
+        transient=2.0,
+        seed=0,
+        progress=False,
+    )
+    np.testing.assert_allclose(psd_[:, 0], mc.f, rtol=1e-15)
+    np.testing.assert_allclose(psd_[:, 1], mc.psd_mean, rtol=1e-12)
+    np.testing.assert_allclose(psd_[:, 2], mc.psd_std, rtol=1e-12)
+    assert f"RMS acceleration {mc.rms_mean:.4g}" in r.stdout
 
 
 @pytest.mark.parametrize(
