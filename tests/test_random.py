@@ -114,10 +114,14 @@ def test_reproducible_from_seed_and_run():
     assert a.duration == 2.0 and a.t[1] == pytest.approx(1 / 5000.0)
 
 
-@pytest.mark.parametrize("nperseg,noverlap", [(4096, 2048), (1000, 300), (257, 0), (64, 63)])
-def test_psd_equals_scipy_welch(nperseg, noverlap):
+@pytest.mark.parametrize(
+    "nperseg,noverlap,n",
+    # 64/63: a shorter record (scipy.signal.welch takes ~0.3 ms per segment: 16 s for 50 k)
+    [(4096, 2048, 50_003), (1000, 300, 50_003), (257, 0, 50_003), (64, 63, 5_003)],
+)
+def test_psd_equals_scipy_welch(nperseg, noverlap, n):
     rng = np.random.default_rng(0)
-    x = rng.standard_normal(50_003) * 3 + 1.5
+    x = rng.standard_normal(n) * 3 + 1.5
     f, S = qf.psd(x, 2000.0, nperseg, noverlap)
     f2, S2 = ss.welch(x, 2000.0, "hann", nperseg, noverlap)
     np.testing.assert_array_equal(f, f2)
