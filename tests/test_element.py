@@ -79,6 +79,7 @@ def test_slip_deflection_against_mpmath():
     for iso in CASES + _random_geometries(30, seed=11):
         if iso.has_friction:
             ref = float(mp_slip_deflection(iso.kv, iso.kh, iso.a, iso.L0, iso.slip_force))
+            # measured <= 0.99 ulp over these 40 geometries; asserted 4 ulp
             assert abs(iso.slip_deflection - ref) <= 4 * 2.3e-16 * ref
 
 
@@ -92,9 +93,11 @@ def test_derivatives_against_30_digit_central_differences(iso):
     for i, u in enumerate(U):
         _, _, rdfs, rdfc = mp_fourier(u, iso.kv, iso.kh, iso.a, iso.L0, iso.slip_force)
         # mpmath central difference with h = 1e-12 U at 45 digits: truncation ~1e-24 relative.
+        # measured <= 4.3e-15 (df_s) and 2.1e-16 (df_c) relative over these 21 points;
+        # asserted 5e-14
         scale = max(abs(float(rdfs)), 1e-6 * iso.kv)
-        assert abs(dfs[i] - float(rdfs)) <= 1e-12 * scale, (u, dfs[i], float(rdfs))
-        assert abs(dfc[i] - float(rdfc)) <= 1e-12 * max(abs(float(rdfc)), 1e-9), (
+        assert abs(dfs[i] - float(rdfs)) <= 5e-14 * scale, (u, dfs[i], float(rdfs))
+        assert abs(dfc[i] - float(rdfc)) <= 5e-14 * max(abs(float(rdfc)), 1e-9), (
             u,
             dfc[i],
             float(rdfc),
@@ -207,8 +210,9 @@ def test_loop_against_return_mapping_jenkins_element(ratio):
     # Second cycle is the steady loop (first cycle starts from the virgin state w = 0).
     u_loop, F_loop = qf.hysteresis_loop(iso, U, n + 1)
     np.testing.assert_allclose(u_loop, U * np.sin(psi[n:] - 2 * math.pi), atol=1e-15 * U)
-    # Exact at the samples (rate independent): only rounding of d and sin differ.
-    np.testing.assert_allclose(F_loop, F[n:], atol=1e-11 * iso.slip_force)
+    # Exact at the samples (rate independent): only rounding of d and sin differ (measured
+    # <= 2.6e-14 of the slip force over the four amplitudes; asserted 1e-13).
+    np.testing.assert_allclose(F_loop, F[n:], atol=1e-13 * iso.slip_force)
     assert np.max(np.abs(F_loop)) <= iso.slip_force * (1 + 1e-15)
 
 
@@ -220,10 +224,11 @@ def test_loop_area_is_pi_U_fc(ratio):
     dissipated = np.trapezoid(F, u)  # closed-loop integral of F du over one cycle
     _, fc = qf.fourier_coefficients(iso, U)
     # = pi U f_c >= 0 (since du = U cos(psi) dpsi). Trapezoid error O(h^2) with kinks at the
-    # slip transitions: ~1e-9 relative at 4e5 points; plus rounding ~1e-12 U muN when stuck.
+    # slip transitions: measured <= 9.9e-11 relative at 4e5 points (asserted 5e-10); plus
+    # rounding ~1e-12 U muN when stuck.
     assert fc >= 0 and dissipated > -1e-12 * U * iso.slip_force
     assert (
-        abs(dissipated - math.pi * U * fc) <= 1e-8 * math.pi * U * fc + 1e-12 * U * iso.slip_force
+        abs(dissipated - math.pi * U * fc) <= 5e-10 * math.pi * U * fc + 1e-12 * U * iso.slip_force
     )
 
 
