@@ -75,12 +75,14 @@ def test_out_of_band_at_least_40_dB_below():
     # exactly) leaks in-band power there (-31 dB here, the same with scipy.signal.welch); a
     # full-record periodogram shows < -60 dB below 45 Hz.
     out = ((f <= 50.0 - 3 * df) & (f >= 2 * df)) | (f >= 500.0 + 3 * df)
-    assert 10 * np.log10(S[out].max() / S0) < -40
+    # measured -47.1 dB (the Welch estimate's own Hann leakage), -67.7 dB and -65.5 dB below and
+    # above the band in the full-record periodogram; asserted -45, -60, -60 dB
+    assert 10 * np.log10(S[out].max() / S0) < -45
     X = np.fft.rfft(e.acc)
     fr = np.fft.rfftfreq(e.acc.size, 1 / e.fs)
     P = np.abs(X) ** 2 * 2 / (e.fs * e.acc.size)
     assert 10 * np.log10(P[fr < 45].mean() / S0) < -60  # rectangular-window leakage only
-    assert 10 * np.log10(P[fr > 505].mean() / S0) < -40
+    assert 10 * np.log10(P[fr > 505].mean() / S0) < -60
 
 
 def test_variance_zero_mean_and_gaussian_marginal(long_record):
@@ -96,9 +98,10 @@ def test_variance_zero_mean_and_gaussian_marginal(long_record):
     z = x / sigma
     assert abs(st.skew(z)) < 5 * math.sqrt(6 / n_eff)
     assert abs(st.kurtosis(z)) < 5 * math.sqrt(24 / n_eff)
-    # Kolmogorov distance to N(0, 1): 1.36/sqrt(n_eff) = 0.002 at 95 %; allow 0.01.
+    # Kolmogorov distance to N(0, 1) of 400 000 nearly independent samples (every 5th: 1 kHz
+    # for a 500 Hz band): the 99.99 % quantile is 2.23/sqrt(4e5) = 0.0035; measured 0.0012.
     ks = st.kstest(z[::5], "norm").statistic
-    assert ks < 0.01
+    assert ks < 0.0035
 
 
 def test_reproducible_from_seed_and_run():
