@@ -217,3 +217,21 @@ def test_summary_first_harmonics_are_the_exact_linear_response():
     # transient decayed by exp(-121); at rtol 1e-11 measured 2.6e-12 (u1), 1.1e-11 (x1)
     assert s.u1 == pytest.approx(abs(U), rel=1e-8)
     assert s.x1 == pytest.approx(abs(X), rel=1e-8)
+
+
+def test_floquet_exponents_of_the_linear_isolator_are_exact():
+    """m u'' + c u' + k u = 0 perturbed: lambda = -c/2m +- i omega_d, defined modulo i omega (the
+    Floquet exponents of a periodic orbit). Measured 1.5e-15 relative (real part) and 1.4e-15 of
+    omega_n (imaginary part, after reduction modulo omega); asserted 1e-12."""
+    lin = ISO.linear()
+    r = qf.frf(lin, 1e-3, omega=(0.1 * WN, 3.0 * WN))
+    wd = WN * math.sqrt(1 - lin.zeta**2)
+    om = r.omega[:, None]
+
+    def wrap(x):
+        return ((x + om / 2) % om) - om / 2
+
+    np.testing.assert_allclose(r.floquet.real, -lin.c / (2 * lin.m), rtol=1e-12)
+    dist = np.minimum(np.abs(wrap(r.floquet.imag - wd)), np.abs(wrap(r.floquet.imag + wd)))
+    assert dist.max() < 1e-12 * WN
+    assert not r.marginal.any() and not r.kink.any() and r.stable.all()
