@@ -114,6 +114,16 @@ def test_reproduce_quick_end_to_end(tmp_path):
         "22.51 Hz"
         in next(r for r in summary["rows"] if "natural frequency" in r["quantity"])["qzsfric"]
     )
+    # the refined peaks and folds it reports are the library's (H = 1 and H = 7, Zhat = 0.055)
+    iso = qf.Isolator.paper()
+    wn = iso.omega_n
+    win = (0.02 * wn, 0.40 * wn)
+    r1 = qf.frf(iso, 0.055 * iso.a, omega=win)
+    r7 = qf.frf(iso, 0.055 * iso.a, omega=win, harmonics=7)
+    row = next(r for r in summary["rows"] if "one harmonic is sufficient" in r["quantity"])
+    p1, p7 = r1.peak("abs"), r7.peak("abs")
+    assert f"peak X1/Z {p1.T_abs:.3f} vs {p7.T_abs:.3f}" in row["qzsfric"], row
+    assert f"jump-down Omega {r1.jump_down[0] / wn:.4f} (H = 1)" in row["qzsfric"], row
 
 
 def test_frf_sweep_random_commands_and_config(tmp_path):
