@@ -51,6 +51,7 @@ pub struct RunStats {
     pub max_abs_u: f64,
     /// Fraction of the statistics window spent slipping (from the output samples).
     pub slip_fraction: f64,
+    /// Stick/slip events (switches and kept events) at or after the transient.
     pub events: u64,
     pub accepted: u64,
     pub rejected: u64,
@@ -168,6 +169,8 @@ struct LaneRun {
     /// End of the current chunk [s, chunk clock] (as returned by `Integrator::start`).
     t_end: f64,
     completed: bool,
+    /// Events at or after the transient (the statistics window).
+    events_stat: u64,
 }
 
 impl LaneRun {
@@ -209,6 +212,7 @@ impl LaneRun {
             start: 0,
             t_end: 0.0,
             completed: true,
+            events_stat: 0,
         };
         lr.enter_chunk(len)?;
         Ok(Some(lr))
@@ -284,9 +288,19 @@ impl LaneRun {
 
     #[inline(never)]
     fn finish(&mut self, a: &Attempt, r: &StepResult) -> Result<()> {
+        let before = self.it.stats().events();
         self.it
             .finish(a, r, &mut self.sampler)
-            .map_err(|e| self.locate(e))
+            .map_err(|e| self.locate(e))?;
+        let after = self.it.stats().events();
+        // A located event ends the step and restarts there, so the integrator's time is the
+        // event time (chunk clock): count it when it lies in the statistics window.
+        if after > before
+            && self.it.t() * self.fs + self.start as f64 >= self.sampler.first_stat as f64
+        {
+            self.events_stat += after - before;
+        }
+        Ok(())
     }
 
     fn stats(self) -> RunStats {
@@ -302,7 +316,7 @@ impl LaneRun {
             rms_u: (self.sampler.s_u2 / nn).sqrt(),
             max_abs_u: self.sampler.max_u,
             slip_fraction: self.sampler.slipping as f64 / nn,
-            events: stats.events(),
+            events: self.events_stat,
             accepted: stats.accepted,
             rejected: stats.rejected,
             completed: self.completed,
