@@ -45,15 +45,23 @@ pub fn spectral_radius(c_2m: f64, k_m: f64) -> f64 {
     c_2m + c_2m.mul_add(c_2m, k_m.abs()).sqrt()
 }
 
-/// The step h limited to h rho <= radius (rho the spectral radius of the local Jacobian, see
-/// [`spectral_radius`]; `radius` the method's trusted |h lambda|, e.g.
-/// [`super::dop853::DENSE_RADIUS`]).
+/// Whether h rho <= radius for rho = [`spectral_radius`](c_2m, k_m), without its square root:
+/// h sqrt(c_2m^2 + k_m) <= radius - h c_2m, squared (both sides >= 0).
 #[inline]
-pub fn stability_cap(h: f64, rho: f64, radius: f64) -> f64 {
-    if rho * h > radius {
-        radius / rho
-    } else {
+pub fn within_radius(h: f64, c_2m: f64, k_m: f64, radius: f64) -> bool {
+    let x = radius - h * c_2m;
+    x >= 0.0 && h * h * c_2m.mul_add(c_2m, k_m.abs()) <= x * x
+}
+
+/// The step h limited to h rho <= radius (rho = [`spectral_radius`](c_2m, k_m) of the local
+/// Jacobian; `radius` the method's trusted |h lambda|, e.g. [`super::dop853::DENSE_RADIUS`]).
+/// The square root and division only when the cap bites.
+#[inline]
+pub fn stability_cap(h: f64, c_2m: f64, k_m: f64, radius: f64) -> f64 {
+    if within_radius(h, c_2m, k_m, radius) {
         h
+    } else {
+        radius / spectral_radius(c_2m, k_m)
     }
 }
 
@@ -156,8 +164,20 @@ mod tests {
                 assert!(rho > lam * (1.0 + 1e-3), "{c_m} {k_m}");
             }
         }
-        assert_eq!(stability_cap(0.1, 10.0, 2.9), 0.1);
-        assert_eq!(stability_cap(1.0, 10.0, 2.9), 0.29);
+        // The square-root-free test agrees with h rho <= radius (off the boundary by 1e-12).
+        for &(c_2m, k_m) in &[(0.0, 100.0), (0.5, 100.0), (15.0, 100.0), (0.25, -50.0)] {
+            let rho = spectral_radius(c_2m, k_m);
+            for i in 1..400 {
+                let h = i as f64 * 1e-3;
+                if (h * rho / 2.9 - 1.0).abs() > 1e-12 {
+                    assert_eq!(within_radius(h, c_2m, k_m, 2.9), h * rho <= 2.9, "{h}");
+                }
+                let hc = stability_cap(h, c_2m, k_m, 2.9);
+                assert!(hc <= h && hc * rho <= 2.9 * (1.0 + 1e-15), "{h} {hc}");
+            }
+        }
+        assert_eq!(stability_cap(0.1, 0.0, 100.0, 2.9), 0.1);
+        assert_eq!(stability_cap(1.0, 0.0, 100.0, 2.9), 0.29);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! The stick-slip driver: one accept/reject loop around [`dopri::step`], event location on each
 //! accepted step, a consistent restart exactly on the switching manifold, and Zeno detection.
 
-use super::controller::{spectral_radius, stability_cap, PiController};
+use super::controller::{spectral_radius, stability_cap, within_radius, PiController};
 use super::dop853::{self, Dense8};
 use super::dopri::{self, Dense, State};
 use super::events::{add_level_crossings, first_crossing, monotone_breaks, MAX_BREAKS};
@@ -460,10 +460,12 @@ pub struct Integrator {
     /// most, then the phase is computed afresh).
     phase_at: Option<(f64, f64, f64)>,
     phase_rotations: u32,
-    /// |k(0)| / m [1/s^2] (for the spectral radius bound of DOP853 steps).
+    /// c/(2m) [1/s] and |k(0)|/m [1/s^2] (for the spectral radius bound of DOP853 steps).
+    c_2m: f64,
     k0_abs_m: f64,
-    /// Largest |u - w| over the last accepted DOP853 step in stick (0 after other steps) [m].
-    s_prev8: f64,
+    /// Bound of |k|/m over the last accepted DOP853 step (its stretch range, end included:
+    /// it covers the current state) [1/s^2]; NaN after any other step or a state change.
+    k8_prev: f64,
 }
 
 impl Integrator {
@@ -505,8 +507,9 @@ impl Integrator {
             rejected8: false,
             phase_at: None,
             phase_rotations: 0,
+            c_2m: 0.5 * iso.c() / iso.m,
             k0_abs_m: iso.k0().abs() / iso.m,
-            s_prev8: 0.0,
+            k8_prev: f64::NAN,
         };
         if model.has_friction() {
             let f = model.g(init.u - it.w);
@@ -579,6 +582,7 @@ impl Integrator {
     /// Replaces the excitation from the current time on (state kept).
     pub fn set_excitation(&mut self, exc: Excitation) {
         self.exc = exc;
+        self.k8_prev = f64::NAN;
         self.phase_at = None;
         self.k1 = self.rhs_now();
         self.ctrl.reset();
@@ -622,6 +626,7 @@ impl Integrator {
             });
         }
         self.y[1] = v;
+        self.k8_prev = f64::NAN;
         match self.mode {
             Mode::Stick => {}
             m => {
@@ -721,20 +726,22 @@ impl Integrator {
                         // error, not be reset.)
                         self.h8 = 4.0 * self.h;
                     }
-                    // A priori stability cap (see `dop853::DENSE_RADIUS`): the spring stretch
-                    // now and over the previous DOP853 step; the accepted step checks it again
-                    // on its own range.
-                    let s_now = match self.mode {
-                        Mode::Stick => (self.y[0] - self.w).abs().max(self.s_prev8),
-                        _ => 0.0,
+                    // A priori stability cap (see `dop853::DENSE_RADIUS`): the stiffness over
+                    // the previous DOP853 step's stretch range (which holds the current state),
+                    // or at the current stretch after any other step; the step checks it
+                    // again on its own range.
+                    let k_m = if self.k8_prev.is_nan() {
+                        self.k8_m((self.y[0] - self.w).abs())
+                    } else {
+                        self.k8_prev
                     };
-                    let hp = stability_cap(self.h8, self.rho8(s_now), dop853::DENSE_RADIUS);
+                    let hp = stability_cap(self.h8, self.c_2m, k_m, dop853::DENSE_RADIUS);
                     if !self.plan(t_stop, hp, &mut a)? {
                         break;
                     }
                     self.step8(&a, obs)?;
                 } else {
-                    self.s_prev8 = 0.0;
+                    self.k8_prev = f64::NAN;
                     if !self.begin(t_stop, &mut a)? {
                         break;
                     }
@@ -761,21 +768,17 @@ impl Integrator {
         }
     }
 
-    /// Upper bound of the spectral radius of the local Jacobian over a step in the current mode
-    /// on which the spring stretch stays within |u - w| <= s_max (see
-    /// [`spectral_radius`]): in stick k = g'(u - w), and g'(s) = k(0) + (kh L0/a) f(|s|) with
-    /// f increasing, so max |k| over |s| <= s_max is max(|k(0)|, |k(s_max)|) for a monotone and
-    /// a bistable spring alike; in slip the spring force is constant and rho = c/m.
+    /// Upper bound of |k|/m over a step in the current mode on which the spring stretch stays
+    /// within |u - w| <= s_max, for the spectral radius bound [`spectral_radius`](c/(2m), k/m)
+    /// of the local Jacobian: in stick k = g'(u - w), and g'(s) = k(0) + (kh L0/a) f(|s|) with f
+    /// increasing, so max |k| over |s| <= s_max is max(|k(0)|, |k(s_max)|) for a monotone and a
+    /// bistable spring alike; in slip the spring force is constant (k = 0, rho = c/m).
     #[inline]
-    fn rho8(&self, s_max: f64) -> f64 {
+    fn k8_m(&self, s_max: f64) -> f64 {
         let m = &self.model;
-        let c_2m = 0.5 * m.c * m.inv_m;
         match self.mode {
-            Mode::Stick => {
-                let k_m = (m.iso.stiffness(s_max).abs() * m.inv_m).max(self.k0_abs_m);
-                spectral_radius(c_2m, k_m)
-            }
-            _ => spectral_radius(c_2m, 0.0),
+            Mode::Stick => (m.iso.stiffness(s_max).abs() * m.inv_m).max(self.k0_abs_m),
+            _ => 0.0,
         }
     }
 
@@ -855,25 +858,28 @@ impl Integrator {
             None
         };
         // A posteriori stability cap: h rho <= DENSE_RADIUS with rho from the largest stretch
-        // of the step (end points, and the Bernstein bounds of the dense output when computed).
-        // A step beyond it is done again at h = DENSE_RADIUS / rho (its error estimate was
-        // fine, so no caution flag for the controller).
-        let s_max = match self.mode {
+        // of the step (end points, and the Bernstein bounds of the dense output when computed,
+        // which the event test below reuses). A step beyond it is done again at
+        // h = DENSE_RADIUS / rho (its error estimate was fine, so no caution flag for the
+        // controller).
+        let b0 = match (&d8, self.mode) {
+            (Some(d), Mode::Stick) => Some(d.bounds(0)),
+            _ => None,
+        };
+        let k_m = match self.mode {
             Mode::Stick => {
                 let w = self.w;
                 let mut sm = (a.y0[0] - w).abs().max((s.y1[0] - w).abs());
-                if let Some(d) = d8.as_ref() {
-                    let (lo, hi) = d.bounds(0);
+                if let Some((lo, hi)) = b0 {
                     sm = sm.max((lo - w).abs()).max((hi - w).abs());
                 }
-                sm
+                self.k8_m(sm)
             }
             _ => 0.0,
         };
-        let rho = self.rho8(s_max);
-        if h * rho > dop853::DENSE_RADIUS * (1.0 + 1e-9) {
+        if !within_radius(h, self.c_2m, k_m, dop853::DENSE_RADIUS * (1.0 + 1e-9)) {
             self.stats.rejected += 1;
-            self.h8 = dop853::DENSE_RADIUS / rho;
+            self.h8 = dop853::DENSE_RADIUS / spectral_radius(self.c_2m, k_m);
             return Ok(());
         }
         if check {
@@ -887,7 +893,11 @@ impl Integrator {
             // the threshold: the same guarantee as DOPRI5's exhaustive location on its own
             // quartic, whose step error is the same tolerance. Anything closer is handed to
             // DOPRI5 below.
-            if !self.quiet_within(|c| d.bounds(c)) {
+            let bounds = |c: usize| match (c, b0) {
+                (0, Some(b)) => b,
+                _ => d.bounds(c),
+            };
+            if !self.quiet_within(bounds) {
                 // May hold an event: DOPRI5 takes [t0, t0 + h] (and twice as long after each
                 // further hand-over in a row, so that a contact hovering at the threshold
                 // does not waste a DOP853 step every h), starting at a quarter of h.
@@ -900,7 +910,7 @@ impl Integrator {
             }
         }
         self.handed_run = 0;
-        self.s_prev8 = s_max;
+        self.k8_prev = k_m;
         self.stats.accepted += 1;
         self.stats.high_order += 1;
         let t1 = if a.hits { a.brk } else { self.t + h };
