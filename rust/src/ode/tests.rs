@@ -712,3 +712,54 @@ fn stuck_force_is_clamped_to_the_friction_cone() {
     let s = sample_at(2.0 * u - w);
     assert_eq!(s.force, -iso.slip_force);
 }
+
+#[test]
+fn dop853_dense_output_matches_step_end_points_on_a_slow_stiff_run() {
+    // The slowly forced, stiff-ish case (|lambda| ~ 57 rad/s, omega = 1.28 rad/s, no friction)
+    // where uncapped DOP853 steps grew to |h lambda| = 11..13 and the dense output inside them
+    // was off by 1e-6..1e-4 of max|u| at rtol 1e-10 (u(120.6476) = -7.3414488e-7 against
+    // -7.3416416e-7). Every 80th sample (inside long steps) against a run ending exactly
+    // there, whose last value is a step end point: measured agreement 5.5e-12 of max|u| (the
+    // two runs take different steps, so this is their error difference). Bound: 1e-10, the
+    // tolerance (before the cap: 1.2e-5 of max|u|).
+    let iso = Isolator {
+        m: 1.0,
+        kv: 16384.0,
+        kh: 16384.0,
+        a: 0.0625,
+        l0: 0.1125,
+        slip_force: f64::INFINITY,
+        zeta: 0.02,
+    };
+    let om = 1.28;
+    let per = 2.0 * std::f64::consts::PI / om;
+    let exc = Excitation::harmonic(0.003125, om).unwrap();
+    let opts = Options {
+        rtol: 1e-10,
+        atol: 3.125e-15,
+        method: Method::Auto,
+        ..Options::default()
+    };
+    let init = InitialState::default();
+    let (tr, st) = simulate(&iso, exc.clone(), 30.0 * per, Some(64.0 / per), opts, init).unwrap();
+    assert_eq!(st.high_order, st.accepted);
+    assert_eq!(tr.t.len(), 30 * 64 + 1);
+    let umax = tr.u.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+    let mut worst: f64 = 0.0;
+    for j in (37..tr.t.len()).step_by(80) {
+        let mut it = Integrator::new(&iso, exc.clone(), opts, init).unwrap();
+        it.advance(tr.t[j], &mut driver::NoObserver).unwrap();
+        assert_eq!(it.t(), tr.t[j]);
+        worst = worst.max((it.state()[0] - tr.u[j]).abs() / umax);
+    }
+    assert!(worst <= 1e-10, "{worst:e}");
+    // Every accepted step obeys h rho <= DENSE_RADIUS: with rho >= sqrt(k(0)/m) ~ 57 1/s,
+    // at least t_end sqrt(k(0)/m) / DENSE_RADIUS steps.
+    let k0 = iso.k0();
+    let min_steps = 30.0 * per * (k0 / iso.m).sqrt() / dop853::DENSE_RADIUS;
+    assert!(
+        st.accepted as f64 >= min_steps,
+        "{} < {min_steps}",
+        st.accepted
+    );
+}
