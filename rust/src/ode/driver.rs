@@ -888,11 +888,14 @@ impl Integrator {
             // (h rho <= DENSE_RADIUS) the polynomial is within the step's own error of the
             // true solution: the dense output of the smooth part is of order 7 and the stiff
             // part is reproduced to 1 % of the stiff content the step carries (see
-            // `dop853::DENSE_RADIUS`), which the error estimate bounds. A crossing of the
-            // threshold that these bounds exclude is therefore a grazing within that error of
-            // the threshold: the same guarantee as DOPRI5's exhaustive location on its own
-            // quartic, whose step error is the same tolerance. Anything closer is handed to
-            // DOPRI5 below.
+            // `dop853::DENSE_RADIUS`), which the error estimate bounds. So when these bounds
+            // keep the polynomial off the threshold, a crossing of the true solution can only
+            // be a grazing that passes the threshold by less than that error: the same
+            // guarantee as DOPRI5's exhaustive location, which locates crossings of its own
+            // quartic, itself within the step error of the true solution. Any step whose
+            // bounds reach the threshold is handed to DOPRI5 below. (Tested by
+            // `test_stick_slip_event_inside_long_dop853_steps`: peaks 1e-6..1e-3 above and
+            // below the threshold inside DOP853 steps.)
             let bounds = |c: usize| match (c, b0) {
                 (0, Some(b)) => b,
                 _ => d.bounds(c),
