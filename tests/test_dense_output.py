@@ -92,8 +92,8 @@ def case(request):
 def test_issue_case_dense_output_equals_a_run_ending_at_the_sample():
     """The issue's sample inside a long DOP853 step against a run ending exactly there (whose
     last value is a step end point) and DOPRI5: before the fix -7.3414488e-7 vs -7.3416416e-7
-    (2.6e-5 relative); now they agree to 4e-14 relative (measured 3.7e-17 relative to the end
-    run, 3.1e-11 to DOPRI5 whose own error it is). Bound: 1e-9 relative for both."""
+    (2.6e-5 relative); measured now 3.7e-14 relative to the end run and 3.1e-11 to DOPRI5 (its
+    own error at this tolerance). Bound: 1e-9 relative for both."""
     T = 2.0 * math.pi / ISSUE_OMEGA
     exc = qf.harmonic_base(ISSUE_Z, ISSUE_OMEGA)
     kw = dict(rtol=1e-10, atol=ISSUE_ATOL)
