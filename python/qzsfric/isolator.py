@@ -47,7 +47,8 @@ class Isolator:
     L0 : float
         Free length of the horizontal spring [m].
     slip_force : float
-        Slip force muN of the friction contact [N]; ``math.inf`` for no friction.
+        Slip force muN of the friction contact [N], 1e-100 < slip_force; ``math.inf`` for no
+        friction.
     zeta : float
         Viscous damping ratio c / (2 sqrt(kv m)) [-].
 
