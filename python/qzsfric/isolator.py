@@ -22,8 +22,9 @@ _RULES: dict[str, tuple[Any, str]] = {
     "a": (lambda v: math.isfinite(v) and v > 0, "0 < a < inf [m]"),
     "L0": (lambda v: math.isfinite(v) and v >= 0, "0 <= L0 < inf [m]"),
     "slip_force": (
-        lambda v: not math.isnan(v) and v > 0,
-        "0 < slip_force <= inf [N] (inf: no friction)",
+        lambda v: not math.isnan(v) and v > 1e-100,
+        "1e-100 < slip_force <= inf [N] (inf: no friction; smaller slip forces, subnormal ones "
+        "included, can only end in a Zeno cascade of stick/slip events)",
     ),
     "zeta": (lambda v: math.isfinite(v) and v >= 0, "0 <= zeta < inf [-]"),
 }
@@ -46,7 +47,8 @@ class Isolator:
     L0 : float
         Free length of the horizontal spring [m].
     slip_force : float
-        Slip force muN of the friction contact [N]; ``math.inf`` for no friction.
+        Slip force muN of the friction contact [N], 1e-100 < slip_force; ``math.inf`` for no
+        friction.
     zeta : float
         Viscous damping ratio c / (2 sqrt(kv m)) [-].
 

@@ -19,6 +19,10 @@ pub struct Isolator {
     pub zeta: f64,
 }
 
+/// Smallest slip force accepted [N] (exclusive): below it the slip deflection is a few ulps
+/// of any motion, so a run can only end in a Zeno cascade of rounding-level stick/slip events.
+pub const MIN_SLIP_FORCE: f64 = 1e-100;
+
 fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<()> {
     if ok {
         Ok(())
@@ -95,8 +99,9 @@ impl Isolator {
         check(
             "slip_force",
             self.slip_force,
-            !self.slip_force.is_nan() && self.slip_force > 0.0,
-            "0 < slip_force <= inf [N] (inf: no friction)",
+            !self.slip_force.is_nan() && self.slip_force > MIN_SLIP_FORCE,
+            "1e-100 < slip_force <= inf [N] (inf: no friction; smaller slip forces, subnormal \
+             ones included, can only end in a Zeno cascade of stick/slip events)",
         )?;
         check(
             "zeta",
@@ -234,6 +239,35 @@ mod tests {
             let kn = iso.kv
                 + iso.kh * (1.0 - iso.l0 * iso.a * iso.a / (s * s + iso.a * iso.a).powf(1.5));
             assert!((iso.stiffness(s) - kn).abs() <= 1e-12 * kn.abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn tiny_slip_forces_are_refused() {
+        // <= 1e-100 N (subnormal included) only ends in a Zeno cascade: refused, naming
+        // slip_force; just above it and inf (no friction) are accepted.
+        for sf in [1e-100, 1e-200, 2.2e-308, 5e-324, 0.0, -1.0, f64::NAN] {
+            let iso = Isolator {
+                slip_force: sf,
+                ..Isolator::paper()
+            };
+            match iso.validate() {
+                Err(QzsError::InvalidParameter { name, allowed, .. }) => {
+                    assert_eq!(name, "slip_force");
+                    assert!(
+                        allowed.starts_with("1e-100 < slip_force <= inf"),
+                        "{allowed}"
+                    );
+                }
+                other => panic!("{sf:e}: {other:?}"),
+            }
+        }
+        for sf in [1.0000000000000001e-100, 1e-99, 1e-9, 10.0, f64::INFINITY] {
+            let iso = Isolator {
+                slip_force: sf,
+                ..Isolator::paper()
+            };
+            assert!(iso.validate().is_ok(), "{sf:e}");
         }
     }
 

@@ -654,3 +654,112 @@ fn dop853_rejection_at_a_tiny_break_ends_in_an_error_not_a_loop() {
         assert!(it.stats().rejected < 100, "{method:?} {:?}", it.stats());
     }
 }
+
+#[test]
+fn stuck_force_is_clamped_to_the_friction_cone() {
+    // Stuck at |u| ~ 7e-3 m with a slip deflection d = 5e-14 m (slip force 1e-9 N on kv = 2e4
+    // N/m): d is ~6e4 ulps of u, so with w = fl(u - d) (as a slip -> stick restart freezes it)
+    // the computed u - w is d to within ulp(u), and g(u - w) can exceed the slip force by
+    // ulp(u)/d ~ 1.7e-5 relative. Find such a w, then check that the sample reports exactly
+    // the slip force (and a w a few ulps further in keeps the unclamped value).
+    let iso = Isolator {
+        m: 1.0,
+        kv: 2e4,
+        kh: 0.0,
+        a: 0.08,
+        l0: 0.16,
+        slip_force: 1e-9,
+        zeta: 0.05,
+    };
+    let model = model::Model::new(&iso).unwrap();
+    let u = 7e-3;
+    let ulp = u * f64::EPSILON;
+    let mut w = u - model.d;
+    while model.g(u - w) <= iso.slip_force {
+        w -= ulp;
+    }
+    let excess = model.g(u - w) / iso.slip_force - 1.0;
+    assert!(excess > 0.0 && excess < 1e-4, "{excess}");
+    let exc = Excitation::harmonic(0.0, 1.0).unwrap();
+    let forcing = exc.forcing(0.0, 1e-3);
+    let sample_at = |w: f64| {
+        let dense = dopri::Dense {
+            t0: 0.0,
+            h: 1e-3,
+            y0: [u, 0.0],
+            q: [[0.0; 2]; 4],
+        };
+        let seg = Segment {
+            dense: driver::DenseRef::Dopri5(&dense),
+            t0: 0.0,
+            t1: 1e-3,
+            mode: Mode::Stick,
+            w,
+            s_frozen: 0.0,
+            model: &model,
+            exc: &exc,
+            forcing: &forcing,
+            end: None,
+        };
+        seg.sample(5e-4)
+    };
+    let s = sample_at(w);
+    assert_eq!(s.force, iso.slip_force);
+    assert_eq!(s.acc, -iso.slip_force / iso.m);
+    let inner = w + 8.0 * ulp;
+    assert!(model.g(u - inner) < iso.slip_force);
+    assert_eq!(sample_at(inner).force, model.g(u - inner));
+    let s = sample_at(2.0 * u - w);
+    assert_eq!(s.force, -iso.slip_force);
+}
+
+#[test]
+fn dop853_dense_output_matches_step_end_points_on_a_slow_stiff_run() {
+    // The slowly forced, stiff-ish case (|lambda| ~ 57 rad/s, omega = 1.28 rad/s, no friction)
+    // where uncapped DOP853 steps grew to |h lambda| = 11..13 and the dense output inside them
+    // was off by 1e-6..1e-4 of max|u| at rtol 1e-10 (u(120.6476) = -7.3414488e-7 against
+    // -7.3416416e-7). Every 80th sample (inside long steps) against a run ending exactly
+    // there, whose last value is a step end point: measured agreement 5.5e-12 of max|u| (the
+    // two runs take different steps, so this is their error difference). Bound: 1e-10, the
+    // tolerance (before the cap: 1.2e-5 of max|u|).
+    let iso = Isolator {
+        m: 1.0,
+        kv: 16384.0,
+        kh: 16384.0,
+        a: 0.0625,
+        l0: 0.1125,
+        slip_force: f64::INFINITY,
+        zeta: 0.02,
+    };
+    let om = 1.28;
+    let per = 2.0 * std::f64::consts::PI / om;
+    let exc = Excitation::harmonic(0.003125, om).unwrap();
+    let opts = Options {
+        rtol: 1e-10,
+        atol: 3.125e-15,
+        method: Method::Auto,
+        ..Options::default()
+    };
+    let init = InitialState::default();
+    let (tr, st) = simulate(&iso, exc.clone(), 30.0 * per, Some(64.0 / per), opts, init).unwrap();
+    assert_eq!(st.high_order, st.accepted);
+    assert_eq!(tr.t.len(), 30 * 64 + 1);
+    let umax = tr.u.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+    let mut worst: f64 = 0.0;
+    for j in (37..tr.t.len()).step_by(80) {
+        let mut it = Integrator::new(&iso, exc.clone(), opts, init).unwrap();
+        it.advance(tr.t[j], &mut driver::NoObserver).unwrap();
+        assert_eq!(it.t(), tr.t[j]);
+        worst = worst.max((it.state()[0] - tr.u[j]).abs() / umax);
+    }
+    assert!(worst <= 1e-10, "{worst:e}");
+    // Every accepted step obeys h rho <= DENSE_RADIUS: with rho >= sqrt(k(0)/m) ~ 57 1/s,
+    // at least t_end sqrt(k(0)/m) / DENSE_RADIUS steps.
+    let k0 = iso.k0();
+    let min_steps = 30.0 * per * (k0 / iso.m).sqrt() / dop853::DENSE_RADIUS;
+    assert!(
+        st.accepted as f64 >= min_steps,
+        "{} < {min_steps}",
+        st.accepted
+    );
+}
