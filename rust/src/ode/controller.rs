@@ -42,7 +42,8 @@ pub fn fast_exp2(x: f64) -> f64 {
 /// most max |lambda| + c/m otherwise). `c_2m` = c/(2m), `k_m` = |k|/m [1/s, 1/s^2].
 #[inline]
 pub fn spectral_radius(c_2m: f64, k_m: f64) -> f64 {
-    c_2m + c_2m.mul_add(c_2m, k_m.abs()).sqrt()
+    // No mul_add: without a target FMA it is a library call, on the path of every step.
+    c_2m + (c_2m * c_2m + k_m.abs()).sqrt()
 }
 
 /// Whether h rho <= radius for rho = [`spectral_radius`](c_2m, k_m), without its square root:
@@ -50,7 +51,7 @@ pub fn spectral_radius(c_2m: f64, k_m: f64) -> f64 {
 #[inline]
 pub fn within_radius(h: f64, c_2m: f64, k_m: f64, radius: f64) -> bool {
     let x = radius - h * c_2m;
-    x >= 0.0 && h * h * c_2m.mul_add(c_2m, k_m.abs()) <= x * x
+    x >= 0.0 && h * h * (c_2m * c_2m + k_m.abs()) <= x * x
 }
 
 /// The step h limited to h rho <= radius (rho = [`spectral_radius`](c_2m, k_m) of the local

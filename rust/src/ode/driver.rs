@@ -460,9 +460,12 @@ pub struct Integrator {
     /// most, then the phase is computed afresh).
     phase_at: Option<(f64, f64, f64)>,
     phase_rotations: u32,
-    /// c/(2m) [1/s] and |k(0)|/m [1/s^2] (for the spectral radius bound of DOP853 steps).
+    /// c/(2m) [1/s], |k(0)|/m [1/s^2], k(0) [N/m] and kh L0/a [N/m] (for the spectral radius
+    /// bound of DOP853 steps).
     c_2m: f64,
     k0_abs_m: f64,
+    k0: f64,
+    kg: f64,
     /// Bound of |k|/m over the last accepted DOP853 step (its stretch range, end included:
     /// it covers the current state) [1/s^2]; NaN after any other step or a state change.
     k8_prev: f64,
@@ -509,6 +512,8 @@ impl Integrator {
             phase_rotations: 0,
             c_2m: 0.5 * iso.c() / iso.m,
             k0_abs_m: iso.k0().abs() / iso.m,
+            k0: iso.k0(),
+            kg: iso.kg(),
             k8_prev: f64::NAN,
         };
         if model.has_friction() {
@@ -775,9 +780,16 @@ impl Integrator {
     /// bistable spring alike; in slip the spring force is constant (k = 0, rho = c/m).
     #[inline]
     fn k8_m(&self, s_max: f64) -> f64 {
-        let m = &self.model;
         match self.mode {
-            Mode::Stick => (m.iso.stiffness(s_max).abs() * m.inv_m).max(self.k0_abs_m),
+            Mode::Stick => {
+                // Isolator::stiffness with k(0) and kh L0/a precomputed, no mul_add (a library
+                // call without a target FMA; this is on the path of every step).
+                let a = self.model.iso.a;
+                let s2 = s_max * s_max;
+                let r = (s2 + a * a).sqrt();
+                let k = self.k0 + self.kg * s2 * (r * r + r * a + a * a) / ((r + a) * r * r * r);
+                (k.abs() * self.model.inv_m).max(self.k0_abs_m)
+            }
             _ => 0.0,
         }
     }
