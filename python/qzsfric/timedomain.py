@@ -274,7 +274,8 @@ class Trajectory:
 class Summary:
     """Running statistics of a run without stored history (``simulate(..., summary=True)``).
 
-    Means and RMS over the samples at ``fs_out`` in [t_stat, t_end]; ``x1``/``u1`` first-harmonic
+    Means and RMS over the samples at ``fs_out`` in [t_stat, t_end], ``slip_fraction`` the time
+    spent slipping in [t_stat, t_end] over its length; ``x1``/``u1`` first-harmonic
     amplitudes [m] over the last ``harmonic_cycles`` periods (harmonic input; NaN otherwise), by
     Gauss quadrature on the dense output; energies [J] over the whole run: ``work_in`` =
     int -m z'' u' dt, ``dissipated_viscous`` = int c u'^2 dt, ``dissipated_friction`` =

@@ -199,7 +199,7 @@ pub fn simulate_many(
             let st = *it.stats();
             let out = match obs {
                 Obs::Rec(r) => RunOutput::Trajectory(r.traj),
-                Obs::Sum(s) => RunOutput::Summary(s.finish(st.slip_time)),
+                Obs::Sum(s) => RunOutput::Summary(s.finish()),
             };
             (out, st)
         })

@@ -154,7 +154,7 @@ pub fn simulate_summary_polled<F: FnMut() -> Result<()>>(
         let mut polled = Polled::new(&mut obs, std::time::Duration::from_millis(200), &mut check);
         it.advance(t_end, &mut polled)?;
     }
-    Ok((obs.finish(it.stats().slip_time), *it.stats()))
+    Ok((obs.finish(), *it.stats()))
 }
 
 #[cfg(test)]

@@ -160,7 +160,7 @@ pub struct Summary {
     /// excitation only; NaN otherwise) [m].
     pub x1: f64,
     pub u1: f64,
-    /// Slip time over the whole run / run time.
+    /// Time spent slipping in the statistics window [t_stat, t_end] / its length.
     pub slip_fraction: f64,
     /// Energy balance over the whole run [J]: work of the inertial base forcing
     /// int -m z'' u' dt, viscous dissipation int c u'^2 dt, friction dissipation int F w' dt,
@@ -191,6 +191,10 @@ pub struct SummaryObserver {
     u1s: f64,
     first: bool,
     t_end: f64,
+    /// Start of the statistics window [s].
+    t_stat: f64,
+    /// Slip time inside [t_stat, t_end] so far [s].
+    slip_in: f64,
     /// Stored energy at the end of the last segment, from its end state (computed at finish).
     last: Option<(f64, f64, f64, f64)>,
     model: Option<super::model::Model>,
@@ -232,13 +236,15 @@ impl SummaryObserver {
             u1s: 0.0,
             first: true,
             t_end,
+            t_stat,
+            slip_in: 0.0,
             last: None,
             model: None,
         }
     }
 
-    /// Final statistics; `slip_time` from the integrator's [`super::driver::Stats`].
-    pub fn finish(&self, slip_time: f64) -> Summary {
+    /// Final statistics.
+    pub fn finish(&self) -> Summary {
         let mut s = self.s;
         let n = s.n.max(1) as f64;
         s.mean_acc = self.sum_acc / n;
@@ -258,8 +264,9 @@ impl SummaryObserver {
         if let (Some((m, v, u, w)), Some(model)) = (self.last, self.model) {
             s.energy_end = 0.5 * m * v * v + model.energy(u - w);
         }
-        s.slip_fraction = if self.t_end > 0.0 {
-            slip_time / self.t_end
+        let window = self.t_end - self.t_stat;
+        s.slip_fraction = if window > 0.0 {
+            self.slip_in / window
         } else {
             0.0
         };
@@ -302,6 +309,10 @@ impl Observer for SummaryObserver {
         self.s.work_in += wi * len;
         self.s.dissipated_viscous += vi * len;
         if seg.mode != Mode::Stick {
+            let (a, b) = (t0.max(self.t_stat), t1.min(self.t_end));
+            if b > a {
+                self.slip_in += b - a;
+            }
             // F w' = sigma sf u' in slip: integral sigma sf (u(t1) - u(t0)) >= 0.
             let u0 = seg.dense.comp(0, seg.dense.theta(t0));
             let u1 = seg.dense.comp(0, seg.dense.theta(t1));
