@@ -161,8 +161,10 @@ def hill(
 class MHBFRF(FRF):
     """Frequency response by multi-harmonic balance (an :class:`FRF` with more fields).
 
-    Extra attributes
-    ----------------
+    The attributes below come in addition to those of :class:`FRF`.
+
+    Attributes
+    ----------
     harmonics : int
         Highest harmonic order H.
     full_harmonics : bool
@@ -388,8 +390,10 @@ def frf_mhb(
 class HarmonicConvergence:
     """Peak and fold frequencies of the FRF as the number of harmonics grows.
 
-    Attributes (one entry per H in ``harmonics``)
-    ---------------------------------------------
+    Each attribute holds one entry per H in ``harmonics``.
+
+    Attributes
+    ----------
     harmonics : list of int
     peak_omega, peak_T_abs : arrays
         Highest refined peak of T_abs inside the window [rad/s], [-] (NaN if none).
