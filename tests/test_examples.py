@@ -167,3 +167,24 @@ def test_reproduce_example_is_accepted(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "summary.md").stat().st_size > 0
     assert len(list(tmp_path.glob("fig*.png"))) >= 10
+
+
+DOC_PAGES = sorted((ROOT / "docs").rglob("*.md"))
+
+
+@pytest.mark.parametrize("page", DOC_PAGES, ids=[str(p.relative_to(ROOT)) for p in DOC_PAGES])
+def test_documentation_code_runs_as_written(page, tmp_path, monkeypatch):
+    """Every python block of a documentation page, in order, in one namespace."""
+    blocks = re.findall(r"^```python\n(.*?)^```", page.read_text(), flags=re.S | re.M)
+    if not blocks:
+        return  # a page without code (its text is built by Sphinx with warnings as errors)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    monkeypatch.chdir(tmp_path)
+    namespace = {"__name__": "__docs__"}
+    for code in blocks:
+        exec(compile(code, str(page), "exec"), namespace)
+    plt.close("all")
