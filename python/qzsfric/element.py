@@ -1,6 +1,7 @@
 """The QZS dry-friction element under harmonic relative motion u = U sin(psi).
 
-All functions take the RELATIVE amplitude U [m] (ERRATA item 1), vectorised over U.
+All functions take the RELATIVE amplitude U [m] (the paper writes x for it in section 2.2;
+see the errata page of the documentation), vectorised over U.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ def slip_offset(iso: Isolator, U: ArrayLike) -> NDArray[np.float64] | float:
 def transition_angle(iso: Isolator, U: ArrayLike) -> NDArray[np.float64] | float:
     """Stick -> negative-slip transition angle psi1 in (pi/2, 3pi/2) [rad] (NaN when stuck).
 
-    Uses the well-conditioned psi1 = 3pi/2 - 2 asin(sqrt(w0/U)) (ERRATA item 5); the loop sticks on
+    Uses the well-conditioned psi1 = 3pi/2 - 2 asin(sqrt(w0/U)) (errata item 5); the loop sticks on
     [pi/2, psi1], slips negatively on [psi1, 3pi/2] and mirrors on the second half period."""
     d = slip_deflection(iso)
     flat, shape, scalar = _check_amplitudes(U)

@@ -2,7 +2,7 @@
 
 ``qf.frf(iso, Z, omega=(w_min, w_max))`` follows the WHOLE branch through a genuine solution at
 ``w_min`` (the smallest root of the exact amplitude equation, polished by Newton: at exact QZS
-there is no quasi-static low-frequency end, ERRATA 16) through every fold, including the
+there is no quasi-static low-frequency end) through every fold, including the
 non-smooth folds at the slip kink U = d, until the branch has left the window for good: beyond
 ``w_max`` on a stable post-resonance point (relative motion lagging the base by more than 134
 degrees), and below ``w_min`` once the branch has crossed ``w_min`` as often as there are
@@ -388,7 +388,7 @@ def frf(
             f"frf: bistable geometry (k0 = {iso.k0:g} N/m < 0): single-harmonic balance without a "
             "constant term only follows motions symmetric about the unstable centre (cross-well); "
             "small intrawell oscillations about either stable equilibrium are not represented "
-            "(they need a bias harmonic, issue 7)",
+            "(they need a constant term in the balance)",
             FRFWarning,
             stacklevel=2,
         )

@@ -1,4 +1,4 @@
-"""Multi-harmonic balance with the alternating frequency-time (AFT) scheme (issue 7).
+"""Multi-harmonic balance with the alternating frequency-time (AFT) scheme.
 
 ``qf.frf(iso, Z, omega=(w_min, w_max), harmonics=H)`` with ``H > 1`` (or ``aft=True``) lands here.
 Unknowns are the Fourier coefficients of the absolute motion

@@ -1,4 +1,4 @@
-"""Hill's method for single-harmonic solutions (paper eqs 31-36, ERRATA 12).
+"""Hill's method for single-harmonic solutions (paper eqs 31-36; see errata item 12).
 
 ``(J + lambda D1 + lambda^2 D2) phi = 0`` with ``J = dR/d(Xs, Xc)``,
 ``D1 = [[c, -2 omega m], [2 omega m, c]]``, ``D2 = m I``; its determinant is the quartic

@@ -6,7 +6,7 @@ The Rust core integrates the relative motion u = x - z,
 
 with an event-located Dormand-Prince 5(4) method: the contact sticks (slip w constant,
 F = g(u - w)) or slips (|F| = slip_force, spring deflection frozen, w' = u'); stick -> slip when
-|g(u - w)| reaches the slip force, slip -> stick when u' changes sign (ERRATA item 13). Every
+|g(u - w)| reaches the slip force, slip -> stick when u' changes sign (errata item 13). Every
 switch is located on the dense output to near machine precision, including two crossings inside
 one step, grazing the threshold and short stick intervals. All quantities are SI.
 """
@@ -530,7 +530,7 @@ class Sweep:
         Excitation frequency [rad/s].
     X_max : ndarray
         max |x| over the recorded cycles [m] (the paper's measure; includes the slider's
-        permanent offset after a jump, ERRATA item 14).
+        permanent offset after a jump; compare T_abs).
     T_abs, T_rel : ndarray
         First-harmonic amplitudes |X1|/Z and |U1|/Z [-] (free of the offset).
     T_abs_pp : ndarray

@@ -1,4 +1,4 @@
-//! Hill's method for the single-harmonic solution (eqs 31-36 of the paper, ERRATA 12).
+//! Hill's method for the single-harmonic solution (eqs 31-36 of the paper, errata item 12 of the docs).
 //!
 //! A perturbation `y = e^(lambda t) (a sin wt + b cos wt)` of the solution, projected like the
 //! residual, gives `(J + lambda D1 + lambda^2 D2) (a, b) = 0` with `J = dR/d(Xs, Xc)`,

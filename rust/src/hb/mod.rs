@@ -2,7 +2,7 @@
 //! `m x'' + c (x' - z') + F(x - z) = 0`, `z = Z sin(omega t)`:
 //!
 //! * [`residual`]: the residual R(Xs, Xc, omega) and its analytic Jacobian;
-//! * [`hill`]: Hill's method (eqs 31-36, ERRATA 12) for the Floquet exponents;
+//! * [`hill`]: Hill's method (eqs 31-36, errata item 12 of the docs) for the Floquet exponents;
 //! * [`continuation`]: pseudo-arc-length Newton corrector and the whole continuation loop with
 //!   kink (U = d) handling and refinement of special points, so that a full frequency response
 //!   runs without returning to Python.

@@ -2,7 +2,7 @@
 //!
 //! Absolute motion `x = Xs sin(wt) + Xc cos(wt)`, base `z = Z sin(wt)`, relative motion
 //! `u = (Xs - Z) sin + Xc cos = U sin(wt + phi)` with `U cos(phi) = Xs - Z`, `U sin(phi) = Xc`.
-//! With the element coefficients `f_s(U)`, `f_c(U)` in the phase of `u` (ERRATA 6, 10):
+//! With the element coefficients `f_s(U)`, `f_c(U)` in the phase of `u` (errata items 6 and 10 of the docs):
 //!
 //! ```text
 //! F_sin = f_s cos(phi) - f_c sin(phi),   F_cos = f_c cos(phi) + f_s sin(phi)

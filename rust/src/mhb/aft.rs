@@ -811,7 +811,7 @@ impl Mhb {
         let mut jf = &self.proj * mr.dfdq + &mr.dcorr;
         if self.layout.mean && !stuck {
             // Gauge of the free slider offset: in stick-slip, shifting u by a constant shifts w
-            // by the same and leaves F unchanged (ERRATA 14), so the mean column of dR/dq
+            // by the same and leaves F unchanged (errata item 14), so the mean column of dR/dq
             // vanishes and the solutions form a family. The mean row becomes
             // mean(F) + kv mean(w) = 0: at the symmetric solutions (mean F = 0) it selects
             // mean(w) = 0, continuous with the stuck convention w = 0.

@@ -1,4 +1,4 @@
-//! Multi-harmonic balance (issue 7) of the base-excited isolator with the nonlinear-spring
+//! Multi-harmonic balance of the base-excited isolator with the nonlinear-spring
 //! Jenkins element:
 //!
 //! * [`aft`]: residual and exact Jacobian for H harmonics by the alternating frequency-time

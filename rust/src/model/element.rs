@@ -1,13 +1,13 @@
 //! The QZS dry-friction element: a Jenkins element (spring in series with a Coulomb slider)
 //! whose spring is the nonlinear QZS spring `g`.
 //!
-//! Under harmonic RELATIVE motion `u = U sin(psi)` (ERRATA item 1: the element sees U, not the
+//! Under harmonic RELATIVE motion `u = U sin(psi)` (errata item 1 of the docs: the element sees U, not the
 //! absolute amplitude) the steady loop is, with `d = g^-1(slip_force)` and `w0 = U - d`:
 //!
 //! * fully stuck iff `U <= d`: `F = g(U sin psi)`;
 //! * otherwise stick on `[pi/2, psi1]` with `F = g(U sin psi - w0)`, negative slip on
 //!   `[psi1, 3pi/2]` with `F = -slip_force`, and the mirror image on the other half period;
-//!   `psi1 = 3pi/2 - 2 asin(sqrt(w0/U))` (ERRATA item 5), `sin psi1 = 1 - 2d/U`.
+//!   `psi1 = 3pi/2 - 2 asin(sqrt(w0/U))` (errata item 5), `sin psi1 = 1 - 2d/U`.
 //!
 //! First-harmonic coefficients in the phase of `u`: `f_s = (1/pi) int F sin psi`,
 //! `f_c = (1/pi) int F cos psi` over one period. Closed forms (derived in `docs` of
@@ -16,7 +16,7 @@
 //! * stuck: `f_s = (kv+kh) U - (4 kh L0 U / (3 pi a)) R_D(0, 1+q^2, 1)`, `q = U/a`, and
 //!   `df_s/dU = (kv+kh) - (4 kh L0/(pi a)) (R_F - R_D/3)(0, 1+q^2, 1) / (1+q^2)`; for `q < 0.3` a
 //!   power series in `q^2` about exact QZS instead (the closed form cancels there);
-//! * stick-slip: `f_c = (4 slip_force / pi)(1 - d/U)` (ERRATA item 7) and `f_s` from the
+//! * stick-slip: `f_c = (4 slip_force / pi)(1 - d/U)` (errata item 7) and `f_s` from the
 //!   Appendix of the paper rewritten in real form: with `beta = sqrt(d/w0)/S3`,
 //!   `S3 = sqrt(d^2 + a^2)`, `P = U^2 - a^2 - w0^2`, `x = 1 - beta^2 (P - 2 i a U)`,
 //!   `f_s = S1 + 2 kh L0/(pi U) B` with
@@ -79,7 +79,7 @@ pub enum FourierMethod {
     Analytic,
     /// Composite Gauss-Legendre quadrature on the smooth pieces of the loop.
     Quadrature,
-    /// The paper's closed forms as printed (eq 22 and the Appendix, corrected per ERRATA), with
+    /// The paper's closed forms as printed (eq 22 and the Appendix, corrected as in the errata page of the docs), with
     /// no switching: for reference. They lose digits at small U/a near exact QZS (eq 22) and
     /// almost everywhere in stick-slip (up to 1e-8 relative for slip forces far from the
     /// spring's force scale kh L0, and as U -> d+).

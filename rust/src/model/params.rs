@@ -180,7 +180,7 @@ impl Isolator {
     }
 
     /// Tangent stiffness k(s) = dg/ds = kv + kh (1 - L0 a^2 / (s^2 + a^2)^(3/2)) [N/m]
-    /// (eq 6 of the paper has the exponent 3/4 by a typo; ERRATA item 2).
+    /// (eq 6 of the paper has the exponent 3/4 by a typo; errata item 2 of the docs).
     ///
     /// Written as `k0 + (kh L0/a) s^2 (r^2 + r a + a^2) / ((r + a) r^3)`, exact for small `s`.
     #[inline]

@@ -2,7 +2,7 @@
 //!
 //! Relative coordinates u = x - z: `m u'' + c u' + F = -m z''`, absolute acceleration
 //! `x'' = -(c u' + F)/m`. Modes stick (w constant, F = g(u - w)) and slip+/slip- (|F| =
-//! slip_force, spring deflection frozen, w' = u'). Switches (ERRATA item 13): stick -> slip when
+//! slip_force, spring deflection frozen, w' = u'). Switches (errata item 13 of the docs): stick -> slip when
 //! |g(u - w)| reaches slip_force, located on g itself; slip -> stick when u' changes sign and the
 //! stick force stays inside the friction cone. Dormand-Prince 5(4) with FSAL, dense output and
 //! a PI controller ([`dopri`], [`controller`], [`tableau`]); every sign change of an event
