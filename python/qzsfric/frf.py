@@ -329,8 +329,8 @@ def frf(
     """Frequency response by harmonic balance with pseudo-arc-length continuation.
 
     ``harmonics = 1`` (default) uses the closed-form single-harmonic balance; ``harmonics > 1``
-    (or ``aft=True``) the multi-harmonic balance with the AFT scheme (``qzsfric.mhb``), returning
-    an :class:`~qzsfric.mhb.MHBFRF`.
+    (or ``aft=True``) the multi-harmonic balance with the alternating frequency-time (AFT)
+    scheme, returning an :class:`MHBFRF`.
 
     Parameters
     ----------
@@ -348,8 +348,13 @@ def frf(
         Emit an ``FRFWarning`` when the branch stopped early (status other than "complete").
     aft : bool
         Use the multi-harmonic AFT path even for ``harmonics = 1`` (for cross-checks).
-    full_harmonics, samples, stability
-        Multi-harmonic options (see :func:`qzsfric.mhb.frf_mhb`); ignored for the closed form.
+    full_harmonics : bool
+        Multi-harmonic only: balance all orders 0..H instead of the odd ones.
+    samples : int, optional
+        Multi-harmonic only: AFT time samples per period (default: chosen from H; the value
+        used is the result's ``samples``).
+    stability : bool
+        Multi-harmonic only: Hill's method per point (on the full set 0..H).
 
     Returns
     -------
