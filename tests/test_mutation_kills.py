@@ -110,3 +110,117 @@ def test_monte_carlo_statistics_match_runs_rebuilt_with_simulate_and_scipy(trans
     np.testing.assert_array_equal(df["rms_acc"], mc.rms)
     np.testing.assert_array_equal(df["max_abs_u"], mc.max_abs_u)
     np.testing.assert_array_equal(df["run"], [0, 1, 2])
+
+
+# -- stability ------------------------------------------------------------------------------
+def test_hill_quartic_is_the_determinant_of_the_hill_matrix():
+    """det(lambda^2 m I + lambda (c I + 2 m omega S) + J), S = [[0, -1], [1, 0]]: the
+    perturbation e^(lambda t)(p sin + q cos) of the harmonic-balance solution, evaluated as a
+    2x2 determinant in mpmath at five lambdas (a quartic is fixed by five values)."""
+    from qzsfric.stability import hill_quartic
+
+    omega = 37.0
+    J = [[-1.3e4, 2.1e3], [-4.7e3, 9.0e3]]  # no symmetry, no zero entry
+    coef = hill_quartic(ODD, omega, J)
+    m, c, w = mp.mpf(ODD.m), mp.mpf(ODD.c), mp.mpf(omega)
+    for lam in (mp.mpf(-3), mp.mpf("0.5"), mp.mpf(7), mp.mpc(2, 40), mp.mpc(-1, -90)):
+        A = lam * lam * m + lam * c
+        M = mp.matrix(
+            [[A + J[0][0], -2 * m * w * lam + J[0][1]], [2 * m * w * lam + J[1][0], A + J[1][1]]]
+        )
+        want = mp.det(M)
+        got = mp.polyval([mp.mpf(float(x)) for x in coef], lam)
+        # coefficients are exact to rounding (~1e-16 relative); the terms of the sum reach
+        # ~|lam|^4 m^2 + ... so compare against the sum of term magnitudes
+        scale = sum(abs(mp.mpf(float(x))) * abs(lam) ** (4 - k) for k, x in enumerate(coef))
+        assert abs(got - want) <= 1e-13 * scale
+
+
+# -- time domain helpers -------------------------------------------------------------------
+def test_harmonic_and_sampled_base_closed_forms():
+    exc = qf.harmonic_base(0.003, 41.0)
+    assert exc.period == pytest.approx(float(2 * mp.pi / 41), rel=1e-15)
+    t = [0.0, 0.013, 0.1, 1.7]
+    want = [float(-mp.mpf("0.003") * 41**2 * mp.sin(41 * mp.mpf(x))) for x in t]
+    np.testing.assert_allclose(exc.acc_at(t), want, rtol=1e-13, atol=1e-15)
+    sb = qf.sampled_base(np.arange(9.0), 400.0)
+    assert sb.duration == pytest.approx(8 / 400.0, rel=1e-15)  # time of the LAST sample
+    np.testing.assert_allclose(sb.t, np.arange(9) / 400.0, rtol=1e-15)
+
+
+def test_paper_omegas_brute_force():
+    om = qf.paper_omegas()
+    up = [3.0 + 0.1 * k for k in range(471)]  # 3.0, 3.1, ..., 50.0
+    want = up + up[-2::-1]
+    assert om.size == 941 == len(want)
+    np.testing.assert_allclose(om, want, rtol=1e-13)
+    # a step that does not divide the range: never beyond w_max
+    np.testing.assert_allclose(
+        qf.paper_omegas(2.0, 2.95, 0.3), [2.0, 2.3, 2.6, 2.9, 2.6, 2.3, 2.0], rtol=1e-14
+    )
+
+
+def _linear_H(iso, w):
+    """Closed-form first-harmonic transmissibilities of the linear isolator: |X/Z| and |U/Z|."""
+    k, c, m = iso.kv, iso.c, iso.m
+    den = complex(k - m * w * w, c * w)
+    return abs(complex(k, c * w) / den), abs(m * w * w / den)
+
+
+def test_stepped_sine_of_a_linear_isolator_matches_the_closed_form():
+    lin = ODD.linear().replace(zeta=0.2)  # transient gone after 40 cycles: e^-(50) and less
+    Z = 0.002
+    om = [0.5 * lin.omega_n, 1.0 * lin.omega_n, 2.0 * lin.omega_n]
+    sw = qf.stepped_sine(lin, Z, om, settle_cycles=40, record_cycles=3, rtol=1e-10, atol=1e-14)
+    for i, w in enumerate(om):
+        Ta, Tr = _linear_H(lin, w)
+        # rtol 1e-10 integration, first harmonic by quadrature: measured error <= 7e-11;
+        # 1e-8 is a 100x margin and a million times below a 1 % mutant.
+        assert sw.T_abs[i] == pytest.approx(Ta, rel=1e-8)
+        assert sw.T_rel[i] == pytest.approx(Tr, rel=1e-8)
+        assert sw.X1[i] == pytest.approx(Ta * Z, rel=1e-8)
+        assert sw.U1[i] == pytest.approx(Tr * Z, rel=1e-8)
+        # one harmonic: half peak-to-peak and max |x| = first-harmonic amplitude, up to the
+        # parabolic peak refinement on 64 samples per cycle (measured <= 2.0e-6): 2e-5
+        assert sw.T_abs_pp[i] == pytest.approx(Ta, rel=2e-5)
+        assert sw.X_half_pp[i] == pytest.approx(Ta * Z, rel=2e-5)
+        assert sw.X_max[i] == pytest.approx(Ta * Z, rel=2e-5)
+        # steady linear response has no offset (measured 4e-13 Z)
+        assert abs(sw.x_mean[i]) < 1e-10 * Z
+    assert sw.Z == Z and not sw.slipped.any()
+    assert list(sw.cycles) == [43, 43, 43]
+
+
+def test_steady_hysteresis_loop_is_exactly_the_last_period():
+    lin = ODD.linear().replace(zeta=0.2)
+    Z, w, n = 0.002, 0.8 * lin.omega_n, 64
+    u, F = qf.steady_hysteresis_loop(lin, Z, w, cycles=40, n=n)
+    assert u.size == F.size == n + 1  # both ends of the period
+    _, Tr = _linear_H(lin, w)
+    # samples of U sin(w t + phi) at 64 per period: max within 1 - cos(pi/64) = 1.2e-3 below
+    # U (measured 7.8e-4)
+    assert Tr * Z * (1 - 1.3e-3) <= np.abs(u).max() <= Tr * Z * (1 + 1e-8)
+    assert u[-1] == pytest.approx(u[0], abs=1e-9 * Tr * Z)  # one whole period (2.5e-12)
+    # no friction: the element force is the spring force kv u of the linear spring
+    np.testing.assert_allclose(F, lin.kv * u, rtol=1e-12, atol=1e-12 * lin.kv * np.abs(u).max())
+
+
+# -- random ---------------------------------------------------------------------------------
+def test_noise_record_times_and_default_psd_segment():
+    e = qf.white_noise(qf.g2_per_hz(0.05), (5.0, 300.0), 1.25, 1000.0, seed=3)
+    assert e.acc.size == 1250
+    assert e.duration == pytest.approx(1.25, rel=1e-15)  # samples / fs
+    np.testing.assert_allclose(e.t, np.arange(1250) / 1000.0, rtol=1e-15)
+    assert qf.g2_per_hz(1.0) == pytest.approx(9.80665**2, rel=1e-15)
+    assert e.S0 == pytest.approx(0.05 * 9.80665**2, rel=1e-15)
+    # default segment: the power of two nearest fs (1000 -> 1024), at most len(x) -> 1024;
+    # default overlap half a segment, as scipy's default
+    f, S = qf.psd(e.acc, e.fs)
+    fr, Sr = signal.welch(e.acc, e.fs, "hann", nperseg=1024)
+    np.testing.assert_allclose(f, fr, rtol=1e-15)
+    np.testing.assert_allclose(S, Sr, rtol=0, atol=1e-12 * Sr.max())
+    # fs = 700: nearest power of two 512; a record shorter than that: its own length
+    f, S = qf.psd(e.acc[:600], 700.0)
+    assert f[1] == pytest.approx(700.0 / 512, rel=1e-15)
+    f, S = qf.psd(e.acc[:300], 700.0)
+    assert f[1] == pytest.approx(700.0 / 300, rel=1e-15)
