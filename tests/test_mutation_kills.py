@@ -224,3 +224,72 @@ def test_noise_record_times_and_default_psd_segment():
     assert f[1] == pytest.approx(700.0 / 512, rel=1e-15)
     f, S = qf.psd(e.acc[:300], 700.0)
     assert f[1] == pytest.approx(700.0 / 300, rel=1e-15)
+
+
+# -- multi-harmonic balance results --------------------------------------------------------
+@pytest.fixture(scope="module")
+def mhb_pair():
+    Z = 0.055 * ODD.a
+    w = (0.3 * ODD.omega_n, 0.6 * ODD.omega_n)
+    return (
+        qf.frf(ODD, Z, omega=w, harmonics=5),
+        qf.frf(ODD, Z, omega=w, harmonics=5, full_harmonics=True),
+    )
+
+
+def _fourier(x, orders):
+    """(mean, [(a_k, b_k)]) of x(theta_j) = c0 + sum a_k sin k theta + b_k cos k theta by FFT."""
+    n = x.size
+    X = np.fft.rfft(x) / n
+    return X[0].real, [(-2 * X[k].imag, 2 * X[k].real) for k in orders]
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_mhb_time_signal_and_amplitudes_against_an_fft(mhb_pair, full):
+    import dataclasses
+
+    r = mhb_pair[int(full)]
+    assert r.orders == ([1, 2, 3, 4, 5] if full else [1, 3, 5])
+    # Arbitrary coefficients (a symmetric response has no mean and no even orders, which would
+    # hide a dropped mean or a shifted column): synthesis checked by numpy's FFT.
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(2, r.coefficients.shape[1])) * 1e-3
+    rq = dataclasses.replace(r, coefficients=q)
+    n = 64  # > 2 * 5: no aliasing
+    th, x, u = rq.time_signal(1, n=n)
+    np.testing.assert_allclose(th, 2 * np.pi * np.arange(n) / n, rtol=1e-15)
+    mean, ab = _fourier(x, rq.orders)
+    off = 1 if full else 0
+    # FFT of 64 samples: rounding ~1e-16 of max |x| ~ 5e-3; 1e-15 absolute is plenty
+    assert mean == pytest.approx(q[1, 0] if full else 0.0, abs=1e-15)
+    for i, (a, b) in enumerate(ab):
+        assert a == pytest.approx(q[1, off + 2 * i], abs=1e-15)
+        assert b == pytest.approx(q[1, off + 2 * i + 1], abs=1e-15)
+    # u = x - z, z = Z sin(theta): only the first sine coefficient changes, by -Z
+    mean_u, ab_u = _fourier(u, rq.orders)
+    assert ab_u[0][0] == pytest.approx(q[1, off] - r.Z, abs=1e-15)
+    np.testing.assert_allclose(ab_u[0][1], ab[0][1], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ab_u[1:], ab[1:], rtol=0, atol=1e-15)
+    assert mean_u == pytest.approx(mean, abs=1e-15)
+    amp = rq.harmonic_amplitudes()
+    assert amp.shape == (2, len(rq.orders))
+    np.testing.assert_allclose(amp[1], [math.hypot(a, b) for a, b in ab], rtol=1e-12)
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_mhb_peak_to_peak_fields_against_the_time_signal(mhb_pair, full):
+    r = mhb_pair[int(full)]
+    for k in (0, int(np.argmax(r.T_abs)), len(r.omega) - 1):
+        _, x, u = r.time_signal(k, n=20000)
+        # the half peak-to-peak of 20000 samples is below the true one by at most
+        # ~ (pi/20000)^2 / 2 * 25 (fifth harmonic) = 3e-7 relative: 1e-6
+        assert r.x_pp[k] == pytest.approx(np.ptp(x) / 2, rel=1e-6)
+        assert r.u_pp[k] == pytest.approx(np.ptp(u) / 2, rel=1e-6)
+        assert r.T_abs_pp[k] == pytest.approx(np.ptp(x) / 2 / r.Z, rel=1e-6)
+        assert r.T_rel_pp[k] == pytest.approx(np.ptp(u) / 2 / r.Z, rel=1e-6)
+        # the first harmonic of the time signal is what T_abs / T_rel report
+        _, ab = _fourier(x[::625], [1])  # 32 samples, exact for orders <= 15
+        assert r.T_abs[k] == pytest.approx(math.hypot(*ab[0]) / r.Z, rel=1e-12)
+    df = r.to_dataframe()
+    for col in ("aft_error", "hill_accuracy", "hill_accuracy_dominant", "T_abs_pp"):
+        np.testing.assert_array_equal(df[col], getattr(r, col))

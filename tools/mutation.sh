@@ -56,6 +56,12 @@ cd "$stage"
 # The installed qzsfric (if any) and a PYTHONPATH to the worktree must not shadow the mutants.
 unset PYTHONPATH
 export RAYON_NUM_THREADS=1 OMP_NUM_THREADS=1 MPLBACKEND=Agg
+# The 30-digit mpmath references of the Rust friction element take 3 of the selection's 4
+# minutes and check Rust numerics, not the Python layer; every surviving mutant of a function
+# they reach (Isolator.__post_init__ is reached by every test) would pay for them again.
+# Deselected through PYTEST_ADDOPTS (which mutmut does not fingerprint, so changing this list
+# keeps earlier results) for the stats, clean and mutant runs alike.
+export PYTEST_ADDOPTS="--deselect=tests/test_element.py::test_fourier_coefficients_match_30_digit_quadrature --deselect=tests/test_element.py::test_derivatives_against_30_digit_central_differences ${PYTEST_ADDOPTS:-}"
 start=$(date +%s)
 # One mutmut run over all configured modules (fast mutants first, as mutmut orders them): naming
 # mutants on the command line makes mutmut re-test them even when it has a result, and every
