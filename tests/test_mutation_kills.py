@@ -293,3 +293,94 @@ def test_mhb_peak_to_peak_fields_against_the_time_signal(mhb_pair, full):
     df = r.to_dataframe()
     for col in ("aft_error", "hill_accuracy", "hill_accuracy_dominant", "T_abs_pp"):
         np.testing.assert_array_equal(df[col], getattr(r, col))
+
+
+# -- element helpers -------------------------------------------------------------------------
+def test_slip_offset_and_transition_angle_shapes_values_and_no_warnings():
+    import warnings
+
+    from _reference import slip_deflection
+
+    d = float(slip_deflection(ODD.kv, ODD.kh, ODD.a, ODD.L0, ODD.slip_force))
+    U = np.array([[0.5 * d, 2.0 * d], [3.0 * d, 10.0 * d]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the stuck entries must not warn (NaN by design)
+        w0 = qf.slip_offset(ODD, U)
+        psi = qf.transition_angle(ODD, U)
+        psi_stuck = qf.transition_angle(ODD, 0.0)
+    assert w0.shape == psi.shape == (2, 2)
+    # w0 = U - d (0 when stuck); d from the 40-digit reference: 1e-13 relative of U
+    np.testing.assert_allclose(w0, np.where(U > d, U - d, 0.0), rtol=0, atol=1e-13 * U.max())
+    # Negative slip starts where the stretch U sin(psi) - (U - d) reaches -d:
+    # sin(psi1) = 1 - 2 d / U, psi1 in (pi/2, 3 pi/2): psi1 = pi - asin(1 - 2 d/U)
+    # (conditioning of asin: 1e-12 absolute is ample for these U; a 1 % mutant moves it 1e-2).
+    want = np.where(U > d, np.pi - np.arcsin(1 - 2 * d / np.where(U > d, U, 1.0)), np.nan)
+    np.testing.assert_allclose(psi, want, rtol=0, atol=1e-12)
+    assert math.isnan(psi_stuck)
+    # a scalar in, a float out
+    s = qf.slip_offset(ODD, 4.0 * d)
+    p = qf.transition_angle(ODD, 4.0 * d)
+    assert type(s) is float and type(p) is float
+    assert s == pytest.approx(3.0 * d, rel=1e-13)
+    assert p == pytest.approx(math.pi - math.asin(0.5), abs=1e-12)
+    assert qf.slip_offset(ODD, 0.25 * d) == 0.0
+
+
+# -- stability helpers --------------------------------------------------------------------------
+def _hill_det_roots(iso, omega, J):
+    """The four roots of det(lambda^2 m I + lambda (c I + 2 m omega S) + J) by mpmath."""
+    m, c, w = mp.mpf(iso.m), mp.mpf(iso.c), mp.mpf(omega)
+    j = [[mp.mpf(J[0][0]), mp.mpf(J[0][1])], [mp.mpf(J[1][0]), mp.mpf(J[1][1])]]
+    coef = [
+        m * m,
+        2 * c * m,
+        4 * m * m * w * w + m * (j[0][0] + j[1][1]) + c * c,
+        2 * w * m * (j[1][0] - j[0][1]) + c * (j[0][0] + j[1][1]),
+        j[0][0] * j[1][1] - j[0][1] * j[1][0],
+    ]
+    return sorted((complex(r) for r in mp.polyroots(coef, maxsteps=200, extraprec=60)),
+                  key=lambda z: (-z.real, z.imag))  # fmt: skip
+
+
+def _root_distance(got, ref):
+    """Largest distance from a reference root to the nearest computed one (and back)."""
+    got = list(got)
+    return max(
+        max(min(abs(g - r) for g in got) for r in ref),
+        max(min(abs(g - r) for r in ref) for g in got),
+    )
+
+
+@pytest.mark.parametrize("shape", [(2, 2), (2, 3)])
+def test_floquet_exponents_of_a_2x2_and_a_2x3_jacobian(shape):
+    omega = 37.0
+    J = [[-1.3e4, 2.1e3, 5.0], [-4.7e3, 9.0e3, -7.0]]
+    jac = [row[: shape[1]] for row in J]
+    ex, roots = qf.floquet_exponents(ODD, omega, jac)
+    ref = _hill_det_roots(ODD, omega, J)
+    # simple roots of a well-scaled quartic: measured agreement ~1e-13 of max |root|
+    scale = max(abs(z) for z in ref)
+    assert _root_distance(roots, ref) < 1e-10 * scale
+    assert ex.shape == (2,)
+    assert abs(ex[0].real - ref[0].real) < 1e-10 * scale  # the largest real part first
+
+
+@pytest.mark.parametrize("omega", [0.0, -1.0, math.inf, math.nan])
+def test_floquet_exponents_and_mhb_hill_refuse_a_bad_omega(omega):
+    from qzsfric.mhb import hill
+
+    with pytest.raises(ValueError, match=r"omega = .* is invalid: allowed range is 0 < omega"):
+        qf.floquet_exponents(ODD, omega, [[1.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match=r"omega = .* is invalid: allowed range is 0 < omega"):
+        hill(ODD, omega, np.eye(2), 1)
+
+
+def test_floquet_exponents_small_omega_and_bad_jacobians():
+    # 0 < omega < 1 rad/s is valid (a threshold at 1 would refuse it)
+    ex, roots = qf.floquet_exponents(ODD, 0.5, [[1.0e4, 0.0], [0.0, 1.0e4]])
+    ref = _hill_det_roots(ODD, 0.5, [[1.0e4, 0.0], [0.0, 1.0e4]])
+    assert _root_distance(roots, ref) < 1e-10 * abs(ref[0])
+    assert abs(ex[0].real - ref[0].real) < 1e-10 * abs(ref[0])
+    for bad in ([[1.0, math.nan], [0.0, 1.0]], [[1.0, 0.0, 0.0]] * 3, [[1.0, 2.0]]):
+        with pytest.raises(ValueError, match=r"jacobian must be a finite 2x2 or 2x3 array"):
+            qf.floquet_exponents(ODD, 10.0, bad)
