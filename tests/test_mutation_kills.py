@@ -358,9 +358,10 @@ def test_floquet_exponents_of_a_2x2_and_a_2x3_jacobian(shape):
     jac = [row[: shape[1]] for row in J]
     ex, roots = qf.floquet_exponents(ODD, omega, jac)
     ref = _hill_det_roots(ODD, omega, J)
-    # simple roots of a well-scaled quartic: measured agreement ~1e-13 of max |root|
+    # simple roots of a well-scaled quartic: measured agreement <= 2e-15 of max |root|;
+    # 1e-12 leaves a 500x margin
     scale = max(abs(z) for z in ref)
-    assert _root_distance(roots, ref) < 1e-10 * scale
+    assert _root_distance(roots, ref) < 1e-12 * scale
     assert ex.shape == (2,)
     assert abs(ex[0].real - ref[0].real) < 1e-10 * scale  # the largest real part first
 
@@ -379,7 +380,7 @@ def test_floquet_exponents_small_omega_and_bad_jacobians():
     # 0 < omega < 1 rad/s is valid (a threshold at 1 would refuse it)
     ex, roots = qf.floquet_exponents(ODD, 0.5, [[1.0e4, 0.0], [0.0, 1.0e4]])
     ref = _hill_det_roots(ODD, 0.5, [[1.0e4, 0.0], [0.0, 1.0e4]])
-    assert _root_distance(roots, ref) < 1e-10 * abs(ref[0])
+    assert _root_distance(roots, ref) < 1e-12 * abs(ref[0])
     assert abs(ex[0].real - ref[0].real) < 1e-10 * abs(ref[0])
     for bad in ([[1.0, math.nan], [0.0, 1.0]], [[1.0, 0.0, 0.0]] * 3, [[1.0, 2.0]]):
         with pytest.raises(ValueError, match=r"jacobian must be a finite 2x2 or 2x3 array"):
