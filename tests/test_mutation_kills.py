@@ -8,6 +8,7 @@ The paper's isolator has kv = kh and L0 = 2 a, which hides swapped or dropped pa
 most tests use a deliberately asymmetric isolator.
 """
 
+import json
 import math
 
 import mpmath as mp
@@ -385,3 +386,45 @@ def test_floquet_exponents_small_omega_and_bad_jacobians():
     for bad in ([[1.0, math.nan], [0.0, 1.0]], [[1.0, 0.0, 0.0]] * 3, [[1.0, 2.0]]):
         with pytest.raises(ValueError, match=r"jacobian must be a finite 2x2 or 2x3 array"):
             qf.floquet_exponents(ODD, 10.0, bad)
+
+
+# -- Monte Carlo checkpoints ------------------------------------------------------------------
+def test_monte_carlo_store_resumes_from_the_chunks_on_disk(tmp_path):
+    """In process (the SIGKILL test runs a subprocess, out of reach of the mutation run): the
+    resumed campaign reads the finished chunks back (a chunk edited on disk shows up in the
+    result) and recomputes the missing ones bit for bit."""
+    kw = dict(duration=0.6, fs=2000.0, band=(1.0, 400.0), seed=2, progress=False, threads=1)
+    S0 = qf.g2_per_hz(0.1)
+    store = tmp_path / "store"
+    fresh = qf.monte_carlo(ODD, 4, S0, **kw)
+    first = qf.monte_carlo(ODD, 4, S0, store=store, chunk_size=1, **kw)
+    np.testing.assert_array_equal(first.psd_runs, fresh.psd_runs)
+    chunks = sorted(p.name for p in store.glob("chunk_*.npz"))
+    assert chunks == [f"chunk_{i:09d}_{i + 1:09d}.npz" for i in range(4)]
+    assert not list(store.glob(".tmp-*"))  # atomic writes leave nothing behind
+    manifest = json.loads((store / "manifest.json").read_text())
+    assert manifest["format"] == 1 and manifest["config"]["seed"] == 2
+    assert manifest["config"]["duration"] == 0.6 and len(manifest["key"]) == 16
+    # lose run 2, edit run 0 on disk
+    (store / chunks[2]).unlink()
+    with np.load(store / chunks[0]) as z:
+        edited = {k: z[k] for k in z.files}
+    edited["rms_acc"] = edited["rms_acc"] * 2.0
+    np.savez(store / chunks[0], **edited)
+    resumed = qf.monte_carlo(ODD, 4, S0, store=store, chunk_size=1, **kw)
+    assert resumed.rms[0] == 2.0 * fresh.rms[0]  # read back, not recomputed
+    np.testing.assert_array_equal(resumed.rms[1:], fresh.rms[1:])
+    np.testing.assert_array_equal(resumed.psd_runs, fresh.psd_runs)
+    np.testing.assert_array_equal(resumed.event_rate, fresh.event_rate)
+    assert list(resumed.runs) == [0, 1, 2, 3] and (store / chunks[2]).exists()
+    with pytest.raises(ValueError, match="different settings"):
+        qf.monte_carlo(ODD, 4, S0, store=store, **{**kw, "seed": 3})
+
+
+def test_sweep_dataframe_columns_are_the_sweep_fields():
+    sw = qf.stepped_sine(ODD, 0.055 * ODD.a, [20.0, 60.0], settle_cycles=2, record_cycles=1)
+    df = sw.to_dataframe()
+    cols = ["omega", "X_max", "T_abs", "T_rel", "T_abs_pp", "x_mean", "slipped", "cycles"]
+    assert list(df.columns) == [*cols, "events"]
+    for c in [*cols, "events"]:
+        np.testing.assert_array_equal(df[c].to_numpy(), getattr(sw, c))
