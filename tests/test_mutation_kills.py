@@ -428,3 +428,96 @@ def test_sweep_dataframe_columns_are_the_sweep_fields():
     assert list(df.columns) == [*cols, "events"]
     for c in [*cols, "events"]:
         np.testing.assert_array_equal(df[c].to_numpy(), getattr(sw, c))
+
+
+def test_steady_hysteresis_loop_after_one_cycle_from_rest_matches_solve_ivp():
+    """cycles = 1: the 'last period' is the first one, transient included, so the number of
+    cycles integrated and the sampling of the period both show (e^(-zeta omega_n T) = 0.2)."""
+    from scipy.integrate import solve_ivp
+
+    lin = ODD.linear().replace(zeta=0.2)
+    Z, w, n = 0.002, 0.8 * lin.omega_n, 100
+    T = 2 * math.pi / w
+    for cycles in (1, 2):
+        u, F = qf.steady_hysteresis_loop(lin, Z, w, cycles=cycles, n=n)
+        assert u.size == n + 1
+
+        def rhs(t, y):
+            # m u'' + c u' + kv u = -m z'', z = Z sin(w t)
+            return [y[1], (-lin.c * y[1] - lin.kv * y[0] + lin.m * Z * w * w * math.sin(w * t))
+                    / lin.m]  # fmt: skip
+
+        t = (cycles - 1) * T + np.arange(n + 1) * T / n
+        ref = solve_ivp(rhs, (0, cycles * T), [0.0, 0.0], t_eval=t, rtol=1e-12, atol=1e-16,
+                        method="DOP853")  # fmt: skip
+        # rtol 1e-10 / atol 1e-14 against a 1e-12 reference: measured <= 1e-9 of max |u|
+        np.testing.assert_allclose(u, ref.y[0], rtol=0, atol=1e-8 * np.abs(ref.y[0]).max())
+        np.testing.assert_allclose(F, lin.kv * u, rtol=1e-12, atol=1e-20)
+
+
+def test_friction_force_history_sizes_follow_points_per_cycle_and_forwarded_options():
+    t, F, om = qf.friction_force_history(ODD, 0.05 * ODD.a, [20.0, 30.0])  # 32 per cycle
+    assert t.size == F.size == om.size == 2 * 15 * 32
+    t, F, om = qf.friction_force_history(
+        ODD, 0.05 * ODD.a, [20.0, 30.0], points_per_cycle=1, settle_cycles=1, record_cycles=2
+    )
+    assert t.size == 2 * 3 * 1
+    np.testing.assert_array_equal(om, [20.0] * 3 + [30.0] * 3)
+    # one sample per cycle, at the start of each cycle: t = k T1, then 3 T1 + k T2
+    T1, T2 = 2 * math.pi / 20.0, 2 * math.pi / 30.0
+    want = [0.0, T1, 2 * T1, 3 * T1, 3 * T1 + T2, 3 * T1 + 2 * T2]
+    np.testing.assert_allclose(t, want, rtol=1e-12)
+
+
+_Z = 0.05 * ODD.a
+_INT_BOUNDS = [
+    # (call with the value v, parameter name, lowest allowed, highest allowed)
+    (lambda v: qf.steady_hysteresis_loop(ODD, _Z, 30.0, cycles=v, n=8), "cycles", 1, 10**7),
+    (lambda v: qf.steady_hysteresis_loop(ODD, _Z, 30.0, cycles=1, n=v), "n", 4, 10**6),
+    (
+        lambda v: qf.friction_force_history(ODD, _Z, [30.0], v, settle_cycles=0, record_cycles=1),
+        "points_per_cycle",
+        1,
+        10**6,
+    ),  # fmt: skip
+    (lambda v: qf.stepped_sine(ODD, _Z, [30.0], v, 1), "settle_cycles", 0, 10**7),
+    (lambda v: qf.stepped_sine(ODD, _Z, [30.0], 0, v), "record_cycles", 1, 10**7),
+    (lambda v: qf.stepped_sine(ODD, _Z, [30.0], 0, 1, max_cycles=v), "max_cycles", 1, 10**9),
+    (
+        lambda v: qf.stepped_sine(ODD, _Z, [30.0], 0, 1, samples_per_cycle=v),
+        "samples_per_cycle",
+        8,
+        10**6,
+    ),  # fmt: skip
+    (
+        lambda v: qf.stepped_sine(ODD, _Z, [30.0], 0, 1, history_per_cycle=v),
+        "history_per_cycle",
+        0,
+        10**6,
+    ),  # fmt: skip
+    (lambda v: qf.stepped_sine(ODD, _Z, [30.0], 0, 1, max_steps=v), "max_steps", 1, 2**62),
+    (
+        lambda v: qf.simulate(ODD, qf.harmonic_base(_Z, 30.0), 1e-3, max_steps=v),
+        "max_steps",
+        1,
+        2**62,
+    ),  # fmt: skip
+    (
+        lambda v: qf.simulate_many(ODD, [qf.harmonic_base(_Z, 30.0)], 1e-3, threads=v),
+        "threads",
+        1,
+        4096,
+    ),  # fmt: skip
+]
+
+
+@pytest.mark.parametrize("call,name,lo,hi", _INT_BOUNDS, ids=[b[1] for b in _INT_BOUNDS])
+def test_integer_options_accept_the_lowest_value_and_name_the_range_outside(call, name, lo, hi):
+    for v in (lo - 1, hi + 1):
+        msg = f"{name} = {v} is invalid: allowed range is integers {lo} <= {name} <= {hi}"
+        with pytest.raises(ValueError, match="^" + msg.replace("^", r"\^") + "$"):
+            call(v)
+    try:
+        call(lo)  # the lowest documented value is accepted (and runs)
+    except qf.SolverError as e:  # max_steps = 1 is accepted, and then not enough
+        assert name == "max_steps" and "max_steps" in str(e)
