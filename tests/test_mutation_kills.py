@@ -521,3 +521,58 @@ def test_integer_options_accept_the_lowest_value_and_name_the_range_outside(call
         call(lo)  # the lowest documented value is accepted (and runs)
     except qf.SolverError as e:  # max_steps = 1 is accepted, and then not enough
         assert name == "max_steps" and "max_steps" in str(e)
+
+
+_MESSAGES = [
+    # (call, exception, the whole message): the project's rule for bad input is one line naming
+    # the parameter as passed, its value and the allowed range (units included)
+    (lambda: qf.paper_omegas(-1.0), ValueError,
+     "w_min = -1.0 is invalid: allowed range is 0 < w_min < inf (finite) [rad/s]"),
+    (lambda: qf.paper_omegas(3.0, math.inf), ValueError,
+     "w_max = inf is invalid: allowed range is 0 < w_max < inf (finite) [rad/s]"),
+    (lambda: qf.paper_omegas(3.0, 50.0, 0.0), ValueError,
+     "step = 0.0 is invalid: allowed range is 0 < step < inf (finite) [rad/s]"),
+    (lambda: qf.paper_omegas(5.0, 5.0), ValueError,
+     "w_max = 5.0 is invalid: allowed range is w_max > w_min = 5.0"),
+    (lambda: qf.sampled_base([1.0, 2.0], -3.0), ValueError,
+     "fs = -3.0 is invalid: allowed range is 0 < fs < inf (finite) [Hz]"),
+    (lambda: qf.sampled_base(object(), 10.0), TypeError,
+     "acc must be an array of floats, got object"),
+    (lambda: qf.sampled_base([[1.0, 2.0]], 10.0), ValueError,
+     "acc must be one-dimensional, got shape (1, 2)"),
+    (lambda: qf.sampled_base([1.0], 10.0), ValueError,
+     "len(acc) = 1 is invalid: allowed range is at least 2 samples"),
+    (lambda: ODD.stiffness("abc"), TypeError, "s must be a float or an array of floats, got 'abc'"),
+    (lambda: ODD.spring_force("abc"), TypeError,
+     "s must be a float or an array of floats, got 'abc'"),
+    (lambda: qf.floquet_exponents(ODD, 10.0, np.ones((3, 3))), ValueError,
+     "jacobian must be a finite 2x2 or 2x3 array, got shape (3, 3)"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("call,exc,message", _MESSAGES, ids=[m[2][:30] for m in _MESSAGES])
+def test_bad_input_messages_in_full(call, exc, message):
+    with pytest.raises(exc) as ei:
+        call()
+    assert str(ei.value) == message
+
+
+def test_sampled_base_copies_converts_and_freezes_its_samples():
+    user = np.array([0.0, 1.5, -2.0, 0.25])
+    sb = qf.sampled_base(user, 100.0)
+    assert user.flags.writeable  # the caller's array is neither frozen ...
+    user[1] = 99.0
+    assert sb.acc[1] == 1.5  # ... nor shared
+    assert not sb.acc.flags.writeable
+    with pytest.raises(ValueError):
+        sb.acc[0] = 1.0
+    ints = qf.sampled_base([0, 3, -1], 10.0)  # integers become float samples
+    assert ints.acc.dtype == np.float64
+    tr = qf.simulate(ODD.linear(), ints, t_end=0.2, fs_out=10.0)
+    assert tr.t.size == 3 and np.isfinite(tr.acc).all()
+
+
+def test_rms_of_large_integers_does_not_overflow():
+    # int64 squares overflow beyond 3e9; the RMS of (3e10, 4e10) is 1e10 sqrt(12.5) exactly
+    # up to rounding
+    assert qf.rms([3 * 10**10, 4 * 10**10]) == pytest.approx(1e10 * math.sqrt(12.5), rel=1e-15)
