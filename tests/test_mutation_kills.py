@@ -547,6 +547,10 @@ _MESSAGES = [
      "s must be a float or an array of floats, got 'abc'"),
     (lambda: qf.floquet_exponents(ODD, 10.0, np.ones((3, 3))), ValueError,
      "jacobian must be a finite 2x2 or 2x3 array, got shape (3, 3)"),
+    (lambda: qf.simulate_many(ODD, 5, 1.0), TypeError,
+     "excs must be a sequence of excitations, got int"),
+    (lambda: qf.simulate_many(ODD, [qf.harmonic_base(0.001, 10.0)], -1.0), ValueError,
+     "t_end = -1.0 is invalid: allowed range is 0 < t_end < inf (finite) [s]"),
 ]  # fmt: skip
 
 
@@ -576,3 +580,26 @@ def test_rms_of_large_integers_does_not_overflow():
     # int64 squares overflow beyond 3e9; the RMS of (3e10, 4e10) is 1e10 sqrt(12.5) exactly
     # up to rounding
     assert qf.rms([3 * 10**10, 4 * 10**10]) == pytest.approx(1e10 * math.sqrt(12.5), rel=1e-15)
+
+
+def test_simulate_many_defaults_and_output_rate_match_simulate_and_the_closed_form():
+    lin = ODD.linear().replace(zeta=0.2)
+    Z, w = 0.002, 0.7 * lin.omega_n
+    exc = qf.harmonic_base(Z, w)
+    t_end = 40 * exc.period  # transient e^-(0.2 * 40 * 2 pi / 0.7) ~ 1e-31: steady
+    many = qf.simulate_many(lin, [exc, exc], t_end, summary=True)
+    one = qf.simulate(lin, exc, t_end, summary=True)
+    tr = qf.simulate(lin, exc, t_end)  # default fs_out: 64 samples per period
+    Ta, Tr = _linear_H(lin, w)
+    for s in many:
+        # the same defaults as simulate (t_stat = 0, harmonic_cycles = 10): bit for bit
+        assert s == one
+        # first harmonic over the last cycles against the closed form (measured 1e-10)
+        assert s.x1 == pytest.approx(Ta * Z, rel=1e-8)
+        assert s.u1 == pytest.approx(Tr * Z, rel=1e-8)
+        # statistics from t_stat = 0: the whole run, as over the stored samples
+        assert s.n == tr.t.size
+        assert s.rms_u == pytest.approx(math.sqrt(float(np.mean(tr.u**2))), rel=1e-12)
+    trs = qf.simulate_many(lin, [exc], t_end, fs_out=100.0)
+    assert trs[0].t.size == int(t_end * 100.0) + 1
+    np.testing.assert_allclose(np.diff(trs[0].t), 0.01, rtol=1e-9)
