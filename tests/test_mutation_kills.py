@@ -603,3 +603,8 @@ def test_simulate_many_defaults_and_output_rate_match_simulate_and_the_closed_fo
     trs = qf.simulate_many(lin, [exc], t_end, fs_out=100.0)
     assert trs[0].t.size == int(t_end * 100.0) + 1
     np.testing.assert_allclose(np.diff(trs[0].t), 0.01, rtol=1e-9)
+    # the initial state is forwarded: u(0) = 1 mm, then the free decay plus the forced response
+    (tri,) = qf.simulate_many(lin, [exc], 0.05, initial=(1e-3, 0.0, 0.0))
+    assert tri.u[0] == 1e-3
+    ref = qf.simulate(lin, exc, 0.05, initial=(1e-3, 0.0, 0.0))
+    np.testing.assert_array_equal(tri.u, ref.u)
