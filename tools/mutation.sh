@@ -76,5 +76,5 @@ echo
 echo "== per-module counts (killed / survived / timeout / no tests / other) =="
 python3 "$root/tools/mutation_summary.py" "$stage"
 echo
-echo "== surviving mutants (inspect one with: cd build/mutation && mutmut show NAME) =="
-python3 -m mutmut results
+echo "== surviving mutants, with the changed line (full diff: cd build/mutation && mutmut show NAME) =="
+python3 "$root/tools/mutation_summary.py" "$stage" --survivors
