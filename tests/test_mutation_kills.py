@@ -383,6 +383,16 @@ def test_floquet_exponents_small_omega_and_bad_jacobians():
     ref = _hill_det_roots(ODD, 0.5, [[1.0e4, 0.0], [0.0, 1.0e4]])
     assert _root_distance(roots, ref) < 1e-12 * abs(ref[0])
     assert abs(ex[0].real - ref[0].real) < 1e-10 * abs(ref[0])
+    # the multi-harmonic Hill method with H = 1 and the mean (3 unknowns), J = k I given as
+    # integers: the mean mode m l^2 + c l + k = 0 and the first-harmonic pair decouple
+    from qzsfric.mhb import hill
+
+    k = 10000
+    exh, _, _ = hill(ODD, 0.5, [[k, 0, 0], [0, k, 0], [0, 0, k]], 1)
+    pair = _hill_det_roots(ODD, 0.5, [[k, 0], [0, k]])
+    mean = -ODD.c / (2 * ODD.m)  # c^2 < 4 m k: complex pair with this real part
+    want = max(max(z.real for z in pair), mean)
+    assert exh[0].real == pytest.approx(want, rel=1e-9)
     for bad in ([[1.0, math.nan], [0.0, 1.0]], [[1.0, 0.0, 0.0]] * 3, [[1.0, 2.0]]):
         with pytest.raises(ValueError, match=r"jacobian must be a finite 2x2 or 2x3 array"):
             qf.floquet_exponents(ODD, 10.0, bad)
@@ -438,6 +448,8 @@ def test_steady_hysteresis_loop_after_one_cycle_from_rest_matches_solve_ivp():
     lin = ODD.linear().replace(zeta=0.2)
     Z, w, n = 0.002, 0.8 * lin.omega_n, 100
     T = 2 * math.pi / w
+    u, F = qf.steady_hysteresis_loop(lin, Z, w)  # defaults: 200 cycles, n = 256
+    assert u.size == F.size == 257
     for cycles in (1, 2):
         u, F = qf.steady_hysteresis_loop(lin, Z, w, cycles=cycles, n=n)
         assert u.size == n + 1
@@ -547,6 +559,8 @@ _MESSAGES = [
      "s must be a float or an array of floats, got 'abc'"),
     (lambda: qf.floquet_exponents(ODD, 10.0, np.ones((3, 3))), ValueError,
      "jacobian must be a finite 2x2 or 2x3 array, got shape (3, 3)"),
+    (lambda: qf.simulate_many(ODD, [qf.harmonic_base(0.001, 10.0)], 0.01, lanes=3), ValueError,
+     "lanes = 3 is invalid: allowed values are 1, 2, 4 or 8"),
     (lambda: qf.simulate_many(ODD, 5, 1.0), TypeError,
      "excs must be a sequence of excitations, got int"),
     (lambda: qf.simulate_many(ODD, [qf.harmonic_base(0.001, 10.0)], -1.0), ValueError,
