@@ -622,3 +622,28 @@ def test_simulate_many_defaults_and_output_rate_match_simulate_and_the_closed_fo
     assert tri.u[0] == 1e-3
     ref = qf.simulate(lin, exc, 0.05, initial=(1e-3, 0.0, 0.0))
     np.testing.assert_array_equal(tri.u, ref.u)
+
+
+def test_hysteresis_loop_default_points_single_amplitude_and_stuck_values():
+    from _reference import slip_deflection
+
+    d = float(slip_deflection(ODD.kv, ODD.kh, ODD.a, ODD.L0, ODD.slip_force))
+    U = 0.5 * d  # fully stuck: F = g(u) on the whole loop
+    u, F = qf.hysteresis_loop(ODD, U)
+    assert u.size == F.size == 721  # psi = k pi / 360
+    psi = [mp.mpf(k) * mp.pi / 360 for k in range(721)]
+    kv, kh, a, L0 = (mp.mpf(repr(v)) for v in (ODD.kv, ODD.kh, ODD.a, ODD.L0))
+    uu = [mp.mpf(repr(U)) * mp.sin(p) for p in psi]
+    g = [(kv + kh * (1 - L0 / mp.sqrt(s * s + a * a))) * s for s in uu]
+    np.testing.assert_allclose(u, [float(x) for x in uu], rtol=0, atol=1e-15 * U)  # ~ulp
+    # g near the origin of this non-QZS spring is well conditioned: 1e-13 of the slip force
+    np.testing.assert_allclose(F, [float(x) for x in g], rtol=0, atol=1e-13 * ODD.slip_force)
+    # a one-element array is a single amplitude too
+    u1, F1 = qf.hysteresis_loop(ODD, [U])
+    np.testing.assert_array_equal(F1, F)
+    with pytest.raises(ValueError) as ei:
+        qf.hysteresis_loop(ODD, [U, 2 * U])
+    assert str(ei.value) == "U must be a single amplitude, got an array of shape (2,)"
+    for n in (2.5, 1, True):
+        with pytest.raises(ValueError, match="allowed range is integers 2 <= n <= 1e7"):
+            qf.hysteresis_loop(ODD, U, n)
