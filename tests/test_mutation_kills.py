@@ -644,6 +644,8 @@ def test_hysteresis_loop_default_points_single_amplitude_and_stuck_values():
     with pytest.raises(ValueError) as ei:
         qf.hysteresis_loop(ODD, [U, 2 * U])
     assert str(ei.value) == "U must be a single amplitude, got an array of shape (2,)"
-    for n in (2.5, 1, True):
+    for n in (2.5, 1, True, 10_000_001):
         with pytest.raises(ValueError, match="allowed range is integers 2 <= n <= 1e7"):
             qf.hysteresis_loop(ODD, U, n)
+    u2, F2 = qf.hysteresis_loop(ODD, U, 2)  # the lowest allowed: psi = 0 and 2 pi
+    assert u2.size == 2 and abs(u2[1]) < 1e-15 * U and abs(F2[0]) < 1e-12
