@@ -291,6 +291,7 @@ def test_mhb_peak_to_peak_fields_against_the_time_signal(mhb_pair, full):
         # the first harmonic of the time signal is what T_abs / T_rel report
         _, ab = _fourier(x[::625], [1])  # 32 samples, exact for orders <= 15
         assert r.T_abs[k] == pytest.approx(math.hypot(*ab[0]) / r.Z, rel=1e-12)
+    assert all(a.size == 512 for a in r.time_signal(0))  # default n
     df = r.to_dataframe()
     for col in ("aft_error", "hill_accuracy", "hill_accuracy_dominant", "T_abs_pp"):
         np.testing.assert_array_equal(df[col], getattr(r, col))
@@ -405,7 +406,7 @@ def test_monte_carlo_store_resumes_from_the_chunks_on_disk(tmp_path):
     result) and recomputes the missing ones bit for bit."""
     kw = dict(duration=0.6, fs=2000.0, band=(1.0, 400.0), seed=2, progress=False, threads=1)
     S0 = qf.g2_per_hz(0.1)
-    store = tmp_path / "store"
+    store = tmp_path / "campaigns" / "store"  # parents are created too
     fresh = qf.monte_carlo(ODD, 4, S0, **kw)
     first = qf.monte_carlo(ODD, 4, S0, store=store, chunk_size=1, **kw)
     np.testing.assert_array_equal(first.psd_runs, fresh.psd_runs)
