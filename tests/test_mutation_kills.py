@@ -428,8 +428,11 @@ def test_monte_carlo_store_resumes_from_the_chunks_on_disk(tmp_path):
     np.testing.assert_array_equal(resumed.psd_runs, fresh.psd_runs)
     np.testing.assert_array_equal(resumed.event_rate, fresh.event_rate)
     assert list(resumed.runs) == [0, 1, 2, 3] and (store / chunks[2]).exists()
-    with pytest.raises(ValueError, match="different settings"):
+    with pytest.raises(ValueError) as ei:
         qf.monte_carlo(ODD, 4, S0, store=store, **{**kw, "seed": 3})
+    msg = str(ei.value)  # names the directory and both keys
+    assert msg.startswith(f"store = {str(store)!r} holds a campaign with different settings")
+    assert f"(key {manifest['key']} != " in msg and msg.endswith("; use another directory")
 
 
 def test_sweep_dataframe_columns_are_the_sweep_fields():
