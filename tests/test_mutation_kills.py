@@ -433,6 +433,13 @@ def test_monte_carlo_store_resumes_from_the_chunks_on_disk(tmp_path):
     msg = str(ei.value)  # names the directory and both keys
     assert msg.startswith(f"store = {str(store)!r} holds a campaign with different settings")
     assert f"(key {manifest['key']} != " in msg and msg.endswith("; use another directory")
+    # chunks of several runs are read back run by run, in order
+    store2 = tmp_path / "store2"
+    qf.monte_carlo(ODD, 4, S0, store=store2, chunk_size=2, **kw)
+    again = qf.monte_carlo(ODD, 4, S0, store=store2, chunk_size=2, **kw)  # all from disk
+    assert list(again.runs) == [0, 1, 2, 3]
+    np.testing.assert_array_equal(again.rms, fresh.rms)
+    np.testing.assert_array_equal(again.psd_runs, fresh.psd_runs)
 
 
 def test_sweep_dataframe_columns_are_the_sweep_fields():
@@ -563,6 +570,9 @@ _MESSAGES = [
      "s must be a float or an array of floats, got 'abc'"),
     (lambda: qf.floquet_exponents(ODD, 10.0, np.ones((3, 3))), ValueError,
      "jacobian must be a finite 2x2 or 2x3 array, got shape (3, 3)"),
+    (lambda: qf.slip_offset(ODD, "abc"), TypeError,
+     "U must be a float or an array of floats, got 'abc'"),
+    (lambda: qf.slip_offset("x", 1.0), TypeError, "iso must be a qzsfric.Isolator, got str"),
     (lambda: qf.simulate_many(ODD, [qf.harmonic_base(0.001, 10.0)], 0.01, lanes=3), ValueError,
      "lanes = 3 is invalid: allowed values are 1, 2, 4 or 8"),
     (lambda: qf.simulate_many(ODD, 5, 1.0), TypeError,
