@@ -8,6 +8,7 @@
 //! `s = u - w` deflection of the QZS spring, `g(s)` its force, `d = g^-1(slip_force)` the
 //! deflection at which the contact slips.
 
+pub mod cont;
 pub mod error;
 pub mod hb;
 pub mod math;

@@ -68,7 +68,7 @@ fn hb_correct(
     }
     let t = [tangent[0] / n, tangent[1] / n, tangent[2] / n];
     let c = cont.correct(y_pred, Constraint::Arc { t, y_pred }, Side::Auto, max_iter);
-    let jac = c.eval.map(|e| e.jac).unwrap_or([[f64::NAN; 3]; 2]);
+    let jac = c.eval.map(|e| e.phys.jac).unwrap_or([[f64::NAN; 3]; 2]);
     Ok((c.y, c.iterations, c.converged, jac, c.residual))
 }
 
@@ -124,6 +124,7 @@ fn hb_continue<'py>(
         max_iter,
         target_iter,
         omega_far,
+        hill: true,
         refine,
     };
     let br = py

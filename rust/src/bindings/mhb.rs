@@ -146,6 +146,7 @@ fn mhb_continue<'py>(
     hill: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mhb = build(params, z, harmonics, full, samples)?;
+    let samples = mhb.samples();
     let opt = MhbOptions {
         w_min,
         w_max,
@@ -213,7 +214,7 @@ fn mhb_continue<'py>(
     out.set_item("status", br.status.name())?;
     out.set_item("message", br.message.clone())?;
     out.set_item("omega_scale", br.omega_scale)?;
-    out.set_item("samples", br.samples)?;
+    out.set_item("samples", samples)?;
     let st = PyDict::new(py);
     st.set_item("steps_accepted", br.stats.steps_accepted)?;
     st.set_item("steps_rejected", br.stats.steps_rejected)?;

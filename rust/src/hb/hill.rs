@@ -26,9 +26,9 @@ pub struct Floquet {
     pub max_re: f64,
 }
 
-/// Relative tolerance on Re(mu) = Re(lambda)/omega below which a point counts as marginal:
-/// the quartic roots are accurate to ~1e-15 for simple roots and ~1e-8 at double roots.
-pub const MARGINAL_TOL: f64 = 1e-9;
+// Relative tolerance on Re(mu) = Re(lambda)/omega below which a point counts as marginal:
+// the quartic roots are accurate to ~1e-15 for simple roots and ~1e-8 at double roots.
+pub use crate::cont::MARGINAL_TOL;
 
 /// Floquet exponents for mass `m` [kg], damping `c` [N s/m], frequency `omega` [rad/s] and
 /// the 2x2 Jacobian `a = dR/d(Xs, Xc)` [N/m].

@@ -2,3 +2,4 @@
 
 pub mod carlson;
 pub mod gauss;
+pub mod root;

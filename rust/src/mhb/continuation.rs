@@ -1,97 +1,44 @@
-//! n-dimensional pseudo-arc-length continuation of the multi-harmonic balance, in Rust.
+//! The multi-harmonic balance as a branch problem of the continuation engine ([`crate::cont`]).
 //!
 //! Scaled unknowns `y = (q / Z, omega / ws)`, `ws = (w_max - w_min) / 10`, residual scaled by
 //! `kv Z` (as in the single-harmonic continuation). The unit tangent solves
 //! `[J; t_prev] t = e_(n+1)`, which keeps `t . t_prev > 0`: the orientation is carried along the
 //! branch through smooth folds and through the corners at the slip onset (no sign heuristics).
-//! Step control: Newton iterations against a target and the angle between successive tangents
-//! (a corner is passed by halving down to `4 ds_min`, where the angle test is waived).
+//! A corner is passed by the engine's step control, halving down to `4 ds_min`, where the angle
+//! test is waived.
 //!
 //! The branch starts at the single-harmonic solution of smallest amplitude at `w_min`
-//! ([`crate::hb::Continuation::start`]) polished by Newton with H harmonics, and ends when it has
-//! left the window for good (beyond `w_max`, omega increasing, stable, the relative motion
-//! lagging the base by more than 134 degrees), or below `w_min` with omega decreasing, or at a
-//! cap (points, omega_far, amplitude, step underflow), never by hanging.
+//! ([`crate::hb::Continuation::start`]) polished by Newton with H harmonics.
 //!
 //! Special points (folds, slip onset/end, stability changes, peaks of the first-harmonic
-//! transmissibilities) are refined by an Illinois iteration on the arc parameter of the
-//! interval where their test function changes sign.
+//! transmissibilities) are refined by the engine on the arc parameter of the interval where
+//! their test function changes sign.
 
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
+use crate::cont::{
+    self, dense_step, dense_tangent, BranchProblem, Constraint, Test, FAR_END_COS, MARGINAL_TOL,
+};
 use crate::error::{QzsError, Result};
-use crate::hb::continuation::{Continuation as Hb1Continuation, SpecialKind, Status};
+use crate::hb::continuation::Continuation as Hb1Continuation;
 use crate::hb::Hb1;
 use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
 use crate::model::params::Isolator;
 use crate::poll::{self, Poll};
 
-/// Newton convergence: last step (scaled, inf-norm, relative to max(1, |y|)) and scaled residual
-/// |R| / (kv Z). 1e-9 is three orders below the AFT error at the default samples (~1e-6 kv Z)
-/// and leaves room for the rounding of the march near non-smooth folds, where the augmented
-/// Jacobian is ill-conditioned and Newton stalls at ~1e-9 (measured, slip force 2 N).
-const TOL_STEP: f64 = 1e-10;
+pub use crate::cont::{SpecialKind, Status};
+
+/// Newton convergence: scaled residual |R| / (kv Z). 1e-9 is three orders below the AFT error at
+/// the default samples (~1e-6 kv Z) and leaves room for the rounding of the march near
+/// non-smooth folds, where the augmented Jacobian is ill-conditioned and Newton stalls at ~1e-9
+/// (measured, slip force 2 N).
 const TOL_RES: f64 = 1e-9;
-const FAR_END_COS: f64 = -0.7;
-const AMPLITUDE_CAP: f64 = 100.0;
-/// |max Re| / omega at or below which a point is marginal (Hill eigenvalues of the linearised
-/// 2(2H+1) problem are accurate to ~1e-12 relative; see the accuracy indicator).
-pub const MARGINAL_TOL: f64 = 1e-9;
 
-/// Options of the multi-harmonic continuation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MhbOptions {
-    pub w_min: f64,
-    pub w_max: f64,
-    pub ds_initial: f64,
-    pub ds_min: f64,
-    pub ds_max: f64,
-    pub max_angle: f64,
-    pub max_points: usize,
-    pub max_iter: usize,
-    pub target_iter: usize,
-    pub omega_far: f64,
-    /// Hill stability per point (full harmonic set)?
-    pub hill: bool,
-    /// Refine special points?
-    pub refine: bool,
-}
-
-impl MhbOptions {
-    pub fn new(w_min: f64, w_max: f64) -> Self {
-        MhbOptions {
-            w_min,
-            w_max,
-            ds_initial: 0.02,
-            ds_min: 1e-9,
-            ds_max: 0.06,
-            max_angle: 0.035,
-            max_points: 20_000,
-            max_iter: 12,
-            target_iter: 4,
-            omega_far: 50.0 * w_max,
-            hill: true,
-            refine: true,
-        }
-    }
-
-    fn as_hb(&self) -> crate::hb::ContinuationOptions {
-        crate::hb::ContinuationOptions {
-            w_min: self.w_min,
-            w_max: self.w_max,
-            ds_initial: self.ds_initial,
-            ds_min: self.ds_min,
-            ds_max: self.ds_max,
-            max_angle: self.max_angle,
-            max_points: self.max_points,
-            max_iter: self.max_iter,
-            target_iter: self.target_iter,
-            omega_far: self.omega_far,
-            refine: self.refine,
-        }
-    }
-}
+/// Options of the multi-harmonic continuation (the engine's; `hill` switches Hill per point).
+pub type MhbOptions = cont::ContinuationOptions;
+/// Counters.
+pub type MhbStats = cont::Stats;
 
 /// One point of the branch.
 #[derive(Debug, Clone)]
@@ -128,40 +75,24 @@ pub struct MhbSpecial {
     pub omega: f64,
     /// Index of the branch point just before it.
     pub index: usize,
+    /// False where the branch has a corner there (a non-smooth fold at the slip onset).
+    pub smooth: bool,
     /// Located by refinement (false: the nearest branch point).
     pub refined: bool,
 }
 
-/// Counters.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct MhbStats {
-    pub steps_accepted: usize,
-    pub steps_rejected: usize,
-    pub newton_iterations: usize,
-    pub evaluations: usize,
-    pub refine_evaluations: usize,
-}
-
 /// The continued branch.
+pub type MhbBranch = cont::Branch<MhbPoint, MhbSpecial>;
+
+/// One evaluation in scaled unknowns.
 #[derive(Debug, Clone)]
-pub struct MhbBranch {
-    pub points: Vec<MhbPoint>,
-    pub special: Vec<MhbSpecial>,
-    pub status: Status,
-    pub message: String,
-    pub stats: MhbStats,
-    pub omega_scale: f64,
-    pub samples: usize,
+pub struct MhbScaled {
+    pub phys: MhbEval,
+    pub r: DVector<f64>,
+    pub js: DMatrix<f64>,
 }
 
-struct Corr {
-    y: DVector<f64>,
-    iterations: usize,
-    converged: bool,
-    eval: Option<MhbEval>,
-    js: DMatrix<f64>,
-    residual: f64,
-}
+type Corr = cont::Corrected<DVector<f64>, MhbScaled>;
 
 /// The scaled problem.
 pub struct MhbContinuation {
@@ -172,6 +103,8 @@ pub struct MhbContinuation {
     fine: Mhb,
     ws: f64,
     rs: f64,
+    /// Hill stability per point?
+    hill: bool,
     evals: std::cell::Cell<usize>,
 }
 
@@ -207,6 +140,7 @@ impl MhbContinuation {
             fine,
             ws: omega_scale,
             rs,
+            hill: true,
             evals: std::cell::Cell::new(0),
         })
     }
@@ -225,7 +159,7 @@ impl MhbContinuation {
         ((0..n).map(|i| y[i] * z).collect(), y[n] * self.ws)
     }
 
-    fn eval(&self, y: &DVector<f64>) -> Result<(MhbEval, DVector<f64>, DMatrix<f64>)> {
+    fn eval_scaled(&self, y: &DVector<f64>) -> Result<MhbScaled> {
         let n = self.n();
         let (q, w) = self.physical(y);
         let e = self.mhb.eval(&q, w)?;
@@ -236,86 +170,7 @@ impl MhbContinuation {
         for i in 0..n {
             js[(i, n)] = e.jac[(i, n)] * self.ws / self.rs;
         }
-        Ok((e, r, js))
-    }
-
-    /// Unit tangent with `t . t_prev > 0`.
-    fn tangent(&self, js: &DMatrix<f64>, t_prev: &DVector<f64>) -> Option<DVector<f64>> {
-        let n = self.n();
-        let mut a = DMatrix::zeros(n + 1, n + 1);
-        a.view_mut((0, 0), (n, n + 1)).copy_from(js);
-        for j in 0..=n {
-            a[(n, j)] = t_prev[j];
-        }
-        let mut b = DVector::zeros(n + 1);
-        b[n] = 1.0;
-        let t = a.lu().solve(&b)?;
-        let nn = t.norm();
-        if nn > 0.0 && nn.is_finite() {
-            Some(t / nn)
-        } else {
-            None
-        }
-    }
-
-    fn correct(
-        &self,
-        y0: &DVector<f64>,
-        t: &DVector<f64>,
-        y_pred: &DVector<f64>,
-        max_iter: usize,
-        poll: &mut Poll,
-    ) -> Result<Corr> {
-        let n = self.n();
-        let mut y = y0.clone();
-        let mut last = f64::INFINITY;
-        let mut out = Corr {
-            y: y.clone(),
-            iterations: 0,
-            converged: false,
-            eval: None,
-            js: DMatrix::zeros(n, n + 1),
-            residual: f64::INFINITY,
-        };
-        for it in 0..=max_iter {
-            poll.tick()?;
-            let Ok((e, r, js)) = self.eval(&y) else {
-                return Ok(out);
-            };
-            let g = t.dot(&(&y - y_pred));
-            let rn = r.amax().max(g.abs());
-            let done = it > 0 && last <= TOL_STEP * y.amax().max(1.0) && rn <= TOL_RES;
-            out = Corr {
-                y: y.clone(),
-                iterations: it,
-                converged: done,
-                eval: Some(e),
-                js: js.clone(),
-                residual: rn,
-            };
-            if done || it == max_iter {
-                return Ok(out);
-            }
-            let mut a = DMatrix::zeros(n + 1, n + 1);
-            a.view_mut((0, 0), (n, n + 1)).copy_from(&js);
-            for j in 0..=n {
-                a[(n, j)] = t[j];
-            }
-            let mut b = DVector::zeros(n + 1);
-            for i in 0..n {
-                b[i] = -r[i];
-            }
-            b[n] = -g;
-            let Some(dy) = a.lu().solve(&b) else {
-                return Ok(out);
-            };
-            last = dy.amax();
-            y += &dy;
-            if !last.is_finite() || y[n] <= 0.0 {
-                return Ok(out);
-            }
-        }
-        Ok(out)
+        Ok(MhbScaled { phys: e, r, js })
     }
 
     /// Damped Newton on R(q) = 0 at the fixed omega of `y0` (backtracking on |R|, at most 100
@@ -323,7 +178,7 @@ impl MhbContinuation {
     fn damped_start(&self, y0: DVector<f64>, poll: &mut Poll) -> Result<DVector<f64>> {
         let n = self.n();
         let mut y = y0;
-        let Ok((_, mut r, mut js)) = self.eval(&y) else {
+        let Ok(MhbScaled { mut r, mut js, .. }) = self.eval_scaled(&y) else {
             return Ok(y);
         };
         for _ in 0..100 {
@@ -343,7 +198,7 @@ impl MhbContinuation {
                 for i in 0..n {
                     yt[i] += lam * dq[i];
                 }
-                if let Ok((_, rt, jt)) = self.eval(&yt) {
+                if let Ok(MhbScaled { r: rt, js: jt, .. }) = self.eval_scaled(&yt) {
                     if rt.amax() < rn {
                         y = yt;
                         r = rt;
@@ -359,49 +214,6 @@ impl MhbContinuation {
             }
         }
         Ok(y)
-    }
-
-    fn make_point(&self, c: &Corr, t: DVector<f64>, hill: bool) -> Result<MhbPoint> {
-        let (q, w) = self.physical(&c.y);
-        let e = c.eval.as_ref().ok_or_else(|| QzsError::NoConvergence {
-            what: "corrector",
-            detail: "no evaluation".into(),
-        })?;
-        let lay = self.mhb.layout();
-        let uq = self.mhb.relative(&q);
-        let ns = self.mhb.samples();
-        let (floquet, max_re, acc) = if hill {
-            let iso = self.mhb.isolator();
-            let f = match &self.full {
-                None => hill_on(lay, e, iso.m, self.mhb.c(), w, false)?,
-                Some(full) => {
-                    let qf = embed(lay, full.layout(), &q);
-                    let ef = full.eval(&qf, w)?;
-                    hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)?
-                }
-            };
-            (f.exponents, f.max_re, f.accuracies)
-        } else {
-            let nan = Complex64::new(f64::NAN, f64::NAN);
-            ([nan, nan], f64::NAN, [f64::NAN; 2])
-        };
-        let aft_error = self.fine.eval(&q, w)?.r.amax() / self.rs;
-        Ok(MhbPoint {
-            aft_error,
-            x_pp: half_peak_to_peak(lay, &q, ns),
-            u_pp: half_peak_to_peak(lay, &uq, ns),
-            q,
-            omega: w,
-            y: c.y.clone(),
-            t,
-            iterations: c.iterations,
-            stuck: e.stuck,
-            u_half_range: 0.5 * (e.u_max - e.u_min),
-            floquet,
-            max_re,
-            hill_accuracy: acc[0].max(acc[1]),
-            hill_accuracy_dominant: acc[0],
-        })
     }
 
     /// cos of the phase of the first harmonic of u against the base.
@@ -439,31 +251,86 @@ impl MhbContinuation {
 
     /// [`run`](Self::run) with a caller-made [`Poll`] (any interval).
     pub fn run_polled(mhb: Mhb, opt: &MhbOptions, poll: &mut Poll) -> Result<MhbBranch> {
-        opt.as_hb().validate()?;
-        let iso: Isolator = *mhb.isolator();
-        let z = mhb.z();
-        let samples = mhb.samples();
-        let cont = MhbContinuation::new(mhb, (opt.w_max - opt.w_min) / 10.0)?;
-        let n = cont.n();
+        opt.validate()?;
+        let mut prob = MhbContinuation::new(mhb, (opt.w_max - opt.w_min) / 10.0)?;
+        prob.hill = opt.hill;
+        Ok(
+            cont::run_polled(&prob, opt, poll)?.map_special(|s| MhbSpecial {
+                kind: s.kind,
+                q: s.point.q,
+                omega: s.point.omega,
+                index: s.index,
+                smooth: s.smooth,
+                refined: s.refined,
+            }),
+        )
+    }
+}
+
+impl BranchProblem for MhbContinuation {
+    type V = DVector<f64>;
+    type Eval = MhbScaled;
+    type Point = MhbPoint;
+    type Side = ();
+
+    fn omega_scale(&self) -> f64 {
+        self.ws
+    }
+    fn tol_res(&self) -> f64 {
+        TOL_RES
+    }
+    fn eval(&self, y: &DVector<f64>, _side: ()) -> Result<MhbScaled> {
+        self.eval_scaled(y)
+    }
+    fn residual_norm(&self, e: &MhbScaled) -> f64 {
+        e.r.amax()
+    }
+    fn newton_step(&self, e: &MhbScaled, row: &DVector<f64>, g: f64) -> Option<DVector<f64>> {
+        dense_step(&e.js, &e.r, row, g)
+    }
+    fn tangent(&self, e: &MhbScaled, t_prev: &DVector<f64>, _orient: f64) -> Option<DVector<f64>> {
+        dense_tangent(&e.js, t_prev)
+    }
+    fn evaluations(&self) -> usize {
+        self.evals.get()
+    }
+
+    fn start(&self, opt: &MhbOptions, poll: &mut Poll) -> Result<(Corr, ())> {
+        let iso: Isolator = *self.mhb.isolator();
+        let z = self.mhb.z();
+        let n = self.n();
         // start: single-harmonic smallest-amplitude solution at w_min, embedded
         let hb = Hb1::new(&iso, z)?;
-        let x1 = Hb1Continuation::new(hb, cont.ws)?.start(opt.w_min)?;
-        let lay = cont.mhb.layout().clone();
-        let i1 = lay.sin_index(1).ok_or(QzsError::InvalidParameter {
-            name: "harmonics",
-            value: 0.0,
-            allowed: "a layout containing the first harmonic",
-        })?;
+        let x1 = Hb1Continuation::new(hb, self.ws)?.start(opt.w_min)?;
+        let i1 = self
+            .mhb
+            .layout()
+            .sin_index(1)
+            .ok_or(QzsError::InvalidParameter {
+                name: "harmonics",
+                value: 0.0,
+                allowed: "a layout containing the first harmonic",
+            })?;
         let mut y0 = DVector::zeros(n + 1);
         y0[i1] = x1[0] / z;
         y0[i1 + 1] = x1[1] / z;
-        y0[n] = opt.w_min / cont.ws;
+        y0[n] = opt.w_min / self.ws;
         let mut e_w = DVector::zeros(n + 1);
         e_w[n] = 1.0;
         // damped Newton at fixed omega first (the single-harmonic guess can be far off when the
         // higher harmonics are large), then the corrector for the converged evaluation
-        let y0 = cont.damped_start(y0, poll)?;
-        let c0 = cont.correct(&y0, &e_w, &y0, 4 * opt.max_iter, poll)?;
+        let y0 = self.damped_start(y0, poll)?;
+        let c0 = cont::correct(
+            self,
+            y0.clone(),
+            Constraint::Arc {
+                t: &e_w,
+                y_pred: &y0,
+            },
+            (),
+            4 * opt.max_iter,
+            poll,
+        )?;
         if !c0.converged {
             return Err(QzsError::Newton {
                 omega: opt.w_min,
@@ -474,349 +341,128 @@ impl MhbContinuation {
                     .into(),
             });
         }
-        let t0 = cont.tangent(&c0.js, &e_w).ok_or_else(|| QzsError::Newton {
-            omega: opt.w_min,
-            iterations: c0.iterations,
-            residual: c0.residual,
-            hint: "singular Jacobian at the start point (a fold at w_min); move w_min".into(),
-        })?;
-        let first = cont.make_point(&c0, t0, opt.hill)?;
-        let mut stats = MhbStats::default();
-        // Every periodic solution at w_min is (to the harmonic truncation) one of the roots of the
-        // single-harmonic amplitude equation; the branch has left the window below w_min for good
-        // once it has crossed omega = w_min that often.
-        let n_min = Hb1Continuation::new(hb, cont.ws)?
-            .count_solutions(opt.w_min)?
-            .max(1);
-        let linear = iso.kh == 0.0 && !iso.has_friction();
-        let mut crossings = 1usize;
-        let (mut points, mut status, mut message) = cont.trace(
-            first.clone(),
-            opt,
-            n_min,
-            linear,
-            &mut crossings,
-            &mut stats,
-            poll,
-        )?;
-        if crossings < n_min && !linear {
-            // several solutions at w_min: the branch also continues to lower frequencies from the
-            // start (through a jump-up fold below w_min and back): traced backwards, prepended
-            let mut b = first;
-            b.t = -b.t;
-            let (back, st, msg) =
-                cont.trace(b, opt, n_min, linear, &mut crossings, &mut stats, poll)?;
-            let mut all: Vec<MhbPoint> = back[1..]
-                .iter()
-                .rev()
-                .map(|p| {
-                    let mut r = p.clone();
-                    r.t = -r.t;
-                    r
-                })
-                .collect();
-            all.append(&mut points);
-            points = all;
-            if st != Status::Complete {
-                status = st;
-                message = format!("backwards from w_min: {msg}");
-            } else if status == Status::Complete {
-                message = format!("{message}; backwards from w_min: {msg}");
-            }
-        }
-        stats.evaluations = cont.evals.get();
-        let mut br = MhbBranch {
-            points,
-            special: Vec::new(),
-            status,
-            message,
-            stats,
-            omega_scale: cont.ws,
-            samples,
-        };
-        cont.special_points(&mut br, opt, poll)?;
-        br.stats.evaluations = cont.evals.get();
-        Ok(br)
+        Ok((c0, ()))
+    }
+    /// Every periodic solution at w_min is (to the harmonic truncation) one of the roots of the
+    /// single-harmonic amplitude equation.
+    fn solutions_at_start(&self, opt: &MhbOptions) -> Result<usize> {
+        let hb = Hb1::new(self.mhb.isolator(), self.mhb.z())?;
+        Hb1Continuation::new(hb, self.ws)?.count_solutions(opt.w_min)
+    }
+    fn linear(&self) -> bool {
+        let iso = self.mhb.isolator();
+        iso.kh == 0.0 && !iso.has_friction()
     }
 
-    /// Follows the branch from `first` along `first.t` until it leaves the window for good or
-    /// a cap is hit.
-    #[allow(clippy::too_many_arguments)]
-    fn trace(
-        &self,
-        first: MhbPoint,
-        opt: &MhbOptions,
-        n_min: usize,
-        linear: bool,
-        crossings: &mut usize,
-        stats: &mut MhbStats,
-        poll: &mut Poll,
-    ) -> Result<(Vec<MhbPoint>, Status, String)> {
-        let cont = self;
-        let n = cont.n();
-        let z = cont.mhb.z();
-        let iso = *cont.mhb.isolator();
-        let mut points = vec![first];
-        let mut ds = opt.ds_initial;
-        let mut status = Status::PointCap;
-        let mut message = format!(
-            "stopped after max_points = {} points before the branch left the window; raise \
-             max_points",
-            opt.max_points
-        );
-        let mut guard = 0usize;
-        while points.len() < opt.max_points {
-            guard += 1;
-            if guard > 20 * opt.max_points {
-                break;
-            }
-            let p = points.last().expect("non-empty").clone();
-            let pred = &p.y + &p.t * ds;
-            let c = cont.correct(&pred, &p.t, &pred, opt.max_iter, poll)?;
-            stats.newton_iterations += c.iterations;
-            let tn = if c.converged {
-                cont.tangent(&c.js, &p.t)
-            } else {
-                None
+    fn make_point(&self, c: &Corr, t: DVector<f64>, _side: ()) -> Result<MhbPoint> {
+        let (q, w) = self.physical(&c.y);
+        let e = &c
+            .eval
+            .as_ref()
+            .ok_or_else(|| QzsError::NoConvergence {
+                what: "corrector",
+                detail: "no evaluation".into(),
+            })?
+            .phys;
+        let lay = self.mhb.layout();
+        let uq = self.mhb.relative(&q);
+        let ns = self.mhb.samples();
+        let (floquet, max_re, acc) = if self.hill {
+            let iso = self.mhb.isolator();
+            let f = match &self.full {
+                None => hill_on(lay, e, iso.m, self.mhb.c(), w, false)?,
+                Some(full) => {
+                    let qf = embed(lay, full.layout(), &q);
+                    let ef = full.eval(&qf, w)?;
+                    hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)?
+                }
             };
-            let mut ok = false;
-            if let Some(tn) = tn {
-                let ang = tn.dot(&p.t).clamp(-1.0, 1.0).acos();
-                if ang <= opt.max_angle || ds <= 4.0 * opt.ds_min {
-                    let fi = (opt.target_iter as f64 / c.iterations.max(1) as f64).clamp(0.5, 2.0);
-                    let fa = if ang > 0.0 {
-                        (0.8 * opt.max_angle / ang).clamp(0.5, 2.0)
-                    } else {
-                        2.0
-                    };
-                    points.push(cont.make_point(&c, tn, opt.hill)?);
-                    stats.steps_accepted += 1;
-                    let yw = [opt.w_min / cont.ws, opt.w_max / cont.ws];
-                    let dist = (yw[0] - p.y[n]).max(p.y[n] - yw[1]).max(0.0);
-                    let amp = (0..n).map(|i| p.y[i].abs()).fold(0.0, f64::max);
-                    let ds_cap = opt.ds_max * (amp / 10.0).max(1.0) * (1.0 + dist);
-                    ds = (ds * fi.min(fa)).min(ds_cap);
-                    ok = true;
-                }
-            }
-            if !ok {
-                stats.steps_rejected += 1;
-                ds *= 0.5;
-                if ds < opt.ds_min {
-                    status = Status::StepUnderflow;
-                    message = format!(
-                        "Newton failed with the smallest step ds = {:e} at omega = {} rad/s \
-                         (residual {:e}); the branch may end at a singular point, or try more \
-                         samples",
-                        opt.ds_min, p.omega, c.residual
-                    );
-                    break;
-                }
-                continue;
-            }
-            let q = points.last().expect("non-empty");
-            let pq = &points[points.len() - 2];
-            if (pq.omega - opt.w_min) * (q.omega - opt.w_min) < 0.0 {
-                *crossings += 1;
-            }
-            if q.omega > opt.omega_far {
-                status = Status::OmegaCap;
-                message = format!(
-                    "the branch went beyond omega_far = {} rad/s without returning; raise \
-                     omega_far to follow it further",
-                    opt.omega_far
-                );
-                break;
-            }
-            if q.u_half_range > AMPLITUDE_CAP * z.max(iso.a) {
-                status = Status::AmplitudeCap;
-                message = format!(
-                    "the relative amplitude exceeds {AMPLITUDE_CAP} max(Z, a) at omega = {} \
-                     rad/s (unbounded resonance?); add damping or lower Z",
-                    q.omega
-                );
-                break;
-            }
-            let stable = !opt.hill || q.max_re <= MARGINAL_TOL * q.omega;
-            if q.omega > opt.w_max && q.t[n] > 0.0 && stable && cont.cos_phase(q) < FAR_END_COS {
-                status = Status::Complete;
-                message = "the branch left the window for good (beyond w_max on the \
-                           post-resonance branch)"
-                    .into();
-                break;
-            }
-            if q.omega < 1e-3 * opt.w_min {
-                status = Status::Complete;
-                message =
-                    "the branch left the window towards omega -> 0 (below w_min / 1000)".into();
-                break;
-            }
-            if q.omega < opt.w_min && q.t[n] < 0.0 && (linear || *crossings >= n_min) {
-                status = Status::Complete;
-                message = format!(
-                    "the branch left the window for good (below w_min after passing all {n_min} \
-                     solution(s) at w_min)"
-                );
-                break;
-            }
-        }
-        Ok((points, status, message))
-    }
-
-    fn special_points(&self, br: &mut MhbBranch, opt: &MhbOptions, poll: &mut Poll) -> Result<()> {
-        let n = self.n();
-        let lay = self.mhb.layout().clone();
-        let Some(i1) = lay.sin_index(1) else {
-            return Ok(());
-        };
-        let d = self.mhb.d();
-        let zd = if d.is_finite() {
-            d / self.mhb.z()
+            (f.exponents, f.max_re, f.accuracies)
         } else {
-            f64::INFINITY
+            let nan = Complex64::new(f64::NAN, f64::NAN);
+            ([nan, nan], f64::NAN, [f64::NAN; 2])
         };
-        // test functions of (point); sign changes mark special points
-        type Test<'a> = Box<dyn Fn(&MhbPoint) -> f64 + 'a>;
-        let tests: Vec<(Test, u8)> = vec![
-            (Box::new(move |p: &MhbPoint| p.t[n]), 0),
-            (
-                // marginal counts as stable; an exponent passes exactly through 0 at a fold
-                Box::new(move |p: &MhbPoint| {
-                    let r = p.max_re / p.omega;
-                    if r.is_nan() {
-                        -1.0
-                    } else {
-                        r - MARGINAL_TOL
-                    }
-                }),
-                1,
-            ),
-            (
-                Box::new(move |p: &MhbPoint| p.y[i1] * p.t[i1] + p.y[i1 + 1] * p.t[i1 + 1]),
-                2,
-            ),
-            (
-                Box::new(move |p: &MhbPoint| (p.y[i1] - 1.0) * p.t[i1] + p.y[i1 + 1] * p.t[i1 + 1]),
-                3,
-            ),
-            (
-                Box::new(move |p: &MhbPoint| {
-                    if zd.is_finite() {
-                        p.u_half_range / self.mhb.z() - zd
-                    } else {
-                        -1.0
-                    }
-                }),
-                4,
-            ),
-        ];
-        let kind = |tag: u8, before: f64| match (tag, before > 0.0) {
-            (0, true) => SpecialKind::FoldJumpDown,
-            (0, false) => SpecialKind::FoldJumpUp,
-            (1, true) => SpecialKind::StabilityGain,
-            (1, false) => SpecialKind::StabilityLoss,
-            (2, _) => SpecialKind::PeakTAbs,
-            (3, _) => SpecialKind::PeakTRel,
-            (_, true) => SpecialKind::SlipEnd,
-            (_, false) => SpecialKind::SlipOnset,
-        };
-        let mut out = Vec::new();
-        let pts = &br.points;
-        for i in 0..pts.len().saturating_sub(1) {
-            let (p, q) = (&pts[i], &pts[i + 1]);
-            for (f, tag) in &tests {
-                let (a, b) = (f(p), f(q));
-                let max_only = *tag == 2 || *tag == 3;
-                if a * b < 0.0 && (!max_only || a > 0.0) {
-                    let refined = if opt.refine {
-                        self.refine(p, q, f.as_ref(), a, b, opt, &mut br.stats, poll)?
-                    } else {
-                        None
-                    };
-                    let (qq, w, ok) = match refined {
-                        Some((qq, w)) => (qq, w, true),
-                        None => (q.q.clone(), q.omega, false),
-                    };
-                    out.push(MhbSpecial {
-                        kind: kind(*tag, a),
-                        q: qq,
-                        omega: w,
-                        index: i,
-                        refined: ok,
-                    });
-                }
-            }
-        }
-        br.special = out;
-        Ok(())
+        let aft_error = self.fine.eval(&q, w)?.r.amax() / self.rs;
+        Ok(MhbPoint {
+            aft_error,
+            x_pp: half_peak_to_peak(lay, &q, ns),
+            u_pp: half_peak_to_peak(lay, &uq, ns),
+            q,
+            omega: w,
+            y: c.y.clone(),
+            t,
+            iterations: c.iterations,
+            stuck: e.stuck,
+            u_half_range: 0.5 * (e.u_max - e.u_min),
+            floquet,
+            max_re,
+            hill_accuracy: acc[0].max(acc[1]),
+            hill_accuracy_dominant: acc[0],
+        })
+    }
+    fn y<'a>(&self, p: &'a MhbPoint) -> &'a DVector<f64> {
+        &p.y
+    }
+    fn t_in<'a>(&self, p: &'a MhbPoint) -> &'a DVector<f64> {
+        &p.t
+    }
+    fn t_out<'a>(&self, p: &'a MhbPoint) -> &'a DVector<f64> {
+        &p.t
+    }
+    fn omega(&self, p: &MhbPoint) -> f64 {
+        p.omega
+    }
+    fn side(&self, _p: &MhbPoint) {}
+    fn reverse(&self, p: &MhbPoint) -> MhbPoint {
+        let mut r = p.clone();
+        r.t = -r.t;
+        r
+    }
+    fn amplitude(&self, p: &MhbPoint) -> f64 {
+        p.u_half_range
+    }
+    fn amplitude_scale(&self) -> f64 {
+        self.mhb.z().max(self.mhb.isolator().a)
+    }
+    fn post_resonance(&self, q: &MhbPoint) -> Result<bool> {
+        let stable = !self.hill || q.max_re <= MARGINAL_TOL * q.omega;
+        Ok(stable && self.cos_phase(q) < FAR_END_COS)
+    }
+    fn underflow_hint(&self) -> &'static str {
+        ", or try more samples"
+    }
+    fn amplitude_hint(&self) -> &'static str {
+        " (unbounded resonance?); add damping or lower Z"
     }
 
-    /// Illinois iteration on the arc parameter between p and q.
-    #[allow(clippy::too_many_arguments)]
-    fn refine(
-        &self,
-        p: &MhbPoint,
-        q: &MhbPoint,
-        f: &dyn Fn(&MhbPoint) -> f64,
-        fa: f64,
-        fb: f64,
-        opt: &MhbOptions,
-        stats: &mut MhbStats,
-        poll: &mut Poll,
-    ) -> Result<Option<(Vec<f64>, f64)>> {
-        let t = &p.t;
-        let dq = &q.y - &p.y;
-        let s_end = t.dot(&dq);
-        if s_end <= 0.0 {
-            return Ok(None);
+    fn tests(&self) -> &'static [Test] {
+        &[
+            Test::Fold,
+            Test::Stability,
+            Test::PeakTAbs,
+            Test::PeakTRel,
+            Test::Slip,
+        ]
+    }
+    fn first_harmonic(&self) -> usize {
+        self.mhb.layout().sin_index(1).unwrap_or(0)
+    }
+    /// Marginal counts as stable; an exponent passes exactly through 0 at a fold.
+    fn stability_test(&self, p: &MhbPoint, _out: bool) -> f64 {
+        let r = p.max_re / p.omega;
+        if r.is_nan() {
+            -1.0
+        } else {
+            r - MARGINAL_TOL
         }
-        // Ok(None): no converged point at s (the refinement gives up, as before)
-        let mut at = |s: f64| -> Result<Option<(f64, Vec<f64>, f64)>> {
-            let guess = &p.y + &dq * (s / s_end);
-            let pred = &p.y + t * s;
-            let c = self.correct(&guess, t, &pred, 20, poll)?;
-            if !c.converged {
-                return Ok(None);
-            }
-            let Some(tn) = self.tangent(&c.js, t) else {
-                return Ok(None);
-            };
-            let Ok(pt) = self.make_point(&c, tn, opt.hill) else {
-                return Ok(None);
-            };
-            Ok(Some((f(&pt), pt.q.clone(), pt.omega)))
-        };
-        let (mut s0, mut f0, mut s1, mut f1) = (0.0, fa, s_end, fb);
-        let mut best = None;
-        let mut wprev = 2.0 * s_end;
-        for _ in 0..60 {
-            let w = (s1 - s0).abs();
-            let mut s = s1 - f1 * (s1 - s0) / (f1 - f0);
-            if !(s > s0.min(s1) && s < s0.max(s1)) || w > 0.5 * wprev {
-                s = 0.5 * (s0 + s1);
-            }
-            wprev = w;
-            let Some((fs, qq, om)) = at(s)? else {
-                return Ok(None);
-            };
-            stats.refine_evaluations += 1;
-            best = Some((qq, om));
-            if fs == 0.0 {
-                break;
-            }
-            if fs * f1 < 0.0 {
-                s0 = s1;
-                f0 = f1;
-            } else {
-                f0 *= 0.5;
-            }
-            s1 = s;
-            f1 = fs;
-            if (s1 - s0).abs() <= 1e-11 * s_end.max(1.0) {
-                break;
-            }
+    }
+    fn slip_test(&self, p: &MhbPoint) -> f64 {
+        let d = self.mhb.d();
+        if d.is_finite() {
+            p.u_half_range / self.mhb.z() - d / self.mhb.z()
+        } else {
+            -1.0
         }
-        Ok(best)
     }
 }
 
