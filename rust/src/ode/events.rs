@@ -11,6 +11,7 @@
 //! samples.
 
 use super::dopri::Dense;
+use crate::math::root::{self, Bracket};
 
 /// Critical points closer than this to a piece end (in theta) are merged into the end.
 pub const THETA_EPS: f64 = 1e-12;
@@ -20,53 +21,10 @@ pub const MAX_BREAKS: usize = 12;
 
 /// Root of a continuous function on [a, b] with f(a) < 0 <= f(b) (or the reverse); returns the
 /// end of the final bracket on the side of f(b)'s sign, i.e. the first point at or after the
-/// crossing. Illinois variant of regula falsi with a bisection safeguard; at most 200
-/// evaluations.
-pub fn illinois<F: FnMut(f64) -> f64>(
-    mut f: F,
-    mut a: f64,
-    mut fa: f64,
-    mut b: f64,
-    mut fb: f64,
-) -> f64 {
-    if fb == 0.0 {
-        return b;
-    }
-    let mut side = 0i8;
-    for it in 0..200 {
-        if (b - a).abs() <= 2.0 * f64::EPSILON * a.abs().max(b.abs()).max(f64::MIN_POSITIVE) {
-            break;
-        }
-        let mut c = if it % 8 == 7 {
-            0.5 * (a + b)
-        } else {
-            (a * fb - b * fa) / (fb - fa)
-        };
-        if !(c > a.min(b) && c < a.max(b)) {
-            c = 0.5 * (a + b);
-        }
-        let fc = f(c);
-        if fc == 0.0 {
-            return c;
-        }
-        if (fc > 0.0) == (fb > 0.0) {
-            // c replaces b (same sign as the "after" end).
-            b = c;
-            fb = fc;
-            if side == 1 {
-                fa *= 0.5;
-            }
-            side = 1;
-        } else {
-            a = c;
-            fa = fc;
-            if side == -1 {
-                fb *= 0.5;
-            }
-            side = -1;
-        }
-    }
-    b
+/// crossing: the crate's one root finder ([`crate::math::root::illinois`]) to a few ulps of
+/// theta, at most 200 evaluations.
+pub fn illinois<F: FnMut(f64) -> f64>(f: F, a: f64, fa: f64, b: f64, fb: f64) -> f64 {
+    root::illinois(f, a, fa, b, fb, Bracket::ULPS)
 }
 
 /// Real roots of a x^2 + b x + c in (lo, hi), ascending; returns the count.
