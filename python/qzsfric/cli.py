@@ -321,7 +321,7 @@ def _cmd_reproduce(ns: argparse.Namespace) -> int:
 
 
 def _cmd_frf(ns: argparse.Namespace) -> int:
-    from .frf import frf
+    from ._frf import frf
 
     iso = _isolator(ns)
     Z = _amplitude(ns, iso)

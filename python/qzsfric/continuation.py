@@ -120,20 +120,9 @@ def _check_window(omega: Any) -> tuple[float, float]:
     return w_min, w_max
 
 
-def continue_branch(
-    iso: Isolator, Z: float, omega: tuple[float, float], options: ContinuationOptions | None = None
-) -> dict[str, Any]:
-    """Raw continuation result (dict of numpy arrays, special points, status); see ``qf.frf``.
-
-    Raises ``qzsfric.SolverError`` when no solution is found at ``w_min``; other failures end the
-    branch early with ``status`` and ``message`` set.
-    """
-    if not isinstance(iso, Isolator):
-        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
-    z = _check_z(Z)
-    w_min, w_max = _check_window(omega)
-    o = options or ContinuationOptions()
-    # default: far beyond both the window and the large-amplitude backbone sqrt((kv + kh)/m)
+def _omega_far(iso: Isolator, w_max: float, o: ContinuationOptions) -> float:
+    """The far end [rad/s]: ``o.omega_far``, or by default far beyond both the window and the
+    large-amplitude backbone sqrt((kv + kh)/m)."""
     far_default = max(50.0 * w_max, 10.0 * math.sqrt((iso.kv + iso.kh) / iso.m))
     far = far_default if o.omega_far is None else float(o.omega_far)
     if far <= w_max:
@@ -141,7 +130,25 @@ def continue_branch(
             f"omega_far = {far!r} is invalid: "
             f"allowed range is omega_far > w_max = {w_max!r} [rad/s]"
         )
-    return _core.hb_continue(
+    return far
+
+
+def _continue(
+    iso: Isolator,
+    Z: Any,
+    omega: Any,
+    options: ContinuationOptions | None,
+    mhb: tuple[int, bool, int, bool] | None = None,
+) -> dict[str, Any]:
+    """The one entry to the Rust continuation: validated arguments, the options as the core
+    takes them; ``mhb = (harmonics, full_harmonics, samples, hill)`` selects the multi-harmonic
+    balance, None the closed-form single-harmonic one."""
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    z = _check_z(Z)
+    w_min, w_max = _check_window(omega)
+    o = options or ContinuationOptions()
+    args = (
         iso._params,
         z,
         w_min,
@@ -153,9 +160,23 @@ def continue_branch(
         int(o.max_points),
         int(o.max_iter),
         int(o.target_iter),
-        far,
+        _omega_far(iso, w_max, o),
         bool(o.refine),
     )
+    if mhb is None:
+        return _core.hb_continue(*args)
+    return _core.mhb_continue(*args, *mhb)
+
+
+def continue_branch(
+    iso: Isolator, Z: float, omega: tuple[float, float], options: ContinuationOptions | None = None
+) -> dict[str, Any]:
+    """Raw continuation result (dict of numpy arrays, special points, status); see ``qf.frf``.
+
+    Raises ``qzsfric.SolverError`` when no solution is found at ``w_min``; other failures end the
+    branch early with ``status`` and ``message`` set.
+    """
+    return _continue(iso, Z, omega, options)
 
 
 def residual(

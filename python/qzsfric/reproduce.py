@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ._frf import FRF, frf
 from .element import hysteresis_loop
-from .frf import FRF, frf
 from .isolator import Isolator
 from .montecarlo import monte_carlo
 from .random import G0, g2_per_hz, psd, white_noise

@@ -205,10 +205,19 @@ fn mhb_continue<'py>(
             .collect::<Vec<i64>>()
             .into_pyarray(py),
     )?;
-    let special: Vec<(&str, Vec<f64>, f64, usize, bool)> = br
+    let special: Vec<(&str, Vec<f64>, f64, usize, bool, bool)> = br
         .special
         .iter()
-        .map(|s| (s.kind.name(), s.q.clone(), s.omega, s.index, s.refined))
+        .map(|s| {
+            (
+                s.kind.name(),
+                s.q.clone(),
+                s.omega,
+                s.index,
+                s.smooth,
+                s.refined,
+            )
+        })
         .collect();
     out.set_item("special", special)?;
     out.set_item("status", br.status.name())?;

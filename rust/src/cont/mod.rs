@@ -48,6 +48,12 @@ const REFINE_ITER: usize = 20;
 /// max(1, its first width) (below 1e-11 omega_scale / omega_n in Omega), at most 100 points.
 const REFINE_TOL: f64 = 1e-11;
 const REFINE_EVALS: usize = 100;
+/// A special point refined to within this distance (scaled, max-norm) of a slip onset/end in the
+/// same interval sits on the corner there. A test function that jumps across zero at the corner
+/// (the tangent of a non-smooth fold) is bracketed down to the refinement tolerance, 1e-11, and
+/// the corrector converges to 1e-9 (multi-harmonic); a smooth fold next to a slip end is ~3e-4
+/// away at Zhat = 0.055 (measured).
+pub const CORNER_TOL: f64 = 1e-7;
 
 /// Options of the continuation (defaults from [`ContinuationOptions::new`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -996,14 +1002,42 @@ fn special_points<P: BranchProblem>(
                     kind: test.kind(a),
                     point: found.unwrap_or_else(|| q.clone()),
                     index: i,
-                    smooth: true,
+                    // a slip onset/end is the corner of the branch
+                    smooth: test != Test::Slip,
                     refined,
                 });
             }
         }
     }
+    mark_corners(prob, &mut out);
     br.special = out;
     Ok(())
+}
+
+/// Special points of the other tests that the refinement located on a slip onset/end of the
+/// same interval (to [`CORNER_TOL`]) sit on the corner of the branch there: a fold there is a
+/// non-smooth fold (the parameter component of the tangent jumps across zero), so it is marked
+/// non-smooth and moved onto the slip point, which the smooth slip test locates exactly. Only
+/// problems without a kink hook produce such pairs (the hook inserts the corner instead).
+fn mark_corners<P: BranchProblem>(prob: &P, out: &mut [SpecialPoint<P::Point>]) {
+    let slip: Vec<(usize, P::Point)> = out
+        .iter()
+        .filter(|s| s.refined && matches!(s.kind, SpecialKind::SlipOnset | SpecialKind::SlipEnd))
+        .map(|s| (s.index, s.point.clone()))
+        .collect();
+    for s in out.iter_mut() {
+        if !s.smooth || !s.refined {
+            continue;
+        }
+        let y = prob.y(&s.point);
+        if let Some((_, k)) = slip
+            .iter()
+            .find(|(i, k)| *i == s.index && prob.y(k).minus(y).amax() <= CORNER_TOL)
+        {
+            s.point = k.clone();
+            s.smooth = false;
+        }
+    }
 }
 
 /// Why the refinement stopped early: no converged point (give up, keep the branch point) or an

@@ -597,6 +597,60 @@ mod tests {
         }
     }
 
+    /// The slip-kink special points of the multi-harmonic branch against the closed-form
+    /// single-harmonic branch (whose kinks are located exactly on U = d) at H = 1: the same
+    /// kinds with the same smoothness, in particular the non-smooth jump-down fold on the slip
+    /// end at Zhat = 0.035 and 0.045 and the smooth one just before it at 0.055, at the same
+    /// Omega to the AFT sampling error (256 samples: measured <= 7e-7 in Omega; bound 1e-5).
+    #[test]
+    fn h1_slip_kinks_and_non_smooth_folds_match_closed_form() {
+        let iso = Isolator::paper();
+        let wn = iso.omega_n();
+        let slipfold = |k: SpecialKind| {
+            matches!(
+                k,
+                SpecialKind::FoldJumpDown
+                    | SpecialKind::FoldJumpUp
+                    | SpecialKind::SlipOnset
+                    | SpecialKind::SlipEnd
+            )
+        };
+        for (zhat, kink_fold) in [(0.035, true), (0.045, true), (0.055, false)] {
+            let z = zhat * iso.a;
+            let opt = MhbOptions::new(0.02 * wn, 0.4 * wn);
+            let b1 = Continuation::run(Hb1::new(&iso, z).unwrap(), &opt).unwrap();
+            let mhb = Mhb::new(&iso, z, Layout::odd(1).unwrap(), default_samples(1)).unwrap();
+            let bm = MhbContinuation::run(mhb, &opt).unwrap();
+            let mut h1: Vec<_> = b1
+                .special
+                .iter()
+                .filter(|s| slipfold(s.kind))
+                .map(|s| (s.kind.name(), s.smooth, s.omega / wn))
+                .collect();
+            let mut hm: Vec<_> = bm
+                .special
+                .iter()
+                .filter(|s| slipfold(s.kind))
+                .map(|s| (s.kind.name(), s.smooth, s.omega / wn))
+                .collect();
+            // order within one interval differs (the kink comes first in the closed form)
+            h1.sort_by(|a, b| a.0.cmp(b.0));
+            hm.sort_by(|a, b| a.0.cmp(b.0));
+            eprintln!("Zhat {zhat}: closed form {h1:?}\n  AFT {hm:?}");
+            assert_eq!(h1.len(), hm.len());
+            for (a, b) in h1.iter().zip(&hm) {
+                assert_eq!((a.0, a.1), (b.0, b.1), "Zhat {zhat}");
+                assert!((a.2 - b.2).abs() < 1e-5, "Zhat {zhat}: {a:?} vs {b:?}");
+            }
+            let fold = hm.iter().find(|s| s.0 == "fold_jump_down").unwrap();
+            assert_eq!(fold.1, !kink_fold, "Zhat {zhat}");
+            if kink_fold {
+                let end = hm.iter().find(|s| s.0 == "slip_end").unwrap();
+                assert_eq!(fold.2, end.2);
+            }
+        }
+    }
+
     #[test]
     fn table1_branch_h1_matches_closed_form_and_h7_close() {
         let iso = Isolator::paper();

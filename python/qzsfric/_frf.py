@@ -1,4 +1,8 @@
-"""Frequency response of the base-excited isolator by single-harmonic balance.
+"""Frequency response of the base-excited isolator by harmonic balance: the FRF result module.
+
+One result type for both balances (:class:`FRF`, and :class:`MHBFRF` with the multi-harmonic
+extras), one assembly of special points and stability from the continuation core, the ``frf``
+entry point (single-harmonic closed form or multi-harmonic AFT) and ``harmonic_convergence``.
 
 ``qf.frf(iso, Z, omega=(w_min, w_max))`` follows the WHOLE branch through a genuine solution at
 ``w_min`` (the smallest root of the exact amplitude equation, polished by Newton: at exact QZS
@@ -19,13 +23,33 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from .continuation import ContinuationOptions, _check_window, _check_z, continue_branch
+from .continuation import ContinuationOptions, _check_window, _check_z, _continue
 from .isolator import Isolator
+from .mhb import _check_harmonics, _check_samples, _first, harmonic_orders
 from .stability import MARGINAL_TOL
 
-__all__ = ["FRF", "FRFWarning", "SpecialPoint", "frf"]
+__all__ = [
+    "FRF",
+    "FRFWarning",
+    "MHBFRF",
+    "STYLE",
+    "HarmonicConvergence",
+    "SpecialPoint",
+    "frf",
+    "frf_mhb",
+    "harmonic_convergence",
+]
+
+#: The one plot style of a frequency response (``FRF.plot``; matplotlib keyword arguments):
+#: stable branch solid, unstable dashed, stick-slip stretches shaded, folds marked.
+STYLE: dict[str, dict[str, Any]] = {
+    "stable": {"ls": "-", "color": "C0", "lw": 1.6},
+    "unstable": {"ls": "--", "color": "C3", "lw": 1.4},
+    "stick_slip": {"color": "C1", "alpha": 0.15, "lw": 0},
+    "fold": {"ls": "none", "marker": "x", "color": "k", "ms": 6},
+}
 
 
 class FRFWarning(UserWarning):
@@ -277,29 +301,18 @@ class FRF:
         # split into runs of equal stability (sharing the boundary point)
         edges = np.flatnonzero(st[1:] != st[:-1]) + 1
         bounds = np.concatenate([[0], edges, [len(x)]])
-        lab_s = lab_u = True
+        labels = {"stable": "stable", "unstable": "unstable"}
         for a, b in zip(bounds[:-1], bounds[1:], strict=True):
             sl = slice(max(a - 1, 0), b)
-            if st[a]:
-                ax.plot(x[sl], y[sl], "-", color="C0", lw=1.6, label="stable" if lab_s else None)
-                lab_s = False
-            else:
-                ax.plot(x[sl], y[sl], "--", color="C3", lw=1.4, label="unstable" if lab_u else None)
-                lab_u = False
-        lab = True
+            key = "stable" if st[a] else "unstable"
+            ax.plot(x[sl], y[sl], label=labels.pop(key, None), **STYLE[key])
+        lab = "stick-slip"
         wn = self.iso.omega_n
         for w0, w1 in self.slip_ranges:
-            ax.axvspan(
-                min(w0, w1) / wn,
-                max(w0, w1) / wn,
-                color="C1",
-                alpha=0.15,
-                lw=0,
-                label="stick-slip" if lab else None,
-            )
-            lab = False
+            ax.axvspan(min(w0, w1) / wn, max(w0, w1) / wn, label=lab, **STYLE["stick_slip"])
+            lab = None
         for s in self.special_of("fold_jump_down", "fold_jump_up"):
-            ax.plot(s.Omega, s.T_abs if kind == "abs" else s.T_rel, "kx", ms=6)
+            ax.plot(s.Omega, s.T_abs if kind == "abs" else s.T_rel, **STYLE["fold"])
         ax.set_xlim(self.window[0] / wn, self.window[1] / wn)
         inw = self.in_window
         if inw.any():  # the branch may reach far outside the window (e.g. a distant fold)
@@ -370,8 +383,6 @@ def frf(
     if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
         raise ValueError(f"harmonics = {harmonics!r} is invalid: allowed values are integers >= 1")
     if harmonics != 1 or aft:
-        from .mhb import frf_mhb
-
         return frf_mhb(
             iso,
             z,
@@ -392,38 +403,16 @@ def frf(
             FRFWarning,
             stacklevel=2,
         )
-    raw = continue_branch(iso, z, window, options)
+    raw = _continue(iso, z, window, options)
     w = _f(raw["omega"])
-    max_re = _f(raw["max_re"])
-    tol = MARGINAL_TOL * w
     d = iso.slip_deflection if iso.has_friction else math.inf
     u = _f(raw["u"])
     kink = np.asarray(raw["kink"], dtype=bool)
-    wn = iso.omega_n
-    special = []
-    for kind, xs, xc, om, uu, idx, smooth, refined in raw["special"]:
-        special.append(
-            SpecialPoint(
-                kind,
-                om,
-                om / wn,
-                math.hypot(xs, xc) / z,
-                uu / z,
-                xs,
-                xc,
-                uu,
-                int(idx),
-                bool(smooth),
-                bool(refined),
-            )
-        )
-    fl = np.stack(
-        [
-            _f(raw["floquet1_re"]) + 1j * _f(raw["floquet1_im"]),
-            _f(raw["floquet2_re"]) + 1j * _f(raw["floquet2_im"]),
-        ],
-        axis=1,
-    )
+    special = [
+        _special(iso, z, kind, xs, xc, om, idx, smooth, refined, uu)
+        for kind, xs, xc, om, uu, idx, smooth, refined in raw["special"]
+    ]
+    stable, marginal = _stability(raw, w, True)
     res = FRF(
         iso=iso,
         Z=z,
@@ -432,11 +421,11 @@ def frf(
         Xs=_f(raw["xs"]),
         Xc=_f(raw["xc"]),
         U=u,
-        stable=max_re < tol,
-        marginal=np.abs(max_re) <= tol,
+        stable=stable,
+        marginal=marginal,
         stuck=(u <= d) | kink,
         kink=kink,
-        floquet=fl,
+        floquet=_floquet(raw),
         domega_ds=_f(raw["domega_ds"]),
         iterations=np.asarray(raw["iterations"], dtype=np.int64),
         special=special,
@@ -447,3 +436,313 @@ def frf(
     if warn and res.status != "complete":
         warnings.warn(f"frf: {res.status}: {res.message}", FRFWarning, stacklevel=2)
     return res
+
+
+def _special(
+    iso: Isolator,
+    z: float,
+    kind: str,
+    xs: float,
+    xc: float,
+    om: float,
+    idx: int,
+    smooth: bool,
+    refined: bool,
+    u: float | None = None,
+) -> SpecialPoint:
+    """A special point from the first-harmonic coefficients (Xs, Xc) [m] at omega [rad/s] (and
+    the relative amplitude U [m] when the core gives it)."""
+    if u is None:
+        u = math.hypot(xs - z, xc)
+    return SpecialPoint(
+        kind,
+        om,
+        om / iso.omega_n,
+        math.hypot(xs, xc) / z,
+        u / z,
+        xs,
+        xc,
+        u,
+        int(idx),
+        bool(smooth),
+        bool(refined),
+    )
+
+
+def _stability(
+    raw: dict[str, Any], w: NDArray[np.float64], enabled: bool
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """(stable, marginal) per point from max Re of the Floquet exponents (tol 1e-9 omega);
+    all stable and none marginal when Hill was not run."""
+    if not enabled:
+        return np.ones(len(w), dtype=bool), np.zeros(len(w), dtype=bool)
+    max_re = _f(raw["max_re"])
+    tol = MARGINAL_TOL * w
+    return max_re < tol, np.abs(max_re) <= tol
+
+
+def _floquet(raw: dict[str, Any]) -> NDArray[np.complex128]:
+    return np.stack(
+        [
+            _f(raw["floquet1_re"]) + 1j * _f(raw["floquet1_im"]),
+            _f(raw["floquet2_re"]) + 1j * _f(raw["floquet2_im"]),
+        ],
+        axis=1,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class MHBFRF(FRF):
+    """Frequency response by multi-harmonic balance (an :class:`FRF` with more fields).
+
+    Extra attributes
+    ----------------
+    harmonics : int
+        Highest harmonic order H.
+    full_harmonics : bool
+        All orders 0..H (True) or odd orders only (False).
+    orders : list of int
+        Balanced orders k >= 1 (the mean is included iff ``full_harmonics``).
+    samples : int
+        Time samples per period of the AFT.
+    coefficients : array (n_points, n)
+        Coefficients of the absolute motion [m], layout ``[c0,] a_1, b_1, a_k, b_k, ...``.
+    x_pp, u_pp : arrays
+        Half peak-to-peak of x and of u = x - z [m] (from the time signal of all harmonics).
+    aft_error : array
+        Residual re-evaluated with 2N samples at each solution, over kv Z [-]: the AFT sampling
+        error; converged in N when it is small against the accuracy you need.
+    hill_accuracy : array
+        Hill accuracy indicator per point [-] (sibling consistency of the two exponents: how far
+        lambda +- i omega are from the computed spectrum, over omega; ~1e-12 when converged).
+    hill_accuracy_dominant : array
+        The same for the exponent with the largest real part, the one that decides stability
+        (in stick-slip the second exponent is a poorly resolved fast decay: its indicator is
+        large while the dominant one stays small).
+    """
+
+    harmonics: int = 1
+    full_harmonics: bool = False
+    orders: list[int] = field(default_factory=list)
+    samples: int = 0
+    coefficients: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    x_pp: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    u_pp: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    aft_error: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    hill_accuracy: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    hill_accuracy_dominant: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def T_abs_pp(self) -> NDArray[np.float64]:
+        """Half peak-to-peak of the absolute motion x over Z [-]."""
+        return self.x_pp / self.Z
+
+    @property
+    def T_rel_pp(self) -> NDArray[np.float64]:
+        """Half peak-to-peak of the relative motion u over Z [-]."""
+        return self.u_pp / self.Z
+
+    def harmonic_amplitudes(self) -> NDArray[np.float64]:
+        """|X_k| [m] per point (n_points, len(orders)): amplitude of each balanced order."""
+        off = 1 if self.full_harmonics else 0
+        c = self.coefficients
+        return np.hypot(c[:, off::2], c[:, off + 1 :: 2])
+
+    def time_signal(self, index: int, n: int = 512) -> tuple[NDArray[np.float64], ...]:
+        """(theta [rad], x [m], u [m]) over one period at branch point ``index``."""
+        th = 2 * np.pi * np.arange(n) / n
+        c = self.coefficients[index]
+        x = np.full(n, c[0] if self.full_harmonics else 0.0)
+        off = 1 if self.full_harmonics else 0
+        for i, k in enumerate(self.orders):
+            x += c[off + 2 * i] * np.sin(k * th) + c[off + 2 * i + 1] * np.cos(k * th)
+        return th, x, x - self.Z * np.sin(th)
+
+    def to_dataframe(self) -> Any:
+        """pandas DataFrame of the per-point fields, with the multi-harmonic extras."""
+        df = super().to_dataframe()
+        df["aft_error"] = self.aft_error
+        df["hill_accuracy"] = self.hill_accuracy
+        df["hill_accuracy_dominant"] = self.hill_accuracy_dominant
+        return df
+
+
+def frf_mhb(
+    iso: Isolator,
+    Z: float,
+    omega: tuple[float, float],
+    harmonics: int,
+    *,
+    options: ContinuationOptions | None = None,
+    full_harmonics: bool = False,
+    samples: int | None = None,
+    stability: bool = True,
+    warn: bool = True,
+) -> MHBFRF:
+    """Frequency response by multi-harmonic balance (AFT) with pseudo-arc-length continuation.
+
+    Parameters
+    ----------
+    iso : Isolator
+    Z : float
+        Base amplitude [m].
+    omega : (float, float)
+        Window (w_min, w_max) [rad/s]; the branch starts at w_min from the single-harmonic solution
+        of smallest amplitude, polished with H harmonics, and is followed through every fold until
+        it leaves the window for good (beyond w_max on the stable post-resonance branch, or below
+        w_min with omega decreasing).
+    harmonics : int
+        Highest harmonic order H, 1 <= H <= 200.
+    options : ContinuationOptions, optional
+    full_harmonics : bool
+        Balance all orders 0..H instead of the odd ones.
+    samples : int, optional
+        AFT samples per period (default :func:`default_samples`).
+    stability : bool
+        Hill's method per point (on the full set 0..H).
+    warn : bool
+        Warn (``FRFWarning``) when the branch stopped early.
+
+    Notes
+    -----
+    Ctrl-C raises ``KeyboardInterrupt`` (no partial branch): the loop checks for signals every
+    0.2 s of wall time between Newton iterations and points, so it stops within about 0.2 s plus
+    one point (~10 ms at H = 40; one Hill eigenproblem, ~2 s at H = 200 with the full set, cannot
+    be cut short).
+    """
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    z = _check_z(Z)
+    w_min, w_max = _check_window(omega)
+    h = _check_harmonics(harmonics)
+    n = _check_samples(samples, h)
+    raw = _continue(iso, z, (w_min, w_max), options, (h, bool(full_harmonics), n, bool(stability)))
+    lay = harmonic_orders(h, full_harmonics)
+    i1 = _first(lay)
+    q = np.asarray(raw["q"], dtype=np.float64)
+    w = np.asarray(raw["omega"], dtype=np.float64)
+    xs, xc = q[:, i1], q[:, i1 + 1]
+    u1 = np.hypot(xs - z, xc)
+    special = [
+        _special(iso, z, kind, qs[i1], qs[i1 + 1], om, idx, smooth, refined)
+        for kind, qs, om, idx, smooth, refined in raw["special"]
+    ]
+    stable, marginal = _stability(raw, w, stability)
+    fl = _floquet(raw)
+    res = MHBFRF(
+        iso=iso,
+        Z=z,
+        window=(w_min, w_max),
+        omega=w,
+        Xs=xs,
+        Xc=xc,
+        U=u1,
+        stable=stable,
+        marginal=marginal,
+        stuck=np.asarray(raw["stuck"], dtype=bool),
+        kink=np.zeros(len(w), dtype=bool),
+        floquet=fl,
+        domega_ds=np.asarray(raw["domega_ds"], dtype=np.float64),
+        iterations=np.asarray(raw["iterations"], dtype=np.int64),
+        special=special,
+        status=str(raw["status"]),
+        message=str(raw["message"]),
+        stats=dict(raw["stats"]),
+        harmonics=h,
+        full_harmonics=bool(full_harmonics),
+        orders=lay[0],
+        samples=int(raw["samples"]),
+        coefficients=q,
+        x_pp=np.asarray(raw["x_pp"], dtype=np.float64),
+        u_pp=np.asarray(raw["u_pp"], dtype=np.float64),
+        aft_error=np.asarray(raw["aft_error"], dtype=np.float64),
+        hill_accuracy=np.asarray(raw["hill_accuracy"], dtype=np.float64),
+        hill_accuracy_dominant=np.asarray(raw["hill_accuracy_dominant"], dtype=np.float64),
+    )
+    if warn and res.status != "complete":
+        warnings.warn(f"frf: {res.status}: {res.message}", FRFWarning, stacklevel=3)
+    return res
+
+
+@dataclass(frozen=True)
+class HarmonicConvergence:
+    """Peak and fold frequencies of the FRF as the number of harmonics grows.
+
+    Attributes (one entry per H in ``harmonics``)
+    ---------------------------------------------
+    harmonics : list of int
+    peak_omega, peak_T_abs : arrays
+        Highest refined peak of T_abs inside the window [rad/s], [-] (NaN if none).
+    jump_down, jump_up : list of list of float
+        Fold frequencies [rad/s] of each kind, in branch order.
+    frfs : list of FRF
+    """
+
+    harmonics: list[int]
+    peak_omega: NDArray[np.float64]
+    peak_T_abs: NDArray[np.float64]
+    jump_down: list[list[float]]
+    jump_up: list[list[float]]
+    frfs: list[FRF]
+
+    def relative_change(self) -> NDArray[np.float64]:
+        """|peak_omega(H) / peak_omega(H_last) - 1| and the same for the first jump-down fold,
+        per H (max of the two): how far each H is from the most harmonic result."""
+        ref_p = self.peak_omega[-1]
+        ref_f = self.jump_down[-1][0] if self.jump_down[-1] else math.nan
+        out = []
+        for p, jd in zip(self.peak_omega, self.jump_down, strict=True):
+            a = abs(p / ref_p - 1) if math.isfinite(ref_p) else 0.0
+            b = abs(jd[0] / ref_f - 1) if jd and math.isfinite(ref_f) else 0.0
+            out.append(max(a, b))
+        return np.asarray(out)
+
+    def to_dataframe(self) -> Any:
+        import pandas as pd
+
+        return pd.DataFrame(
+            {
+                "harmonics": self.harmonics,
+                "peak_omega": self.peak_omega,
+                "peak_T_abs": self.peak_T_abs,
+                "jump_down": [jd[0] if jd else math.nan for jd in self.jump_down],
+                "jump_up": [ju[0] if ju else math.nan for ju in self.jump_up],
+                "relative_change": self.relative_change(),
+            }
+        )
+
+
+def harmonic_convergence(
+    iso: Isolator,
+    Z: float,
+    omega: tuple[float, float],
+    harmonics: ArrayLike = (1, 3, 5, 7, 9),
+    **kwargs: Any,
+) -> HarmonicConvergence:
+    """Peak and fold frequencies of ``qf.frf`` as H grows, so you see when one harmonic suffices.
+
+    ``harmonics``: increasing highest orders; H = 1 uses the closed-form single-harmonic balance,
+    H > 1 the AFT multi-harmonic balance. ``kwargs`` go to ``qf.frf``.
+
+    Examples
+    --------
+    >>> import qzsfric as qf
+    >>> iso = qf.Isolator.paper()
+    >>> hc = qf.harmonic_convergence(iso, 0.055 * iso.a, (0.02 * iso.omega_n, 0.6 * iso.omega_n),
+    ...                              harmonics=[1, 3])
+    >>> len(hc.peak_omega)
+    2
+    """
+    hs = [_check_harmonics(int(h)) for h in np.atleast_1d(np.asarray(harmonics))]
+    if not hs or any(b <= a for a, b in zip(hs, hs[1:], strict=False)):
+        raise ValueError(f"harmonics = {harmonics!r} is invalid: need increasing integers >= 1")
+    frfs = [frf(iso, Z, omega, harmonics=h, **kwargs) for h in hs]
+    pk = [r.peak("abs") for r in frfs]
+    return HarmonicConvergence(
+        harmonics=hs,
+        peak_omega=np.array([p.omega if p else math.nan for p in pk]),
+        peak_T_abs=np.array([p.T_abs if p else math.nan for p in pk]),
+        jump_down=[r.jump_down for r in frfs],
+        jump_up=[r.jump_up for r in frfs],
+        frfs=frfs,
+    )
