@@ -1,5 +1,5 @@
 # Type stubs of the Rust extension module qzsfric._core (thin wrappers; see rust/src/bindings).
-from typing import Any
+from typing import Any, Protocol, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -117,54 +117,101 @@ def hb_correct(
 def floquet_exponents(
     m: float, c: float, omega: float, a: list[list[float]]
 ) -> tuple[list[_C], list[_C]]: ...
+
+class _ContinuationOptions(Protocol):
+    """What the continuation reads from its ``options`` argument (attributes)."""
+
+    ds_initial: float
+    ds_min: float
+    ds_max: float
+    max_angle: float
+    max_points: int
+    max_iter: int
+    target_iter: int
+    omega_far: float
+    refine: bool
+
+class _Stats(TypedDict):
+    steps_accepted: int
+    steps_rejected: int
+    newton_iterations: int
+    refine_evaluations: int
+
+class _HbBranch(TypedDict):
+    xs: _Arr
+    xc: _Arr
+    omega: _Arr
+    u: _Arr
+    domega_ds: _Arr
+    max_re: _Arr
+    floquet1_re: _Arr
+    floquet1_im: _Arr
+    floquet2_re: _Arr
+    floquet2_im: _Arr
+    kink: NDArray[np.bool_]
+    iterations: NDArray[np.int64]
+    # (kind, Xs, Xc, omega, U, index, smooth, refined)
+    special: list[tuple[str, float, float, float, float, int, bool, bool]]
+    status: str
+    message: str
+    omega_scale: float
+    stats: _Stats
+
 def hb_continue(
-    params: _Params,
-    z: float,
-    w_min: float,
-    w_max: float,
-    ds_initial: float,
-    ds_min: float,
-    ds_max: float,
-    max_angle: float,
-    max_points: int,
-    max_iter: int,
-    target_iter: int,
-    omega_far: float,
-    refine: bool,
-) -> dict[str, Any]: ...
+    params: _Params, z: float, window: tuple[float, float], options: _ContinuationOptions
+) -> _HbBranch: ...
 
 # multi-harmonic balance (AFT), rust/src/bindings/mhb.rs
+# aft = (harmonics, full, samples)
 def mhb_residual(
-    params: _Params, z: float, q: _Arr, omega: float, harmonics: int, full: bool, samples: int
+    params: _Params, z: float, q: _Arr, omega: float, aft: tuple[int, bool, int]
 ) -> tuple[_Arr, _Arr, bool]: ...
 def mhb_march(
     params: _Params, z: float, q: _Arr, harmonics: int, full: bool, samples: int
 ) -> tuple[_Arr, _Arr]: ...
 def mhb_sampling_error(
-    params: _Params, z: float, q: _Arr, omega: float, harmonics: int, full: bool, samples: int
+    params: _Params, z: float, q: _Arr, omega: float, aft: tuple[int, bool, int]
 ) -> float: ...
 def mhb_hill(
     jac: _Arr, m: float, c: float, omega: float, harmonics: int, full: bool
 ) -> tuple[list[_C], float, list[_C]]: ...
+
+class _MhbStats(_Stats):
+    evaluations: int
+
+class _MhbBranch(TypedDict):
+    q: _Arr  # (n_points, n) coefficients of x [m]
+    omega: _Arr
+    domega_ds: _Arr
+    x_pp: _Arr
+    u_pp: _Arr
+    u_half_range: _Arr
+    max_re: _Arr
+    hill_accuracy: _Arr
+    hill_accuracy_dominant: _Arr
+    aft_error: _Arr
+    floquet1_re: _Arr
+    floquet1_im: _Arr
+    floquet2_re: _Arr
+    floquet2_im: _Arr
+    stuck: NDArray[np.bool_]
+    iterations: NDArray[np.int64]
+    # (kind, coefficients [m], omega, index, smooth, refined)
+    special: list[tuple[str, list[float], float, int, bool, bool]]
+    status: str
+    message: str
+    omega_scale: float
+    samples: int
+    stats: _MhbStats
+
 def mhb_continue(
     params: _Params,
     z: float,
-    w_min: float,
-    w_max: float,
-    ds_initial: float,
-    ds_min: float,
-    ds_max: float,
-    max_angle: float,
-    max_points: int,
-    max_iter: int,
-    target_iter: int,
-    omega_far: float,
-    refine: bool,
-    harmonics: int,
-    full: bool,
-    samples: int,
+    window: tuple[float, float],
+    options: _ContinuationOptions,
+    aft: tuple[int, bool, int],
     hill: bool,
-) -> dict[str, Any]: ...
+) -> _MhbBranch: ...
 def mhb_default_samples(harmonics: int) -> int: ...
 
 class CancelToken:

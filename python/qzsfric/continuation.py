@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -139,7 +140,7 @@ def _continue(
     omega: Any,
     options: ContinuationOptions | None,
     mhb: tuple[int, bool, int, bool] | None = None,
-) -> dict[str, Any]:
+) -> Any:
     """The one entry to the Rust continuation: validated arguments, the options as the core
     takes them; ``mhb = (harmonics, full_harmonics, samples, hill)`` selects the multi-harmonic
     balance, None the closed-form single-harmonic one."""
@@ -148,24 +149,24 @@ def _continue(
     z = _check_z(Z)
     w_min, w_max = _check_window(omega)
     o = options or ContinuationOptions()
-    args = (
-        iso._params,
-        z,
-        w_min,
-        w_max,
-        o.ds_initial,
-        o.ds_min,
-        o.ds_max,
-        o.max_angle,
-        int(o.max_points),
-        int(o.max_iter),
-        int(o.target_iter),
-        _omega_far(iso, w_max, o),
-        bool(o.refine),
+    # the options cross as one object whose attributes the core reads (types fixed here)
+    core_options = SimpleNamespace(
+        ds_initial=float(o.ds_initial),
+        ds_min=float(o.ds_min),
+        ds_max=float(o.ds_max),
+        max_angle=float(o.max_angle),
+        max_points=int(o.max_points),
+        max_iter=int(o.max_iter),
+        target_iter=int(o.target_iter),
+        omega_far=_omega_far(iso, w_max, o),
+        refine=bool(o.refine),
     )
     if mhb is None:
-        return _core.hb_continue(*args)
-    return _core.mhb_continue(*args, *mhb)
+        return _core.hb_continue(iso._params, z, (w_min, w_max), core_options)
+    h, full, samples, hill = mhb
+    return _core.mhb_continue(
+        iso._params, z, (w_min, w_max), core_options, (h, full, samples), hill
+    )
 
 
 def continue_branch(
@@ -176,7 +177,7 @@ def continue_branch(
     Raises ``qzsfric.SolverError`` when no solution is found at ``w_min``; other failures end the
     branch early with ``status`` and ``message`` set.
     """
-    return _continue(iso, Z, omega, options)
+    return dict(_continue(iso, Z, omega, options))
 
 
 def residual(

@@ -112,7 +112,7 @@ def mhb_residual(
     qq = np.ascontiguousarray(q, dtype=np.float64).ravel()
     n = _check_samples(samples, h)
     r, j, stuck = _core.mhb_residual(
-        iso._params, _check_z(Z), qq, float(omega), h, bool(full_harmonics), n
+        iso._params, _check_z(Z), qq, float(omega), (h, bool(full_harmonics), n)
     )
     return np.asarray(r), np.asarray(j), bool(stuck)
 

@@ -90,17 +90,10 @@ fn arr<'py, T: numpy::Element>(py: Python<'py>, v: Vec<T>) -> Bound<'py, PyArray
     v.into_pyarray(py)
 }
 
-/// The whole continuation; a dict of per-point numpy arrays, special points and status.
-#[pyfunction]
-#[pyo3(signature = (params, z, w_min, w_max, ds_initial, ds_min, ds_max, max_angle, max_points,
-                    max_iter, target_iter, omega_far, refine))]
-#[allow(clippy::too_many_arguments)]
-fn hb_continue<'py>(
-    py: Python<'py>,
-    params: Params,
-    z: f64,
-    w_min: f64,
-    w_max: f64,
+/// The continuation options as Python passes them: any object with these attributes (the
+/// Python front passes its validated `ContinuationOptions` with `omega_far` resolved).
+#[derive(FromPyObject)]
+pub(crate) struct PyOptions {
     ds_initial: f64,
     ds_min: f64,
     ds_max: f64,
@@ -110,23 +103,41 @@ fn hb_continue<'py>(
     target_iter: usize,
     omega_far: f64,
     refine: bool,
+}
+
+impl PyOptions {
+    /// The core options on the window `(w_min, w_max)` [rad/s].
+    pub(crate) fn core(&self, window: (f64, f64), hill: bool) -> ContinuationOptions {
+        ContinuationOptions {
+            w_min: window.0,
+            w_max: window.1,
+            ds_initial: self.ds_initial,
+            ds_min: self.ds_min,
+            ds_max: self.ds_max,
+            max_angle: self.max_angle,
+            max_points: self.max_points,
+            max_iter: self.max_iter,
+            target_iter: self.target_iter,
+            omega_far: self.omega_far,
+            hill,
+            refine: self.refine,
+        }
+    }
+}
+
+/// The whole continuation on the window (w_min, w_max) [rad/s]; a dict of per-point numpy
+/// arrays, special points and status.
+#[pyfunction]
+fn hb_continue<'py>(
+    py: Python<'py>,
+    params: Params,
+    z: f64,
+    window: (f64, f64),
+    options: PyOptions,
 ) -> PyResult<Bound<'py, PyDict>> {
     let iso = isolator(params)?;
     let hb = Hb1::new(&iso, z).map_err(to_pyerr)?;
-    let opt = ContinuationOptions {
-        w_min,
-        w_max,
-        ds_initial,
-        ds_min,
-        ds_max,
-        max_angle,
-        max_points,
-        max_iter,
-        target_iter,
-        omega_far,
-        hill: true,
-        refine,
-    };
+    let opt = options.core(window, true);
     let br = py
         .detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))
         .map_err(to_pyerr)?;

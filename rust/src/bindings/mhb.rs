@@ -6,10 +6,15 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::{isolator, poll_signals, slice, to_pyerr, Params};
-use crate::mhb::continuation::{MhbContinuation, MhbOptions};
+use super::hb::PyOptions;
+use crate::mhb::continuation::MhbContinuation;
 use crate::mhb::{hill_floquet, Layout, Mhb};
 
 type C = (f64, f64);
+/// The AFT set-up as Python passes it: (highest harmonic, full set?, samples per period).
+type Aft = (usize, bool, usize);
+/// A special point as (kind, coefficients [m], omega [rad/s], index, smooth, refined).
+type Special = (&'static str, Vec<f64>, f64, usize, bool, bool);
 type Arr1<'py> = Bound<'py, PyArray1<f64>>;
 type Arr2<'py> = Bound<'py, PyArray2<f64>>;
 
@@ -35,19 +40,18 @@ fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'py, 
         .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
 }
 
-/// (R [N], dR/d(q, omega) (n, n+1), stuck) at coefficients q [m] and omega [rad/s].
+/// (R [N], dR/d(q, omega) (n, n+1), stuck) at coefficients q [m] and omega [rad/s];
+/// `aft = (harmonics, full, samples)`.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
 fn mhb_residual<'py>(
     py: Python<'py>,
     params: Params,
     z: f64,
     q: PyReadonlyArray1<'py, f64>,
     omega: f64,
-    harmonics: usize,
-    full: bool,
-    samples: usize,
+    aft: Aft,
 ) -> PyResult<(Arr1<'py>, Arr2<'py>, bool)> {
+    let (harmonics, full, samples) = aft;
     let mhb = build(params, z, harmonics, full, samples)?;
     let e = mhb.eval(slice(&q, "q")?, omega).map_err(to_pyerr)?;
     Ok((
@@ -81,18 +85,16 @@ fn mhb_march<'py>(
     Ok((mr.f.into_pyarray(py), mat(py, &mr.dfdq)?))
 }
 
-/// max |R| with 2N samples at q over kv Z.
+/// max |R| with 2N samples at q over kv Z; `aft = (harmonics, full, samples)`.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
 fn mhb_sampling_error(
     params: Params,
     z: f64,
     q: PyReadonlyArray1<'_, f64>,
     omega: f64,
-    harmonics: usize,
-    full: bool,
-    samples: usize,
+    aft: Aft,
 ) -> PyResult<f64> {
+    let (harmonics, full, samples) = aft;
     let mhb = build(params, z, harmonics, full, samples)?;
     mhb.sampling_error(slice(&q, "q")?, omega).map_err(to_pyerr)
 }
@@ -120,47 +122,22 @@ fn mhb_hill(
     ))
 }
 
-/// The whole multi-harmonic continuation.
+/// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
+/// `aft = (harmonics, full, samples)`, `hill`: Hill stability per point.
 #[pyfunction]
-#[pyo3(signature = (params, z, w_min, w_max, ds_initial, ds_min, ds_max, max_angle, max_points,
-                    max_iter, target_iter, omega_far, refine, harmonics, full, samples, hill))]
-#[allow(clippy::too_many_arguments)]
 fn mhb_continue<'py>(
     py: Python<'py>,
     params: Params,
     z: f64,
-    w_min: f64,
-    w_max: f64,
-    ds_initial: f64,
-    ds_min: f64,
-    ds_max: f64,
-    max_angle: f64,
-    max_points: usize,
-    max_iter: usize,
-    target_iter: usize,
-    omega_far: f64,
-    refine: bool,
-    harmonics: usize,
-    full: bool,
-    samples: usize,
+    window: (f64, f64),
+    options: PyOptions,
+    aft: Aft,
     hill: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let (harmonics, full, samples) = aft;
     let mhb = build(params, z, harmonics, full, samples)?;
     let samples = mhb.samples();
-    let opt = MhbOptions {
-        w_min,
-        w_max,
-        ds_initial,
-        ds_min,
-        ds_max,
-        max_angle,
-        max_points,
-        max_iter,
-        target_iter,
-        omega_far,
-        hill,
-        refine,
-    };
+    let opt = options.core(window, hill);
     let br = py
         .detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))
         .map_err(to_pyerr)?;
@@ -205,7 +182,7 @@ fn mhb_continue<'py>(
             .collect::<Vec<i64>>()
             .into_pyarray(py),
     )?;
-    let special: Vec<(&str, Vec<f64>, f64, usize, bool, bool)> = br
+    let special: Vec<Special> = br
         .special
         .iter()
         .map(|s| {
