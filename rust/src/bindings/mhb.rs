@@ -5,8 +5,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{isolator, poll_signals, slice, to_pyerr, Params};
 use super::hb::PyOptions;
+use super::{isolator, poll_signals, slice, to_pyerr, Params};
 use crate::mhb::continuation::MhbContinuation;
 use crate::mhb::{hill_floquet, Layout, Mhb};
 
