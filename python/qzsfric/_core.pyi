@@ -128,7 +128,7 @@ class _ContinuationOptions(Protocol):
     max_points: int
     max_iter: int
     target_iter: int
-    omega_far: float
+    omega_far: float | None
     refine: bool
 
 class _Stats(TypedDict):

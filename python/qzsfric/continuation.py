@@ -121,11 +121,12 @@ def _check_window(omega: Any) -> tuple[float, float]:
     return w_min, w_max
 
 
-def _omega_far(iso: Isolator, w_max: float, o: ContinuationOptions) -> float:
-    """The far end [rad/s]: ``o.omega_far``, or by default far beyond both the window and the
-    large-amplitude backbone sqrt((kv + kh)/m)."""
-    far_default = max(50.0 * w_max, 10.0 * math.sqrt((iso.kv + iso.kh) / iso.m))
-    far = far_default if o.omega_far is None else float(o.omega_far)
+def _omega_far(w_max: float, o: ContinuationOptions) -> float | None:
+    """``o.omega_far`` [rad/s] checked against the window, or None: the core's default, far
+    beyond both the window and the large-amplitude backbone, max(50 w_max, 10 sqrt((kv + kh)/m))."""
+    if o.omega_far is None:
+        return None
+    far = float(o.omega_far)
     if far <= w_max:
         raise ValueError(
             f"omega_far = {far!r} is invalid: "
@@ -158,7 +159,7 @@ def _continue(
         max_points=int(o.max_points),
         max_iter=int(o.max_iter),
         target_iter=int(o.target_iter),
-        omega_far=_omega_far(iso, w_max, o),
+        omega_far=_omega_far(w_max, o),
         refine=bool(o.refine),
     )
     if mhb is None:

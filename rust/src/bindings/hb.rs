@@ -90,8 +90,8 @@ fn arr<'py, T: numpy::Element>(py: Python<'py>, v: Vec<T>) -> Bound<'py, PyArray
     v.into_pyarray(py)
 }
 
-/// The continuation options as Python passes them: any object with these attributes (the
-/// Python front passes its validated `ContinuationOptions` with `omega_far` resolved).
+/// The continuation options as Python passes them: any object with these attributes
+/// (`omega_far = None`: [`crate::cont::default_omega_far`]).
 #[derive(FromPyObject)]
 pub(crate) struct PyOptions {
     ds_initial: f64,
@@ -101,13 +101,18 @@ pub(crate) struct PyOptions {
     max_points: usize,
     max_iter: usize,
     target_iter: usize,
-    omega_far: f64,
+    omega_far: Option<f64>,
     refine: bool,
 }
 
 impl PyOptions {
-    /// The core options on the window `(w_min, w_max)` [rad/s].
-    pub(crate) fn core(&self, window: (f64, f64), hill: bool) -> ContinuationOptions {
+    /// The core options for `iso` on the window `(w_min, w_max)` [rad/s].
+    pub(crate) fn core(
+        &self,
+        iso: &crate::Isolator,
+        window: (f64, f64),
+        hill: bool,
+    ) -> ContinuationOptions {
         ContinuationOptions {
             w_min: window.0,
             w_max: window.1,
@@ -118,7 +123,9 @@ impl PyOptions {
             max_points: self.max_points,
             max_iter: self.max_iter,
             target_iter: self.target_iter,
-            omega_far: self.omega_far,
+            omega_far: self
+                .omega_far
+                .unwrap_or_else(|| crate::cont::default_omega_far(iso, window.1)),
             hill,
             refine: self.refine,
         }
@@ -137,7 +144,7 @@ fn hb_continue<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let iso = isolator(params)?;
     let hb = Hb1::new(&iso, z).map_err(to_pyerr)?;
-    let opt = options.core(window, true);
+    let opt = options.core(&iso, window, true);
     let br = py
         .detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))
         .map_err(to_pyerr)?;

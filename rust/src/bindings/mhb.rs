@@ -137,7 +137,7 @@ fn mhb_continue<'py>(
     let (harmonics, full, samples) = aft;
     let mhb = build(params, z, harmonics, full, samples)?;
     let samples = mhb.samples();
-    let opt = options.core(window, hill);
+    let opt = options.core(mhb.isolator(), window, hill);
     let br = py
         .detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))
         .map_err(to_pyerr)?;

@@ -42,6 +42,13 @@ pub const FAR_END_COS: f64 = -0.7;
 pub const AMPLITUDE_CAP: f64 = 100.0;
 /// Default far end of the continuation as a multiple of w_max.
 pub const OMEGA_FAR_FACTOR: f64 = 50.0;
+
+/// The default far end [rad/s] of a continuation of `iso` up to `w_max`: far beyond both the
+/// window (50 w_max) and the large-amplitude backbone (10 sqrt((kv + kh)/m)). The Python front
+/// uses this one (`omega_far=None`).
+pub fn default_omega_far(iso: &crate::model::params::Isolator, w_max: f64) -> f64 {
+    (OMEGA_FAR_FACTOR * w_max).max(10.0 * ((iso.kv + iso.kh) / iso.m).sqrt())
+}
 /// Newton iterations of the corrector inside the refinement of a special point.
 const REFINE_ITER: usize = 20;
 /// Refinement of special points: the bracket on the arc parameter is narrowed to 1e-11 of
@@ -82,6 +89,8 @@ pub struct ContinuationOptions {
 }
 
 impl ContinuationOptions {
+    /// Defaults on the window (w_min, w_max) [rad/s], with `omega_far = 50 w_max` (see
+    /// [`ContinuationOptions::for_isolator`] for the default that also clears the backbone).
     pub fn new(w_min: f64, w_max: f64) -> Self {
         ContinuationOptions {
             w_min,
@@ -96,6 +105,14 @@ impl ContinuationOptions {
             omega_far: OMEGA_FAR_FACTOR * w_max,
             hill: true,
             refine: true,
+        }
+    }
+
+    /// [`ContinuationOptions::new`] with the far end of [`default_omega_far`].
+    pub fn for_isolator(iso: &crate::model::params::Isolator, w_min: f64, w_max: f64) -> Self {
+        ContinuationOptions {
+            omega_far: default_omega_far(iso, w_max),
+            ..Self::new(w_min, w_max)
         }
     }
 
