@@ -201,6 +201,18 @@ fn hb_continue<'py>(
         })
         .collect();
     out.set_item("special", special)?;
+    set_summary(py, &out, &br, None)?;
+    Ok(out)
+}
+
+/// Status, message, omega_scale and the work counters of a branch into `out`; `samples`: the
+/// AFT samples of a multi-harmonic branch (then its residual evaluations are counted too).
+pub(crate) fn set_summary<P, S>(
+    py: Python<'_>,
+    out: &Bound<'_, PyDict>,
+    br: &crate::cont::Branch<P, S>,
+    samples: Option<usize>,
+) -> PyResult<()> {
     out.set_item("status", br.status.name())?;
     out.set_item("message", br.message.clone())?;
     out.set_item("omega_scale", br.omega_scale)?;
@@ -208,9 +220,13 @@ fn hb_continue<'py>(
     st.set_item("steps_accepted", br.stats.steps_accepted)?;
     st.set_item("steps_rejected", br.stats.steps_rejected)?;
     st.set_item("newton_iterations", br.stats.newton_iterations)?;
+    if let Some(n) = samples {
+        out.set_item("samples", n)?;
+        st.set_item("evaluations", br.stats.evaluations)?;
+    }
     st.set_item("refine_evaluations", br.stats.refine_evaluations)?;
     out.set_item("stats", st)?;
-    Ok(out)
+    Ok(())
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

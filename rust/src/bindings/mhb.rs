@@ -5,7 +5,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::hb::PyOptions;
+use super::hb::{set_summary, PyOptions};
 use super::{isolator, poll_signals, slice, to_pyerr, Params};
 use crate::mhb::continuation::MhbContinuation;
 use crate::mhb::{hill_floquet, Layout, Mhb};
@@ -197,17 +197,7 @@ fn mhb_continue<'py>(
         })
         .collect();
     out.set_item("special", special)?;
-    out.set_item("status", br.status.name())?;
-    out.set_item("message", br.message.clone())?;
-    out.set_item("omega_scale", br.omega_scale)?;
-    out.set_item("samples", samples)?;
-    let st = PyDict::new(py);
-    st.set_item("steps_accepted", br.stats.steps_accepted)?;
-    st.set_item("steps_rejected", br.stats.steps_rejected)?;
-    st.set_item("newton_iterations", br.stats.newton_iterations)?;
-    st.set_item("evaluations", br.stats.evaluations)?;
-    st.set_item("refine_evaluations", br.stats.refine_evaluations)?;
-    out.set_item("stats", st)?;
+    set_summary(py, &out, &br, Some(samples))?;
     Ok(out)
 }
 
