@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -106,6 +107,55 @@ def _check_window(omega: Any) -> tuple[float, float]:
     return check_omega_window(omega)  # one message for every entry point, naming ``omega``
 
 
+def _omega_far(w_max: float, o: ContinuationOptions) -> float | None:
+    """``o.omega_far`` [rad/s] checked against the window, or None: the core's default, far
+    beyond both the window and the large-amplitude backbone, max(50 w_max, 10 sqrt((kv + kh)/m))."""
+    if o.omega_far is None:
+        return None
+    far = float(o.omega_far)
+    if far <= w_max:
+        raise ValueError(
+            f"omega_far = {far!r} is invalid: "
+            f"allowed range is omega_far > w_max = {w_max!r} [rad/s]"
+        )
+    return far
+
+
+def _continue(
+    iso: Isolator,
+    Z: Any,
+    omega: Any,
+    options: ContinuationOptions | None,
+    mhb: tuple[int, bool, int, bool] | None = None,
+) -> Any:
+    """The one entry to the Rust continuation: validated arguments, the options as the core
+    takes them; ``mhb = (harmonics, full_harmonics, samples, hill)`` selects the multi-harmonic
+    balance, None the closed-form single-harmonic one."""
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    z = _check_z(Z)
+    w_min, w_max = _check_window(omega)
+    o = options or ContinuationOptions()
+    # the options cross as one object whose attributes the core reads (types fixed here)
+    core_options = SimpleNamespace(
+        ds_initial=float(o.ds_initial),
+        ds_min=float(o.ds_min),
+        ds_max=float(o.ds_max),
+        max_angle=float(o.max_angle),
+        max_points=int(o.max_points),
+        max_iter=int(o.max_iter),
+        target_iter=int(o.target_iter),
+        omega_far=_omega_far(w_max, o),
+        refine=bool(o.refine),
+    )
+    if mhb is None:
+        return _core.hb_continue(iso._params, z, (w_min, w_max), core_options)
+    h, full, samples, hill = mhb
+    return _core.mhb_continue(
+        iso._params, z, (w_min, w_max), core_options, (h, full, samples), hill
+    )
+
+
 def continue_branch(
     iso: Isolator, Z: float, omega: tuple[float, float], options: ContinuationOptions | None = None
 ) -> dict[str, Any]:
@@ -114,34 +164,7 @@ def continue_branch(
     Raises ``qzsfric.SolverError`` when no solution is found at ``w_min``; other failures end the
     branch early with ``status`` and ``message`` set.
     """
-    if not isinstance(iso, Isolator):
-        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
-    z = _check_z(Z)
-    w_min, w_max = _check_window(omega)
-    o = options or ContinuationOptions()
-    # default: far beyond both the window and the large-amplitude backbone sqrt((kv + kh)/m)
-    far_default = max(50.0 * w_max, 10.0 * math.sqrt((iso.kv + iso.kh) / iso.m))
-    far = far_default if o.omega_far is None else float(o.omega_far)
-    if far <= w_max:
-        raise ValueError(
-            f"omega_far = {far!r} is invalid: "
-            f"allowed range is omega_far > w_max = {w_max!r} [rad/s]"
-        )
-    return _core.hb_continue(
-        iso._params,
-        z,
-        w_min,
-        w_max,
-        o.ds_initial,
-        o.ds_min,
-        o.ds_max,
-        o.max_angle,
-        int(o.max_points),
-        int(o.max_iter),
-        int(o.target_iter),
-        far,
-        bool(o.refine),
-    )
+    return dict(_continue(iso, Z, omega, options))
 
 
 def residual(

@@ -68,7 +68,7 @@ fn hb_correct(
     }
     let t = [tangent[0] / n, tangent[1] / n, tangent[2] / n];
     let c = cont.correct(y_pred, Constraint::Arc { t, y_pred }, Side::Auto, max_iter);
-    let jac = c.eval.map(|e| e.jac).unwrap_or([[f64::NAN; 3]; 2]);
+    let jac = c.eval.map(|e| e.phys.jac).unwrap_or([[f64::NAN; 3]; 2]);
     Ok((c.y, c.iterations, c.converged, jac, c.residual))
 }
 
@@ -90,17 +90,10 @@ fn arr<'py, T: numpy::Element>(py: Python<'py>, v: Vec<T>) -> Bound<'py, PyArray
     v.into_pyarray(py)
 }
 
-/// The whole continuation; a dict of per-point numpy arrays, special points and status.
-#[pyfunction]
-#[pyo3(signature = (params, z, w_min, w_max, ds_initial, ds_min, ds_max, max_angle, max_points,
-                    max_iter, target_iter, omega_far, refine))]
-#[allow(clippy::too_many_arguments)]
-fn hb_continue<'py>(
-    py: Python<'py>,
-    params: Params,
-    z: f64,
-    w_min: f64,
-    w_max: f64,
+/// The continuation options as Python passes them: any object with these attributes
+/// (`omega_far = None`: [`crate::cont::default_omega_far`]).
+#[derive(FromPyObject)]
+pub(crate) struct PyOptions {
     ds_initial: f64,
     ds_min: f64,
     ds_max: f64,
@@ -108,24 +101,50 @@ fn hb_continue<'py>(
     max_points: usize,
     max_iter: usize,
     target_iter: usize,
-    omega_far: f64,
+    omega_far: Option<f64>,
     refine: bool,
+}
+
+impl PyOptions {
+    /// The core options for `iso` on the window `(w_min, w_max)` [rad/s].
+    pub(crate) fn core(
+        &self,
+        iso: &crate::Isolator,
+        window: (f64, f64),
+        hill: bool,
+    ) -> ContinuationOptions {
+        ContinuationOptions {
+            w_min: window.0,
+            w_max: window.1,
+            ds_initial: self.ds_initial,
+            ds_min: self.ds_min,
+            ds_max: self.ds_max,
+            max_angle: self.max_angle,
+            max_points: self.max_points,
+            max_iter: self.max_iter,
+            target_iter: self.target_iter,
+            omega_far: self
+                .omega_far
+                .unwrap_or_else(|| crate::cont::default_omega_far(iso, window.1)),
+            hill,
+            refine: self.refine,
+        }
+    }
+}
+
+/// The whole continuation on the window (w_min, w_max) [rad/s]; a dict of per-point numpy
+/// arrays, special points and status.
+#[pyfunction]
+fn hb_continue<'py>(
+    py: Python<'py>,
+    params: Params,
+    z: f64,
+    window: (f64, f64),
+    options: PyOptions,
 ) -> PyResult<Bound<'py, PyDict>> {
     let iso = isolator(params)?;
     let hb = Hb1::new(&iso, z).map_err(to_pyerr)?;
-    let opt = ContinuationOptions {
-        w_min,
-        w_max,
-        ds_initial,
-        ds_min,
-        ds_max,
-        max_angle,
-        max_points,
-        max_iter,
-        target_iter,
-        omega_far,
-        refine,
-    };
+    let opt = options.core(&iso, window, true);
     let br = py
         .detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))
         .map_err(to_pyerr)?;
@@ -182,6 +201,18 @@ fn hb_continue<'py>(
         })
         .collect();
     out.set_item("special", special)?;
+    set_summary(py, &out, &br, None)?;
+    Ok(out)
+}
+
+/// Status, message, omega_scale and the work counters of a branch into `out`; `samples`: the
+/// AFT samples of a multi-harmonic branch (then its residual evaluations are counted too).
+pub(crate) fn set_summary<P, S>(
+    py: Python<'_>,
+    out: &Bound<'_, PyDict>,
+    br: &crate::cont::Branch<P, S>,
+    samples: Option<usize>,
+) -> PyResult<()> {
     out.set_item("status", br.status.name())?;
     out.set_item("message", br.message.clone())?;
     out.set_item("omega_scale", br.omega_scale)?;
@@ -189,9 +220,13 @@ fn hb_continue<'py>(
     st.set_item("steps_accepted", br.stats.steps_accepted)?;
     st.set_item("steps_rejected", br.stats.steps_rejected)?;
     st.set_item("newton_iterations", br.stats.newton_iterations)?;
+    if let Some(n) = samples {
+        out.set_item("samples", n)?;
+        st.set_item("evaluations", br.stats.evaluations)?;
+    }
     st.set_item("refine_evaluations", br.stats.refine_evaluations)?;
     out.set_item("stats", st)?;
-    Ok(out)
+    Ok(())
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
