@@ -92,7 +92,7 @@ class Reference:
         """T_rel of the reference solution at omega = w on the branch nearest t_guess."""
         z = self.c["Z"]
         tr_ref = np.hypot(self.q[:, 0] - z, self.q[:, 1]) / z
-        cand = np.argsort(np.abs(self.w - w) / self.w.ptp() + np.abs(tr_ref - t_guess) / 50.0)
+        cand = np.argsort(np.abs(self.w - w) / np.ptp(self.w) + np.abs(tr_ref - t_guess) / 50.0)
         q = self.solve(w, self.q[cand[0]])
         return math.hypot(q[0] - z, q[1]) / z
 
