@@ -327,29 +327,14 @@ impl Model {
     /// (monotone spring with friction, d < a) by the odd polynomial s k0/m + s^3 Q(s^2)
     /// (within a few ulps of the closed form, see [`SpringPoly`]), elsewhere by
     /// [`Model::g_over_m_closed`].
-    ///
-    /// Without a polynomial (no friction, bistable spring, d close to a) the closed form is
-    /// inlined as before. With one, the closed form outside the range is an out-of-line call:
-    /// were it inline, the compiler may evaluate both forms and select (a square root and a
-    /// division back on the critical path of every stage).
     #[inline(always)]
     pub fn g_over_m(&self, s: f64) -> f64 {
-        if self.poly.n == 0 {
-            return self.g_over_m_closed(s);
-        }
         let s2 = s * s;
         if s2 <= self.poly.s2_lim {
             s * self.k0_m + (s * s2) * self.poly.eval(s2)
         } else {
-            self.g_over_m_outside(s)
+            self.g_over_m_closed(s)
         }
-    }
-
-    /// [`Model::g_over_m_closed`] out of line, for the rare stage outside the stick range.
-    #[cold]
-    #[inline(never)]
-    fn g_over_m_outside(&self, s: f64) -> f64 {
-        self.g_over_m_closed(s)
     }
 
     /// g(s) / m by the closed form s k0/m + (kg/m) s^3 / (r (r + a)), r = sqrt(s^2 + a^2).
