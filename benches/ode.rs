@@ -230,43 +230,5 @@ fn bench_lanes(c: &mut Criterion) {
     g.finish();
 }
 
-/// Latency of the stick spring force g(s)/m inside the stick range (the polynomial of
-/// `Model::g_over_m`) against the closed form with its square root and division, as a chain of
-/// 1000 dependent evaluations (each argument depends on the previous result, as the stages of
-/// one Dormand-Prince step do), in one run.
-fn bench_spring(c: &mut Criterion) {
-    let iso = Isolator::paper();
-    let m = ode::model::Model::new(&iso).unwrap();
-    let d = m.d;
-    // A map that stays inside (0.8 d, 0.9 d): s_{n+1} = 0.9 d - 1e-4 d g(s_n)/m.
-    let mut g = c.benchmark_group("spring_force_chain_1000");
-    g.bench_function("polynomial (g_over_m)", |b| {
-        b.iter(|| {
-            let mut s = black_box(0.5 * d);
-            for _ in 0..1000 {
-                s = 0.9 * d - 1e-4 * d * m.g_over_m(s);
-            }
-            s
-        })
-    });
-    g.bench_function("closed form (g_over_m_closed)", |b| {
-        b.iter(|| {
-            let mut s = black_box(0.5 * d);
-            for _ in 0..1000 {
-                s = 0.9 * d - 1e-4 * d * m.g_over_m_closed(s);
-            }
-            s
-        })
-    });
-    g.finish();
-}
-
-criterion_group!(
-    benches,
-    bench_spring,
-    bench_lanes,
-    bench_step,
-    bench_random,
-    bench_sweep
-);
+criterion_group!(benches, bench_lanes, bench_step, bench_random, bench_sweep);
 criterion_main!(benches);
