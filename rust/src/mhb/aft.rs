@@ -130,50 +130,17 @@ impl Layout {
     }
 
     /// Value, first and second theta-derivatives of the polynomial with coefficients q.
-    ///
-    /// One `sin_cos` per call: sin k theta, cos k theta for the higher orders by rotating
-    /// through the orders (by theta, or by 2 theta when all orders are odd). The rotation adds
-    /// about k ulps of absolute error at order k, the size of the rounding of k theta itself
-    /// in the direct form `(k theta).sin_cos()`.
     pub fn eval3(&self, q: &[f64], theta: f64) -> (f64, f64, f64) {
         let off = self.offset();
         let mut v = if self.mean { q[0] } else { 0.0 };
         let (mut d1, mut d2) = (0.0, 0.0);
-        let Some(&k0) = self.orders.first() else {
-            return (v, d1, d2);
-        };
-        let odd = self.orders.iter().all(|k| k % 2 == 1);
-        let (s1, c1) = theta.sin_cos();
-        // rotation per order step: theta, or 2 theta (odd layouts)
-        let (sr, cr) = if odd {
-            (2.0 * s1 * c1, (c1 - s1) * (c1 + s1))
-        } else {
-            (s1, c1)
-        };
-        let step = if odd { 2 } else { 1 };
-        // start at order k0 (1 for the layouts here; direct otherwise)
-        let (mut kc, mut sk, mut ck) = if k0 == 1 {
-            (1usize, s1, c1)
-        } else {
-            let (s, c) = (k0 as f64 * theta).sin_cos();
-            (k0, s, c)
-        };
         for (i, &k) in self.orders.iter().enumerate() {
-            while kc < k {
-                if (k - kc) % step != 0 {
-                    // an order off the rotation grid: evaluate it directly
-                    (sk, ck) = (k as f64 * theta).sin_cos();
-                    kc = k;
-                    break;
-                }
-                (sk, ck) = (sk * cr + ck * sr, ck * cr - sk * sr);
-                kc += step;
-            }
             let kf = k as f64;
+            let (s, c) = (kf * theta).sin_cos();
             let (a, b) = (q[off + 2 * i], q[off + 2 * i + 1]);
-            v += a * sk + b * ck;
-            d1 += kf * (a * ck - b * sk);
-            d2 -= kf * kf * (a * sk + b * ck);
+            v += a * s + b * c;
+            d1 += kf * (a * c - b * s);
+            d2 -= kf * kf * (a * s + b * c);
         }
         (v, d1, d2)
     }
