@@ -161,8 +161,16 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
     assert len(sw) == 47
     # the CSV holds the library's sweep (itself checked against a separate integrator)
     ref = qf.stepped_sine(qf.Isolator.paper(), 0.055 * 0.08, qf.paper_omegas(step=2.0), 2, 2)
-    for col in ("omega", "X_max", "T_abs", "T_rel", "T_abs_pp", "x_mean"):
-        np.testing.assert_allclose(sw[col].to_numpy(), getattr(ref, col), rtol=1e-12, atol=0)
+    columns = {
+        "omega_rad_s": "omega",
+        "X_max_m": "X_max",
+        "T_abs_first_harmonic": "T_abs",
+        "T_rel_first_harmonic": "T_rel",
+        "T_abs_half_pp": "T_abs_pp",
+        "x_mean_m": "x_mean",
+    }
+    for col, field in columns.items():
+        np.testing.assert_allclose(sw[col].to_numpy(), getattr(ref, field), rtol=1e-12, atol=0)
     np.testing.assert_array_equal(sw["slipped"].to_numpy(), ref.slipped)
     # --method dopri5: the same sweep by Dormand-Prince throughout, within the tolerance-level
     # difference of two rtol-1e-8 integrations (1e-4 relative; measured ~1e-6).
