@@ -100,7 +100,7 @@ def test_sweep_example_agrees_with_harmonic_balance(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "sweep.png").stat().st_size > 0
     df = pd.read_csv(tmp_path / "sweep.csv")
-    omega, T_abs = _col(df, "omega"), _col(df, "T_abs")
+    omega, T_abs = _col(df, "omega"), _col(df, "T_abs_first_harmonic")
     assert len(omega) == 21  # 20, 22, ..., 40, 38, ..., 20
     # Above the jump-down (Omega > 0.19) the harmonic-balance branch is unique: the first
     # harmonic of the settled time response agrees with it to 6.6e-4 measured (tolerance 0.5 %,

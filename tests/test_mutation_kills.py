@@ -8,6 +8,7 @@ The paper's isolator has kv = kh and L0 = 2 a, which hides swapped or dropped pa
 most tests use a deliberately asymmetric isolator.
 """
 
+import hashlib
 import json
 import math
 
@@ -414,7 +415,7 @@ def test_monte_carlo_store_resumes_from_the_chunks_on_disk(tmp_path):
     assert chunks == [f"chunk_{i:09d}_{i + 1:09d}.npz" for i in range(4)]
     assert not list(store.glob(".tmp-*"))  # atomic writes leave nothing behind
     manifest = json.loads((store / "manifest.json").read_text())
-    assert manifest["format"] == 1 and manifest["config"]["seed"] == 2
+    assert manifest["format"] == 2 and manifest["config"]["seed"] == 2
     assert manifest["config"]["duration"] == 0.6 and len(manifest["key"]) == 16
     # lose run 2, edit run 0 on disk
     (store / chunks[2]).unlink()
@@ -422,6 +423,10 @@ def test_monte_carlo_store_resumes_from_the_chunks_on_disk(tmp_path):
         edited = {k: z[k] for k in z.files}
     edited["rms_acc"] = edited["rms_acc"] * 2.0
     np.savez(store / chunks[0], **edited)
+    # ... and record its checksum, as a legitimate writer would (an edit the manifest does not
+    # know of is a damaged chunk: tests/test_first_hour.py)
+    manifest["chunks"][chunks[0]] = hashlib.sha256((store / chunks[0]).read_bytes()).hexdigest()
+    (store / "manifest.json").write_text(json.dumps(manifest))
     resumed = qf.monte_carlo(ODD, 4, S0, store=store, chunk_size=1, **kw)
     assert resumed.rms[0] == 2.0 * fresh.rms[0]  # read back, not recomputed
     np.testing.assert_array_equal(resumed.rms[1:], fresh.rms[1:])
