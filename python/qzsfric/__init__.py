@@ -9,24 +9,24 @@ from __future__ import annotations
 
 import types as _types
 
-from ._core import ConvergenceError as ConvergenceError
-from ._core import IntegrationError as IntegrationError
-from ._core import SolverError as SolverError
 from ._core import __version__ as __version__
+from ._errors import ConvergenceError as ConvergenceError
+from ._errors import IntegrationError as IntegrationError
+from ._errors import SolverError as SolverError
+from ._frf import FRF as FRF
+from ._frf import MHBFRF as MHBFRF
+from ._frf import FRFWarning as FRFWarning
+from ._frf import HarmonicConvergence as HarmonicConvergence
+from ._frf import SpecialPoint as SpecialPoint
+from ._frf import frf as frf
+from ._frf import harmonic_convergence as harmonic_convergence
 from .continuation import ContinuationOptions as ContinuationOptions
 from .element import fourier_coefficients as fourier_coefficients
 from .element import hysteresis_loop as hysteresis_loop
 from .element import slip_deflection as slip_deflection
 from .element import slip_offset as slip_offset
 from .element import transition_angle as transition_angle
-from .frf import FRF as FRF
-from .frf import FRFWarning as FRFWarning
-from .frf import SpecialPoint as SpecialPoint
-from .frf import frf as frf
 from .isolator import Isolator as Isolator
-from .mhb import MHBFRF as MHBFRF
-from .mhb import HarmonicConvergence as HarmonicConvergence
-from .mhb import harmonic_convergence as harmonic_convergence
 from .montecarlo import MonteCarloResult as MonteCarloResult
 from .montecarlo import MonteCarloWarning as MonteCarloWarning
 from .montecarlo import monte_carlo as monte_carlo

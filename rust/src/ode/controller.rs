@@ -52,18 +52,27 @@ pub fn fast_exp2(x: f64) -> f64 {
 /// most max |lambda| + c/m otherwise). `c_2m` = c/(2m), `k_m` = |k|/m [1/s, 1/s^2].
 #[inline]
 pub fn spectral_radius(c_2m: f64, k_m: f64) -> f64 {
-    c_2m + c_2m.mul_add(c_2m, k_m.abs()).sqrt()
+    // No mul_add: without a target FMA it is a library call, on the path of every step.
+    c_2m + (c_2m * c_2m + k_m.abs()).sqrt()
 }
 
-/// The step h limited to h rho <= radius (rho the spectral radius of the local Jacobian, see
-/// [`spectral_radius`]; `radius` the method's trusted |h lambda|, e.g.
-/// [`super::dop853::DENSE_RADIUS`]).
+/// Whether h rho <= radius for rho = [`spectral_radius`](c_2m, k_m), without its square root:
+/// h sqrt(c_2m^2 + k_m) <= radius - h c_2m, squared (both sides >= 0).
 #[inline]
-pub fn stability_cap(h: f64, rho: f64, radius: f64) -> f64 {
-    if rho * h > radius {
-        radius / rho
-    } else {
+pub fn within_radius(h: f64, c_2m: f64, k_m: f64, radius: f64) -> bool {
+    let x = radius - h * c_2m;
+    x >= 0.0 && h * h * (c_2m * c_2m + k_m.abs()) <= x * x
+}
+
+/// The step h limited to h rho <= radius (rho = [`spectral_radius`](c_2m, k_m) of the local
+/// Jacobian; `radius` the method's trusted |h lambda|, e.g. [`super::dop853::DENSE_RADIUS`]).
+/// The square root and division only when the cap bites.
+#[inline]
+pub fn stability_cap(h: f64, c_2m: f64, k_m: f64, radius: f64) -> f64 {
+    if within_radius(h, c_2m, k_m, radius) {
         h
+    } else {
+        radius / spectral_radius(c_2m, k_m)
     }
 }
 
@@ -169,25 +178,41 @@ impl PiController {
 
 /// Step-size control of the DOP853 steps: the proposal (dop853.f's controller, exponent
 /// 1/[`dop853::ERROR_ORDER`]) and the stability cap h rho <= [`dop853::DENSE_RADIUS`], with rho
-/// the [`spectral_radius`] bound of the local Jacobian over the step.
+/// the [`spectral_radius`](c/(2m), k/m) bound of the local Jacobian over the step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Dop853Controller {
     /// Proposal [s] (NaN: not yet known).
     h: f64,
     /// The last attempt was rejected (no growth on the next).
     rejected: bool,
-    /// |k(0)| / m [1/s^2].
+    /// c/(2m) [1/s], |k(0)|/m [1/s^2], k(0) [N/m], kh L0/a [N/m], a [m] and 1/m [1/kg] (for
+    /// the stiffness bound [`Dop853Controller::stiffness_bound`]).
+    c_2m: f64,
     k0_abs_m: f64,
+    k0: f64,
+    kg: f64,
+    a: f64,
+    inv_m: f64,
+    /// Bound of |k|/m over the last accepted DOP853 step (its stretch range, end included: it
+    /// covers the current state) [1/s^2]; NaN after any other step or a state change
+    /// ([`Dop853Controller::forget_bound`]).
+    k_prev: f64,
 }
 
 impl Dop853Controller {
-    /// For an isolator with |k(0)| / m = `k0_abs_m` [1/s^2] (k(0) its stiffness at zero
-    /// deflection).
-    pub fn new(k0_abs_m: f64) -> Self {
+    /// For the isolator of `model`.
+    pub fn new(model: &Model) -> Self {
+        let iso = &model.iso;
         Dop853Controller {
             h: f64::NAN,
             rejected: false,
-            k0_abs_m,
+            c_2m: 0.5 * iso.c() / iso.m,
+            k0_abs_m: iso.k0().abs() / iso.m,
+            k0: iso.k0(),
+            kg: iso.kg(),
+            a: iso.a,
+            inv_m: model.inv_m,
+            k_prev: f64::NAN,
         }
     }
 
@@ -196,48 +221,64 @@ impl Dop853Controller {
         self.h
     }
 
-    /// The next DOP853 step from a state in `mode` whose spring stretch is at most `s_now` [m]
-    /// (now and over the previous step): the proposal capped a priori at h rho <=
-    /// DENSE_RADIUS. The first proposal is four DOPRI5 steps' worth, 4 `h5`. (Set once: a
-    /// proposal that later shrinks to zero must end in the step-size underflow error, not be
-    /// reset.)
+    /// Forgets the stiffness bound of the previous DOP853 step (after a DOPRI5 step or a change
+    /// of state or excitation): the next a priori cap uses the current stretch.
     #[inline]
-    pub fn propose(&mut self, h5: f64, model: &Model, mode: Mode, s_now: f64) -> f64 {
+    pub fn forget_bound(&mut self) {
+        self.k_prev = f64::NAN;
+    }
+
+    /// The next DOP853 step from a state in `mode` whose spring stretch is `s_now` [m]: the
+    /// proposal capped a priori at h rho <= DENSE_RADIUS, with the stiffness over the previous
+    /// DOP853 step's stretch range (which holds the current state), or at `s_now` after any
+    /// other step; the step checks it again on its own range ([`Dop853Controller::beyond_cap`]).
+    /// The first proposal is four DOPRI5 steps' worth, 4 `h5`. (Set once: a proposal that
+    /// later shrinks to zero must end in the step-size underflow error, not be reset.)
+    #[inline]
+    pub fn propose(&mut self, h5: f64, mode: Mode, s_now: f64) -> f64 {
         if self.h.is_nan() {
             self.h = 4.0 * h5;
         }
-        stability_cap(self.h, self.rho(model, mode, s_now), dop853::DENSE_RADIUS)
+        let k_m = if self.k_prev.is_nan() {
+            self.stiffness_bound(mode, s_now)
+        } else {
+            self.k_prev
+        };
+        stability_cap(self.h, self.c_2m, k_m, dop853::DENSE_RADIUS)
     }
 
-    /// Upper bound of the spectral radius of the local Jacobian over a step in `mode` on which
-    /// the spring stretch stays within |u - w| <= s_max (see [`spectral_radius`]): in stick
-    /// k = g'(u - w), and g'(s) = k(0) + (kh L0/a) f(|s|) with f increasing, so max |k| over
-    /// |s| <= s_max is max(|k(0)|, |k(s_max)|) for a monotone and a bistable spring alike; in
-    /// slip the spring force is constant and rho = c/m.
+    /// Upper bound of |k|/m [1/s^2] over a step in `mode` on which the spring stretch stays
+    /// within |u - w| <= s_max, for the spectral radius bound [`spectral_radius`](c/(2m), k/m)
+    /// of the local Jacobian: in stick k = g'(u - w), and g'(s) = k(0) + (kh L0/a) f(|s|) with
+    /// f increasing, so max |k| over |s| <= s_max is max(|k(0)|, |k(s_max)|) for a monotone and
+    /// a bistable spring alike; in slip the spring force is constant (k = 0, rho = c/m).
     #[inline]
-    pub fn rho(&self, model: &Model, mode: Mode, s_max: f64) -> f64 {
-        let m = model;
-        let c_2m = 0.5 * m.c * m.inv_m;
+    pub fn stiffness_bound(&self, mode: Mode, s_max: f64) -> f64 {
         match mode {
             Mode::Stick => {
-                let k_m = (m.iso.stiffness(s_max).abs() * m.inv_m).max(self.k0_abs_m);
-                spectral_radius(c_2m, k_m)
+                // Isolator::stiffness with k(0) and kh L0/a precomputed, no mul_add (a library
+                // call without a target FMA; this is on the path of every step).
+                let a = self.a;
+                let s2 = s_max * s_max;
+                let r = (s2 + a * a).sqrt();
+                let k = self.k0 + self.kg * s2 * (r * r + r * a + a * a) / ((r + a) * r * r * r);
+                (k.abs() * self.inv_m).max(self.k0_abs_m)
             }
-            _ => spectral_radius(c_2m, 0.0),
+            _ => 0.0,
         }
     }
 
-    /// A posteriori stability cap of a step of size h in `mode` whose stretch reached `s_max`
-    /// [m]: true (and the proposal set to DENSE_RADIUS / rho) when h rho exceeds DENSE_RADIUS;
-    /// such a step is done again, with no caution flag (its error estimate was fine).
+    /// A posteriori stability cap of a step of size h over which |k|/m <= `k_m`
+    /// ([`Dop853Controller::stiffness_bound`] of its stretch range): true (and the proposal set
+    /// to DENSE_RADIUS / rho) when h rho exceeds DENSE_RADIUS; such a step is done again, with
+    /// no caution flag (its error estimate was fine).
     #[inline]
-    pub fn beyond_cap(&mut self, h: f64, model: &Model, mode: Mode, s_max: f64) -> bool {
-        let rho = self.rho(model, mode, s_max);
-        if h * rho > dop853::DENSE_RADIUS * (1.0 + 1e-9) {
-            self.h = dop853::DENSE_RADIUS / rho;
-            true
-        } else {
+    pub fn beyond_cap(&mut self, h: f64, k_m: f64) -> bool {
+        if within_radius(h, self.c_2m, k_m, dop853::DENSE_RADIUS * (1.0 + 1e-9)) {
             false
+        } else {
+            self.h = dop853::DENSE_RADIUS / spectral_radius(self.c_2m, k_m);
+            true
         }
     }
 
@@ -255,11 +296,13 @@ impl Dop853Controller {
         self.rejected = true;
     }
 
-    /// After an accepted step of size h with scaled error err <= 1: proposal h SAFETY
-    /// err^-1/8 within [MIN_FACTOR, MAX_FACTOR], no growth right after a rejection; a step
-    /// shortened to land on a break (`hits`) does not shrink the proposal.
+    /// After an accepted step of size h with scaled error err <= 1 over which |k|/m <= `k_m`:
+    /// proposal h SAFETY err^-1/8 within [MIN_FACTOR, MAX_FACTOR], no growth right after a
+    /// rejection; a step shortened to land on a break (`hits`) does not shrink the proposal;
+    /// `k_m` bounds the stiffness at the start of the next step.
     #[inline]
-    pub fn accept(&mut self, h: f64, err: f64, hits: bool) {
+    pub fn accept(&mut self, h: f64, err: f64, hits: bool, k_m: f64) {
+        self.k_prev = k_m;
         let l2 = fast_log2(err.max(1e-30));
         let mut fac = (dop853::SAFETY * fast_exp2(-l2 / dop853::ERROR_ORDER))
             .clamp(dop853::MIN_FACTOR, dop853::MAX_FACTOR);
@@ -323,8 +366,20 @@ mod tests {
                 assert!(rho > lam * (1.0 + 1e-3), "{c_m} {k_m}");
             }
         }
-        assert_eq!(stability_cap(0.1, 10.0, 2.9), 0.1);
-        assert_eq!(stability_cap(1.0, 10.0, 2.9), 0.29);
+        // The square-root-free test agrees with h rho <= radius (off the boundary by 1e-12).
+        for &(c_2m, k_m) in &[(0.0, 100.0), (0.5, 100.0), (15.0, 100.0), (0.25, -50.0)] {
+            let rho = spectral_radius(c_2m, k_m);
+            for i in 1..400 {
+                let h = i as f64 * 1e-3;
+                if (h * rho / 2.9 - 1.0).abs() > 1e-12 {
+                    assert_eq!(within_radius(h, c_2m, k_m, 2.9), h * rho <= 2.9, "{h}");
+                }
+                let hc = stability_cap(h, c_2m, k_m, 2.9);
+                assert!(hc <= h && hc * rho <= 2.9 * (1.0 + 1e-15), "{h} {hc}");
+            }
+        }
+        assert_eq!(stability_cap(0.1, 0.0, 100.0, 2.9), 0.1);
+        assert_eq!(stability_cap(1.0, 0.0, 100.0, 2.9), 0.29);
     }
 
     #[test]
@@ -339,7 +394,8 @@ mod tests {
         assert_eq!(c.reject(2.0, 1e300), 2.0 * MIN_FACTOR);
         // DOP853: h 0.9 err^-1/8 through fast_log2/fast_exp2 (each ~1.5e-4 relative, so
         // 5e-4 with margin), floored at 0.333; then no growth on the next accepted step.
-        let mut d = Dop853Controller::new(1.0);
+        let model = Model::new(&crate::model::params::Isolator::paper()).unwrap();
+        let mut d = Dop853Controller::new(&model);
         for err in [1.5f64, 3.0, 20.0, 1e6] {
             d.reject(2.0, err);
             let want = 2.0 * (0.9 * err.powf(-1.0 / 8.0)).max(0.333);
@@ -351,11 +407,11 @@ mod tests {
         }
         d.reject(2.0, f64::NAN);
         assert_eq!(d.proposal(), 2.0 * 0.333);
-        d.accept(1.0, 1e-12, false);
+        d.accept(1.0, 1e-12, false, 0.0);
         assert_eq!(d.proposal(), 1.0);
         // Accepted: 0.9 err^-1/8 within [0.333, 6]; a shortened step does not shrink it.
         for err in [1e-12f64, 1e-6, 0.01, 0.5, 1.0] {
-            d.accept(1.0, err, false);
+            d.accept(1.0, err, false, 0.0);
             let want = (0.9 * err.powf(-1.0 / 8.0)).clamp(0.333, 6.0);
             assert!(
                 (d.proposal() / want - 1.0).abs() < 5e-4,
@@ -364,7 +420,7 @@ mod tests {
             );
         }
         let before = d.proposal();
-        d.accept(0.1 * before, 1.0, true);
+        d.accept(0.1 * before, 1.0, true, 0.0);
         assert_eq!(d.proposal(), before);
     }
 
@@ -376,22 +432,40 @@ mod tests {
         let iso = crate::model::params::Isolator::paper();
         let model = Model::new(&iso).unwrap();
         let k0_m = iso.k0().abs() / iso.m;
-        let mut d = Dop853Controller::new(k0_m);
-        let s_max = 0.05;
-        let k_m = (iso.stiffness(s_max).abs() * model.inv_m).max(k0_m);
+        let mut d = Dop853Controller::new(&model);
+        let c_2m = 0.5 * iso.c() / iso.m;
         let c_m = iso.c() / iso.m;
-        let rho = d.rho(&model, Mode::Stick, s_max);
-        assert_eq!(rho, spectral_radius(0.5 * model.c * model.inv_m, k_m));
+        // The bound's own stiffness formula (no mul_add) against Isolator::stiffness: equal
+        // to rounding (measured identical here; bound 1e-14 relative), never below k(0).
+        for s_max in [0.0, 1e-4, 0.01, 0.05, 0.3] {
+            let want = (iso.stiffness(s_max).abs() / iso.m).max(k0_m);
+            let got = d.stiffness_bound(Mode::Stick, s_max);
+            assert!((got - want).abs() <= 1e-14 * want, "{s_max}: {got} {want}");
+            assert!(got >= k0_m);
+        }
+        assert_eq!(d.stiffness_bound(Mode::SlipPos, 0.05), 0.0);
+        assert!((spectral_radius(c_2m, 0.0) - c_m).abs() <= 1e-14 * c_m);
+        let s_max = 0.05;
+        let k_m = d.stiffness_bound(Mode::Stick, s_max);
+        let rho = spectral_radius(c_2m, k_m);
         assert!(rho >= k_m.sqrt() && rho <= k_m.sqrt() + c_m * (1.0 + 1e-12));
-        assert!((d.rho(&model, Mode::SlipPos, s_max) - c_m).abs() <= 1e-14 * c_m);
-        // First proposal 4 h5, capped.
-        let hp = d.propose(10.0, &model, Mode::Stick, s_max);
+        // First proposal 4 h5, capped at the stiffness of the current stretch.
+        let hp = d.propose(10.0, Mode::Stick, s_max);
         assert_eq!(d.proposal(), 40.0);
         assert!((hp * rho - dop853::DENSE_RADIUS).abs() <= 1e-12 * dop853::DENSE_RADIUS);
-        assert_eq!(d.propose(1e-6, &model, Mode::Stick, s_max), 40f64.min(hp));
-        assert!(!d.beyond_cap(hp, &model, Mode::Stick, s_max));
-        assert!(d.beyond_cap(1.01 * hp, &model, Mode::Stick, s_max));
+        assert_eq!(d.propose(1e-6, Mode::Stick, s_max), 40f64.min(hp));
+        assert!(!d.beyond_cap(hp, k_m));
+        assert!(d.beyond_cap(1.01 * hp, k_m));
         assert_eq!(d.proposal(), dop853::DENSE_RADIUS / rho);
+        // After an accepted step the a priori cap uses that step's bound, whatever the
+        // current stretch; after forget_bound, the current stretch again.
+        d.accept(hp, 1e-3, false, k_m);
+        let h_next = d.proposal();
+        assert!(h_next > hp);
+        assert_eq!(d.propose(1e-6, Mode::Stick, 0.0), hp.min(h_next));
+        d.forget_bound();
+        let k0_cap = dop853::DENSE_RADIUS / spectral_radius(c_2m, k0_m);
+        assert_eq!(d.propose(1e-6, Mode::Stick, 0.0), h_next.min(k0_cap));
     }
 
     #[test]

@@ -258,7 +258,7 @@ impl Integrator {
             zeno: ZenoGuard::new(opts.zeno_limit),
             steps: 0,
             log: Vec::new(),
-            hi: step8::HighOrder::new(iso.k0().abs() / iso.m),
+            hi: step8::HighOrder::new(&model),
             phase_at: None,
             phase_rotations: 0,
         };
@@ -318,6 +318,7 @@ impl Integrator {
     /// Replaces the excitation from the current time on (state kept).
     pub fn set_excitation(&mut self, exc: Excitation) {
         self.exc = exc;
+        self.hi.ctrl.forget_bound();
         self.phase_at = None;
         self.k1 = self.rhs_now();
         self.ctrl.reset();
@@ -361,6 +362,7 @@ impl Integrator {
             });
         }
         self.y[1] = v;
+        self.hi.ctrl.forget_bound();
         match self.mode {
             Mode::Stick => {}
             m => {

@@ -6,7 +6,7 @@ use super::super::controller::Dop853Controller;
 use super::super::dop853::{self, Dense8};
 use super::super::dopri::State;
 use super::super::excitation::{Excitation, Forcing};
-use super::super::model::Mode;
+use super::super::model::{Mode, Model};
 use super::super::tableau8;
 use super::contact::Mask;
 use super::{Attempt, DenseRef, Integrator, Method, Observer};
@@ -21,19 +21,15 @@ pub(super) struct HighOrder {
     pub(super) dp5_until: f64,
     /// Consecutive DOP853 steps handed to DOPRI5 (the DOPRI5 stretch doubles with each).
     pub(super) handed_run: u32,
-    /// Largest |u - w| over the last accepted DOP853 step in stick (0 after other steps) [m].
-    pub(super) s_prev: f64,
 }
 
 impl HighOrder {
-    /// For an isolator of stiffness k(0) at zero deflection and mass m: `k0_abs_m` = |k(0)|/m
-    /// [1/s^2].
-    pub(super) fn new(k0_abs_m: f64) -> Self {
+    /// For the isolator of `model`.
+    pub(super) fn new(model: &Model) -> Self {
         HighOrder {
-            ctrl: Dop853Controller::new(k0_abs_m),
+            ctrl: Dop853Controller::new(model),
             dp5_until: f64::NEG_INFINITY,
             handed_run: 0,
-            s_prev: 0.0,
         }
     }
 }
@@ -45,20 +41,18 @@ impl Integrator {
         if self.uses_dop853() {
             loop {
                 if self.t >= self.hi.dp5_until && self.mask == Mask::None {
-                    // A priori stability cap (see `dop853::DENSE_RADIUS`): the spring stretch
-                    // now and over the previous DOP853 step; the accepted step checks it again
-                    // on its own range.
-                    let s_now = match self.mode {
-                        Mode::Stick => (self.y[0] - self.w).abs().max(self.hi.s_prev),
-                        _ => 0.0,
-                    };
-                    let hp = self.hi.ctrl.propose(self.h, &self.model, self.mode, s_now);
+                    // A priori stability cap (see `dop853::DENSE_RADIUS`): the stiffness over
+                    // the previous DOP853 step's stretch range (which holds the current state),
+                    // or at the current stretch after any other step; the step checks it
+                    // again on its own range.
+                    let s_now = (self.y[0] - self.w).abs();
+                    let hp = self.hi.ctrl.propose(self.h, self.mode, s_now);
                     if !self.plan(t_stop, hp, &mut a)? {
                         break;
                     }
                     self.step8(&a, obs)?;
                 } else {
-                    self.hi.s_prev = 0.0;
+                    self.hi.ctrl.forget_bound();
                     if !self.begin(t_stop, &mut a)? {
                         break;
                     }
@@ -153,22 +147,26 @@ impl Integrator {
             None
         };
         // A posteriori stability cap: h rho <= DENSE_RADIUS with rho from the largest stretch
-        // of the step (end points, and the Bernstein bounds of the dense output when computed).
-        // A step beyond it is done again at h = DENSE_RADIUS / rho (its error estimate was
-        // fine, so no caution flag for the controller).
-        let s_max = match self.mode {
+        // of the step (end points, and the Bernstein bounds of the dense output when computed,
+        // which the event test below reuses). A step beyond it is done again at
+        // h = DENSE_RADIUS / rho (its error estimate was fine, so no caution flag for the
+        // controller).
+        let b0 = match (&d8, self.mode) {
+            (Some(d), Mode::Stick) => Some(d.bounds(0)),
+            _ => None,
+        };
+        let k_m = match self.mode {
             Mode::Stick => {
                 let w = self.w;
                 let mut sm = (a.y0[0] - w).abs().max((s.y1[0] - w).abs());
-                if let Some(d) = d8.as_ref() {
-                    let (lo, hi) = d.bounds(0);
+                if let Some((lo, hi)) = b0 {
                     sm = sm.max((lo - w).abs()).max((hi - w).abs());
                 }
-                sm
+                self.hi.ctrl.stiffness_bound(self.mode, sm)
             }
             _ => 0.0,
         };
-        if self.hi.ctrl.beyond_cap(h, &self.model, self.mode, s_max) {
+        if self.hi.ctrl.beyond_cap(h, k_m) {
             self.stats.rejected += 1;
             return Ok(());
         }
@@ -178,12 +176,19 @@ impl Integrator {
             // (h rho <= DENSE_RADIUS) the polynomial is within the step's own error of the
             // true solution: the dense output of the smooth part is of order 7 and the stiff
             // part is reproduced to 1 % of the stiff content the step carries (see
-            // `dop853::DENSE_RADIUS`), which the error estimate bounds. A crossing of the
-            // threshold that these bounds exclude is therefore a grazing within that error of
-            // the threshold: the same guarantee as DOPRI5's exhaustive location on its own
-            // quartic, whose step error is the same tolerance. Anything closer is handed to
-            // DOPRI5 below.
-            if !self.quiet_within(|c| d.bounds(c)) {
+            // `dop853::DENSE_RADIUS`), which the error estimate bounds. So when these bounds
+            // keep the polynomial off the threshold, a crossing of the true solution can only
+            // be a grazing that passes the threshold by less than that error: the same
+            // guarantee as DOPRI5's exhaustive location, which locates crossings of its own
+            // quartic, itself within the step error of the true solution. Any step whose
+            // bounds reach the threshold is handed to DOPRI5 below. (Tested by
+            // `test_stick_slip_event_inside_long_dop853_steps`: peaks 1e-6..1e-3 above and
+            // below the threshold inside DOP853 steps.)
+            let bounds = |c: usize| match (c, b0) {
+                (0, Some(b)) => b,
+                _ => d.bounds(c),
+            };
+            if !self.quiet_within(bounds) {
                 // May hold an event: DOPRI5 takes [t0, t0 + h] (and twice as long after each
                 // further hand-over in a row, so that a contact hovering at the threshold
                 // does not waste a DOP853 step every h), starting at a quarter of h.
@@ -195,7 +200,6 @@ impl Integrator {
             }
         }
         self.hi.handed_run = 0;
-        self.hi.s_prev = s_max;
         self.stats.accepted += 1;
         self.stats.high_order += 1;
         let dense8 = d8.unwrap_or(Dense8 {
@@ -211,7 +215,7 @@ impl Integrator {
                 self.phase_at = Some((self.t, s1, c1));
             }
         }
-        self.hi.ctrl.accept(h, s.err, a.hits);
+        self.hi.ctrl.accept(h, s.err, a.hits, k_m);
         Ok(())
     }
 }
