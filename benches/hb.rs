@@ -3,6 +3,7 @@
 //! 0.02 through both folds to the far end, special points refined).
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use qzsfric::cont::RunBranch;
 use qzsfric::hb::continuation::{Constraint, Continuation};
 use qzsfric::hb::{floquet, ContinuationOptions, Hb1, Side};
 use qzsfric::Isolator;

@@ -3,6 +3,7 @@
 //! Jenkins curve at H = 7 (the pyHarm comparison of benches/bench_mhb.py).
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use qzsfric::cont::RunBranch;
 use qzsfric::mhb::continuation::{MhbContinuation, MhbOptions};
 use qzsfric::mhb::{default_samples, hill_floquet, Layout, Mhb};
 use qzsfric::Isolator;

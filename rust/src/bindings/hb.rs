@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::{isolator, poll_signals, to_pyerr, Params};
+use crate::cont::RunBranch;
 use crate::hb::continuation::{Constraint, Continuation};
 use crate::hb::{floquet, ContinuationOptions, Hb1, Side};
 use num_complex::Complex64;

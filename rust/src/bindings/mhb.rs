@@ -7,6 +7,7 @@ use pyo3::types::PyDict;
 
 use super::hb::{set_summary, PyOptions};
 use super::{isolator, poll_signals, slice, to_pyerr, Params};
+use crate::cont::RunBranch;
 use crate::mhb::continuation::MhbContinuation;
 use crate::mhb::{hill_floquet, Layout, Mhb};
 

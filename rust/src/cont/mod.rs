@@ -690,23 +690,53 @@ pub fn dense_tangent(js: &DMatrix<f64>, t_prev: &DVector<f64>) -> Option<DVector
     }
 }
 
-/// Runs the whole continuation of `prob` (never checks for interruption).
-pub fn run<P: BranchProblem>(prob: &P, opt: &ContinuationOptions) -> Result<Branch<P::Point>> {
-    run_polled(prob, opt, &mut Poll::never())
+/// The branch of a [`RunBranch`] problem, its special points as handed out.
+pub type RunResult<P> = Result<Branch<<P as BranchProblem>::Point, <P as RunBranch>::Special>>;
+
+/// The entry points of every branch problem built from a model (e.g. [`crate::hb::Hb1`]), with
+/// omega scaled by ws = (w_max - w_min) / 10 of the window.
+pub trait RunBranch: BranchProblem + Sized {
+    /// What the problem is built from.
+    type Model;
+    /// A special point as handed out.
+    type Special;
+
+    /// The problem for `model` on the window of `opt` (validated), omega scale `omega_scale`.
+    fn build(model: Self::Model, omega_scale: f64, opt: &ContinuationOptions) -> Result<Self>;
+
+    /// A special point of the engine as handed out.
+    fn special(s: SpecialPoint<Self::Point>) -> Self::Special;
+
+    /// Runs the whole continuation (never checks for interruption).
+    fn run(model: Self::Model, opt: &ContinuationOptions) -> RunResult<Self> {
+        Self::run_polled(model, opt, &mut Poll::never())
+    }
+
+    /// [`run`](Self::run) calling `check` about every 0.2 s of wall time (between corrector
+    /// iterations, points and refinement steps); an error from it (e.g.
+    /// [`QzsError::Interrupted`]) aborts the run and is returned.
+    fn run_with_check(
+        model: Self::Model,
+        opt: &ContinuationOptions,
+        check: &mut dyn FnMut() -> Result<()>,
+    ) -> RunResult<Self> {
+        Self::run_polled(model, opt, &mut Poll::new(poll::INTERVAL, check))
+    }
+
+    /// [`run`](Self::run) with a caller-made [`Poll`] (any interval).
+    fn run_polled(
+        model: Self::Model,
+        opt: &ContinuationOptions,
+        poll: &mut Poll,
+    ) -> RunResult<Self> {
+        opt.validate()?;
+        let prob = Self::build(model, (opt.w_max - opt.w_min) / 10.0, opt)?;
+        Ok(run_polled(&prob, opt, poll)?.map_special(Self::special))
+    }
 }
 
-/// [`run`] calling `check` about every 0.2 s of wall time (between corrector iterations, points
-/// and refinement steps); an error from it (e.g. [`QzsError::Interrupted`]) aborts the run and
-/// is returned.
-pub fn run_with_check<P: BranchProblem>(
-    prob: &P,
-    opt: &ContinuationOptions,
-    check: &mut dyn FnMut() -> Result<()>,
-) -> Result<Branch<P::Point>> {
-    run_polled(prob, opt, &mut Poll::new(poll::INTERVAL, check))
-}
-
-/// [`run`] with a caller-made [`Poll`] (any interval).
+/// The engine: runs the whole continuation of `prob`, calling `poll` (between corrector
+/// iterations, points and refinement steps); [`RunBranch`] builds the problem and calls it.
 pub fn run_polled<P: BranchProblem>(
     prob: &P,
     opt: &ContinuationOptions,
@@ -818,8 +848,6 @@ fn trace<P: BranchProblem>(
          max_points",
         opt.max_points
     );
-    let kink_underflow =
-        |omega: f64| format!("could not locate the slip kink U = d near omega = {omega} rad/s");
     let mut guard = 0usize;
     while points.len() < opt.max_points {
         guard += 1;
@@ -831,55 +859,47 @@ fn trace<P: BranchProblem>(
         let (y, t) = (prob.y(&p), prob.t_out(&p));
         let pred = y.axpy(ds, t);
         let side = prob.side(&p);
-        // anticipated kink crossing: locate the kink first
-        match prob.kink_before(&p, &pred, ds, orient, opt, poll)? {
-            Kink::None => {}
-            Kink::Found(k) => {
+        // anticipated kink crossing: locate the kink first; otherwise correct, and if the
+        // step crossed the kink without the predictor noticing, locate it in between
+        let mut kink = prob.kink_before(&p, &pred, ds, orient, opt, poll)?;
+        let mut c = None;
+        let after = matches!(kink, Kink::None);
+        if after {
+            let cc = correct(
+                prob,
+                pred.clone(),
+                Constraint::Arc { t, y_pred: &pred },
+                side,
+                opt.max_iter,
+                poll,
+            )?;
+            stats.newton_iterations += cc.iterations;
+            if cc.converged {
+                kink = prob.kink_after(&p, &cc, orient, opt, poll)?;
+            }
+            c = Some(cc);
+        }
+        // a located kink is the next point, a failed search halves the step; the step-size
+        // floor is tested after a failure, and after a kink located behind the step
+        if !matches!(kink, Kink::None) {
+            let failed = matches!(kink, Kink::Failed);
+            if let Kink::Found(k) = kink {
                 stats.steps_accepted += 1;
                 points.push(k);
-                continue;
-            }
-            Kink::Failed => {
+            } else {
                 stats.steps_rejected += 1;
                 ds *= 0.5;
-                if ds < opt.ds_min {
-                    status = Status::StepUnderflow;
-                    message = kink_underflow(prob.omega(&p));
-                    break;
-                }
-                continue;
             }
-        }
-        let c = correct(
-            prob,
-            pred.clone(),
-            Constraint::Arc { t, y_pred: &pred },
-            side,
-            opt.max_iter,
-            poll,
-        )?;
-        stats.newton_iterations += c.iterations;
-        if c.converged {
-            // crossed the kink without the predictor noticing: locate it in between
-            match prob.kink_after(&p, &c, orient, opt, poll)? {
-                Kink::None => {}
-                found_or_failed => {
-                    if let Kink::Found(k) = found_or_failed {
-                        stats.steps_accepted += 1;
-                        points.push(k);
-                    } else {
-                        stats.steps_rejected += 1;
-                        ds *= 0.5;
-                    }
-                    if ds < opt.ds_min {
-                        status = Status::StepUnderflow;
-                        message = kink_underflow(prob.omega(&p));
-                        break;
-                    }
-                    continue;
-                }
+            if (failed || after) && ds < opt.ds_min {
+                status = Status::StepUnderflow;
+                let omega = prob.omega(&p);
+                message =
+                    format!("could not locate the slip kink U = d near omega = {omega} rad/s");
+                break;
             }
+            continue;
         }
+        let c = c.expect("corrected: no kink located before the step");
         let tn = match (&c.eval, c.converged) {
             (Some(e), true) => prob.tangent(e, t, orient),
             _ => None,

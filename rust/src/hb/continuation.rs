@@ -15,8 +15,8 @@
 //! tangents have opposite signs.
 
 use crate::cont::{
-    self, BranchProblem, Constraint as EngineConstraint, Kink, Test, Vector, AMPLITUDE_CAP,
-    FAR_END_COS, MARGINAL_TOL,
+    self, BranchProblem, Constraint as EngineConstraint, Kink, RunBranch, Test, Vector,
+    AMPLITUDE_CAP, FAR_END_COS, MARGINAL_TOL,
 };
 use crate::error::{QzsError, Result};
 use crate::hb::hill::{floquet, Floquet};
@@ -499,40 +499,26 @@ impl Continuation {
             self.point(&c, t_in, t_out, j_in, j_out, true, !p.slip),
         ))
     }
+}
 
-    /// Runs the whole continuation.
-    pub fn run(hb: Hb1, opt: &ContinuationOptions) -> Result<Branch> {
-        Self::run_polled(hb, opt, &mut Poll::never())
+impl RunBranch for Continuation {
+    type Model = Hb1;
+    type Special = SpecialPoint;
+    fn build(hb: Hb1, omega_scale: f64, _opt: &ContinuationOptions) -> Result<Self> {
+        Continuation::new(hb, omega_scale)
     }
-
-    /// [`run`](Self::run) calling `check` about every 0.2 s of wall time (between points,
-    /// corrector iterations and in the special-point pass); an error from it (e.g.
-    /// [`QzsError::Interrupted`]) aborts the run and is returned.
-    pub fn run_with_check(
-        hb: Hb1,
-        opt: &ContinuationOptions,
-        check: &mut dyn FnMut() -> Result<()>,
-    ) -> Result<Branch> {
-        Self::run_polled(hb, opt, &mut Poll::new(crate::poll::INTERVAL, check))
-    }
-
-    /// [`run`](Self::run) with a caller-made [`Poll`] (any interval).
-    pub fn run_polled(hb: Hb1, opt: &ContinuationOptions, poll: &mut Poll) -> Result<Branch> {
-        opt.validate()?;
-        let prob = Continuation::new(hb, (opt.w_max - opt.w_min) / 10.0)?;
-        Ok(cont::run_polled(&prob, opt, poll)?.map_special(|s| {
-            let p = s.point;
-            SpecialPoint {
-                kind: s.kind,
-                xs: p.xs,
-                xc: p.xc,
-                omega: p.omega,
-                u: p.u,
-                index: s.index,
-                smooth: s.smooth,
-                refined: s.refined,
-            }
-        }))
+    fn special(s: cont::SpecialPoint<BranchPoint>) -> SpecialPoint {
+        let p = s.point;
+        SpecialPoint {
+            kind: s.kind,
+            xs: p.xs,
+            xc: p.xc,
+            omega: p.omega,
+            u: p.u,
+            index: s.index,
+            smooth: s.smooth,
+            refined: s.refined,
+        }
     }
 }
 

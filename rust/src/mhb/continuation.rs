@@ -18,14 +18,15 @@ use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
 use crate::cont::{
-    self, dense_step, dense_tangent, BranchProblem, Constraint, Test, FAR_END_COS, MARGINAL_TOL,
+    self, dense_step, dense_tangent, BranchProblem, Constraint, RunBranch, Test, FAR_END_COS,
+    MARGINAL_TOL,
 };
 use crate::error::{QzsError, Result};
 use crate::hb::continuation::Continuation as Hb1Continuation;
 use crate::hb::Hb1;
 use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
 use crate::model::params::Isolator;
-use crate::poll::{self, Poll};
+use crate::poll::Poll;
 
 pub use crate::cont::{SpecialKind, Status};
 
@@ -232,38 +233,25 @@ impl MhbContinuation {
             None => 1.0,
         }
     }
+}
 
-    /// Runs the whole continuation.
-    pub fn run(mhb: Mhb, opt: &MhbOptions) -> Result<MhbBranch> {
-        Self::run_polled(mhb, opt, &mut Poll::never())
-    }
-
-    /// [`run`](Self::run) calling `check` about every 0.2 s of wall time (between corrector
-    /// iterations, points and refinement steps); an error from it (e.g.
-    /// [`QzsError::Interrupted`]) aborts the run and is returned.
-    pub fn run_with_check(
-        mhb: Mhb,
-        opt: &MhbOptions,
-        check: &mut dyn FnMut() -> Result<()>,
-    ) -> Result<MhbBranch> {
-        Self::run_polled(mhb, opt, &mut Poll::new(poll::INTERVAL, check))
-    }
-
-    /// [`run`](Self::run) with a caller-made [`Poll`] (any interval).
-    pub fn run_polled(mhb: Mhb, opt: &MhbOptions, poll: &mut Poll) -> Result<MhbBranch> {
-        opt.validate()?;
-        let mut prob = MhbContinuation::new(mhb, (opt.w_max - opt.w_min) / 10.0)?;
+impl RunBranch for MhbContinuation {
+    type Model = Mhb;
+    type Special = MhbSpecial;
+    fn build(mhb: Mhb, omega_scale: f64, opt: &MhbOptions) -> Result<Self> {
+        let mut prob = MhbContinuation::new(mhb, omega_scale)?;
         prob.hill = opt.hill;
-        Ok(
-            cont::run_polled(&prob, opt, poll)?.map_special(|s| MhbSpecial {
-                kind: s.kind,
-                q: s.point.q,
-                omega: s.point.omega,
-                index: s.index,
-                smooth: s.smooth,
-                refined: s.refined,
-            }),
-        )
+        Ok(prob)
+    }
+    fn special(s: cont::SpecialPoint<MhbPoint>) -> MhbSpecial {
+        MhbSpecial {
+            kind: s.kind,
+            q: s.point.q,
+            omega: s.point.omega,
+            index: s.index,
+            smooth: s.smooth,
+            refined: s.refined,
+        }
     }
 }
 
