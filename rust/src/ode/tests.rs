@@ -49,6 +49,15 @@ fn tight() -> Options {
     })
 }
 
+/// Options at rtol, atol with the method of the current `both_methods` pass.
+fn tol(rtol: f64, atol: f64) -> Options {
+    with_method(Options {
+        rtol,
+        atol,
+        ..Options::default()
+    })
+}
+
 fn run(
     iso: &Isolator,
     exc: Excitation,
@@ -59,6 +68,34 @@ fn run(
     let mut it = Integrator::new(iso, exc, opts, init).unwrap();
     it.advance(t_end, &mut driver::NoObserver).unwrap();
     it
+}
+
+/// `run` from rest.
+fn run_at_rest(iso: &Isolator, exc: Excitation, t_end: f64, opts: Options) -> Integrator {
+    run(iso, exc, t_end, opts, InitialState::default())
+}
+
+/// The summary of a run from rest up to t_end, statistics from t = 0, harmonic bases averaged
+/// over their last `cycles` cycles.
+fn summary_at_rest(
+    iso: &Isolator,
+    exc: Excitation,
+    t_end: f64,
+    cycles: f64,
+    opts: Options,
+) -> crate::Result<(Summary, Stats)> {
+    let init = InitialState::default();
+    simulate_summary(iso, exc, t_end, None, 0.0, cycles, opts, init)
+}
+
+/// Input work = viscous + friction dissipation + change of stored energy, to `rel` of the work.
+fn assert_energy_closes(s: &Summary, rel: f64, what: &str) {
+    let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
+    let lhs = s.work_in;
+    assert!(
+        (lhs - rhs).abs() <= rel * lhs.abs(),
+        "{what}: {lhs} vs {rhs}"
+    );
 }
 
 #[test]
@@ -346,28 +383,8 @@ fn energy_balance_closes_and_force_stays_in_the_cone() {
         let z = 0.055 * iso.a;
         for omega in [22.0, 25.0, 60.0] {
             let exc = Excitation::harmonic(z, omega).unwrap();
-            let opts = with_method(Options {
-                rtol: 1e-11,
-                atol: 1e-15,
-                ..Options::default()
-            });
-            let (s, st) = simulate_summary(
-                &iso,
-                exc,
-                20.0,
-                None,
-                0.0,
-                5.0,
-                opts,
-                InitialState::default(),
-            )
-            .unwrap();
-            let lhs = s.work_in;
-            let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
-            assert!(
-                (lhs - rhs).abs() <= 1e-6 * lhs.abs(),
-                "omega {omega}: {lhs} vs {rhs} {st:?}"
-            );
+            let (s, st) = summary_at_rest(&iso, exc, 20.0, 5.0, tol(1e-11, 1e-15)).unwrap();
+            assert_energy_closes(&s, 1e-6, &format!("omega {omega}, {st:?}"));
             assert!(s.max_abs_force <= iso.slip_force * (1.0 + 1e-12));
             assert!(s.dissipated_friction >= 0.0);
         }
@@ -387,21 +404,7 @@ fn linear_isolator_steady_state_matches_closed_form() {
         let z = 0.004;
         for omega in [50.0, 141.0, 400.0] {
             let exc = Excitation::harmonic(z, omega).unwrap();
-            let (s, _) = simulate_summary(
-                &iso,
-                exc,
-                40.0,
-                None,
-                0.0,
-                10.0,
-                with_method(Options {
-                    rtol: 1e-10,
-                    atol: 1e-14,
-                    ..Options::default()
-                }),
-                InitialState::default(),
-            )
-            .unwrap();
+            let (s, _) = summary_at_rest(&iso, exc, 40.0, 10.0, tol(1e-10, 1e-14)).unwrap();
             let (m, k, c) = (iso.m, iso.kv, iso.c());
             let u_ex = m * omega * omega * z / ((k - m * omega * omega).hypot(c * omega));
             assert!(
@@ -477,30 +480,11 @@ fn bistable_spring_with_friction_locates_events_on_g_itself() {
         assert!(m.bistable() && m.d.is_nan());
         assert!(m.g(-m.s_star) < iso.slip_force);
         let exc = Excitation::harmonic(0.08, 50.0).unwrap();
-        let opts = with_method(Options {
-            rtol: 1e-11,
-            atol: 1e-15,
-            ..Options::default()
-        });
-        let (s, st) = simulate_summary(
-            &iso,
-            exc,
-            5.0,
-            None,
-            0.0,
-            5.0,
-            opts,
-            InitialState::default(),
-        )
-        .unwrap();
+        let opts = tol(1e-11, 1e-15);
+        let (s, st) = summary_at_rest(&iso, exc, 5.0, 5.0, opts).unwrap();
         assert!(st.stick_to_slip > 5, "{st:?}");
         assert!(s.max_abs_force <= iso.slip_force * (1.0 + 1e-12));
-        let rhs = s.dissipated_viscous + s.dissipated_friction + s.energy_end - s.energy_start;
-        assert!(
-            (s.work_in - rhs).abs() <= 1e-6 * s.work_in.abs(),
-            "{} {rhs}",
-            s.work_in
-        );
+        assert_energy_closes(&s, 1e-6, "bistable");
         // A slip force below the local maximum can be reached where g' < 0: no consistent motion
         // of a massless spring in series with a slider; reported as an integration error.
         let low = Isolator {
@@ -508,16 +492,7 @@ fn bistable_spring_with_friction_locates_events_on_g_itself() {
             ..iso
         };
         let exc = Excitation::harmonic(0.05, 30.0).unwrap();
-        let r = simulate_summary(
-            &low,
-            exc,
-            5.0,
-            None,
-            0.0,
-            5.0,
-            opts,
-            InitialState::default(),
-        );
+        let r = summary_at_rest(&low, exc, 5.0, 5.0, opts);
         match r {
             Err(crate::QzsError::Integration { detail, .. }) => {
                 assert!(detail.contains("negative-stiffness"), "{detail}")
@@ -561,20 +536,8 @@ fn dop853_agrees_with_dopri5_on_an_event_rich_run_and_takes_fewer_steps() {
         method,
         ..Options::default()
     };
-    let a = run(
-        &iso,
-        exc.clone(),
-        t_end,
-        o(Method::Dopri5),
-        InitialState::default(),
-    );
-    let b = run(
-        &iso,
-        exc.clone(),
-        t_end,
-        o(Method::Dop853),
-        InitialState::default(),
-    );
+    let a = run_at_rest(&iso, exc.clone(), t_end, o(Method::Dopri5));
+    let b = run_at_rest(&iso, exc.clone(), t_end, o(Method::Dop853));
     let (ea, eb) = (a.events(), b.events());
     assert!(ea.len() > 100, "{}", ea.len());
     assert_eq!(ea.len(), eb.len());
@@ -607,16 +570,11 @@ fn dop853_agrees_with_dopri5_on_an_event_rich_run_and_takes_fewer_steps() {
     assert_eq!(c.state(), b.state());
     assert_eq!(c.stats().accepted, b.stats().accepted);
     // Without friction no step is handed over.
-    let free = run(
-        &Isolator {
-            slip_force: f64::INFINITY,
-            ..iso
-        },
-        exc,
-        t_end,
-        o(Method::Dop853),
-        InitialState::default(),
-    );
+    let free_iso = Isolator {
+        slip_force: f64::INFINITY,
+        ..iso
+    };
+    let free = run_at_rest(&free_iso, exc, t_end, o(Method::Dop853));
     assert_eq!(free.stats().handed, 0);
     assert_eq!(free.stats().high_order, free.stats().accepted);
 }
