@@ -1142,3 +1142,46 @@ fn refine_on<P: BranchProblem>(
         Err(Stop::Error(e)) => Err(e),
     }
 }
+
+/// Test of a [`RunBranch`] problem's interruption: a check that fails on its `n`-th call stops
+/// the run with that error after exactly `n` calls; a check that always passes leaves the
+/// branch unchanged and is called at least once per corrector iteration; the 0.2 s entry point
+/// never checks within a shorter run.
+#[cfg(test)]
+pub(crate) fn check_error_aborts_the_run<P: RunBranch>(
+    mk: impl Fn() -> P::Model,
+    opt: &ContinuationOptions,
+) {
+    let zero = std::time::Duration::ZERO;
+    let plain = P::run(mk(), opt).unwrap();
+    let mut calls = 0usize;
+    let mut ok = || {
+        calls += 1;
+        Ok(())
+    };
+    let polled = P::run_polled(mk(), opt, &mut Poll::new(zero, &mut ok)).unwrap();
+    assert_eq!(polled.points.len(), plain.points.len());
+    assert_eq!(polled.special.len(), plain.special.len());
+    assert_eq!(polled.stats, plain.stats);
+    assert!(calls >= plain.stats.newton_iterations, "{calls}");
+    for n in [1, 5, calls / 2, calls] {
+        let mut k = 0usize;
+        let mut stop = || {
+            k += 1;
+            if k >= n {
+                Err(QzsError::Interrupted)
+            } else {
+                Ok(())
+            }
+        };
+        let r = P::run_polled(mk(), opt, &mut Poll::new(zero, &mut stop));
+        assert!(matches!(r, Err(QzsError::Interrupted)), "n = {n}");
+        assert_eq!(k, n);
+    }
+    let mut never = || Err(QzsError::Interrupted);
+    let t = std::time::Instant::now();
+    let r = P::run_with_check(mk(), opt, &mut never);
+    if t.elapsed() < poll::INTERVAL {
+        assert!(r.is_ok());
+    }
+}

@@ -718,44 +718,13 @@ mod tests {
         Continuation::run(hb, &ContinuationOptions::new(wmin * wn, wmax * wn)).unwrap()
     }
 
-    /// A check that fails on its `n`-th call stops the run with that error; one that always
-    /// passes leaves the branch unchanged.
     #[test]
     fn check_error_aborts_the_run() {
         let iso = Isolator::paper();
         let wn = iso.omega_n();
         let hb = Hb1::new(&iso, 0.055 * iso.a).unwrap();
         let opt = ContinuationOptions::new(0.02 * wn, 0.6 * wn);
-        let plain = Continuation::run(hb, &opt).unwrap();
-        let mut calls = 0usize;
-        let mut ok = || {
-            calls += 1;
-            Ok(())
-        };
-        let polled =
-            Continuation::run_polled(hb, &opt, &mut Poll::new(std::time::Duration::ZERO, &mut ok))
-                .unwrap();
-        assert_eq!(polled.points.len(), plain.points.len());
-        assert_eq!(polled.special.len(), plain.special.len());
-        assert!(calls >= plain.points.len(), "{calls}");
-        for n in [1, calls / 2, calls] {
-            let mut k = 0usize;
-            let mut stop = || {
-                k += 1;
-                if k >= n {
-                    Err(QzsError::Interrupted)
-                } else {
-                    Ok(())
-                }
-            };
-            let r = Continuation::run_polled(
-                hb,
-                &opt,
-                &mut Poll::new(std::time::Duration::ZERO, &mut stop),
-            );
-            assert!(matches!(r, Err(QzsError::Interrupted)), "n = {n}: {r:?}");
-            assert_eq!(k, n);
-        }
+        cont::check_error_aborts_the_run::<Continuation>(|| hb, &opt);
     }
 
     #[test]

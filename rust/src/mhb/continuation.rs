@@ -531,58 +531,14 @@ mod tests {
     use crate::hb::{Continuation, ContinuationOptions};
     use crate::mhb::aft::default_samples;
 
-    /// A check that fails on its `n`-th call stops the run with that error, after exactly `n`
-    /// calls; a check that always passes leaves the branch unchanged.
     #[test]
     fn check_error_aborts_the_run() {
-        use crate::poll::Poll;
         let iso = Isolator::paper();
         let wn = iso.omega_n();
         let z = 0.055 * iso.a;
         let mk = || Mhb::new(&iso, z, Layout::odd(3).unwrap(), default_samples(3)).unwrap();
         let opt = MhbOptions::new(0.02 * wn, 0.6 * wn);
-        let plain = MhbContinuation::run(mk(), &opt).unwrap();
-        let mut calls = 0usize;
-        let mut ok = || {
-            calls += 1;
-            Ok(())
-        };
-        let polled = MhbContinuation::run_polled(
-            mk(),
-            &opt,
-            &mut Poll::new(std::time::Duration::ZERO, &mut ok),
-        )
-        .unwrap();
-        assert_eq!(polled.points.len(), plain.points.len());
-        assert_eq!(polled.special.len(), plain.special.len());
-        assert_eq!(polled.stats, plain.stats);
-        // at least once per corrector iteration
-        assert!(calls >= plain.stats.newton_iterations, "{calls}");
-        for n in [1, 5, calls / 2, calls] {
-            let mut k = 0usize;
-            let mut stop = || {
-                k += 1;
-                if k >= n {
-                    Err(QzsError::Interrupted)
-                } else {
-                    Ok(())
-                }
-            };
-            let r = MhbContinuation::run_polled(
-                mk(),
-                &opt,
-                &mut Poll::new(std::time::Duration::ZERO, &mut stop),
-            );
-            assert!(matches!(r, Err(QzsError::Interrupted)), "n = {n}: {r:?}");
-            assert_eq!(k, n);
-        }
-        // the 0.2 s entry point: a short run never reaches the first check
-        let mut never = || Err(QzsError::Interrupted);
-        let t = std::time::Instant::now();
-        let r = MhbContinuation::run_with_check(mk(), &opt, &mut never);
-        if t.elapsed() < crate::poll::INTERVAL {
-            assert!(r.is_ok());
-        }
+        cont::check_error_aborts_the_run::<MhbContinuation>(mk, &opt);
     }
 
     /// The slip-kink special points of the multi-harmonic branch against the closed-form
