@@ -65,6 +65,15 @@ pub fn num(x: f64) -> String {
 
 pub type Result<T> = std::result::Result<T, QzsError>;
 
+/// `Err(QzsError::InvalidParameter)`: `name` = `value` is outside `allowed`.
+pub fn invalid<T>(name: &'static str, value: f64, allowed: &'static str) -> Result<T> {
+    Err(QzsError::InvalidParameter {
+        name,
+        value,
+        allowed,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

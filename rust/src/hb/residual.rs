@@ -23,7 +23,7 @@
 
 use std::f64::consts::PI;
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 use crate::model::element::{Element, Fourier, FourierMethod};
 use crate::model::params::Isolator;
 
@@ -65,11 +65,7 @@ impl Hb1 {
     /// Fails for invalid parameters, a bistable geometry with friction, or Z not in (0, inf).
     pub fn new(iso: &Isolator, z: f64) -> Result<Self> {
         if !(z.is_finite() && z > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "Z",
-                value: z,
-                allowed: "0 < Z < inf [m] (base amplitude)",
-            });
+            return invalid("Z", z, "0 < Z < inf [m] (base amplitude)");
         }
         let el = Element::new(iso)?;
         Ok(Hb1 {
@@ -113,11 +109,7 @@ impl Hb1 {
     /// Residual and Jacobian at (Xs, Xc, omega). `omega` must be finite and > 0.
     pub fn eval(&self, xs: f64, xc: f64, omega: f64, side: Side) -> Result<HbEval> {
         if !(omega.is_finite() && omega > 0.0 && xs.is_finite() && xc.is_finite()) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega",
-                value: omega,
-                allowed: "0 < omega < inf [rad/s] with finite Xs, Xc",
-            });
+            return invalid("omega", omega, "0 < omega < inf [rad/s] with finite Xs, Xc");
         }
         let (m, c, z) = (self.iso.m, self.c, self.z);
         let p = xs - z;

@@ -1,7 +1,7 @@
 //! Base excitations. The equation of motion needs only the base ACCELERATION z''(t); the base
 //! displacement z(t) is needed only to report the absolute displacement x = u + z.
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 
 /// Base excitation.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,25 +40,13 @@ impl Sampled {
     /// Validates the samples (finite, at least two) and the rate (finite, > 0).
     pub fn new(acc: Vec<f64>, fs: f64) -> Result<Self> {
         if !(fs.is_finite() && fs > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "fs",
-                value: fs,
-                allowed: "0 < fs < inf [Hz]",
-            });
+            return invalid("fs", fs, "0 < fs < inf [Hz]");
         }
         if acc.len() < 2 {
-            return Err(QzsError::InvalidParameter {
-                name: "len(acc)",
-                value: acc.len() as f64,
-                allowed: "at least 2 samples",
-            });
+            return invalid("len(acc)", acc.len() as f64, "at least 2 samples");
         }
         if let Some(&bad) = acc.iter().find(|v| !v.is_finite()) {
-            return Err(QzsError::InvalidParameter {
-                name: "acc",
-                value: bad,
-                allowed: "finite samples [m/s^2]",
-            });
+            return invalid("acc", bad, "finite samples [m/s^2]");
         }
         Ok(Sampled {
             acc,
@@ -385,18 +373,10 @@ impl Excitation {
     /// Harmonic base displacement z = Z sin(omega t).
     pub fn harmonic(z: f64, omega: f64) -> Result<Self> {
         if !(z.is_finite() && z >= 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "Z",
-                value: z,
-                allowed: "0 <= Z < inf [m]",
-            });
+            return invalid("Z", z, "0 <= Z < inf [m]");
         }
         if !(omega.is_finite() && omega > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega",
-                value: omega,
-                allowed: "0 < omega < inf [rad/s]",
-            });
+            return invalid("omega", omega, "0 < omega < inf [rad/s]");
         }
         Ok(Excitation::Harmonic {
             z,

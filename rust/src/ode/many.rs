@@ -10,7 +10,7 @@ use super::dopri::EMPTY;
 use super::driver::{compute_lanes, Attempt, InitialState, Integrator, Observer, Options, Polled};
 use super::output::{Recorder, Summary, SummaryObserver, Trajectory};
 use super::{check_run, default_fs_out, Excitation, Segment, Stats};
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::model::params::Isolator;
 
 /// What a run of [`simulate_many`] keeps.
@@ -140,11 +140,11 @@ pub fn simulate_many(
     check: &(dyn Fn() -> Result<()> + Sync),
 ) -> Result<Vec<(RunOutput, Stats)>> {
     if ![1, 2, 4, 8].contains(&lanes) {
-        return Err(QzsError::InvalidParameter {
-            name: "lanes",
-            value: lanes as f64,
-            allowed: "1, 2, 4 or 8 runs interleaved per thread",
-        });
+        return invalid(
+            "lanes",
+            lanes as f64,
+            "1, 2, 4 or 8 runs interleaved per thread",
+        );
     }
     if let Keep::Summary {
         t_stat,
@@ -251,19 +251,12 @@ mod tests {
                 assert!(alone[..5].iter().all(|(_, s)| s.events() > 0), "no slip");
             }
             for (lanes, threads) in [(1, 1), (2, 2), (4, 1), (4, 2), (8, 1)] {
-                let got = simulate_many(
-                    &iso,
-                    excs.clone(),
-                    2.0,
-                    None,
-                    Keep::Trajectory,
-                    opts,
-                    init,
-                    threads,
-                    lanes,
-                    &never,
-                )
-                .unwrap();
+                let many = |keep| {
+                    let e = excs.clone();
+                    simulate_many(&iso, e, 2.0, None, keep, opts, init, threads, lanes, &never)
+                        .unwrap()
+                };
+                let got = many(Keep::Trajectory);
                 for ((out, st), (tr, st0)) in got.iter().zip(&alone) {
                     assert_eq!(out, &RunOutput::Trajectory(tr.clone()), "lanes {lanes}");
                     assert_eq!(st, st0);
@@ -272,19 +265,7 @@ mod tests {
                     t_stat: 0.5,
                     harmonic_cycles: 3.0,
                 };
-                let got = simulate_many(
-                    &iso,
-                    excs.clone(),
-                    2.0,
-                    None,
-                    keep,
-                    opts,
-                    init,
-                    threads,
-                    lanes,
-                    &never,
-                )
-                .unwrap();
+                let got = many(keep);
                 // Debug text compares bit patterns, NaN included (no first harmonic of a
                 // sampled base).
                 for ((out, _), (s, _)) in got.iter().zip(&sums) {

@@ -31,7 +31,7 @@ pub use model::Mode;
 pub use output::{Recorder, Summary, SummaryObserver, Trajectory};
 pub use sweep::{stepped_sine, SweepHistory, SweepOptions, SweepResult, SweepStep};
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 use crate::model::params::Isolator;
 
 /// Default output rate: the excitation's sample rate, or 64 points per period (harmonic).
@@ -45,25 +45,21 @@ pub fn default_fs_out(exc: &Excitation) -> f64 {
 /// Validates t_end against the excitation and the output rate.
 pub fn check_run(exc: &Excitation, t_end: f64, fs_out: f64) -> Result<()> {
     if !(t_end.is_finite() && t_end > 0.0 && t_end <= exc.t_max() * (1.0 + 1e-12)) {
-        return Err(QzsError::InvalidParameter {
-            name: "t_end",
-            value: t_end,
-            allowed: "0 < t_end <= duration of the excitation [s]",
-        });
+        return invalid(
+            "t_end",
+            t_end,
+            "0 < t_end <= duration of the excitation [s]",
+        );
     }
     if !(fs_out.is_finite() && fs_out > 0.0) {
-        return Err(QzsError::InvalidParameter {
-            name: "fs_out",
-            value: fs_out,
-            allowed: "0 < fs_out < inf [Hz]",
-        });
+        return invalid("fs_out", fs_out, "0 < fs_out < inf [Hz]");
     }
     if t_end * fs_out > 1e9 {
-        return Err(QzsError::InvalidParameter {
-            name: "fs_out",
-            value: fs_out,
-            allowed: "t_end * fs_out <= 1e9 samples (use the summary mode for long runs)",
-        });
+        return invalid(
+            "fs_out",
+            fs_out,
+            "t_end * fs_out <= 1e9 samples (use the summary mode for long runs)",
+        );
     }
     Ok(())
 }
@@ -71,18 +67,14 @@ pub fn check_run(exc: &Excitation, t_end: f64, fs_out: f64) -> Result<()> {
 /// Validates the statistics window start and the first-harmonic cycle count of a summary.
 pub fn check_summary(t_end: f64, t_stat: f64, harmonic_cycles: f64) -> Result<()> {
     if !(t_stat.is_finite() && t_stat >= 0.0 && t_stat <= t_end) {
-        return Err(QzsError::InvalidParameter {
-            name: "t_stat",
-            value: t_stat,
-            allowed: "0 <= t_stat <= t_end [s]",
-        });
+        return invalid("t_stat", t_stat, "0 <= t_stat <= t_end [s]");
     }
     if !(harmonic_cycles.is_finite() && harmonic_cycles > 0.0) {
-        return Err(QzsError::InvalidParameter {
-            name: "harmonic_cycles",
-            value: harmonic_cycles,
-            allowed: "0 < harmonic_cycles < inf",
-        });
+        return invalid(
+            "harmonic_cycles",
+            harmonic_cycles,
+            "0 < harmonic_cycles < inf",
+        );
     }
     Ok(())
 }

@@ -1,6 +1,6 @@
 //! The stick-slip oscillator in relative coordinates: m u'' + c u' + F = -m z''.
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 use crate::model::element::slip_deflection;
 use crate::model::params::Isolator;
 
@@ -72,11 +72,11 @@ impl Model {
             f64::NAN
         };
         if !(d.is_nan() || d > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "slip_force",
-                value: iso.slip_force,
-                allowed: "a slip force whose slip deflection g^-1(slip_force) is > 0",
-            });
+            return invalid(
+                "slip_force",
+                iso.slip_force,
+                "a slip force whose slip deflection g^-1(slip_force) is > 0",
+            );
         }
         let mut m = Model {
             iso: *iso,

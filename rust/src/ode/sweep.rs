@@ -13,7 +13,7 @@ use super::driver::{InitialState, Integrator, Observer, Options, Segment, Stats}
 use super::excitation::Excitation;
 use super::model::Mode;
 use super::output::{GL5_W, GL5_X};
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 use crate::model::params::Isolator;
 
 /// Sweep options.
@@ -247,11 +247,7 @@ fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Res
     if ok {
         Ok(())
     } else {
-        Err(QzsError::InvalidParameter {
-            name,
-            value,
-            allowed,
-        })
+        invalid(name, value, allowed)
     }
 }
 

@@ -1,6 +1,7 @@
 //! Integration tests of the stick-slip driver against closed-form solutions.
 
 use super::*;
+use crate::error::QzsError;
 use crate::model::params::Isolator;
 
 /// Linear spring k, no damping, slip force sf: every phase has a closed form.

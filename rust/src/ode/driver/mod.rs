@@ -18,7 +18,7 @@ use super::controller::PiController;
 use super::dopri::State;
 use super::excitation::{Excitation, Forcing};
 use super::model::{Mode, Model};
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::model::params::Isolator;
 use contact::Mask;
 
@@ -74,21 +74,14 @@ impl Default for Options {
 
 impl Options {
     pub fn validate(&self) -> Result<()> {
-        let bad = |name, value, allowed| {
-            Err(QzsError::InvalidParameter {
-                name,
-                value,
-                allowed,
-            })
-        };
         if !(self.rtol.is_finite() && self.rtol >= 1e-14 && self.rtol < 1.0) {
-            return bad("rtol", self.rtol, "1e-14 <= rtol < 1");
+            return invalid("rtol", self.rtol, "1e-14 <= rtol < 1");
         }
         if !(self.atol.is_finite() && self.atol > 0.0) {
-            return bad("atol", self.atol, "0 < atol < inf [m, m/s]");
+            return invalid("atol", self.atol, "0 < atol < inf [m, m/s]");
         }
         if self.max_step.is_nan() || self.max_step <= 0.0 {
-            return bad("max_step", self.max_step, "0 < max_step <= inf [s]");
+            return invalid("max_step", self.max_step, "0 < max_step <= inf [s]");
         }
         Ok(())
     }
@@ -233,11 +226,7 @@ impl Integrator {
         let model = Model::new(iso)?;
         for (name, v) in [("u0", init.u), ("v0", init.v), ("w0", init.w)] {
             if !v.is_finite() {
-                return Err(QzsError::InvalidParameter {
-                    name,
-                    value: v,
-                    allowed: "finite initial state",
-                });
+                return invalid(name, v, "finite initial state");
             }
         }
         let mut it = Integrator {
@@ -265,11 +254,11 @@ impl Integrator {
         if model.has_friction() {
             let f = model.g(init.u - it.w);
             if f.abs() > model.sf * (1.0 + 1e-12) {
-                return Err(QzsError::InvalidParameter {
-                    name: "u0 - w0",
-                    value: init.u - it.w,
-                    allowed: "a spring deflection with |g(u0 - w0)| <= slip_force",
-                });
+                return invalid(
+                    "u0 - w0",
+                    init.u - it.w,
+                    "a spring deflection with |g(u0 - w0)| <= slip_force",
+                );
             }
             if f.abs() >= model.sf {
                 // Start on the threshold: decide the mode as after a threshold event.
@@ -355,11 +344,7 @@ impl Integrator {
     /// the base velocity jumps) and re-selects a consistent mode.
     pub fn set_velocity(&mut self, v: f64) -> Result<()> {
         if !v.is_finite() {
-            return Err(QzsError::InvalidParameter {
-                name: "v",
-                value: v,
-                allowed: "finite velocity",
-            });
+            return invalid("v", v, "finite velocity");
         }
         self.y[1] = v;
         self.hi.ctrl.forget_bound();
@@ -457,11 +442,11 @@ impl Integrator {
     /// integrators can compute their steps together.
     pub fn start(&self, t_stop: f64) -> Result<f64> {
         if !(t_stop.is_finite()) || t_stop > self.exc.t_max() * (1.0 + 1e-12) {
-            return Err(QzsError::InvalidParameter {
-                name: "t_end",
-                value: t_stop,
-                allowed: "finite and not beyond the last sample of the excitation [s]",
-            });
+            return invalid(
+                "t_end",
+                t_stop,
+                "finite and not beyond the last sample of the excitation [s]",
+            );
         }
         let t_stop = t_stop.min(self.exc.t_max());
         self.check_work(t_stop)?;
