@@ -12,6 +12,7 @@ import types as _types
 from ._core import __version__ as __version__
 from ._errors import ConvergenceError as ConvergenceError
 from ._errors import IntegrationError as IntegrationError
+from ._errors import InternalError as InternalError
 from ._errors import SolverError as SolverError
 from ._frf import FRF as FRF
 from ._frf import MHBFRF as MHBFRF

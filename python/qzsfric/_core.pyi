@@ -1,5 +1,6 @@
 # Type stubs of the Rust extension module qzsfric._core (thin wrappers; see rust/src/bindings).
-from typing import Any, Protocol, TypedDict
+from collections.abc import Sequence
+from typing import Protocol, TypedDict, final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -7,101 +8,318 @@ from numpy.typing import NDArray
 # The typed errors are the classes of qzsfric._errors (raised from Rust, re-exported here).
 from ._errors import ConvergenceError as ConvergenceError
 from ._errors import IntegrationError as IntegrationError
+from ._errors import InternalError as InternalError
 from ._errors import SolverError as SolverError
 
-_Params = tuple[float, float, float, float, float, float, float]
 _Arr = NDArray[np.float64]
+
+# the module's exports (pyo3 keeps __all__; stubtest checks this list against it)
+__all__ = [
+    "CancelToken",
+    "ConvergenceError",
+    "Events",
+    "IntegrationError",
+    "InternalError",
+    "McChunk",
+    "NoiseSpec",
+    "SolverError",
+    "Stats",
+    "Summary",
+    "SweepHistory",
+    "SweepSteps",
+    "Trajectory",
+    "__version__",
+    "floquet_exponents",
+    "fourier_coefficients",
+    "hb_continue",
+    "hb_correct",
+    "hb_residual",
+    "loop_force",
+    "mc_chunk",
+    "mhb_continue",
+    "mhb_default_samples",
+    "mhb_hill",
+    "mhb_march",
+    "mhb_residual",
+    "mhb_sampling_error",
+    "simulate",
+    "simulate_many",
+    "simulate_summary",
+    "slip_deflection",
+    "spring_force",
+    "stepped_sine",
+    "stiffness",
+    "welch",
+    "white_noise",
+]
 
 __version__: str
 
-def spring_force(params: _Params, s: _Arr) -> _Arr: ...
-def stiffness(params: _Params, s: _Arr) -> _Arr: ...
-def slip_deflection(params: _Params) -> float: ...
+class _Isolator(Protocol):
+    """What the core reads from a qzsfric.Isolator (attributes, SI units)."""
+
+    @property
+    def m(self) -> float: ...
+    @property
+    def kv(self) -> float: ...
+    @property
+    def kh(self) -> float: ...
+    @property
+    def a(self) -> float: ...
+    @property
+    def L0(self) -> float: ...
+    @property
+    def slip_force(self) -> float: ...
+    @property
+    def zeta(self) -> float: ...
+
+def spring_force(iso: _Isolator, s: _Arr) -> _Arr: ...
+def stiffness(iso: _Isolator, s: _Arr) -> _Arr: ...
+def slip_deflection(iso: _Isolator) -> float: ...
 def fourier_coefficients(
-    params: _Params, u: _Arr, method_name: str
+    iso: _Isolator, u: _Arr, method_name: str
 ) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
-def loop_force(params: _Params, u: float, psi: _Arr) -> _Arr: ...
+def loop_force(iso: _Isolator, u: float, psi: _Arr) -> _Arr: ...
+
+# random excitation (rust/src/bindings/random.rs)
+@final
+class NoiseSpec:
+    def __new__(cls, s0: float, f_lo: float, f_hi: float, fs: float) -> NoiseSpec: ...
+    @property
+    def s0(self) -> float: ...
+    @property
+    def f_lo(self) -> float: ...
+    @property
+    def f_hi(self) -> float: ...
+    @property
+    def fs(self) -> float: ...
+    def variance(self, block: int | None = None) -> float: ...
+
 def white_noise(
-    s0: float,
-    f_lo: float,
-    f_hi: float,
-    fs: float,
-    n_samples: int,
-    seed: int,
-    run: int,
-    block: int | None = None,
+    spec: NoiseSpec, n_samples: int, seed: int, run: int, block: int | None = None
 ) -> _Arr: ...
-def white_noise_variance(
-    s0: float, f_lo: float, f_hi: float, fs: float, block: int | None = None
-) -> float: ...
 def welch(x: _Arr, fs: float, nperseg: int, noverlap: int) -> tuple[_Arr, _Arr, int]: ...
 
-# time integration (rust/src/bindings/ode.rs); kind is "harmonic" or "sampled"
+# time integration (rust/src/bindings/ode.rs): the arguments are read by attribute
+class _HarmonicBase(Protocol):
+    @property
+    def Z(self) -> float: ...
+    @property
+    def omega(self) -> float: ...
+
+class _SampledBase(Protocol):
+    @property
+    def acc(self) -> _Arr: ...
+    @property
+    def fs(self) -> float: ...
+
+class _Ode(Protocol):
+    @property
+    def rtol(self) -> float: ...
+    @property
+    def atol(self) -> float: ...
+    @property
+    def max_step(self) -> float: ...
+    @property
+    def max_steps(self) -> int: ...
+    @property
+    def method(self) -> str: ...
+
+class _Run(Protocol):
+    @property
+    def t_end(self) -> float: ...
+    @property
+    def fs_out(self) -> float | None: ...
+    @property
+    def initial(self) -> tuple[float, float, float]: ...
+    @property
+    def ode(self) -> _Ode: ...
+    @property
+    def log_events(self) -> bool: ...
+    @property
+    def t_stat(self) -> float: ...
+    @property
+    def harmonic_cycles(self) -> float: ...
+
+class _Sweep(Protocol):
+    @property
+    def settle_cycles(self) -> int: ...
+    @property
+    def record_cycles(self) -> int: ...
+    @property
+    def samples_per_cycle(self) -> int: ...
+    @property
+    def until_converged(self) -> bool: ...
+    @property
+    def conv_tol(self) -> float: ...
+    @property
+    def max_cycles(self) -> int: ...
+    @property
+    def history_per_cycle(self) -> int: ...
+    @property
+    def ode(self) -> _Ode: ...
+
+class _Parallel(Protocol):
+    @property
+    def threads(self) -> int: ...
+    @property
+    def lanes(self) -> int: ...
+
+@final
+class Stats:
+    @property
+    def accepted(self) -> int: ...
+    @property
+    def rejected(self) -> int: ...
+    @property
+    def rhs_evals(self) -> int: ...
+    @property
+    def stick_to_slip(self) -> int: ...
+    @property
+    def slip_to_stick(self) -> int: ...
+    @property
+    def kept(self) -> int: ...
+    @property
+    def events(self) -> int: ...
+    @property
+    def breaks(self) -> int: ...
+    @property
+    def slip_time(self) -> float: ...
+    @property
+    def high_order(self) -> int: ...
+    @property
+    def handed(self) -> int: ...
+
+@final
+class Summary:
+    @property
+    def n(self) -> int: ...
+    @property
+    def mean_acc(self) -> float: ...
+    @property
+    def rms_acc(self) -> float: ...
+    @property
+    def mean_u(self) -> float: ...
+    @property
+    def rms_u(self) -> float: ...
+    @property
+    def max_abs_x(self) -> float: ...
+    @property
+    def max_abs_u(self) -> float: ...
+    @property
+    def max_abs_force(self) -> float: ...
+    @property
+    def x1(self) -> float: ...
+    @property
+    def u1(self) -> float: ...
+    @property
+    def slip_fraction(self) -> float: ...
+    @property
+    def work_in(self) -> float: ...
+    @property
+    def dissipated_viscous(self) -> float: ...
+    @property
+    def dissipated_friction(self) -> float: ...
+    @property
+    def energy_start(self) -> float: ...
+    @property
+    def energy_end(self) -> float: ...
+
+@final
+class Trajectory:
+    @property
+    def t(self) -> _Arr: ...
+    @property
+    def x(self) -> _Arr: ...
+    @property
+    def u(self) -> _Arr: ...
+    @property
+    def v(self) -> _Arr: ...
+    @property
+    def w(self) -> _Arr: ...
+    @property
+    def force(self) -> _Arr: ...
+    @property
+    def acc(self) -> _Arr: ...
+    @property
+    def slipping(self) -> NDArray[np.bool_]: ...
+
+@final
+class Events:
+    @property
+    def t(self) -> _Arr: ...
+    @property
+    def u(self) -> _Arr: ...
+    @property
+    def v(self) -> _Arr: ...
+    @property
+    def from_mode(self) -> NDArray[np.int8]: ...
+    @property
+    def to_mode(self) -> NDArray[np.int8]: ...
+
+@final
+class SweepSteps:
+    @property
+    def omega(self) -> _Arr: ...
+    @property
+    def x_max(self) -> _Arr: ...
+    @property
+    def u_max(self) -> _Arr: ...
+    @property
+    def x1(self) -> _Arr: ...
+    @property
+    def u1(self) -> _Arr: ...
+    @property
+    def x_half_pp(self) -> _Arr: ...
+    @property
+    def x_mean(self) -> _Arr: ...
+    @property
+    def cycles(self) -> _Arr: ...
+    @property
+    def events(self) -> _Arr: ...
+    @property
+    def slipped(self) -> NDArray[np.bool_]: ...
+
+@final
+class SweepHistory:
+    @property
+    def t(self) -> _Arr: ...
+    @property
+    def omega(self) -> _Arr: ...
+    @property
+    def u(self) -> _Arr: ...
+    @property
+    def x(self) -> _Arr: ...
+    @property
+    def w(self) -> _Arr: ...
+    @property
+    def force(self) -> _Arr: ...
+
 def simulate(
-    params: _Params,
-    kind: str,
-    z: float,
-    omega: float,
-    acc: _Arr | None,
-    fs: float,
-    t_end: float,
-    fs_out: float | None,
-    rtol: float,
-    atol: float,
-    max_step: float,
-    max_steps: int,
-    u0: float,
-    v0: float,
-    w0: float,
-    log_events: bool,
-    method: str = ...,
-) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
+    iso: _Isolator, exc: _HarmonicBase | _SampledBase, run: _Run
+) -> tuple[Trajectory, Stats, Events]: ...
 def simulate_summary(
-    params: _Params,
-    kind: str,
-    z: float,
-    omega: float,
-    acc: _Arr | None,
-    fs: float,
-    t_end: float,
-    fs_out: float | None,
-    t_stat: float,
-    harmonic_cycles: float,
-    rtol: float,
-    atol: float,
-    max_step: float,
-    max_steps: int,
-    u0: float,
-    v0: float,
-    w0: float,
-    method: str = ...,
-) -> tuple[dict[str, Any], dict[str, Any]]: ...
+    iso: _Isolator, exc: _HarmonicBase | _SampledBase, run: _Run
+) -> tuple[Summary, Stats]: ...
 def stepped_sine(
-    params: _Params,
-    z: float,
-    omegas: _Arr,
-    settle_cycles: int,
-    record_cycles: int,
-    samples_per_cycle: int,
-    until_converged: bool,
-    conv_tol: float,
-    max_cycles: int,
-    history_per_cycle: int,
-    rtol: float,
-    atol: float,
-    max_step: float,
-    max_steps: int,
-    method: str = ...,
-) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]: ...
+    iso: _Isolator, z: float, omegas: _Arr, sweep: _Sweep
+) -> tuple[SweepSteps, Stats, SweepHistory]: ...
+def simulate_many(
+    iso: _Isolator,
+    excs: Sequence[_HarmonicBase | _SampledBase],
+    run: _Run,
+    summary: bool,
+    parallel: _Parallel,
+) -> list[tuple[Trajectory | Summary, Stats]]: ...
 
 _Jac = list[list[float]]
 _C = tuple[float, float]
 
 def hb_residual(
-    params: _Params, z: float, xs: float, xc: float, omega: float, side_name: str = "auto"
+    iso: _Isolator, z: float, xs: float, xc: float, omega: float, side_name: str = "auto"
 ) -> tuple[list[float], _Jac, float]: ...
 def hb_correct(
-    params: _Params,
+    iso: _Isolator,
     z: float,
     y_pred: list[float],
     tangent: list[float],
@@ -152,19 +370,19 @@ class _HbBranch(TypedDict):
     stats: _Stats
 
 def hb_continue(
-    params: _Params, z: float, window: tuple[float, float], options: _ContinuationOptions
+    iso: _Isolator, z: float, window: tuple[float, float], options: _ContinuationOptions
 ) -> _HbBranch: ...
 
 # multi-harmonic balance (AFT), rust/src/bindings/mhb.rs
 # aft = (harmonics, full, samples)
 def mhb_residual(
-    params: _Params, z: float, q: _Arr, omega: float, aft: tuple[int, bool, int]
+    iso: _Isolator, z: float, q: _Arr, omega: float, aft: tuple[int, bool, int]
 ) -> tuple[_Arr, _Arr, bool]: ...
 def mhb_march(
-    params: _Params, z: float, q: _Arr, harmonics: int, full: bool, samples: int
+    iso: _Isolator, z: float, q: _Arr, harmonics: int, full: bool, samples: int
 ) -> tuple[_Arr, _Arr]: ...
 def mhb_sampling_error(
-    params: _Params, z: float, q: _Arr, omega: float, aft: tuple[int, bool, int]
+    iso: _Isolator, z: float, q: _Arr, omega: float, aft: tuple[int, bool, int]
 ) -> float: ...
 def mhb_hill(
     jac: _Arr, m: float, c: float, omega: float, harmonics: int, full: bool
@@ -199,7 +417,7 @@ class _MhbBranch(TypedDict):
     stats: _MhbStats
 
 def mhb_continue(
-    params: _Params,
+    iso: _Isolator,
     z: float,
     window: tuple[float, float],
     options: _ContinuationOptions,
@@ -208,51 +426,68 @@ def mhb_continue(
 ) -> _MhbBranch: ...
 def mhb_default_samples(harmonics: int) -> int: ...
 
+@final
 class CancelToken:
-    def __init__(self) -> None: ...
+    def __new__(cls) -> CancelToken: ...
     def cancel(self) -> None: ...
     def done(self) -> int: ...
     def is_cancelled(self) -> bool: ...
 
-def simulate_many(
-    params: _Params,
-    kinds: list[str],
-    zs: list[float],
-    omegas: list[float],
-    accs: list[NDArray[np.float64] | None],
-    fss: list[float],
-    t_end: float,
-    fs_out: float | None,
-    summary: bool,
-    t_stat: float,
-    harmonic_cycles: float,
-    rtol: float,
-    atol: float,
-    max_step: float,
-    max_steps: int,
-    u0: float,
-    v0: float,
-    w0: float,
-    threads: int,
-    lanes: int,
-    method: str = ...,
-) -> list[tuple[dict[str, Any], dict[str, Any]]]: ...
+class _Campaign(Protocol):
+    """What the core reads from a Monte Carlo campaign's settings (attributes, SI units)."""
+
+    @property
+    def S0(self) -> float: ...
+    @property
+    def band(self) -> tuple[float, float]: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def fs(self) -> float: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def nperseg(self) -> int: ...
+    @property
+    def noverlap(self) -> int: ...
+    @property
+    def rtol(self) -> float: ...
+    @property
+    def atol(self) -> float: ...
+    @property
+    def transient(self) -> float: ...
+
+@final
+class McChunk:
+    @property
+    def f(self) -> _Arr: ...
+    @property
+    def psd(self) -> NDArray[np.float64]: ...  # (runs, frequencies)
+    @property
+    def segments(self) -> NDArray[np.int64]: ...
+    @property
+    def completed(self) -> NDArray[np.bool_]: ...
+    @property
+    def rms_acc(self) -> _Arr: ...
+    @property
+    def mean_acc(self) -> _Arr: ...
+    @property
+    def rms_u(self) -> _Arr: ...
+    @property
+    def max_abs_u(self) -> _Arr: ...
+    @property
+    def slip_fraction(self) -> _Arr: ...
+    @property
+    def events(self) -> _Arr: ...
+    @property
+    def accepted_steps(self) -> _Arr: ...
+    @property
+    def rejected_steps(self) -> _Arr: ...
+
 def mc_chunk(
-    params: _Params,
-    s0: float,
-    f_lo: float,
-    f_hi: float,
-    fs: float,
-    duration: float,
-    seed: int,
-    start: int,
-    stop: int,
-    nperseg: int,
-    noverlap: int,
-    rtol: float,
-    atol: float,
-    transient: float,
-    threads: int,
+    iso: _Isolator,
+    campaign: _Campaign,
+    runs: tuple[int, int],
+    parallel: _Parallel,
     token: CancelToken | None = None,
-    lanes: int = 4,
-) -> tuple[_Arr, NDArray[np.float64], list[int], tuple[_Arr, ...], list[bool]]: ...
+) -> McChunk: ...

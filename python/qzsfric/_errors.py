@@ -14,6 +14,7 @@ from typing import Any
 __all__ = [
     "ConvergenceError",
     "IntegrationError",
+    "InternalError",
     "SolverError",
     "check_omega_window",
     "fmt",
@@ -84,6 +85,17 @@ class IntegrationError(SolverError):
     def __reduce__(self) -> Any:
         msg = self.args[0] if self.args else ""
         return (type(self), (msg, self.t, self.h))
+
+
+class InternalError(RuntimeError):
+    """A failure of the machinery, not of the numerics or of the input: a thread pool that could
+    not be built (e.g. the operating system refused the threads), a worker thread that
+    panicked, a poisoned lock. Retrying with fewer threads may help; otherwise it is a bug."""
+
+    __module__ = "qzsfric"
+
+    def __reduce__(self) -> Any:
+        return (type(self), self.args)
 
 
 def fmt(x: Any) -> str:

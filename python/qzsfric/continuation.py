@@ -149,11 +149,9 @@ def _continue(
         refine=bool(o.refine),
     )
     if mhb is None:
-        return _core.hb_continue(iso._params, z, (w_min, w_max), core_options)
+        return _core.hb_continue(iso, z, (w_min, w_max), core_options)
     h, full, samples, hill = mhb
-    return _core.mhb_continue(
-        iso._params, z, (w_min, w_max), core_options, (h, full, samples), hill
-    )
+    return _core.mhb_continue(iso, z, (w_min, w_max), core_options, (h, full, samples), hill)
 
 
 def continue_branch(
@@ -173,7 +171,7 @@ def residual(
     """Harmonic-balance residual R [N] (2,), Jacobian dR/d(Xs, Xc, omega) (2, 3) and U [m].
 
     ``side`` selects the one-sided Jacobian at the slip kink ("auto", "stuck", "slip")."""
-    r, j, u = _core.hb_residual(iso._params, _check_z(Z), float(Xs), float(Xc), float(omega), side)
+    r, j, u = _core.hb_residual(iso, _check_z(Z), float(Xs), float(Xc), float(omega), side)
     return np.asarray(r), np.asarray(j), float(u)
 
 
@@ -196,6 +194,6 @@ def correct(
             "y_pred and tangent must have 3 components (Xs/Z, Xc/Z, omega/omega_scale)"
         )
     y, it, ok, jac, res = _core.hb_correct(
-        iso._params, _check_z(Z), yp, tt, float(omega_scale), int(max_iter)
+        iso, _check_z(Z), yp, tt, float(omega_scale), int(max_iter)
     )
     return np.asarray(y), int(it), bool(ok), np.asarray(jac), float(res)

@@ -114,7 +114,7 @@ def fourier_coefficients(iso, U, method="analytic", *, derivatives=False):  # ty
             f'method = {method!r} is invalid: allowed values are "analytic", "quadrature", "closed"'
         )
     flat, shape, scalar = _check_amplitudes(U)
-    res = _core.fourier_coefficients(iso._params, flat, method)
+    res = _core.fourier_coefficients(iso, flat, method)
     out = [np.asarray(r).reshape(shape) for r in res]
     if scalar:
         out = [float(r) for r in out]
@@ -136,5 +136,5 @@ def hysteresis_loop(
         raise ValueError(f"n = {n!r} is invalid: allowed range is integers 2 <= n <= 1e7")
     u0 = float(flat[0])
     psi = np.linspace(0.0, 2.0 * math.pi, int(n))
-    F = np.asarray(_core.loop_force(iso._params, u0, psi))
+    F = np.asarray(_core.loop_force(iso, u0, psi))
     return u0 * np.sin(psi), F

@@ -154,7 +154,7 @@ class Isolator:
     def slip_deflection(self) -> float:
         """Spring deflection d = g^-1(slip_force) at which the contact slips [m] (inf without
         friction). Raises ValueError for a bistable geometry with friction."""
-        return _core.slip_deflection(self._params)
+        return _core.slip_deflection(self)
 
     @property
     def _params(self) -> tuple[float, float, float, float, float, float, float]:
@@ -166,12 +166,12 @@ class Isolator:
 
         Evaluated as ``s (k0 + (kh L0/a) s^2 / (r (r + a)))``, r = sqrt(s^2 + a^2), which keeps
         full relative accuracy for small s at exact QZS."""
-        return _vectorise(lambda x: _core.spring_force(self._params, x), s, "s")
+        return _vectorise(lambda x: _core.spring_force(self, x), s, "s")
 
     def stiffness(self, s: ArrayLike) -> NDArray[np.float64] | float:
         """Tangent stiffness dg/ds = kv + kh (1 - L0 a^2/(s^2 + a^2)^(3/2)) [N/m] (vectorised;
         the paper's eq 6 prints the exponent 3/4, a typo)."""
-        return _vectorise(lambda x: _core.stiffness(self._params, x), s, "s")
+        return _vectorise(lambda x: _core.stiffness(self, x), s, "s")
 
 
 def _as_array(x: ArrayLike, name: str) -> tuple[NDArray[np.float64], tuple[int, ...], bool]:

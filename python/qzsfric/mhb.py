@@ -112,7 +112,7 @@ def mhb_residual(
     qq = np.ascontiguousarray(q, dtype=np.float64).ravel()
     n = _check_samples(samples, h)
     r, j, stuck = _core.mhb_residual(
-        iso._params, _check_z(Z), qq, float(omega), (h, bool(full_harmonics), n)
+        iso, _check_z(Z), qq, float(omega), (h, bool(full_harmonics), n)
     )
     return np.asarray(r), np.asarray(j), bool(stuck)
 
@@ -131,7 +131,7 @@ def element_march(
     h = _check_harmonics(harmonics)
     n = _check_samples(samples, h)
     qq = np.ascontiguousarray(q, dtype=np.float64).ravel()
-    f, dfdq = _core.mhb_march(iso._params, _check_z(Z), qq, h, bool(full_harmonics), n)
+    f, dfdq = _core.mhb_march(iso, _check_z(Z), qq, h, bool(full_harmonics), n)
     return 2 * np.pi * np.arange(n) / n, np.asarray(f), np.asarray(dfdq)
 
 

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from . import _core
 from .isolator import Isolator
 from .random import _check_noise, _default_nperseg, _positive, _seed
+from .timedomain import _Parallel
 
 __all__ = ["MonteCarloResult", "MonteCarloWarning", "monte_carlo"]
 
@@ -64,6 +65,11 @@ class _Config:
     atol: float
     transient: float
 
+    @property
+    def iso(self) -> Isolator:
+        """The isolator of ``params`` (its fields in order)."""
+        return Isolator(*self.params)
+
     def key(self) -> str:
         blob = json.dumps(asdict(self), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
@@ -73,40 +79,21 @@ def _run_chunk(
     cfg: _Config, start: int, stop: int, threads: int = 0, lanes: int = 4
 ) -> dict[str, Any]:
     """Runs [start, stop) of a campaign (module-level so that executors can pickle it)."""
-    out = _core.mc_chunk(
-        cfg.params,
-        cfg.S0,
-        cfg.band[0],
-        cfg.band[1],
-        cfg.fs,
-        cfg.duration,
-        cfg.seed,
-        start,
-        stop,
-        cfg.nperseg,
-        cfg.noverlap,
-        cfg.rtol,
-        cfg.atol,
-        cfg.transient,
-        threads,
-        None,
-        lanes,
-    )
+    out = _core.mc_chunk(cfg.iso, cfg, (start, stop), _Parallel(threads, lanes))
     return _chunk_dict(out, start, stop)
 
 
-def _chunk_dict(out: Any, start: int, stop: int) -> dict[str, Any]:
-    f, psd, segments, per_run, completed = out
-    d = {
+def _chunk_dict(out: _core.McChunk, start: int, stop: int) -> dict[str, Any]:
+    d: dict[str, Any] = {
         "start": start,
         "stop": stop,
-        "f": np.asarray(f),
-        "psd": np.asarray(psd),
-        "segments": np.asarray(segments),
-        "completed": np.asarray(completed, dtype=bool),
+        "f": out.f,
+        "psd": out.psd,
+        "segments": out.segments,
+        "completed": out.completed,
     }
-    for name, arr in zip(_RUN_FIELDS, per_run, strict=True):
-        d[name] = np.asarray(arr)
+    for name in _RUN_FIELDS:
+        d[name] = getattr(out, name)
     return d
 
 
@@ -548,23 +535,7 @@ def monte_carlo(
                 def work(start: int = start, stop: int = stop, box: dict[str, Any] = box) -> None:
                     try:
                         box["out"] = _core.mc_chunk(
-                            cfg.params,
-                            cfg.S0,
-                            f_lo,
-                            f_hi,
-                            fs,
-                            duration,
-                            seed,
-                            start,
-                            stop,
-                            cfg.nperseg,
-                            cfg.noverlap,
-                            cfg.rtol,
-                            cfg.atol,
-                            transient,
-                            threads,
-                            token,
-                            lanes,
+                            iso, cfg, (start, stop), _Parallel(threads, lanes), token
                         )
                     except BaseException as exc:  # re-raised in the calling thread
                         box["err"] = exc

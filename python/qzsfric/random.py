@@ -209,9 +209,10 @@ def white_noise(
     run = _seed(run, "run")
     # one sample more than the record: the stream is prefix-stable (a longer record starts with
     # the shorter one), and the extra sample closes the last interval so t_end = duration runs
-    ext = np.asarray(_core.white_noise(S0, f_lo, f_hi, fs, n + 1, seed, run))
+    spec = _core.NoiseSpec(S0, f_lo, f_hi, fs)
+    ext = np.asarray(_core.white_noise(spec, n + 1, seed, run))
     acc = np.ascontiguousarray(ext[:n])
-    var = float(_core.white_noise_variance(S0, f_lo, f_hi, fs))
+    var = float(spec.variance())
     return NoiseExcitation(
         acc=acc,
         fs=fs,

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -207,15 +207,104 @@ def _as_base(exc: object) -> object:
     return exc
 
 
-def _exc_args(exc: object) -> tuple[str, float, float, _F | None, float]:
+def _check_exc(exc: object) -> HarmonicBase | SampledBase:
+    """The excitation as the core reads it (a HarmonicBase, or a SampledBase whose ``acc`` is a
+    contiguous float64 array), or a TypeError naming ``exc``."""
     if isinstance(exc, HarmonicBase):
-        return "harmonic", exc.Z, exc.omega, None, 1.0
+        return exc
     if isinstance(exc, SampledBase):
-        return "sampled", 0.0, 1.0, np.ascontiguousarray(exc.acc), exc.fs
+        acc = np.ascontiguousarray(exc.acc, dtype=np.float64)
+        return exc if acc is exc.acc else SampledBase(acc, exc.fs)
     raise TypeError(
         "exc must come from qzsfric.harmonic_base, qzsfric.sampled_base or qzsfric.white_noise, "
         f"got {type(exc).__name__}"
     )
+
+
+# -- what crosses to the core (rust/src/bindings/ode.rs reads these attributes) -------------
+@dataclass
+class _Ode:
+    """Integrator settings, validated: tolerances, step bounds and the Runge-Kutta pair."""
+
+    rtol: float
+    atol: float
+    max_step: float
+    max_steps: int
+    method: str
+
+
+@dataclass
+class _Run:
+    """One run's settings, validated (``t_stat``/``harmonic_cycles``: summaries only)."""
+
+    t_end: float
+    fs_out: float | None
+    initial: tuple[float, float, float]
+    ode: _Ode
+    log_events: bool = False
+    t_stat: float = 0.0
+    harmonic_cycles: float = 1.0
+
+
+@dataclass
+class _Sweep:
+    """The stepped-sine protocol, validated."""
+
+    settle_cycles: int
+    record_cycles: int
+    samples_per_cycle: int
+    until_converged: bool
+    conv_tol: float
+    max_cycles: int
+    history_per_cycle: int
+    ode: _Ode
+
+
+@dataclass
+class _Parallel:
+    """Threads (0: all cores) and runs interleaved per thread."""
+
+    threads: int
+    lanes: int
+
+
+_STATS_FIELDS = (
+    "accepted",
+    "rejected",
+    "rhs_evals",
+    "stick_to_slip",
+    "slip_to_stick",
+    "kept",
+    "events",
+    "breaks",
+    "slip_time",
+    "high_order",
+    "handed",
+)
+_TRAJECTORY_FIELDS = ("t", "x", "u", "v", "w", "force", "acc", "slipping")
+_EVENT_FIELDS = ("t", "u", "v", "from_mode", "to_mode")
+_HISTORY_FIELDS = ("t", "omega", "u", "x", "w", "force")
+
+
+def _stats(st: _core.Stats) -> dict[str, Any]:
+    return {k: getattr(st, k) for k in _STATS_FIELDS}
+
+
+def _trajectory(
+    noise: object, tr: object, st: _core.Stats, ev: _core.Events | None = None
+) -> Trajectory:
+    if not isinstance(tr, _core.Trajectory):
+        raise TypeError(f"the core returned {type(tr).__name__} for a trajectory")
+    d = {k: getattr(tr, k) for k in _TRAJECTORY_FIELDS}
+    events = {} if ev is None else {k: getattr(ev, k) for k in _EVENT_FIELDS}
+    return Trajectory(**_band_limited_x(noise, d), stats=_stats(st), events=events)
+
+
+def _summary(s: object, st: _core.Stats) -> Summary:
+    if not isinstance(s, _core.Summary):
+        raise TypeError(f"the core returned {type(s).__name__} for a summary")
+    d = {f.name: getattr(s, f.name) for f in fields(Summary) if f.name != "stats"}
+    return Summary(**d, stats=_stats(st))
 
 
 # -- results --------------------------------------------------------------------------------
@@ -379,23 +468,16 @@ def simulate(
         Step-size underflow, max_steps reached, or a Zeno-like cascade of events.
     """
     iso = _check_iso(iso)
-    noise, exc = exc, _as_base(exc)
-    kind, z, omega, acc, fs = _exc_args(exc)
+    noise, exc = exc, _check_exc(_as_base(exc))
     te = _positive("t_end", t_end, "s")
     _check_t_end(exc, te)
-    fo, r, a, h, ms, (u0, v0, w0) = _run_args(fs_out, rtol, atol, max_step, max_steps, initial)
-    meth = _method(method)
-    p = iso._params
+    run = _run_args(te, fs_out, rtol, atol, max_step, max_steps, initial, method)
     if summary:
         ts, hc = _summary_args(t_stat, harmonic_cycles, te)
-        d, st = _core.simulate_summary(
-            p, kind, z, omega, acc, fs, te, fo, ts, hc, r, a, h, ms, u0, v0, w0, meth
-        )
-        return Summary(**d, stats=st)
-    d, st, ev = _core.simulate(
-        p, kind, z, omega, acc, fs, te, fo, r, a, h, ms, u0, v0, w0, bool(log_events), meth
-    )
-    return Trajectory(**_band_limited_x(noise, d), stats=st, events=ev)
+        s, st = _core.simulate_summary(iso, exc, replace(run, t_stat=ts, harmonic_cycles=hc))
+        return _summary(s, st)
+    tr, st, ev = _core.simulate(iso, exc, replace(run, log_events=bool(log_events)))
+    return _trajectory(noise, tr, st, ev)
 
 
 def _check_t_end(exc: object, te: float, name: str = "t_end") -> None:
@@ -407,20 +489,27 @@ def _check_t_end(exc: object, te: float, name: str = "t_end") -> None:
 
 
 def _run_args(
-    fs_out: Any, rtol: Any, atol: Any, max_step: Any, max_steps: Any, initial: Any
-) -> tuple[float | None, float, float, float, int, tuple[float, float, float]]:
+    te: float,
+    fs_out: Any,
+    rtol: Any,
+    atol: Any,
+    max_step: Any,
+    max_steps: Any,
+    initial: Any,
+    method: Any,
+) -> _Run:
     fo = None if fs_out is None else _positive("fs_out", fs_out, "Hz")
     r, a, h = _tolerances(rtol, atol, max_step)
     ms = _int("max_steps", max_steps, 1, 2**62)
     if initial is None:
-        return fo, r, a, h, ms, (0.0, 0.0, 0.0)
+        return _Run(te, fo, (0.0, 0.0, 0.0), _Ode(r, a, h, ms, _method(method)))
     if len(initial) != 3:
         raise ValueError(f"initial = {initial!r} is invalid: allowed is a tuple (u0, v0, w0)")
     u0, v0, w0 = (_real(n, x) for n, x in zip(("u0", "v0", "w0"), initial, strict=True))
     for n, x in zip(("u0", "v0", "w0"), (u0, v0, w0), strict=True):
         if not math.isfinite(x):
             raise ValueError(f"{n} = {x!r} is invalid: allowed range is finite values")
-    return fo, r, a, h, ms, (u0, v0, w0)
+    return _Run(te, fo, (u0, v0, w0), _Ode(r, a, h, ms, _method(method)))
 
 
 def _summary_args(t_stat: Any, harmonic_cycles: Any, te: float) -> tuple[float, float]:
@@ -496,33 +585,28 @@ def simulate_many(
     if not items:
         raise ValueError("excs = [] is invalid: allowed is at least one excitation")
     te = _positive("t_end", t_end, "s")
-    args = []
+    bases = []
     for i, e in enumerate(items):
-        e = _as_base(e)
         try:
-            args.append(_exc_args(e))
+            e = _check_exc(_as_base(e))
         except TypeError as exc:
             raise TypeError(f"excs[{i}]: {exc}") from None
         _check_t_end(e, te, f"t_end (for excs[{i}])")
-    fo, r, a, h, ms, (u0, v0, w0) = _run_args(fs_out, rtol, atol, max_step, max_steps, initial)
-    meth = _method(method)
-    ts, hc = _summary_args(t_stat, harmonic_cycles, te) if summary else (0.0, 1.0)
+        bases.append(e)
+    run = _run_args(te, fs_out, rtol, atol, max_step, max_steps, initial, method)
+    if summary:
+        ts, hc = _summary_args(t_stat, harmonic_cycles, te)
+        run = replace(run, t_stat=ts, harmonic_cycles=hc)
     if threads is None:
         th = 0
     else:
         th = _int("threads", threads, 1, 4096)
     if isinstance(lanes, bool) or lanes not in (1, 2, 4, 8):
         raise ValueError(f"lanes = {lanes!r} is invalid: allowed values are 1, 2, 4 or 8")
-    kinds, zs, omegas, accs, fss = (list(c) for c in zip(*args, strict=True))
-    out = _core.simulate_many(
-        iso._params, kinds, zs, omegas, accs, fss, te, fo, bool(summary), ts, hc,
-        r, a, h, ms, u0, v0, w0, th, int(lanes), meth,
-    )  # fmt: skip
+    out = _core.simulate_many(iso, bases, run, bool(summary), _Parallel(th, int(lanes)))
     if summary:
-        return [Summary(**d, stats=st) for d, st in out]
-    return [
-        Trajectory(**_band_limited_x(e, d), stats=st) for e, (d, st) in zip(items, out, strict=True)
-    ]
+        return [_summary(d, st) for d, st in out]
+    return [_trajectory(e, d, st) for e, (d, st) in zip(items, out, strict=True)]
 
 
 # -- stepped sine ---------------------------------------------------------------------------
@@ -681,25 +765,24 @@ def stepped_sine(
     r, a, h = _tolerances(rtol, atol, max_step)
     meth = _method(method)
     ms = _int("max_steps", max_steps, 1, 2**62)
-    d, st, hist = _core.stepped_sine(
-        iso._params, z, om, sc, rc, spc, bool(until_converged), ct, mc, hpc, r, a, h, ms, meth
-    )
+    sweep = _Sweep(sc, rc, spc, bool(until_converged), ct, mc, hpc, _Ode(r, a, h, ms, meth))
+    d, st, hist = _core.stepped_sine(iso, z, om, sweep)
     return Sweep(
-        omega=d["omega"],
-        X_max=d["x_max"],
-        T_abs=d["x1"] / z,
-        T_rel=d["u1"] / z,
-        T_abs_pp=d["x_half_pp"] / z,
-        X1=d["x1"],
-        U1=d["u1"],
-        X_half_pp=d["x_half_pp"],
-        x_mean=d["x_mean"],
-        slipped=d["slipped"],
-        cycles=d["cycles"],
-        events=d["events"],
+        omega=d.omega,
+        X_max=d.x_max,
+        T_abs=d.x1 / z,
+        T_rel=d.u1 / z,
+        T_abs_pp=d.x_half_pp / z,
+        X1=d.x1,
+        U1=d.u1,
+        X_half_pp=d.x_half_pp,
+        x_mean=d.x_mean,
+        slipped=d.slipped,
+        cycles=d.cycles,
+        events=d.events,
         Z=z,
-        stats=st,
-        history=hist if hpc > 0 else None,
+        stats=_stats(st),
+        history={k: getattr(hist, k) for k in _HISTORY_FIELDS} if hpc > 0 else None,
     )
 
 

@@ -1,5 +1,6 @@
-//! Error types of the numerical core. No pyo3 here: the bindings map each variant to a Python
-//! exception in one place (`bindings::to_pyerr`).
+//! Error types of the numerical core. No pyo3 here: [`QzsError::exception_kind`] names the
+//! Python exception of each variant, and the bindings raise it in one place
+//! (`impl From<QzsError> for PyErr` in `bindings`).
 
 use thiserror::Error;
 
@@ -49,6 +50,44 @@ pub enum QzsError {
     /// Long work stopped because the caller asked (Ctrl-C / signal check returned an error).
     #[error("interrupted")]
     Interrupted,
+
+    /// A failure of the machinery rather than of the numerics: a thread pool that could not
+    /// be built, a worker thread that panicked, a poisoned lock. Not the caller's input.
+    #[error("internal error in {what}: {detail}")]
+    Internal { what: &'static str, detail: String },
+}
+
+/// The Python exception class each [`QzsError`] becomes (`bindings` raises it; the classes of
+/// `qzsfric` are defined in `python/qzsfric/_errors.py`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExceptionKind {
+    /// `ValueError`: the caller's input is out of range.
+    ValueError,
+    /// `qzsfric.ConvergenceError` (a `SolverError`).
+    ConvergenceError,
+    /// `qzsfric.IntegrationError` (a `SolverError`).
+    IntegrationError,
+    /// `qzsfric.InternalError` (a `RuntimeError`, not a `SolverError`).
+    InternalError,
+    /// `KeyboardInterrupt`.
+    KeyboardInterrupt,
+}
+
+impl QzsError {
+    /// Which Python exception this error is raised as.
+    pub fn exception_kind(&self) -> ExceptionKind {
+        match self {
+            QzsError::InvalidParameter { .. } | QzsError::Bistable { .. } => {
+                ExceptionKind::ValueError
+            }
+            QzsError::NoConvergence { .. } | QzsError::Newton { .. } => {
+                ExceptionKind::ConvergenceError
+            }
+            QzsError::Integration { .. } => ExceptionKind::IntegrationError,
+            QzsError::Internal { .. } => ExceptionKind::InternalError,
+            QzsError::Interrupted => ExceptionKind::KeyboardInterrupt,
+        }
+    }
 }
 
 /// A number as every message prints it: shortest round-trip digits, in scientific form for
@@ -84,6 +123,71 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "Z = 1e-300 is invalid: allowed range is 0 < Z"
+        );
+    }
+
+    #[test]
+    fn every_variant_maps_to_the_exception_that_says_what_happened() {
+        use ExceptionKind::*;
+        let cases = [
+            (
+                QzsError::InvalidParameter {
+                    name: "rtol",
+                    value: 2.0,
+                    allowed: "1e-14 <= rtol < 1",
+                },
+                ValueError,
+            ),
+            (
+                QzsError::Bistable {
+                    k0: -1.0,
+                    what: "the slip deflection",
+                },
+                ValueError,
+            ),
+            (
+                QzsError::NoConvergence {
+                    what: "Hill's method",
+                    detail: "Schur".into(),
+                },
+                ConvergenceError,
+            ),
+            (
+                QzsError::Newton {
+                    omega: 10.0,
+                    iterations: 12,
+                    residual: 1e-3,
+                    hint: "smaller steps".into(),
+                },
+                ConvergenceError,
+            ),
+            (
+                QzsError::Integration {
+                    t: 1.0,
+                    h: 1e-20,
+                    detail: "step size underflow".into(),
+                },
+                IntegrationError,
+            ),
+            (
+                QzsError::Internal {
+                    what: "thread pool",
+                    detail: "could not spawn".into(),
+                },
+                InternalError,
+            ),
+            (QzsError::Interrupted, KeyboardInterrupt),
+        ];
+        for (e, kind) in cases {
+            assert_eq!(e.exception_kind(), kind, "{e}");
+        }
+        let e = QzsError::Internal {
+            what: "simulate_many",
+            detail: "a worker thread panicked".into(),
+        };
+        assert_eq!(
+            e.to_string(),
+            "internal error in simulate_many: a worker thread panicked"
         );
     }
 }

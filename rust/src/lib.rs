@@ -32,7 +32,7 @@ pub(crate) fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| QzsError::NoConvergence {
+        .map_err(|e| QzsError::Internal {
             what: "thread pool",
             detail: e.to_string(),
         })

@@ -4,7 +4,7 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::{isolator, slice, to_pyerr, Params};
+use super::{slice, PyIsolator};
 use crate::model::element::{Element, FourierMethod};
 
 fn method(name: &str) -> PyResult<FourierMethod> {
@@ -21,10 +21,10 @@ fn method(name: &str) -> PyResult<FourierMethod> {
 #[pyfunction]
 fn spring_force<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     s: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let iso = isolator(params)?;
+    let iso = iso.core()?;
     let s = slice(&s, "s")?;
     Ok(s.iter()
         .map(|&v| iso.spring_force(v))
@@ -35,10 +35,10 @@ fn spring_force<'py>(
 #[pyfunction]
 fn stiffness<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     s: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let iso = isolator(params)?;
+    let iso = iso.core()?;
     let s = slice(&s, "s")?;
     Ok(s.iter()
         .map(|&v| iso.stiffness(v))
@@ -47,9 +47,9 @@ fn stiffness<'py>(
 }
 
 #[pyfunction]
-fn slip_deflection(params: Params) -> PyResult<f64> {
-    let iso = isolator(params)?;
-    Ok(Element::new(&iso).map_err(to_pyerr)?.slip_deflection())
+fn slip_deflection(iso: PyIsolator) -> PyResult<f64> {
+    let iso = iso.core()?;
+    Ok(Element::new(&iso)?.slip_deflection())
 }
 
 type Arr<'py> = Bound<'py, PyArray1<f64>>;
@@ -58,13 +58,13 @@ type Arr<'py> = Bound<'py, PyArray1<f64>>;
 #[pyfunction]
 fn fourier_coefficients<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     u: PyReadonlyArray1<'py, f64>,
     method_name: &str,
 ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
-    let iso = isolator(params)?;
+    let iso = iso.core()?;
     let m = method(method_name)?;
-    let el = Element::new(&iso).map_err(to_pyerr)?;
+    let el = Element::new(&iso)?;
     let u = slice(&u, "U")?;
     let n = u.len();
     let (mut fs, mut fc, mut dfs, mut dfc) = (
@@ -83,7 +83,7 @@ fn fourier_coefficients<'py>(
         }
         Ok(())
     });
-    res.map_err(to_pyerr)?;
+    res?;
     Ok((
         fs.into_pyarray(py),
         fc.into_pyarray(py),
@@ -96,12 +96,12 @@ fn fourier_coefficients<'py>(
 #[pyfunction]
 fn loop_force<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr<'py>> {
-    let iso = isolator(params)?;
-    let el = Element::new(&iso).map_err(to_pyerr)?;
+    let iso = iso.core()?;
+    let el = Element::new(&iso)?;
     let psi = slice(&psi, "psi")?;
     Ok(psi
         .iter()

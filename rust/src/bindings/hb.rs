@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{isolator, poll_signals, to_pyerr, Params};
+use super::{poll_signals, PyIsolator};
 use crate::hb::continuation::{Constraint, Continuation};
 use crate::hb::{floquet, ContinuationOptions, Hb1, Side};
 use num_complex::Complex64;
@@ -30,36 +30,36 @@ type C = (f64, f64);
 
 /// (R, dR/d(Xs, Xc, omega), U) at one point.
 #[pyfunction]
-#[pyo3(signature = (params, z, xs, xc, omega, side_name = "auto"))]
+#[pyo3(signature = (iso, z, xs, xc, omega, side_name = "auto"))]
 fn hb_residual(
-    params: Params,
+    iso: PyIsolator,
     z: f64,
     xs: f64,
     xc: f64,
     omega: f64,
     side_name: &str,
 ) -> PyResult<([f64; 2], Jac, f64)> {
-    let iso = isolator(params)?;
-    let hb = Hb1::new(&iso, z).map_err(to_pyerr)?;
-    let e = hb.eval(xs, xc, omega, side(side_name)?).map_err(to_pyerr)?;
+    let iso = iso.core()?;
+    let hb = Hb1::new(&iso, z)?;
+    let e = hb.eval(xs, xc, omega, side(side_name)?)?;
     Ok((e.r, e.jac, e.u))
 }
 
 /// Pseudo-arc-length corrector in scaled unknowns y = (Xs/Z, Xc/Z, omega/omega_scale):
 /// returns (y, iterations, converged, physical Jacobian at y, scaled residual norm).
 #[pyfunction]
-#[pyo3(signature = (params, z, y_pred, tangent, omega_scale, max_iter = 12))]
+#[pyo3(signature = (iso, z, y_pred, tangent, omega_scale, max_iter = 12))]
 fn hb_correct(
-    params: Params,
+    iso: PyIsolator,
     z: f64,
     y_pred: [f64; 3],
     tangent: [f64; 3],
     omega_scale: f64,
     max_iter: usize,
 ) -> PyResult<([f64; 3], usize, bool, Jac, f64)> {
-    let iso = isolator(params)?;
-    let hb = Hb1::new(&iso, z).map_err(to_pyerr)?;
-    let cont = Continuation::new(hb, omega_scale).map_err(to_pyerr)?;
+    let iso = iso.core()?;
+    let hb = Hb1::new(&iso, z)?;
+    let cont = Continuation::new(hb, omega_scale)?;
     let n = tangent.iter().map(|v| v * v).sum::<f64>().sqrt();
     if !(n.is_finite() && n > 0.0) || y_pred.iter().any(|v| !v.is_finite()) {
         return Err(PyValueError::new_err(
@@ -137,17 +137,15 @@ impl PyOptions {
 #[pyfunction]
 fn hb_continue<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let iso = isolator(params)?;
-    let hb = Hb1::new(&iso, z).map_err(to_pyerr)?;
+    let iso = iso.core()?;
+    let hb = Hb1::new(&iso, z)?;
     let opt = options.core(&iso, window, true);
-    let br = py
-        .detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))
-        .map_err(to_pyerr)?;
+    let br = py.detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))?;
     let p = &br.points;
     let col = |f: &dyn Fn(&crate::hb::BranchPoint) -> f64| p.iter().map(f).collect::<Vec<f64>>();
     let out = PyDict::new(py);

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::hb::{set_summary, PyOptions};
-use super::{isolator, poll_signals, slice, to_pyerr, Params};
+use super::{poll_signals, slice, PyIsolator};
 use crate::mhb::continuation::MhbContinuation;
 use crate::mhb::{hill_floquet, Layout, Mhb};
 
@@ -19,17 +19,16 @@ type Arr1<'py> = Bound<'py, PyArray1<f64>>;
 type Arr2<'py> = Bound<'py, PyArray2<f64>>;
 
 fn layout(harmonics: usize, full: bool) -> PyResult<Layout> {
-    if full {
-        Layout::full(harmonics)
+    Ok(if full {
+        Layout::full(harmonics)?
     } else {
-        Layout::odd(harmonics)
-    }
-    .map_err(to_pyerr)
+        Layout::odd(harmonics)?
+    })
 }
 
-fn build(params: Params, z: f64, harmonics: usize, full: bool, samples: usize) -> PyResult<Mhb> {
-    let iso = isolator(params)?;
-    Mhb::new(&iso, z, layout(harmonics, full)?, samples).map_err(to_pyerr)
+fn build(iso: PyIsolator, z: f64, harmonics: usize, full: bool, samples: usize) -> PyResult<Mhb> {
+    let iso = iso.core()?;
+    Ok(Mhb::new(&iso, z, layout(harmonics, full)?, samples)?)
 }
 
 fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -45,15 +44,15 @@ fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'py, 
 #[pyfunction]
 fn mhb_residual<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     z: f64,
     q: PyReadonlyArray1<'py, f64>,
     omega: f64,
     aft: Aft,
 ) -> PyResult<(Arr1<'py>, Arr2<'py>, bool)> {
     let (harmonics, full, samples) = aft;
-    let mhb = build(params, z, harmonics, full, samples)?;
-    let e = mhb.eval(slice(&q, "q")?, omega).map_err(to_pyerr)?;
+    let mhb = build(iso, z, harmonics, full, samples)?;
+    let e = mhb.eval(slice(&q, "q")?, omega)?;
     Ok((
         e.r.iter().copied().collect::<Vec<_>>().into_pyarray(py),
         mat(py, &e.jac)?,
@@ -65,14 +64,14 @@ fn mhb_residual<'py>(
 #[pyfunction]
 fn mhb_march<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     z: f64,
     q: PyReadonlyArray1<'py, f64>,
     harmonics: usize,
     full: bool,
     samples: usize,
 ) -> PyResult<(Arr1<'py>, Arr2<'py>)> {
-    let mhb = build(params, z, harmonics, full, samples)?;
+    let mhb = build(iso, z, harmonics, full, samples)?;
     let q = slice(&q, "q")?;
     if q.len() != mhb.len() {
         return Err(pyo3::exceptions::PyValueError::new_err(format!(
@@ -88,15 +87,15 @@ fn mhb_march<'py>(
 /// max |R| with 2N samples at q over kv Z; `aft = (harmonics, full, samples)`.
 #[pyfunction]
 fn mhb_sampling_error(
-    params: Params,
+    iso: PyIsolator,
     z: f64,
     q: PyReadonlyArray1<'_, f64>,
     omega: f64,
     aft: Aft,
 ) -> PyResult<f64> {
     let (harmonics, full, samples) = aft;
-    let mhb = build(params, z, harmonics, full, samples)?;
-    mhb.sampling_error(slice(&q, "q")?, omega).map_err(to_pyerr)
+    let mhb = build(iso, z, harmonics, full, samples)?;
+    Ok(mhb.sampling_error(slice(&q, "q")?, omega)?)
 }
 
 /// Hill: (two exponents [1/s], accuracy indicator, spectrum [1/s]) from a Jacobian on the
@@ -113,7 +112,7 @@ fn mhb_hill(
     let lay = layout(harmonics, full)?;
     let a = jac.as_array();
     let j = nalgebra::DMatrix::from_fn(a.nrows(), a.ncols(), |i, k| a[(i, k)]);
-    let f = hill_floquet(&lay, &j, m, c, omega).map_err(to_pyerr)?;
+    let f = hill_floquet(&lay, &j, m, c, omega)?;
     let cc = |z: &num_complex::Complex64| (z.re, z.im);
     Ok((
         f.exponents.map(|z| cc(&z)),
@@ -127,7 +126,7 @@ fn mhb_hill(
 #[pyfunction]
 fn mhb_continue<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
@@ -135,12 +134,10 @@ fn mhb_continue<'py>(
     hill: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (harmonics, full, samples) = aft;
-    let mhb = build(params, z, harmonics, full, samples)?;
+    let mhb = build(iso, z, harmonics, full, samples)?;
     let samples = mhb.samples();
     let opt = options.core(mhb.isolator(), window, hill);
-    let br = py
-        .detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))
-        .map_err(to_pyerr)?;
+    let br = py.detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))?;
     let p = &br.points;
     let n = p.first().map(|x| x.q.len()).unwrap_or(0);
     let col = |f: &dyn Fn(&crate::mhb::MhbPoint) -> f64| {

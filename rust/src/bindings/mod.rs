@@ -1,11 +1,13 @@
-//! pyo3 bindings: the `qzsfric._core` extension module. Thin wrappers only: extract arguments,
-//! run the core with the GIL released where the work is long, convert results back. Every core
-//! error becomes a Python exception through [`to_pyerr`]; nothing here panics.
+//! pyo3 bindings: the `qzsfric._core` extension module. Thin wrappers only: extract typed
+//! arguments (`#[derive(FromPyObject)]` structs read from the Python objects' attributes, or
+//! `#[pyclass]` values), run the core with the GIL released where the work is long, return
+//! `#[pyclass]` results whose getters hand out numpy arrays. Every core error becomes a Python
+//! exception through the one `impl From<QzsError> for PyErr` below; nothing here panics.
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::error::QzsError;
+use crate::error::{ExceptionKind, QzsError};
 use crate::model::params::Isolator;
 
 mod element;
@@ -20,6 +22,7 @@ mod random;
 pyo3::import_exception!(qzsfric._errors, SolverError);
 pyo3::import_exception!(qzsfric._errors, ConvergenceError);
 pyo3::import_exception!(qzsfric._errors, IntegrationError);
+pyo3::import_exception!(qzsfric._errors, InternalError);
 
 /// How often long runs poll for Ctrl-C (wall time); the continuations use the same interval
 /// ([`crate::poll::INTERVAL`]).
@@ -31,33 +34,75 @@ pub(crate) fn poll_signals() -> Result<(), QzsError> {
     Python::attach(|py| py.check_signals()).map_err(|_| QzsError::Interrupted)
 }
 
-/// The one conversion from core errors to Python exceptions. Solver errors carry their context
-/// as attributes as well as in the message.
-pub(crate) fn to_pyerr(e: QzsError) -> PyErr {
-    let msg = e.to_string();
-    match e {
-        QzsError::InvalidParameter { .. } | QzsError::Bistable { .. } => PyValueError::new_err(msg),
-        QzsError::NoConvergence { .. } => {
-            ConvergenceError::new_err((msg, None::<f64>, None::<usize>, None::<f64>))
-        }
-        QzsError::Newton {
-            omega,
-            iterations,
-            residual,
-            ..
-        } => ConvergenceError::new_err((msg, omega, iterations, residual)),
-        QzsError::Integration { t, h, .. } => IntegrationError::new_err((msg, t, h)),
-        QzsError::Interrupted => {
-            pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted by a signal")
+/// The one conversion from core errors to Python exceptions (the class is
+/// [`QzsError::exception_kind`]). Solver errors carry their context as attributes as well as
+/// in the message.
+impl From<QzsError> for PyErr {
+    fn from(e: QzsError) -> PyErr {
+        let msg = e.to_string();
+        match (e.exception_kind(), e) {
+            (ExceptionKind::ValueError, _) => PyValueError::new_err(msg),
+            (
+                ExceptionKind::ConvergenceError,
+                QzsError::Newton {
+                    omega,
+                    iterations,
+                    residual,
+                    ..
+                },
+            ) => ConvergenceError::new_err((msg, Some(omega), Some(iterations), Some(residual))),
+            (ExceptionKind::ConvergenceError, _) => {
+                ConvergenceError::new_err((msg, None::<f64>, None::<usize>, None::<f64>))
+            }
+            (ExceptionKind::IntegrationError, QzsError::Integration { t, h, .. }) => {
+                IntegrationError::new_err((msg, Some(t), Some(h)))
+            }
+            (ExceptionKind::IntegrationError, _) => {
+                IntegrationError::new_err((msg, None::<f64>, None::<f64>))
+            }
+            (ExceptionKind::InternalError, _) => InternalError::new_err(msg),
+            (ExceptionKind::KeyboardInterrupt, _) => {
+                pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted by a signal")
+            }
         }
     }
 }
 
-/// Isolator parameters as passed from Python: (m, kv, kh, a, L0, slip_force, zeta).
-pub(crate) type Params = (f64, f64, f64, f64, f64, f64, f64);
+/// The isolator parameters, read from the attributes of a `qzsfric.Isolator` (or any object
+/// with these attributes; SI units).
+#[derive(FromPyObject)]
+pub(crate) struct PyIsolator {
+    m: f64,
+    kv: f64,
+    kh: f64,
+    a: f64,
+    #[pyo3(attribute("L0"))]
+    l0: f64,
+    slip_force: f64,
+    zeta: f64,
+}
 
-pub(crate) fn isolator(p: Params) -> PyResult<Isolator> {
-    Isolator::new(p.0, p.1, p.2, p.3, p.4, p.5, p.6).map_err(to_pyerr)
+impl PyIsolator {
+    /// The core isolator (validated there: the messages name the parameter and its range).
+    pub(crate) fn core(&self) -> PyResult<Isolator> {
+        Ok(Isolator::new(
+            self.m,
+            self.kv,
+            self.kh,
+            self.a,
+            self.l0,
+            self.slip_force,
+            self.zeta,
+        )?)
+    }
+}
+
+/// How many runs go on at once (attributes): `threads` (0: all cores) and `lanes` runs
+/// interleaved per thread (1, 2, 4 or 8).
+#[derive(FromPyObject)]
+pub(crate) struct PyParallel {
+    threads: usize,
+    lanes: usize,
 }
 
 /// A contiguous f64 slice from a numpy array, or a ValueError naming the argument.
@@ -74,6 +119,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SolverError", m.py().get_type::<SolverError>())?;
     m.add("ConvergenceError", m.py().get_type::<ConvergenceError>())?;
     m.add("IntegrationError", m.py().get_type::<IntegrationError>())?;
+    m.add("InternalError", m.py().get_type::<InternalError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     element::register(m)?;
     random::register(m)?;

@@ -1,117 +1,225 @@
-//! Bindings of the time integration: simulate (samples or summary) and the stepped-sine sweep.
-//! Thin wrappers: arguments in, `py.detach(|| core)`, dicts of numpy arrays out.
+//! Bindings of the time integration: simulate (samples or summary), many runs at once and the
+//! stepped-sine sweep. Typed in: the isolator, the excitation (`HarmonicBase`/`SampledBase`)
+//! and the run settings are read from the Python objects' attributes. Typed out: `#[pyclass]`
+//! results whose getters return numpy arrays (built once, no copy per access).
 
-use numpy::{IntoPyArray, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
-use super::{isolator, poll_signals, slice, to_pyerr, Params, POLL};
+use super::{poll_signals, slice, PyIsolator, PyParallel, POLL};
 use crate::error::QzsError;
-use crate::ode::{
-    self, Excitation, InitialState, Integrator, Method, Mode, Options, Stats, SweepOptions,
-};
+use crate::ode::many::{Keep, RunOutput};
+use crate::ode::{self, Excitation, InitialState, Integrator, Method, Mode, Options};
 
-fn excitation(
-    kind: &str,
-    z: f64,
-    omega: f64,
-    acc: Option<PyReadonlyArray1<'_, f64>>,
-    fs: f64,
-) -> PyResult<Excitation> {
-    match kind {
-        "harmonic" => Excitation::harmonic(z, omega).map_err(to_pyerr),
-        "sampled" => {
-            let acc =
-                acc.ok_or_else(|| PyValueError::new_err("acc is required for a sampled base"))?;
-            let a = slice(&acc, "acc")?.to_vec();
-            Excitation::sampled(a, fs).map_err(to_pyerr)
-        }
-        other => Err(PyValueError::new_err(format!(
-            "kind = {other:?} is invalid: allowed values are \"harmonic\", \"sampled\""
-        ))),
+type Arr<T> = Py<PyArray1<T>>;
+
+fn arr<T: numpy::Element>(py: Python<'_>, v: Vec<T>) -> Arr<T> {
+    v.into_pyarray(py).unbind()
+}
+
+/// A base excitation: a `HarmonicBase` (attributes `Z` [m], `omega` [rad/s]) or a
+/// `SampledBase` (`acc` [m/s^2], a contiguous float64 array, at `fs` [Hz]).
+#[derive(FromPyObject)]
+enum PyExcitation<'py> {
+    Harmonic {
+        #[pyo3(attribute("Z"))]
+        z: f64,
+        omega: f64,
+    },
+    Sampled {
+        acc: PyReadonlyArray1<'py, f64>,
+        fs: f64,
+    },
+}
+
+impl PyExcitation<'_> {
+    fn core(&self) -> PyResult<Excitation> {
+        Ok(match self {
+            PyExcitation::Harmonic { z, omega } => Excitation::harmonic(*z, *omega)?,
+            PyExcitation::Sampled { acc, fs } => {
+                Excitation::sampled(slice(acc, "acc")?.to_vec(), *fs)?
+            }
+        })
     }
 }
 
-fn options(
+/// The integrator settings (attributes; validated by the Python front, `method` one of
+/// "auto", "dopri5", "dop853").
+#[derive(FromPyObject)]
+struct PyOde {
     rtol: f64,
     atol: f64,
     max_step: f64,
     max_steps: u64,
-    log: bool,
-    method: &str,
-) -> PyResult<Options> {
-    let method = match method {
-        "auto" => Method::Auto,
-        "dopri5" => Method::Dopri5,
-        "dop853" => Method::Dop853,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "method = {other:?} is invalid: allowed values are 'auto', 'dopri5', 'dop853'"
-            )))
+    method: String,
+}
+
+impl PyOde {
+    fn core(&self, log_events: bool) -> PyResult<Options> {
+        let method = match self.method.as_str() {
+            "auto" => Method::Auto,
+            "dopri5" => Method::Dopri5,
+            "dop853" => Method::Dop853,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "method = {other:?} is invalid: allowed values are 'auto', 'dopri5', 'dop853'"
+                )))
+            }
+        };
+        let o = Options {
+            rtol: self.rtol,
+            atol: self.atol,
+            max_step: self.max_step,
+            max_steps: self.max_steps,
+            log_events,
+            method,
+            ..Options::default()
+        };
+        o.validate()?;
+        Ok(o)
+    }
+}
+
+/// One run's settings (attributes): end time t_end [s], output rate fs_out [Hz] (None: the
+/// excitation's default), initial (u0 [m], v0 [m/s], w0 [m]), the integrator settings `ode`,
+/// `log_events`, and the summary window (t_stat [s], harmonic_cycles) read by the summaries.
+#[derive(FromPyObject)]
+struct PyRun {
+    t_end: f64,
+    fs_out: Option<f64>,
+    initial: (f64, f64, f64),
+    ode: PyOde,
+    log_events: bool,
+    t_stat: f64,
+    harmonic_cycles: f64,
+}
+
+impl PyRun {
+    fn init(&self) -> InitialState {
+        InitialState {
+            u: self.initial.0,
+            v: self.initial.1,
+            w: self.initial.2,
         }
-    };
-    let o = Options {
-        rtol,
-        atol,
-        max_step,
-        max_steps,
-        log_events: log,
-        method,
-        ..Options::default()
-    };
-    o.validate().map_err(to_pyerr)?;
-    Ok(o)
+    }
 }
 
-fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("accepted", s.accepted)?;
-    d.set_item("rejected", s.rejected)?;
-    d.set_item("rhs_evals", s.rhs_evals)?;
-    d.set_item("stick_to_slip", s.stick_to_slip)?;
-    d.set_item("slip_to_stick", s.slip_to_stick)?;
-    d.set_item("kept", s.kept)?;
-    d.set_item("events", s.events())?;
-    d.set_item("breaks", s.breaks)?;
-    d.set_item("slip_time", s.slip_time)?;
-    d.set_item("high_order", s.high_order)?;
-    d.set_item("handed", s.handed)?;
-    Ok(d)
+/// Integrator counts of a run (or of a whole sweep).
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct Stats {
+    accepted: u64,
+    rejected: u64,
+    rhs_evals: u64,
+    stick_to_slip: u64,
+    slip_to_stick: u64,
+    kept: u64,
+    events: u64,
+    breaks: u64,
+    slip_time: f64,
+    high_order: u64,
+    handed: u64,
 }
 
-fn summary_dict<'py>(py: Python<'py>, s: &ode::Summary) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("n", s.n)?;
-    d.set_item("mean_acc", s.mean_acc)?;
-    d.set_item("rms_acc", s.rms_acc)?;
-    d.set_item("mean_u", s.mean_u)?;
-    d.set_item("rms_u", s.rms_u)?;
-    d.set_item("max_abs_x", s.max_abs_x)?;
-    d.set_item("max_abs_u", s.max_abs_u)?;
-    d.set_item("max_abs_force", s.max_abs_force)?;
-    d.set_item("x1", s.x1)?;
-    d.set_item("u1", s.u1)?;
-    d.set_item("slip_fraction", s.slip_fraction)?;
-    d.set_item("work_in", s.work_in)?;
-    d.set_item("dissipated_viscous", s.dissipated_viscous)?;
-    d.set_item("dissipated_friction", s.dissipated_friction)?;
-    d.set_item("energy_start", s.energy_start)?;
-    d.set_item("energy_end", s.energy_end)?;
-    Ok(d)
+impl From<&ode::Stats> for Stats {
+    fn from(s: &ode::Stats) -> Self {
+        Stats {
+            accepted: s.accepted,
+            rejected: s.rejected,
+            rhs_evals: s.rhs_evals,
+            stick_to_slip: s.stick_to_slip,
+            slip_to_stick: s.slip_to_stick,
+            kept: s.kept,
+            events: s.events(),
+            breaks: s.breaks,
+            slip_time: s.slip_time,
+            high_order: s.high_order,
+            handed: s.handed,
+        }
+    }
 }
 
-fn trajectory_dict(py: Python<'_>, tr: ode::Trajectory) -> PyResult<Bound<'_, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("t", tr.t.into_pyarray(py))?;
-    d.set_item("x", tr.x.into_pyarray(py))?;
-    d.set_item("u", tr.u.into_pyarray(py))?;
-    d.set_item("v", tr.v.into_pyarray(py))?;
-    d.set_item("w", tr.w.into_pyarray(py))?;
-    d.set_item("force", tr.force.into_pyarray(py))?;
-    d.set_item("acc", tr.acc.into_pyarray(py))?;
-    d.set_item("slipping", tr.slipping.into_pyarray(py))?;
-    Ok(d)
+/// Running statistics of a run without history (SI units; see `qzsfric.Summary`).
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct Summary {
+    n: u64,
+    mean_acc: f64,
+    rms_acc: f64,
+    mean_u: f64,
+    rms_u: f64,
+    max_abs_x: f64,
+    max_abs_u: f64,
+    max_abs_force: f64,
+    x1: f64,
+    u1: f64,
+    slip_fraction: f64,
+    work_in: f64,
+    dissipated_viscous: f64,
+    dissipated_friction: f64,
+    energy_start: f64,
+    energy_end: f64,
+}
+
+impl From<&ode::Summary> for Summary {
+    fn from(s: &ode::Summary) -> Self {
+        Summary {
+            n: s.n,
+            mean_acc: s.mean_acc,
+            rms_acc: s.rms_acc,
+            mean_u: s.mean_u,
+            rms_u: s.rms_u,
+            max_abs_x: s.max_abs_x,
+            max_abs_u: s.max_abs_u,
+            max_abs_force: s.max_abs_force,
+            x1: s.x1,
+            u1: s.u1,
+            slip_fraction: s.slip_fraction,
+            work_in: s.work_in,
+            dissipated_viscous: s.dissipated_viscous,
+            dissipated_friction: s.dissipated_friction,
+            energy_start: s.energy_start,
+            energy_end: s.energy_end,
+        }
+    }
+}
+
+/// A sampled time history: t [s], x, u [m], v [m/s], w [m], force [N], acc [m/s^2], slipping.
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct Trajectory {
+    t: Arr<f64>,
+    x: Arr<f64>,
+    u: Arr<f64>,
+    v: Arr<f64>,
+    w: Arr<f64>,
+    force: Arr<f64>,
+    acc: Arr<f64>,
+    slipping: Arr<bool>,
+}
+
+impl Trajectory {
+    fn new(py: Python<'_>, tr: ode::Trajectory) -> Self {
+        Trajectory {
+            t: arr(py, tr.t),
+            x: arr(py, tr.x),
+            u: arr(py, tr.u),
+            v: arr(py, tr.v),
+            w: arr(py, tr.w),
+            force: arr(py, tr.force),
+            acc: arr(py, tr.acc),
+            slipping: arr(py, tr.slipping),
+        }
+    }
+}
+
+/// The located events of a run: t [s], state u [m], v [m/s] after the restart, from_mode and
+/// to_mode (0 stick, +1 slip forward, -1 slip backward).
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct Events {
+    t: Arr<f64>,
+    u: Arr<f64>,
+    v: Arr<f64>,
+    from_mode: Arr<i8>,
+    to_mode: Arr<i8>,
 }
 
 fn mode_code(m: Mode) -> i8 {
@@ -122,40 +230,20 @@ fn mode_code(m: Mode) -> i8 {
     }
 }
 
-/// Samples at fs_out from the dense output; returns (arrays, stats, events).
+/// Samples at fs_out from the dense output: (trajectory, stats, events).
 #[pyfunction]
-#[pyo3(signature = (params, kind, z, omega, acc, fs, t_end, fs_out, rtol, atol, max_step, max_steps, u0, v0, w0, log_events, method="auto"))]
-#[allow(clippy::too_many_arguments)]
-fn simulate<'py>(
-    py: Python<'py>,
-    params: Params,
-    kind: &str,
-    z: f64,
-    omega: f64,
-    acc: Option<PyReadonlyArray1<'py, f64>>,
-    fs: f64,
-    t_end: f64,
-    fs_out: Option<f64>,
-    rtol: f64,
-    atol: f64,
-    max_step: f64,
-    max_steps: u64,
-    u0: f64,
-    v0: f64,
-    w0: f64,
-    log_events: bool,
-    method: &str,
-) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
-    let iso = isolator(params)?;
-    let exc = excitation(kind, z, omega, acc, fs)?;
-    let opts = options(rtol, atol, max_step, max_steps, log_events, method)?;
-    let init = InitialState {
-        u: u0,
-        v: v0,
-        w: w0,
-    };
-    let fs_o = fs_out.unwrap_or_else(|| ode::default_fs_out(&exc));
-    let res = py.detach(move || -> Result<_, QzsError> {
+fn simulate(
+    py: Python<'_>,
+    iso: PyIsolator,
+    exc: PyExcitation<'_>,
+    run: PyRun,
+) -> PyResult<(Trajectory, Stats, Events)> {
+    let iso = iso.core()?;
+    let exc = exc.core()?;
+    let opts = run.ode.core(run.log_events)?;
+    let (t_end, init) = (run.t_end, run.init());
+    let fs_o = run.fs_out.unwrap_or_else(|| ode::default_fs_out(&exc));
+    let (tr, st, ev) = py.detach(move || -> Result<_, QzsError> {
         let mut it = Integrator::new(&iso, exc, opts, init)?;
         ode::check_run(it.excitation(), t_end, fs_o)?;
         let mut rec = ode::Recorder::new(fs_o, t_end);
@@ -164,99 +252,49 @@ fn simulate<'py>(
             it.advance(t_end, &mut polled)?;
         }
         Ok((rec.traj, *it.stats(), it.events().to_vec()))
-    });
-    let (tr, st, ev) = res.map_err(to_pyerr)?;
-    let d = trajectory_dict(py, tr)?;
-    let e = PyDict::new(py);
-    e.set_item(
-        "t",
-        ev.iter().map(|r| r.t).collect::<Vec<_>>().into_pyarray(py),
-    )?;
-    e.set_item(
-        "u",
-        ev.iter().map(|r| r.u).collect::<Vec<_>>().into_pyarray(py),
-    )?;
-    e.set_item(
-        "v",
-        ev.iter().map(|r| r.v).collect::<Vec<_>>().into_pyarray(py),
-    )?;
-    e.set_item(
-        "from_mode",
-        ev.iter()
-            .map(|r| mode_code(r.from))
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    e.set_item(
-        "to_mode",
-        ev.iter()
-            .map(|r| mode_code(r.to))
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    Ok((d, stats_dict(py, &st)?, e))
-}
-
-/// Running statistics only (no history).
-#[pyfunction]
-#[pyo3(signature = (params, kind, z, omega, acc, fs, t_end, fs_out, t_stat, harmonic_cycles, rtol, atol, max_step, max_steps, u0, v0, w0, method="auto"))]
-#[allow(clippy::too_many_arguments)]
-fn simulate_summary<'py>(
-    py: Python<'py>,
-    params: Params,
-    kind: &str,
-    z: f64,
-    omega: f64,
-    acc: Option<PyReadonlyArray1<'py, f64>>,
-    fs: f64,
-    t_end: f64,
-    fs_out: Option<f64>,
-    t_stat: f64,
-    harmonic_cycles: f64,
-    rtol: f64,
-    atol: f64,
-    max_step: f64,
-    max_steps: u64,
-    u0: f64,
-    v0: f64,
-    w0: f64,
-    method: &str,
-) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
-    let iso = isolator(params)?;
-    let exc = excitation(kind, z, omega, acc, fs)?;
-    let opts = options(rtol, atol, max_step, max_steps, false, method)?;
-    let init = InitialState {
-        u: u0,
-        v: v0,
-        w: w0,
+    })?;
+    let events = Events {
+        t: arr(py, ev.iter().map(|r| r.t).collect()),
+        u: arr(py, ev.iter().map(|r| r.u).collect()),
+        v: arr(py, ev.iter().map(|r| r.v).collect()),
+        from_mode: arr(py, ev.iter().map(|r| mode_code(r.from)).collect()),
+        to_mode: arr(py, ev.iter().map(|r| mode_code(r.to)).collect()),
     };
-    let (s, st) = py
-        .detach(move || {
-            ode::simulate_summary_polled(
-                &iso,
-                exc,
-                t_end,
-                fs_out,
-                t_stat,
-                harmonic_cycles,
-                opts,
-                init,
-                poll_signals,
-            )
-        })
-        .map_err(to_pyerr)?;
-    Ok((summary_dict(py, &s)?, stats_dict(py, &st)?))
+    Ok((Trajectory::new(py, tr), Stats::from(&st), events))
 }
 
-/// Stepped-sine sweep; polls for Ctrl-C once per frequency step.
+/// Running statistics only (no history) over [run.t_stat, run.t_end]: (summary, stats).
 #[pyfunction]
-#[pyo3(signature = (params, z, omegas, settle_cycles, record_cycles, samples_per_cycle, until_converged, conv_tol, max_cycles, history_per_cycle, rtol, atol, max_step, max_steps, method="auto"))]
-#[allow(clippy::too_many_arguments)]
-fn stepped_sine<'py>(
-    py: Python<'py>,
-    params: Params,
-    z: f64,
-    omegas: PyReadonlyArray1<'py, f64>,
+fn simulate_summary(
+    py: Python<'_>,
+    iso: PyIsolator,
+    exc: PyExcitation<'_>,
+    run: PyRun,
+) -> PyResult<(Summary, Stats)> {
+    let iso = iso.core()?;
+    let exc = exc.core()?;
+    let opts = run.ode.core(false)?;
+    let init = run.init();
+    let (s, st) = py.detach(move || {
+        ode::simulate_summary_polled(
+            &iso,
+            exc,
+            run.t_end,
+            run.fs_out,
+            run.t_stat,
+            run.harmonic_cycles,
+            opts,
+            init,
+            poll_signals,
+        )
+    })?;
+    Ok((Summary::from(&s), Stats::from(&st)))
+}
+
+/// The stepped-sine protocol (attributes): cycles per step, recording, convergence and
+/// history settings, and the integrator settings `ode`.
+#[derive(FromPyObject)]
+struct PySweep {
     settle_cycles: u32,
     record_cycles: u32,
     samples_per_cycle: u32,
@@ -264,114 +302,115 @@ fn stepped_sine<'py>(
     conv_tol: f64,
     max_cycles: u32,
     history_per_cycle: u32,
-    rtol: f64,
-    atol: f64,
-    max_step: f64,
-    max_steps: u64,
-    method: &str,
-) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
-    let iso = isolator(params)?;
-    let om = slice(&omegas, "omegas")?.to_vec();
-    let so = SweepOptions {
-        settle_cycles,
-        record_cycles,
-        samples_per_cycle,
-        until_converged,
-        conv_tol,
-        max_cycles,
-        history_per_cycle,
-        ode: options(rtol, atol, max_step, max_steps, false, method)?,
-    };
-    let r = py
-        .detach(move || ode::stepped_sine(&iso, z, &om, &so, poll_signals))
-        .map_err(to_pyerr)?;
-    let d = PyDict::new(py);
-    let col = |f: &dyn Fn(&ode::SweepStep) -> f64| r.steps.iter().map(f).collect::<Vec<f64>>();
-    d.set_item("omega", col(&|s| s.omega).into_pyarray(py))?;
-    d.set_item("x_max", col(&|s| s.x_max).into_pyarray(py))?;
-    d.set_item("u_max", col(&|s| s.u_max).into_pyarray(py))?;
-    d.set_item("x1", col(&|s| s.x1).into_pyarray(py))?;
-    d.set_item("u1", col(&|s| s.u1).into_pyarray(py))?;
-    d.set_item("x_half_pp", col(&|s| s.x_half_pp).into_pyarray(py))?;
-    d.set_item("x_mean", col(&|s| s.x_mean).into_pyarray(py))?;
-    d.set_item("cycles", col(&|s| s.cycles as f64).into_pyarray(py))?;
-    d.set_item("events", col(&|s| s.events as f64).into_pyarray(py))?;
-    d.set_item(
-        "slipped",
-        r.steps
-            .iter()
-            .map(|s| s.slipped)
-            .collect::<Vec<bool>>()
-            .into_pyarray(py),
-    )?;
-    let h = PyDict::new(py);
-    let hist = r.history;
-    h.set_item("t", hist.t.into_pyarray(py))?;
-    h.set_item("omega", hist.omega.into_pyarray(py))?;
-    h.set_item("u", hist.u.into_pyarray(py))?;
-    h.set_item("x", hist.x.into_pyarray(py))?;
-    h.set_item("w", hist.w.into_pyarray(py))?;
-    h.set_item("force", hist.force.into_pyarray(py))?;
-    Ok((d, stats_dict(py, &r.stats)?, h))
+    ode: PyOde,
 }
 
-/// Many runs of one isolator, interleaved (`lanes` per thread, `threads` threads): a list of
-/// (trajectory or summary dict, stats dict), each bit-for-bit as from `simulate` /
-/// `simulate_summary`. The calling thread polls for Ctrl-C every 50 ms while the runs go on.
+/// Per-step results of a sweep: omega [rad/s], x_max, u_max, x1, u1, x_half_pp, x_mean [m],
+/// cycles and events (float arrays), slipped.
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct SweepSteps {
+    omega: Arr<f64>,
+    x_max: Arr<f64>,
+    u_max: Arr<f64>,
+    x1: Arr<f64>,
+    u1: Arr<f64>,
+    x_half_pp: Arr<f64>,
+    x_mean: Arr<f64>,
+    cycles: Arr<f64>,
+    events: Arr<f64>,
+    slipped: Arr<bool>,
+}
+
+/// Time history over a sweep: t [s], omega [rad/s], u, x, w [m], force [N].
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct SweepHistory {
+    t: Arr<f64>,
+    omega: Arr<f64>,
+    u: Arr<f64>,
+    x: Arr<f64>,
+    w: Arr<f64>,
+    force: Arr<f64>,
+}
+
+/// Stepped-sine sweep at base amplitude z [m] over omegas [rad/s]; polls for Ctrl-C once per
+/// frequency step: (steps, stats, history).
 #[pyfunction]
-#[pyo3(signature = (params, kinds, zs, omegas, accs, fss, t_end, fs_out, summary, t_stat, harmonic_cycles, rtol, atol, max_step, max_steps, u0, v0, w0, threads, lanes, method="auto"))]
-#[allow(clippy::too_many_arguments)]
-fn simulate_many<'py>(
-    py: Python<'py>,
-    params: Params,
-    kinds: Vec<String>,
-    zs: Vec<f64>,
-    omegas: Vec<f64>,
-    accs: Vec<Option<PyReadonlyArray1<'py, f64>>>,
-    fss: Vec<f64>,
-    t_end: f64,
-    fs_out: Option<f64>,
-    summary: bool,
-    t_stat: f64,
-    harmonic_cycles: f64,
-    rtol: f64,
-    atol: f64,
-    max_step: f64,
-    max_steps: u64,
-    u0: f64,
-    v0: f64,
-    w0: f64,
-    threads: usize,
-    lanes: usize,
-    method: &str,
-) -> PyResult<Vec<(Bound<'py, PyDict>, Bound<'py, PyDict>)>> {
-    use crate::ode::many::{Keep, RunOutput};
-    use std::sync::atomic::{AtomicBool, Ordering};
-    let n = kinds.len();
-    if zs.len() != n || omegas.len() != n || accs.len() != n || fss.len() != n {
-        return Err(PyValueError::new_err(
-            "kinds, zs, omegas, accs and fss must have the same length",
-        ));
-    }
-    let iso = isolator(params)?;
-    let mut excs = Vec::with_capacity(n);
-    for (i, acc) in accs.into_iter().enumerate() {
-        excs.push(excitation(&kinds[i], zs[i], omegas[i], acc, fss[i])?);
-    }
-    let opts = options(rtol, atol, max_step, max_steps, false, method)?;
-    let init = InitialState {
-        u: u0,
-        v: v0,
-        w: w0,
+fn stepped_sine(
+    py: Python<'_>,
+    iso: PyIsolator,
+    z: f64,
+    omegas: PyReadonlyArray1<'_, f64>,
+    sweep: PySweep,
+) -> PyResult<(SweepSteps, Stats, SweepHistory)> {
+    let iso = iso.core()?;
+    let om = slice(&omegas, "omegas")?.to_vec();
+    let so = ode::SweepOptions {
+        settle_cycles: sweep.settle_cycles,
+        record_cycles: sweep.record_cycles,
+        samples_per_cycle: sweep.samples_per_cycle,
+        until_converged: sweep.until_converged,
+        conv_tol: sweep.conv_tol,
+        max_cycles: sweep.max_cycles,
+        history_per_cycle: sweep.history_per_cycle,
+        ode: sweep.ode.core(false)?,
     };
+    let r = py.detach(move || ode::stepped_sine(&iso, z, &om, &so, poll_signals))?;
+    let col = |f: &dyn Fn(&ode::SweepStep) -> f64| arr(py, r.steps.iter().map(f).collect());
+    let steps = SweepSteps {
+        omega: col(&|s| s.omega),
+        x_max: col(&|s| s.x_max),
+        u_max: col(&|s| s.u_max),
+        x1: col(&|s| s.x1),
+        u1: col(&|s| s.u1),
+        x_half_pp: col(&|s| s.x_half_pp),
+        x_mean: col(&|s| s.x_mean),
+        cycles: col(&|s| s.cycles as f64),
+        events: col(&|s| s.events as f64),
+        slipped: arr(py, r.steps.iter().map(|s| s.slipped).collect()),
+    };
+    let stats = Stats::from(&r.stats);
+    let h = r.history;
+    let history = SweepHistory {
+        t: arr(py, h.t),
+        omega: arr(py, h.omega),
+        u: arr(py, h.u),
+        x: arr(py, h.x),
+        w: arr(py, h.w),
+        force: arr(py, h.force),
+    };
+    Ok((steps, stats, history))
+}
+
+/// Many runs of one isolator, interleaved: a list of (Trajectory, or Summary with
+/// `summary=True`, Stats), each bit-for-bit as from `simulate` / `simulate_summary`. The
+/// calling thread polls for Ctrl-C every 50 ms while the runs go on.
+#[pyfunction]
+fn simulate_many(
+    py: Python<'_>,
+    iso: PyIsolator,
+    excs: Vec<PyExcitation<'_>>,
+    run: PyRun,
+    summary: bool,
+    parallel: PyParallel,
+) -> PyResult<Vec<(Py<PyAny>, Stats)>> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let iso = iso.core()?;
+    let excs = excs
+        .iter()
+        .map(PyExcitation::core)
+        .collect::<PyResult<Vec<_>>>()?;
+    let opts = run.ode.core(false)?;
+    let init = run.init();
     let keep = if summary {
         Keep::Summary {
-            t_stat,
-            harmonic_cycles,
+            t_stat: run.t_stat,
+            harmonic_cycles: run.harmonic_cycles,
         }
     } else {
         Keep::Trajectory
     };
+    let (t_end, fs_out) = (run.t_end, run.fs_out);
+    let PyParallel { threads, lanes } = parallel;
     let stop = AtomicBool::new(false);
     let check = || {
         if stop.load(Ordering::Relaxed) {
@@ -380,7 +419,7 @@ fn simulate_many<'py>(
             Ok(())
         }
     };
-    let res = py.detach(|| {
+    let runs = py.detach(|| {
         std::thread::scope(|sc| {
             let h = sc.spawn(|| {
                 ode::many::simulate_many(
@@ -394,26 +433,31 @@ fn simulate_many<'py>(
                 }
             }
             h.join().unwrap_or_else(|_| {
-                Err(QzsError::NoConvergence {
+                Err(QzsError::Internal {
                     what: "simulate_many",
                     detail: "a worker thread panicked".into(),
                 })
             })
         })
-    });
-    let runs = res.map_err(to_pyerr)?;
+    })?;
     runs.into_iter()
         .map(|(out, st)| {
             let d = match out {
-                RunOutput::Trajectory(tr) => trajectory_dict(py, tr)?,
-                RunOutput::Summary(s) => summary_dict(py, &s)?,
+                RunOutput::Trajectory(tr) => Py::new(py, Trajectory::new(py, tr))?.into_any(),
+                RunOutput::Summary(s) => Py::new(py, Summary::from(&s))?.into_any(),
             };
-            Ok((d, stats_dict(py, &st)?))
+            Ok((d, Stats::from(&st)))
         })
         .collect()
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Stats>()?;
+    m.add_class::<Summary>()?;
+    m.add_class::<Trajectory>()?;
+    m.add_class::<Events>()?;
+    m.add_class::<SweepSteps>()?;
+    m.add_class::<SweepHistory>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_summary, m)?)?;
     m.add_function(wrap_pyfunction!(stepped_sine, m)?)?;

@@ -3,45 +3,59 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::{slice, to_pyerr};
+use super::slice;
 use crate::random::noise::{generate, NoiseSpec};
 use crate::random::Welch;
 
-/// n_samples of band-limited Gaussian noise for run `run` of a campaign seeded with `seed`.
-#[pyfunction]
-#[pyo3(signature = (s0, f_lo, f_hi, fs, n_samples, seed, run, block=None))]
-#[allow(clippy::too_many_arguments)]
-fn white_noise<'py>(
-    py: Python<'py>,
+/// The generator's settings: one-sided PSD s0 inside the band [(m/s^2)^2/Hz], band edges
+/// f_lo, f_hi [Hz], sample rate fs [Hz] (checked when noise is generated).
+#[pyclass(module = "qzsfric._core", name = "NoiseSpec", frozen, get_all)]
+pub(crate) struct PyNoiseSpec {
     s0: f64,
     f_lo: f64,
     f_hi: f64,
     fs: f64,
+}
+
+#[pymethods]
+impl PyNoiseSpec {
+    #[new]
+    fn new(s0: f64, f_lo: f64, f_hi: f64, fs: f64) -> Self {
+        PyNoiseSpec { s0, f_lo, f_hi, fs }
+    }
+
+    /// Exact per-sample variance of the generator for these settings [(m/s^2)^2].
+    #[pyo3(signature = (block=None))]
+    fn variance(&self, block: Option<usize>) -> PyResult<f64> {
+        Ok(crate::random::NoiseStream::new(&self.core(), 0, 0, block)?.variance())
+    }
+}
+
+impl PyNoiseSpec {
+    fn core(&self) -> NoiseSpec {
+        NoiseSpec {
+            s0: self.s0,
+            f_lo: self.f_lo,
+            f_hi: self.f_hi,
+            fs: self.fs,
+        }
+    }
+}
+
+/// n_samples of band-limited Gaussian noise for run `run` of a campaign seeded with `seed`.
+#[pyfunction]
+#[pyo3(signature = (spec, n_samples, seed, run, block=None))]
+fn white_noise<'py>(
+    py: Python<'py>,
+    spec: PyRef<'_, PyNoiseSpec>,
     n_samples: usize,
     seed: u64,
     run: u64,
     block: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let spec = NoiseSpec { s0, f_lo, f_hi, fs };
-    let x = py
-        .detach(|| generate(&spec, seed, run, n_samples, block))
-        .map_err(to_pyerr)?;
+    let spec = spec.core();
+    let x = py.detach(|| generate(&spec, seed, run, n_samples, block))?;
     Ok(x.into_pyarray(py))
-}
-
-/// Exact per-sample variance of the generator for these settings.
-#[pyfunction]
-#[pyo3(signature = (s0, f_lo, f_hi, fs, block=None))]
-fn white_noise_variance(
-    s0: f64,
-    f_lo: f64,
-    f_hi: f64,
-    fs: f64,
-    block: Option<usize>,
-) -> PyResult<f64> {
-    let spec = NoiseSpec { s0, f_lo, f_hi, fs };
-    let s = crate::random::NoiseStream::new(&spec, 0, 0, block).map_err(to_pyerr)?;
-    Ok(s.variance())
 }
 
 type Arr<'py> = Bound<'py, PyArray1<f64>>;
@@ -56,7 +70,7 @@ fn welch<'py>(
     noverlap: usize,
 ) -> PyResult<(Arr<'py>, Arr<'py>, usize)> {
     let xs = slice(&x, "x")?;
-    let mut w = Welch::new(nperseg, noverlap, fs).map_err(to_pyerr)?;
+    let mut w = Welch::new(nperseg, noverlap, fs)?;
     py.detach(|| w.extend(xs));
     Ok((
         w.frequencies().into_pyarray(py),
@@ -67,7 +81,7 @@ fn welch<'py>(
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(white_noise, m)?)?;
-    m.add_function(wrap_pyfunction!(white_noise_variance, m)?)?;
+    m.add_class::<PyNoiseSpec>()?;
     m.add_function(wrap_pyfunction!(welch, m)?)?;
     Ok(())
 }
@@ -100,67 +114,75 @@ impl CancelToken {
     }
 }
 
-/// Per-run arrays of a chunk (see `RUN_FIELDS` in montecarlo.py).
-type PerRun<'py> = (
-    Arr<'py>,
-    Arr<'py>,
-    Arr<'py>,
-    Arr<'py>,
-    Arr<'py>,
-    Arr<'py>,
-    Arr<'py>,
-    Arr<'py>,
-);
-
-/// (f, psd[runs, nf], segments, per-run arrays, completed).
-type McChunk<'py> = (
-    Arr<'py>,
-    Bound<'py, numpy::PyArray2<f64>>,
-    Vec<usize>,
-    PerRun<'py>,
-    Vec<bool>,
-);
-
-/// Runs [start, stop) of a campaign: (f, psd[runs, nf], segments, per-run arrays, completed).
-#[pyfunction]
-#[pyo3(signature = (params, s0, f_lo, f_hi, fs, duration, seed, start, stop, nperseg, noverlap, rtol, atol, transient, threads, token=None, lanes=4))]
-#[allow(clippy::too_many_arguments)]
-fn mc_chunk<'py>(
-    py: Python<'py>,
-    params: super::Params,
+/// A Monte Carlo campaign's settings (the attributes of montecarlo.py's `_Config`): noise
+/// `S0` [(m/s^2)^2/Hz] in `band` (f_lo, f_hi) [Hz] at `fs` [Hz] for `duration` [s], `seed`,
+/// Welch `nperseg`/`noverlap`, tolerances `rtol`/`atol`, `transient` [s] left out of the
+/// statistics.
+#[derive(FromPyObject)]
+struct PyCampaign {
+    #[pyo3(attribute("S0"))]
     s0: f64,
-    f_lo: f64,
-    f_hi: f64,
-    fs: f64,
+    band: (f64, f64),
     duration: f64,
+    fs: f64,
     seed: u64,
-    start: u64,
-    stop: u64,
     nperseg: usize,
     noverlap: usize,
     rtol: f64,
     atol: f64,
     transient: f64,
-    threads: usize,
-    token: Option<PyRef<'py, CancelToken>>,
-    lanes: usize,
-) -> PyResult<McChunk<'py>> {
-    use crate::random::montecarlo::{run_chunk_lanes, Campaign};
-    let iso = super::isolator(params)?;
-    let opts = crate::ode::Options {
-        rtol,
-        atol,
-        ..Default::default()
-    };
+}
+
+/// Runs [start, stop) of a campaign: Welch frequencies f [Hz], per-run PSDs psd[runs, nf]
+/// [(m/s^2)^2/Hz], segments, completed, and per-run statistics (float arrays).
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct McChunk {
+    f: Py<PyArray1<f64>>,
+    psd: Py<numpy::PyArray2<f64>>,
+    segments: Py<PyArray1<i64>>,
+    completed: Py<PyArray1<bool>>,
+    rms_acc: Py<PyArray1<f64>>,
+    mean_acc: Py<PyArray1<f64>>,
+    rms_u: Py<PyArray1<f64>>,
+    max_abs_u: Py<PyArray1<f64>>,
+    slip_fraction: Py<PyArray1<f64>>,
+    events: Py<PyArray1<f64>>,
+    accepted_steps: Py<PyArray1<f64>>,
+    rejected_steps: Py<PyArray1<f64>>,
+}
+
+/// Runs `runs` = [start, stop) of a campaign on `parallel.threads` threads (0: all cores),
+/// `parallel.lanes` runs interleaved per thread; `token` cancels and counts finished runs.
+#[pyfunction]
+#[pyo3(signature = (iso, campaign, runs, parallel, token=None))]
+fn mc_chunk(
+    py: Python<'_>,
+    iso: super::PyIsolator,
+    campaign: PyCampaign,
+    runs: (u64, u64),
+    parallel: super::PyParallel,
+    token: Option<PyRef<'_, CancelToken>>,
+) -> PyResult<McChunk> {
+    use crate::random::montecarlo::{run_chunk_lanes, Campaign, RunStats};
+    let (fs, nperseg) = (campaign.fs, campaign.nperseg);
     let c = Campaign {
-        iso,
-        noise: NoiseSpec { s0, f_lo, f_hi, fs },
-        duration,
-        seed,
+        iso: iso.core()?,
+        noise: NoiseSpec {
+            s0: campaign.s0,
+            f_lo: campaign.band.0,
+            f_hi: campaign.band.1,
+            fs,
+        },
+        duration: campaign.duration,
+        seed: campaign.seed,
         nperseg,
-        noverlap,
-        transient,
-        opts,
+        noverlap: campaign.noverlap,
+        transient: campaign.transient,
+        opts: crate::ode::Options {
+            rtol: campaign.rtol,
+            atol: campaign.atol,
+            ..Default::default()
+        },
     };
     let (flag, done) = match token {
         Some(t) => (t.flag.clone(), t.done.clone()),
@@ -169,41 +191,52 @@ fn mc_chunk<'py>(
             std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0)),
         ),
     };
-    let runs = py
-        .detach(|| run_chunk_lanes(&c, start, stop, threads, lanes, &flag, &done))
-        .map_err(to_pyerr)?;
+    let (start, stop) = runs;
+    let super::PyParallel { threads, lanes } = parallel;
+    let runs = py.detach(|| run_chunk_lanes(&c, start, stop, threads, lanes, &flag, &done))?;
     let nf = nperseg / 2 + 1;
     let f: Vec<f64> = (0..nf).map(|k| k as f64 * fs / nperseg as f64).collect();
     let mut psd = Vec::with_capacity(runs.len() * nf);
     for r in &runs {
         psd.extend_from_slice(&r.psd);
     }
-    let psd = numpy::ndarray::Array2::from_shape_vec((runs.len(), nf), psd)
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    let col = |g: &dyn Fn(&crate::random::montecarlo::RunStats) -> f64| -> Vec<f64> {
-        runs.iter().map(g).collect()
-    };
-    let per: PerRun<'py> = (
-        col(&|r| r.rms_acc).into_pyarray(py),
-        col(&|r| r.mean_acc).into_pyarray(py),
-        col(&|r| r.rms_u).into_pyarray(py),
-        col(&|r| r.max_abs_u).into_pyarray(py),
-        col(&|r| r.slip_fraction).into_pyarray(py),
-        col(&|r| r.events as f64).into_pyarray(py),
-        col(&|r| r.accepted as f64).into_pyarray(py),
-        col(&|r| r.rejected as f64).into_pyarray(py),
-    );
-    Ok((
-        f.into_pyarray(py),
-        numpy::PyArray2::from_owned_array(py, psd),
-        runs.iter().map(|r| r.segments).collect(),
-        per,
-        runs.iter().map(|r| r.completed).collect(),
-    ))
+    let psd = numpy::ndarray::Array2::from_shape_vec((runs.len(), nf), psd).map_err(|e| {
+        PyErr::from(crate::QzsError::Internal {
+            what: "Monte Carlo chunk",
+            detail: e.to_string(),
+        })
+    })?;
+    let col = |g: &dyn Fn(&RunStats) -> f64| runs.iter().map(g).collect::<Vec<f64>>();
+    let a = |v: Vec<f64>| v.into_pyarray(py).unbind();
+    Ok(McChunk {
+        f: a(f),
+        psd: numpy::PyArray2::from_owned_array(py, psd).unbind(),
+        segments: runs
+            .iter()
+            .map(|r| r.segments as i64)
+            .collect::<Vec<i64>>()
+            .into_pyarray(py)
+            .unbind(),
+        completed: runs
+            .iter()
+            .map(|r| r.completed)
+            .collect::<Vec<bool>>()
+            .into_pyarray(py)
+            .unbind(),
+        rms_acc: a(col(&|r| r.rms_acc)),
+        mean_acc: a(col(&|r| r.mean_acc)),
+        rms_u: a(col(&|r| r.rms_u)),
+        max_abs_u: a(col(&|r| r.max_abs_u)),
+        slip_fraction: a(col(&|r| r.slip_fraction)),
+        events: a(col(&|r| r.events as f64)),
+        accepted_steps: a(col(&|r| r.accepted as f64)),
+        rejected_steps: a(col(&|r| r.rejected as f64)),
+    })
 }
 
 pub(crate) fn register_mc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CancelToken>()?;
+    m.add_class::<McChunk>()?;
     m.add_function(wrap_pyfunction!(mc_chunk, m)?)?;
     Ok(())
 }
