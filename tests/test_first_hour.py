@@ -390,7 +390,7 @@ def _failing_simulate():
 
 
 def test_errors_live_in_qzsfric_and_pickle_with_their_attributes():
-    for cls in (qf.SolverError, qf.ConvergenceError, qf.IntegrationError):
+    for cls in (qf.SolverError, qf.ConvergenceError, qf.IntegrationError, qf.InternalError):
         assert cls.__module__ == "qzsfric" and getattr(qf, cls.__name__) is cls
         assert getattr(qf._core, cls.__name__) is cls  # the core raises these very classes
     with pytest.raises(qf.ConvergenceError) as ei:

@@ -109,12 +109,8 @@ def fourier_coefficients(iso, U, method="analytic", *, derivatives=False):  # ty
     per cycle [J].
     """
     iso = _check_iso(iso)
-    if method not in ("analytic", "quadrature", "closed"):
-        raise ValueError(
-            f'method = {method!r} is invalid: allowed values are "analytic", "quadrature", "closed"'
-        )
     flat, shape, scalar = _check_amplitudes(U)
-    res = _core.fourier_coefficients(iso, flat, method)
+    res = _core.fourier_coefficients(iso, flat, method)  # checks method (the one place)
     out = [np.asarray(r).reshape(shape) for r in res]
     if scalar:
         out = [float(r) for r in out]

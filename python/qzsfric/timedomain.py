@@ -85,17 +85,6 @@ def _tolerances(rtol: Any, atol: Any, max_step: Any) -> tuple[float, float, floa
     return r, a, h
 
 
-METHODS = ("auto", "dopri5", "dop853")
-
-
-def _method(method: Any) -> str:
-    if not isinstance(method, str) or method not in METHODS:
-        raise ValueError(
-            f"method = {method!r} is invalid: allowed values are 'auto', 'dopri5', 'dop853'"
-        )
-    return method
-
-
 # -- excitations ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class HarmonicBase:
@@ -230,7 +219,7 @@ class _Ode:
     atol: float
     max_step: float
     max_steps: int
-    method: str
+    method: object  # as the caller passed it: the core checks it (the one place)
 
 
 @dataclass
@@ -502,14 +491,14 @@ def _run_args(
     r, a, h = _tolerances(rtol, atol, max_step)
     ms = _int("max_steps", max_steps, 1, 2**62)
     if initial is None:
-        return _Run(te, fo, (0.0, 0.0, 0.0), _Ode(r, a, h, ms, _method(method)))
+        return _Run(te, fo, (0.0, 0.0, 0.0), _Ode(r, a, h, ms, method))
     if len(initial) != 3:
         raise ValueError(f"initial = {initial!r} is invalid: allowed is a tuple (u0, v0, w0)")
     u0, v0, w0 = (_real(n, x) for n, x in zip(("u0", "v0", "w0"), initial, strict=True))
     for n, x in zip(("u0", "v0", "w0"), (u0, v0, w0), strict=True):
         if not math.isfinite(x):
             raise ValueError(f"{n} = {x!r} is invalid: allowed range is finite values")
-    return _Run(te, fo, (u0, v0, w0), _Ode(r, a, h, ms, _method(method)))
+    return _Run(te, fo, (u0, v0, w0), _Ode(r, a, h, ms, method))
 
 
 def _summary_args(t_stat: Any, harmonic_cycles: Any, te: float) -> tuple[float, float]:
@@ -763,9 +752,8 @@ def stepped_sine(
     hpc = _int("history_per_cycle", history_per_cycle, 0, 10**6)
     ct = _positive("conv_tol", conv_tol, "-")
     r, a, h = _tolerances(rtol, atol, max_step)
-    meth = _method(method)
     ms = _int("max_steps", max_steps, 1, 2**62)
-    sweep = _Sweep(sc, rc, spc, bool(until_converged), ct, mc, hpc, _Ode(r, a, h, ms, meth))
+    sweep = _Sweep(sc, rc, spc, bool(until_converged), ct, mc, hpc, _Ode(r, a, h, ms, method))
     d, st, hist = _core.stepped_sine(iso, z, om, sweep)
     return Sweep(
         omega=d.omega,

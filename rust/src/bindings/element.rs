@@ -1,21 +1,23 @@
 //! Bindings of the spring and the friction element (vectorised over amplitudes/deflections).
 
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::{slice, PyIsolator};
 use crate::model::element::{Element, FourierMethod};
 
-fn method(name: &str) -> PyResult<FourierMethod> {
-    match name {
-        "analytic" => Ok(FourierMethod::Analytic),
-        "quadrature" => Ok(FourierMethod::Quadrature),
-        "closed" => Ok(FourierMethod::Closed),
-        other => Err(PyValueError::new_err(format!(
-            "method = {other:?} is invalid: allowed values are \"analytic\", \"quadrature\", \"closed\""
-        ))),
-    }
+/// The Fourier method named by the caller (the one check of `method`).
+fn method(obj: &Bound<'_, PyAny>) -> PyResult<FourierMethod> {
+    super::choice(
+        obj,
+        "method",
+        &[
+            ("analytic", FourierMethod::Analytic),
+            ("quadrature", FourierMethod::Quadrature),
+            ("closed", FourierMethod::Closed),
+        ],
+        "\"analytic\", \"quadrature\", \"closed\"",
+    )
 }
 
 #[pyfunction]
@@ -60,10 +62,10 @@ fn fourier_coefficients<'py>(
     py: Python<'py>,
     iso: PyIsolator,
     u: PyReadonlyArray1<'py, f64>,
-    method_name: &str,
+    method: &Bound<'py, PyAny>,
 ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
     let iso = iso.core()?;
-    let m = method(method_name)?;
+    let m = self::method(method)?;
     let el = Element::new(&iso)?;
     let u = slice(&u, "U")?;
     let n = u.len();

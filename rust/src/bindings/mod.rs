@@ -105,6 +105,25 @@ pub(crate) struct PyParallel {
     lanes: usize,
 }
 
+/// One of a fixed set of names, as the caller passed it (`obj`), or the one-line ValueError
+/// users see: "{param} = {repr(obj)} is invalid: allowed values are {shown}".
+pub(crate) fn choice<T: Copy>(
+    obj: &Bound<'_, PyAny>,
+    param: &str,
+    options: &[(&str, T)],
+    shown: &str,
+) -> PyResult<T> {
+    if let Ok(name) = obj.extract::<&str>() {
+        if let Some((_, v)) = options.iter().find(|(n, _)| *n == name) {
+            return Ok(*v);
+        }
+    }
+    Err(PyValueError::new_err(format!(
+        "{param} = {} is invalid: allowed values are {shown}",
+        obj.repr()?
+    )))
+}
+
 /// A contiguous f64 slice from a numpy array, or a ValueError naming the argument.
 pub(crate) fn slice<'a>(
     arr: &'a numpy::PyReadonlyArray1<'_, f64>,

@@ -4,7 +4,6 @@
 //! results whose getters return numpy arrays (built once, no copy per access).
 
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::{poll_signals, slice, PyIsolator, PyParallel, POLL};
@@ -44,29 +43,29 @@ impl PyExcitation<'_> {
     }
 }
 
-/// The integrator settings (attributes; validated by the Python front, `method` one of
-/// "auto", "dopri5", "dop853").
+/// The integrator settings (attributes; the Python front checks the numbers, `method` is
+/// checked here, the one place: "auto", "dopri5" or "dop853" as the caller passed it).
 #[derive(FromPyObject)]
-struct PyOde {
+struct PyOde<'py> {
     rtol: f64,
     atol: f64,
     max_step: f64,
     max_steps: u64,
-    method: String,
+    method: Bound<'py, PyAny>,
 }
 
-impl PyOde {
+impl PyOde<'_> {
     fn core(&self, log_events: bool) -> PyResult<Options> {
-        let method = match self.method.as_str() {
-            "auto" => Method::Auto,
-            "dopri5" => Method::Dopri5,
-            "dop853" => Method::Dop853,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "method = {other:?} is invalid: allowed values are 'auto', 'dopri5', 'dop853'"
-                )))
-            }
-        };
+        let method = super::choice(
+            &self.method,
+            "method",
+            &[
+                ("auto", Method::Auto),
+                ("dopri5", Method::Dopri5),
+                ("dop853", Method::Dop853),
+            ],
+            "'auto', 'dopri5', 'dop853'",
+        )?;
         let o = Options {
             rtol: self.rtol,
             atol: self.atol,
@@ -85,17 +84,17 @@ impl PyOde {
 /// excitation's default), initial (u0 [m], v0 [m/s], w0 [m]), the integrator settings `ode`,
 /// `log_events`, and the summary window (t_stat [s], harmonic_cycles) read by the summaries.
 #[derive(FromPyObject)]
-struct PyRun {
+struct PyRun<'py> {
     t_end: f64,
     fs_out: Option<f64>,
     initial: (f64, f64, f64),
-    ode: PyOde,
+    ode: PyOde<'py>,
     log_events: bool,
     t_stat: f64,
     harmonic_cycles: f64,
 }
 
-impl PyRun {
+impl PyRun<'_> {
     fn init(&self) -> InitialState {
         InitialState {
             u: self.initial.0,
@@ -236,7 +235,7 @@ fn simulate(
     py: Python<'_>,
     iso: PyIsolator,
     exc: PyExcitation<'_>,
-    run: PyRun,
+    run: PyRun<'_>,
 ) -> PyResult<(Trajectory, Stats, Events)> {
     let iso = iso.core()?;
     let exc = exc.core()?;
@@ -269,7 +268,7 @@ fn simulate_summary(
     py: Python<'_>,
     iso: PyIsolator,
     exc: PyExcitation<'_>,
-    run: PyRun,
+    run: PyRun<'_>,
 ) -> PyResult<(Summary, Stats)> {
     let iso = iso.core()?;
     let exc = exc.core()?;
@@ -294,7 +293,7 @@ fn simulate_summary(
 /// The stepped-sine protocol (attributes): cycles per step, recording, convergence and
 /// history settings, and the integrator settings `ode`.
 #[derive(FromPyObject)]
-struct PySweep {
+struct PySweep<'py> {
     settle_cycles: u32,
     record_cycles: u32,
     samples_per_cycle: u32,
@@ -302,7 +301,7 @@ struct PySweep {
     conv_tol: f64,
     max_cycles: u32,
     history_per_cycle: u32,
-    ode: PyOde,
+    ode: PyOde<'py>,
 }
 
 /// Per-step results of a sweep: omega [rad/s], x_max, u_max, x1, u1, x_half_pp, x_mean [m],
@@ -340,7 +339,7 @@ fn stepped_sine(
     iso: PyIsolator,
     z: f64,
     omegas: PyReadonlyArray1<'_, f64>,
-    sweep: PySweep,
+    sweep: PySweep<'_>,
 ) -> PyResult<(SweepSteps, Stats, SweepHistory)> {
     let iso = iso.core()?;
     let om = slice(&omegas, "omegas")?.to_vec();
@@ -389,7 +388,7 @@ fn simulate_many(
     py: Python<'_>,
     iso: PyIsolator,
     excs: Vec<PyExcitation<'_>>,
-    run: PyRun,
+    run: PyRun<'_>,
     summary: bool,
     parallel: PyParallel,
 ) -> PyResult<Vec<(Py<PyAny>, Stats)>> {
@@ -421,11 +420,16 @@ fn simulate_many(
     };
     let runs = py.detach(|| {
         std::thread::scope(|sc| {
-            let h = sc.spawn(|| {
-                ode::many::simulate_many(
-                    &iso, excs, t_end, fs_out, keep, opts, init, threads, lanes, &check,
-                )
-            });
+            let h = std::thread::Builder::new()
+                .spawn_scoped(sc, || {
+                    ode::many::simulate_many(
+                        &iso, excs, t_end, fs_out, keep, opts, init, threads, lanes, &check,
+                    )
+                })
+                .map_err(|e| QzsError::Internal {
+                    what: "simulate_many",
+                    detail: format!("could not start the thread that runs them: {e}"),
+                })?;
             while !h.is_finished() {
                 std::thread::sleep(std::time::Duration::from_millis(50));
                 if poll_signals().is_err() {
