@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ._frf import FRF, frf
+from ._frf import FRF, STYLE, frf
 from .element import hysteresis_loop
 from .isolator import Isolator
 from .montecarlo import monte_carlo
@@ -130,21 +130,29 @@ def _plot_frf(
     color: str,
     kind: str = "abs",
     alpha: float = 1.0,
-    lw: float = 1.5,
+    lw: float | None = None,
     unstable_label: str | None = None,
 ) -> None:
-    """A branch with stable parts solid and unstable parts dashed; circles at unstable points
-    (the paper's 'circle' marks the unstable range), in the legend as ``unstable_label``."""
+    """A branch in the line styles of ``FRF.plot`` (``_frf.STYLE``: stable parts solid,
+    unstable parts dashed and a little thinner) in the branch's own colour (a figure holds
+    several branches), with circles at unstable points (the paper's 'circle' marks the unstable
+    range), in the legend as ``unstable_label``. ``lw``: the stable line width (default
+    STYLE's)."""
+    stable = {**STYLE["stable"], "color": color, "alpha": alpha}
+    unstable = {**STYLE["unstable"], "color": color, "alpha": alpha}
+    if lw is not None:
+        unstable["lw"] = lw * STYLE["unstable"]["lw"] / STYLE["stable"]["lw"]
+        stable["lw"] = lw
     x = r.Omega
     y = r.T_abs if kind == "abs" else r.T_rel
     m = r.in_window
     st = r.stable | r.marginal
     ys = np.where(st, y, np.nan)
     yu = np.where(~st, y, np.nan)
-    ax.plot(x[m], ys[m], "-", color=color, lw=lw, alpha=alpha, label=label)
+    ax.plot(x[m], ys[m], label=label, **stable)
     if np.any(~st & m):
         idx = np.flatnonzero(~st & m)
-        ax.plot(x[m], yu[m], "--", color=color, lw=0.8 * lw, alpha=alpha)
+        ax.plot(x[m], yu[m], **unstable)
         ax.plot(
             x[idx[:: max(1, len(idx) // 12)]],
             y[idx[:: max(1, len(idx) // 12)]],
@@ -155,7 +163,7 @@ def _plot_frf(
             alpha=alpha,
         )
         if unstable_label:  # legend proxy: the dashed line with its circles
-            ax.plot([], [], "--o", mfc="none", color=color, ms=5, lw=0.8 * lw, label=unstable_label)
+            ax.plot([], [], marker="o", mfc="none", ms=5, label=unstable_label, **unstable)
 
 
 def _frf_columns(prefix: str, r: FRF) -> dict[str, Any]:
@@ -293,7 +301,7 @@ def _fig5(R: _Run, zhat: float, letter: str) -> None:
         label="time integration, decreasing omega",
     )
     for k, (a, b) in enumerate(_ranges(r)):
-        ax.axvspan(a, b, color="C1", alpha=0.12, lw=0, label="stick-slip (HBM)" if k == 0 else None)
+        ax.axvspan(a, b, label="stick-slip (HBM)" if k == 0 else None, **STYLE["stick_slip"])
     ax.set_xlim(*OMEGA_WINDOW)
     ax.set_xlabel(r"$\Omega = \omega/\omega_n$")
     ax.set_ylabel("absolute transmissibility X1/Z (first harmonic)")
