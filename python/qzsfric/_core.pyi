@@ -316,7 +316,7 @@ _Jac = list[list[float]]
 _C = tuple[float, float]
 
 def hb_residual(
-    iso: _Isolator, z: float, xs: float, xc: float, omega: float, side_name: str = "auto"
+    iso: _Isolator, z: float, xs: float, xc: float, omega: float, side: object
 ) -> tuple[list[float], _Jac, float]: ...
 def hb_correct(
     iso: _Isolator,

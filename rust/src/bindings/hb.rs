@@ -11,15 +11,18 @@ use crate::hb::continuation::{Constraint, Continuation};
 use crate::hb::{floquet, ContinuationOptions, Hb1, Side};
 use num_complex::Complex64;
 
-fn side(name: &str) -> PyResult<Side> {
-    match name {
-        "auto" => Ok(Side::Auto),
-        "stuck" => Ok(Side::Stuck),
-        "slip" => Ok(Side::Slip),
-        other => Err(PyValueError::new_err(format!(
-            "side = {other:?} is invalid: allowed values are \"auto\", \"stuck\", \"slip\""
-        ))),
-    }
+/// The side of the slip kink named by the caller (the one check of `side`).
+fn side(obj: &Bound<'_, PyAny>) -> PyResult<Side> {
+    super::choice(
+        obj,
+        "side",
+        &[
+            ("auto", Side::Auto),
+            ("stuck", Side::Stuck),
+            ("slip", Side::Slip),
+        ],
+        "\"auto\", \"stuck\", \"slip\"",
+    )
 }
 
 type Jac = [[f64; 3]; 2];
@@ -30,18 +33,17 @@ type C = (f64, f64);
 
 /// (R, dR/d(Xs, Xc, omega), U) at one point.
 #[pyfunction]
-#[pyo3(signature = (iso, z, xs, xc, omega, side_name = "auto"))]
 fn hb_residual(
     iso: PyIsolator,
     z: f64,
     xs: f64,
     xc: f64,
     omega: f64,
-    side_name: &str,
+    side: &Bound<'_, PyAny>,
 ) -> PyResult<([f64; 2], Jac, f64)> {
     let iso = iso.core()?;
     let hb = Hb1::new(&iso, z)?;
-    let e = hb.eval(xs, xc, omega, side(side_name)?)?;
+    let e = hb.eval(xs, xc, omega, self::side(side)?)?;
     Ok((e.r, e.jac, e.u))
 }
 

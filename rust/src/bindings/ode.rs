@@ -66,7 +66,8 @@ impl PyOde<'_> {
             ],
             "'auto', 'dopri5', 'dop853'",
         )?;
-        let o = Options {
+        // the numbers are checked by the core (Integrator::new), after the Python front
+        Ok(Options {
             rtol: self.rtol,
             atol: self.atol,
             max_step: self.max_step,
@@ -74,9 +75,7 @@ impl PyOde<'_> {
             log_events,
             method,
             ..Options::default()
-        };
-        o.validate()?;
-        Ok(o)
+        })
     }
 }
 
