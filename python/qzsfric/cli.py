@@ -37,7 +37,17 @@ class _ConfigError(ValueError):
 
 # option name (dest) -> TOML section; the TOML key is the option name with '-' or '_'.
 _SECTIONS = {
-    "isolator": ["m", "kv", "kh", "a", "L0", "slip_force", "zeta"],
+    "isolator": [
+        "m",
+        "kv",
+        "kh",
+        "a",
+        "L0",
+        "slip_force",
+        "zeta",
+        "static_load",
+        "payload_mismatch",
+    ],
     "excitation": [
         "Z",
         "Zhat",
@@ -91,6 +101,19 @@ def _isolator_options(p: argparse.ArgumentParser) -> None:
         help=f"slip force [N], inf = no friction (default {d.slip_force:g})",
     )
     g.add_argument("--zeta", type=float, help=f"viscous damping ratio [-] (default {d.zeta})")
+    g.add_argument(
+        "--static-load",
+        dest="static_load",
+        type=float,
+        help="static force carried by the friction contact [N], e.g. the payload weight m g "
+        f"(default {d.static_load:g}: the paper's model)",
+    )
+    g.add_argument(
+        "--payload-mismatch",
+        dest="payload_mismatch",
+        type=float,
+        help=f"actual payload weight minus the design weight [N] (default {d.payload_mismatch:g})",
+    )
 
 
 def _common(p: argparse.ArgumentParser, out_required: bool = True, quiet: bool = True) -> None:

@@ -27,7 +27,12 @@ _RULES: dict[str, tuple[Any, str]] = {
         "included, can only end in a Zeno cascade of stick/slip events)",
     ),
     "zeta": (lambda v: math.isfinite(v) and v >= 0, "0 <= zeta < inf [-]"),
+    "static_load": (lambda v: math.isfinite(v) and v >= 0, "0 <= static_load < inf [N]"),
+    "payload_mismatch": (math.isfinite, "-inf < payload_mismatch < inf [N]"),
 }
+
+#: Standard gravity used by :meth:`Isolator.with_deadweight` (the paper's value) [m/s^2].
+G_PAPER = 9.81
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,16 @@ class Isolator:
         friction.
     zeta : float
         Viscous damping ratio c / (2 sqrt(kv m)) [-].
+    static_load : float
+        Static force L carried by the friction contact at rest [N], >= 0 (default 0: the
+        paper's model). The vertical spring's preload holds the design payload up, so its
+        weight goes through the contact: the contact sticks while
+        ``static_load - slip_force <= g(s) <= static_load + slip_force``. See
+        :meth:`with_deadweight`.
+    payload_mismatch : float
+        Actual payload weight minus the design weight dW [N] (default 0). It acts on the mass
+        as the constant force ``-dW`` in the relative coordinate, so the rest point moves to
+        ``g(s_rest) = -dW`` (:attr:`rest_point`).
 
     The spring force is ``g(s) = (kv + kh (1 - L0/sqrt(s^2 + a^2))) s``; exact QZS (zero
     stiffness at the origin) means ``kv + kh (1 - L0/a) = 0``. A negative value makes the
@@ -73,6 +88,8 @@ class Isolator:
     L0: float = 0.16
     slip_force: float = 10.0
     zeta: float = 0.015
+    static_load: float = 0.0
+    payload_mismatch: float = 0.0
 
     def __post_init__(self) -> None:
         for name, (ok, allowed) in _RULES.items():
@@ -107,6 +124,20 @@ class Isolator:
     def linear(self) -> Isolator:
         """The linear spring-damper isolator: kh = 0, no friction, same m, kv and c."""
         return self.replace(kh=0.0, slip_force=math.inf)
+
+    def with_deadweight(self, g: float = G_PAPER) -> Isolator:
+        """A copy whose contact carries the payload's own weight: ``static_load = m g`` [N].
+
+        Parameters
+        ----------
+        g : float
+            Gravitational acceleration [m/s^2], 0 <= g < inf (default 9.81, the paper's).
+        """
+        if isinstance(g, bool) or not isinstance(g, (int, float, np.integer, np.floating)):
+            raise TypeError(f"g must be a real number, got {type(g).__name__} {g!r}")
+        if not (math.isfinite(float(g)) and g >= 0):
+            raise ValueError(f"g = {float(g)!r} is invalid: allowed range is 0 <= g < inf [m/s^2]")
+        return self.replace(static_load=self.m * float(g))
 
     # -- derived quantities -------------------------------------------------------------------
     @property
@@ -156,9 +187,55 @@ class Isolator:
         friction). Raises ValueError for a bistable geometry with friction."""
         return _core.slip_deflection(self._params)
 
+    # -- static load through the contact --------------------------------------------------------
     @property
-    def _params(self) -> tuple[float, float, float, float, float, float, float]:
-        return (self.m, self.kv, self.kh, self.a, self.L0, self.slip_force, self.zeta)
+    def slip_margin(self) -> float:
+        """slip_force - static_load [N]: how much force the contact can still take towards the
+        nearer (lower) threshold at the design rest point. <= 0: the payload slides."""
+        return self.slip_force - self.static_load
+
+    @property
+    def slip_thresholds(self) -> tuple[float, float]:
+        """Spring stretches (s_dn, s_up) [m] at which the contact slips:
+        ``g(s_dn) = static_load - slip_force``, ``g(s_up) = static_load + slip_force``.
+
+        (-d, d) without static load; ``(-inf, inf)`` without friction. Raises ValueError for a
+        bistable geometry with friction (g not invertible)."""
+        return _core.slip_thresholds(self._params)
+
+    @property
+    def rest_point(self) -> float:
+        """Spring stretch at rest s_rest [m]: ``g(s_rest) = -payload_mismatch`` (0 at the design
+        payload). Raises ValueError when it is not unique (bistable geometry with a mismatch)."""
+        return _core.rest_point(self._params)
+
+    @property
+    def rest_stiffness(self) -> float:
+        """Tangent stiffness of the spring at the rest point, dg/ds(s_rest) [N/m] (k0 at the
+        design payload: 0 at exact QZS)."""
+        return float(self.stiffness(self.rest_point))
+
+    @property
+    def rest_omega_n(self) -> float:
+        """Small-motion natural frequency about the rest point with the contact stuck,
+        sqrt(rest_stiffness / m) [rad/s] (0 at exact QZS and the design payload)."""
+        return math.sqrt(max(self.rest_stiffness, 0.0) / self.m)
+
+    @property
+    def _params(
+        self,
+    ) -> tuple[float, float, float, float, float, float, float, float, float]:
+        return (
+            self.m,
+            self.kv,
+            self.kh,
+            self.a,
+            self.L0,
+            self.slip_force,
+            self.zeta,
+            self.static_load,
+            self.payload_mismatch,
+        )
 
     # -- spring -------------------------------------------------------------------------------
     def spring_force(self, s: ArrayLike) -> NDArray[np.float64] | float:

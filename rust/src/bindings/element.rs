@@ -52,6 +52,20 @@ fn slip_deflection(params: Params) -> PyResult<f64> {
     Ok(Element::new(&iso).map_err(to_pyerr)?.slip_deflection())
 }
 
+/// (s_dn, s_up): the spring stretches at which the contact slips.
+#[pyfunction]
+fn slip_thresholds(params: Params) -> PyResult<(f64, f64)> {
+    let iso = isolator(params)?;
+    crate::model::element::slip_thresholds(&iso).map_err(to_pyerr)
+}
+
+/// Spring stretch at rest, g(s_rest) = -payload_mismatch.
+#[pyfunction]
+fn rest_point(params: Params) -> PyResult<f64> {
+    let iso = isolator(params)?;
+    crate::model::element::rest_point(&iso).map_err(to_pyerr)
+}
+
 type Arr<'py> = Bound<'py, PyArray1<f64>>;
 
 /// (f_s, f_c, df_s/dU, df_c/dU) for each amplitude.
@@ -114,6 +128,8 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(spring_force, m)?)?;
     m.add_function(wrap_pyfunction!(stiffness, m)?)?;
     m.add_function(wrap_pyfunction!(slip_deflection, m)?)?;
+    m.add_function(wrap_pyfunction!(slip_thresholds, m)?)?;
+    m.add_function(wrap_pyfunction!(rest_point, m)?)?;
     m.add_function(wrap_pyfunction!(fourier_coefficients, m)?)?;
     m.add_function(wrap_pyfunction!(loop_force, m)?)?;
     Ok(())

@@ -53,11 +53,14 @@ pub(crate) fn to_pyerr(e: QzsError) -> PyErr {
     }
 }
 
-/// Isolator parameters as passed from Python: (m, kv, kh, a, L0, slip_force, zeta).
-pub(crate) type Params = (f64, f64, f64, f64, f64, f64, f64);
+/// Isolator parameters as passed from Python:
+/// (m, kv, kh, a, L0, slip_force, zeta, static_load, payload_mismatch).
+pub(crate) type Params = (f64, f64, f64, f64, f64, f64, f64, f64, f64);
 
 pub(crate) fn isolator(p: Params) -> PyResult<Isolator> {
-    Isolator::new(p.0, p.1, p.2, p.3, p.4, p.5, p.6).map_err(to_pyerr)
+    Isolator::new(p.0, p.1, p.2, p.3, p.4, p.5, p.6)
+        .and_then(|iso| iso.with_static(p.7, p.8))
+        .map_err(to_pyerr)
 }
 
 /// A contiguous f64 slice from a numpy array, or a ValueError naming the argument.

@@ -426,13 +426,63 @@ pub fn slip_deflection(iso: &Isolator) -> Result<f64> {
     if !sf.is_finite() {
         return Ok(f64::INFINITY);
     }
-    let k0 = iso.k0();
     if iso.is_bistable() {
         return Err(QzsError::Bistable {
-            k0,
+            k0: iso.k0(),
             what: "the slip deflection d = g^-1(slip_force)",
         });
     }
+    positive_inverse(iso, sf)
+}
+
+/// The spring stretch s with g(s) = f [N] for a monotone spring (g is odd: the sign of f
+/// carries over); +-inf for an infinite f.
+pub fn spring_inverse(iso: &Isolator, f: f64, what: &'static str) -> Result<f64> {
+    if f.is_infinite() {
+        return Ok(f);
+    }
+    if f == 0.0 {
+        return Ok(0.0);
+    }
+    if iso.is_bistable() {
+        return Err(QzsError::Bistable { k0: iso.k0(), what });
+    }
+    let s = positive_inverse(iso, f.abs())?;
+    Ok(if f < 0.0 { -s } else { s })
+}
+
+/// Slip thresholds of the contact in spring stretch, (s_dn, s_up) [m]:
+/// `g(s_dn) = static_load - slip_force`, `g(s_up) = static_load + slip_force`. Exactly
+/// (-d, d) without static load; (-inf, inf) without friction.
+pub fn slip_thresholds(iso: &Isolator) -> Result<(f64, f64)> {
+    if !iso.has_friction() {
+        return Ok((f64::NEG_INFINITY, f64::INFINITY));
+    }
+    if iso.is_symmetric() {
+        let d = slip_deflection(iso)?;
+        return Ok((-d, d));
+    }
+    let (lo, hi) = iso.force_thresholds();
+    let what = "the slip thresholds g^-1(static_load -+ slip_force)";
+    Ok((
+        spring_inverse(iso, lo, what)?,
+        spring_inverse(iso, hi, what)?,
+    ))
+}
+
+/// Spring stretch at rest [m]: `g(s_rest) = -payload_mismatch` (0 at the design payload).
+pub fn rest_point(iso: &Isolator) -> Result<f64> {
+    spring_inverse(
+        iso,
+        -iso.payload_mismatch,
+        "the rest point g^-1(-payload_mismatch) (not unique for a bistable spring)",
+    )
+}
+
+/// The root s > 0 of g(s) = f for f > 0 finite and a monotone spring.
+fn positive_inverse(iso: &Isolator, f: f64) -> Result<f64> {
+    let sf = f;
+    let k0 = iso.k0();
     // Upper bounds: g(s) >= (kv+kh) s - kh L0; g(s) >= k0 s; for s <= a,
     // g(s) >= kh L0 s^3 / ((2 + sqrt 2) a^3).
     let mut s = (sf + iso.kh * iso.l0) / (iso.kv + iso.kh);
@@ -458,7 +508,7 @@ pub fn slip_deflection(iso: &Isolator) -> Result<f64> {
     }
     Err(QzsError::NoConvergence {
         what: "slip deflection Newton iteration",
-        detail: format!("slip_force = {sf}"),
+        detail: format!("spring force = {sf}"),
     })
 }
 

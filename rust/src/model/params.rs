@@ -8,6 +8,12 @@ use crate::error::{QzsError, Result};
 ///   spring stiffness [N/m], `a` horizontal spring length at equilibrium [m], `l0` its free
 ///   length [m], `slip_force` slip force muN of the friction contact [N] (`f64::INFINITY`: no
 ///   friction), `zeta` viscous damping ratio c / (2 sqrt(kv m)) [-].
+/// * `static_load` L [N]: the static force the contact carries at rest (the design payload's
+///   weight through the spring's preload; 0 = the paper's model). The contact sticks while
+///   `L - slip_force <= g(s) <= L + slip_force`.
+/// * `payload_mismatch` dW [N]: actual payload weight minus the design weight; it acts as the
+///   constant force `-dW` on the mass in relative coordinates, so the rest point is
+///   `g(s_rest) = -dW`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Isolator {
     pub m: f64,
@@ -17,6 +23,8 @@ pub struct Isolator {
     pub l0: f64,
     pub slip_force: f64,
     pub zeta: f64,
+    pub static_load: f64,
+    pub payload_mismatch: f64,
 }
 
 /// Smallest slip force accepted [N] (exclusive): below it the slip deflection is a few ulps
@@ -54,9 +62,39 @@ impl Isolator {
             l0,
             slip_force,
             zeta,
+            static_load: 0.0,
+            payload_mismatch: 0.0,
         };
         iso.validate()?;
         Ok(iso)
+    }
+
+    /// The same isolator carrying the static load `static_load` [N] through the contact, with
+    /// a payload `payload_mismatch` [N] heavier than the design (validated).
+    pub fn with_static(&self, static_load: f64, payload_mismatch: f64) -> Result<Self> {
+        let iso = Isolator {
+            static_load,
+            payload_mismatch,
+            ..*self
+        };
+        iso.validate()?;
+        Ok(iso)
+    }
+
+    /// Slip thresholds of the contact in force, (L - slip_force, L + slip_force) [N]: the
+    /// contact sticks while the spring force lies between them.
+    #[inline]
+    pub fn force_thresholds(&self) -> (f64, f64) {
+        (
+            self.static_load - self.slip_force,
+            self.static_load + self.slip_force,
+        )
+    }
+
+    /// True when the contact thresholds are the paper's symmetric +-slip_force (no static load).
+    #[inline]
+    pub fn is_symmetric(&self) -> bool {
+        self.static_load == 0.0
     }
 
     /// Table 1 of the paper: m = 1 kg, kv = kh = 2e4 N/m, a = 0.08 m, L0 = 0.16 m, slip force
@@ -70,6 +108,8 @@ impl Isolator {
             l0: 0.16,
             slip_force: 10.0,
             zeta: 0.015,
+            static_load: 0.0,
+            payload_mismatch: 0.0,
         }
     }
 
@@ -108,6 +148,18 @@ impl Isolator {
             self.zeta,
             fin(self.zeta) && self.zeta >= 0.0,
             "0 <= zeta < inf [-]",
+        )?;
+        check(
+            "static_load",
+            self.static_load,
+            fin(self.static_load) && self.static_load >= 0.0,
+            "0 <= static_load < inf [N]",
+        )?;
+        check(
+            "payload_mismatch",
+            self.payload_mismatch,
+            fin(self.payload_mismatch),
+            "-inf < payload_mismatch < inf [N]",
         )?;
         Ok(())
     }

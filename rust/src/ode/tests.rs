@@ -13,6 +13,8 @@ fn linear_friction(sf: f64) -> Isolator {
         l0: 0.16,
         slip_force: sf,
         zeta: 0.0,
+        static_load: 0.0,
+        payload_mismatch: 0.0,
     }
 }
 
@@ -634,6 +636,8 @@ fn dop853_rejection_at_a_tiny_break_ends_in_an_error_not_a_loop() {
         l0: 0.44,
         slip_force: f64::INFINITY,
         zeta: 0.015,
+        static_load: 0.0,
+        payload_mismatch: 0.0,
     };
     let fs = f64::MIN_POSITIVE;
     let acc = vec![5e-324, 5e-324, fs, 1e-300, 1e-300];
@@ -670,6 +674,8 @@ fn stuck_force_is_clamped_to_the_friction_cone() {
         l0: 0.16,
         slip_force: 1e-9,
         zeta: 0.05,
+        static_load: 0.0,
+        payload_mismatch: 0.0,
     };
     let model = model::Model::new(&iso).unwrap();
     let u = 7e-3;
@@ -730,6 +736,8 @@ fn dop853_dense_output_matches_step_end_points_on_a_slow_stiff_run() {
         l0: 0.1125,
         slip_force: f64::INFINITY,
         zeta: 0.02,
+        static_load: 0.0,
+        payload_mismatch: 0.0,
     };
     let om = 1.28;
     let per = 2.0 * std::f64::consts::PI / om;
