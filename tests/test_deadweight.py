@@ -98,3 +98,138 @@ def test_bistable_rest_point_with_mismatch_is_refused():
         _ = iso.rest_point
     # the design payload keeps the geometric centre as its rest point
     assert iso.replace(payload_mismatch=0.0).rest_point == 0.0
+
+
+# -- the element with asymmetric thresholds ------------------------------------------------------
+
+
+def return_mapping_forces(iso, u0, U, psi, cycles=3):
+    """Brute-force Jenkins element: u = u0 + U sin(psi) sampled on `psi` (one period, extrema
+    included), repeated `cycles` times from w = 0; each sample projects the trial stretch onto
+    the stick interval [s_dn, s_up] (exact for a rate-independent element when u is monotone
+    between samples). Thresholds from brentq on the textbook g. Returns the last cycle's F."""
+    lo, hi = iso.static_load - iso.slip_force, iso.static_load + iso.slip_force
+    s_dn, s_up = g_inverse(iso, lo), g_inverse(iso, hi)
+    w = 0.0
+    F = np.empty_like(psi)
+    for _ in range(cycles):
+        for i, p in enumerate(psi):
+            s = u0 + U * math.sin(p) - w
+            if s > s_up:
+                w += s - s_up
+                s = s_up
+            elif s < s_dn:
+                w += s - s_dn
+                s = s_dn
+            F[i] = g_textbook(iso, s)
+    return F
+
+
+LOOP_CASES = [
+    # (static_load, u0, U): stuck, shaken down below, shaken down above, slipping both ways
+    (9.81, 0.0, 0.003),
+    (9.81, 0.0, 0.006),
+    (5.0, 0.01, 0.006),
+    (9.81, 0.0, 0.02),
+    (5.0, 0.0, 0.2),
+]
+
+
+@pytest.mark.parametrize("L, u0, U", LOOP_CASES)
+def test_loop_matches_brute_force_return_mapping(L, u0, U):
+    iso = qf.Isolator.paper().replace(static_load=L)
+    n = 4001
+    u, F = qf.hysteresis_loop(iso, U, n=n, u0=u0)
+    psi = np.linspace(0.0, 2.0 * math.pi, n)
+    Fb = return_mapping_forces(iso, u0, U, psi)
+    # Both exact at the samples: only rounding (textbook g ~1e-13 relative, brentq 1e-15 in s
+    # times k <= 1e5 N/m): measured <= 3e-12 N; 1e-10 N (1e-11 of the slip force) bound.
+    assert np.max(np.abs(F - Fb)) < 1e-10
+    np.testing.assert_allclose(u, u0 + U * np.sin(psi), rtol=0, atol=1e-15)
+
+
+def loop_by_arcs(iso, u0, U):
+    """The steady loop of the derivation (independent of the core): returns F(psi) and the
+    break points, with thresholds from brentq on the textbook g."""
+    lo, hi = iso.static_load - iso.slip_force, iso.static_load + iso.slip_force
+    s_dn, s_up = g_inverse(iso, lo), g_inverse(iso, hi)
+    D = s_up - s_dn
+    if 2 * U > D:
+        t1 = 2 * math.asin(math.sqrt(D / (2 * U)))
+
+        def F(p):
+            p = (p - math.pi / 2) % (2 * math.pi) + math.pi / 2
+            if p <= math.pi / 2 + t1:
+                return g_textbook(iso, u0 + U * math.sin(p) - (u0 + U - s_up))
+            if p <= 1.5 * math.pi:
+                return lo
+            if p <= 1.5 * math.pi + t1:
+                return g_textbook(iso, u0 + U * math.sin(p) - (u0 - U - s_dn))
+            return hi
+
+        return F, [math.pi / 2, math.pi / 2 + t1, 1.5 * math.pi, 1.5 * math.pi + t1]
+    s0 = s_up - U if u0 + U > s_up else (s_dn + U if u0 - U < s_dn else u0)
+    return (lambda p: g_textbook(iso, s0 + U * math.sin(p))), [math.pi / 2, 1.5 * math.pi]
+
+
+@pytest.mark.parametrize("L, u0, U", LOOP_CASES)
+def test_harmonics_against_scipy_quadrature(L, u0, U):
+    from scipy.integrate import quad
+
+    iso = qf.Isolator.paper().replace(static_load=L)
+    H = 4
+    A0, a, b = qf.element_harmonics(iso, U, H, u0=u0)
+    F, pts = loop_by_arcs(iso, u0, U)
+
+    def integral(fn):
+        # one period starting at the top of u, so that every break point lies inside
+        lo, hi = math.pi / 2, 2.5 * math.pi
+        return quad(fn, lo, hi, points=pts[1:], epsabs=1e-12, epsrel=1e-12, limit=400)[0]
+
+    # quad on the smooth pieces to 1e-12 (it reports roundoff below); the core ~1e-14:
+    # 1e-11 N bound (1e-12 of the slip force).
+    assert A0 == pytest.approx(integral(F) / (2 * math.pi), abs=1e-11)
+    for k in range(1, H + 1):
+        ak = integral(lambda p, k=k: F(p) * math.cos(k * p)) / math.pi
+        bk = integral(lambda p, k=k: F(p) * math.sin(k * p)) / math.pi
+        assert a[k - 1] == pytest.approx(ak, abs=1e-11), k
+        assert b[k - 1] == pytest.approx(bk, abs=1e-11), k
+    if 2 * U > np.subtract(*iso.slip_thresholds[::-1]) and L > 0:
+        # the asymmetric slipping loop has a mean and even orders
+        assert abs(A0) > 1e-3 and abs(a[1]) + abs(b[1]) > 1e-3
+
+
+def test_first_harmonic_and_derivatives_with_static_load():
+    iso = qf.Isolator.paper().with_deadweight()
+    U = np.array([0.004, 0.02, 0.1])
+    fs, fc, dfs, dfc = qf.fourier_coefficients(iso, U, derivatives=True)
+    _, a, b = qf.element_harmonics(iso, U, 1)
+    np.testing.assert_array_equal(fs, b[:, 0])
+    np.testing.assert_array_equal(fc, a[:, 0])
+    # derivatives against central differences of the coefficients (step 1e-7 m; truncation
+    # ~ h^2 f''' ~ 1e-14 * 1e9, rounding 1e-15 N / 1e-7 m ~ 1e-8): 1e-5 relative bound.
+    h = 1e-7
+    fp, cp = qf.fourier_coefficients(iso, U + h)
+    fm, cm = qf.fourier_coefficients(iso, U - h)
+    np.testing.assert_allclose(dfs, (fp - fm) / (2 * h), rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(dfc, (cp - cm) / (2 * h), rtol=1e-5, atol=1e-4)
+
+
+def test_symmetric_element_is_unchanged_by_the_new_path():
+    iso = qf.Isolator.paper()
+    U = np.array([0.005, 0.02, 0.3])
+    A0, a, b = qf.element_harmonics(iso, U, 3)
+    fs, fc = qf.fourier_coefficients(iso, U)
+    # GL on the arcs vs the symmetric element's own evaluation: 1e-12 of the slip force
+    np.testing.assert_allclose(b[:, 0], fs, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(a[:, 0], fc, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(A0, 0.0, atol=1e-12)
+    np.testing.assert_allclose(a[:, 1], 0.0, atol=1e-12)
+
+
+def test_element_refuses_a_load_the_contact_cannot_hold():
+    iso = qf.Isolator.paper().replace(static_load=10.0)
+    with pytest.raises(ValueError, match=r"^static_load = 10.0 is invalid: allowed range is 0 <="):
+        qf.fourier_coefficients(iso, 0.01)
+    with pytest.raises(ValueError, match=r"^static_load = 10.0 is invalid"):
+        qf.hysteresis_loop(iso, 0.01)

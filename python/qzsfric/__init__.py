@@ -21,6 +21,7 @@ from ._frf import SpecialPoint as SpecialPoint
 from ._frf import frf as frf
 from ._frf import harmonic_convergence as harmonic_convergence
 from .continuation import ContinuationOptions as ContinuationOptions
+from .element import element_harmonics as element_harmonics
 from .element import fourier_coefficients as fourier_coefficients
 from .element import hysteresis_loop as hysteresis_loop
 from .element import slip_deflection as slip_deflection

@@ -5,6 +5,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::{isolator, slice, to_pyerr, Params};
+use crate::model::asymmetric::AsymElement;
 use crate::model::element::{Element, FourierMethod};
 
 fn method(name: &str) -> PyResult<FourierMethod> {
@@ -124,6 +125,68 @@ fn loop_force<'py>(
         .into_pyarray(py))
 }
 
+/// Mean, cosine and sine coefficients (flat, n x h row-major) and (d b_1/dU, d a_1/dU) of the
+/// steady element force with the static load's asymmetric thresholds, for u = u0 + U sin psi.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn element_harmonics<'py>(
+    py: Python<'py>,
+    params: Params,
+    u0: f64,
+    u: PyReadonlyArray1<'py, f64>,
+    h: usize,
+) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
+    let iso = isolator(params)?;
+    let el = AsymElement::new(&iso).map_err(to_pyerr)?;
+    let u = slice(&u, "U")?;
+    let n = u.len();
+    let (mut mean, mut ca, mut sb, mut dfs, mut dfc) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n * h),
+        Vec::with_capacity(n * h),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    let res: Result<(), crate::QzsError> = py.detach(|| {
+        for &ui in u {
+            let r = el.harmonics(u0, ui, h)?;
+            mean.push(r.mean);
+            ca.extend_from_slice(&r.cos);
+            sb.extend_from_slice(&r.sin);
+            dfs.push(r.dfs);
+            dfc.push(r.dfc);
+        }
+        Ok(())
+    });
+    res.map_err(to_pyerr)?;
+    Ok((
+        mean.into_pyarray(py),
+        ca.into_pyarray(py),
+        sb.into_pyarray(py),
+        dfs.into_pyarray(py),
+        dfc.into_pyarray(py),
+    ))
+}
+
+/// Steady-loop force at phases psi of u = u0 + U sin psi with the asymmetric thresholds.
+#[pyfunction]
+fn loop_force_static<'py>(
+    py: Python<'py>,
+    params: Params,
+    u0: f64,
+    u: f64,
+    psi: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Arr<'py>> {
+    let iso = isolator(params)?;
+    let el = AsymElement::new(&iso).map_err(to_pyerr)?;
+    let psi = slice(&psi, "psi")?;
+    Ok(psi
+        .iter()
+        .map(|&p| el.loop_force(u0, u, p))
+        .collect::<Vec<_>>()
+        .into_pyarray(py))
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(spring_force, m)?)?;
     m.add_function(wrap_pyfunction!(stiffness, m)?)?;
@@ -132,5 +195,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rest_point, m)?)?;
     m.add_function(wrap_pyfunction!(fourier_coefficients, m)?)?;
     m.add_function(wrap_pyfunction!(loop_force, m)?)?;
+    m.add_function(wrap_pyfunction!(element_harmonics, m)?)?;
+    m.add_function(wrap_pyfunction!(loop_force_static, m)?)?;
     Ok(())
 }

@@ -475,7 +475,7 @@ pub fn rest_point(iso: &Isolator) -> Result<f64> {
     spring_inverse(
         iso,
         -iso.payload_mismatch,
-        "the rest point g^-1(-payload_mismatch) (not unique for a bistable spring)",
+        "the rest point g^-1(-payload_mismatch)",
     )
 }
 
