@@ -233,3 +233,115 @@ def test_element_refuses_a_load_the_contact_cannot_hold():
         qf.fourier_coefficients(iso, 0.01)
     with pytest.raises(ValueError, match=r"^static_load = 10.0 is invalid"):
         qf.hysteresis_loop(iso, 0.01)
+
+
+# -- time domain ---------------------------------------------------------------------------------
+
+RATCHET_CASES = [
+    # (static_load, payload_mismatch, Z, omega): the paper's isolator with its own weight
+    (9.81, 0.0, 0.0044, 20.0),
+    (9.81, 0.0, 0.002, 35.0),
+    (9.81, -0.3, 0.0044, 20.0),
+    (5.0, -1.0, 0.0044, 20.0),
+]
+
+
+@pytest.mark.parametrize("L, dW, Z, om", RATCHET_CASES)
+def test_ratchet_against_independent_event_integrator(L, dW, Z, om):
+    import _deadweight_int as ref
+
+    iso = qf.Isolator.paper().replace(static_load=L, payload_mismatch=dW)
+    T = 2 * math.pi / om
+    te = 10 * T
+    tr = qf.simulate(iso, qf.harmonic_base(Z, om), te, fs_out=64 / T, rtol=1e-10, atol=1e-14)
+    r, n_events = ref.simulate(iso, lambda t: -Z * om * om * math.sin(om * t), te, tr.t)
+    # Measured: |du|, |dw| <= 6e-12 m (5.4e-11 m for L = 5, dW = -1 N) over 10 cycles at
+    # rtol 1e-10 against scipy DOP853 at 1e-12; bound 5e-10 m (1e-8 of the drift scale).
+    np.testing.assert_allclose(tr.u, r["u"], rtol=0, atol=5e-10)
+    np.testing.assert_allclose(tr.w, r["w"], rtol=0, atol=5e-10)
+    assert tr.stats["events"] == n_events
+    # it ratchets down: the slider's net slip is negative and grows cycle by cycle
+    assert tr.w[-1] < -1e-3
+    # the spring force stays within the asymmetric thresholds
+    assert tr.force.min() >= L - iso.slip_force - 1e-9
+    assert tr.force.max() <= L + iso.slip_force + 1e-9
+
+
+@pytest.mark.parametrize("L, dW, Z, om", RATCHET_CASES)
+def test_energy_balance_with_the_sinking_payload(L, dW, Z, om):
+    # work_in = viscous + friction + change of stored energy + static_work, static_work =
+    # L (w_end - w_start) + dW (u_end - u_start) = minus the potential energy the payload lost
+    # (derivation: multiply m u'' + c u' + g(s) + dW = -m z'' by u', with g(s) u' = dG/dt +
+    # g w' and g w' = L w' + muN |w'| in slip).
+    iso = qf.Isolator.paper().replace(static_load=L, payload_mismatch=dW)
+    T = 2 * math.pi / om
+    exc = qf.harmonic_base(Z, om)
+    s = qf.simulate(iso, exc, 10 * T, fs_out=64 / T, summary=True, rtol=1e-10, atol=1e-14)
+    tr = qf.simulate(iso, exc, 10 * T, fs_out=64 / T, rtol=1e-10, atol=1e-14)
+    assert s.static_work == pytest.approx(
+        L * (tr.w[-1] - tr.w[0]) + dW * (tr.u[-1] - tr.u[0]), rel=1e-9, abs=1e-14
+    )
+    # friction dissipation is muN times the total slip travel (>= |net slip|)
+    assert s.dissipated_friction >= iso.slip_force * abs(tr.w[-1]) * (1 - 1e-9)
+    # Measured residual <= 1.8e-10 J against work terms of 0.03-1.4 J: bound 1e-8 J.
+    assert abs(s.energy_residual) < 1e-8
+    scale = s.work_in + abs(s.static_work)
+    assert abs(s.energy_residual) < 1e-8 * scale
+    assert s.drift == pytest.approx(tr.w[-1] - tr.w[0], rel=0, abs=1e-15)
+    np.testing.assert_allclose(s.mean_x, np.mean(tr.x), rtol=1e-12, atol=1e-15)
+
+
+def test_stepped_sine_drift_per_cycle_matches_the_long_integration():
+    iso = qf.Isolator.paper().with_deadweight()
+    Z, om = 0.0044, 20.0
+    T = 2 * math.pi / om
+    settle, record = 6, 4
+    sw = qf.stepped_sine(iso, Z, [om], settle_cycles=settle, record_cycles=record)
+    tr = qf.simulate(iso, qf.harmonic_base(Z, om), (settle + record) * T, fs_out=64 / T)
+    i0 = settle * 64
+    direct = (tr.w[-1] - tr.w[i0]) / record
+    # Same start and protocol, integrated separately at rtol 1e-8: measured agreement to
+    # ~1e-10 relative; bound 1e-7 relative.
+    assert sw.drift_per_cycle[0] == pytest.approx(direct, rel=1e-7)
+    assert sw.drift_per_cycle[0] < 0
+    # at L = 0 the symmetric steady loop has no net slip per cycle
+    sym = qf.stepped_sine(qf.Isolator.paper(), Z, [om], settle_cycles=40, record_cycles=4)
+    assert abs(sym.drift_per_cycle[0]) < 1e-3 * abs(sw.drift_per_cycle[0])
+
+
+def test_payload_that_slides_warns_and_is_integrated():
+    iso = qf.Isolator.paper().replace(static_load=12.0)
+    with pytest.warns(qf.PayloadSlidesWarning, match=r"^the payload slides: static_load = 12.0"):
+        tr = qf.simulate(iso, qf.harmonic_base(1e-12, 20.0), 0.05, fs_out=2000.0)
+    # The slider snaps onto s_dn at once and slips down for good: m u'' + c u' = -(L - muN)
+    # (base negligible), u = -(F/c) (t - (m/c)(1 - exp(-c t/m))), F = L - muN = 2 N.
+    F, c, m, t = 2.0, iso.c, iso.m, tr.t
+    exact = -(F / c) * (t - (m / c) * (1 - np.exp(-c * t / m)))
+    assert tr.slipping.all()
+    # integration error at rtol 1e-8 plus the 1e-12 m base: measured 1e-12 m; bound 1e-9 m
+    np.testing.assert_allclose(tr.u, exact, rtol=0, atol=1e-9)
+    s_dn = iso.slip_thresholds[0]
+    np.testing.assert_allclose(tr.u - tr.w, s_dn, rtol=0, atol=1e-15)
+
+
+def test_sink_rate_of_simulate_many_and_monte_carlo_against_direct_averages():
+    iso = qf.Isolator.paper().with_deadweight()
+    S0, band, dur, fs = qf.g2_per_hz(0.01), (1.0, 500.0), 2.0, 2000.0
+    n = 4
+    mc = qf.monte_carlo(
+        iso, n, S0=S0, band=band, duration=dur, fs=fs, seed=3, threads=1, progress=False
+    )
+    excs = [qf.white_noise(S0, band, dur, fs, seed=3, run=i) for i in range(n)]
+    runs = qf.simulate_many(iso, excs, dur - 1 / fs, fs_out=fs, threads=1)
+    drift = np.array([r.w[-1] - r.w[0] for r in runs])
+    rate = drift / (runs[0].t[-1] - runs[0].t[0])
+    # the same runs integrated by simulate_many: the Monte Carlo sampler sees the same dense
+    # output, measured equal to 1e-15 m; bound 1e-12 m/s.
+    np.testing.assert_allclose(mc.drift, drift, rtol=0, atol=1e-12)
+    assert mc.sink_rate_mean == pytest.approx(rate.mean(), rel=1e-9, abs=1e-13)
+    assert mc.sink_rate_std == pytest.approx(rate.std(ddof=1), rel=1e-9, abs=1e-13)
+    assert runs.sink_rate_mean == pytest.approx(rate.mean(), rel=1e-12, abs=1e-15)
+    assert mc.sink_rate_mean < 0  # the payload sinks
+    np.testing.assert_allclose(mc.wander[:, -1], [r.w[-1] for r in runs], rtol=0, atol=1e-12)
+    assert mc.wander_std == pytest.approx(np.std([r.w[-1] for r in runs], ddof=1), rel=1e-9)
+    assert np.all(np.diff(mc.wander_times) > 0)

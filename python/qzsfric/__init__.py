@@ -39,6 +39,8 @@ from .random import rms as rms
 from .random import white_noise as white_noise
 from .stability import floquet_exponents as floquet_exponents
 from .timedomain import HarmonicBase as HarmonicBase
+from .timedomain import PayloadSlidesWarning as PayloadSlidesWarning
+from .timedomain import Runs as Runs
 from .timedomain import SampledBase as SampledBase
 from .timedomain import Summary as Summary
 from .timedomain import Sweep as Sweep

@@ -262,4 +262,6 @@ def mc_chunk(
     threads: int,
     token: CancelToken | None = None,
     lanes: int = 4,
-) -> tuple[_Arr, NDArray[np.float64], list[int], tuple[_Arr, ...], list[bool]]: ...
+) -> tuple[
+    _Arr, NDArray[np.float64], list[int], tuple[_Arr, ...], list[bool], tuple[_Arr, ...]
+]: ...

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from . import _core
 from .isolator import Isolator
 from .random import _check_noise, _default_nperseg, _positive, _seed
+from .timedomain import _warn_if_sliding
 
 __all__ = ["MonteCarloResult", "MonteCarloWarning", "monte_carlo"]
 
@@ -44,6 +45,11 @@ _RUN_FIELDS = (
     "accepted_steps",
     "rejected_steps",
 )
+
+#: Per-run slider outputs of a chunk: the net slip over the statistics window and the slider
+#: position at the samples nearest 1/4, 1/2, 3/4 of the run and at its end [m].
+_SLIP_FIELDS = ("drift", "w_q1", "w_q2", "w_q3", "w_end")
+_ALL_FIELDS = _RUN_FIELDS + _SLIP_FIELDS
 
 
 class MonteCarloWarning(UserWarning):
@@ -96,7 +102,7 @@ def _run_chunk(
 
 
 def _chunk_dict(out: Any, start: int, stop: int) -> dict[str, Any]:
-    f, psd, segments, per_run, completed = out
+    f, psd, segments, per_run, completed, slip = out
     d = {
         "start": start,
         "stop": stop,
@@ -106,6 +112,8 @@ def _chunk_dict(out: Any, start: int, stop: int) -> dict[str, Any]:
         "completed": np.asarray(completed, dtype=bool),
     }
     for name, arr in zip(_RUN_FIELDS, per_run, strict=True):
+        d[name] = np.asarray(arr)
+    for name, arr in zip(_SLIP_FIELDS, slip, strict=True):
         d[name] = np.asarray(arr)
     return d
 
@@ -130,6 +138,23 @@ class MonteCarloResult:
         Fraction of time the contact slipped, per run.
     event_rate : array [1/s]
         Stick/slip switches per simulated second, per run.
+    drift : array [m]
+        Net slip of the slider over the statistics window (after ``transient``), per run
+        (negative = the payload sank). With a static load the payload ratchets down.
+    sink_rate : array [m/s]
+        ``drift`` divided by the length of the statistics window, per run.
+    sink_rate_mean, sink_rate_std : float [m/s]
+        Mean and sample standard deviation over runs of ``sink_rate``.
+    wander_times : array [s]
+        Times of the samples nearest 1/4, 1/2, 3/4 of each run and of its last sample.
+    wander : array, shape (runs, 4) [m]
+        Slider position w at ``wander_times`` per run (w = 0 at t = 0). The slider has no
+        restoring force, so it wanders under random excitation even without static load.
+    wander_std_at : array [m]
+        Spread (sample standard deviation over runs) of w at ``wander_times``: its growth with
+        time (about sqrt(t) for a free random walk, linear for a ratchet).
+    wander_std : float [m]
+        ``wander_std_at[-1]``: the spread of the slider position at the end of the runs.
     runs : array of int
         Run indices held (all of 0..n_runs-1 unless interrupted).
     status : str
@@ -151,6 +176,32 @@ class MonteCarloResult:
     status: str = "complete"
     message: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    drift: _F = field(default_factory=lambda: np.zeros(0))
+    stat_duration: float = math.nan
+    wander_times: _F = field(default_factory=lambda: np.zeros(0))
+    wander: _F = field(default_factory=lambda: np.zeros((0, 4)))
+
+    @property
+    def sink_rate(self) -> _F:
+        return self.drift / self.stat_duration
+
+    @property
+    def sink_rate_mean(self) -> float:
+        return float(self.sink_rate.mean()) if len(self.runs) else math.nan
+
+    @property
+    def sink_rate_std(self) -> float:
+        return float(self.sink_rate.std(ddof=1)) if len(self.runs) > 1 else math.nan
+
+    @property
+    def wander_std_at(self) -> _F:
+        if len(self.runs) < 2:
+            return np.full(len(self.wander_times), np.nan)
+        return self.wander.std(axis=0, ddof=1)
+
+    @property
+    def wander_std(self) -> float:
+        return float(self.wander_std_at[-1]) if len(self.wander_times) else math.nan
 
     @property
     def psd_mean(self) -> _F:
@@ -184,6 +235,8 @@ class MonteCarloResult:
                 "slip_fraction": self.slip_fraction,
                 "event_rate": self.event_rate,
                 "accepted_steps": self.accepted_steps,
+                "drift": self.drift,
+                "sink_rate": self.sink_rate,
             }
         )
 
@@ -329,7 +382,7 @@ class _Store:
                     chunk = {k: z[k] for k in z.files}
                 start, stop = int(chunk["start"]), int(chunk["stop"])
                 rows = {start + i: _row(chunk, i) for i in range(stop - start)}
-                if not all(len(chunk[k]) == stop - start for k in _RUN_FIELDS):
+                if not all(len(chunk[k]) == stop - start for k in _ALL_FIELDS):
                     raise ValueError("fields of unequal length")
             except Exception as exc:  # any unreadable content: recompute, never trust
                 self._damaged(p, f"unreadable: {type(exc).__name__}")
@@ -340,7 +393,7 @@ class _Store:
 
 
 def _row(chunk: dict[str, Any], i: int) -> dict[str, Any]:
-    r = {name: chunk[name][i] for name in _RUN_FIELDS}
+    r = {name: chunk[name][i] for name in _ALL_FIELDS}
     r["psd"] = chunk["psd"][i]
     r["f"] = chunk["f"]
     r["completed"] = bool(chunk["completed"][i])
@@ -427,6 +480,7 @@ def monte_carlo(
     """
     if not isinstance(iso, Isolator):
         raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    _warn_if_sliding(iso, stacklevel=3)
     if (
         isinstance(n_runs, bool)
         or not isinstance(n_runs, (int, np.integer))
@@ -633,4 +687,24 @@ def monte_carlo(
         config=asdict(cfg),
         status=status,
         message=message,
+        drift=col("drift"),
+        stat_duration=_stat_duration(duration, transient, fs),
+        wander_times=_wander_times(duration, fs),
+        wander=np.array(
+            [[r[k] for k in ("w_q1", "w_q2", "w_q3", "w_end")] for r in rows], dtype=np.float64
+        ).reshape(len(rows), 4),
     )
+
+
+def _stat_duration(duration: float, transient: float, fs: float) -> float:
+    """Time from the first to the last sample of the statistics window [s] (as in the core:
+    samples t = j/fs, j from ceil(transient fs) to round(duration fs) - 1)."""
+    n = int(round(duration * fs))
+    first = int(math.ceil(transient * fs))
+    return (n - 1 - first) / fs
+
+
+def _wander_times(duration: float, fs: float) -> _F:
+    """Times of the quarter checkpoints of the core's slider record [s]."""
+    n = int(round(duration * fs))
+    return np.array([(max(-(-(k * n) // 4), 1) - 1) / fs for k in (1, 2, 3, 4)])

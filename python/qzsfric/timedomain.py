@@ -14,6 +14,7 @@ one step, grazing the threshold and short stick intervals. All quantities are SI
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -27,9 +28,11 @@ from .random import _band_limited_x
 
 __all__ = [
     "HarmonicBase",
+    "PayloadSlidesWarning",
     "SampledBase",
     "Summary",
     "Sweep",
+    "Runs",
     "Trajectory",
     "friction_force_history",
     "harmonic_base",
@@ -73,7 +76,33 @@ def _int(name: str, v: Any, lo: int, hi: int) -> int:
 def _check_iso(iso: object) -> Isolator:
     if not isinstance(iso, Isolator):
         raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    _warn_if_sliding(iso)
     return iso
+
+
+class PayloadSlidesWarning(UserWarning):
+    """The contact cannot hold the payload at rest: the time domain integrates the slide."""
+
+
+def _warn_if_sliding(iso: Isolator, stacklevel: int = 4) -> None:
+    """Warns when the contact cannot hold the static load (or the actual payload) at rest."""
+    if not iso.has_friction:
+        return
+    if iso.static_load >= iso.slip_force:
+        warnings.warn(
+            f"the payload slides: static_load = {iso.static_load!r} N >= slip_force = "
+            f"{iso.slip_force!r} N, the contact cannot hold it at rest (integrating anyway)",
+            PayloadSlidesWarning,
+            stacklevel=stacklevel,
+        )
+    elif abs(iso.static_load + iso.payload_mismatch) >= iso.slip_force:
+        warnings.warn(
+            f"the payload slides: |static_load + payload_mismatch| = "
+            f"{abs(iso.static_load + iso.payload_mismatch)!r} N >= slip_force = "
+            f"{iso.slip_force!r} N, the contact cannot hold it at rest (integrating anyway)",
+            PayloadSlidesWarning,
+            stacklevel=stacklevel,
+        )
 
 
 def _tolerances(rtol: Any, atol: Any, max_step: Any) -> tuple[float, float, float]:
@@ -237,11 +266,12 @@ class Trajectory:
     v : ndarray
         Relative velocity u' [m/s].
     w : ndarray
-        Slip of the friction contact [m].
+        Slip of the friction contact (slider position) [m]; its net change is the payload's
+        drift (negative = sinking).
     force : ndarray
-        Element force F [N] (|F| <= slip_force).
+        Element force F [N] (static_load - slip_force <= F <= static_load + slip_force).
     acc : ndarray
-        Absolute acceleration of the mass -(c u' + F)/m [m/s^2].
+        Absolute acceleration of the mass -(c u' + F + payload_mismatch)/m [m/s^2].
     slipping : ndarray of bool
         Contact slipping at the sample.
     stats : dict
@@ -283,6 +313,13 @@ class Summary:
     ``max_abs_x`` under a sampled base (a :func:`qzsfric.white_noise` record too) takes the base
     at rest at t = 0 (see :class:`SampledBase`) and carries its drift; a :class:`Trajectory` of a
     white-noise record has the band-limited ``x``.
+
+    The slider: ``drift`` = w(last sample) - w(first sample) of the statistics window [m] (the
+    payload's net sinking when negative), ``drift_time`` the time between those samples [s]
+    (``sink_rate`` = drift / drift_time [m/s]), ``mean_x`` the mean payload position x = u + z
+    [m]. ``static_work`` = static_load (w_end - w_start) + payload_mismatch (u_end - u_start)
+    over the whole run [J]: minus the potential energy the payload lost, so that
+    work_in = dissipation + change of stored energy + static_work.
     """
 
     n: int
@@ -301,14 +338,66 @@ class Summary:
     dissipated_friction: float
     energy_start: float
     energy_end: float
+    drift: float = 0.0
+    drift_time: float = 0.0
+    mean_x: float = math.nan
+    static_work: float = 0.0
     stats: dict[str, Any] = field(default_factory=dict)
 
     @property
+    def sink_rate(self) -> float:
+        """drift / drift_time [m/s] (negative = sinking; NaN for a window of one sample)."""
+        return self.drift / self.drift_time if self.drift_time > 0 else math.nan
+
+    @property
     def energy_residual(self) -> float:
-        """work_in - (dissipation + change of stored energy) [J]; ~0 up to the tolerance."""
+        """work_in - (dissipation + change of stored energy + static_work) [J]; ~0 up to the
+        tolerance."""
         return self.work_in - (
-            self.dissipated_viscous + self.dissipated_friction + self.energy_end - self.energy_start
+            self.dissipated_viscous
+            + self.dissipated_friction
+            + self.energy_end
+            - self.energy_start
+            + self.static_work
         )
+
+
+class Runs(list):  # type: ignore[type-arg]
+    """The results of :func:`simulate_many` (a list, in input order) with the slider's
+    statistics over the runs.
+
+    ``sink_rate`` [m/s] per run: for summaries ``Summary.sink_rate`` (net slip over the
+    statistics window / its duration), for trajectories (w[-1] - w[0]) / (t[-1] - t[0]).
+    ``sink_rate_mean``, ``sink_rate_std`` [m/s]: mean and sample standard deviation over runs.
+    ``wander_std`` [m]: spread (sample std over runs) of the slider's net slip at the end
+    (trajectories: w[-1] - w[0]; summaries: the drift over the window). NaN below two runs.
+    """
+
+    @property
+    def sink_rate(self) -> _F:
+        out = []
+        for r in self:
+            if isinstance(r, Summary):
+                out.append(r.sink_rate)
+            else:
+                dt = float(r.t[-1] - r.t[0]) if len(r.t) > 1 else 0.0
+                out.append(float(r.w[-1] - r.w[0]) / dt if dt > 0 else math.nan)
+        return np.asarray(out, dtype=np.float64)
+
+    @property
+    def sink_rate_mean(self) -> float:
+        return float(np.mean(self.sink_rate)) if len(self) else math.nan
+
+    @property
+    def sink_rate_std(self) -> float:
+        return float(np.std(self.sink_rate, ddof=1)) if len(self) > 1 else math.nan
+
+    @property
+    def wander_std(self) -> float:
+        if len(self) < 2:
+            return math.nan
+        d = [r.drift if isinstance(r, Summary) else float(r.w[-1] - r.w[0]) for r in self]
+        return float(np.std(d, ddof=1))
 
 
 def simulate(
@@ -519,10 +608,10 @@ def simulate_many(
         r, a, h, ms, u0, v0, w0, th, int(lanes), meth,
     )  # fmt: skip
     if summary:
-        return [Summary(**d, stats=st) for d, st in out]
-    return [
+        return Runs(Summary(**d, stats=st) for d, st in out)
+    return Runs(
         Trajectory(**_band_limited_x(e, d), stats=st) for e, (d, st) in zip(items, out, strict=True)
-    ]
+    )
 
 
 # -- stepped sine ---------------------------------------------------------------------------
@@ -558,6 +647,9 @@ class Sweep:
         The same in metres, and the mean of x (the offset) [m].
     slipped : ndarray of bool
         The contact slipped during the recorded cycles.
+    drift_per_cycle : ndarray
+        Net slip of the slider per cycle over the (last) record cycles [m/cycle]: the payload's
+        drift per cycle when it ratchets (negative = sinking; 0 while stuck).
     cycles, events : ndarray
         Cycles integrated and stick/slip events per step.
     Z : float
@@ -583,6 +675,7 @@ class Sweep:
     Z: float
     stats: dict[str, Any] = field(default_factory=dict)
     history: dict[str, _F] | None = None
+    drift_per_cycle: _F = field(default_factory=lambda: np.zeros(0))
 
     def to_dataframe(self) -> Any:
         """pandas DataFrame of the per-step fields."""
@@ -700,6 +793,7 @@ def stepped_sine(
         Z=z,
         stats=st,
         history=hist if hpc > 0 else None,
+        drift_per_cycle=d["drift_per_cycle"],
     )
 
 

@@ -98,6 +98,10 @@ fn summary_dict<'py>(py: Python<'py>, s: &ode::Summary) -> PyResult<Bound<'py, P
     d.set_item("dissipated_friction", s.dissipated_friction)?;
     d.set_item("energy_start", s.energy_start)?;
     d.set_item("energy_end", s.energy_end)?;
+    d.set_item("drift", s.drift)?;
+    d.set_item("drift_time", s.drift_time)?;
+    d.set_item("mean_x", s.mean_x)?;
+    d.set_item("static_work", s.static_work)?;
     Ok(d)
 }
 
@@ -294,6 +298,10 @@ fn stepped_sine<'py>(
     d.set_item("u1", col(&|s| s.u1).into_pyarray(py))?;
     d.set_item("x_half_pp", col(&|s| s.x_half_pp).into_pyarray(py))?;
     d.set_item("x_mean", col(&|s| s.x_mean).into_pyarray(py))?;
+    d.set_item(
+        "drift_per_cycle",
+        col(&|s| s.drift_per_cycle).into_pyarray(py),
+    )?;
     d.set_item("cycles", col(&|s| s.cycles as f64).into_pyarray(py))?;
     d.set_item("events", col(&|s| s.events as f64).into_pyarray(py))?;
     d.set_item(

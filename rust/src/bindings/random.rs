@@ -112,13 +112,17 @@ type PerRun<'py> = (
     Arr<'py>,
 );
 
-/// (f, psd[runs, nf], segments, per-run arrays, completed).
+/// Per-run slider outputs: (drift over the statistics window, w at 1/4, 1/2, 3/4 and end).
+type PerRunSlip<'py> = (Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>);
+
+/// (f, psd[runs, nf], segments, per-run arrays, completed, per-run slider outputs).
 type McChunk<'py> = (
     Arr<'py>,
     Bound<'py, numpy::PyArray2<f64>>,
     Vec<usize>,
     PerRun<'py>,
     Vec<bool>,
+    PerRunSlip<'py>,
 );
 
 /// Runs [start, stop) of a campaign: (f, psd[runs, nf], segments, per-run arrays, completed).
@@ -199,6 +203,13 @@ fn mc_chunk<'py>(
         runs.iter().map(|r| r.segments).collect(),
         per,
         runs.iter().map(|r| r.completed).collect(),
+        (
+            col(&|r| r.drift).into_pyarray(py),
+            col(&|r| r.w_at[0]).into_pyarray(py),
+            col(&|r| r.w_at[1]).into_pyarray(py),
+            col(&|r| r.w_at[2]).into_pyarray(py),
+            col(&|r| r.w_at[3]).into_pyarray(py),
+        ),
     ))
 }
 

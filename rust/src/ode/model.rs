@@ -1,7 +1,13 @@
-//! The stick-slip oscillator in relative coordinates: m u'' + c u' + F = -m z''.
+//! The stick-slip oscillator in relative coordinates: m u'' + c u' + F = -m z'' - dW.
+//!
+//! With a static load L through the contact (`Isolator::static_load`) the contact sticks while
+//! `L - slip_force <= g(u - w) <= L + slip_force` and slips at those force levels; dW is the
+//! payload mismatch (`Isolator::payload_mismatch`). L = 0 and dW = 0 are the paper's model,
+//! evaluated with the same floating-point operations as before they existed (the threshold
+//! levels are then exactly +-slip_force, and the dW terms subtract an exact zero).
 
 use crate::error::{QzsError, Result};
-use crate::model::element::slip_deflection;
+use crate::model::element::{slip_deflection, slip_thresholds};
 use crate::model::params::Isolator;
 
 /// Contact mode.
@@ -9,9 +15,9 @@ use crate::model::params::Isolator;
 pub enum Mode {
     /// w constant, F = g(u - w).
     Stick,
-    /// F = +slip_force, w' = u' > 0, spring deflection frozen.
+    /// F = static_load + slip_force, w' = u' > 0, spring deflection frozen.
     SlipPos,
-    /// F = -slip_force, w' = u' < 0, spring deflection frozen.
+    /// F = static_load - slip_force, w' = u' < 0, spring deflection frozen.
     SlipNeg,
 }
 
@@ -50,9 +56,25 @@ pub struct Model {
     /// For a bistable spring: deflection s* > 0 where g' = 0 (g has a local max at -s* and a
     /// local min at +s*); NaN otherwise.
     pub s_star: f64,
-    /// G(d)/m: specific spring energy at the slip deflection [J/kg] (infinite without
-    /// friction, NaN for a bistable spring with friction).
+    /// min(G(s_dn), G(s_up))/m: specific spring energy at the nearer slip threshold [J/kg]
+    /// (G(d)/m without static load; infinite without friction, NaN for a bistable spring with
+    /// friction).
     pub e_slip_m: f64,
+    /// Slip force levels L + slip_force and L - slip_force [N] (exactly +-slip_force at L = 0).
+    pub f_up: f64,
+    pub f_dn: f64,
+    /// Slip thresholds in spring stretch, g(s_up) = f_up, g(s_dn) = f_dn [m] (+-d at L = 0;
+    /// NaN for a bistable spring with friction).
+    pub s_up: f64,
+    pub s_dn: f64,
+    /// max(|f_up|, |f_dn|) [N]: the force scale of rounding tolerances (slip_force at L = 0).
+    pub f_scale: f64,
+    /// f_up/m, f_dn/m, dW/m.
+    f_up_m: f64,
+    f_dn_m: f64,
+    dw_m: f64,
+    /// Payload mismatch dW [N].
+    pub dw: f64,
 }
 
 impl Model {
@@ -78,6 +100,14 @@ impl Model {
                 allowed: "a slip force whose slip deflection g^-1(slip_force) is > 0",
             });
         }
+        let (f_dn, f_up) = iso.force_thresholds();
+        let (s_dn, s_up) = if d.is_nan() {
+            (f64::NAN, f64::NAN)
+        } else if iso.is_symmetric() {
+            (-d, d)
+        } else {
+            slip_thresholds(iso)?
+        };
         let mut m = Model {
             iso: *iso,
             m: iso.m,
@@ -95,9 +125,22 @@ impl Model {
             d,
             s_star,
             e_slip_m: f64::INFINITY,
+            f_up,
+            f_dn,
+            s_up,
+            s_dn,
+            f_scale: f_up.abs().max(f_dn.abs()),
+            f_up_m: f_up / iso.m,
+            f_dn_m: f_dn / iso.m,
+            dw_m: iso.payload_mismatch / iso.m,
+            dw: iso.payload_mismatch,
         };
         if m.has_friction() {
-            m.e_slip_m = m.energy(d) / iso.m;
+            m.e_slip_m = if iso.is_symmetric() {
+                m.energy(d) / iso.m
+            } else {
+                m.energy(s_up).min(m.energy(s_dn)) / iso.m
+            };
         }
         Ok(m)
     }
@@ -147,14 +190,40 @@ impl Model {
         (mn, mx)
     }
 
-    /// Element force in a mode: stick g(u - w); slip +-slip_force.
+    /// Element force in a mode: stick g(u - w); slip at the force levels f_up / f_dn.
     #[inline]
     pub fn force(&self, mode: Mode, u: f64, w: f64) -> f64 {
         match mode {
             Mode::Stick => self.g(u - w),
-            Mode::SlipPos => self.sf,
-            Mode::SlipNeg => -self.sf,
+            Mode::SlipPos => self.f_up,
+            Mode::SlipNeg => self.f_dn,
         }
+    }
+
+    /// Slip force level on the side `sg` (> 0: f_up, else f_dn) [N].
+    #[inline]
+    pub fn slip_level(&self, sg: f64) -> f64 {
+        if sg > 0.0 {
+            self.f_up
+        } else {
+            self.f_dn
+        }
+    }
+
+    /// Slip threshold in spring stretch on the side `sg` (> 0: s_up, else s_dn) [m].
+    #[inline]
+    pub fn threshold_s(&self, sg: f64) -> f64 {
+        if sg > 0.0 {
+            self.s_up
+        } else {
+            self.s_dn
+        }
+    }
+
+    /// dW / m [m/s^2]: the constant acceleration of the payload mismatch.
+    #[inline(always)]
+    pub fn dw_m(&self) -> f64 {
+        self.dw_m
     }
 
     /// u'' in `mode` at (u, u' = v) with slip w and base acceleration `base`: the right-hand
@@ -164,10 +233,10 @@ impl Model {
     /// enters last, g(s)/m = s k0/m + (kg/m) s^3 / (r (r + a)) (the form of [`Model::g`]).
     #[inline(always)]
     pub fn stage_accel(&self, mode: Mode, u: f64, w: f64, v: f64, base: f64) -> f64 {
-        let lin = -base - self.c_m * v;
+        let lin = -base - self.c_m * v - self.dw_m;
         match mode {
             Mode::Stick => lin - self.g_over_m(u - w),
-            m => lin - m.sign() * self.sf_m,
+            m => lin - self.slip_accel(m),
         }
     }
 
@@ -185,16 +254,21 @@ impl Model {
         self.c_m
     }
 
-    /// Slip force / m with the sign of a slip mode (+-slip_force/m; NaN for stick).
+    /// Slip force level / m of a slip mode (f_up/m, f_dn/m; 0, or NaN without friction, for
+    /// stick).
     #[inline(always)]
     pub fn slip_accel(&self, mode: Mode) -> f64 {
-        mode.sign() * self.sf_m
+        match mode {
+            Mode::SlipPos => self.f_up_m,
+            Mode::SlipNeg => self.f_dn_m,
+            Mode::Stick => 0.0 * self.sf_m,
+        }
     }
 
     /// u'' for a given element force and base acceleration.
     #[inline]
     pub fn accel(&self, v: f64, force: f64, base_acc: f64) -> f64 {
-        -base_acc - (self.c * v + force) * self.inv_m
+        -base_acc - (self.c * v + force) * self.inv_m - self.dw_m
     }
 }
 

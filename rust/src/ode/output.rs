@@ -170,6 +170,19 @@ pub struct Summary {
     pub dissipated_friction: f64,
     pub energy_start: f64,
     pub energy_end: f64,
+    /// Net slip of the slider over the statistics window, w(last sample) - w(first sample)
+    /// [m]: the payload's drift when it ratchets (negative = sinking).
+    pub drift: f64,
+    /// Time from the first to the last sample of the statistics window [s] (drift /
+    /// drift_time is the sink rate).
+    pub drift_time: f64,
+    /// Mean payload position x = u + z over the statistics window samples [m].
+    pub mean_x: f64,
+    /// Work of the static forces over the whole run [J]: static_load (w_end - w_start) +
+    /// payload_mismatch (u_end - u_start); minus the potential energy the payload lost. The
+    /// balance is work_in = energy_end - energy_start + dissipated_viscous +
+    /// dissipated_friction + static_work.
+    pub static_work: f64,
 }
 
 /// Accumulates a [`Summary`] from samples at rate fs in [t_stat, t_end] and exact (Gauss)
@@ -185,6 +198,14 @@ pub struct SummaryObserver {
     sum_acc2: f64,
     sum_u: f64,
     sum_u2: f64,
+    sum_x: f64,
+    /// w at the first and the last sample of the statistics window.
+    w_first: f64,
+    w_last: f64,
+    t_first: f64,
+    t_last: f64,
+    /// (u, w) at the start of the run.
+    start_uw: (f64, f64),
     x1c: f64,
     x1s: f64,
     u1c: f64,
@@ -230,6 +251,12 @@ impl SummaryObserver {
             sum_acc2: 0.0,
             sum_u: 0.0,
             sum_u2: 0.0,
+            sum_x: 0.0,
+            w_first: f64::NAN,
+            w_last: f64::NAN,
+            t_first: 0.0,
+            t_last: 0.0,
+            start_uw: (0.0, 0.0),
             x1c: 0.0,
             x1s: 0.0,
             u1c: 0.0,
@@ -263,7 +290,16 @@ impl SummaryObserver {
         }
         if let (Some((m, v, u, w)), Some(model)) = (self.last, self.model) {
             s.energy_end = 0.5 * m * v * v + model.energy(u - w);
+            s.static_work =
+                model.iso.static_load * (w - self.start_uw.1) + model.dw * (u - self.start_uw.0);
         }
+        s.mean_x = self.sum_x / n;
+        s.drift = if s.n > 0 {
+            self.w_last - self.w_first
+        } else {
+            0.0
+        };
+        s.drift_time = self.t_last - self.t_first;
         let window = self.t_end - self.t_stat;
         s.slip_fraction = if window > 0.0 {
             self.slip_in / window
@@ -284,6 +320,8 @@ impl Observer for SummaryObserver {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         if self.first {
             self.s.energy_start = stored(seg, seg.t0);
+            let smp = seg.sample(seg.t0);
+            self.start_uw = (smp.u, smp.w);
             self.model = Some(*seg.model);
             self.first = false;
         }
@@ -356,6 +394,13 @@ impl Observer for SummaryObserver {
             self.sum_acc2 += smp.acc * smp.acc;
             self.sum_u += smp.u;
             self.sum_u2 += smp.u * smp.u;
+            self.sum_x += smp.u + z;
+            if s.n == 1 {
+                self.w_first = smp.w;
+                self.t_first = t;
+            }
+            self.w_last = smp.w;
+            self.t_last = t;
             s.max_abs_x = s.max_abs_x.max((smp.u + z).abs());
             s.max_abs_u = s.max_abs_u.max(smp.u.abs());
             s.max_abs_force = s.max_abs_force.max(smp.force.abs());

@@ -66,6 +66,9 @@ pub struct SweepStep {
     pub x_half_pp: f64,
     /// Mean of x over the record window (the slider's permanent offset shows here) [m].
     pub x_mean: f64,
+    /// Net slip of the slider per cycle over the (last) record window [m/cycle]: the payload's
+    /// drift per cycle when it ratchets (negative = sinking).
+    pub drift_per_cycle: f64,
     /// Whether the contact slipped during the record window.
     pub slipped: bool,
     /// Cycles integrated at this step.
@@ -342,6 +345,7 @@ pub fn stepped_sine<I: FnMut() -> Result<()>>(
         loop {
             let t_w = t_a + cycles_done as f64 * per;
             let hist = if hp > 0 { Some(&mut res.history) } else { None };
+            let w_start = it.w();
             let w = run_window(
                 &mut it,
                 omega,
@@ -365,6 +369,7 @@ pub fn stepped_sine<I: FnMut() -> Result<()>>(
             step.x_half_pp = 0.5 * (xmax - xmin);
             step.x_mean = w.xs.iter().sum::<f64>() / w.xs.len().max(1) as f64;
             step.slipped = w.slipped;
+            step.drift_per_cycle = (it.w() - w_start) / so.record_cycles as f64;
             let converged = (x1 - prev_x1).abs() <= so.conv_tol * x1.abs();
             prev_x1 = x1;
             if !so.until_converged

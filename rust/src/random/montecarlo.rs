@@ -51,6 +51,12 @@ pub struct RunStats {
     pub max_abs_u: f64,
     /// Fraction of the statistics window spent slipping (from the output samples).
     pub slip_fraction: f64,
+    /// Net slip of the slider over the statistics window, w(last sample) - w(first sample)
+    /// [m] (negative = sinking).
+    pub drift: f64,
+    /// Slider position w at the samples closest to 1/4, 1/2, 3/4 of the run and at its last
+    /// sample [m] (from w = 0 at t = 0): the wander of the unrestrained slider.
+    pub w_at: [f64; 4],
     /// Stick/slip events (switches and kept events) at or after the transient.
     pub events: u64,
     pub accepted: u64,
@@ -128,6 +134,20 @@ struct Sampler {
     s_u2: f64,
     max_u: f64,
     slipping: u64,
+    /// Global sample indices of the quarter checkpoints; w at the first/last statistics
+    /// sample and at the checkpoints.
+    marks: [usize; 4],
+    w_first: f64,
+    w_last: f64,
+    w_at: [f64; 4],
+}
+
+impl Sampler {
+    /// Index k (0..4) of the quarter checkpoint at global sample `j`, if it is one.
+    #[inline]
+    fn checkpoint(&self, j: usize) -> Option<usize> {
+        self.marks.iter().position(|&m| m == j)
+    }
 }
 
 impl Observer for Sampler {
@@ -137,13 +157,31 @@ impl Observer for Sampler {
             if t > seg.t1 * (1.0 + 1e-15) + 1e-300 {
                 break;
             }
-            if self.base + self.next >= self.first_stat {
+            let j = self.base + self.next;
+            if j >= self.first_stat {
                 let (u, acc) = seg.u_acc(t.min(seg.t1));
                 self.welch.push(acc);
                 self.n += 1;
                 self.s_u2 += u * u;
                 self.max_u = self.max_u.max(u.abs());
                 self.slipping += (seg.mode != Mode::Stick) as u64;
+                let w = match seg.mode {
+                    Mode::Stick => seg.w,
+                    _ => u - seg.s_frozen,
+                };
+                if self.n == 1 {
+                    self.w_first = w;
+                }
+                self.w_last = w;
+                if let Some(k) = self.checkpoint(j) {
+                    self.w_at[k] = w;
+                }
+            } else if let Some(k) = self.checkpoint(j) {
+                let (u, _) = seg.u_acc(t.min(seg.t1));
+                self.w_at[k] = match seg.mode {
+                    Mode::Stick => seg.w,
+                    _ => u - seg.s_frozen,
+                };
             }
             self.next += 1;
         }
@@ -190,6 +228,10 @@ impl LaneRun {
             s_u2: 0.0,
             max_u: 0.0,
             slipping: 0,
+            marks: std::array::from_fn(|k| ((k + 1) * n).div_ceil(4).max(1) - 1),
+            w_first: 0.0,
+            w_last: 0.0,
+            w_at: [0.0; 4],
         };
         if cancel.load(Ordering::Relaxed) {
             return Ok(None);
@@ -316,6 +358,12 @@ impl LaneRun {
             rms_u: (self.sampler.s_u2 / nn).sqrt(),
             max_abs_u: self.sampler.max_u,
             slip_fraction: self.sampler.slipping as f64 / nn,
+            drift: if self.sampler.n > 0 {
+                self.sampler.w_last - self.sampler.w_first
+            } else {
+                0.0
+            },
+            w_at: self.sampler.w_at,
             events: self.events_stat,
             accepted: stats.accepted,
             rejected: stats.rejected,
@@ -337,6 +385,8 @@ fn cancelled(c: &Campaign, run: u64) -> Result<RunStats> {
         rms_u: 0.0,
         max_abs_u: 0.0,
         slip_fraction: 0.0,
+        drift: f64::NAN,
+        w_at: [f64::NAN; 4],
         events: 0,
         accepted: 0,
         rejected: 0,

@@ -19,7 +19,7 @@ pub(super) enum Mask {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Event {
-    /// g(u - w) reached +slip_force (+1) or -slip_force (-1).
+    /// g(u - w) reached the upper slip level L + slip_force (+1) or the lower L - slip_force (-1).
     Threshold(i8),
     /// u' reached zero in slip.
     VelocityZero,
@@ -177,7 +177,7 @@ impl Integrator {
         }
         let a = self
             .model
-            .accel(0.0, sg * self.model.sf, self.exc.acc(self.t));
+            .accel(0.0, self.model.slip_level(sg), self.exc.acc(self.t));
         if sg * a > 0.0 {
             self.y[1] = 0.0;
             self.mode = if sigma > 0 {
@@ -227,7 +227,7 @@ impl Integrator {
     fn threshold_deflection(&self, s: f64, sg: f64) -> f64 {
         let m = &self.model;
         if !m.bistable() {
-            return sg * m.d;
+            return m.threshold_s(sg);
         }
         let mut x = s;
         for _ in 0..4 {
@@ -235,7 +235,7 @@ impl Integrator {
             if k.abs() < 1e-12 * m.iso.kv {
                 break;
             }
-            let dx = (g - sg * m.sf) / k;
+            let dx = (g - m.slip_level(sg)) / k;
             if !dx.is_finite() || dx.abs() > 1e-6 * (x.abs() + m.iso.a) {
                 break;
             }
@@ -250,7 +250,7 @@ impl Integrator {
     fn threshold_tol(&self) -> f64 {
         let s = self.y[0] - self.w;
         let k = self.model.iso.stiffness(s).abs();
-        16.0 * f64::EPSILON * (self.model.sf + k * (self.y[0].abs() + self.w.abs() + s.abs()))
+        16.0 * f64::EPSILON * (self.model.f_scale + k * (self.y[0].abs() + self.w.abs() + s.abs()))
     }
 
     /// The mask survives a step only while the state stays on its manifold within the
@@ -260,8 +260,8 @@ impl Integrator {
         let tol = self.mask_tol;
         match self.mask {
             Mask::None => Mask::None,
-            Mask::StickPos if m.g(self.y[0] - self.w) - m.sf >= -tol => Mask::StickPos,
-            Mask::StickNeg if -m.g(self.y[0] - self.w) - m.sf >= -tol => Mask::StickNeg,
+            Mask::StickPos if m.g(self.y[0] - self.w) - m.f_up >= -tol => Mask::StickPos,
+            Mask::StickNeg if m.f_dn - m.g(self.y[0] - self.w) >= -tol => Mask::StickNeg,
             Mask::Slip if self.mode.sign() * self.y[1] <= 1e-3 * self.opts.atol => Mask::Slip,
             _ => Mask::None,
         }
@@ -292,7 +292,7 @@ impl Integrator {
                     return false;
                 }
                 let (lo, hi) = bounds(0);
-                hi - self.w < m.d && lo - self.w > -m.d
+                hi - self.w < m.s_up && lo - self.w > m.s_dn
             }
             Mode::SlipPos => bounds(1).0 > 0.0,
             Mode::SlipNeg => bounds(1).1 < 0.0,
@@ -314,9 +314,9 @@ impl Integrator {
                 if self.mask == Mask::None {
                     let quiet = if m.bistable() {
                         let (gmn, gmx) = m.g_range(lo - w, hi - w);
-                        gmx < m.sf && gmn > -m.sf
+                        gmx < m.f_up && gmn > m.f_dn
                     } else {
-                        hi - w < m.d && lo - w > -m.d
+                        hi - w < m.s_up && lo - w > m.s_dn
                     };
                     if quiet {
                         return Ok(None);
@@ -339,8 +339,8 @@ impl Integrator {
                 } else {
                     0.0
                 };
-                let gp = first_crossing(|th| m.g(d.comp(0, th) - w) - m.sf, br, lp);
-                let gn = first_crossing(|th| -m.g(d.comp(0, th) - w) - m.sf, br, ln);
+                let gp = first_crossing(|th| m.g(d.comp(0, th) - w) - m.f_up, br, lp);
+                let gn = first_crossing(|th| m.f_dn - m.g(d.comp(0, th) - w), br, ln);
                 Ok(match (gp, gn) {
                     (Some(a), Some(b)) if b < a => Some((b, Event::Threshold(-1))),
                     (Some(a), _) => Some((a, Event::Threshold(1))),

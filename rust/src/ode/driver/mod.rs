@@ -262,7 +262,33 @@ impl Integrator {
             phase_at: None,
             phase_rotations: 0,
         };
-        if model.has_friction() {
+        if model.has_friction() && !model.iso.is_symmetric() {
+            // Static load: an initial stretch outside [s_dn, s_up] snaps the massless slider
+            // onto the threshold passed (always so at rest when static_load >= slip_force: the
+            // payload slides), then the mode is decided as after a threshold event.
+            let f = model.g(init.u - it.w);
+            let sigma = if f >= model.f_up {
+                1
+            } else if f <= model.f_dn {
+                -1
+            } else {
+                0
+            };
+            if sigma != 0 {
+                let sg = sigma as f64;
+                if f != model.slip_level(sg) {
+                    if model.bistable() {
+                        return Err(QzsError::InvalidParameter {
+                            name: "u0 - w0",
+                            value: init.u - it.w,
+                            allowed: "a spring deflection with static_load - slip_force <=                                       g(u0 - w0) <= static_load + slip_force",
+                        });
+                    }
+                    it.w = init.u - model.threshold_s(sg);
+                }
+                it.on_threshold(sigma)?;
+            }
+        } else if model.has_friction() {
             let f = model.g(init.u - it.w);
             if f.abs() > model.sf * (1.0 + 1e-12) {
                 return Err(QzsError::InvalidParameter {

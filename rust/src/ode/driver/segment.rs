@@ -113,16 +113,16 @@ impl Segment<'_> {
                 self.w,
                 self.model
                     .g(u - self.w)
-                    .clamp(-self.model.sf, self.model.sf),
+                    .clamp(self.model.f_dn, self.model.f_up),
             ),
-            m => (u - self.s_frozen, m.sign() * self.model.sf),
+            m => (u - self.s_frozen, self.model.slip_level(m.sign())),
         };
         Sample {
             u,
             v,
             w,
             force,
-            acc: -(self.model.c * v + force) * self.model.inv_m,
+            acc: -(self.model.c * v + force) * self.model.inv_m - self.model.dw_m(),
             slipping: self.mode != Mode::Stick,
         }
     }

@@ -136,7 +136,7 @@ impl<const K: usize> dopri::LaneRhs<K> for LinearLanes<K> {
             // Model::stage_accel with the mode as a select (both branches computed).
             let (u, v) = (y[0][l], y[1][l]);
             let (t0, a0, slope) = self.lin[l];
-            let lin = -(a0 + slope * (t[l] - t0)) - self.c_m * v;
+            let lin = -(a0 + slope * (t[l] - t0)) - self.c_m * v - self.m.dw_m();
             let stick = lin - self.m.g_over_m(u - self.w[l]);
             let slip = lin - self.slip_accel[l];
             out[0][l] = v;

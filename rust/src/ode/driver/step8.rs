@@ -136,7 +136,10 @@ impl Integrator {
             && {
                 let (s0, v0) = (a.y0[0] - self.w, a.y0[1]);
                 let e0 = 0.5 * v0 * v0 + model.energy(s0) * model.inv_m;
-                let r = e0.sqrt() + fo.acc_bound(a.t0, h) * h * std::f64::consts::FRAC_1_SQRT_2;
+                let r = e0.sqrt()
+                    + (fo.acc_bound(a.t0, h) + model.dw_m().abs())
+                        * h
+                        * std::f64::consts::FRAC_1_SQRT_2;
                 r * r <= 0.81 * model.e_slip_m
             };
         let check = friction && !far;
