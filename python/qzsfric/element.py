@@ -165,10 +165,10 @@ def fourier_coefficients(iso, U, method="analytic", *, derivatives=False):  # ty
                 'method = "closed" is invalid with static_load > 0: allowed values are '
                 '"analytic", "quadrature"'
             )
-        _, ca, sb, dfs, dfc = _core.element_harmonics(iso._params, 0.0, flat, 1)
+        _, ca, sb, dfs, dfc = _core.element_harmonics(iso, 0.0, flat, 1)
         res = (sb, ca, dfs, dfc)
     else:
-        res = _core.fourier_coefficients(iso._params, flat, method)
+        res = _core.fourier_coefficients(iso, flat, method)
     out = [np.asarray(r).reshape(shape) for r in res]
     if scalar:
         out = [float(r) for r in out]
@@ -198,13 +198,13 @@ def hysteresis_loop(
     if not math.isfinite(float(u0)):
         raise ValueError(f"u0 = {float(u0)!r} is invalid: allowed range is -inf < u0 < inf [m]")
     if _static(iso):
-        F = np.asarray(_core.loop_force_static(iso._params, float(u0), amp, psi))
+        F = np.asarray(_core.loop_force_static(iso, float(u0), amp, psi))
     else:
         if u0 != 0.0:
             raise ValueError(
                 f"u0 = {float(u0)!r} is invalid without a static load: allowed value is 0.0 [m]"
             )
-        F = np.asarray(_core.loop_force(iso._params, amp, psi))
+        F = np.asarray(_core.loop_force(iso, amp, psi))
     return float(u0) + amp * np.sin(psi), F
 
 
@@ -251,7 +251,7 @@ def element_harmonics(
     _static(iso)
     flat, shape, scalar = _check_amplitudes(U)
     h = int(harmonics)
-    mean, ca, sb, _, _ = _core.element_harmonics(iso._params, float(u0), flat, h)
+    mean, ca, sb, _, _ = _core.element_harmonics(iso, float(u0), flat, h)
     A0 = np.asarray(mean).reshape(shape)
     a = np.asarray(ca).reshape(shape + (h,))
     b = np.asarray(sb).reshape(shape + (h,))

@@ -4,7 +4,7 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::{isolator, slice, to_pyerr, Params};
+use super::{slice, PyIsolator};
 use crate::model::asymmetric::AsymElement;
 use crate::model::element::{Element, FourierMethod};
 
@@ -22,10 +22,10 @@ fn method(name: &str) -> PyResult<FourierMethod> {
 #[pyfunction]
 fn spring_force<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     s: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let iso = isolator(params)?;
+    let iso = iso.core()?;
     let s = slice(&s, "s")?;
     Ok(s.iter()
         .map(|&v| iso.spring_force(v))
@@ -36,10 +36,10 @@ fn spring_force<'py>(
 #[pyfunction]
 fn stiffness<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     s: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let iso = isolator(params)?;
+    let iso = iso.core()?;
     let s = slice(&s, "s")?;
     Ok(s.iter()
         .map(|&v| iso.stiffness(v))
@@ -48,23 +48,23 @@ fn stiffness<'py>(
 }
 
 #[pyfunction]
-fn slip_deflection(params: Params) -> PyResult<f64> {
-    let iso = isolator(params)?;
-    Ok(Element::new(&iso).map_err(to_pyerr)?.slip_deflection())
+fn slip_deflection(iso: PyIsolator) -> PyResult<f64> {
+    let iso = iso.core()?;
+    Ok(Element::new(&iso)?.slip_deflection())
 }
 
 /// (s_dn, s_up): the spring stretches at which the contact slips.
 #[pyfunction]
-fn slip_thresholds(params: Params) -> PyResult<(f64, f64)> {
-    let iso = isolator(params)?;
-    crate::model::element::slip_thresholds(&iso).map_err(to_pyerr)
+fn slip_thresholds(iso: PyIsolator) -> PyResult<(f64, f64)> {
+    let iso = iso.core()?;
+    Ok(crate::model::element::slip_thresholds(&iso)?)
 }
 
 /// Spring stretch at rest, g(s_rest) = -payload_mismatch.
 #[pyfunction]
-fn rest_point(params: Params) -> PyResult<f64> {
-    let iso = isolator(params)?;
-    crate::model::element::rest_point(&iso).map_err(to_pyerr)
+fn rest_point(iso: PyIsolator) -> PyResult<f64> {
+    let iso = iso.core()?;
+    Ok(crate::model::element::rest_point(&iso)?)
 }
 
 type Arr<'py> = Bound<'py, PyArray1<f64>>;
@@ -73,13 +73,13 @@ type Arr<'py> = Bound<'py, PyArray1<f64>>;
 #[pyfunction]
 fn fourier_coefficients<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     u: PyReadonlyArray1<'py, f64>,
     method_name: &str,
 ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
-    let iso = isolator(params)?;
+    let iso = iso.core()?;
     let m = method(method_name)?;
-    let el = Element::new(&iso).map_err(to_pyerr)?;
+    let el = Element::new(&iso)?;
     let u = slice(&u, "U")?;
     let n = u.len();
     let (mut fs, mut fc, mut dfs, mut dfc) = (
@@ -98,7 +98,7 @@ fn fourier_coefficients<'py>(
         }
         Ok(())
     });
-    res.map_err(to_pyerr)?;
+    res?;
     Ok((
         fs.into_pyarray(py),
         fc.into_pyarray(py),
@@ -111,12 +111,12 @@ fn fourier_coefficients<'py>(
 #[pyfunction]
 fn loop_force<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr<'py>> {
-    let iso = isolator(params)?;
-    let el = Element::new(&iso).map_err(to_pyerr)?;
+    let iso = iso.core()?;
+    let el = Element::new(&iso)?;
     let psi = slice(&psi, "psi")?;
     Ok(psi
         .iter()
@@ -131,13 +131,13 @@ fn loop_force<'py>(
 #[allow(clippy::type_complexity)]
 fn element_harmonics<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     u0: f64,
     u: PyReadonlyArray1<'py, f64>,
     h: usize,
 ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
-    let iso = isolator(params)?;
-    let el = AsymElement::new(&iso).map_err(to_pyerr)?;
+    let iso = iso.core()?;
+    let el = AsymElement::new(&iso)?;
     let u = slice(&u, "U")?;
     let n = u.len();
     let (mut mean, mut ca, mut sb, mut dfs, mut dfc) = (
@@ -158,7 +158,7 @@ fn element_harmonics<'py>(
         }
         Ok(())
     });
-    res.map_err(to_pyerr)?;
+    res?;
     Ok((
         mean.into_pyarray(py),
         ca.into_pyarray(py),
@@ -172,13 +172,13 @@ fn element_harmonics<'py>(
 #[pyfunction]
 fn loop_force_static<'py>(
     py: Python<'py>,
-    params: Params,
+    iso: PyIsolator,
     u0: f64,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr<'py>> {
-    let iso = isolator(params)?;
-    let el = AsymElement::new(&iso).map_err(to_pyerr)?;
+    let iso = iso.core()?;
+    let el = AsymElement::new(&iso)?;
     let psi = slice(&psi, "psi")?;
     Ok(psi
         .iter()
