@@ -345,3 +345,36 @@ def test_sink_rate_of_simulate_many_and_monte_carlo_against_direct_averages():
     np.testing.assert_allclose(mc.wander[:, -1], [r.w[-1] for r in runs], rtol=0, atol=1e-12)
     assert mc.wander_std == pytest.approx(np.std([r.w[-1] for r in runs], ddof=1), rel=1e-9)
     assert np.all(np.diff(mc.wander_times) > 0)
+
+
+# -- command line ----------------------------------------------------------------------------
+
+
+def _cli(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, "-m", "qzsfric.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_cli_config_accepts_and_validates_the_loads(tmp_path):
+    import json
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[isolator]\nstatic_load = 9.81\npayload_mismatch = -0.25\n")
+    out = tmp_path / "out"
+    r = _cli("element", "--config", str(cfg), "--out", str(out), "--grid", "20", "--points", "51")
+    assert r.returncode == 0, r.stderr
+    params = json.loads((out / "parameters.json").read_text())
+    assert params["static_load"] == 9.81 and params["payload_mismatch"] == -0.25
+    cfg.write_text("[isolator]\nstatic_load = -1.0\n")
+    r = _cli("element", "--config", str(cfg), "--out", str(out))
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "qzsfric: error: static_load = -1.0 is invalid: allowed range is 0 <= static_load < inf [N]"
+    ]
+    r = _cli("element", "--payload-mismatch", "nan", "--out", str(out))
+    assert r.returncode == 2
+    assert "payload_mismatch = nan is invalid" in r.stderr
