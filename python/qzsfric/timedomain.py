@@ -398,7 +398,8 @@ class Summary:
     amplitudes [m] over the last ``harmonic_cycles`` periods (harmonic input; NaN otherwise), by
     Gauss quadrature on the dense output; energies [J] over the whole run: ``work_in`` =
     int -m z'' u' dt, ``dissipated_viscous`` = int c u'^2 dt, ``dissipated_friction`` =
-    int F w' dt, ``energy_start``/``energy_end`` = m u'^2/2 + G(u - w), G the spring energy.
+    int (F - static_load) w' dt = slip_force times the slip travel, ``energy_start``/
+    ``energy_end`` = m u'^2/2 + G(u - w), G the spring energy.
     ``max_abs_x`` under a sampled base (a :func:`qzsfric.white_noise` record too) takes the base
     at rest at t = 0 (see :class:`SampledBase`) and carries its drift; a :class:`Trajectory` of a
     white-noise record has the band-limited ``x``.

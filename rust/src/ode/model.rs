@@ -310,4 +310,39 @@ mod tests {
         let (mn, mx) = b.g_range(-0.1, 0.1);
         assert!(mx >= b.g(-b.s_star) && mn <= b.g(b.s_star));
     }
+
+    #[test]
+    fn thresholds_without_static_load_are_the_symmetric_ones_bit_for_bit() {
+        let m = Model::new(&Isolator::paper()).unwrap();
+        assert_eq!(m.f_up.to_bits(), m.sf.to_bits());
+        assert_eq!(m.f_dn.to_bits(), (-m.sf).to_bits());
+        assert_eq!(m.s_up.to_bits(), m.d.to_bits());
+        assert_eq!(m.s_dn.to_bits(), (-m.d).to_bits());
+        assert_eq!(m.f_scale.to_bits(), m.sf.to_bits());
+        assert_eq!(m.dw_m().to_bits(), 0.0f64.to_bits());
+        for mode in [Mode::SlipPos, Mode::SlipNeg] {
+            let old = mode.sign() * (m.sf / m.m);
+            assert_eq!(m.slip_accel(mode).to_bits(), old.to_bits());
+        }
+    }
+
+    #[test]
+    fn static_load_shifts_the_thresholds() {
+        let iso = Isolator {
+            static_load: 9.81,
+            payload_mismatch: 0.5,
+            ..Isolator::paper()
+        };
+        let m = Model::new(&iso).unwrap();
+        // Newton roots of g = L -+ muN: residual a few ulp of the force scale.
+        assert!((m.g(m.s_up) - 19.81).abs() < 1e-13 * 20.0);
+        assert!((m.g(m.s_dn) + 0.19).abs() < 1e-13 * 20.0);
+        assert!(m.s_dn < 0.0 && m.s_dn > -m.s_up);
+        assert_eq!(m.force(Mode::SlipNeg, 0.0, 0.0), 9.81 - 10.0);
+        // u'' = -base - (c v + F + dW)/m
+        let a = m.stage_accel(Mode::SlipPos, 0.0, 0.0, 0.0, 0.0);
+        assert!((a + (19.81 + 0.5)).abs() < 1e-13);
+        // energy bound uses the nearer threshold
+        assert!((m.e_slip_m - m.energy(m.s_dn)).abs() <= 1e-15 * m.e_slip_m);
+    }
 }

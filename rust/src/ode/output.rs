@@ -163,7 +163,8 @@ pub struct Summary {
     /// Time spent slipping in the statistics window [t_stat, t_end] / its length.
     pub slip_fraction: f64,
     /// Energy balance over the whole run [J]: work of the inertial base forcing
-    /// int -m z'' u' dt, viscous dissipation int c u'^2 dt, friction dissipation int F w' dt,
+    /// int -m z'' u' dt, viscous dissipation int c u'^2 dt, friction dissipation
+    /// int (F - static_load) w' dt = slip_force times the slip travel,
     /// stored energy m u'^2/2 + G(u - w) at the start and at the end.
     pub work_in: f64,
     pub dissipated_viscous: f64,
