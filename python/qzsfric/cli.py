@@ -451,6 +451,8 @@ _RUN_UNITS = {
     "rms_u": "rms_u_m",
     "max_abs_u": "max_abs_u_m",
     "event_rate": "event_rate_1_per_s",
+    "drift": "drift_m",
+    "sink_rate": "sink_rate_m_s",
 }
 
 
