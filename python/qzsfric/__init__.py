@@ -22,6 +22,7 @@ from ._frf import SpecialPoint as SpecialPoint
 from ._frf import frf as frf
 from ._frf import harmonic_convergence as harmonic_convergence
 from .continuation import ContinuationOptions as ContinuationOptions
+from .element import element_harmonics as element_harmonics
 from .element import fourier_coefficients as fourier_coefficients
 from .element import hysteresis_loop as hysteresis_loop
 from .element import slip_deflection as slip_deflection
@@ -39,6 +40,8 @@ from .random import rms as rms
 from .random import white_noise as white_noise
 from .stability import floquet_exponents as floquet_exponents
 from .timedomain import HarmonicBase as HarmonicBase
+from .timedomain import PayloadSlidesWarning as PayloadSlidesWarning
+from .timedomain import Runs as Runs
 from .timedomain import SampledBase as SampledBase
 from .timedomain import Summary as Summary
 from .timedomain import Sweep as Sweep

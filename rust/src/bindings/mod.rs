@@ -80,6 +80,8 @@ pub(crate) struct PyIsolator {
     l0: f64,
     slip_force: f64,
     zeta: f64,
+    static_load: f64,
+    payload_mismatch: f64,
 }
 
 impl PyIsolator {
@@ -93,7 +95,8 @@ impl PyIsolator {
             self.l0,
             self.slip_force,
             self.zeta,
-        )?)
+        )?
+        .with_static(self.static_load, self.payload_mismatch)?)
     }
 }
 

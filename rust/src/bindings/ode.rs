@@ -156,6 +156,10 @@ pub(crate) struct Summary {
     dissipated_friction: f64,
     energy_start: f64,
     energy_end: f64,
+    drift: f64,
+    drift_time: f64,
+    mean_x: f64,
+    static_work: f64,
 }
 
 impl From<&ode::Summary> for Summary {
@@ -177,6 +181,10 @@ impl From<&ode::Summary> for Summary {
             dissipated_friction: s.dissipated_friction,
             energy_start: s.energy_start,
             energy_end: s.energy_end,
+            drift: s.drift,
+            drift_time: s.drift_time,
+            mean_x: s.mean_x,
+            static_work: s.static_work,
         }
     }
 }
@@ -304,6 +312,7 @@ struct PySweep<'py> {
 }
 
 /// Per-step results of a sweep: omega [rad/s], x_max, u_max, x1, u1, x_half_pp, x_mean [m],
+/// drift_per_cycle [m/cycle],
 /// cycles and events (float arrays), slipped.
 #[pyclass(module = "qzsfric._core", frozen, get_all)]
 pub(crate) struct SweepSteps {
@@ -314,6 +323,7 @@ pub(crate) struct SweepSteps {
     u1: Arr<f64>,
     x_half_pp: Arr<f64>,
     x_mean: Arr<f64>,
+    drift_per_cycle: Arr<f64>,
     cycles: Arr<f64>,
     events: Arr<f64>,
     slipped: Arr<bool>,
@@ -362,6 +372,7 @@ fn stepped_sine(
         u1: col(&|s| s.u1),
         x_half_pp: col(&|s| s.x_half_pp),
         x_mean: col(&|s| s.x_mean),
+        drift_per_cycle: col(&|s| s.drift_per_cycle),
         cycles: col(&|s| s.cycles as f64),
         events: col(&|s| s.events as f64),
         slipped: arr(py, r.steps.iter().map(|s| s.slipped).collect()),

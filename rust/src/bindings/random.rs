@@ -149,6 +149,13 @@ pub(crate) struct McChunk {
     events: Py<PyArray1<f64>>,
     accepted_steps: Py<PyArray1<f64>>,
     rejected_steps: Py<PyArray1<f64>>,
+    /// Net slip of the slider over the statistics window [m], and w at the samples nearest
+    /// 1/4, 1/2, 3/4 of the run and at its last sample [m].
+    drift: Py<PyArray1<f64>>,
+    w_q1: Py<PyArray1<f64>>,
+    w_q2: Py<PyArray1<f64>>,
+    w_q3: Py<PyArray1<f64>>,
+    w_end: Py<PyArray1<f64>>,
 }
 
 /// Runs `runs` = [start, stop) of a campaign on `parallel.threads` threads (0: all cores),
@@ -231,6 +238,11 @@ fn mc_chunk(
         events: a(col(&|r| r.events as f64)),
         accepted_steps: a(col(&|r| r.accepted as f64)),
         rejected_steps: a(col(&|r| r.rejected as f64)),
+        drift: a(col(&|r| r.drift)),
+        w_q1: a(col(&|r| r.w_at[0])),
+        w_q2: a(col(&|r| r.w_at[1])),
+        w_q3: a(col(&|r| r.w_at[2])),
+        w_end: a(col(&|r| r.w_at[3])),
     })
 }
 
