@@ -7,7 +7,8 @@ Cases (Table 1 isolator otherwise; relative coordinates m u'' + c u' + F(u) = m 
 * ``qzs``: the QZS spring g(s) without friction, Z = 0.055 a, omega / omega_n in [0.05, 1].
 
 qzsfric: ``qf.frf(iso, Z, omega=..., harmonics=7)`` (odd orders 1..7, default samples, Hill
-stability per point), also without Hill.
+stability per point, the default accuracy step control), also without Hill, and with the older
+angle step control (``ContinuationOptions(step_control="angle")``).
 
 pyHarm (``pip install pyHarm-os``; not a project dependency): odd harmonics [1, 3, 5, 7] without
 the mean, nti = 512 time samples, arc-length corrector with the "acceptance" step sizer,
@@ -46,6 +47,8 @@ from qzsfric.mhb import mhb_residual
 
 H = 7
 PAPER = qf.Isolator.paper()
+# the step control before the accuracy control (denser points), for comparison
+ANGLE = qf.ContinuationOptions(step_control="angle")
 
 
 def case(name: str):
@@ -302,6 +305,9 @@ def main():
             ),
             "qzsfric H=7 odd, no Hill": lambda iso=iso, z=z, c=c: qf.frf(
                 iso, z, omega=c["window"], harmonics=H, stability=False
+            ),
+            "qzsfric Hill, angle ctrl": lambda iso=iso, z=z, c=c: qf.frf(
+                iso, z, omega=c["window"], harmonics=H, options=ANGLE
             ),
             "pyHarm nti=512": lambda c=c: pyharm_run(c, 512),
         }

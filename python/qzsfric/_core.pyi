@@ -124,6 +124,10 @@ class _ContinuationOptions(Protocol):
     target_iter: int
     omega_far: float | None
     refine: bool
+    step_tol: float | None
+    tol_res: float | None
+    tol_step: float
+    aft_check: bool
 
 class _Stats(TypedDict):
     steps_accepted: int

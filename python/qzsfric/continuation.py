@@ -27,17 +27,30 @@ from .isolator import Isolator
 __all__ = ["ContinuationOptions", "continue_branch", "correct", "residual"]
 
 
+#: Step caps (scaled arc length) and angle limits [rad] of the two step controls, and the
+#: accuracy control's target predictor distance (scaled).
+DS_MAX_ANGLE = 0.06
+DS_MAX_ACCURACY = 2.0
+MAX_ANGLE_ANGLE = 0.035
+MAX_ANGLE_ACCURACY = 0.1
+STEP_TOL = 1e-2
+
+
 @dataclass(frozen=True)
 class ContinuationOptions:
     """Controls of the continuation (all step sizes in scaled arc length).
 
     Parameters
     ----------
-    ds_initial, ds_min, ds_max : float
-        First, smallest and largest step; ``0 < ds_min <= ds_initial <= ds_max``.
-    max_angle : float
+    ds_initial, ds_min : float
+        First and smallest step; ``0 < ds_min <= ds_initial <= ds_max``.
+    ds_max : float or None
+        Largest step (it grows with the response amplitude and outside the window); default
+        ``None``: 0.06 for ``step_control="angle"``, 2.0 for ``"accuracy"``.
+    max_angle : float or None
         Largest angle between successive tangents [rad] (not applied at slip kinks, where the
-        branch has a corner).
+        branch has a corner); default ``None``: 0.035 for ``step_control="angle"``, 0.1 for
+        ``"accuracy"``.
     max_points : int
         Cap on branch points; reaching it sets ``status = "point_cap"`` (never a hang).
     max_iter, target_iter : int
@@ -47,29 +60,92 @@ class ContinuationOptions:
         ``max(50 w_max, 10 sqrt((kv + kh)/m))``.
     refine : bool
         Locate folds, stability changes and peaks on the branch (to ~1e-11 in Omega).
+    step_control : {"accuracy", "angle"}
+        ``"accuracy"`` (default): besides the Newton iterations and the tangent angle, the
+        step keeps the distance between the tangent predictor and the corrected point near
+        ``step_tol`` (about curvature ds^2 / 2, four times the chord error of the curve drawn
+        through the points) and rejects steps where it exceeds ``4 step_tol``, with a large
+        step cap: far fewer points on smooth stretches, the same refined special points.
+        ``"angle"``: iterations and angle alone under the small cap ``ds_max = 0.06`` (the
+        control before the accuracy one; denser curves).
+    step_tol : float
+        Target predictor distance of ``step_control="accuracy"`` (scaled units: amplitudes
+        over Z, omega over (w_max - w_min) / 10); ``0 < step_tol < inf``.
+    tol_res : float or None
+        Newton convergence of the multi-harmonic corrector on the residual over ``kv Z``
+        (max-norm); default ``None``: 1e-9. The single-harmonic closed form keeps its own.
+    tol_step : float
+        Newton convergence of the multi-harmonic corrector on the last step (scaled, max-norm,
+        relative to ``max(1, |y|)``); default 1e-10.
+    aft_check : bool
+        Multi-harmonic balance: re-evaluate the residual with twice the samples at every point
+        (``aft_error``); ``False`` skips it (``aft_error`` is NaN).
     """
 
     ds_initial: float = 0.02
     ds_min: float = 1e-9
-    ds_max: float = 0.06
-    max_angle: float = 0.035
+    ds_max: float | None = None
+    max_angle: float | None = None
     max_points: int = 20_000
     max_iter: int = 12
     target_iter: int = 4
     omega_far: float | None = None
     refine: bool = True
+    step_control: str = "accuracy"
+    step_tol: float = STEP_TOL
+    tol_res: float | None = None
+    tol_step: float = 1e-10
+    aft_check: bool = True
+
+    @property
+    def max_angle_used(self) -> float:
+        """The angle limit in force: ``max_angle``, or the default of the step control."""
+        if self.max_angle is not None:
+            return float(self.max_angle)
+        return MAX_ANGLE_ANGLE if self.step_control == "angle" else MAX_ANGLE_ACCURACY
+
+    @property
+    def ds_max_used(self) -> float:
+        """The step cap in force: ``ds_max``, or the default of the step control."""
+        if self.ds_max is not None:
+            return float(self.ds_max)
+        return DS_MAX_ANGLE if self.step_control == "angle" else DS_MAX_ACCURACY
 
     def __post_init__(self) -> None:
-        for name in ("ds_initial", "ds_min", "ds_max", "max_angle"):
+        if self.step_control not in ("accuracy", "angle"):
+            raise ValueError(
+                f"step_control = {self.step_control!r} is invalid: allowed values are "
+                "'accuracy' and 'angle'"
+            )
+        for name in ("ds_initial", "ds_min", "ds_max", "max_angle", "step_tol", "tol_step"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if name in ("ds_max", "max_angle") and v is None:
+                continue
+            if not (
+                isinstance(v, (int, float))
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and v > 0
+            ):
                 raise ValueError(f"{name} = {v!r} is invalid: allowed range is 0 < {name} < inf")
-        if not self.ds_min <= self.ds_initial <= self.ds_max:
+        if self.tol_res is not None and not (
+            isinstance(self.tol_res, (int, float))
+            and math.isfinite(self.tol_res)
+            and self.tol_res > 0
+        ):
+            raise ValueError(
+                f"tol_res = {self.tol_res!r} is invalid: allowed range is 0 < tol_res < inf"
+            )
+        if not isinstance(self.aft_check, bool):
+            raise ValueError(
+                f"aft_check = {self.aft_check!r} is invalid: allowed values are True, False"
+            )
+        if not self.ds_min <= self.ds_initial <= self.ds_max_used:
             raise ValueError(
                 f"ds_initial = {self.ds_initial!r} is invalid: allowed range is "
-                f"ds_min = {self.ds_min!r} <= ds_initial <= ds_max = {self.ds_max!r}"
+                f"ds_min = {self.ds_min!r} <= ds_initial <= ds_max = {self.ds_max_used!r}"
             )
-        if self.max_angle >= 1.5:
+        if self.max_angle is not None and self.max_angle >= 1.5:
             raise ValueError(
                 f"max_angle = {self.max_angle!r} is invalid: "
                 "allowed range is 0 < max_angle < 1.5 rad"
@@ -140,13 +216,17 @@ def _continue(
     core_options = SimpleNamespace(
         ds_initial=float(o.ds_initial),
         ds_min=float(o.ds_min),
-        ds_max=float(o.ds_max),
-        max_angle=float(o.max_angle),
+        ds_max=o.ds_max_used,
+        max_angle=o.max_angle_used,
         max_points=int(o.max_points),
         max_iter=int(o.max_iter),
         target_iter=int(o.target_iter),
         omega_far=_omega_far(w_max, o),
         refine=bool(o.refine),
+        step_tol=float(o.step_tol) if o.step_control == "accuracy" else None,
+        tol_res=None if o.tol_res is None else float(o.tol_res),
+        tol_step=float(o.tol_step),
+        aft_check=bool(o.aft_check),
     )
     if mhb is None:
         return _core.hb_continue(iso._params, z, (w_min, w_max), core_options)

@@ -11,9 +11,10 @@ orders ``1, 3, ..., <= H`` (default: the symmetric isolator has no even harmonic
 The element force is computed in the time domain by marching the QZS-spring Jenkins element over
 one period, visiting the turning points of ``u`` between samples so that the force samples are
 exact; the Jacobian is the exact derivative of that march (see ``rust/src/mhb/aft.rs``). The
-number of samples per period defaults to ``N = max(256, 2^ceil(log2(32 H)))``
-(:func:`default_samples`); every branch point carries ``aft_error``, the residual re-evaluated
-with 2N samples over ``kv Z``, so a user can see that the result is converged in N.
+number of samples per period defaults to ``N = max(128, 2^ceil(log2(16 H)))`` (128 up to
+H = 8) (:func:`default_samples`); every branch point carries ``aft_error``, the residual
+re-evaluated with 2N samples over ``kv Z``, so a user can see that the result is converged in N
+(``ContinuationOptions(aft_check=False)`` skips that check).
 
 Stability: Hill's method on the full harmonic set (size ``2(2H+1)`` after linearisation), the two
 eigenvalues of smallest ``|Im|`` as Floquet exponents, and ``hill_accuracy`` (how far the siblings
@@ -79,7 +80,7 @@ def _check_samples(samples: Any, h: int) -> int:
 
 
 def default_samples(harmonics: int) -> int:
-    """The documented rule ``N = max(256, 2^ceil(log2(32 H)))`` of time samples per period."""
+    """The documented rule ``N = max(128, 2^ceil(log2(16 H)))`` of time samples per period."""
     return int(_core.mhb_default_samples(_check_harmonics(harmonics)))
 
 

@@ -103,6 +103,10 @@ pub(crate) struct PyOptions {
     target_iter: usize,
     omega_far: Option<f64>,
     refine: bool,
+    step_tol: Option<f64>,
+    tol_res: Option<f64>,
+    tol_step: f64,
+    aft_check: bool,
 }
 
 impl PyOptions {
@@ -128,6 +132,10 @@ impl PyOptions {
                 .unwrap_or_else(|| crate::cont::default_omega_far(iso, window.1)),
             hill,
             refine: self.refine,
+            step_tol: self.step_tol,
+            tol_res: self.tol_res,
+            tol_step: self.tol_step,
+            aft_check: self.aft_check,
         }
     }
 }

@@ -86,6 +86,21 @@ pub struct ContinuationOptions {
     pub hill: bool,
     /// Refine special points (folds, stability changes, peaks)?
     pub refine: bool,
+    /// Step control by accuracy: `Some(tol)` also steers the step so that the distance between
+    /// the Euler predictor and the corrected point (scaled, max-norm; about curvature ds^2 / 2,
+    /// four times the chord error of the polyline between points) stays near `tol`, and rejects
+    /// steps where it exceeds `4 tol`; `ds_max` is then usually set much larger. `None`: the
+    /// angle and iteration control alone (the behaviour before the accuracy control).
+    pub step_tol: Option<f64>,
+    /// Newton convergence of the multi-harmonic corrector on the scaled residual max-norm;
+    /// `None`: its default (the single-harmonic closed form keeps its own).
+    pub tol_res: Option<f64>,
+    /// Newton convergence of the multi-harmonic corrector on the last step (scaled, max-norm,
+    /// relative to max(1, |y|)); default [`TOL_STEP`].
+    pub tol_step: f64,
+    /// Per-point sampling check of problems that have one (the multi-harmonic `aft_error`:
+    /// the residual re-evaluated with twice the samples); NaN when off.
+    pub aft_check: bool,
 }
 
 impl ContinuationOptions {
@@ -105,6 +120,10 @@ impl ContinuationOptions {
             omega_far: OMEGA_FAR_FACTOR * w_max,
             hill: true,
             refine: true,
+            step_tol: None,
+            tol_res: None,
+            tol_step: TOL_STEP,
+            aft_check: true,
         }
     }
 
@@ -156,6 +175,19 @@ impl ContinuationOptions {
         }
         if self.omega_far.partial_cmp(&self.w_max) != Some(std::cmp::Ordering::Greater) {
             return bad("omega_far", self.omega_far, "omega_far > w_max [rad/s]");
+        }
+        if let Some(t) = self.step_tol {
+            if !(t.is_finite() && t > 0.0) {
+                return bad("step_tol", t, "0 < step_tol < inf (scaled arc length)");
+            }
+        }
+        if let Some(t) = self.tol_res {
+            if !(t.is_finite() && t > 0.0) {
+                return bad("tol_res", t, "0 < tol_res < inf (scaled residual)");
+            }
+        }
+        if !(self.tol_step.is_finite() && self.tol_step > 0.0) {
+            return bad("tol_step", self.tol_step, "0 < tol_step < inf (relative step)");
         }
         Ok(())
     }
@@ -471,6 +503,10 @@ pub trait BranchProblem {
     fn omega_scale(&self) -> f64;
     /// Newton convergence on the scaled residual max-norm.
     fn tol_res(&self) -> f64;
+    /// Newton convergence on the last step (scaled, max-norm, relative to max(1, |y|)).
+    fn tol_step(&self) -> f64 {
+        TOL_STEP
+    }
     /// Evaluation at scaled `y`; an error makes the corrector give up (not converged).
     fn eval(&self, y: &Self::V, side: Self::Side) -> Result<Self::Eval>;
     /// max-norm of the scaled residual of an evaluation.
@@ -616,7 +652,7 @@ pub fn correct<P: BranchProblem>(
             }
         };
         let rn = prob.residual_norm(&e).max(g.abs());
-        let done = it > 0 && last <= TOL_STEP * y.amax().max(1.0) && rn <= prob.tol_res();
+        let done = it > 0 && last <= prob.tol_step() * y.amax().max(1.0) && rn <= prob.tol_res();
         let stop = done || it == max_iter;
         let dy = if stop {
             None
@@ -821,6 +857,9 @@ fn trace<P: BranchProblem>(
     let kink_underflow =
         |omega: f64| format!("could not locate the slip kink U = d near omega = {omega} rad/s");
     let mut guard = 0usize;
+    // accuracy control: the step at which a corner was first seen inside a step (angle above
+    // 4 max_angle), to resume from once the corner is passed at the smallest steps
+    let mut ds_resume: Option<f64> = None;
     while points.len() < opt.max_points {
         guard += 1;
         if guard > 20 * opt.max_points {
@@ -887,13 +926,33 @@ fn trace<P: BranchProblem>(
         let mut ok = false;
         if let Some(tn) = tn {
             let ang = tn.dot(t).clamp(-1.0, 1.0).acos();
-            if ang <= opt.max_angle || ds <= 4.0 * opt.ds_min {
+            if opt.step_tol.is_some() && ang > 4.0 * opt.max_angle && ds_resume.is_none() {
+                ds_resume = Some(ds);
+            }
+            // accuracy control: the corrector's distance from the Euler predictor
+            // (~ curvature ds^2 / 2 in scaled units)
+            let fp = match opt.step_tol {
+                None => Some(2.0),
+                Some(tol) => {
+                    let dist = c.y.minus(&pred).amax();
+                    if dist > 4.0 * tol {
+                        None
+                    } else if dist > 0.0 {
+                        Some((tol / dist).sqrt().clamp(0.5, 2.0))
+                    } else {
+                        Some(2.0)
+                    }
+                }
+            };
+            let small = ds <= 4.0 * opt.ds_min;
+            if (ang <= opt.max_angle && fp.is_some()) || small {
                 let fi = (opt.target_iter as f64 / c.iterations.max(1) as f64).clamp(0.5, 2.0);
                 let fa = if ang > 0.0 {
                     (0.8 * opt.max_angle / ang).clamp(0.5, 2.0)
                 } else {
                     2.0
                 };
+                let fa = fa.min(fp.unwrap_or(0.5));
                 points.push(prob.make_point(&c, tn, side)?);
                 stats.steps_accepted += 1;
                 // relative resolution for large responses: the cap grows with |X|/Z; outside
@@ -902,6 +961,13 @@ fn trace<P: BranchProblem>(
                 let dist = (yw[0] - y.last()).max(y.last() - yw[1]).max(0.0);
                 let ds_cap = opt.ds_max * (y.amax_state() / 10.0).max(1.0) * (1.0 + dist);
                 ds = (ds * fi.min(fa)).min(ds_cap);
+                if opt.step_tol.is_some() && ang > opt.max_angle {
+                    if let Some(r) = ds_resume.take() {
+                        // a corner passed: resume near the step before it (a step too long
+                        // for the leaving side is rejected and halved as usual)
+                        ds = ds.max(0.25 * r).min(ds_cap);
+                    }
+                }
                 ok = true;
             }
         }

@@ -806,8 +806,7 @@ impl Mhb {
         }
         let mr = self.march(q);
         let (stuck, slip_samples, u_max, u_min) = (mr.stuck, mr.slip_samples, mr.u_max, mr.u_min);
-        let fv = DVector::from_vec(mr.f);
-        let mut r = &self.proj * fv + &mr.corr;
+        let r = self.residual_of(&mr, q, omega);
         let mut jf = &self.proj * mr.dfdq + &mr.dcorr;
         if self.layout.mean && !stuck {
             // Gauge of the free slider offset: in stick-slip, shifting u by a constant shifts w
@@ -816,7 +815,6 @@ impl Mhb {
             // mean(F) + kv mean(w) = 0: at the symmetric solutions (mean F = 0) it selects
             // mean(w) = 0, continuous with the stuck convention w = 0.
             let kv = self.iso.kv;
-            r[0] += kv * mr.w_mean;
             for (c, g) in mr.dw_mean.iter().enumerate() {
                 jf[(0, c)] += kv * g;
             }
@@ -832,8 +830,6 @@ impl Mhb {
             let mk = m * kf * kf * omega * omega;
             let ck = c * kf * omega;
             let zk = if k == 1 { z } else { 0.0 };
-            r[is] += -mk * a - ck * b;
-            r[ic] += -mk * b + ck * (a - zk);
             jac[(is, is)] -= mk;
             jac[(is, ic)] -= ck;
             jac[(ic, ic)] -= mk;
@@ -851,12 +847,46 @@ impl Mhb {
         })
     }
 
+    /// The residual [N] alone (no Jacobian) at coefficients `q` [m] and frequency `omega`
+    /// [rad/s]: the same numbers as `eval(q, omega).r`.
+    pub fn residual(&self, q: &[f64], omega: f64) -> Result<DVector<f64>> {
+        if q.len() != self.layout.len()
+            || !(omega.is_finite() && omega > 0.0)
+            || q.iter().any(|v| !v.is_finite())
+        {
+            // the one place that words the errors
+            return self.eval(q, omega).map(|e| e.r);
+        }
+        Ok(self.residual_of(&self.march(q), q, omega))
+    }
+
+    /// Residual from a march: projected element force, kink corrections, the slider gauge in
+    /// stick-slip with a mean, and the linear terms.
+    fn residual_of(&self, mr: &March, q: &[f64], omega: f64) -> DVector<f64> {
+        let mut r = &self.proj * DVector::from_column_slice(&mr.f) + &mr.corr;
+        if self.layout.mean && !mr.stuck {
+            r[0] += self.iso.kv * mr.w_mean;
+        }
+        let (m, c, z) = (self.iso.m, self.c, self.z);
+        let off = self.layout.offset();
+        for (i, &k) in self.layout.orders.iter().enumerate() {
+            let kf = k as f64;
+            let (is, ic) = (off + 2 * i, off + 2 * i + 1);
+            let (a, b) = (q[is], q[ic]);
+            let mk = m * kf * kf * omega * omega;
+            let ck = c * kf * omega;
+            let zk = if k == 1 { z } else { 0.0 };
+            r[is] += -mk * a - ck * b;
+            r[ic] += -mk * b + ck * (a - zk);
+        }
+        r
+    }
+
     /// AFT sampling check: max-norm of the residual at `q` evaluated with 2N samples, relative
     /// to kv Z (at a solution converged with N samples this is the AFT error in force units).
     pub fn sampling_error(&self, q: &[f64], omega: f64) -> Result<f64> {
         let fine = Mhb::new(&self.iso, self.z, self.layout.clone(), 2 * self.n)?;
-        let e = fine.eval(q, omega)?;
-        Ok(e.r.amax() / (self.iso.kv * self.z))
+        Ok(fine.residual(q, omega)?.amax() / (self.iso.kv * self.z))
     }
 }
 

@@ -63,7 +63,8 @@ pub struct MhbPoint {
     pub hill_accuracy: f64,
     /// Indicator of the exponent with the largest real part (the one deciding stability).
     pub hill_accuracy_dominant: f64,
-    /// AFT sampling check: max |R| with 2N samples at this solution, over kv Z.
+    /// AFT sampling check: max |R| with 2N samples at this solution, over kv Z (NaN when the
+    /// check is off).
     pub aft_error: f64,
 }
 
@@ -105,6 +106,11 @@ pub struct MhbContinuation {
     rs: f64,
     /// Hill stability per point?
     hill: bool,
+    /// AFT sampling check per point?
+    aft_check: bool,
+    /// Newton tolerances of the corrector (residual, step).
+    tol_res: f64,
+    tol_step: f64,
     evals: std::cell::Cell<usize>,
 }
 
@@ -141,6 +147,9 @@ impl MhbContinuation {
             ws: omega_scale,
             rs,
             hill: true,
+            aft_check: true,
+            tol_res: TOL_RES,
+            tol_step: cont::TOL_STEP,
             evals: std::cell::Cell::new(0),
         })
     }
@@ -254,6 +263,9 @@ impl MhbContinuation {
         opt.validate()?;
         let mut prob = MhbContinuation::new(mhb, (opt.w_max - opt.w_min) / 10.0)?;
         prob.hill = opt.hill;
+        prob.aft_check = opt.aft_check;
+        prob.tol_res = opt.tol_res.unwrap_or(TOL_RES);
+        prob.tol_step = opt.tol_step;
         Ok(
             cont::run_polled(&prob, opt, poll)?.map_special(|s| MhbSpecial {
                 kind: s.kind,
@@ -277,7 +289,10 @@ impl BranchProblem for MhbContinuation {
         self.ws
     }
     fn tol_res(&self) -> f64 {
-        TOL_RES
+        self.tol_res
+    }
+    fn tol_step(&self) -> f64 {
+        self.tol_step
     }
     fn eval(&self, y: &DVector<f64>, _side: ()) -> Result<MhbScaled> {
         self.eval_scaled(y)
@@ -382,7 +397,12 @@ impl BranchProblem for MhbContinuation {
             let nan = Complex64::new(f64::NAN, f64::NAN);
             ([nan, nan], f64::NAN, [f64::NAN; 2])
         };
-        let aft_error = self.fine.eval(&q, w)?.r.amax() / self.rs;
+        // residual only: the check needs no Jacobian
+        let aft_error = if self.aft_check {
+            self.fine.residual(&q, w)?.amax() / self.rs
+        } else {
+            f64::NAN
+        };
         Ok(MhbPoint {
             aft_error,
             x_pp: half_peak_to_peak(lay, &q, ns),
