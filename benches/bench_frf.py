@@ -408,11 +408,13 @@ def main() -> None:
         got = base.fourier(U)
         assert np.allclose(got, ref, rtol=1e-8, atol=1e-9), (U, got, ref)
 
-    qf.frf(iso, Z, omega=window)  # warm-up
+    # the baseline implements the angle step control: compare like with like
+    angle = qf.ContinuationOptions(step_control="angle")
+    qf.frf(iso, Z, omega=window, options=angle)  # warm-up
     times = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        r = qf.frf(iso, Z, omega=window)
+        r = qf.frf(iso, Z, omega=window, options=angle)
         times.append(time.perf_counter() - t0)
     t_qf = statistics.median(times)
 

@@ -29,7 +29,8 @@ its special points.
 
 Timings: medians of alternated repeats in one run (a shared 2-vCPU machine: read the ratios).
 
-Run: python benches/bench_peers_mhb.py [--repeat 3] [--cases jenkins-2mm,jenkins-0.8mm,qzs]
+Run: python benches/bench_peers_mhb.py [--repeat 3] [--qf-inner 5]
+     [--cases jenkins-2mm,jenkins-0.8mm,qzs]
 """
 
 from __future__ import annotations
@@ -284,6 +285,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cases", default="jenkins-2mm,jenkins-0.8mm,qzs")
     ap.add_argument("--fine", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--qf-inner", type=int, default=5, help="qzsfric calls per round")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     print(f"cpus: {os.cpu_count()}, load average: {os.getloadavg()}")
@@ -313,15 +315,18 @@ def main():
         }
         if args.fine:
             runs["pyHarm nti=2048, ds/2"] = lambda c=c: pyharm_run(c, 2048, 0.5)
-        for f in runs.values():  # warm-up (numba compilation of pyHarm)
-            f()
+        for k, f in runs.items():  # warm-up (numba compilation; the fine run compiles nothing)
+            if not k.startswith("pyHarm nti=2048"):
+                f()
         times = {k: [] for k in runs}
         outs = {}
         for _ in range(args.repeat):
             for k, f in runs.items():
-                t0 = time.perf_counter()
-                outs[k] = f()
-                times[k].append(time.perf_counter() - t0)
+                # the cheap qzsfric runs several times per round (medians of more samples)
+                for _ in range(args.qf_inner if k.startswith("qzsfric") else 1):
+                    t0 = time.perf_counter()
+                    outs[k] = f()
+                    times[k].append(time.perf_counter() - t0)
         print(f"\n== {name}: Z = {z:g} m, omega/omega_n in "
               f"[{c['window'][0] / wn:g}, {c['window'][1] / wn:g}] ==")  # fmt: skip
         if is_qzs:

@@ -22,6 +22,10 @@ CASES = {
     "table1-0.035": (PAPER, 0.035 * PAPER.a, (0.02, 0.4), 5),
     # linear-spring Jenkins element: slip onset corner, peaks
     "jenkins-0.8mm": (PAPER.replace(kh=0.0), 0.8e-3, (0.5, 2.0), 7),
+    # the closed-form single-harmonic branch (same engine, kinks located exactly on U = d)
+    "hb-table1-0.035": (PAPER, 0.035 * PAPER.a, (0.02, 0.6), 1),
+    "hb-2N-0.065": (PAPER.replace(slip_force=2.0), 0.065 * PAPER.a, (0.02, 0.6), 1),
+    "hb-qzs": (PAPER.without_friction(), 0.055 * PAPER.a, (0.02, 1.0), 1),
 }
 
 DENSE = qf.ContinuationOptions(step_control="angle", ds_max=0.02, ds_initial=0.02)
@@ -36,10 +40,11 @@ def test_accuracy_step_control_finds_the_dense_runs_special_points(name):
     """Default (accuracy) step control against a dense angle-controlled run (ds_max = 0.02, a
     third of the old default cap) of the same problem: the same special points in the same
     order with the same smoothness, at the same Omega, T_abs and T_rel to 1e-8 relative. Both
-    refine each point on the arc parameter to 1e-11 and converge the corrector to 1e-9 of kv Z,
-    from different brackets, so they agree to the corrector's convergence: measured <= 3e-13
-    (Omega) on these four cases; 1e-8 leaves room and is the accuracy the folds were verified to
-    against independent computations. The accuracy run takes fewer than half the points."""
+    refine each point on the arc parameter to 1e-11 of the bracket (longer brackets with longer
+    steps) and converge the corrector, from different brackets: measured <= 2.5e-13 in Omega and
+    <= 8e-10 relative in T (a T at a fold, where T moves along the arc and Omega does not); 1e-8
+    leaves a factor 12 and is the accuracy the folds were verified to against independent
+    computations. The accuracy run takes fewer than half the points."""
     iso, z, (a, b), h = CASES[name]
     wn = iso.omega_n
     window = (a * wn, b * wn)

@@ -187,7 +187,11 @@ impl ContinuationOptions {
             }
         }
         if !(self.tol_step.is_finite() && self.tol_step > 0.0) {
-            return bad("tol_step", self.tol_step, "0 < tol_step < inf (relative step)");
+            return bad(
+                "tol_step",
+                self.tol_step,
+                "0 < tol_step < inf (relative step)",
+            );
         }
         Ok(())
     }
