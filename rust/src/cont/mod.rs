@@ -548,6 +548,18 @@ pub trait BranchProblem {
         t: Self::V,
         side: Self::Side,
     ) -> Result<Self::Point>;
+    /// A point for the refinement of a special point of `test`: only what the test function
+    /// and the special point need (e.g. no Hill stability for a fold or a peak); by default
+    /// [`BranchProblem::make_point`].
+    fn make_probe(
+        &self,
+        c: &Corrected<Self::V, Self::Eval>,
+        t: Self::V,
+        side: Self::Side,
+        _test: Test,
+    ) -> Result<Self::Point> {
+        self.make_point(c, t, side)
+    }
     fn y<'a>(&self, p: &'a Self::Point) -> &'a Self::V;
     /// Tangents arriving at and leaving a point (equal except at kinks).
     fn t_in<'a>(&self, p: &'a Self::Point) -> &'a Self::V;
@@ -1175,7 +1187,9 @@ fn refine_on<P: BranchProblem>(
         let tn = prob.tangent(e, t, 1.0).ok_or(Stop::GiveUp)?;
         // the tangent keeps the orientation of t (re-oriented for problems that ignore t_prev)
         let tn = if tn.dot(t) < 0.0 { tn.neg() } else { tn };
-        let pt = prob.make_point(&c, tn, side).map_err(|_| Stop::GiveUp)?;
+        let pt = prob
+            .make_probe(&c, tn, side, test)
+            .map_err(|_| Stop::GiveUp)?;
         stats.refine_evaluations += 1;
         let f = test_value(prob, test, &pt, true);
         best = Some(pt);

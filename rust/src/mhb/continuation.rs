@@ -370,55 +370,17 @@ impl BranchProblem for MhbContinuation {
     }
 
     fn make_point(&self, c: &Corr, t: DVector<f64>, _side: ()) -> Result<MhbPoint> {
-        let (q, w) = self.physical(&c.y);
-        let e = &c
-            .eval
-            .as_ref()
-            .ok_or_else(|| QzsError::NoConvergence {
-                what: "corrector",
-                detail: "no evaluation".into(),
-            })?
-            .phys;
-        let lay = self.mhb.layout();
-        let uq = self.mhb.relative(&q);
-        let ns = self.mhb.samples();
-        let (floquet, max_re, acc) = if self.hill {
-            let iso = self.mhb.isolator();
-            let f = match &self.full {
-                None => hill_on(lay, e, iso.m, self.mhb.c(), w, false)?,
-                Some(full) => {
-                    let qf = embed(lay, full.layout(), &q);
-                    let ef = full.eval(&qf, w)?;
-                    hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)?
-                }
-            };
-            (f.exponents, f.max_re, f.accuracies)
-        } else {
-            let nan = Complex64::new(f64::NAN, f64::NAN);
-            ([nan, nan], f64::NAN, [f64::NAN; 2])
-        };
-        // residual only: the check needs no Jacobian
-        let aft_error = if self.aft_check {
-            self.fine.residual(&q, w)?.amax() / self.rs
-        } else {
-            f64::NAN
-        };
-        Ok(MhbPoint {
-            aft_error,
-            x_pp: half_peak_to_peak(lay, &q, ns),
-            u_pp: half_peak_to_peak(lay, &uq, ns),
-            q,
-            omega: w,
-            y: c.y.clone(),
-            t,
-            iterations: c.iterations,
-            stuck: e.stuck,
-            u_half_range: 0.5 * (e.u_max - e.u_min),
-            floquet,
-            max_re,
-            hill_accuracy: acc[0].max(acc[1]),
-            hill_accuracy_dominant: acc[0],
-        })
+        self.point(c, t, true)
+    }
+    /// The refinement's test functions read y, t, u_half_range and (stability) the Hill
+    /// exponents; the special point keeps q and omega: Hill only for the stability test, no
+    /// sampling check or peak-to-peak signals (NaN).
+    fn make_probe(&self, c: &Corr, t: DVector<f64>, _side: (), test: Test) -> Result<MhbPoint> {
+        let mut p = self.point(c, t, test == Test::Stability)?;
+        if test != Test::Stability {
+            p.max_re = f64::NAN;
+        }
+        Ok(p)
     }
     fn y<'a>(&self, p: &'a MhbPoint) -> &'a DVector<f64> {
         &p.y
@@ -483,6 +445,69 @@ impl BranchProblem for MhbContinuation {
         } else {
             -1.0
         }
+    }
+}
+
+impl MhbContinuation {
+    /// A branch point; `full`: with Hill (when on), the sampling check (when on) and the
+    /// peak-to-peak signals, else without them (NaN).
+    fn point(&self, c: &Corr, t: DVector<f64>, full: bool) -> Result<MhbPoint> {
+        let (q, w) = self.physical(&c.y);
+        let e = &c
+            .eval
+            .as_ref()
+            .ok_or_else(|| QzsError::NoConvergence {
+                what: "corrector",
+                detail: "no evaluation".into(),
+            })?
+            .phys;
+        let lay = self.mhb.layout();
+        let uq = self.mhb.relative(&q);
+        let ns = self.mhb.samples();
+        let (floquet, max_re, acc) = if self.hill && full {
+            let iso = self.mhb.isolator();
+            let f = match &self.full {
+                None => hill_on(lay, e, iso.m, self.mhb.c(), w, false)?,
+                Some(full) => {
+                    let qf = embed(lay, full.layout(), &q);
+                    let ef = full.eval(&qf, w)?;
+                    hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)?
+                }
+            };
+            (f.exponents, f.max_re, f.accuracies)
+        } else {
+            let nan = Complex64::new(f64::NAN, f64::NAN);
+            ([nan, nan], f64::NAN, [f64::NAN; 2])
+        };
+        // residual only: the check needs no Jacobian
+        let aft_error = if self.aft_check && full {
+            self.fine.residual(&q, w)?.amax() / self.rs
+        } else {
+            f64::NAN
+        };
+        let pp = |v: &[f64]| {
+            if full {
+                half_peak_to_peak(lay, v, ns)
+            } else {
+                f64::NAN
+            }
+        };
+        Ok(MhbPoint {
+            aft_error,
+            x_pp: pp(&q),
+            u_pp: pp(&uq),
+            q,
+            omega: w,
+            y: c.y.clone(),
+            t,
+            iterations: c.iterations,
+            stuck: e.stuck,
+            u_half_range: 0.5 * (e.u_max - e.u_min),
+            floquet,
+            max_re,
+            hill_accuracy: acc[0].max(acc[1]),
+            hill_accuracy_dominant: acc[0],
+        })
     }
 }
 
