@@ -44,6 +44,8 @@ ISO = qf.Isolator(m=M, kv=KV, kh=0.0, a=0.08, L0=0.16, slip_force=SF, zeta=ZETA)
 WN = ISO.omega_n
 WINDOW = (0.5 * WN, 2.0 * WN)
 H = 7
+# the step control before the accuracy control (denser points), for comparison
+ANGLE = qf.ContinuationOptions(step_control="angle")
 
 
 def median_of(f, repeat):
@@ -147,6 +149,7 @@ def main():
         ("qzsfric full 0..7, Hill", {"full_harmonics": True}),
         # like for like with pyHarm nh = 7: orders 0..7, no stability
         ("qzsfric full 0..7, no Hill", {"full_harmonics": True, "stability": False}),
+        ("qzsfric odd 1..7, Hill, angle", {"options": ANGLE}),
     ]:
         ours(**kw)  # warm-up
         t, r = median_of(lambda kw=kw: ours(**kw), args.repeat)
