@@ -72,9 +72,12 @@ class Reference:
 
     def __init__(self, c, samples=4096):
         self.c, self.samples = c, samples
+        # dense (the angle step control with a small cap): the branch matching of t_rel picks
+        # the nearest reference point, which must lie on the right branch near the folds
         self.curve = qf.frf(
-            c["iso"], c["Z"], omega=c["window"], harmonics=H, samples=samples, stability=False
-        )
+            c["iso"], c["Z"], omega=c["window"], harmonics=H, samples=samples, stability=False,
+            options=qf.ContinuationOptions(step_control="angle", ds_max=0.02),
+        )  # fmt: skip
         self.w, self.q = self.curve.omega, self.curve.coefficients
 
     def solve(self, w, q0=None):
