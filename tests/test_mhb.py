@@ -19,6 +19,10 @@ from qzsfric.continuation import residual as hb1_residual
 from qzsfric.mhb import element_march, hill, mhb_residual
 from scipy.optimize import brentq
 
+# The tests that compare branch points near target frequencies need the dense point set of the
+# angle step control (the default accuracy control may put no point within 0.005 of a target).
+DENSE = qf.ContinuationOptions(step_control="angle")
+
 ISO = qf.Isolator.paper()
 WN = ISO.omega_n
 WINDOW = (0.02 * WN, 0.6 * WN)
@@ -185,7 +189,7 @@ def _compare(iso, Z, r, targets, steps=500):
 def test_linear_spring_jenkins_matches_time_integration(Z, targets):
     iso = LIN_JENKINS
     wn = iso.omega_n
-    r = qf.frf(iso, Z, omega=(0.5 * wn, 2.0 * wn), harmonics=7)
+    r = qf.frf(iso, Z, omega=(0.5 * wn, 2.0 * wn), harmonics=7, options=DENSE)
     assert r.status == "complete"
     targets = [min(max(t, 0.502), 1.998) for t in targets]
     idx, e1, epp = _compare(iso, Z, r, targets)
@@ -207,7 +211,7 @@ def test_linear_spring_jenkins_matches_time_integration(Z, targets):
 )
 def test_table1_h7_first_harmonic_matches_time_integration(zhat, targets):
     Z = zhat * ISO.a
-    r = qf.frf(ISO, Z, omega=WINDOW, harmonics=7)
+    r = qf.frf(ISO, Z, omega=WINDOW, harmonics=7, options=DENSE)
     assert r.status == "complete"
     idx, e1, epp = _compare(ISO, Z, r, targets)
     print("Table 1 Zhat", zhat, "Omega", r.Omega[idx].round(4), "stuck", r.stuck[idx])
@@ -345,7 +349,7 @@ def test_hill_multipliers_match_the_monodromy_of_qf_simulate():
     The state has three components; one multiplier is exactly 1 (the free offset: a constant w
     when stuck, u and w together in stick-slip) and is dropped (the one nearest 1)."""
     iso, Z = ISO, 0.055 * ISO.a
-    r = qf.frf(iso, Z, omega=WINDOW, harmonics=7)
+    r = qf.frf(iso, Z, omega=WINDOW, harmonics=7, options=DENSE)
     for target, stable in ((0.08, True), (0.157, True), (0.165, False), (0.3, True)):
         cand = [
             i
