@@ -9,7 +9,8 @@
 //!   single-harmonic balance);
 //! * the predictor-corrector loop with step control (Newton iterations against a target, the
 //!   angle between successive tangents, a step cap growing with the amplitude and with the
-//!   distance from the window), its termination tests and messages;
+//!   distance from the window, and with [`ContinuationOptions::step_tol`] the distance between
+//!   predictor and corrected point), its termination tests and messages;
 //! * backward tracing from a start with several solutions at `w_min`, prepended to the branch;
 //! * detection of special points by sign changes of test functions (folds, stability changes,
 //!   peaks of the first-harmonic transmissibilities, slip onset/end) and their refinement on the
