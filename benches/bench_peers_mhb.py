@@ -21,7 +21,8 @@ costs.
 
 Accuracy, for every tool against the same reference: the H = 7 (odd) balance converged in the
 samples (qzsfric with 4096 samples per period, AFT error ~1e-11 of kv Z), solved by Newton EXACTLY
-at every frequency a tool reports (max relative error of T_rel over the curve: the AFT/solver
+at every frequency a tool reports, from qzsfric's own solution there, for pyHarm from the nearest
+point of a dense reference curve (max relative error of T_rel over the curve: the AFT/solver
 error at equal truncation), and its peak (Jenkins: max T_rel, golden section on the reference) or
 fold (QZS: the jump-down frequency, the largest omega of the resonance branch). The peak of a
 pyHarm curve is the parabola through its three highest points (it refines none); qzsfric refines
@@ -355,7 +356,18 @@ def main():
                     key, val = fold_of(w, tr), float("nan")
                 else:
                     key, val = parabola_peak(w, tr)
-            err = max(abs(y / ref.t_rel(x, y) - 1) for x, y in zip(w, tr, strict=True))
+            if k.startswith("qzsfric"):
+                # Newton from the tool's own solution (no branch matching near the folds)
+                zz = c["Z"]
+                err = max(
+                    abs(y / math.hypot(q[0] - zz, q[1]) * zz - 1)
+                    for q, y in (
+                        (ref.solve(x, q0), y)
+                        for x, y, q0 in zip(w, tr, out.coefficients, strict=True)
+                    )
+                )
+            else:
+                err = max(abs(y / ref.t_rel(x, y) - 1) for x, y in zip(w, tr, strict=True))
             rows.append((k, statistics.median(times[k]), len(w), err, key, val))
         base = rows[0][1]
         print(
