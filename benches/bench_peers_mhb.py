@@ -7,7 +7,8 @@ Cases (Table 1 isolator otherwise; relative coordinates m u'' + c u' + F(u) = m 
 * ``qzs``: the QZS spring g(s) without friction, Z = 0.055 a, omega / omega_n in [0.05, 1].
 
 qzsfric: ``qf.frf(iso, Z, omega=..., harmonics=7)`` (odd orders 1..7, default samples, Hill
-stability per point), also without Hill.
+stability per point, the default accuracy step control), also without Hill, and with the older
+angle step control (``ContinuationOptions(step_control="angle")``).
 
 pyHarm (``pip install pyHarm-os``; not a project dependency): odd harmonics [1, 3, 5, 7] without
 the mean, nti = 512 time samples, arc-length corrector with the "acceptance" step sizer,
@@ -20,7 +21,8 @@ costs.
 
 Accuracy, for every tool against the same reference: the H = 7 (odd) balance converged in the
 samples (qzsfric with 4096 samples per period, AFT error ~1e-11 of kv Z), solved by Newton EXACTLY
-at every frequency a tool reports (max relative error of T_rel over the curve: the AFT/solver
+at every frequency a tool reports, from qzsfric's own solution there, for pyHarm from the nearest
+point of a dense reference curve (max relative error of T_rel over the curve: the AFT/solver
 error at equal truncation), and its peak (Jenkins: max T_rel, golden section on the reference) or
 fold (QZS: the jump-down frequency, the largest omega of the resonance branch). The peak of a
 pyHarm curve is the parabola through its three highest points (it refines none); qzsfric refines
@@ -28,7 +30,8 @@ its special points.
 
 Timings: medians of alternated repeats in one run (a shared 2-vCPU machine: read the ratios).
 
-Run: python benches/bench_peers_mhb.py [--repeat 3] [--cases jenkins-2mm,jenkins-0.8mm,qzs]
+Run: python benches/bench_peers_mhb.py [--repeat 3] [--qf-inner 5]
+     [--cases jenkins-2mm,jenkins-0.8mm,qzs]
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ from qzsfric.mhb import mhb_residual
 
 H = 7
 PAPER = qf.Isolator.paper()
+# the step control before the accuracy control (denser points), for comparison
+ANGLE = qf.ContinuationOptions(step_control="angle")
 
 
 def case(name: str):
@@ -68,9 +73,12 @@ class Reference:
 
     def __init__(self, c, samples=4096):
         self.c, self.samples = c, samples
+        # dense (the angle step control with a small cap): the branch matching of t_rel picks
+        # the nearest reference point, which must lie on the right branch near the folds
         self.curve = qf.frf(
-            c["iso"], c["Z"], omega=c["window"], harmonics=H, samples=samples, stability=False
-        )
+            c["iso"], c["Z"], omega=c["window"], harmonics=H, samples=samples, stability=False,
+            options=qf.ContinuationOptions(step_control="angle", ds_max=0.02),
+        )  # fmt: skip
         self.w, self.q = self.curve.omega, self.curve.coefficients
 
     def solve(self, w, q0=None):
@@ -281,6 +289,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cases", default="jenkins-2mm,jenkins-0.8mm,qzs")
     ap.add_argument("--fine", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--qf-inner", type=int, default=5, help="qzsfric calls per round")
     args = ap.parse_args()
     warnings.filterwarnings("ignore")
     print(f"cpus: {os.cpu_count()}, load average: {os.getloadavg()}")
@@ -303,19 +312,25 @@ def main():
             "qzsfric H=7 odd, no Hill": lambda iso=iso, z=z, c=c: qf.frf(
                 iso, z, omega=c["window"], harmonics=H, stability=False
             ),
+            "qzsfric Hill, angle ctrl": lambda iso=iso, z=z, c=c: qf.frf(
+                iso, z, omega=c["window"], harmonics=H, options=ANGLE
+            ),
             "pyHarm nti=512": lambda c=c: pyharm_run(c, 512),
         }
         if args.fine:
             runs["pyHarm nti=2048, ds/2"] = lambda c=c: pyharm_run(c, 2048, 0.5)
-        for f in runs.values():  # warm-up (numba compilation of pyHarm)
-            f()
+        for k, f in runs.items():  # warm-up (numba compilation; the fine run compiles nothing)
+            if not k.startswith("pyHarm nti=2048"):
+                f()
         times = {k: [] for k in runs}
         outs = {}
         for _ in range(args.repeat):
             for k, f in runs.items():
-                t0 = time.perf_counter()
-                outs[k] = f()
-                times[k].append(time.perf_counter() - t0)
+                # the cheap qzsfric runs several times per round (medians of more samples)
+                for _ in range(args.qf_inner if k.startswith("qzsfric") else 1):
+                    t0 = time.perf_counter()
+                    outs[k] = f()
+                    times[k].append(time.perf_counter() - t0)
         print(f"\n== {name}: Z = {z:g} m, omega/omega_n in "
               f"[{c['window'][0] / wn:g}, {c['window'][1] / wn:g}] ==")  # fmt: skip
         if is_qzs:
@@ -341,7 +356,18 @@ def main():
                     key, val = fold_of(w, tr), float("nan")
                 else:
                     key, val = parabola_peak(w, tr)
-            err = max(abs(y / ref.t_rel(x, y) - 1) for x, y in zip(w, tr, strict=True))
+            if k.startswith("qzsfric"):
+                # Newton from the tool's own solution (no branch matching near the folds)
+                zz = c["Z"]
+                err = max(
+                    abs(y / math.hypot(q[0] - zz, q[1]) * zz - 1)
+                    for q, y in (
+                        (ref.solve(x, q0), y)
+                        for x, y, q0 in zip(w, tr, out.coefficients, strict=True)
+                    )
+                )
+            else:
+                err = max(abs(y / ref.t_rel(x, y) - 1) for x, y in zip(w, tr, strict=True))
             rows.append((k, statistics.median(times[k]), len(w), err, key, val))
         base = rows[0][1]
         print(

@@ -9,7 +9,8 @@
 //!   single-harmonic balance);
 //! * the predictor-corrector loop with step control (Newton iterations against a target, the
 //!   angle between successive tangents, a step cap growing with the amplitude and with the
-//!   distance from the window), its termination tests and messages;
+//!   distance from the window, and with [`ContinuationOptions::step_tol`] the distance between
+//!   predictor and corrected point), its termination tests and messages;
 //! * backward tracing from a start with several solutions at `w_min`, prepended to the branch;
 //! * detection of special points by sign changes of test functions (folds, stability changes,
 //!   peaks of the first-harmonic transmissibilities, slip onset/end) and their refinement on the
@@ -86,6 +87,21 @@ pub struct ContinuationOptions {
     pub hill: bool,
     /// Refine special points (folds, stability changes, peaks)?
     pub refine: bool,
+    /// Step control by accuracy: `Some(tol)` also steers the step so that the distance between
+    /// the Euler predictor and the corrected point (scaled, max-norm; about curvature ds^2 / 2,
+    /// four times the chord error of the polyline between points) stays near `tol`, and rejects
+    /// steps where it exceeds `4 tol`; `ds_max` is then usually set much larger. `None`: the
+    /// angle and iteration control alone (the behaviour before the accuracy control).
+    pub step_tol: Option<f64>,
+    /// Newton convergence of the multi-harmonic corrector on the scaled residual max-norm;
+    /// `None`: its default (the single-harmonic closed form keeps its own).
+    pub tol_res: Option<f64>,
+    /// Newton convergence of the multi-harmonic corrector on the last step (scaled, max-norm,
+    /// relative to max(1, |y|)); default [`TOL_STEP`].
+    pub tol_step: f64,
+    /// Per-point sampling check of problems that have one (the multi-harmonic `aft_error`:
+    /// the residual re-evaluated with twice the samples); NaN when off.
+    pub aft_check: bool,
 }
 
 impl ContinuationOptions {
@@ -105,6 +121,10 @@ impl ContinuationOptions {
             omega_far: OMEGA_FAR_FACTOR * w_max,
             hill: true,
             refine: true,
+            step_tol: None,
+            tol_res: None,
+            tol_step: TOL_STEP,
+            aft_check: true,
         }
     }
 
@@ -156,6 +176,23 @@ impl ContinuationOptions {
         }
         if self.omega_far.partial_cmp(&self.w_max) != Some(std::cmp::Ordering::Greater) {
             return bad("omega_far", self.omega_far, "omega_far > w_max [rad/s]");
+        }
+        if let Some(t) = self.step_tol {
+            if !(t.is_finite() && t > 0.0) {
+                return bad("step_tol", t, "0 < step_tol < inf (scaled arc length)");
+            }
+        }
+        if let Some(t) = self.tol_res {
+            if !(t.is_finite() && t > 0.0) {
+                return bad("tol_res", t, "0 < tol_res < inf (scaled residual)");
+            }
+        }
+        if !(self.tol_step.is_finite() && self.tol_step > 0.0) {
+            return bad(
+                "tol_step",
+                self.tol_step,
+                "0 < tol_step < inf (relative step)",
+            );
         }
         Ok(())
     }
@@ -471,6 +508,10 @@ pub trait BranchProblem {
     fn omega_scale(&self) -> f64;
     /// Newton convergence on the scaled residual max-norm.
     fn tol_res(&self) -> f64;
+    /// Newton convergence on the last step (scaled, max-norm, relative to max(1, |y|)).
+    fn tol_step(&self) -> f64 {
+        TOL_STEP
+    }
     /// Evaluation at scaled `y`; an error makes the corrector give up (not converged).
     fn eval(&self, y: &Self::V, side: Self::Side) -> Result<Self::Eval>;
     /// max-norm of the scaled residual of an evaluation.
@@ -508,6 +549,18 @@ pub trait BranchProblem {
         t: Self::V,
         side: Self::Side,
     ) -> Result<Self::Point>;
+    /// A point for the refinement of a special point of `test`: only what the test function
+    /// and the special point need (e.g. no Hill stability for a fold or a peak); by default
+    /// [`BranchProblem::make_point`].
+    fn make_probe(
+        &self,
+        c: &Corrected<Self::V, Self::Eval>,
+        t: Self::V,
+        side: Self::Side,
+        _test: Test,
+    ) -> Result<Self::Point> {
+        self.make_point(c, t, side)
+    }
     fn y<'a>(&self, p: &'a Self::Point) -> &'a Self::V;
     /// Tangents arriving at and leaving a point (equal except at kinks).
     fn t_in<'a>(&self, p: &'a Self::Point) -> &'a Self::V;
@@ -616,7 +669,7 @@ pub fn correct<P: BranchProblem>(
             }
         };
         let rn = prob.residual_norm(&e).max(g.abs());
-        let done = it > 0 && last <= TOL_STEP * y.amax().max(1.0) && rn <= prob.tol_res();
+        let done = it > 0 && last <= prob.tol_step() * y.amax().max(1.0) && rn <= prob.tol_res();
         let stop = done || it == max_iter;
         let dy = if stop {
             None
@@ -849,6 +902,9 @@ fn trace<P: BranchProblem>(
         opt.max_points
     );
     let mut guard = 0usize;
+    // accuracy control: the step at which a corner was first seen inside a step (angle above
+    // 4 max_angle), to resume from once the corner is passed at the smallest steps
+    let mut ds_resume: Option<f64> = None;
     while points.len() < opt.max_points {
         guard += 1;
         if guard > 20 * opt.max_points {
@@ -907,13 +963,33 @@ fn trace<P: BranchProblem>(
         let mut ok = false;
         if let Some(tn) = tn {
             let ang = tn.dot(t).clamp(-1.0, 1.0).acos();
-            if ang <= opt.max_angle || ds <= 4.0 * opt.ds_min {
+            if opt.step_tol.is_some() && ang > 4.0 * opt.max_angle && ds_resume.is_none() {
+                ds_resume = Some(ds);
+            }
+            // accuracy control: the corrector's distance from the Euler predictor
+            // (~ curvature ds^2 / 2 in scaled units)
+            let fp = match opt.step_tol {
+                None => Some(2.0),
+                Some(tol) => {
+                    let dist = c.y.minus(&pred).amax();
+                    if dist > 4.0 * tol {
+                        None
+                    } else if dist > 0.0 {
+                        Some((tol / dist).sqrt().clamp(0.5, 2.0))
+                    } else {
+                        Some(2.0)
+                    }
+                }
+            };
+            let small = ds <= 4.0 * opt.ds_min;
+            if (ang <= opt.max_angle && fp.is_some()) || small {
                 let fi = (opt.target_iter as f64 / c.iterations.max(1) as f64).clamp(0.5, 2.0);
                 let fa = if ang > 0.0 {
                     (0.8 * opt.max_angle / ang).clamp(0.5, 2.0)
                 } else {
                     2.0
                 };
+                let fa = fa.min(fp.unwrap_or(0.5));
                 points.push(prob.make_point(&c, tn, side)?);
                 stats.steps_accepted += 1;
                 // relative resolution for large responses: the cap grows with |X|/Z; outside
@@ -922,6 +998,13 @@ fn trace<P: BranchProblem>(
                 let dist = (yw[0] - y.last()).max(y.last() - yw[1]).max(0.0);
                 let ds_cap = opt.ds_max * (y.amax_state() / 10.0).max(1.0) * (1.0 + dist);
                 ds = (ds * fi.min(fa)).min(ds_cap);
+                if opt.step_tol.is_some() && ang > opt.max_angle {
+                    if let Some(r) = ds_resume.take() {
+                        // a corner passed: resume near the step before it (a step too long
+                        // for the leaving side is rejected and halved as usual)
+                        ds = ds.max(0.25 * r).min(ds_cap);
+                    }
+                }
                 ok = true;
             }
         }
@@ -1125,7 +1208,9 @@ fn refine_on<P: BranchProblem>(
         let tn = prob.tangent(e, t, 1.0).ok_or(Stop::GiveUp)?;
         // the tangent keeps the orientation of t (re-oriented for problems that ignore t_prev)
         let tn = if tn.dot(t) < 0.0 { tn.neg() } else { tn };
-        let pt = prob.make_point(&c, tn, side).map_err(|_| Stop::GiveUp)?;
+        let pt = prob
+            .make_probe(&c, tn, side, test)
+            .map_err(|_| Stop::GiveUp)?;
         stats.refine_evaluations += 1;
         let f = test_value(prob, test, &pt, true);
         best = Some(pt);
