@@ -173,6 +173,14 @@ pub fn default_samples(h: usize) -> usize {
     n.clamp(128, MAX_SAMPLES)
 }
 
+/// Drift data of a kink correction: the input's drift per radian and the drift derivative of the
+/// anchor's u.
+#[derive(Debug, Clone, Copy)]
+struct KinkDrift {
+    dr: f64,
+    ga_d: f64,
+}
+
 /// Kind of a visited point of the march.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Visit {
@@ -199,6 +207,69 @@ pub struct March {
     /// Mean slip over the samples [m] and its q-gradient.
     pub w_mean: f64,
     pub dw_mean: Vec<f64>,
+    /// dF_j/d(drift) [N/m] (N) and the drift derivative of `corr` (n): the derivatives with
+    /// respect to the drift per cycle of [`Mhb::march_drift`] (zero-drift march: unused).
+    pub dfdd: Vec<f64>,
+    pub dcorr_dd: DVector<f64>,
+}
+
+/// Slip thresholds of the element: it sticks while `s_dn <= s <= s_up` (spring stretch, m),
+/// i.e. while `f_dn <= g(s) <= f_up` (N). Symmetric without a static load:
+/// `(-d, d, -slip_force, slip_force)`; with a static load `L` carried by the contact,
+/// `f_dn = L - slip_force`, `f_up = L + slip_force`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    pub s_dn: f64,
+    pub s_up: f64,
+    pub f_dn: f64,
+    pub f_up: f64,
+}
+
+impl Thresholds {
+    /// The thresholds of `iso` with the static load `load` [N], `0 <= load < slip_force`.
+    pub fn new(iso: &Isolator, load: f64) -> Result<Self> {
+        let sf = iso.slip_force;
+        if !(load.is_finite() && load >= 0.0 && (load < sf || !sf.is_finite())) {
+            return Err(QzsError::InvalidParameter {
+                name: "static_load",
+                value: load,
+                allowed:
+                    "0 <= static_load < slip_force [N] (the contact must hold the load at rest)",
+            });
+        }
+        if !sf.is_finite() {
+            return Ok(Thresholds {
+                s_dn: f64::NEG_INFINITY,
+                s_up: f64::INFINITY,
+                f_dn: f64::NEG_INFINITY,
+                f_up: f64::INFINITY,
+            });
+        }
+        let d = crate::model::element::slip_deflection(iso)?;
+        if load == 0.0 {
+            return Ok(Thresholds {
+                s_dn: -d,
+                s_up: d,
+                f_dn: -sf,
+                f_up: sf,
+            });
+        }
+        // g is odd and increasing: g^-1(L + sf) and -g^-1(sf - L)
+        let up = crate::model::element::slip_deflection(&Isolator {
+            slip_force: sf + load,
+            ..*iso
+        })?;
+        let dn = crate::model::element::slip_deflection(&Isolator {
+            slip_force: sf - load,
+            ..*iso
+        })?;
+        Ok(Thresholds {
+            s_dn: -dn,
+            s_up: up,
+            f_dn: load - sf,
+            f_up: load + sf,
+        })
+    }
 }
 
 /// Residual, Jacobian and element summary at one point.
@@ -224,6 +295,7 @@ pub struct Mhb {
     z: f64,
     c: f64,
     d: f64,
+    thr: Thresholds,
     layout: Layout,
     n: usize,
     /// Basis values at the samples, N x n (row j: phi(theta_j)).
@@ -282,11 +354,18 @@ impl Mhb {
                 dphi[(j, off + 2 * i + 1)] = -kf * row[off + 2 * i];
             }
         }
+        let d = el.slip_deflection();
         Ok(Mhb {
             iso: *iso,
             z,
             c: iso.c(),
-            d: el.slip_deflection(),
+            d,
+            thr: Thresholds {
+                s_dn: -d,
+                s_up: d,
+                f_dn: -iso.slip_force,
+                f_up: iso.slip_force,
+            },
             layout,
             n: samples,
             phi,
@@ -316,6 +395,24 @@ impl Mhb {
     pub fn d(&self) -> f64 {
         self.d
     }
+    /// Projection matrix (n x N): coefficients of a sampled signal.
+    pub(crate) fn projection(&self) -> &DMatrix<f64> {
+        &self.proj
+    }
+    /// Basis values at the samples (N x n).
+    pub(crate) fn basis_samples(&self) -> &DMatrix<f64> {
+        &self.phi
+    }
+    /// The slip thresholds of the march.
+    pub fn thresholds(&self) -> Thresholds {
+        self.thr
+    }
+    /// The same balance with the static load `load` [N] carried by the contact (asymmetric
+    /// thresholds, see [`Thresholds::new`]).
+    pub fn with_static_load(mut self, load: f64) -> Result<Self> {
+        self.thr = Thresholds::new(&self.iso, load)?;
+        Ok(self)
+    }
     /// Number of unknowns.
     pub fn len(&self) -> usize {
         self.layout.len()
@@ -335,14 +432,37 @@ impl Mhb {
 
     /// Element force samples F_j [N] and dF_j/dq (N x n) over one period of the steady loop.
     pub fn march(&self, q: &[f64]) -> March {
+        self.march_drift(q, 0.0)
+    }
+
+    /// [`march`](Self::march) under the drifting input `u(theta) = u_p(theta) + delta theta /
+    /// (2 pi)` (`u_p` from `q`, `delta` [m] the drift per cycle): the steady state in which the
+    /// stretch `s = u - w` is periodic and the slider slips by `delta` per cycle.
+    ///
+    /// Consistent start with drift: for `delta < 0` the element is at the end of a negative
+    /// slip (`w = u - s_dn`) at the global minimum `u_m` of `u` over one period. That point is a
+    /// record low (u was higher at every earlier time, since `u(theta - 2 pi) = u(theta) -
+    /// delta`); if the last negative slip before it was at theta_1, `w >= u(theta_1) - s_dn >
+    /// u_m - s_dn` (w only grows in between), against `w <= u_m - s_dn` (s >= s_dn): so `w =
+    /// u_m - s_dn` there. `delta > 0` mirrors it at the maximum; `delta = 0` is the periodic
+    /// case of the module docs. `dfdd`, `dcorr_dd` are the exact delta-derivatives (a visited
+    /// point at unwrapped angle theta has du/ddelta = theta / (2 pi)).
+    pub fn march_drift(&self, q: &[f64], delta: f64) -> March {
         let n = self.n;
         let nc = self.layout.len();
         let uq = self.relative(q);
         let lay = &self.layout;
+        let dr = delta / (2.0 * PI);
+        let thr = self.thr;
         // samples of u and u'
         let uqv = DVector::from_column_slice(&uq);
-        let us: Vec<f64> = (&self.phi * &uqv).iter().copied().collect();
-        let dus: Vec<f64> = (&self.dphi * &uqv).iter().copied().collect();
+        let h = 2.0 * PI / n as f64;
+        let us: Vec<f64> = (&self.phi * &uqv)
+            .iter()
+            .enumerate()
+            .map(|(j, v)| v + dr * (j as f64 * h))
+            .collect();
+        let dus: Vec<f64> = (&self.dphi * &uqv).iter().map(|v| v + dr).collect();
         // turning points between samples: a sign change of u' (one turn), or, without one, a
         // pair hidden in one interval (|u'| has an interior minimum, located as the zero of
         // u'', where u' changes sign); safeguarded Newton on the trigonometric polynomial.
@@ -362,7 +482,11 @@ impl Mhb {
             .collect();
         let mut turns: Vec<(f64, f64)> = Vec::new(); // (theta, u)
         let mut turn_after: Vec<[Option<usize>; 2]> = vec![[None, None]; n];
-        let h = 2.0 * PI / n as f64;
+        // value and theta-derivative of the drifting input
+        let ev = |th: f64| -> (f64, f64) {
+            let (v, d1, _) = lay.eval3(&uq, th);
+            (v + dr * th, d1 + dr)
+        };
         // root of the `deriv`-th theta-derivative (1: u', 2: u'') on [lo, hi] with a sign change
         let root = |deriv: usize, lo0: f64, hi0: f64, flo: f64, guess: f64| -> f64 {
             let (mut lo, mut hi) = (lo0, hi0);
@@ -374,7 +498,7 @@ impl Mhb {
             for _ in 0..60 {
                 let (_, d1, d2) = lay.eval3(&uq, th);
                 let (f, df) = if deriv == 1 {
-                    (d1, d2)
+                    (d1 + dr, d2)
                 } else {
                     // the third derivative by a central difference of u'' steers the bisection
                     let e = 1e-7;
@@ -412,8 +536,8 @@ impl Mhb {
                 (a.max(v), b.min(v))
             });
         let bound = 2.0 * d2us.iter().fold(0.0f64, |m, v| m.max(v.abs())) * h * h / 8.0;
-        let d_el = self.d;
-        let surely_stuck = !d_el.is_finite() || (smax + bound < d_el && smin - bound > -d_el);
+        let surely_stuck = delta == 0.0
+            && (!thr.s_up.is_finite() || (smax + bound < thr.s_up && smin - bound > thr.s_dn));
         for j in 0..n {
             if surely_stuck {
                 break;
@@ -427,22 +551,23 @@ impl Mhb {
             } else if a * b < 0.0 {
                 let th = root(1, lo, hi, a, lo - a * (hi - lo) / (b - a));
                 turn_after[j][0] = Some(turns.len());
-                turns.push((th, lay.eval3(&uq, th).0));
+                turns.push((th, ev(th).0));
             } else if b != 0.0 && d2us[j] * a < 0.0 && d2us[j1] * a > 0.0 {
                 // |u'| falls then rises inside: is there a pair of turns?
                 let te = root(2, lo, hi, d2us[j], f64::NAN);
-                let (_, d1e, _) = lay.eval3(&uq, te);
+                let d1e = ev(te).1;
                 if d1e * a < 0.0 {
                     let t1 = root(1, lo, te, a, f64::NAN);
                     let t2 = root(1, te, hi, d1e, f64::NAN);
                     turn_after[j][0] = Some(turns.len());
-                    turns.push((t1, lay.eval3(&uq, t1).0));
+                    turns.push((t1, ev(t1).0));
                     turn_after[j][1] = Some(turns.len());
-                    turns.push((t2, lay.eval3(&uq, t2).0));
+                    turns.push((t2, ev(t2).0));
                 }
             }
         }
         let mut dfdq = DMatrix::zeros(n, nc);
+        let mut dfdd = vec![0.0; n];
         let mut f = vec![0.0; n];
         // global extremes (over samples and turning points)
         let (mut imax, mut umax) = (Visit::Sample(0), us[0]);
@@ -463,8 +588,6 @@ impl Mhb {
                 (imin, umin) = (Visit::Turn(i), v);
             }
         }
-        let d = self.d;
-        let sf = self.iso.slip_force;
         let grad = |v: Visit, out: &mut [f64]| match v {
             Visit::Sample(j) => {
                 for (c, o) in out.iter_mut().enumerate().take(nc) {
@@ -473,18 +596,23 @@ impl Mhb {
             }
             Visit::Turn(i) => lay.basis(turns[i].0, out),
         };
+        let angle = |v: Visit| match v {
+            Visit::Sample(j) => j as f64 * h,
+            Visit::Turn(i) => turns[i].0,
+        };
         let mut ga = vec![0.0; nc];
         let mut row = vec![0.0; nc];
-        let slips = d.is_finite() && umax - umin > 2.0 * d;
+        let slips = thr.s_up.is_finite() && (delta != 0.0 || umax - umin > thr.s_up - thr.s_dn);
         if !slips {
-            // stuck: constant w nearest zero within [umax - d, umin + d]
-            let (w, anchor) = if !d.is_finite() || (umax - d <= 0.0 && 0.0 <= umin + d) {
-                (0.0, None)
-            } else if umax - d > 0.0 {
-                (umax - d, Some(imax))
-            } else {
-                (umin + d, Some(imin))
-            };
+            // stuck: constant w nearest zero within [umax - s_up, umin - s_dn]
+            let (w, anchor) =
+                if !thr.s_up.is_finite() || (umax - thr.s_up <= 0.0 && 0.0 <= umin - thr.s_dn) {
+                    (0.0, None)
+                } else if umax - thr.s_up > 0.0 {
+                    (umax - thr.s_up, Some(imax))
+                } else {
+                    (umin - thr.s_dn, Some(imin))
+                };
             if let Some(a) = anchor {
                 grad(a, &mut ga);
             }
@@ -506,19 +634,27 @@ impl Mhb {
                 dcorr: DMatrix::zeros(nc, nc),
                 w_mean: w,
                 dw_mean: ga.clone(),
+                dfdd,
+                dcorr_dd: DVector::zeros(nc),
             };
         }
-        // slipping: start at the global maximum with w = umax - d
-        let mut w = umax - d;
-        let mut anchor = imax;
+        // slipping: start at the global maximum with w = umax - s_up (at the minimum with
+        // w = umin - s_dn for a negative drift, see `march_drift`)
+        let istart = if delta < 0.0 { imin } else { imax };
+        let mut w = if delta < 0.0 {
+            umin - thr.s_dn
+        } else {
+            umax - thr.s_up
+        };
+        let mut anchor = istart;
         grad(anchor, &mut ga);
-        // visiting order starting right after imax: sequence of samples and turns in theta
-        // order; the start is itself a visited point (turn or sample).
-        // visiting order, starting right after the start (imax) and ending with it
+        // drift derivative of the anchor's u (unwrapped angle / 2 pi)
+        let mut ga_d = angle(istart) / (2.0 * PI);
+        // visiting order, starting right after the start and ending with it
         let turns_of =
             |j: usize| -> Vec<usize> { turn_after[j].iter().flatten().copied().collect() };
         let mut order: Vec<Visit> = Vec::with_capacity(n + turns.len());
-        let (js, k_start) = match imax {
+        let (js, k_start) = match istart {
             Visit::Sample(j0) => (j0, None),
             Visit::Turn(it) => {
                 let js = turn_after
@@ -544,21 +680,19 @@ impl Mhb {
             };
             order.extend(ts.iter().take(upto).map(|&i| Visit::Turn(i)));
         }
-        if let Visit::Turn(it) = imax {
+        if let Visit::Turn(it) = istart {
             // the start closes the loop: visiting it applies the kink correction of a slip arc
-            // that ends there without containing a sample (w = u_max - d is restored exactly)
+            // that ends there without containing a sample (w = u_start - s_bound is restored)
             order.push(Visit::Turn(it));
         }
         let mut slip_count = 0;
         let (mut w_sum, mut dw_sum) = (0.0, vec![0.0; nc]);
         let mut corr = DVector::zeros(nc);
         let mut dcorr = DMatrix::zeros(nc, nc);
+        let mut dcorr_dd = DVector::zeros(nc);
         // march order is increasing theta; keep it unwrapped for the transition search
-        let mut th_prev = match imax {
-            Visit::Sample(j) => j as f64 * h,
-            Visit::Turn(i) => turns[i].0,
-        };
-        let mut in_stick = false; // the start is the end of a positive slip
+        let mut th_prev = angle(istart);
+        let mut in_stick = false; // the start is the end of a slip
         let unwrap = |th: f64, prev: f64| -> f64 {
             let mut t = th;
             let mut guard = 0;
@@ -568,6 +702,15 @@ impl Mhb {
             }
             t
         };
+        // the input at the unwrapped angle `t` of a point stored at `th` in [0, 2 pi)
+        let shifted = |v: f64, th: f64, t: f64| -> f64 {
+            if delta == 0.0 {
+                v
+            } else {
+                v + delta * ((t - th) / (2.0 * PI)).round()
+            }
+        };
+        let kink = KinkDrift { dr, ga_d: 0.0 };
         // if the start is a sample, it is processed last (it closes the loop); if it is a turn,
         // the sample after it is processed first.
         for visit in order {
@@ -575,23 +718,26 @@ impl Mhb {
                 Visit::Sample(j) => j,
                 Visit::Turn(i) => {
                     let th_t = unwrap(turns[i].0, th_prev);
-                    let v = turns[i].1;
+                    let v = shifted(turns[i].1, turns[i].0, th_t);
                     let s = v - w;
-                    if s > d || s < -d {
-                        let sg = if s > 0.0 { 1.0 } else { -1.0 };
+                    if s > thr.s_up || s < thr.s_dn {
+                        let sb = if s > thr.s_up { thr.s_up } else { thr.s_dn };
                         if in_stick {
                             self.kink_correction(
                                 &uq,
                                 [th_prev, th_t, th_t],
-                                w + sg * d,
+                                (w + sb, sb),
                                 &ga,
+                                KinkDrift { ga_d, ..kink },
                                 &mut corr,
                                 &mut dcorr,
+                                &mut dcorr_dd,
                             );
                         }
-                        w = v - sg * d;
+                        w = v - sb;
                         anchor = Visit::Turn(i);
                         grad(anchor, &mut ga);
+                        ga_d = th_t / (2.0 * PI);
                     }
                     // after a turning point u reverses: the element sticks
                     in_stick = true;
@@ -600,12 +746,18 @@ impl Mhb {
                 }
             };
             // sample j
-            // (the start sample, if the maximum is a sample, comes last: s >= d there, and it
-            // slips unless s == d exactly, when g(d) = slip_force either way)
+            // (the start sample, if the extreme is a sample, comes last: s is at or beyond the
+            // threshold there, and it slips unless exactly on it, when g = the threshold force
+            // either way)
             let th_j = unwrap(j as f64 * h, th_prev);
-            let s = us[j] - w;
-            if s > d || s < -d {
-                let sg = if s > 0.0 { 1.0 } else { -1.0 };
+            let uj = shifted(us[j], j as f64 * h, th_j);
+            let s = uj - w;
+            if s > thr.s_up || s < thr.s_dn {
+                let (sb, fb) = if s > thr.s_up {
+                    (thr.s_up, thr.f_up)
+                } else {
+                    (thr.s_dn, thr.f_dn)
+                };
                 if in_stick {
                     // the slip lasts until the next turning point of u
                     let mut th_end = th_j + 2.0 * PI;
@@ -618,16 +770,19 @@ impl Mhb {
                     self.kink_correction(
                         &uq,
                         [th_prev, th_j, th_end],
-                        w + sg * d,
+                        (w + sb, sb),
                         &ga,
+                        KinkDrift { ga_d, ..kink },
                         &mut corr,
                         &mut dcorr,
+                        &mut dcorr_dd,
                     );
                 }
-                w = us[j] - sg * d;
+                w = uj - sb;
                 anchor = Visit::Sample(j);
                 grad(anchor, &mut ga);
-                f[j] = sg * sf;
+                ga_d = th_j / (2.0 * PI);
+                f[j] = fb;
                 slip_count += 1;
                 in_stick = false;
                 // dF/dq = 0 (row stays zero)
@@ -638,6 +793,7 @@ impl Mhb {
                 for c in 0..nc {
                     dfdq[(j, c)] = k * (row[c] - ga[c]);
                 }
+                dfdd[j] = k * (th_j / (2.0 * PI) - ga_d);
                 in_stick = true;
             }
             w_sum += w;
@@ -657,9 +813,10 @@ impl Mhb {
             dcorr,
             w_mean: w_sum / n as f64,
             dw_mean: dw_sum.iter().map(|v| v / n as f64).collect(),
+            dfdd,
+            dcorr_dd,
         }
     }
-
     /// Trapezoid correction for the slope jump of F at a stick->slip transition between the
     /// visited points at `th0 < th1` (u monotone there), where `u(theta_s) = target`.
     ///
@@ -671,23 +828,34 @@ impl Mhb {
     /// coefficient gains `(w_c / 2 pi) K k(d) u'(theta_s) phi_c(theta_s)`; this lifts the AFT
     /// error from O(N^-2) to O(N^-3). Its derivative is exact: with `w = target -+ d` moving with
     /// the anchor (gradient `ga`), `dtheta_s/dq = (ga - phi(theta_s)) / u'(theta_s)`.
+    ///
+    /// `sb` is the threshold stretch reached (`k(d)` above is `k(sb)`); with a drifting input
+    /// (`drift.dr` per radian, the anchor's drift derivative `drift.ga_d`), `u` carries
+    /// `dr theta` and the drift derivative goes to `dcorr_dd`.
     #[allow(clippy::too_many_arguments)]
     fn kink_correction(
         &self,
         uq: &[f64],
         [th0, th1, th_end]: [f64; 3],
-        target: f64,
+        (target, sb): (f64, f64),
         ga: &[f64],
+        drift: KinkDrift,
         corr: &mut DVector<f64>,
         dcorr: &mut DMatrix<f64>,
+        dcorr_dd: &mut DVector<f64>,
     ) {
         let lay = &self.layout;
         let nc = lay.len();
         let h = 2.0 * PI / self.n as f64;
+        let dr = drift.dr;
+        let ev3 = |th: f64| -> (f64, f64, f64) {
+            let (v, d1, d2) = lay.eval3(uq, th);
+            (v + dr * th, d1 + dr, d2)
+        };
         // bracketed Newton on u(theta) - target (u monotone on [th0, th1])
         let (mut lo, mut hi) = (th0, th1);
-        let f_lo = lay.eval3(uq, lo).0 - target;
-        let f_hi = lay.eval3(uq, hi).0 - target;
+        let f_lo = ev3(lo).0 - target;
+        let f_hi = ev3(hi).0 - target;
         if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
             return;
         }
@@ -704,7 +872,7 @@ impl Mhb {
         };
         if f_lo * f_hi <= 0.0 {
             for _ in 0..60 {
-                let (v, d1, _) = lay.eval3(uq, th);
+                let (v, d1, _) = ev3(th);
                 let fv = v - target;
                 if fv == 0.0 {
                     break;
@@ -725,7 +893,7 @@ impl Mhb {
                 }
             }
         }
-        let (_, u1, u2) = lay.eval3(uq, th);
+        let (_, u1, u2) = ev3(th);
         if u1 == 0.0 || !u1.is_finite() {
             return;
         }
@@ -735,7 +903,7 @@ impl Mhb {
         // (Euler-Maclaurin: T - I = Delta h^2 (alpha (1 - alpha) / 2 - 1/12))
         let kk = 0.5 * (th - tl) * (tr - th) - h * h / 12.0;
         let dk = 0.5 * (tl + tr - 2.0 * th);
-        let kd = self.iso.stiffness(self.d);
+        let kd = self.iso.stiffness(sb.abs());
         let mut phi = vec![0.0; nc];
         let mut dphi = vec![0.0; nc];
         lay.basis(th, &mut phi);
@@ -755,7 +923,7 @@ impl Mhb {
         let r = (delta / h).powi(2);
         let rho = r / (1.0 + r);
         let drho_dr = 1.0 / ((1.0 + r) * (1.0 + r));
-        let (_, _, ut2) = lay.eval3(uq, th_end);
+        let (_, _, ut2) = ev3(th_end);
         let mut phi_t = vec![0.0; nc];
         lay.basis(th_end, &mut phi_t);
         let mut dphi_t = vec![0.0; nc];
@@ -783,6 +951,18 @@ impl Mhb {
                 let drho = drho_dr * 2.0 * delta / (h * h) * (dth_end - dth);
                 dcorr[(c, m)] += wcc * (rho * dg + g * drho);
             }
+            // drift: dtheta_s = (ga_d - theta_s / 2 pi) / u', du'/ddelta = 1 / 2 pi,
+            // dtheta_end = -(1 / 2 pi) / u''(theta_end)
+            let tau = 1.0 / (2.0 * PI);
+            let dth = (drift.ga_d - th * tau) / u1;
+            let dg = a * dth + kd * kk * phi[c] * tau;
+            let dth_end = if ut2 != 0.0 && delta > 0.0 {
+                -tau / ut2
+            } else {
+                0.0
+            };
+            let drho = drho_dr * 2.0 * delta / (h * h) * (dth_end - dth);
+            dcorr_dd[c] += wcc * (rho * dg + g * drho);
         }
     }
 

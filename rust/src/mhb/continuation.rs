@@ -476,7 +476,7 @@ impl BranchProblem for MhbContinuation {
 /// (half-period symmetry, exact up to rounding on an even number of samples), and the two
 /// blocks are solved separately: the union of their spectra is the spectrum, at a quarter of
 /// the cost of the whole (2(2H+1))^3 Schur form.
-fn hill_on(
+pub(crate) fn hill_on(
     layout: &Layout,
     e: &MhbEval,
     m: f64,

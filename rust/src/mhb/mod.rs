@@ -5,7 +5,9 @@
 //!   scheme (exact march of the element between samples, derivative of the march itself);
 //! * [`hill`]: Hill's method for H harmonics (quadratic eigenproblem on the full harmonic set,
 //!   linearised), Floquet exponents by the smallest |Im| with an accuracy indicator;
-//! * [`continuation`]: n-dimensional pseudo-arc-length continuation of the whole branch.
+//! * [`continuation`]: n-dimensional pseudo-arc-length continuation of the whole branch;
+//! * [`ratchet`]: the steady ratchet under a static load (drift per cycle as an unknown), a
+//!   branch problem of the same engine.
 //!
 //! The single-harmonic closed-form path ([`crate::hb`]) is untouched; with H = 1 this module
 //! reproduces it to the AFT sampling error.
@@ -13,6 +15,7 @@
 pub mod aft;
 pub mod continuation;
 pub mod hill;
+pub mod ratchet;
 
 pub use aft::{default_samples, half_peak_to_peak, Layout, Mhb, MhbEval};
 pub use continuation::{MhbBranch, MhbOptions, MhbPoint};

@@ -1,0 +1,746 @@
+//! The steady ratchet by multi-harmonic balance: a branch problem of the continuation engine.
+//!
+//! With a static load `L` carried by the contact the element sticks while
+//! `L - slip_force <= g(s) <= L + slip_force` (thresholds `s_dn < 0 < s_up` of the stretch), and
+//! the mass obeys `m u'' + c u' + g(s) = -m z'' - dW` (`dW` the payload mismatch). There is no
+//! spring in parallel with the contact, so a steady state need not be periodic in position: the
+//! stretch `s = u - w` is T-periodic while `u = u_p + v t` drifts, the slider slipping by the
+//! drift per cycle `delta = v T` every period. The mean of the mass equation is
+//! `c v + mean g(s) + dW = 0`.
+//!
+//! # Unknowns, and why
+//! `u` has no restoring force: adding a constant to `u` (and to `w`) changes nothing, so the
+//! mean of `u_p` is not an unknown (it is fixed at 0; `x` is reported with zero mean). What
+//! remains free is ONE scalar that says where the slider sits relative to the periodic part, and
+//! it must cover two regimes continuously: stuck (`delta = 0`, `w` a constant anywhere in the
+//! admissible interval `[r_lo, r_hi] = [max u_p - s_up, min u_p - s_dn]`, selected by the mean
+//! equation) and ratcheting (`w` given by the march, `delta != 0` selected by the mean
+//! equation). The unknown is the slider level `p` [m]:
+//!
+//! * `r_lo <= p <= r_hi`: stuck with `w = p`, `delta = 0`;
+//! * `p > r_hi`: ratchet down, `delta = r_hi - p < 0`; `p < r_lo`: ratchet up, `delta = r_lo - p`;
+//! * when the loop slips even without drift (`r_lo > r_hi`): `delta = (r_lo + r_hi)/2 - p`.
+//!
+//! This map is continuous (at `p = r_hi` the ratchet march starts at the minimum with
+//! `w = min u - s_dn = r_hi`, the stuck state touching the threshold) and piecewise smooth;
+//! the unknowns `y = (p, a_1, b_1, ..., a_H, b_H)` of the absolute periodic motion `x_p` give a
+//! square system of 2H + 1 balance rows (mean, sin, cos). The Jacobian is exact: the march's
+//! derivative at fixed `delta` plus its `delta`-derivative times `d delta/d(p, q)` (the extremes
+//! of `u_p` move with the basis at their angles).
+//!
+//! # Stability
+//! Hill on the Jacobian at fixed drift (the perturbation does not change the regime); in the
+//! slipping regime the mean coordinate is the neutral translation and is dropped, as in
+//! [`crate::mhb::continuation`].
+
+use nalgebra::{DMatrix, DVector};
+use num_complex::Complex64;
+use std::f64::consts::PI;
+
+use crate::cont::{
+    self, dense_step, dense_tangent, BranchProblem, Constraint, Test, FAR_END_COS, MARGINAL_TOL,
+};
+use crate::error::{QzsError, Result};
+use crate::hb::continuation::Continuation as Hb1Continuation;
+use crate::hb::Hb1;
+use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
+use crate::mhb::continuation::hill_on;
+use crate::model::params::Isolator;
+use crate::poll::{self, Poll};
+
+/// Newton convergence on |R| / (kv Z) (as the multi-harmonic branch).
+const TOL_RES: f64 = 1e-9;
+
+/// The ratchet balance: the full harmonic set 0..=H with the thresholds of a static load.
+#[derive(Debug, Clone)]
+pub struct Ratchet {
+    mhb: Mhb,
+    /// Payload mismatch dW [N].
+    dw: f64,
+}
+
+/// Residual and Jacobian at one point (physical units).
+#[derive(Debug, Clone)]
+pub struct RatchetEval {
+    /// 2H + 1 rows [N].
+    pub r: DVector<f64>,
+    /// dR/d(p, a_1, b_1, ...) [N/m] with dR/domega as the last column.
+    pub jac: DMatrix<f64>,
+    /// The Jacobian at fixed drift on the full layout (mean column = translation), for Hill.
+    pub hill: MhbEval,
+    /// Drift per cycle [m] (negative: sinking).
+    pub delta: f64,
+    pub stuck: bool,
+    /// max and min of the periodic part of u [m].
+    pub u_max: f64,
+    pub u_min: f64,
+    /// Slip test: max(r_lo - p, p - r_hi) / Z... in metres (negative: stuck).
+    pub slip_margin: f64,
+}
+
+/// Extremes of the trigonometric polynomial `uq`: (theta, value) of the max and of the min,
+/// best of the samples refined by Newton on the derivative.
+fn extremes(lay: &Layout, uq: &[f64], n: usize) -> ((f64, f64), (f64, f64)) {
+    let h = 2.0 * PI / n as f64;
+    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
+    for j in 0..n {
+        let th = j as f64 * h;
+        let v = lay.eval3(uq, th).0;
+        if v > vmax {
+            (vmax, tmax) = (v, th);
+        }
+        if v < vmin {
+            (vmin, tmin) = (v, th);
+        }
+    }
+    let refine = |th0: f64, v0: f64, sign: f64| -> (f64, f64) {
+        let mut th = th0;
+        for _ in 0..30 {
+            let (_, d1, d2) = lay.eval3(uq, th);
+            if d2 == 0.0 || !d2.is_finite() {
+                break;
+            }
+            let step = (d1 / d2).clamp(-h, h);
+            th -= step;
+            if step.abs() < 1e-15 {
+                break;
+            }
+        }
+        let v = lay.eval3(uq, th).0;
+        if sign * (v - v0) >= 0.0 {
+            (th, v)
+        } else {
+            (th0, v0)
+        }
+    };
+    (refine(tmax, vmax, 1.0), refine(tmin, vmin, -1.0))
+}
+
+impl Ratchet {
+    /// `mhb` on the full layout (0..=H with the mean), `load` the static load L [N] in
+    /// `[0, slip_force)`, `dw` the payload mismatch [N] (finite).
+    pub fn new(mhb: Mhb, load: f64, dw: f64) -> Result<Self> {
+        let lay = mhb.layout();
+        if !(lay.mean && lay.orders.len() == lay.max_order()) {
+            return Err(QzsError::InvalidParameter {
+                name: "full_harmonics",
+                value: 0.0,
+                allowed: "the ratchet balance needs the full harmonic set 0..=H",
+            });
+        }
+        if !mhb.isolator().has_friction() {
+            return Err(QzsError::InvalidParameter {
+                name: "slip_force",
+                value: mhb.isolator().slip_force,
+                allowed: "0 < slip_force < inf [N] (the ratchet balance needs a friction contact)",
+            });
+        }
+        if !dw.is_finite() {
+            return Err(QzsError::InvalidParameter {
+                name: "payload_mismatch",
+                value: dw,
+                allowed: "-inf < payload_mismatch < inf [N]",
+            });
+        }
+        let mhb = mhb.with_static_load(load)?;
+        Ok(Ratchet { mhb, dw })
+    }
+
+    pub fn mhb(&self) -> &Mhb {
+        &self.mhb
+    }
+    pub fn dw(&self) -> f64 {
+        self.dw
+    }
+    /// Number of unknowns (2H + 1).
+    pub fn len(&self) -> usize {
+        self.mhb.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.mhb.is_empty()
+    }
+
+    /// Full-layout coefficients of x_p (mean 0) from the unknowns `v = (p, a_1, b_1, ...)`.
+    pub fn coefficients(&self, v: &[f64]) -> Vec<f64> {
+        let mut q = v.to_vec();
+        q[0] = 0.0;
+        q
+    }
+
+    /// Residual and exact Jacobian at unknowns `v` [m] and `omega` [rad/s].
+    pub fn eval(&self, v: &[f64], omega: f64) -> Result<RatchetEval> {
+        let mhb = &self.mhb;
+        let lay = mhb.layout();
+        let nc = lay.len();
+        if v.len() != nc {
+            return Err(QzsError::InvalidParameter {
+                name: "q",
+                value: v.len() as f64,
+                allowed: "len(q) = 2 H + 1 (slider level and the harmonics 1..=H)",
+            });
+        }
+        if !(omega.is_finite() && omega > 0.0) || v.iter().any(|x| !x.is_finite()) {
+            return Err(QzsError::InvalidParameter {
+                name: "omega",
+                value: omega,
+                allowed: "0 < omega < inf [rad/s] with finite coefficients",
+            });
+        }
+        let p = v[0];
+        let q = self.coefficients(v);
+        let uq = mhb.relative(&q);
+        let thr = mhb.thresholds();
+        let ((th_max, u_max), (th_min, u_min)) = extremes(lay, &uq, mhb.samples());
+        let (r_lo, r_hi) = (u_max - thr.s_up, u_min - thr.s_dn);
+        let mut phi_max = vec![0.0; nc];
+        let mut phi_min = vec![0.0; nc];
+        lay.basis(th_max, &mut phi_max);
+        lay.basis(th_min, &mut phi_min);
+        // delta(p, q) and its gradient (over q's full layout; column 0 is p)
+        let mut dd = vec![0.0; nc];
+        let (delta, stuck) = if r_lo <= r_hi {
+            if p > r_hi {
+                dd.copy_from_slice(&phi_min);
+                (r_hi - p, false)
+            } else if p < r_lo {
+                dd.copy_from_slice(&phi_max);
+                (r_lo - p, false)
+            } else {
+                (0.0, true)
+            }
+        } else {
+            for c in 0..nc {
+                dd[c] = 0.5 * (phi_max[c] + phi_min[c]);
+            }
+            (0.5 * (r_lo + r_hi) - p, false)
+        };
+        dd[0] = -1.0; // d delta / dp (the mean of x_p is not an unknown)
+        let slip_margin = (r_lo - p).max(p - r_hi);
+        let proj = mhb.projection();
+        let (mut r, mut jfix, dr_dd) = if stuck {
+            let phi = mhb.basis_samples();
+            let ns = mhb.samples();
+            let mut f = DVector::zeros(ns);
+            let mut df = DMatrix::zeros(ns, nc);
+            let us = phi * DVector::from_column_slice(&uq);
+            let iso = mhb.isolator();
+            for j in 0..ns {
+                let (g, k) = iso.force_and_stiffness(us[j] - p);
+                f[j] = g;
+                for c in 0..nc {
+                    df[(j, c)] = k * phi[(j, c)];
+                }
+                // column 0 of the fixed-drift Jacobian: the mean of u (= -dw/dp): k
+            }
+            let r = proj * f;
+            let jfix = proj * df;
+            (r, jfix, DVector::zeros(nc))
+        } else {
+            let mr = mhb.march_drift(&q, delta);
+            let r = proj * DVector::from_vec(mr.f) + &mr.corr;
+            let jfix = proj * mr.dfdq + &mr.dcorr;
+            let dr_dd = proj * DVector::from_vec(mr.dfdd) + &mr.dcorr_dd;
+            (r, jfix, dr_dd)
+        };
+        // linear terms on the orders k >= 1 (as Mhb::eval)
+        let iso = mhb.isolator();
+        let (m, c, z) = (iso.m, mhb.c(), mhb.z());
+        let mut jw = DVector::zeros(nc);
+        let off = lay.offset();
+        for (i, &k) in lay.orders.iter().enumerate() {
+            let kf = k as f64;
+            let (is, ic) = (off + 2 * i, off + 2 * i + 1);
+            let (a, b) = (q[is], q[ic]);
+            let mk = m * kf * kf * omega * omega;
+            let ck = c * kf * omega;
+            let zk = if k == 1 { z } else { 0.0 };
+            r[is] += -mk * a - ck * b;
+            r[ic] += -mk * b + ck * (a - zk);
+            jfix[(is, is)] -= mk;
+            jfix[(is, ic)] -= ck;
+            jfix[(ic, ic)] -= mk;
+            jfix[(ic, is)] += ck;
+            jw[is] = -2.0 * m * kf * kf * omega * a - c * kf * b;
+            jw[ic] = -2.0 * m * kf * kf * omega * b + c * kf * (a - zk);
+        }
+        // mean row: the drift velocity's viscous force and the payload mismatch
+        let tau = 1.0 / (2.0 * PI);
+        r[0] += c * omega * delta * tau + self.dw;
+        jw[0] = c * delta * tau;
+        let mut dr_dd = dr_dd;
+        dr_dd[0] += c * omega * tau;
+        // total Jacobian in (p, a_1, b_1, ...)
+        let mut jac = DMatrix::zeros(nc, nc + 1);
+        for i in 0..nc {
+            for j in 1..nc {
+                jac[(i, j)] = jfix[(i, j)] + dr_dd[i] * dd[j];
+            }
+            jac[(i, 0)] = if stuck {
+                -jfix[(i, 0)]
+            } else {
+                dr_dd[i] * dd[0]
+            };
+            jac[(i, nc)] = jw[i];
+        }
+        let mut hj = DMatrix::zeros(nc, nc + 1);
+        hj.view_mut((0, 0), (nc, nc)).copy_from(&jfix);
+        let hill = MhbEval {
+            r: r.clone(),
+            jac: hj,
+            stuck,
+            slip_samples: 0,
+            u_max,
+            u_min,
+        };
+        Ok(RatchetEval {
+            r,
+            jac,
+            hill,
+            delta,
+            stuck,
+            u_max,
+            u_min,
+            slip_margin,
+        })
+    }
+}
+
+/// One point of the ratchet branch.
+#[derive(Debug, Clone)]
+pub struct RatchetPoint {
+    /// Full-layout coefficients of x_p [m] (mean 0), omega [rad/s], slider level p [m].
+    pub q: Vec<f64>,
+    pub omega: f64,
+    pub level: f64,
+    /// Drift per cycle [m] (0 where stuck, negative = sinking).
+    pub delta: f64,
+    pub y: DVector<f64>,
+    pub t: DVector<f64>,
+    pub iterations: usize,
+    pub stuck: bool,
+    pub u_half_range: f64,
+    pub x_pp: f64,
+    pub u_pp: f64,
+    pub floquet: [Complex64; 2],
+    pub max_re: f64,
+    pub hill_accuracy: f64,
+    pub hill_accuracy_dominant: f64,
+    pub aft_error: f64,
+    slip_margin: f64,
+}
+
+/// A special point of the ratchet branch.
+#[derive(Debug, Clone)]
+pub struct RatchetSpecial {
+    pub kind: cont::SpecialKind,
+    pub q: Vec<f64>,
+    pub omega: f64,
+    pub index: usize,
+    pub smooth: bool,
+    pub refined: bool,
+}
+
+pub type RatchetBranch = cont::Branch<RatchetPoint, RatchetSpecial>;
+
+/// A scaled evaluation.
+#[derive(Debug, Clone)]
+pub struct RatchetScaled {
+    pub phys: RatchetEval,
+    pub r: DVector<f64>,
+    pub js: DMatrix<f64>,
+}
+
+type Corr = cont::Corrected<DVector<f64>, RatchetScaled>;
+
+/// The scaled ratchet problem: `y = (v / Z, omega / ws)`, residual over kv Z.
+pub struct RatchetContinuation {
+    pr: Ratchet,
+    fine: Ratchet,
+    ws: f64,
+    rs: f64,
+    hill: bool,
+    evals: std::cell::Cell<usize>,
+}
+
+impl RatchetContinuation {
+    pub fn new(pr: Ratchet, omega_scale: f64) -> Result<Self> {
+        if !(omega_scale.is_finite() && omega_scale > 0.0) {
+            return Err(QzsError::InvalidParameter {
+                name: "omega_scale",
+                value: omega_scale,
+                allowed: "0 < omega_scale < inf [rad/s]",
+            });
+        }
+        let m = pr.mhb();
+        let fine_mhb = Mhb::new(
+            m.isolator(),
+            m.z(),
+            m.layout().clone(),
+            (2 * m.samples()).min(crate::mhb::aft::MAX_SAMPLES),
+        )?;
+        let load = 0.5 * (m.thresholds().f_up + m.thresholds().f_dn);
+        let fine = Ratchet::new(fine_mhb, load, pr.dw())?;
+        let rs = m.isolator().kv * m.z();
+        Ok(RatchetContinuation {
+            pr,
+            fine,
+            ws: omega_scale,
+            rs,
+            hill: true,
+            evals: std::cell::Cell::new(0),
+        })
+    }
+
+    fn n(&self) -> usize {
+        self.pr.len()
+    }
+
+    fn physical(&self, y: &DVector<f64>) -> (Vec<f64>, f64) {
+        let n = self.n();
+        let z = self.pr.mhb().z();
+        ((0..n).map(|i| y[i] * z).collect(), y[n] * self.ws)
+    }
+
+    fn eval_scaled(&self, y: &DVector<f64>) -> Result<RatchetScaled> {
+        let n = self.n();
+        let (v, w) = self.physical(y);
+        let e = self.pr.eval(&v, w)?;
+        self.evals.set(self.evals.get() + 1);
+        let z = self.pr.mhb().z();
+        let r = &e.r / self.rs;
+        let mut js = e.jac.clone() * (z / self.rs);
+        for i in 0..n {
+            js[(i, n)] = e.jac[(i, n)] * self.ws / self.rs;
+        }
+        Ok(RatchetScaled { phys: e, r, js })
+    }
+
+    fn damped_start(&self, y0: DVector<f64>, poll: &mut Poll) -> Result<DVector<f64>> {
+        let n = self.n();
+        let mut y = y0;
+        let Ok(RatchetScaled { mut r, mut js, .. }) = self.eval_scaled(&y) else {
+            return Ok(y);
+        };
+        for _ in 0..200 {
+            let rn = r.amax();
+            if rn <= TOL_RES {
+                break;
+            }
+            let a = js.view((0, 0), (n, n)).into_owned();
+            let Some(dq) = a.lu().solve(&(-&r)) else {
+                break;
+            };
+            let mut lam = 1.0;
+            let mut moved = false;
+            for _ in 0..30 {
+                poll.tick()?;
+                let mut yt = y.clone();
+                for i in 0..n {
+                    yt[i] += lam * dq[i];
+                }
+                if let Ok(RatchetScaled { r: rt, js: jt, .. }) = self.eval_scaled(&yt) {
+                    if rt.amax() < rn {
+                        y = yt;
+                        r = rt;
+                        js = jt;
+                        moved = true;
+                        break;
+                    }
+                }
+                lam *= 0.5;
+            }
+            if !moved {
+                break;
+            }
+        }
+        Ok(y)
+    }
+
+    fn cos_phase(&self, p: &RatchetPoint) -> f64 {
+        let (a, b) = (p.q[1] - self.pr.mhb().z(), p.q[2]);
+        let u = a.hypot(b);
+        if u > 0.0 {
+            a / u
+        } else {
+            1.0
+        }
+    }
+
+    /// The whole continuation on the window of `opt`, checking `poll`.
+    pub fn run_polled(
+        pr: Ratchet,
+        opt: &cont::ContinuationOptions,
+        poll: &mut Poll,
+    ) -> Result<RatchetBranch> {
+        opt.validate()?;
+        let mut prob = RatchetContinuation::new(pr, (opt.w_max - opt.w_min) / 10.0)?;
+        prob.hill = opt.hill;
+        Ok(
+            cont::run_polled(&prob, opt, poll)?.map_special(|s| RatchetSpecial {
+                kind: s.kind,
+                q: s.point.q,
+                omega: s.point.omega,
+                index: s.index,
+                smooth: s.smooth,
+                refined: s.refined,
+            }),
+        )
+    }
+
+    pub fn run(pr: Ratchet, opt: &cont::ContinuationOptions) -> Result<RatchetBranch> {
+        Self::run_polled(pr, opt, &mut Poll::never())
+    }
+
+    pub fn run_with_check(
+        pr: Ratchet,
+        opt: &cont::ContinuationOptions,
+        check: &mut dyn FnMut() -> Result<()>,
+    ) -> Result<RatchetBranch> {
+        Self::run_polled(pr, opt, &mut Poll::new(poll::INTERVAL, check))
+    }
+}
+
+impl BranchProblem for RatchetContinuation {
+    type V = DVector<f64>;
+    type Eval = RatchetScaled;
+    type Point = RatchetPoint;
+    type Side = ();
+
+    fn omega_scale(&self) -> f64 {
+        self.ws
+    }
+    fn tol_res(&self) -> f64 {
+        TOL_RES
+    }
+    fn eval(&self, y: &DVector<f64>, _side: ()) -> Result<RatchetScaled> {
+        self.eval_scaled(y)
+    }
+    fn residual_norm(&self, e: &RatchetScaled) -> f64 {
+        e.r.amax()
+    }
+    fn newton_step(&self, e: &RatchetScaled, row: &DVector<f64>, g: f64) -> Option<DVector<f64>> {
+        dense_step(&e.js, &e.r, row, g)
+    }
+    fn tangent(&self, e: &RatchetScaled, t_prev: &DVector<f64>, _o: f64) -> Option<DVector<f64>> {
+        dense_tangent(&e.js, t_prev)
+    }
+    fn evaluations(&self) -> usize {
+        self.evals.get()
+    }
+
+    fn start(&self, opt: &cont::ContinuationOptions, poll: &mut Poll) -> Result<(Corr, ())> {
+        let m = self.pr.mhb();
+        let iso: Isolator = *m.isolator();
+        let z = m.z();
+        let n = self.n();
+        let hb = Hb1::new(&iso, z)?;
+        let x1 = Hb1Continuation::new(hb, self.ws)?.start(opt.w_min)?;
+        let mut y0 = DVector::zeros(n + 1);
+        y0[1] = x1[0] / z;
+        y0[2] = x1[1] / z;
+        y0[n] = opt.w_min / self.ws;
+        let mut e_w = DVector::zeros(n + 1);
+        e_w[n] = 1.0;
+        let y0 = self.damped_start(y0, poll)?;
+        let c0 = cont::correct(
+            self,
+            y0.clone(),
+            Constraint::Arc {
+                t: &e_w,
+                y_pred: &y0,
+            },
+            (),
+            4 * opt.max_iter,
+            poll,
+        )?;
+        if !c0.converged {
+            return Err(QzsError::Newton {
+                omega: opt.w_min,
+                iterations: c0.iterations,
+                residual: c0.residual,
+                hint: "the ratchet start point (from the single-harmonic solution at w_min) \
+                       does not converge; try a different w_min or more samples"
+                    .into(),
+            });
+        }
+        Ok((c0, ()))
+    }
+    fn solutions_at_start(&self, opt: &cont::ContinuationOptions) -> Result<usize> {
+        let m = self.pr.mhb();
+        let hb = Hb1::new(m.isolator(), m.z())?;
+        Hb1Continuation::new(hb, self.ws)?.count_solutions(opt.w_min)
+    }
+    fn linear(&self) -> bool {
+        false
+    }
+
+    fn make_point(&self, c: &Corr, t: DVector<f64>, _side: ()) -> Result<RatchetPoint> {
+        let (v, w) = self.physical(&c.y);
+        let e = &c
+            .eval
+            .as_ref()
+            .ok_or_else(|| QzsError::NoConvergence {
+                what: "corrector",
+                detail: "no evaluation".into(),
+            })?
+            .phys;
+        let m = self.pr.mhb();
+        let lay = m.layout();
+        let q = self.pr.coefficients(&v);
+        let uq = m.relative(&q);
+        let ns = m.samples();
+        let (floquet, max_re, acc) = if self.hill {
+            let iso = m.isolator();
+            let f = hill_on(lay, &e.hill, iso.m, m.c(), w, false)?;
+            (f.exponents, f.max_re, f.accuracies)
+        } else {
+            let nan = Complex64::new(f64::NAN, f64::NAN);
+            ([nan, nan], f64::NAN, [f64::NAN; 2])
+        };
+        let aft_error = self.fine.eval(&v, w)?.r.amax() / self.rs;
+        Ok(RatchetPoint {
+            aft_error,
+            x_pp: half_peak_to_peak(lay, &q, ns),
+            u_pp: half_peak_to_peak(lay, &uq, ns),
+            q,
+            omega: w,
+            level: v[0],
+            delta: e.delta,
+            y: c.y.clone(),
+            t,
+            iterations: c.iterations,
+            stuck: e.stuck,
+            u_half_range: 0.5 * (e.u_max - e.u_min),
+            floquet,
+            max_re,
+            hill_accuracy: acc[0].max(acc[1]),
+            hill_accuracy_dominant: acc[0],
+            slip_margin: e.slip_margin,
+        })
+    }
+    fn y<'a>(&self, p: &'a RatchetPoint) -> &'a DVector<f64> {
+        &p.y
+    }
+    fn t_in<'a>(&self, p: &'a RatchetPoint) -> &'a DVector<f64> {
+        &p.t
+    }
+    fn t_out<'a>(&self, p: &'a RatchetPoint) -> &'a DVector<f64> {
+        &p.t
+    }
+    fn omega(&self, p: &RatchetPoint) -> f64 {
+        p.omega
+    }
+    fn side(&self, _p: &RatchetPoint) {}
+    fn reverse(&self, p: &RatchetPoint) -> RatchetPoint {
+        let mut r = p.clone();
+        r.t = -r.t;
+        r
+    }
+    fn amplitude(&self, p: &RatchetPoint) -> f64 {
+        p.u_half_range
+    }
+    fn amplitude_scale(&self) -> f64 {
+        self.pr.mhb().z().max(self.pr.mhb().isolator().a)
+    }
+    fn post_resonance(&self, q: &RatchetPoint) -> Result<bool> {
+        let stable = !self.hill || q.max_re <= MARGINAL_TOL * q.omega;
+        Ok(stable && self.cos_phase(q) < FAR_END_COS)
+    }
+    fn underflow_hint(&self) -> &'static str {
+        ", or try more samples"
+    }
+    fn amplitude_hint(&self) -> &'static str {
+        " (unbounded resonance?); add damping or lower Z"
+    }
+    fn tests(&self) -> &'static [Test] {
+        &[
+            Test::Fold,
+            Test::Stability,
+            Test::PeakTAbs,
+            Test::PeakTRel,
+            Test::Slip,
+        ]
+    }
+    fn first_harmonic(&self) -> usize {
+        1
+    }
+    fn stability_test(&self, p: &RatchetPoint, _out: bool) -> f64 {
+        let r = p.max_re / p.omega;
+        if r.is_nan() {
+            -1.0
+        } else {
+            r - MARGINAL_TOL
+        }
+    }
+    /// Positive while the element slips (the slider level outside the stuck interval).
+    fn slip_test(&self, p: &RatchetPoint) -> f64 {
+        p.slip_margin / self.pr.mhb().z()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mhb::aft::default_samples;
+
+    fn problem(load: f64, dw: f64, h: usize) -> Ratchet {
+        let iso = Isolator::paper();
+        let z = 0.03 * iso.a;
+        let mhb = Mhb::new(&iso, z, Layout::full(h).unwrap(), default_samples(h)).unwrap();
+        Ratchet::new(mhb, load, dw).unwrap()
+    }
+
+    /// The exact Jacobian against central differences in every regime: stuck, ratchet down
+    /// (p > r_hi), ratchet up (p < r_lo), and slipping without drift.
+    #[test]
+    fn jacobian_matches_central_differences() {
+        for (load, level, u1) in [
+            (9.81, 0.0, 0.002),
+            (9.81, 0.004, 0.006),
+            (9.81, -0.03, 0.006),
+            (0.0, 0.001, 0.03),
+            (5.0, 0.002, 0.02),
+        ] {
+            let pr = problem(load, 0.3, 4);
+            let n = pr.len();
+            let mut v = vec![0.0; n];
+            v[0] = level;
+            for k in 1..=4 {
+                let a = u1 / (k * k) as f64;
+                v[2 * k - 1] = a * (0.7 + 0.2 * (k as f64).cos());
+                v[2 * k] = a * 0.6 * (1.3 + k as f64).sin();
+            }
+            v[1] += pr.mhb().z();
+            let w = 0.2 * Isolator::paper().omega_n();
+            let e = pr.eval(&v, w).unwrap();
+            for j in 0..=n {
+                let h = if j < n { 1e-8 } else { 1e-6 * w };
+                let (mut vp, mut vm) = (v.clone(), v.clone());
+                let (mut wp, mut wm) = (w, w);
+                if j < n {
+                    vp[j] += h;
+                    vm[j] -= h;
+                } else {
+                    wp += h;
+                    wm -= h;
+                }
+                let rp = pr.eval(&vp, wp).unwrap().r;
+                let rm = pr.eval(&vm, wm).unwrap().r;
+                for i in 0..n {
+                    let fd = (rp[i] - rm[i]) / (2.0 * h);
+                    // piecewise smooth: exact to O(h^2) away from switches; rounding
+                    // eps |R| / h ~ 1e-7 relative to kv
+                    let scale = 2e4f64.max(e.jac[(i, j)].abs());
+                    assert!(
+                        (fd - e.jac[(i, j)]).abs() < 1e-5 * scale,
+                        "L={load} p={level} delta={} stuck={} J[{i},{j}] = {} vs fd {}",
+                        e.delta,
+                        e.stuck,
+                        e.jac[(i, j)],
+                        fd
+                    );
+                }
+            }
+        }
+    }
+}
