@@ -201,6 +201,93 @@ fn mhb_continue<'py>(
     Ok(out)
 }
 
+/// The steady ratchet (static load `load` [N] through the contact, payload mismatch `dw` [N])
+/// continued on the window (w_min, w_max) [rad/s] with the full harmonic set 0..=H;
+/// `aft = (harmonics, samples)`. The dict of `mhb_continue` plus `drift_per_cycle` [m] and
+/// `level` [m] (the slider level unknown); `q` has a zero mean.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn ratchet_continue<'py>(
+    py: Python<'py>,
+    params: Params,
+    z: f64,
+    window: (f64, f64),
+    options: PyOptions,
+    aft: (usize, usize),
+    hill: bool,
+    load: f64,
+    dw: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    use crate::mhb::ratchet::{Ratchet, RatchetContinuation, RatchetPoint};
+    let (harmonics, samples) = aft;
+    let mhb = build(params, z, harmonics, true, samples)?;
+    let samples = mhb.samples();
+    let opt = options.core(mhb.isolator(), window, hill);
+    let pr = Ratchet::new(mhb, load, dw).map_err(to_pyerr)?;
+    let br = py
+        .detach(|| RatchetContinuation::run_with_check(pr, &opt, &mut poll_signals))
+        .map_err(to_pyerr)?;
+    let p = &br.points;
+    let n = p.first().map(|x| x.q.len()).unwrap_or(0);
+    let col =
+        |f: &dyn Fn(&RatchetPoint) -> f64| p.iter().map(f).collect::<Vec<f64>>().into_pyarray(py);
+    let out = PyDict::new(py);
+    let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
+    let qa = if q.is_empty() {
+        PyArray2::zeros(py, [0, n], false)
+    } else {
+        PyArray2::from_vec2(py, &q)
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
+    };
+    out.set_item("q", qa)?;
+    out.set_item("omega", col(&|x| x.omega))?;
+    out.set_item("domega_ds", col(&|x| x.t[n]))?;
+    out.set_item("x_pp", col(&|x| x.x_pp))?;
+    out.set_item("u_pp", col(&|x| x.u_pp))?;
+    out.set_item("u_half_range", col(&|x| x.u_half_range))?;
+    out.set_item("max_re", col(&|x| x.max_re))?;
+    out.set_item("hill_accuracy", col(&|x| x.hill_accuracy))?;
+    out.set_item("hill_accuracy_dominant", col(&|x| x.hill_accuracy_dominant))?;
+    out.set_item("aft_error", col(&|x| x.aft_error))?;
+    out.set_item("floquet1_re", col(&|x| x.floquet[0].re))?;
+    out.set_item("floquet1_im", col(&|x| x.floquet[0].im))?;
+    out.set_item("floquet2_re", col(&|x| x.floquet[1].re))?;
+    out.set_item("floquet2_im", col(&|x| x.floquet[1].im))?;
+    out.set_item("drift_per_cycle", col(&|x| x.delta))?;
+    out.set_item("level", col(&|x| x.level))?;
+    out.set_item(
+        "stuck",
+        p.iter()
+            .map(|x| x.stuck)
+            .collect::<Vec<bool>>()
+            .into_pyarray(py),
+    )?;
+    out.set_item(
+        "iterations",
+        p.iter()
+            .map(|x| x.iterations as i64)
+            .collect::<Vec<i64>>()
+            .into_pyarray(py),
+    )?;
+    let special: Vec<Special> = br
+        .special
+        .iter()
+        .map(|s| {
+            (
+                s.kind.name(),
+                s.q.clone(),
+                s.omega,
+                s.index,
+                s.smooth,
+                s.refined,
+            )
+        })
+        .collect();
+    out.set_item("special", special)?;
+    set_summary(py, &out, &br, Some(samples))?;
+    Ok(out)
+}
+
 /// The documented sample-count rule N(H).
 #[pyfunction]
 fn mhb_default_samples(harmonics: usize) -> usize {
@@ -213,6 +300,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mhb_sampling_error, m)?)?;
     m.add_function(wrap_pyfunction!(mhb_hill, m)?)?;
     m.add_function(wrap_pyfunction!(mhb_continue, m)?)?;
+    m.add_function(wrap_pyfunction!(ratchet_continue, m)?)?;
     m.add_function(wrap_pyfunction!(mhb_default_samples, m)?)?;
     Ok(())
 }

@@ -713,6 +713,10 @@ mod tests {
             v[1] += pr.mhb().z();
             let w = 0.2 * Isolator::paper().omega_n();
             let e = pr.eval(&v, w).unwrap();
+            eprintln!(
+                "L={load} p={level}: delta={:.3e} stuck={}",
+                e.delta, e.stuck
+            );
             for j in 0..=n {
                 let h = if j < n { 1e-8 } else { 1e-6 * w };
                 let (mut vp, mut vm) = (v.clone(), v.clone());
@@ -741,6 +745,62 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// The drifting march against a brute-force return mapping of the drifting input on a fine
+    /// grid, marched over 8 periods from w = 0 (the state forgets its start once it has slipped
+    /// across the band): forces at the coarse samples of the last period.
+    #[test]
+    fn drift_march_matches_fine_return_mapping() {
+        for (load, delta, u1) in [
+            (9.81, -0.004, 0.004),
+            (9.81, 0.01, 0.01),
+            (3.0, -0.02, 0.03),
+        ] {
+            let pr = problem(load, 0.0, 5);
+            let mhb = pr.mhb();
+            let lay = mhb.layout();
+            let thr = mhb.thresholds();
+            let iso = *mhb.isolator();
+            let mut q = vec![0.0; lay.len()];
+            for k in 1..=5 {
+                let a = u1 / (k * k) as f64;
+                q[2 * k - 1] = a * (0.6 + 0.3 * (k as f64).cos());
+                q[2 * k] = a * 0.8 * (1.1 * k as f64).sin();
+            }
+            q[1] += mhb.z();
+            let mr = mhb.march_drift(&q, delta);
+            let uq = mhb.relative(&q);
+            let n = mhb.samples();
+            let per = 2048;
+            let fine = n * per;
+            let mut w = 0.0;
+            let mut out = vec![0.0; n];
+            let periods = 8;
+            for pp in 0..periods {
+                for i in 0..fine {
+                    let th = 2.0 * PI * (pp * fine + i) as f64 / fine as f64;
+                    let u = lay.eval3(&uq, th).0 + delta * th / (2.0 * PI);
+                    let sv = u - w;
+                    if sv > thr.s_up {
+                        w = u - thr.s_up;
+                    } else if sv < thr.s_dn {
+                        w = u - thr.s_dn;
+                    }
+                    if pp == periods - 1 && i % per == 0 {
+                        out[i / per] = iso.spring_force(u - w);
+                    }
+                }
+            }
+            let mut worst = 0.0f64;
+            for (a, b) in mr.f.iter().zip(&out) {
+                worst = worst.max((a - b).abs());
+            }
+            eprintln!("L={load} delta={delta}: max |F - F_fine| = {worst:.2e} N");
+            // the fine march misses turning points by O(h_fine^2) in u (k h^2 u ~ 1e-8 N);
+            // measured 2e-12 .. 1.3e-8 N: bound 1e-6 N
+            assert!(worst < 1e-6, "{worst}");
         }
     }
 }
