@@ -121,6 +121,11 @@ class FRF:
     special : list of SpecialPoint
     status : str
         "complete", "point_cap", "omega_cap" or "step_underflow"; ``message`` says what to do.
+    ratchets : bool array
+        Single-harmonic branch of an isolator with a static load: the stretch reaches the
+        nearer slip threshold there (the contact slips one way, the payload ratchets; the
+        single-harmonic balance does not follow the drift). All False without a static load.
+        ``ratchet_ranges`` lists the (omega_lo, omega_hi) [rad/s] of the runs of such points.
     """
 
     iso: Isolator
@@ -141,6 +146,25 @@ class FRF:
     status: str
     message: str
     stats: dict[str, int] = field(default_factory=dict)
+    ratchets: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    @property
+    def ratchet_ranges(self) -> list[tuple[float, float]]:
+        """(omega_lo, omega_hi) [rad/s] of each run of consecutive points that ratchet."""
+        r = np.asarray(self.ratchets, dtype=bool)
+        out: list[tuple[float, float]] = []
+        i = 0
+        while i < r.size:
+            if r[i]:
+                j = i
+                while j + 1 < r.size and r[j + 1]:
+                    j += 1
+                seg = self.omega[i : j + 1]
+                out.append((float(seg.min()), float(seg.max())))
+                i = j + 1
+            else:
+                i += 1
+        return out
 
     # -- derived per-point fields ------------------------------------------------------------
     @property
@@ -363,7 +387,8 @@ def frf(
     aft : bool
         Use the multi-harmonic AFT path even for ``harmonics = 1`` (for cross-checks).
     full_harmonics : bool
-        Multi-harmonic only: balance all orders 0..H instead of the odd ones.
+        Balance all orders 0..H with the mean (multi-harmonic, also for ``harmonics = 1``):
+        with friction, the steady ratchet under the static load, with ``drift_per_cycle``.
     samples : int, optional
         Multi-harmonic only: AFT time samples per period (default: chosen from H; the value
         used is the result's ``samples``).
@@ -390,7 +415,13 @@ def frf(
         warnings.warn(f"frf: {looks_normalised}", FRFWarning, stacklevel=2)
     if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
         raise ValueError(f"harmonics = {harmonics!r} is invalid: allowed values are integers >= 1")
-    if harmonics != 1 or aft:
+    load = float(getattr(iso, "static_load", 0.0))
+    if load > 0 and not load < iso.slip_force:
+        raise ValueError(
+            f"static_load = {load!r} is invalid: allowed range is 0 <= static_load < slip_force = "
+            f"{iso.slip_force!r} [N] (the contact cannot hold the load at rest)"
+        )
+    if harmonics != 1 or aft or full_harmonics:
         return frf_mhb(
             iso,
             z,
@@ -421,6 +452,7 @@ def frf(
         for kind, xs, xc, om, uu, idx, smooth, refined in raw["special"]
     ]
     stable, marginal = _stability(raw, w, True)
+    ratchets = _single_harmonic_ratchets(iso, u)
     res = FRF(
         iso=iso,
         Z=z,
@@ -440,10 +472,30 @@ def frf(
         status=str(raw["status"]),
         message=str(raw["message"]),
         stats=dict(raw["stats"]),
+        ratchets=ratchets,
     )
+    if warn and ratchets.any():
+        spans = ", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in res.ratchet_ranges)
+        warnings.warn(
+            f"frf: the stretch reaches the slip threshold of the static load (the payload "
+            f"ratchets) for omega in {spans} rad/s; the single-harmonic balance ignores the "
+            f"drift there: use harmonics=H, full_harmonics=True for the drift per cycle",
+            FRFWarning,
+            stacklevel=2,
+        )
     if warn and res.status != "complete":
         warnings.warn(f"frf: {res.status}: {res.message}", FRFWarning, stacklevel=2)
     return res
+
+
+def _single_harmonic_ratchets(iso: Isolator, u: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Points of a single-harmonic branch whose stretch s = s_rest + U sin leaves the stuck band
+    [s_dn, s_up] of the static load (all False without one)."""
+    if not iso.has_friction or float(getattr(iso, "static_load", 0.0)) == 0.0:
+        return np.zeros(u.size, dtype=bool)
+    s_dn, s_up = iso.slip_thresholds
+    s0 = float(getattr(iso, "rest_point", 0.0))
+    return np.asarray((s0 + u > s_up) | (s0 - u < s_dn), dtype=bool)
 
 
 def _special(
@@ -529,6 +581,11 @@ class MHBFRF(FRF):
         The same for the exponent with the largest real part, the one that decides stability
         (in stick-slip the second exponent is a poorly resolved fast decay: its indicator is
         large while the dominant one stays small).
+    drift_per_cycle : array
+        ``full_harmonics=True`` with friction (the steady-ratchet balance): the payload's drift
+        per excitation cycle [m], equal to the slider's net slip per cycle; 0 where stuck,
+        negative = sinking. Zeros on the odd-harmonic branch (no drift by symmetry). The
+        coefficients are those of the periodic part of x (mean 0: the position drifts).
     """
 
     harmonics: int = 1
@@ -541,6 +598,7 @@ class MHBFRF(FRF):
     aft_error: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     hill_accuracy: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     hill_accuracy_dominant: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    drift_per_cycle: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
     def T_abs_pp(self) -> NDArray[np.float64]:
@@ -574,6 +632,8 @@ class MHBFRF(FRF):
         df["aft_error"] = self.aft_error
         df["hill_accuracy"] = self.hill_accuracy
         df["hill_accuracy_dominant"] = self.hill_accuracy_dominant
+        if self.drift_per_cycle.size == len(df):
+            df["drift_per_cycle"] = self.drift_per_cycle
         return df
 
 
@@ -605,7 +665,9 @@ def frf_mhb(
         Highest harmonic order H, 1 <= H <= 200.
     options : ContinuationOptions, optional
     full_harmonics : bool
-        Balance all orders 0..H instead of the odd ones.
+        Balance all orders 0..H instead of the odd ones. With friction this is the steady-ratchet
+        balance: the slider level and the drift per cycle are unknowns (``drift_per_cycle``),
+        with the isolator's static load and payload mismatch.
     samples : int, optional
         AFT samples per period (default :func:`default_samples`).
     stability : bool
@@ -626,7 +688,10 @@ def frf_mhb(
     w_min, w_max = _check_window(omega)
     h = _check_harmonics(harmonics)
     n = _check_samples(samples, h)
-    raw = _continue(iso, z, (w_min, w_max), options, (h, bool(full_harmonics), n, bool(stability)))
+    ratchet = bool(full_harmonics) and iso.has_friction
+    raw = _continue(
+        iso, z, (w_min, w_max), options, (h, bool(full_harmonics), n, bool(stability)), ratchet
+    )
     lay = harmonic_orders(h, full_harmonics)
     i1 = _first(lay)
     q = np.asarray(raw["q"], dtype=np.float64)
@@ -668,6 +733,7 @@ def frf_mhb(
         aft_error=np.asarray(raw["aft_error"], dtype=np.float64),
         hill_accuracy=np.asarray(raw["hill_accuracy"], dtype=np.float64),
         hill_accuracy_dominant=np.asarray(raw["hill_accuracy_dominant"], dtype=np.float64),
+        drift_per_cycle=np.asarray(raw.get("drift_per_cycle", np.zeros(len(w))), dtype=np.float64),
     )
     if warn and res.status != "complete":
         warnings.warn(f"frf: {res.status}: {res.message}", FRFWarning, stacklevel=3)

@@ -127,10 +127,12 @@ def _continue(
     omega: Any,
     options: ContinuationOptions | None,
     mhb: tuple[int, bool, int, bool] | None = None,
+    ratchet: bool = False,
 ) -> Any:
     """The one entry to the Rust continuation: validated arguments, the options as the core
     takes them; ``mhb = (harmonics, full_harmonics, samples, hill)`` selects the multi-harmonic
-    balance, None the closed-form single-harmonic one."""
+    balance, None the closed-form single-harmonic one; ``ratchet`` (with ``mhb`` on the full set)
+    the steady-ratchet balance under the isolator's static load (drift per cycle as an unknown)."""
     if not isinstance(iso, Isolator):
         raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
     z = _check_z(Z)
@@ -151,6 +153,17 @@ def _continue(
     if mhb is None:
         return _core.hb_continue(iso._params, z, (w_min, w_max), core_options)
     h, full, samples, hill = mhb
+    if ratchet:
+        return _core.ratchet_continue(
+            iso._params,
+            z,
+            (w_min, w_max),
+            core_options,
+            (h, samples),
+            hill,
+            float(iso.static_load),
+            float(iso.payload_mismatch),
+        )
     return _core.mhb_continue(
         iso._params, z, (w_min, w_max), core_options, (h, full, samples), hill
     )
