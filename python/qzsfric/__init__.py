@@ -20,6 +20,7 @@ from ._frf import HarmonicConvergence as HarmonicConvergence
 from ._frf import SpecialPoint as SpecialPoint
 from ._frf import frf as frf
 from ._frf import harmonic_convergence as harmonic_convergence
+from ._ratchet import ratchet_free_amplitude as ratchet_free_amplitude
 from .continuation import ContinuationOptions as ContinuationOptions
 from .element import element_harmonics as element_harmonics
 from .element import fourier_coefficients as fourier_coefficients

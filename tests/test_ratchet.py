@@ -1,0 +1,157 @@
+"""The steady ratchet under a static load: multi-harmonic balance with the drift per cycle
+against a separately written event-located integrator, the symmetric limit against the
+odd-harmonic branch, the single-harmonic marking, and the ratchet-free amplitude against a
+multi-harmonic balance of the stuck (frictionless) oscillator."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+import qzsfric as qf
+from _ratchetint import harmonic_drift
+
+ISO = qf.Isolator.paper()
+DEAD = ISO.with_deadweight()  # static_load = m g = 9.81 N against slip_force = 10 N
+WN = ISO.omega_n
+Z = 0.055 * ISO.a
+WINDOW = (0.02 * WN, 0.6 * WN)
+
+
+@pytest.fixture(scope="module")
+def ratchet_h7():
+    return qf.frf(DEAD, Z, omega=WINDOW, harmonics=7, full_harmonics=True)
+
+
+@pytest.mark.parametrize("Om", [0.1, 0.3])
+def test_drift_per_cycle_matches_long_time_integration(ratchet_h7, Om):
+    """H = 7 drift per cycle against 60 cycles of the event-located integrator (the last 10
+    averaged; the transient decays like exp(-c t / 2m), e^-13 after 50 cycles at Omega = 0.1).
+    Measured relative differences 1.4e-4 (Omega 0.1) and 2.7e-5 (0.3), also 8.8e-5 at 0.05
+    and 2.6e-6 at 0.5; the cycle-to-cycle spread of the integrated drift is below 1e-10:
+    bound 1e-3, the target of the harmonic truncation at H = 7."""
+    r = ratchet_h7
+    assert r.status == "complete"
+    i = int(np.argmin(np.abs(r.Omega - Om) + 10 * (~r.stable)))
+    assert r.stable[i] and not r.stuck[i]
+    om = float(r.omega[i])
+    c = r.coefficients[i]
+    u0 = c[2::2].sum()  # u(0) = x_p(0) - z(0): the cosine coefficients
+    ud0 = om * sum(k * c[2 * k - 1] for k in range(1, 8)) - Z * om
+    ud0 += r.drift_per_cycle[i] * om / (2 * math.pi)
+    d, per, _ = harmonic_drift(DEAD, Z, om, 60, 10, initial=(u0, ud0, u0))
+    assert np.std(per) < 1e-6 * abs(d)  # steady
+    assert d < 0  # sinking
+    assert abs(r.drift_per_cycle[i] - d) < 1e-3 * abs(d), (r.drift_per_cycle[i], d)
+
+
+def test_drift_zero_where_stuck_and_sinking_elsewhere(ratchet_h7):
+    r = ratchet_h7
+    assert r.stuck.any() and (~r.stuck).any()
+    assert np.all(r.drift_per_cycle[r.stuck] == 0.0)
+    # the lower threshold is 0.19 N away, the upper 19.8 N: only downward slips
+    assert np.all(r.drift_per_cycle[~r.stuck] < 0)
+
+
+def test_symmetric_limit_agrees_with_the_odd_branch():
+    """L = 0: the ratchet balance with the full set 0..5 against the odd-harmonic branch 1, 3, 5.
+    By symmetry the drift, the mean and the even harmonics vanish (measured <= 1.3e-17 m and
+    3e-18 m: rounding); the special points (folds, slip onset/end, peaks) coincide to the
+    refinement tolerance (measured <= 2e-9 in Omega; bound 1e-7)."""
+    rf = qf.frf(ISO, Z, omega=WINDOW, harmonics=5, full_harmonics=True)
+    ro = qf.frf(ISO, Z, omega=WINDOW, harmonics=5)
+    assert np.abs(rf.drift_per_cycle).max() < 1e-12 * ISO.a
+    even = rf.coefficients[:, 3::4]  # a_2, a_4 (b_k next to them)
+    even_b = rf.coefficients[:, 4::4]
+    assert max(np.abs(even).max(), np.abs(even_b).max()) < 1e-12 * ISO.a
+    kf = sorted((s.kind, s.Omega) for s in rf.special)
+    ko = sorted((s.kind, s.Omega) for s in ro.special)
+    assert [k for k, _ in kf] == [k for k, _ in ko]
+    for (_, a), (_, b) in zip(kf, ko, strict=True):
+        assert abs(a - b) < 1e-7, (a, b)
+
+
+def test_h_convergence_of_the_drift(ratchet_h7):
+    """Drift per cycle at Omega = 0.3 (stable ratchet) for H = 1, 3, 5, 7: converges, each
+    step changing it less than the previous; H = 5 is within 1e-3 of H = 7 (measured table in
+    the printout)."""
+    om = float(ratchet_h7.omega[np.argmin(np.abs(ratchet_h7.Omega - 0.3))])
+    vals = []
+    for h in (1, 3, 5, 7):
+        r = qf.frf(DEAD, Z, omega=(0.28 * WN, 0.32 * WN), harmonics=h, full_harmonics=True)
+        i = int(np.argmin(np.abs(r.omega - om)))
+        # linear interpolation to om on the (monotone here) branch
+        j = i + 1 if r.omega[i] < om else i - 1
+        t = (om - r.omega[i]) / (r.omega[j] - r.omega[i])
+        vals.append(r.drift_per_cycle[i] + t * (r.drift_per_cycle[j] - r.drift_per_cycle[i]))
+    print("H, drift per cycle [m]:", list(zip((1, 3, 5, 7), vals, strict=True)))
+    steps = np.abs(np.diff(vals))
+    assert steps[2] < steps[0]
+    assert abs(vals[2] - vals[3]) < 1e-3 * abs(vals[3])
+
+
+def test_single_harmonic_marks_the_ratchet_and_warns_once():
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        r = qf.frf(DEAD, Z, omega=WINDOW)
+    msgs = [str(x.message) for x in w if issubclass(x.category, qf.FRFWarning)]
+    assert len(msgs) == 1 and "full_harmonics=True" in msgs[0] and "\n" not in msgs[0]
+    s_dn, _ = DEAD.slip_thresholds
+    # exactly the points whose relative amplitude exceeds the nearer threshold
+    assert np.array_equal(r.ratchets, r.U > -s_dn)
+    assert r.ratchets.any() and (~r.ratchets).any()
+    lo, hi = r.ratchet_ranges[0]
+    assert lo <= hi and lo == pytest.approx(r.omega[r.ratchets].min())
+    # without a static load: nothing marked, no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r0 = qf.frf(ISO, Z, omega=WINDOW)
+    assert not r0.ratchets.any() and r0.ratchet_ranges == []
+
+
+def test_static_load_at_or_above_the_slip_force_is_refused():
+    for bad in (10.0, 12.0):
+        with pytest.raises(ValueError, match=r"^static_load = .* slip_force") as e:
+            qf.frf(ISO.replace(static_load=bad), Z, omega=WINDOW)
+        assert "\n" not in str(e.value)
+
+
+def _max_stable_stretch(Z_, om, H):
+    """Largest half peak-to-peak relative motion over the stable states at om of the stuck
+    (frictionless) oscillator, by multi-harmonic continuation in omega through its folds."""
+    r = qf.frf(DEAD.without_friction(), Z_, omega=(0.02 * WN, 0.7 * WN), harmonics=H, warn=False)
+    best = 0.0
+    w, u, st = r.omega, r.u_pp, r.stable
+    for i in range(len(w) - 1):
+        if (w[i] - om) * (w[i + 1] - om) <= 0 and st[i] and st[i + 1] and w[i + 1] != w[i]:
+            t = (om - w[i]) / (w[i + 1] - w[i])
+            best = max(best, u[i] + t * (u[i + 1] - u[i]))
+    return best
+
+
+@pytest.mark.parametrize("Om", [0.05, 0.2, 0.4])
+def test_ratchet_free_amplitude_against_multi_harmonic_stuck_oscillator(Om):
+    """2 % below the boundary every stable state of the stuck oscillator (H = 5, all folds
+    followed) keeps the stretch inside the threshold, 2 % above one leaves it. Measured
+    max stretch / S_near at 0.98 and 1.02 Z*: Omega 0.05: 0.87, 1.14 (the non-resonant branch
+    reaches the threshold); 0.2: 0.71, 4.9 and 0.4: 0.74, 10.4 (the resonant branch appears at
+    its fold in Z, far beyond the threshold). The 2 % margin covers the single-harmonic
+    shift of the boundary (H = 5 stretches 3-6 % above H = 1 at Omega 0.05)."""
+    om = Om * WN
+    zs = float(qf.ratchet_free_amplitude(DEAD, om))
+    s_near = -DEAD.slip_thresholds[0]
+    assert _max_stable_stretch(0.98 * zs, om, 5) < s_near
+    assert _max_stable_stretch(1.02 * zs, om, 5) > s_near
+
+
+def test_ratchet_free_amplitude_bad_input():
+    with pytest.raises(ValueError, match="^omega = "):
+        qf.ratchet_free_amplitude(DEAD, [1.0, -2.0])
+    with pytest.raises(ValueError, match="^slip_force = "):
+        qf.ratchet_free_amplitude(DEAD.without_friction(), 10.0)
+    with pytest.raises(ValueError, match="^payload_mismatch = "):
+        qf.ratchet_free_amplitude(DEAD.replace(payload_mismatch=0.5), 10.0)
+    z = qf.ratchet_free_amplitude(DEAD, np.array([[0.1, 0.2]]) * WN)
+    assert z.shape == (1, 2)
