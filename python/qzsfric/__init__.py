@@ -12,6 +12,7 @@ import types as _types
 from ._core import __version__ as __version__
 from ._errors import ConvergenceError as ConvergenceError
 from ._errors import IntegrationError as IntegrationError
+from ._errors import InternalError as InternalError
 from ._errors import SolverError as SolverError
 from ._frf import FRF as FRF
 from ._frf import MHBFRF as MHBFRF
@@ -40,6 +41,8 @@ from .random import rms as rms
 from .random import white_noise as white_noise
 from .stability import floquet_exponents as floquet_exponents
 from .timedomain import HarmonicBase as HarmonicBase
+from .timedomain import PayloadSlidesWarning as PayloadSlidesWarning
+from .timedomain import Runs as Runs
 from .timedomain import SampledBase as SampledBase
 from .timedomain import Summary as Summary
 from .timedomain import Sweep as Sweep

@@ -185,7 +185,7 @@ class Isolator:
     def slip_deflection(self) -> float:
         """Spring deflection d = g^-1(slip_force) at which the contact slips [m] (inf without
         friction). Raises ValueError for a bistable geometry with friction."""
-        return _core.slip_deflection(self._params)
+        return _core.slip_deflection(self)
 
     # -- static load through the contact --------------------------------------------------------
     @property
@@ -201,13 +201,13 @@ class Isolator:
 
         (-d, d) without static load; ``(-inf, inf)`` without friction. Raises ValueError for a
         bistable geometry with friction (g not invertible)."""
-        return _core.slip_thresholds(self._params)
+        return _core.slip_thresholds(self)
 
     @property
     def rest_point(self) -> float:
         """Spring stretch at rest s_rest [m]: ``g(s_rest) = -payload_mismatch`` (0 at the design
         payload). Raises ValueError when it is not unique (bistable geometry with a mismatch)."""
-        return _core.rest_point(self._params)
+        return _core.rest_point(self)
 
     @property
     def rest_stiffness(self) -> float:
@@ -243,12 +243,12 @@ class Isolator:
 
         Evaluated as ``s (k0 + (kh L0/a) s^2 / (r (r + a)))``, r = sqrt(s^2 + a^2), which keeps
         full relative accuracy for small s at exact QZS."""
-        return _vectorise(lambda x: _core.spring_force(self._params, x), s, "s")
+        return _vectorise(lambda x: _core.spring_force(self, x), s, "s")
 
     def stiffness(self, s: ArrayLike) -> NDArray[np.float64] | float:
         """Tangent stiffness dg/ds = kv + kh (1 - L0 a^2/(s^2 + a^2)^(3/2)) [N/m] (vectorised;
         the paper's eq 6 prints the exponent 3/4, a typo)."""
-        return _vectorise(lambda x: _core.stiffness(self._params, x), s, "s")
+        return _vectorise(lambda x: _core.stiffness(self, x), s, "s")
 
 
 def _as_array(x: ArrayLike, name: str) -> tuple[NDArray[np.float64], tuple[int, ...], bool]:

@@ -14,8 +14,9 @@ one step, grazing the threshold and short stick intervals. All quantities are SI
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -27,9 +28,11 @@ from .random import _band_limited_x
 
 __all__ = [
     "HarmonicBase",
+    "PayloadSlidesWarning",
     "SampledBase",
     "Summary",
     "Sweep",
+    "Runs",
     "Trajectory",
     "friction_force_history",
     "harmonic_base",
@@ -73,7 +76,33 @@ def _int(name: str, v: Any, lo: int, hi: int) -> int:
 def _check_iso(iso: object) -> Isolator:
     if not isinstance(iso, Isolator):
         raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    _warn_if_sliding(iso)
     return iso
+
+
+class PayloadSlidesWarning(UserWarning):
+    """The contact cannot hold the payload at rest: the time domain integrates the slide."""
+
+
+def _warn_if_sliding(iso: Isolator, stacklevel: int = 4) -> None:
+    """Warns when the contact cannot hold the static load (or the actual payload) at rest."""
+    if not iso.has_friction:
+        return
+    if iso.static_load >= iso.slip_force:
+        warnings.warn(
+            f"the payload slides: static_load = {iso.static_load!r} N >= slip_force = "
+            f"{iso.slip_force!r} N, the contact cannot hold it at rest (integrating anyway)",
+            PayloadSlidesWarning,
+            stacklevel=stacklevel,
+        )
+    elif abs(iso.static_load + iso.payload_mismatch) >= iso.slip_force:
+        warnings.warn(
+            f"the payload slides: |static_load + payload_mismatch| = "
+            f"{abs(iso.static_load + iso.payload_mismatch)!r} N >= slip_force = "
+            f"{iso.slip_force!r} N, the contact cannot hold it at rest (integrating anyway)",
+            PayloadSlidesWarning,
+            stacklevel=stacklevel,
+        )
 
 
 def _tolerances(rtol: Any, atol: Any, max_step: Any) -> tuple[float, float, float]:
@@ -207,15 +236,104 @@ def _as_base(exc: object) -> object:
     return exc
 
 
-def _exc_args(exc: object) -> tuple[str, float, float, _F | None, float]:
+def _check_exc(exc: object) -> HarmonicBase | SampledBase:
+    """The excitation as the core reads it (a HarmonicBase, or a SampledBase whose ``acc`` is a
+    contiguous float64 array), or a TypeError naming ``exc``."""
     if isinstance(exc, HarmonicBase):
-        return "harmonic", exc.Z, exc.omega, None, 1.0
+        return exc
     if isinstance(exc, SampledBase):
-        return "sampled", 0.0, 1.0, np.ascontiguousarray(exc.acc), exc.fs
+        acc = np.ascontiguousarray(exc.acc, dtype=np.float64)
+        return exc if acc is exc.acc else SampledBase(acc, exc.fs)
     raise TypeError(
         "exc must come from qzsfric.harmonic_base, qzsfric.sampled_base or qzsfric.white_noise, "
         f"got {type(exc).__name__}"
     )
+
+
+# -- what crosses to the core (rust/src/bindings/ode.rs reads these attributes) -------------
+@dataclass
+class _Ode:
+    """Integrator settings, validated: tolerances, step bounds and the Runge-Kutta pair."""
+
+    rtol: float
+    atol: float
+    max_step: float
+    max_steps: int
+    method: str
+
+
+@dataclass
+class _Run:
+    """One run's settings, validated (``t_stat``/``harmonic_cycles``: summaries only)."""
+
+    t_end: float
+    fs_out: float | None
+    initial: tuple[float, float, float]
+    ode: _Ode
+    log_events: bool = False
+    t_stat: float = 0.0
+    harmonic_cycles: float = 1.0
+
+
+@dataclass
+class _Sweep:
+    """The stepped-sine protocol, validated."""
+
+    settle_cycles: int
+    record_cycles: int
+    samples_per_cycle: int
+    until_converged: bool
+    conv_tol: float
+    max_cycles: int
+    history_per_cycle: int
+    ode: _Ode
+
+
+@dataclass
+class _Parallel:
+    """Threads (0: all cores) and runs interleaved per thread."""
+
+    threads: int
+    lanes: int
+
+
+_STATS_FIELDS = (
+    "accepted",
+    "rejected",
+    "rhs_evals",
+    "stick_to_slip",
+    "slip_to_stick",
+    "kept",
+    "events",
+    "breaks",
+    "slip_time",
+    "high_order",
+    "handed",
+)
+_TRAJECTORY_FIELDS = ("t", "x", "u", "v", "w", "force", "acc", "slipping")
+_EVENT_FIELDS = ("t", "u", "v", "from_mode", "to_mode")
+_HISTORY_FIELDS = ("t", "omega", "u", "x", "w", "force")
+
+
+def _stats(st: _core.Stats) -> dict[str, Any]:
+    return {k: getattr(st, k) for k in _STATS_FIELDS}
+
+
+def _trajectory(
+    noise: object, tr: object, st: _core.Stats, ev: _core.Events | None = None
+) -> Trajectory:
+    if not isinstance(tr, _core.Trajectory):
+        raise TypeError(f"the core returned {type(tr).__name__} for a trajectory")
+    d = {k: getattr(tr, k) for k in _TRAJECTORY_FIELDS}
+    events = {} if ev is None else {k: getattr(ev, k) for k in _EVENT_FIELDS}
+    return Trajectory(**_band_limited_x(noise, d), stats=_stats(st), events=events)
+
+
+def _summary(s: object, st: _core.Stats) -> Summary:
+    if not isinstance(s, _core.Summary):
+        raise TypeError(f"the core returned {type(s).__name__} for a summary")
+    d = {f.name: getattr(s, f.name) for f in fields(Summary) if f.name != "stats"}
+    return Summary(**d, stats=_stats(st))
 
 
 # -- results --------------------------------------------------------------------------------
@@ -237,11 +355,12 @@ class Trajectory:
     v : ndarray
         Relative velocity u' [m/s].
     w : ndarray
-        Slip of the friction contact [m].
+        Slip of the friction contact (slider position) [m]; its net change is the payload's
+        drift (negative = sinking).
     force : ndarray
-        Element force F [N] (|F| <= slip_force).
+        Element force F [N] (static_load - slip_force <= F <= static_load + slip_force).
     acc : ndarray
-        Absolute acceleration of the mass -(c u' + F)/m [m/s^2].
+        Absolute acceleration of the mass -(c u' + F + payload_mismatch)/m [m/s^2].
     slipping : ndarray of bool
         Contact slipping at the sample.
     stats : dict
@@ -283,6 +402,13 @@ class Summary:
     ``max_abs_x`` under a sampled base (a :func:`qzsfric.white_noise` record too) takes the base
     at rest at t = 0 (see :class:`SampledBase`) and carries its drift; a :class:`Trajectory` of a
     white-noise record has the band-limited ``x``.
+
+    The slider: ``drift`` = w(last sample) - w(first sample) of the statistics window [m] (the
+    payload's net sinking when negative), ``drift_time`` the time between those samples [s]
+    (``sink_rate`` = drift / drift_time [m/s]), ``mean_x`` the mean payload position x = u + z
+    [m]. ``static_work`` = static_load (w_end - w_start) + payload_mismatch (u_end - u_start)
+    over the whole run [J]: minus the potential energy the payload lost, so that
+    work_in = dissipation + change of stored energy + static_work.
     """
 
     n: int
@@ -301,14 +427,66 @@ class Summary:
     dissipated_friction: float
     energy_start: float
     energy_end: float
+    drift: float = 0.0
+    drift_time: float = 0.0
+    mean_x: float = math.nan
+    static_work: float = 0.0
     stats: dict[str, Any] = field(default_factory=dict)
 
     @property
+    def sink_rate(self) -> float:
+        """drift / drift_time [m/s] (negative = sinking; NaN for a window of one sample)."""
+        return self.drift / self.drift_time if self.drift_time > 0 else math.nan
+
+    @property
     def energy_residual(self) -> float:
-        """work_in - (dissipation + change of stored energy) [J]; ~0 up to the tolerance."""
+        """work_in - (dissipation + change of stored energy + static_work) [J]; ~0 up to the
+        tolerance."""
         return self.work_in - (
-            self.dissipated_viscous + self.dissipated_friction + self.energy_end - self.energy_start
+            self.dissipated_viscous
+            + self.dissipated_friction
+            + self.energy_end
+            - self.energy_start
+            + self.static_work
         )
+
+
+class Runs(list):  # type: ignore[type-arg]
+    """The results of :func:`simulate_many` (a list, in input order) with the slider's
+    statistics over the runs.
+
+    ``sink_rate`` [m/s] per run: for summaries ``Summary.sink_rate`` (net slip over the
+    statistics window / its duration), for trajectories (w[-1] - w[0]) / (t[-1] - t[0]).
+    ``sink_rate_mean``, ``sink_rate_std`` [m/s]: mean and sample standard deviation over runs.
+    ``wander_std`` [m]: spread (sample std over runs) of the slider's net slip at the end
+    (trajectories: w[-1] - w[0]; summaries: the drift over the window). NaN below two runs.
+    """
+
+    @property
+    def sink_rate(self) -> _F:
+        out = []
+        for r in self:
+            if isinstance(r, Summary):
+                out.append(r.sink_rate)
+            else:
+                dt = float(r.t[-1] - r.t[0]) if len(r.t) > 1 else 0.0
+                out.append(float(r.w[-1] - r.w[0]) / dt if dt > 0 else math.nan)
+        return np.asarray(out, dtype=np.float64)
+
+    @property
+    def sink_rate_mean(self) -> float:
+        return float(np.mean(self.sink_rate)) if len(self) else math.nan
+
+    @property
+    def sink_rate_std(self) -> float:
+        return float(np.std(self.sink_rate, ddof=1)) if len(self) > 1 else math.nan
+
+    @property
+    def wander_std(self) -> float:
+        if len(self) < 2:
+            return math.nan
+        d = [r.drift if isinstance(r, Summary) else float(r.w[-1] - r.w[0]) for r in self]
+        return float(np.std(d, ddof=1))
 
 
 def simulate(
@@ -379,23 +557,16 @@ def simulate(
         Step-size underflow, max_steps reached, or a Zeno-like cascade of events.
     """
     iso = _check_iso(iso)
-    noise, exc = exc, _as_base(exc)
-    kind, z, omega, acc, fs = _exc_args(exc)
+    noise, exc = exc, _check_exc(_as_base(exc))
     te = _positive("t_end", t_end, "s")
     _check_t_end(exc, te)
-    fo, r, a, h, ms, (u0, v0, w0) = _run_args(fs_out, rtol, atol, max_step, max_steps, initial)
-    meth = _method(method)
-    p = iso._params
+    run = _run_args(te, fs_out, rtol, atol, max_step, max_steps, initial, method)
     if summary:
         ts, hc = _summary_args(t_stat, harmonic_cycles, te)
-        d, st = _core.simulate_summary(
-            p, kind, z, omega, acc, fs, te, fo, ts, hc, r, a, h, ms, u0, v0, w0, meth
-        )
-        return Summary(**d, stats=st)
-    d, st, ev = _core.simulate(
-        p, kind, z, omega, acc, fs, te, fo, r, a, h, ms, u0, v0, w0, bool(log_events), meth
-    )
-    return Trajectory(**_band_limited_x(noise, d), stats=st, events=ev)
+        s, st = _core.simulate_summary(iso, exc, replace(run, t_stat=ts, harmonic_cycles=hc))
+        return _summary(s, st)
+    tr, st, ev = _core.simulate(iso, exc, replace(run, log_events=bool(log_events)))
+    return _trajectory(noise, tr, st, ev)
 
 
 def _check_t_end(exc: object, te: float, name: str = "t_end") -> None:
@@ -407,20 +578,27 @@ def _check_t_end(exc: object, te: float, name: str = "t_end") -> None:
 
 
 def _run_args(
-    fs_out: Any, rtol: Any, atol: Any, max_step: Any, max_steps: Any, initial: Any
-) -> tuple[float | None, float, float, float, int, tuple[float, float, float]]:
+    te: float,
+    fs_out: Any,
+    rtol: Any,
+    atol: Any,
+    max_step: Any,
+    max_steps: Any,
+    initial: Any,
+    method: Any,
+) -> _Run:
     fo = None if fs_out is None else _positive("fs_out", fs_out, "Hz")
     r, a, h = _tolerances(rtol, atol, max_step)
     ms = _int("max_steps", max_steps, 1, 2**62)
     if initial is None:
-        return fo, r, a, h, ms, (0.0, 0.0, 0.0)
+        return _Run(te, fo, (0.0, 0.0, 0.0), _Ode(r, a, h, ms, _method(method)))
     if len(initial) != 3:
         raise ValueError(f"initial = {initial!r} is invalid: allowed is a tuple (u0, v0, w0)")
     u0, v0, w0 = (_real(n, x) for n, x in zip(("u0", "v0", "w0"), initial, strict=True))
     for n, x in zip(("u0", "v0", "w0"), (u0, v0, w0), strict=True):
         if not math.isfinite(x):
             raise ValueError(f"{n} = {x!r} is invalid: allowed range is finite values")
-    return fo, r, a, h, ms, (u0, v0, w0)
+    return _Run(te, fo, (u0, v0, w0), _Ode(r, a, h, ms, _method(method)))
 
 
 def _summary_args(t_stat: Any, harmonic_cycles: Any, te: float) -> tuple[float, float]:
@@ -496,33 +674,28 @@ def simulate_many(
     if not items:
         raise ValueError("excs = [] is invalid: allowed is at least one excitation")
     te = _positive("t_end", t_end, "s")
-    args = []
+    bases = []
     for i, e in enumerate(items):
-        e = _as_base(e)
         try:
-            args.append(_exc_args(e))
+            e = _check_exc(_as_base(e))
         except TypeError as exc:
             raise TypeError(f"excs[{i}]: {exc}") from None
         _check_t_end(e, te, f"t_end (for excs[{i}])")
-    fo, r, a, h, ms, (u0, v0, w0) = _run_args(fs_out, rtol, atol, max_step, max_steps, initial)
-    meth = _method(method)
-    ts, hc = _summary_args(t_stat, harmonic_cycles, te) if summary else (0.0, 1.0)
+        bases.append(e)
+    run = _run_args(te, fs_out, rtol, atol, max_step, max_steps, initial, method)
+    if summary:
+        ts, hc = _summary_args(t_stat, harmonic_cycles, te)
+        run = replace(run, t_stat=ts, harmonic_cycles=hc)
     if threads is None:
         th = 0
     else:
         th = _int("threads", threads, 1, 4096)
     if isinstance(lanes, bool) or lanes not in (1, 2, 4, 8):
         raise ValueError(f"lanes = {lanes!r} is invalid: allowed values are 1, 2, 4 or 8")
-    kinds, zs, omegas, accs, fss = (list(c) for c in zip(*args, strict=True))
-    out = _core.simulate_many(
-        iso._params, kinds, zs, omegas, accs, fss, te, fo, bool(summary), ts, hc,
-        r, a, h, ms, u0, v0, w0, th, int(lanes), meth,
-    )  # fmt: skip
+    out = _core.simulate_many(iso, bases, run, bool(summary), _Parallel(th, int(lanes)))
     if summary:
-        return [Summary(**d, stats=st) for d, st in out]
-    return [
-        Trajectory(**_band_limited_x(e, d), stats=st) for e, (d, st) in zip(items, out, strict=True)
-    ]
+        return Runs(_summary(d, st) for d, st in out)
+    return Runs(_trajectory(e, d, st) for e, (d, st) in zip(items, out, strict=True))
 
 
 # -- stepped sine ---------------------------------------------------------------------------
@@ -558,6 +731,9 @@ class Sweep:
         The same in metres, and the mean of x (the offset) [m].
     slipped : ndarray of bool
         The contact slipped during the recorded cycles.
+    drift_per_cycle : ndarray
+        Net slip of the slider per cycle over the (last) record cycles [m/cycle]: the payload's
+        drift per cycle when it ratchets (negative = sinking; 0 while stuck).
     cycles, events : ndarray
         Cycles integrated and stick/slip events per step.
     Z : float
@@ -583,6 +759,7 @@ class Sweep:
     Z: float
     stats: dict[str, Any] = field(default_factory=dict)
     history: dict[str, _F] | None = None
+    drift_per_cycle: _F = field(default_factory=lambda: np.zeros(0))
 
     def to_dataframe(self) -> Any:
         """pandas DataFrame of the per-step fields."""
@@ -681,25 +858,25 @@ def stepped_sine(
     r, a, h = _tolerances(rtol, atol, max_step)
     meth = _method(method)
     ms = _int("max_steps", max_steps, 1, 2**62)
-    d, st, hist = _core.stepped_sine(
-        iso._params, z, om, sc, rc, spc, bool(until_converged), ct, mc, hpc, r, a, h, ms, meth
-    )
+    sweep = _Sweep(sc, rc, spc, bool(until_converged), ct, mc, hpc, _Ode(r, a, h, ms, meth))
+    d, st, hist = _core.stepped_sine(iso, z, om, sweep)
     return Sweep(
-        omega=d["omega"],
-        X_max=d["x_max"],
-        T_abs=d["x1"] / z,
-        T_rel=d["u1"] / z,
-        T_abs_pp=d["x_half_pp"] / z,
-        X1=d["x1"],
-        U1=d["u1"],
-        X_half_pp=d["x_half_pp"],
-        x_mean=d["x_mean"],
-        slipped=d["slipped"],
-        cycles=d["cycles"],
-        events=d["events"],
+        omega=d.omega,
+        X_max=d.x_max,
+        T_abs=d.x1 / z,
+        T_rel=d.u1 / z,
+        T_abs_pp=d.x_half_pp / z,
+        X1=d.x1,
+        U1=d.u1,
+        X_half_pp=d.x_half_pp,
+        x_mean=d.x_mean,
+        slipped=d.slipped,
+        cycles=d.cycles,
+        events=d.events,
         Z=z,
-        stats=st,
-        history=hist if hpc > 0 else None,
+        stats=_stats(st),
+        history={k: getattr(hist, k) for k in _HISTORY_FIELDS} if hpc > 0 else None,
+        drift_per_cycle=d.drift_per_cycle,
     )
 
 
