@@ -25,13 +25,15 @@ def ratchet_h7():
     return qf.frf(DEAD, Z, omega=WINDOW, harmonics=7, full_harmonics=True)
 
 
-@pytest.mark.parametrize("Om", [0.1, 0.3])
+@pytest.mark.parametrize("Om", [0.065, 0.1, 0.3])
 def test_drift_per_cycle_matches_long_time_integration(ratchet_h7, Om):
     """H = 7 drift per cycle against 60 cycles of the event-located integrator (the last 10
     averaged; the transient decays like exp(-c t / 2m), e^-13 after 50 cycles at Omega = 0.1).
-    Measured relative differences 1.4e-4 (Omega 0.1) and 2.7e-5 (0.3), also 8.8e-5 at 0.05
-    and 2.6e-6 at 0.5; the cycle-to-cycle spread of the integrated drift is below 1e-10:
-    bound 1e-3, the target of the harmonic truncation at H = 7."""
+    Measured relative differences 1.1e-4 (Omega 0.065, the deepest sink), 1.4e-4 (0.1) and
+    2.7e-5 (0.3), also 8.8e-5 at 0.05 and 2.6e-6 at 0.5; the cycle-to-cycle spread of the
+    integrated drift is below 1e-10: bound 1e-3, the target of the harmonic truncation at
+    H = 7. Started on the branch the integration stays on it: the points are stable, as Hill
+    with the drift-velocity damping says (without it, 0.058..0.087 came out unstable)."""
     r = ratchet_h7
     assert r.status == "complete"
     i = int(np.argmin(np.abs(r.Omega - Om) + 10 * (~r.stable)))

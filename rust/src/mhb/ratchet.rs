@@ -68,6 +68,9 @@ pub struct RatchetEval {
     pub jac: DMatrix<f64>,
     /// The Jacobian at fixed drift on the full layout (mean column = translation), for Hill.
     pub hill: MhbEval,
+    /// Force part of dR/d(delta) [N/m] (zero where stuck): the friction's response to the drift,
+    /// which damps the mean velocity in Hill.
+    pub dforce_ddelta: DVector<f64>,
     /// Drift per cycle [m] (negative: sinking).
     pub delta: f64,
     pub stuck: bool,
@@ -267,6 +270,7 @@ impl Ratchet {
         let tau = 1.0 / (2.0 * PI);
         r[0] += c * omega * delta * tau + self.dw;
         jw[0] = c * delta * tau;
+        let dforce_ddelta = dr_dd.clone();
         let mut dr_dd = dr_dd;
         dr_dd[0] += c * omega * tau;
         // total Jacobian in (p, a_1, b_1, ...)
@@ -296,6 +300,7 @@ impl Ratchet {
             r,
             jac,
             hill,
+            dforce_ddelta,
             delta,
             stuck,
             u_max,
@@ -591,7 +596,11 @@ impl BranchProblem for RatchetContinuation {
         let ns = m.samples();
         let (floquet, max_re, acc) = if self.hill {
             let iso = m.isolator();
-            let f = hill_on(lay, &e.hill, iso.m, m.c(), w, false)?;
+            let f = if e.stuck {
+                hill_on(lay, &e.hill, iso.m, m.c(), w, false)?
+            } else {
+                hill_ratchet(lay, e, iso.m, m.c(), w)?
+            };
             (f.exponents, f.max_re, f.accuracies)
         } else {
             let nan = Complex64::new(f64::NAN, f64::NAN);
@@ -676,6 +685,63 @@ impl BranchProblem for RatchetContinuation {
     fn slip_test(&self, p: &RatchetPoint) -> f64 {
         p.slip_margin / self.pr.mhb().z()
     }
+}
+
+/// Hill for a ratcheting point: the orders k >= 1 as in [`hill_on`], plus the velocity `V` of
+/// the mean coordinate (its position is the neutral translation and drops out). A mean
+/// velocity V changes the drift per cycle by `2 pi V / omega`, so the friction force responds
+/// with `dF/d(delta) 2 pi / omega` per unit V: a damping column that couples the drift to the
+/// harmonics (without it the branch looks unstable where long time integration stays on it).
+/// In `mu = lambda / omega`, with `P = mu q`:
+/// `mu P = -J q / (m w^2) - (c / (m w)) P - 2 D P - C V / (m w)`, `mu V = -J_0 q / (m w^2) -
+/// (c + C_0) V / (m w)`, `C = dF/d(delta) 2 pi / omega`.
+fn hill_ratchet(
+    layout: &Layout,
+    e: &RatchetEval,
+    m: f64,
+    c: f64,
+    w: f64,
+) -> Result<crate::mhb::hill::HillFloquet> {
+    use crate::mhb::hill::select_exponents;
+    let nc = layout.len();
+    let n = nc - 1; // orders k >= 1
+    let mw2 = m * w * w;
+    let cc: Vec<f64> = (0..nc).map(|i| e.dforce_ddelta[i] * 2.0 * PI / w).collect();
+    let dim = 2 * n + 1;
+    let mut a = DMatrix::<f64>::zeros(dim, dim);
+    let jac = &e.hill.jac;
+    for i in 0..n {
+        a[(i, n + i)] = 1.0;
+        for j in 0..n {
+            a[(n + i, j)] = -jac[(1 + i, 1 + j)] / mw2;
+        }
+        a[(n + i, n + i)] = -c / (m * w);
+        a[(n + i, 2 * n)] = -cc[1 + i] / (m * w);
+    }
+    for (i, &k) in layout.orders.iter().enumerate() {
+        let (is, ic) = (2 * i, 2 * i + 1);
+        let kf = k as f64;
+        a[(n + is, n + ic)] += 2.0 * kf;
+        a[(n + ic, n + is)] -= 2.0 * kf;
+    }
+    for j in 0..n {
+        a[(2 * n, j)] = -jac[(0, 1 + j)] / mw2;
+    }
+    a[(2 * n, 2 * n)] = -(c + cc[0]) / (m * w);
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(QzsError::InvalidParameter {
+            name: "jac",
+            value: f64::NAN,
+            allowed: "finite Jacobian entries",
+        });
+    }
+    let schur =
+        nalgebra::Schur::try_new(a, 1e-15, 10_000).ok_or_else(|| QzsError::NoConvergence {
+            what: "Hill eigenvalues (real Schur form)",
+            detail: format!("omega = {w} rad/s, {dim} x {dim}"),
+        })?;
+    let mu: Vec<Complex64> = schur.complex_eigenvalues().iter().copied().collect();
+    Ok(select_exponents(&mu, w))
 }
 
 #[cfg(test)]
