@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _reproduce_deadweight
 from ._frf import FRF, frf
 from .element import hysteresis_loop
 from .isolator import Isolator
@@ -193,7 +194,7 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
     matplotlib.use("Agg")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    R = _Run(out, quick, progress, total=12)
+    R = _Run(out, quick, progress, total=13)
     iso = PAPER
     wn = iso.omega_n
     sweep_step = 0.5 if quick else 0.1
@@ -712,6 +713,8 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
         ),
         "mean +- std over seeds; the paper shows one record",
     )
+
+    _reproduce_deadweight.deadweight_section(R, iso, quick)
 
     # ---- summary ------------------------------------------------------------------------------
     total = time.perf_counter() - R.t0
