@@ -77,7 +77,7 @@ pub struct RatchetEval {
     /// max and min of the periodic part of u [m].
     pub u_max: f64,
     pub u_min: f64,
-    /// Slip test: max(r_lo - p, p - r_hi) / Z... in metres (negative: stuck).
+    /// max(r_lo - p, p - r_hi) [m]: the slider level outside the stuck interval (negative: stuck).
     pub slip_margin: f64,
 }
 
