@@ -45,6 +45,7 @@ __all__ = [
     "mhb_residual",
     "mhb_sampling_error",
     "rest_point",
+    "ratchet_continue",
     "simulate",
     "simulate_many",
     "simulate_summary",
@@ -453,6 +454,19 @@ def mhb_continue(
     hill: bool,
 ) -> _MhbBranch: ...
 def mhb_default_samples(harmonics: int) -> int: ...
+
+class _RatchetBranch(_MhbBranch):
+    drift_per_cycle: _Arr  # m per cycle (0 where stuck, negative = sinking)
+    level: _Arr  # slider level unknown [m]
+
+def ratchet_continue(
+    iso: _Isolator,
+    z: float,
+    window: tuple[float, float],
+    options: _ContinuationOptions,
+    aft: tuple[int, int],
+    hill: bool,
+) -> _RatchetBranch: ...
 
 @final
 class CancelToken:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _reproduce_deadweight
 from ._frf import FRF, STYLE, frf
 from .element import hysteresis_loop
 from .isolator import Isolator
@@ -208,7 +209,7 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
     matplotlib.use("Agg")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    R = _Run(out, quick, progress, total=12)
+    R = _Run(out, quick, progress, total=13)
     R.step("Fig 3  hysteresis loops of the element", lambda: _fig3(R))
     R.step("Fig 5a HBM vs time integration, Zhat = 0.035", lambda: _fig5(R, 0.035, "a"))
     R.step("Fig 5b HBM vs time integration, Zhat = 0.055", lambda: _fig5(R, 0.055, "b"))
@@ -235,6 +236,7 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
         lambda: _fig15(R),
     )
     _rows_fig15(R)
+    _reproduce_deadweight.deadweight_section(R, PAPER, R.quick)
     return _write_summary(R)
 
 
