@@ -10,6 +10,8 @@ from __future__ import annotations
 import types as _types
 
 from ._core import __version__ as __version__
+from ._design import DesignWarning as DesignWarning
+from ._design import design_map as design_map
 from ._errors import ConvergenceError as ConvergenceError
 from ._errors import IntegrationError as IntegrationError
 from ._errors import SolverError as SolverError
@@ -20,6 +22,9 @@ from ._frf import HarmonicConvergence as HarmonicConvergence
 from ._frf import SpecialPoint as SpecialPoint
 from ._frf import frf as frf
 from ._frf import harmonic_convergence as harmonic_convergence
+from ._optimize import DesignOptimum as DesignOptimum
+from ._optimize import optimize_design as optimize_design
+from ._optimize import pareto_front as pareto_front
 from .continuation import ContinuationOptions as ContinuationOptions
 from .element import fourier_coefficients as fourier_coefficients
 from .element import hysteresis_loop as hysteresis_loop

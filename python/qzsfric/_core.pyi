@@ -256,3 +256,36 @@ def mc_chunk(
     token: CancelToken | None = None,
     lanes: int = 4,
 ) -> tuple[_Arr, NDArray[np.float64], list[int], tuple[_Arr, ...], list[bool]]: ...
+
+# design studies, rust/src/bindings/design.rs
+DESIGN_METRICS: list[str]
+DESIGN_PARAMS: list[str]
+
+class DesignToken:
+    def __init__(self) -> None: ...
+    def cancel(self) -> None: ...
+    def done(self) -> int: ...
+
+def design_map(
+    designs: NDArray[np.float64],
+    window: tuple[float, float],
+    options: _ContinuationOptions,
+    gradients: bool,
+    threads: int,
+    token: DesignToken | None = None,
+) -> tuple[
+    NDArray[np.float64], NDArray[np.int64], NDArray[np.float64] | None, list[tuple[int, str]]
+]: ...
+def branch_metrics(
+    params: _Params,
+    z: float,
+    window: tuple[float, float],
+    omega: NDArray[np.float64],
+    xs: NDArray[np.float64],
+    xc: NDArray[np.float64],
+    u: NDArray[np.float64],
+    stable: NDArray[np.bool_],
+    stuck: NDArray[np.bool_],
+    special: list[tuple[str, float, float, float, float, int, bool, bool]],
+    gradients: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]: ...

@@ -262,6 +262,46 @@ class FRF:
             return None
         return max(cand, key=lambda s: s.T_abs if kind == "abs" else s.T_rel)
 
+    # -- design metrics ----------------------------------------------------------------------
+    def metrics(self, gradients: bool = False) -> dict[str, float]:
+        """The design metrics of this branch (definitions and units: ``qf.design_map``),
+        computed by the same core code as each entry of a design map.
+
+        ``gradients=True`` adds ``d_<metric>_d_<p>`` for p in m, kv, kh, a, L0, slip_force,
+        zeta, Z (SI units; NaN where the metric has no defining condition). Single-harmonic
+        branches only.
+        """
+        if isinstance(self, MHBFRF):
+            raise ValueError(
+                "metrics() is invalid for a multi-harmonic FRF: allowed for harmonics = 1 only"
+            )
+        from . import _core
+
+        special = [
+            (s.kind, s.Xs, s.Xc, s.omega, s.U, s.index, s.smooth, s.refined) for s in self.special
+        ]
+        vals, grads = _core.branch_metrics(
+            self.iso._params,
+            self.Z,
+            self.window,
+            np.ascontiguousarray(self.omega),
+            np.ascontiguousarray(self.Xs),
+            np.ascontiguousarray(self.Xc),
+            np.ascontiguousarray(self.U),
+            np.ascontiguousarray(self.stable),
+            np.ascontiguousarray(self.stuck),
+            special,
+            bool(gradients),
+        )
+        names = list(_core.DESIGN_METRICS)
+        out = {n: float(v) for n, v in zip(names, vals, strict=True)}
+        if gradients:
+            g = np.asarray(grads)
+            for i, n in enumerate(names[:-1]):  # "slips" is a flag
+                for j, p in enumerate(_core.DESIGN_PARAMS):
+                    out[f"d_{n}_d_{p}"] = float(g[i, j])
+        return out
+
     # -- output ------------------------------------------------------------------------------
     def to_dataframe(self) -> Any:
         """pandas DataFrame of the per-point fields, in branch order."""

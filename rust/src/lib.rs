@@ -9,6 +9,7 @@
 //! deflection at which the contact slips.
 
 pub mod cont;
+pub mod design;
 pub mod error;
 pub mod hb;
 pub mod math;

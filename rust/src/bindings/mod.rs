@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use crate::error::QzsError;
 use crate::model::params::Isolator;
 
+mod design;
 mod element;
 mod hb;
 mod mhb;
@@ -81,5 +82,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     ode::register(m)?;
     hb::register(m)?;
     mhb::register(m)?;
+    design::register(m)?;
     Ok(())
 }

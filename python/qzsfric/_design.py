@@ -1,0 +1,422 @@
+"""Design studies: maps of frequency-response metrics over parameters and base amplitudes.
+
+``qf.design_map`` evaluates every combination of the varied isolator parameters and base
+amplitudes in the Rust core (all cores, GIL released, Ctrl-C honoured, a progress bar), each
+entry computed exactly as ``qf.frf(...).metrics()`` computes it for that design alone (the same
+continuation, the same metric code), and returns an ``xarray.Dataset``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import math
+import os
+import threading
+import warnings
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _core
+from ._errors import check_omega_window
+from .continuation import ContinuationOptions, _omega_far
+from .isolator import Isolator
+
+__all__ = ["METRICS", "DesignWarning", "design_map"]
+
+#: Metric name -> (unit, definition). The definitions are those of ``design_map``'s docstring.
+METRICS: dict[str, tuple[str, str]] = {
+    "peak_T_abs": ("-", "largest T_abs = |X1|/Z on stable points of the branch in the window"),
+    "omega_peak_T_abs": ("rad/s", "omega where peak_T_abs occurs"),
+    "peak_T_rel": ("-", "largest T_rel = U/Z on stable points of the branch in the window"),
+    "omega_peak_T_rel": ("rad/s", "omega where peak_T_rel occurs"),
+    "jump_down": ("rad/s", "first fold in branch order where an upward sweep jumps (NaN: none)"),
+    "jump_up": ("rad/s", "last fold in branch order where a downward sweep jumps (NaN: none)"),
+    "slip_onset": ("rad/s", "lowest omega of the stick-slip stretches of the branch (NaN: none)"),
+    "slip_end": ("rad/s", "highest omega of the stick-slip stretches of the branch (NaN: none)"),
+    "isolation_onset": (
+        "rad/s",
+        "lowest omega above which T_abs < 1 on every stable point in the window "
+        "(w_min: isolates everywhere; inf: not within the window)",
+    ),
+    "stroke": ("m", "largest relative amplitude U on stable points in the window"),
+    "energy_at_peak": (
+        "J",
+        "energy dissipated per cycle at the peak_T_abs point: pi c omega U^2 + 4 F (U - d)+",
+    ),
+    "slips": ("-", "1 if the contact slips at some stable point in the window, else 0"),
+}
+_CORE_METRICS = list(_core.DESIGN_METRICS)
+_CORE_PARAMS = list(_core.DESIGN_PARAMS)  # m, kv, kh, a, L0, slip_force, zeta, Z
+assert _CORE_METRICS == list(METRICS)
+#: Isolator fields the core takes (in the core's order).
+_ISO_FIELDS = _CORE_PARAMS[:7]
+#: Status codes of an entry.
+STATUS = {
+    -1: "failed",
+    0: "complete",
+    1: "point_cap",
+    2: "omega_cap",
+    3: "step_underflow",
+    4: "amplitude_cap",
+}
+#: Refuse maps whose result arrays would need more than this [bytes].
+MAX_BYTES = 2 * 1024**3
+
+
+class DesignWarning(UserWarning):
+    """Some entries of a design map failed or stopped early (see the ``status`` variable)."""
+
+
+def _allowed_names() -> list[str]:
+    return [f.name for f in dataclasses.fields(Isolator) if f.name in _ISO_FIELDS]
+
+
+def _axis(name: str, values: Any) -> NDArray[np.float64]:
+    try:
+        v = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} = {values!r} is invalid: allowed are 1-D sequences of finite numbers"
+        ) from None
+    v = np.atleast_1d(v)
+    if v.ndim != 1 or v.size == 0:
+        raise ValueError(
+            f"{name} = {values!r} is invalid: allowed are non-empty 1-D sequences of numbers"
+        )
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} = {values!r} is invalid: every value must be finite")
+    if v.size > 1 and not np.all(np.diff(v) > 0):
+        raise ValueError(
+            f"{name} = {values!r} is invalid: values must be strictly increasing "
+            "(reversed or repeated values are refused)"
+        )
+    return v
+
+
+def _core_options(options: ContinuationOptions | None, w_max: float) -> SimpleNamespace:
+    o = options or ContinuationOptions()
+    return SimpleNamespace(
+        ds_initial=float(o.ds_initial),
+        ds_min=float(o.ds_min),
+        ds_max=float(o.ds_max),
+        max_angle=float(o.max_angle),
+        max_points=int(o.max_points),
+        max_iter=int(o.max_iter),
+        target_iter=int(o.target_iter),
+        omega_far=_omega_far(w_max, o),
+        refine=bool(o.refine),
+    )
+
+
+def _map_chunk(
+    rows: NDArray[np.float64],
+    window: tuple[float, float],
+    options: dict[str, Any],
+    gradients: bool,
+    threads: int = 1,
+) -> tuple[Any, Any, Any, list[tuple[int, str]]]:
+    """Metrics of the rows (module level, so that executors can pickle it)."""
+    return _core.design_map(
+        np.ascontiguousarray(rows), window, SimpleNamespace(**options), gradients, threads
+    )
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, unit="design", desc="design_map", leave=False)
+
+
+def design_map(
+    iso: Isolator,
+    vary: dict[str, ArrayLike],
+    Zhat: ArrayLike | None = None,
+    Z: ArrayLike | None = None,
+    omega: tuple[float, float] | None = None,
+    harmonics: int = 1,
+    metrics: list[str] | None = None,
+    gradients: bool = False,
+    executor: cf.Executor | None = None,
+    progress: bool = True,
+    *,
+    options: ContinuationOptions | None = None,
+    chunk_size: int | None = None,
+    threads: int | None = None,
+) -> Any:
+    """Frequency-response metrics over every combination of parameters and base amplitudes.
+
+    Each entry is the single-harmonic branch of ``qf.frf(design, Z, omega, options=options)``
+    (the same continuation and far end) and its metrics, computed by the same core code as
+    ``FRF.metrics()``: the entries are bit for bit those of the single calls.
+
+    Parameters
+    ----------
+    iso : Isolator
+        The base design; the varied fields replace its values.
+    vary : dict
+        ``{name: values}``, ``name`` an Isolator field (m, kv, kh, a, L0, slip_force, zeta), the
+        values strictly increasing, finite, in SI units. Dimensions follow the dict's order.
+    Zhat, Z : sequence of float
+        Base amplitudes, exactly one of them: ``Zhat`` = Z / a [-] (with ``a`` of each design)
+        or ``Z`` [m]; strictly increasing, > 0. The last dimension ("Zhat" or "Z").
+    omega : (float, float)
+        Frequency window (w_min, w_max) [rad/s], 0 < w_min < w_max < inf.
+    harmonics : int
+        1 (single-harmonic balance; the only value supported by maps).
+    metrics : list of str, optional
+        The metric variables to keep (default all, see below).
+    gradients : bool
+        Add ``d_<metric>_d_<name>`` for each varied name: the derivative of the metric with
+        respect to that parameter at fixed others (with ``Zhat`` given and ``a`` varied, at
+        fixed Zhat), by the implicit-function theorem on the harmonic-balance residual at the
+        metric's defining point (fold, smooth peak, slip kink U = d, T_abs = 1 crossing, window
+        edge). NaN where the metric is not pinned by such a condition (a maximum on an unrefined
+        branch point, at a stability change, at a branch end) and for ``slips``.
+    executor : concurrent.futures.Executor, optional
+        None: in this process on all cores (Rust threads). Otherwise chunks of entries are
+        submitted to it (a ``ProcessPoolExecutor``, ``dask.distributed.Client.get_executor()``),
+        each run single-threaded on its worker; the results are identical.
+    progress : bool
+        Show a tqdm progress bar (fed by finished entries, or by chunks with an executor).
+    options : ContinuationOptions, optional
+        As for ``qf.frf``.
+    chunk_size : int, optional
+        Entries per chunk with an executor (default: about 4 chunks per worker).
+    threads : int, optional
+        Threads for the in-process run (default all cores).
+
+    Returns
+    -------
+    xarray.Dataset
+        One dimension per varied name (in the order given) then "Zhat" (or "Z"), coordinates in
+        SI (with "Z" [m] as a 2-D coordinate when Zhat is given and ``a`` varies). Variables:
+
+        * ``peak_T_abs`` [-], ``omega_peak_T_abs`` [rad/s]: the worst steady absolute
+          transmissibility |X1|/Z over the stable branch points and the refined special points
+          (folds, peaks, slip kinks) at the edge of or on stable stretches, in the window;
+          where it occurs.
+        * ``peak_T_rel`` [-], ``omega_peak_T_rel`` [rad/s]: the same for U/Z.
+        * ``jump_down`` [rad/s]: the first fold in branch order where an upward sweep loses the
+          branch (the branch starts at w_min where an upward sweep starts); ``jump_up``
+          [rad/s]: the last fold in branch order where a downward sweep loses it. NaN where
+          there is none in the window.
+        * ``slip_onset``, ``slip_end`` [rad/s]: the lowest and highest omega of the stick-slip
+          stretches of the branch (``FRF.slip_extents``), NaN where the contact never slips.
+        * ``isolation_onset`` [rad/s]: the lowest omega above which T_abs < 1 at every stable
+          point in the window (crossings T_abs = 1 located by Newton on the residual); w_min
+          when it isolates over the whole window, inf when not within the window.
+        * ``stroke`` [m]: the largest relative amplitude U on stable points in the window.
+        * ``energy_at_peak`` [J]: energy dissipated per cycle at the ``peak_T_abs`` point,
+          pi c omega U^2 (viscous) + 4 F (U - d) (friction, F the slip force, d the slip
+          deflection, when U > d).
+        * ``slips`` [-]: 1 where the contact slips at some stable point in the window, else 0.
+        * ``status`` [-]: 0 complete, 1 point_cap, 2 omega_cap, 3 step_underflow,
+          4 amplitude_cap, -1 failed (no solution at w_min; metrics NaN, with a warning).
+
+        ``attrs`` hold the base isolator, the window, harmonics and the qzsfric version.
+    """
+    import xarray as xr
+
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    if not isinstance(vary, dict):
+        raise TypeError(f"vary must be a dict of name -> values, got {type(vary).__name__}")
+    allowed = _allowed_names()
+    for name in vary:
+        if name not in allowed:
+            raise ValueError(
+                f"vary name {name!r} is invalid: allowed names are {', '.join(allowed)}"
+            )
+    axes = {name: _axis(name, vals) for name, vals in vary.items()}
+    if (Zhat is None) == (Z is None):
+        raise ValueError("give exactly one of Zhat = [...] (Z / a) or Z = [...] [m]")
+    zname = "Zhat" if Z is None else "Z"
+    zs = _axis(zname, Zhat if Z is None else Z)
+    if np.any(zs <= 0):
+        raise ValueError(f"{zname} = {zs.tolist()!r} is invalid: allowed range is 0 < {zname}")
+    if omega is None:
+        raise ValueError("omega = None is invalid: give the window (w_min, w_max) [rad/s]")
+    window = check_omega_window(omega)
+    if isinstance(harmonics, bool) or harmonics != 1:
+        raise ValueError(
+            f"harmonics = {harmonics!r} is invalid: design maps support harmonics = 1 only"
+        )
+    names = list(METRICS) if metrics is None else list(metrics)
+    for m in names:
+        if m not in METRICS:
+            raise ValueError(f"metric {m!r} is invalid: allowed metrics are {', '.join(METRICS)}")
+    if chunk_size is not None and (
+        isinstance(chunk_size, bool)
+        or not isinstance(chunk_size, (int, np.integer))
+        or chunk_size < 1
+    ):
+        raise ValueError(f"chunk_size = {chunk_size!r} is invalid: allowed range is integers >= 1")
+    threads = 0 if threads is None else threads
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
+        raise ValueError(f"threads = {threads!r} is invalid: allowed range is integers >= 0")
+
+    shape = tuple(len(a) for a in axes.values()) + (len(zs),)
+    n = int(np.prod(shape, dtype=np.int64))
+    per = 8 * (12 + 8 + (12 * 8 if gradients else 0)) + 64  # result, design row, gradients
+    need = n * per * 2  # the core's arrays and the Dataset's copies
+    if need > MAX_BYTES or n > 50_000_000:
+        raise ValueError(
+            f"the map of {n} entries (shape {shape}) is too large: it needs about "
+            f"{need / 1e9:.1f} GB for its results (limit {MAX_BYTES / 1e9:.1f} GB); "
+            "split it or use fewer values"
+        )
+    opts = _core_options(options, window[1])
+
+    # the designs, row-major over (vary..., Zhat)
+    base = {f: getattr(iso, f) for f in _ISO_FIELDS}
+    grids = np.meshgrid(*axes.values(), zs, indexing="ij")
+    rows = np.empty((n, 8))
+    for k, f in enumerate(_ISO_FIELDS):
+        rows[:, k] = grids[list(axes).index(f)].ravel() if f in axes else base[f]
+    zflat = grids[-1].ravel()
+    rows[:, 7] = zflat * rows[:, 3] if zname == "Zhat" else zflat
+    for name in axes:  # validate every value up front (one message naming the parameter)
+        for v in axes[name]:
+            iso.replace(**{name: float(v)})
+
+    vals, status, grads, errors = _run(
+        rows, window, opts, gradients, executor, progress, chunk_size, int(threads)
+    )
+
+    coords: dict[str, Any] = {name: (name, a) for name, a in axes.items()}
+    coords[zname] = (zname, zs)
+    dims = list(axes) + [zname]
+    if zname == "Zhat":
+        coords["Z"] = (dims, rows[:, 7].reshape(shape)) if "a" in axes else (zname, zs * iso.a)
+    data: dict[str, Any] = {}
+    for m in names:
+        j = _CORE_METRICS.index(m)
+        arr = vals[:, j].reshape(shape)
+        data[m] = (dims, arr, {"units": METRICS[m][0], "long_name": METRICS[m][1]})
+    data["status"] = (dims, status.reshape(shape), {"meaning": str(STATUS)})
+    if gradients:
+        assert grads is not None
+        iz = _CORE_PARAMS.index("Z")
+        for m in names:
+            if m == "slips":
+                continue
+            j = _CORE_METRICS.index(m)
+            for name in axes:
+                g = grads[:, j, _CORE_PARAMS.index(name)].copy()
+                if name == "a" and zname == "Zhat":  # Z = Zhat a moves with a
+                    g = g + zflat * grads[:, j, iz]
+                data[f"d_{m}_d_{name}"] = (
+                    dims,
+                    g.reshape(shape),
+                    {"units": f"{METRICS[m][0]} per SI unit of {name}"},
+                )
+    attrs = {
+        "iso": repr(iso),
+        **{f"iso_{f}": float(getattr(iso, f)) for f in _ISO_FIELDS},
+        "omega_min": window[0],
+        "omega_max": window[1],
+        "harmonics": 1,
+        "qzsfric_version": _core.__version__,
+    }
+    ds = xr.Dataset(data, coords=coords, attrs=attrs)
+    bad = int(np.sum(status != 0))
+    if bad:
+        first = errors[0][1] if errors else "see the status variable"
+        warnings.warn(
+            f"design_map: {bad} of {n} entries failed or stopped early (status != 0); "
+            f"first: {first}",
+            DesignWarning,
+            stacklevel=2,
+        )
+    return ds
+
+
+def _run(
+    rows: NDArray[np.float64],
+    window: tuple[float, float],
+    opts: SimpleNamespace,
+    gradients: bool,
+    executor: Any,
+    progress: bool,
+    chunk_size: int | None,
+    threads: int,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64] | None, list[Any]]:
+    n = len(rows)
+    bar = _progress(n, progress)
+    try:
+        if executor is None:
+            token = _core.DesignToken()
+            box: dict[str, Any] = {}
+
+            def work() -> None:
+                try:
+                    box["out"] = _core.design_map(rows, window, opts, gradients, threads, token)
+                except BaseException as exc:  # re-raised in the calling thread
+                    box["err"] = exc
+
+            th = threading.Thread(target=work, daemon=True)
+            th.start()
+            shown = 0
+            try:
+                while th.is_alive():
+                    th.join(0.1)
+                    if bar is not None and token.done() > shown:
+                        bar.update(token.done() - shown)
+                        shown = token.done()
+            except KeyboardInterrupt:
+                token.cancel()
+                th.join()
+                raise
+            if "err" in box:
+                raise box["err"]
+            vals, status, grads, errors = box["out"]
+            if bar is not None:
+                bar.update(n - shown)
+            return np.asarray(vals), np.asarray(status), _opt(grads), list(errors)
+        if not hasattr(executor, "submit"):
+            raise TypeError(
+                "executor must be a concurrent.futures.Executor or None, "
+                f"got {type(executor).__name__}"
+            )
+        workers = os.cpu_count() or 1
+        size = chunk_size or max(1, math.ceil(n / (4 * workers)))
+        od = vars(opts).copy()
+        futs = {
+            executor.submit(_map_chunk, rows[a : a + size], window, od, gradients, 1): a
+            for a in range(0, n, size)
+        }
+        vals = np.full((n, len(_CORE_METRICS)), np.nan)
+        status = np.full(n, -1, dtype=np.int64)
+        grads = np.full((n, len(_CORE_METRICS), len(_CORE_PARAMS)), np.nan) if gradients else None
+        errors: list[Any] = []
+        try:
+            for fut in cf.as_completed(futs):
+                a = futs[fut]
+                v, s, g, e = fut.result()
+                v = np.asarray(v)
+                vals[a : a + len(v)] = v
+                status[a : a + len(v)] = np.asarray(s)
+                if grads is not None:
+                    grads[a : a + len(v)] = np.asarray(g)
+                errors.extend((a + i, msg) for i, msg in e)
+                if bar is not None:
+                    bar.update(len(v))
+        except KeyboardInterrupt:
+            for fut in futs:
+                fut.cancel()
+            raise
+        errors.sort()
+        return vals, status, grads, errors
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _opt(g: Any) -> NDArray[np.float64] | None:
+    return None if g is None else np.asarray(g)

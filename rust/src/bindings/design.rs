@@ -1,0 +1,241 @@
+//! Bindings of the design studies: a map of designs over rayon (GIL released, cancellable,
+//! progress counted) and the metrics of one branch as `qf.frf` returns it (`FRF.metrics`).
+
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use super::hb::PyOptions;
+use super::{isolator, slice, to_pyerr, Params};
+use crate::cont::Status;
+use crate::design::{self, Metrics, View, N_METRICS, N_PARAMS};
+use crate::error::QzsError;
+use crate::hb::{Hb1, SpecialPoint};
+
+/// A cancellation flag and a counter of finished entries, shared with a running map.
+#[pyclass(module = "qzsfric._core")]
+pub(crate) struct DesignToken {
+    flag: Arc<AtomicBool>,
+    done: Arc<AtomicUsize>,
+}
+
+#[pymethods]
+impl DesignToken {
+    #[new]
+    fn new() -> Self {
+        DesignToken {
+            flag: Arc::new(AtomicBool::new(false)),
+            done: Arc::new(AtomicUsize::new(0)),
+        }
+    }
+    /// Stops the map (it then raises KeyboardInterrupt).
+    fn cancel(&self) {
+        self.flag.store(true, Ordering::Relaxed);
+    }
+    /// Entries finished so far.
+    fn done(&self) -> usize {
+        self.done.load(Ordering::Relaxed)
+    }
+}
+
+/// Status code of an entry: 0..4 as `Status`, -1 when its continuation failed.
+fn code(s: Status) -> i64 {
+    match s {
+        Status::Complete => 0,
+        Status::PointCap => 1,
+        Status::OmegaCap => 2,
+        Status::StepUnderflow => 3,
+        Status::AmplitudeCap => 4,
+    }
+}
+
+type Values<'py> = Bound<'py, PyArray2<f64>>;
+type Grads<'py> = Option<Bound<'py, PyArray3<f64>>>;
+/// (metrics (n, 12), status codes (n,), gradients (n, 12, 8) or None, [(entry, error)]).
+type MapOut<'py> = (
+    Values<'py>,
+    Bound<'py, PyArray1<i64>>,
+    Grads<'py>,
+    Vec<(usize, String)>,
+);
+
+/// Metrics of every design: `designs` (n, 8) rows (m, kv, kh, a, L0, slip_force, zeta, Z),
+/// each continued on `window` with `options` exactly as `hb_continue` does.
+#[pyfunction]
+#[pyo3(signature = (designs, window, options, gradients, threads, token = None))]
+fn design_map<'py>(
+    py: Python<'py>,
+    designs: PyReadonlyArray2<'py, f64>,
+    window: (f64, f64),
+    options: PyOptions,
+    gradients: bool,
+    threads: usize,
+    token: Option<PyRef<'py, DesignToken>>,
+) -> PyResult<MapOut<'py>> {
+    let a = designs.as_array();
+    if a.ncols() != N_PARAMS {
+        return Err(PyValueError::new_err(format!(
+            "designs must have {N_PARAMS} columns (m, kv, kh, a, L0, slip_force, zeta, Z)"
+        )));
+    }
+    let n = a.nrows();
+    // invalid rows become error entries, like failed continuations
+    let mut rows = Vec::with_capacity(n);
+    let mut bad: Vec<(usize, String)> = Vec::new();
+    let mut index = Vec::with_capacity(n);
+    for i in 0..n {
+        let r = a.row(i);
+        let p: Params = (r[0], r[1], r[2], r[3], r[4], r[5], r[6]);
+        match isolator(p) {
+            Ok(iso) => {
+                let opt = options.core(&iso, window, true);
+                rows.push((iso, r[7], opt));
+                index.push(i);
+            }
+            Err(e) => bad.push((i, e.to_string())),
+        }
+    }
+    let (flag, done) = match token {
+        Some(t) => (t.flag.clone(), t.done.clone()),
+        None => (
+            Arc::new(AtomicBool::new(false)),
+            Arc::new(AtomicUsize::new(0)),
+        ),
+    };
+    let out = py
+        .detach(|| design::map(&rows, gradients, threads, &flag, &done))
+        .map_err(to_pyerr)?;
+    let mut vals = Array2::<f64>::from_elem((n, N_METRICS), f64::NAN);
+    let mut status = vec![-1_i64; n];
+    let mut grads = gradients.then(|| Array3::<f64>::from_elem((n, N_METRICS, N_PARAMS), f64::NAN));
+    for (k, r) in out.into_iter().enumerate() {
+        let i = index[k];
+        match r {
+            Ok((m, st)) => {
+                status[i] = code(st);
+                for j in 0..N_METRICS {
+                    vals[(i, j)] = m.values[j];
+                }
+                if let (Some(g), Some(mg)) = (grads.as_mut(), m.gradients) {
+                    for j in 0..N_METRICS {
+                        for q in 0..N_PARAMS {
+                            g[(i, j, q)] = mg[j][q];
+                        }
+                    }
+                }
+            }
+            Err(QzsError::Interrupted) => return Err(to_pyerr(QzsError::Interrupted)),
+            Err(e) => bad.push((i, e.to_string())),
+        }
+    }
+    bad.sort();
+    Ok((
+        vals.into_pyarray(py),
+        status.into_pyarray(py),
+        grads.map(|g| g.into_pyarray(py)),
+        bad,
+    ))
+}
+
+/// A special point as `FRF.special` holds it: (kind, Xs, Xc, omega, U, index, smooth, refined).
+type PySpecial = (String, f64, f64, f64, f64, usize, bool, bool);
+
+/// The metrics of one branch given as `qf.frf` returns it (per-point arrays and special points);
+/// the same code as each entry of `design_map`.
+#[pyfunction]
+#[pyo3(signature = (params, z, window, omega, xs, xc, u, stable, stuck, special, gradients))]
+#[allow(clippy::too_many_arguments)]
+fn branch_metrics<'py>(
+    py: Python<'py>,
+    params: Params,
+    z: f64,
+    window: (f64, f64),
+    omega: PyReadonlyArray1<'py, f64>,
+    xs: PyReadonlyArray1<'py, f64>,
+    xc: PyReadonlyArray1<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    stable: PyReadonlyArray1<'py, bool>,
+    stuck: PyReadonlyArray1<'py, bool>,
+    special: Vec<PySpecial>,
+    gradients: bool,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Option<Bound<'py, PyArray2<f64>>>)> {
+    let iso = isolator(params)?;
+    let hb = Hb1::new(&iso, z).map_err(to_pyerr)?;
+    let (omega, xs, xc, u) = (
+        slice(&omega, "omega")?,
+        slice(&xs, "xs")?,
+        slice(&xc, "xc")?,
+        slice(&u, "u")?,
+    );
+    let stable = stable
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("stable must be a contiguous bool array"))?;
+    let stuck = stuck
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("stuck must be a contiguous bool array"))?;
+    let n = omega.len();
+    if [xs.len(), xc.len(), u.len(), stable.len(), stuck.len()]
+        .iter()
+        .any(|&l| l != n)
+    {
+        return Err(PyValueError::new_err(
+            "omega, xs, xc, u, stable, stuck must have equal lengths",
+        ));
+    }
+    let mut sp = Vec::with_capacity(special.len());
+    for (kind, sxs, sxc, som, su, index, smooth, refined) in special {
+        let kind = design::special_kind(&kind).ok_or_else(|| {
+            PyValueError::new_err(format!("special point kind {kind:?} is unknown"))
+        })?;
+        if index >= n {
+            return Err(PyValueError::new_err(format!(
+                "special point index {index} is out of range (branch of {n} points)"
+            )));
+        }
+        sp.push(SpecialPoint {
+            kind,
+            xs: sxs,
+            xc: sxc,
+            omega: som,
+            u: su,
+            index,
+            smooth,
+            refined,
+        });
+    }
+    let v = View {
+        omega,
+        xs,
+        xc,
+        u,
+        stable,
+        stuck,
+        special: &sp,
+    };
+    let m: Metrics = py
+        .detach(|| design::metrics(&hb, window, &v, gradients))
+        .map_err(to_pyerr)?;
+    let g = m.gradients.map(|g| {
+        let rows: Vec<Vec<f64>> = g.iter().map(|r| r.to_vec()).collect();
+        rows
+    });
+    let g = match g {
+        Some(rows) => {
+            Some(PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))?)
+        }
+        None => None,
+    };
+    Ok((m.values.to_vec().into_pyarray(py), g))
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<DesignToken>()?;
+    m.add_function(wrap_pyfunction!(design_map, m)?)?;
+    m.add_function(wrap_pyfunction!(branch_metrics, m)?)?;
+    m.add("DESIGN_METRICS", design::METRIC_NAMES.to_vec())?;
+    m.add("DESIGN_PARAMS", design::PARAM_NAMES.to_vec())?;
+    Ok(())
+}

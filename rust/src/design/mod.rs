@@ -1,0 +1,733 @@
+//! Design studies: the metrics of one frequency response (computed here, in ONE place, from the
+//! continued single-harmonic branch and its refined special points), their parameter
+//! sensitivities by the implicit-function theorem, and maps of many designs over rayon.
+//!
+//! A metric is a quantity `Q(x, p)` (T_abs, T_rel, U, omega or the dissipated energy) at a point
+//! `x = (Xs, Xc, omega)` of the branch that is pinned by the harmonic-balance residual
+//! `R(x, p) = 0` (two equations) and one extra condition `h(x, p) = 0`:
+//!
+//! | point | condition `h` |
+//! |---|---|
+//! | smooth fold | `det dR/d(Xs, Xc) = 0` |
+//! | smooth peak of `T_abs` (of `U`) | `grad Q . t = 0`, `t = r1 x r2` the branch tangent |
+//! | slip kink (slip onset/end, non-smooth fold or peak) | `U - d(p) = 0` |
+//! | isolation onset | `|X|^2 / Z^2 - 1 = 0` |
+//! | window edge | `omega - w_min = 0` |
+//!
+//! Then `dx/dp = -[dR/dx; dh/dx]^-1 [dR/dp; dh/dp]` and `dQ/dp = grad Q . dx/dp + dQ/dp|_x`.
+//! `dR/dx` is the analytic Jacobian of [`crate::hb::residual`]; the rest (`dh/dx`, which for
+//! folds and peaks holds second derivatives of R, and every parameter derivative `dR/dp`,
+//! `dd/dp`, `dQ/dp|_x`) is a five-point central difference of analytic functions (the residual
+//! and element coefficients are accurate to ~1e-13, so with relative steps of 1e-3 in the
+//! parameters the truncation (h^4 ~ 1e-12) and rounding (1e-13/h ~ 1e-10) errors stay far
+//! below the 1e-6 of the checks). At a slip kink the stuck side's residual (the frictionless
+//! element) is used: along `U = d` the two one-sided linearisations agree (the jump of
+//! `df_c/dU` times `dU = dd` cancels the slip side's `df_c/dp`).
+
+use rayon::prelude::*;
+use std::f64::consts::PI;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use crate::cont::{SpecialKind, MARGINAL_TOL};
+use crate::error::{QzsError, Result};
+use crate::hb::{Branch, Continuation, ContinuationOptions, Hb1, Side, SpecialPoint};
+use crate::model::element::Element;
+use crate::model::params::Isolator;
+
+/// The metrics, in the order of every metric array.
+pub const METRIC_NAMES: [&str; 12] = [
+    "peak_T_abs",
+    "omega_peak_T_abs",
+    "peak_T_rel",
+    "omega_peak_T_rel",
+    "jump_down",
+    "jump_up",
+    "slip_onset",
+    "slip_end",
+    "isolation_onset",
+    "stroke",
+    "energy_at_peak",
+    "slips",
+];
+pub const N_METRICS: usize = METRIC_NAMES.len();
+
+/// The parameters a sensitivity is taken with respect to, in this order:
+/// the seven isolator fields and the base amplitude Z.
+pub const PARAM_NAMES: [&str; 8] = ["m", "kv", "kh", "a", "L0", "slip_force", "zeta", "Z"];
+pub const N_PARAMS: usize = PARAM_NAMES.len();
+
+/// The branch as the metrics read it (what `qf.frf` returns per point).
+pub struct View<'a> {
+    pub omega: &'a [f64],
+    pub xs: &'a [f64],
+    pub xc: &'a [f64],
+    pub u: &'a [f64],
+    pub stable: &'a [bool],
+    pub stuck: &'a [bool],
+    pub special: &'a [SpecialPoint],
+}
+
+/// Metrics of one design, with their sensitivities (NaN where there are none).
+#[derive(Debug, Clone)]
+pub struct Metrics {
+    pub values: [f64; N_METRICS],
+    /// d metric / d parameter, `[metric][param]` (filled only when asked for).
+    pub gradients: Option<[[f64; N_PARAMS]; N_METRICS]>,
+}
+
+/// The extra condition pinning a metric's point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Cond {
+    Fold,
+    PeakAbs,
+    PeakU,
+    Kink,
+    Iso,
+    Edge(f64),
+}
+
+/// The quantity a metric reads at its point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Qty {
+    TAbs,
+    TRel,
+    U,
+    Omega,
+    Energy,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Cand {
+    x: [f64; 3],
+    u: f64,
+    cond: Option<Cond>,
+}
+
+fn special_cond(s: &SpecialPoint) -> Option<Cond> {
+    if !s.refined {
+        return None;
+    }
+    match (s.kind, s.smooth) {
+        (SpecialKind::SlipOnset | SpecialKind::SlipEnd, _) => Some(Cond::Kink),
+        (_, false) => Some(Cond::Kink),
+        (SpecialKind::FoldJumpDown | SpecialKind::FoldJumpUp, true) => Some(Cond::Fold),
+        (SpecialKind::PeakTAbs, true) => Some(Cond::PeakAbs),
+        (SpecialKind::PeakTRel, true) => Some(Cond::PeakU),
+        _ => None,
+    }
+}
+
+/// A special kind from its name (as `SpecialKind::name` writes it).
+pub fn special_kind(name: &str) -> Option<SpecialKind> {
+    use SpecialKind::*;
+    [
+        FoldJumpDown,
+        FoldJumpUp,
+        SlipOnset,
+        SlipEnd,
+        StabilityLoss,
+        StabilityGain,
+        PeakTAbs,
+        PeakTRel,
+    ]
+    .into_iter()
+    .find(|k| k.name() == name)
+}
+
+fn params_of(iso: &Isolator, z: f64) -> [f64; N_PARAMS] {
+    [
+        iso.m,
+        iso.kv,
+        iso.kh,
+        iso.a,
+        iso.l0,
+        iso.slip_force,
+        iso.zeta,
+        z,
+    ]
+}
+
+fn iso_of(p: &[f64; N_PARAMS]) -> Result<(Isolator, f64)> {
+    Ok((
+        Isolator::new(p[0], p[1], p[2], p[3], p[4], p[5], p[6])?,
+        p[7],
+    ))
+}
+
+/// The metrics of one branch (see the module doc and `qf.design_map` for the definitions).
+pub fn metrics(hb: &Hb1, window: (f64, f64), v: &View, gradients: bool) -> Result<Metrics> {
+    let (w0, w1) = window;
+    let z = hb.z();
+    let n = v.omega.len();
+    let inw = |w: f64| w >= w0 && w <= w1;
+    let tabs = |x: &[f64; 3]| x[0].hypot(x[1]) / z;
+    let nan = f64::NAN;
+    // candidates on the stable part of the branch in the window: special points first (they
+    // carry their defining condition), then branch points (replacing only when strictly larger)
+    let mut cands: Vec<Cand> = Vec::new();
+    for s in v.special {
+        let i = s.index.min(n.saturating_sub(1));
+        let j = (s.index + 1).min(n.saturating_sub(1));
+        if n > 0 && inw(s.omega) && (v.stable[i] || v.stable[j]) {
+            cands.push(Cand {
+                x: [s.xs, s.xc, s.omega],
+                u: s.u,
+                cond: special_cond(s),
+            });
+        }
+    }
+    for i in 0..n {
+        if v.stable[i] && inw(v.omega[i]) {
+            cands.push(Cand {
+                x: [v.xs[i], v.xc[i], v.omega[i]],
+                u: v.u[i],
+                cond: if v.omega[i] == w0 {
+                    Some(Cond::Edge(w0))
+                } else {
+                    None
+                },
+            });
+        }
+    }
+    let argmax = |f: &dyn Fn(&Cand) -> f64| -> Option<Cand> {
+        let mut best: Option<Cand> = None;
+        for c in &cands {
+            if best.is_none_or(|b| f(c) > f(&b)) {
+                best = Some(*c);
+            }
+        }
+        best
+    };
+    let pk_abs = argmax(&|c| tabs(&c.x));
+    let pk_rel = argmax(&|c| c.u);
+    // folds seen by sweeps: the first jump-down in branch order (an upward sweep starts on the
+    // branch at w_min), the last jump-up (a downward sweep follows the branch back from w_max)
+    let fold = |kind: SpecialKind, first: bool| -> Option<Cand> {
+        let mut it = v
+            .special
+            .iter()
+            .filter(|s| s.kind == kind && inw(s.omega))
+            .map(|s| Cand {
+                x: [s.xs, s.xc, s.omega],
+                u: s.u,
+                cond: special_cond(s),
+            });
+        if first {
+            it.next()
+        } else {
+            it.last()
+        }
+    };
+    let jd = fold(SpecialKind::FoldJumpDown, true);
+    let ju = fold(SpecialKind::FoldJumpUp, false);
+    let (sl_lo, sl_hi) = slip_extent(v);
+    let iso_on = isolation_onset(hb, window, v, &cands)?;
+    let slips = (0..n).any(|i| v.stable[i] && inw(v.omega[i]) && !v.stuck[i]);
+
+    let el = hb.element();
+    let iso = *hb.isolator();
+    let energy = |c: &Cand| -> f64 {
+        let fr = if iso.slip_force.is_finite() {
+            4.0 * iso.slip_force * (c.u - el.slip_deflection()).max(0.0)
+        } else {
+            0.0
+        };
+        PI * hb.c() * c.x[2] * c.u * c.u + fr
+    };
+    let slots: [(Option<Cand>, Qty, f64); N_METRICS] = [
+        (pk_abs, Qty::TAbs, pk_abs.map_or(nan, |c| tabs(&c.x))),
+        (pk_abs, Qty::Omega, pk_abs.map_or(nan, |c| c.x[2])),
+        (pk_rel, Qty::TRel, pk_rel.map_or(nan, |c| c.u / z)),
+        (pk_rel, Qty::Omega, pk_rel.map_or(nan, |c| c.x[2])),
+        (jd, Qty::Omega, jd.map_or(nan, |c| c.x[2])),
+        (ju, Qty::Omega, ju.map_or(nan, |c| c.x[2])),
+        (sl_lo, Qty::Omega, sl_lo.map_or(nan, |c| c.x[2])),
+        (sl_hi, Qty::Omega, sl_hi.map_or(nan, |c| c.x[2])),
+        (iso_on.0, Qty::Omega, iso_on.1),
+        (pk_rel, Qty::U, pk_rel.map_or(nan, |c| c.u)),
+        (pk_abs, Qty::Energy, pk_abs.map_or(nan, |c| energy(&c))),
+        (None, Qty::Omega, if slips { 1.0 } else { 0.0 }),
+    ];
+    let mut values = [nan; N_METRICS];
+    for (k, s) in slots.iter().enumerate() {
+        values[k] = s.2;
+    }
+    let gradients = if gradients {
+        let p0 = params_of(&iso, z);
+        let mut g = [[nan; N_PARAMS]; N_METRICS];
+        for (k, (c, q, val)) in slots.iter().enumerate() {
+            if k == N_METRICS - 1 || !val.is_finite() {
+                continue; // slips is a flag
+            }
+            if let Some(c) = c {
+                if let Some(cond) = c.cond {
+                    g[k] = sensitivity(&p0, c.x, cond, *q).unwrap_or([nan; N_PARAMS]);
+                }
+            }
+        }
+        Some(g)
+    } else {
+        None
+    };
+    Ok(Metrics { values, gradients })
+}
+
+/// Lowest and highest omega of the stick-slip stretches of the branch (each closed at a branch
+/// end when open there; folds inside a stretch count), as in `FRF.slip_extents`.
+fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
+    let n = v.omega.len();
+    if n == 0 {
+        return (None, None);
+    }
+    let end = |k: usize| Cand {
+        x: [v.xs[k], v.xc[k], v.omega[k]],
+        u: v.u[k],
+        cond: None,
+    };
+    let sp = |s: &SpecialPoint| Cand {
+        x: [s.xs, s.xc, s.omega],
+        u: s.u,
+        cond: special_cond(s),
+    };
+    // (candidate, branch index) of the stretch ends
+    let mut stretches: Vec<((Cand, usize), (Cand, usize))> = Vec::new();
+    let mut start = if !v.stuck[0] { Some((end(0), 0)) } else { None };
+    for s in v.special {
+        match s.kind {
+            SpecialKind::SlipOnset => start = Some((sp(s), s.index)),
+            SpecialKind::SlipEnd => {
+                if let Some(a) = start.take() {
+                    stretches.push((a, (sp(s), s.index)));
+                }
+            }
+            _ => {}
+        }
+    }
+    if let Some(a) = start {
+        stretches.push((a, (end(n - 1), n - 1)));
+    }
+    let (mut lo, mut hi): (Option<Cand>, Option<Cand>) = (None, None);
+    for (a, b) in &stretches {
+        let mut pts = vec![a.0, b.0];
+        for f in v.special {
+            if matches!(f.kind, SpecialKind::FoldJumpDown | SpecialKind::FoldJumpUp)
+                && a.1 <= f.index
+                && f.index <= b.1
+            {
+                pts.push(sp(f));
+            }
+        }
+        for p in pts {
+            if lo.is_none_or(|l| p.x[2] < l.x[2]) {
+                lo = Some(p);
+            }
+            if hi.is_none_or(|h| p.x[2] > h.x[2]) {
+                hi = Some(p);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// The lowest omega above which T_abs < 1 on every stable stretch of the branch in the window:
+/// w_min when it isolates everywhere, +inf when a stable stretch still has T_abs >= 1 at w_max.
+/// Crossings T_abs = 1 between branch points are located by Newton on `[R; |X|^2/Z^2 - 1]`.
+fn isolation_onset(
+    hb: &Hb1,
+    window: (f64, f64),
+    v: &View,
+    cands: &[Cand],
+) -> Result<(Option<Cand>, f64)> {
+    let (w0, w1) = window;
+    let z = hb.z();
+    let t = |i: usize| v.xs[i].hypot(v.xc[i]) / z;
+    let mut best: Option<Cand> = None;
+    let consider = |c: Cand, best: &mut Option<Cand>| {
+        if best.is_none_or(|b| c.x[2] > b.x[2]) {
+            *best = Some(c);
+        }
+    };
+    for c in cands {
+        if c.x[0].hypot(c.x[1]) / z >= 1.0 {
+            consider(*c, &mut best);
+        }
+    }
+    let n = v.omega.len();
+    for i in 0..n.saturating_sub(1) {
+        let j = i + 1;
+        if !(v.stable[i] && v.stable[j]) {
+            continue;
+        }
+        let (wa, wb) = (v.omega[i], v.omega[j]);
+        let (ta, tb) = (t(i), t(j));
+        // a stable stretch crossing w_max with T_abs >= 1 there: no isolation in the window
+        if (wa - w1) * (wb - w1) < 0.0 {
+            let s = (w1 - wa) / (wb - wa);
+            if ta + s * (tb - ta) >= 1.0 {
+                return Ok((None, f64::INFINITY));
+            }
+        }
+        if (ta >= 1.0) != (tb >= 1.0) {
+            let s = (1.0 - ta) / (tb - ta);
+            let guess = [
+                v.xs[i] + s * (v.xs[j] - v.xs[i]),
+                v.xc[i] + s * (v.xc[j] - v.xc[i]),
+                wa + s * (wb - wa),
+            ];
+            if let Some(x) = solve_iso(hb, guess) {
+                if x[2] >= w0 && x[2] <= w1 {
+                    let u = hb.rel_amplitude(x[0], x[1]);
+                    consider(
+                        Cand {
+                            x,
+                            u,
+                            cond: Some(Cond::Iso),
+                        },
+                        &mut best,
+                    );
+                }
+            }
+        }
+    }
+    Ok(match best {
+        Some(c) => (Some(c), c.x[2]),
+        None => (
+            Some(Cand {
+                x: [v.xs[0], v.xc[0], w0],
+                u: v.u[0],
+                cond: Some(Cond::Edge(w0)),
+            }),
+            w0,
+        ),
+    })
+}
+
+/// Newton on `[R1, R2, |X|^2/Z^2 - 1] = 0` from `x` (None if it does not converge).
+fn solve_iso(hb: &Hb1, mut x: [f64; 3]) -> Option<[f64; 3]> {
+    let z = hb.z();
+    let scale = hb.isolator().kv * z;
+    for _ in 0..30 {
+        let e = hb.eval(x[0], x[1], x[2], Side::Auto).ok()?;
+        let f = [
+            e.r[0] / scale,
+            e.r[1] / scale,
+            (x[0] * x[0] + x[1] * x[1]) / (z * z) - 1.0,
+        ];
+        let a = [
+            [
+                e.jac[0][0] / scale,
+                e.jac[0][1] / scale,
+                e.jac[0][2] / scale,
+            ],
+            [
+                e.jac[1][0] / scale,
+                e.jac[1][1] / scale,
+                e.jac[1][2] / scale,
+            ],
+            [2.0 * x[0] / (z * z), 2.0 * x[1] / (z * z), 0.0],
+        ];
+        let dx = solve3(a, [-f[0], -f[1], -f[2]])?;
+        for k in 0..3 {
+            x[k] += dx[k];
+        }
+        let small = dx[0].abs().max(dx[1].abs()) <= 1e-14 * z.max(x[0].hypot(x[1]))
+            && dx[2].abs() <= 1e-14 * x[2].abs();
+        if small && f.iter().all(|v| v.abs() < 1e-10) {
+            return Some(x);
+        }
+    }
+    None
+}
+
+/// Cramer's rule for a 3x3 system (None when singular).
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(&a);
+    if !(d.is_finite() && d != 0.0) {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (k, xk) in x.iter_mut().enumerate() {
+        let mut m = a;
+        for r in 0..3 {
+            m[r][k] = b[r];
+        }
+        *xk = det(&m) / d;
+    }
+    Some(x)
+}
+
+/// The residual used for a point with condition `cond`: the stuck side (frictionless element)
+/// at a slip kink, the actual one elsewhere.
+fn residual_hb(p: &[f64; N_PARAMS], cond: Cond) -> Result<Hb1> {
+    let (iso, z) = iso_of(p)?;
+    if cond == Cond::Kink {
+        let mut s = iso;
+        s.slip_force = f64::INFINITY;
+        Hb1::new(&s, z)
+    } else {
+        Hb1::new(&iso, z)
+    }
+}
+
+/// `[R1, R2] / (kv Z)` and `h` at (x, p), and the quantity `q`.
+fn phi(p: &[f64; N_PARAMS], x: [f64; 3], cond: Cond, q: Qty) -> Result<([f64; 3], f64)> {
+    let hb = residual_hb(p, cond)?;
+    let (iso, z) = iso_of(p)?;
+    let side = if cond == Cond::Kink {
+        Side::Stuck
+    } else {
+        Side::Auto
+    };
+    let e = hb.eval(x[0], x[1], x[2], side)?;
+    let u = hb.rel_amplitude(x[0], x[1]);
+    let d = if iso.slip_force.is_finite() {
+        Element::new(&iso)?.slip_deflection()
+    } else {
+        f64::INFINITY
+    };
+    let scale = iso.kv * z;
+    let h = match cond {
+        Cond::Fold => {
+            let j = &e.jac;
+            (j[0][0] * j[1][1] - j[0][1] * j[1][0]) / (scale * scale / (z * z))
+        }
+        Cond::PeakAbs | Cond::PeakU => {
+            let j = &e.jac;
+            // tangent r1 x r2 of the (Xs, Xc, omega) rows
+            let t = [
+                j[0][1] * j[1][2] - j[0][2] * j[1][1],
+                j[0][2] * j[1][0] - j[0][0] * j[1][2],
+                j[0][0] * j[1][1] - j[0][1] * j[1][0],
+            ];
+            let g = if cond == Cond::PeakAbs {
+                let xa = x[0].hypot(x[1]);
+                [x[0] / xa, x[1] / xa]
+            } else {
+                [(x[0] - z) / u, x[1] / u]
+            };
+            (g[0] * t[0] + g[1] * t[1]) * z / (scale * scale)
+        }
+        Cond::Kink => (u - d) / z,
+        Cond::Iso => (x[0] * x[0] + x[1] * x[1]) / (z * z) - 1.0,
+        Cond::Edge(w) => (x[2] - w) / w,
+    };
+    let qv = match q {
+        Qty::TAbs => x[0].hypot(x[1]) / z,
+        Qty::TRel => u / z,
+        Qty::U => u,
+        Qty::Omega => x[2],
+        Qty::Energy => {
+            let fr = if cond != Cond::Kink && d.is_finite() {
+                4.0 * iso.slip_force * (u - d).max(0.0)
+            } else {
+                0.0
+            };
+            PI * iso.c() * x[2] * u * u + fr
+        }
+    };
+    Ok(([e.r[0] / scale, e.r[1] / scale, h], qv))
+}
+
+/// Five-point central difference of `f` at 0 with step `h`.
+fn d5<const K: usize>(h: f64, f: impl Fn(f64) -> Result<[f64; K]>) -> Result<[f64; K]> {
+    let (a, b, c, d) = (f(-2.0 * h)?, f(-h)?, f(h)?, f(2.0 * h)?);
+    let mut out = [0.0; K];
+    for k in 0..K {
+        out[k] = (a[k] - 8.0 * b[k] + 8.0 * c[k] - d[k]) / (12.0 * h);
+    }
+    Ok(out)
+}
+
+/// d Q / d p for the metric point `x` pinned by `R = 0` and `cond` (see the module doc).
+fn sensitivity(p0: &[f64; N_PARAMS], x0: [f64; 3], cond: Cond, q: Qty) -> Result<[f64; N_PARAMS]> {
+    let z = p0[7];
+    let xscale = [
+        z.max(x0[0].abs()),
+        z.max(x0[1].abs()),
+        x0[2].abs().max(1e-300),
+    ];
+    // d(R, h, Q)/dx: the columns by central differences of phi (R rows: exact Jacobian below)
+    let hb = residual_hb(p0, cond)?;
+    let side = if cond == Cond::Kink {
+        Side::Stuck
+    } else {
+        Side::Auto
+    };
+    let e = hb.eval(x0[0], x0[1], x0[2], side)?;
+    let scale = p0[1] * z;
+    let mut a = [[0.0; 3]; 3];
+    let mut gq = [0.0; 3];
+    for k in 0..3 {
+        let hk = 1e-4 * xscale[k];
+        let col = d5(hk, |s| {
+            let mut x = x0;
+            x[k] += s;
+            let (f, qv) = phi(p0, x, cond, q)?;
+            Ok([f[2], qv])
+        })?;
+        a[0][k] = e.jac[0][k] / scale;
+        a[1][k] = e.jac[1][k] / scale;
+        a[2][k] = col[0];
+        gq[k] = col[1];
+    }
+    let mut out = [f64::NAN; N_PARAMS];
+    for (j, o) in out.iter_mut().enumerate() {
+        let pj = p0[j];
+        if !pj.is_finite() {
+            continue;
+        }
+        let hp = if pj != 0.0 { 1e-3 * pj.abs() } else { 1e-6 };
+        let b = d5(hp, |s| {
+            let mut p = *p0;
+            p[j] += s;
+            let (f, qv) = phi(&p, x0, cond, q)?;
+            Ok([f[0], f[1], f[2], qv])
+        });
+        let Ok(b) = b else { continue };
+        let Some(dx) = solve3(a, [-b[0], -b[1], -b[2]]) else {
+            continue;
+        };
+        *o = gq[0] * dx[0] + gq[1] * dx[1] + gq[2] * dx[2] + b[3];
+    }
+    Ok(out)
+}
+
+/// The branch of `hb` on `opt` and its metrics.
+pub fn evaluate(
+    hb: Hb1,
+    opt: &ContinuationOptions,
+    gradients: bool,
+    check: &mut dyn FnMut() -> Result<()>,
+) -> Result<(Metrics, crate::cont::Status)> {
+    let br = Continuation::run_with_check(hb, opt, check)?;
+    let m = branch_metrics(&hb, opt, &br, gradients)?;
+    Ok((m, br.status))
+}
+
+/// The metrics of a continued branch, read as `qf.frf` reads it.
+pub fn branch_metrics(
+    hb: &Hb1,
+    opt: &ContinuationOptions,
+    br: &Branch,
+    gradients: bool,
+) -> Result<Metrics> {
+    let p = &br.points;
+    let d = hb.d();
+    let omega: Vec<f64> = p.iter().map(|q| q.omega).collect();
+    let xs: Vec<f64> = p.iter().map(|q| q.xs).collect();
+    let xc: Vec<f64> = p.iter().map(|q| q.xc).collect();
+    let u: Vec<f64> = p.iter().map(|q| q.u).collect();
+    let stable: Vec<bool> = p
+        .iter()
+        .map(|q| q.floquet_in.max_re < MARGINAL_TOL * q.omega)
+        .collect();
+    let stuck: Vec<bool> = p.iter().map(|q| q.u <= d || q.kink).collect();
+    let v = View {
+        omega: &omega,
+        xs: &xs,
+        xc: &xc,
+        u: &u,
+        stable: &stable,
+        stuck: &stuck,
+        special: &br.special,
+    };
+    metrics(hb, (opt.w_min, opt.w_max), &v, gradients)
+}
+
+/// One entry of a map: the metrics, or the error of its continuation, and the branch status.
+pub type Entry = std::result::Result<(Metrics, crate::cont::Status), QzsError>;
+
+/// Every design `(isolator, Z)` with its options, over rayon on `threads` threads (0: all
+/// cores). `cancel` stops the remaining entries (each running continuation stops within one
+/// point: they poll it); `done` counts finished entries. Entries are independent and each is
+/// computed exactly as alone, so the results do not depend on the thread count.
+pub fn map(
+    designs: &[(Isolator, f64, ContinuationOptions)],
+    gradients: bool,
+    threads: usize,
+    cancel: &AtomicBool,
+    done: &AtomicUsize,
+) -> Result<Vec<Entry>> {
+    let pool = crate::thread_pool(threads)?;
+    let out: Vec<Entry> = pool.install(|| {
+        designs
+            .par_iter()
+            .map(|(iso, z, opt)| {
+                if cancel.load(Ordering::Relaxed) {
+                    return Err(QzsError::Interrupted);
+                }
+                let mut check = || {
+                    if cancel.load(Ordering::Relaxed) {
+                        Err(QzsError::Interrupted)
+                    } else {
+                        Ok(())
+                    }
+                };
+                let r = Hb1::new(iso, *z).and_then(|hb| evaluate(hb, opt, gradients, &mut check));
+                done.fetch_add(1, Ordering::Relaxed);
+                r
+            })
+            .collect()
+    });
+    if cancel.load(Ordering::Relaxed) {
+        return Err(QzsError::Interrupted);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper_branch(slip: f64, zhat: f64) -> (Hb1, ContinuationOptions, Branch) {
+        let mut iso = Isolator::paper();
+        iso.slip_force = slip;
+        let z = zhat * iso.a;
+        let hb = Hb1::new(&iso, z).unwrap();
+        let wn = iso.omega_n();
+        let opt = ContinuationOptions::for_isolator(&iso, 0.02 * wn, 0.6 * wn);
+        let br = Continuation::run(hb, &opt).unwrap();
+        (hb, opt, br)
+    }
+
+    #[test]
+    fn jump_down_is_the_first_fold_and_peak_bounds_stable_points() {
+        let (hb, opt, br) = paper_branch(10.0, 0.055);
+        let m = branch_metrics(&hb, &opt, &br, false).unwrap();
+        let wn = hb.isolator().omega_n();
+        // README: the jump-down fold at Omega = 0.183 (to the 3 digits printed there)
+        assert!(
+            (m.values[4] / wn - 0.183).abs() < 5e-4,
+            "{}",
+            m.values[4] / wn
+        );
+        let z = hb.z();
+        for q in &br.points {
+            if q.floquet_in.max_re < MARGINAL_TOL * q.omega && q.omega <= opt.w_max {
+                assert!(q.xs.hypot(q.xc) / z <= m.values[0]);
+                assert!(q.u <= m.values[9]);
+            }
+        }
+        assert_eq!(m.values[11], 1.0);
+    }
+
+    #[test]
+    fn solve3_matches_a_known_solution() {
+        let a = [[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]];
+        let x = [1.0, -2.0, 0.5];
+        let b = [
+            2.0 * x[0] + x[1],
+            x[0] + 3.0 * x[1] + x[2],
+            x[1] + 4.0 * x[2],
+        ];
+        let y = solve3(a, b).unwrap();
+        for k in 0..3 {
+            assert!((y[k] - x[k]).abs() < 1e-14);
+        }
+    }
+}

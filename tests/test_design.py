@@ -1,0 +1,275 @@
+"""Design maps: entries bit for bit equal to single ``qf.frf`` calls, metrics against
+independent computations from the branch arrays, sensitivities against central differences,
+bad input, executors, and the paper's slip-force study (Fig 13) as a slice of a map."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+
+import numpy as np
+import pytest
+import qzsfric as qf
+
+xr = pytest.importorskip("xarray")
+
+ISO = qf.Isolator.paper()
+WN = ISO.omega_n
+WINDOW = (0.02 * WN, 0.4 * WN)
+METRICS = list(qf._design.METRICS)
+
+
+def _single(iso: qf.Isolator, z: float, window=WINDOW) -> dict[str, float]:
+    return qf.frf(iso, z, window, warn=False).metrics()
+
+
+@pytest.fixture(scope="module")
+def small_map():
+    return qf.design_map(
+        ISO,
+        vary={"slip_force": [5.0, 10.0, 20.0], "zeta": [0.001, 0.015]},
+        Zhat=[0.035, 0.055],
+        omega=WINDOW,
+        progress=False,
+    )
+
+
+def test_map_entries_equal_single_frf_calls_bit_for_bit(small_map):
+    ds = small_map
+    assert list(ds["peak_T_abs"].dims) == ["slip_force", "zeta", "Zhat"]
+    for sf in ds.slip_force.values:
+        for ze in ds.zeta.values:
+            for zh in ds.Zhat.values:
+                iso = ISO.replace(slip_force=float(sf), zeta=float(ze))
+                want = _single(iso, float(zh) * iso.a)
+                got = ds.sel(slip_force=sf, zeta=ze, Zhat=zh)
+                for m in METRICS:
+                    a, b = float(got[m]), want[m]
+                    # bit for bit (NaN where both have none)
+                    assert a == b or (math.isnan(a) and math.isnan(b)), (m, sf, ze, zh, a, b)
+                assert int(got["status"]) == 0
+
+
+def test_metrics_against_the_branch_arrays():
+    """Each metric recomputed independently in numpy from the FRF's arrays and special points
+    (the refined special points may exceed the branch points by the refinement, never fall
+    below them)."""
+    iso = ISO.replace(slip_force=10.0)
+    z = 0.055 * iso.a
+    r = qf.frf(iso, z, WINDOW, warn=False)
+    m = r.metrics()
+    inw = r.in_window & r.stable
+    assert m["peak_T_abs"] >= r.T_abs[inw].max()
+    # the peak lies within the refinement of the best branch point: a stable stretch ends at the
+    # jump-down fold, which the branch points approach to within one step (measured 2e-4)
+    assert m["peak_T_abs"] <= r.T_abs[inw].max() * (1 + 1e-2)
+    assert m["stroke"] >= r.U[inw].max()
+    assert m["jump_down"] == r.jump_down[0]
+    assert m["jump_up"] == r.jump_up[-1]
+    lo = min(a for a, _ in r.slip_extents)
+    hi = max(b for _, b in r.slip_extents)
+    assert (m["slip_onset"], m["slip_end"]) == (lo, hi)
+    assert m["slips"] == 1.0
+    # isolation onset: every stable in-window point above it isolates; T_abs = 1 at the onset
+    above = inw & (r.omega > m["isolation_onset"] * (1 + 1e-12))
+    assert np.all(r.T_abs[above] < 1.0)
+    below = inw & (r.omega < m["isolation_onset"]) & (r.T_abs >= 1.0)
+    assert below.any()
+    # the energy dissipated per cycle at the peak: viscous pi c w U^2 plus the area of the
+    # element's steady loop, integrated from qf.hysteresis_loop (trapezoid on 20001 points,
+    # relative error ~1e-8 for this smooth-but-cornered loop; 1e-6 allowed)
+    pk = [s for s in r.special if abs(s.omega - m["omega_peak_T_abs"]) == 0.0]
+    assert pk, "the peak is a refined special point"
+    u_pk = pk[0].U
+    u, f = qf.hysteresis_loop(iso, u_pk, n=20001)
+    area = abs(np.trapezoid(f, u))
+    e_ref = math.pi * iso.c * m["omega_peak_T_abs"] * u_pk**2 + area
+    assert m["energy_at_peak"] == pytest.approx(e_ref, rel=1e-6)
+
+
+def test_isolation_onset_is_a_refined_crossing():
+    """Where the onset is a T_abs = 1 crossing, the residual and |X|/Z = 1 hold there: checked
+    with qf.continuation.residual (the separately exposed residual) at a point rebuilt from the
+    onset: solve R = 0 at that omega by scipy from the nearest branch point."""
+    from scipy.optimize import fsolve
+
+    # a stiffer-than-QZS spring (k0 = kv/2) with damping: one smooth stable branch, T_abs
+    # crossing 1 near sqrt(2) sqrt(k0/m), inside the window
+    iso = ISO.without_friction().replace(zeta=0.1, kh=1e4)
+    z = 0.02 * iso.a
+    window = (0.02 * WN, 2.0 * WN)
+    r = qf.frf(iso, z, window, warn=False)
+    m = r.metrics()
+    w = m["isolation_onset"]
+    assert window[0] < w < window[1]
+    assert w == pytest.approx(math.sqrt(2 * iso.k0 / iso.m), rel=0.05)
+    k = int(np.argmin(np.abs(r.omega - w)))
+
+    def res(v):
+        return qf.continuation.residual(iso, z, v[0], v[1], w)[0] / (iso.kv * z)
+
+    xs, xc = fsolve(res, [r.Xs[k], r.Xc[k]], xtol=1e-14)
+    # |X|/Z at the located omega is 1 to the Newton tolerance (measured 1e-12; 1e-9 allowed)
+    assert math.hypot(xs, xc) / z == pytest.approx(1.0, abs=1e-9)
+
+
+def test_failed_and_zero_size_inputs_are_refused():
+    with pytest.raises(ValueError, match="vary name 'mass' is invalid: allowed names are m, kv"):
+        qf.design_map(ISO, vary={"mass": [1.0]}, Zhat=[0.05], omega=WINDOW)
+    with pytest.raises(ValueError, match="slip_force = \\[\\] is invalid"):
+        qf.design_map(ISO, vary={"slip_force": []}, Zhat=[0.05], omega=WINDOW)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        qf.design_map(ISO, vary={"slip_force": [20.0, 10.0]}, Zhat=[0.05], omega=WINDOW)
+    with pytest.raises(ValueError, match="finite"):
+        qf.design_map(ISO, vary={"zeta": [0.01, math.nan]}, Zhat=[0.05], omega=WINDOW)
+    with pytest.raises(ValueError, match="exactly one of Zhat"):
+        qf.design_map(ISO, vary={"zeta": [0.01]}, Zhat=[0.05], Z=[0.004], omega=WINDOW)
+    with pytest.raises(ValueError, match="omega"):
+        qf.design_map(ISO, vary={"zeta": [0.01]}, Zhat=[0.05], omega=(10.0, 5.0))
+    with pytest.raises(ValueError, match="zeta = -0.01 is invalid"):
+        qf.design_map(ISO, vary={"zeta": [-0.01, 0.01]}, Zhat=[0.05], omega=WINDOW)
+    with pytest.raises(ValueError, match="too large: it needs about"):
+        big = np.linspace(1.0, 2.0, 10_000)
+        qf.design_map(ISO, vary={"m": big, "kv": big + 2e4}, Zhat=[0.05], omega=WINDOW)
+    with pytest.raises(ValueError, match="metric 'peak' is invalid"):
+        qf.design_map(ISO, vary={"zeta": [0.01]}, Zhat=[0.05], omega=WINDOW, metrics=["peak"])
+    with pytest.raises(ValueError, match="harmonics = 3 is invalid"):
+        qf.design_map(ISO, vary={"zeta": [0.01]}, Zhat=[0.05], omega=WINDOW, harmonics=3)
+
+
+def test_map_to_dataframe_and_Z_axis():
+    ds = qf.design_map(
+        ISO, vary={"zeta": [0.01, 0.02]}, Z=[0.002, 0.004], omega=WINDOW, progress=False
+    )
+    df = ds.to_dataframe()
+    assert len(df) == 4 and "peak_T_abs" in df.columns
+    want = _single(ISO.replace(zeta=0.02), 0.004)["jump_down"]
+    got = float(ds["jump_down"].sel(zeta=0.02, Z=0.004))
+    assert got == want or (math.isnan(got) and math.isnan(want))
+
+
+def test_process_pool_gives_the_local_result(small_map):
+    with cf.ProcessPoolExecutor(max_workers=2) as ex:
+        ds = qf.design_map(
+            ISO,
+            vary={"slip_force": [5.0, 10.0, 20.0], "zeta": [0.001, 0.015]},
+            Zhat=[0.035, 0.055],
+            omega=WINDOW,
+            progress=False,
+            executor=ex,
+            chunk_size=5,
+        )
+    assert ds.equals(small_map)
+
+
+def test_dask_local_cluster_gives_the_local_result(small_map):
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        ds = qf.design_map(
+            ISO,
+            vary={"slip_force": [5.0, 10.0, 20.0], "zeta": [0.001, 0.015]},
+            Zhat=[0.035, 0.055],
+            omega=WINDOW,
+            progress=False,
+            executor=client.get_executor(),
+            chunk_size=4,
+        )
+    assert ds.equals(small_map)
+
+
+def test_fig13_is_a_slice_of_a_map():
+    """The paper's Fig 13 (zeta = 0.001, Zhat = 0.045, slip forces 5..30 N) as one slice of a
+    map over (slip_force, zeta, Zhat), entry for entry the single qf.frf calls; and its
+    statement "smaller slip force, smaller peak, identical isolation": the peak rises strictly
+    with the slip force, and above the resonance (where every design is stuck) the designs
+    isolate identically."""
+    forces = [5.0, 10.0, 15.0, 20.0, 30.0]
+    ds = qf.design_map(
+        ISO,
+        vary={"slip_force": forces, "zeta": [0.001, 0.015]},
+        Zhat=[0.035, 0.045],
+        omega=WINDOW,
+        progress=False,
+    )
+    sl = ds.sel(zeta=0.001, Zhat=0.045)
+    for sf in forces:
+        iso = ISO.replace(zeta=0.001, slip_force=sf)
+        r = qf.frf(iso, 0.045 * iso.a, WINDOW, warn=False)
+        assert float(sl["peak_T_abs"].sel(slip_force=sf)) == r.metrics()["peak_T_abs"]
+    peaks = sl["peak_T_abs"].values
+    assert np.all(np.diff(peaks) > 0), peaks
+    assert np.all(sl["slips"].values == 1)
+    # identical isolation, as a map over the isolation region (Omega 0.27 .. 0.4, above every
+    # resonance of the slice): there the contact never slips, and the worst transmissibility
+    # and the stroke do not depend on the slip force (the stuck element has no slip force in
+    # it); equal to 1e-12 relative (measured: bit for bit)
+    iso_ds = qf.design_map(
+        ISO.replace(zeta=0.001),
+        vary={"slip_force": forces},
+        Zhat=[0.045],
+        omega=(0.27 * WN, 0.4 * WN),
+        progress=False,
+    )
+    assert np.all(iso_ds["slips"].values == 0)
+    for m in ("peak_T_abs", "stroke"):
+        v = iso_ds[m].values
+        assert np.ptp(v) <= 1e-12 * v.max(), (m, v)
+    assert np.all(iso_ds["peak_T_abs"].values < 0.05)
+
+
+def _cd(iso: qf.Isolator, z: float, name: str, metric: str, rel: float = 1e-4) -> float:
+    """Central difference of one metric of single qf.frf calls."""
+    p = z if name == "Z" else getattr(iso, name)
+    h = rel * abs(p)
+
+    def at(v: float) -> float:
+        if name == "Z":
+            return _single(iso, v)[metric]
+        return _single(iso.replace(**{name: v}), z)[metric]
+
+    return (at(p + h) - at(p - h)) / (2 * h)
+
+
+@pytest.mark.parametrize(
+    ("slip", "zhat"),
+    [(10.0, 0.055), (math.inf, 0.03)],
+    ids=["friction", "frictionless"],
+)
+def test_sensitivities_against_central_differences(slip, zhat):
+    """d metric / d p by the implicit-function theorem against central differences of single
+    FRFs (step 1e-4 relative: truncation ~1e-8, the refinement's ~1e-11 in Omega over the step
+    ~1e-7). Tolerance 1e-6 relative (plus 1e-9 of the metric's scale for derivatives that
+    vanish). Checked where the metric is pinned by a smooth condition or the slip kink; a
+    metric at a non-smooth maximum has one-sided derivatives and is left out when the two
+    sides of the difference see different defining points (detected as a change of the point's
+    kind, not seen here)."""
+    iso = ISO.replace(slip_force=slip)
+    z = zhat * iso.a
+    m = qf.frf(iso, z, WINDOW, warn=False).metrics(gradients=True)
+    checked = 0
+    for metric in [
+        "peak_T_abs",
+        "omega_peak_T_abs",
+        "jump_down",
+        "jump_up",
+        "isolation_onset",
+        "stroke",
+        "slip_onset",
+        "slip_end",
+        "energy_at_peak",
+    ]:
+        for name in ["kh", "zeta", "slip_force", "Z", "m"]:
+            g = m[f"d_{metric}_d_{name}"]
+            if not math.isfinite(m[metric]) or (name == "slip_force" and math.isinf(slip)):
+                continue
+            assert math.isfinite(g), (metric, name)
+            ref = _cd(iso, z, name, metric)
+            scale = abs(m[metric]) / (abs(z if name == "Z" else getattr(iso, name)))
+            assert g == pytest.approx(ref, rel=1e-6, abs=1e-9 * scale), (metric, name, g, ref)
+            checked += 1
+    assert checked >= 15
