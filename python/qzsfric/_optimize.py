@@ -1,0 +1,388 @@
+"""Design optimisation over a range of base amplitudes with scipy.optimize, using the design
+map's implicit-function sensitivities (``design_map(..., gradients=True)``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._design import METRICS, _allowed_names, design_map
+from .continuation import ContinuationOptions
+from .isolator import Isolator
+
+__all__ = ["DesignOptimum", "optimize_design", "pareto_front"]
+
+G = 9.80665  # standard gravity [m/s^2], for the deadweight m g
+
+#: Objectives: the worst case (maximum) of a metric over the amplitudes.
+OBJECTIVES = ("peak_T_abs", "peak_T_rel", "stroke", "isolation_onset", "energy_at_peak")
+CONSTRAINTS = {
+    "isolation_onset_max": "isolation onset at or below this omega [rad/s] at every amplitude",
+    "stroke_max": "largest relative amplitude at or below this value [m] at every amplitude",
+    "slip_force_over_deadweight": "slip_force >= factor * m g (g = 9.80665 m/s^2)",
+}
+
+
+@dataclass
+class DesignOptimum:
+    """The result of :func:`optimize_design`.
+
+    Attributes
+    ----------
+    isolator : Isolator
+        The optimal design.
+    x : dict
+        Optimal values of the varied parameters [SI].
+    fun : float
+        Objective there: the worst case of the metric over the amplitudes.
+    active : list of str
+        Constraints holding with equality at the optimum (within 1e-6 relative), including
+        bounds as "<name> lower bound" / "<name> upper bound".
+    history : list of (dict, float)
+        Every evaluated design and its objective, in order.
+    success : bool
+    message : str
+    nfev : int
+        Objective evaluations (each one frequency response per amplitude).
+    """
+
+    isolator: Isolator
+    x: dict[str, float]
+    fun: float
+    active: list[str]
+    history: list[tuple[dict[str, float], float]] = field(default_factory=list)
+    success: bool = True
+    message: str = ""
+    nfev: int = 0
+
+
+def _amplitudes(excitation: Any, n: int) -> tuple[str, NDArray[np.float64]]:
+    if not isinstance(excitation, dict) or len(excitation) != 1:
+        raise ValueError(
+            f"excitation = {excitation!r} is invalid: allowed are {{'Zhat': (lo, hi)}} or "
+            "{'Z': (lo, hi)} [m] (or a list of amplitudes)"
+        )
+    ((name, spec),) = excitation.items()
+    if name not in ("Zhat", "Z"):
+        raise ValueError(
+            f"excitation key {name!r} is invalid: allowed keys are 'Zhat', 'Z' "
+            "(white-noise objectives are not available in optimize_design)"
+        )
+    v = np.asarray(spec, dtype=float).ravel()
+    if v.size == 2 and v[0] < v[1]:
+        v = np.linspace(v[0], v[1], n)
+    if v.size < 1 or not np.all(np.isfinite(v)) or np.any(v <= 0) or np.any(np.diff(v) <= 0):
+        raise ValueError(
+            f"excitation {name} = {spec!r} is invalid: allowed are (lo, hi) with 0 < lo < hi, or "
+            "increasing positive amplitudes"
+        )
+    return name, v
+
+
+def optimize_design(
+    iso: Isolator,
+    bounds: dict[str, tuple[float, float]],
+    excitation: dict[str, Any],
+    objective: str = "peak_T_abs",
+    constraints: dict[str, float] | None = None,
+    omega: tuple[float, float] | None = None,
+    method: str = "slsqp",
+    *,
+    n_amplitudes: int = 5,
+    x0: dict[str, float] | None = None,
+    options: ContinuationOptions | None = None,
+    seed: int = 0,
+    maxiter: int = 60,
+) -> DesignOptimum:
+    """Minimise the worst case of a metric over a range of base amplitudes.
+
+    Parameters
+    ----------
+    iso : Isolator
+        The base design (fields not in ``bounds`` stay fixed).
+    bounds : dict
+        ``{name: (lo, hi)}`` for the varied Isolator fields, SI units, lo < hi.
+    excitation : dict
+        ``{"Zhat": (lo, hi)}`` (Z / a) or ``{"Z": (lo, hi)}`` [m]: the range is sampled at
+        ``n_amplitudes`` evenly spaced amplitudes (ends included); or a list of amplitudes.
+    objective : str
+        A metric of :func:`design_map` (``peak_T_abs``, ``peak_T_rel``, ``stroke``,
+        ``isolation_onset``, ``energy_at_peak``); its maximum over the amplitudes is minimised.
+    constraints : dict, optional
+        ``isolation_onset_max`` [rad/s], ``stroke_max`` [m] (each at every amplitude) and
+        ``slip_force_over_deadweight`` (a factor: slip_force >= factor m g).
+    omega : (float, float), optional
+        Frequency window [rad/s] (default 0.02 .. 0.4 omega_n of the base design).
+    method : str
+        ``"slsqp"``: scipy's SLSQP on the epigraph form (minimise t subject to t >= metric at
+        every amplitude), with the implicit-function gradients; ``"global"``: scipy's
+        ``differential_evolution`` (derivative-free, seeded by ``seed``), for multi-modal cases.
+
+    Returns
+    -------
+    DesignOptimum
+    """
+    from scipy import optimize as so
+
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    if objective not in OBJECTIVES:
+        raise ValueError(
+            f"objective = {objective!r} is invalid: allowed are {', '.join(OBJECTIVES)}"
+        )
+    if method not in ("slsqp", "global"):
+        raise ValueError(f'method = {method!r} is invalid: allowed values are "slsqp", "global"')
+    if not bounds:
+        raise ValueError("bounds = {} is invalid: give at least one parameter (lo, hi)")
+    names = list(bounds)
+    allowed = _allowed_names()
+    lo, hi = [], []
+    for k in names:
+        if k not in allowed:
+            raise ValueError(
+                f"bounds name {k!r} is invalid: allowed names are {', '.join(allowed)}"
+            )
+        b = bounds[k]
+        if len(b) != 2 or not (math.isfinite(b[0]) and math.isfinite(b[1]) and b[0] < b[1]):
+            raise ValueError(f"bounds {k} = {b!r} is invalid: need finite lo < hi")
+        iso.replace(**{k: float(b[0])})
+        iso.replace(**{k: float(b[1])})
+        lo.append(float(b[0]))
+        hi.append(float(b[1]))
+    lo_a, hi_a = np.array(lo), np.array(hi)
+    cons = dict(constraints or {})
+    for k, v in cons.items():
+        if k not in CONSTRAINTS:
+            raise ValueError(f"constraint {k!r} is invalid: allowed are {', '.join(CONSTRAINTS)}")
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"constraint {k} = {v!r} is invalid: allowed range is 0 < value < inf")
+    zname, zs = _amplitudes(excitation, n_amplitudes)
+    window = omega or (0.02 * iso.omega_n, 0.4 * iso.omega_n)
+    # the deadweight constraint is linear in (slip_force, m): refuse it up front when no design
+    # within the bounds can meet it
+    if "slip_force_over_deadweight" in cons:
+        fac = cons["slip_force_over_deadweight"]
+        sf_max = hi_a[names.index("slip_force")] if "slip_force" in names else iso.slip_force
+        m_min = lo_a[names.index("m")] if "m" in names else iso.m
+        if sf_max < fac * m_min * G:
+            raise ValueError(
+                f"constraint slip_force_over_deadweight = {fac} is infeasible: the largest slip "
+                f"force {sf_max:g} N is {fac * m_min * G - sf_max:.4g} N below "
+                f"{fac} m g = {fac * m_min * G:.4g} N"
+            )
+
+    history: list[tuple[dict[str, float], float]] = []
+    cache: dict[tuple[float, ...], Any] = {}
+
+    def unscale(s: NDArray[np.float64]) -> NDArray[np.float64]:
+        return lo_a + np.clip(s, 0.0, 1.0) * (hi_a - lo_a)
+
+    def evaluate(s: NDArray[np.float64]) -> Any:
+        key = tuple(float(v) for v in s)
+        if key in cache:
+            return cache[key]
+        p = unscale(np.asarray(s))
+        design = iso.replace(**{k: float(v) for k, v in zip(names, p, strict=True)})
+        ds = design_map(
+            design,
+            vary={k: [float(v)] for k, v in zip(names, p, strict=True)},
+            omega=window,
+            gradients=(method == "slsqp"),
+            progress=False,
+            options=options,
+            **{zname: zs},
+        )
+        cache[key] = (design, ds, p)
+        vals = ds[objective].values.ravel()
+        history.append(({k: float(v) for k, v in zip(names, p, strict=True)}, float(np.max(vals))))
+        return cache[key]
+
+    def metric(ds: Any, m: str) -> NDArray[np.float64]:
+        return ds[m].values.ravel()
+
+    def grad(ds: Any, m: str) -> NDArray[np.float64]:
+        # d metric / d s_j at every amplitude (the map's implicit-function sensitivities)
+        return np.stack(
+            [ds[f"d_{m}_d_{k}"].values.ravel() * (hi_a[j] - lo_a[j]) for j, k in enumerate(names)],
+            axis=1,
+        )
+
+    nfev = 0
+    if method == "slsqp":
+        # epigraph form in scaled variables s in [0, 1]^n and t: minimise t
+        n = len(names)
+        s0 = np.full(n, 0.5)
+        if x0:
+            s0 = np.array([(x0[k] - lo_a[j]) / (hi_a[j] - lo_a[j]) for j, k in enumerate(names)])
+        d0, ds0, _ = evaluate(s0)
+        t0 = float(np.max(metric(ds0, objective)))
+        scale = abs(t0) if t0 else 1.0
+
+        def f(v: NDArray[np.float64]) -> float:
+            return float(v[-1])
+
+        def fprime(v: NDArray[np.float64]) -> NDArray[np.float64]:
+            g = np.zeros(n + 1)
+            g[-1] = 1.0
+            return g
+
+        grads: dict[tuple[float, ...], dict[str, NDArray[np.float64]]] = {}
+
+        def gcache(s: NDArray[np.float64], m: str) -> NDArray[np.float64]:
+            key = tuple(float(v) for v in s)
+            _, ds, _ = evaluate(s)
+            grads.setdefault(key, {})
+            if m not in grads[key]:
+                grads[key][m] = grad(ds, m)
+            return grads[key][m]
+
+        ineq = []
+
+        def epi(v: NDArray[np.float64]) -> NDArray[np.float64]:
+            _, ds, _ = evaluate(v[:-1])
+            return (v[-1] - metric(ds, objective)) / scale
+
+        def epi_jac(v: NDArray[np.float64]) -> NDArray[np.float64]:
+            g = gcache(v[:-1], objective)
+            return np.hstack([-g / scale, np.full((len(zs), 1), 1.0 / scale)])
+
+        ineq.append({"type": "ineq", "fun": epi, "jac": epi_jac})
+        for cname, metric_name in (
+            ("isolation_onset_max", "isolation_onset"),
+            ("stroke_max", "stroke"),
+        ):
+            if cname in cons:
+                lim = float(cons[cname])
+
+                def c(v: NDArray[np.float64], m: str = metric_name, lim: float = lim) -> Any:
+                    _, ds, _ = evaluate(v[:-1])
+                    return (lim - metric(ds, m)) / lim
+
+                def cj(v: NDArray[np.float64], m: str = metric_name, lim: float = lim) -> Any:
+                    return np.hstack([-gcache(v[:-1], m) / lim, np.zeros((len(zs), 1))])
+
+                ineq.append({"type": "ineq", "fun": c, "jac": cj})
+        if "slip_force_over_deadweight" in cons:
+            fac = cons["slip_force_over_deadweight"]
+
+            def dw(v: NDArray[np.float64]) -> float:
+                p = unscale(v[:-1])
+                sf = p[names.index("slip_force")] if "slip_force" in names else iso.slip_force
+                mm = p[names.index("m")] if "m" in names else iso.m
+                return float((sf - fac * mm * G) / (fac * mm * G))
+
+            ineq.append({"type": "ineq", "fun": dw})
+        res = so.minimize(
+            f,
+            np.append(s0, t0 * 1.0),
+            jac=fprime,
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * n + [(None, None)],
+            constraints=ineq,
+            options={"maxiter": maxiter, "ftol": 1e-10},
+        )
+        s_opt = np.clip(res.x[:-1], 0.0, 1.0)
+        success, message, nfev = bool(res.success), str(res.message), int(res.nfev)
+    else:
+        n = len(names)
+
+        def obj(s: NDArray[np.float64]) -> float:
+            _, ds, _ = evaluate(s)
+            v = metric(ds, objective)
+            pen = 0.0
+            for cname, mname in (
+                ("isolation_onset_max", "isolation_onset"),
+                ("stroke_max", "stroke"),
+            ):
+                if cname in cons:
+                    viol = np.maximum(metric(ds, mname) / cons[cname] - 1.0, 0.0)
+                    pen += float(np.sum(np.nan_to_num(viol, nan=1.0)))
+            return float(np.max(v)) * (1.0 + 1e3 * pen)
+
+        nlc = []
+        if "slip_force_over_deadweight" in cons:
+            fac = cons["slip_force_over_deadweight"]
+
+            def dw(s: NDArray[np.float64]) -> float:
+                p = unscale(s)
+                sf = p[names.index("slip_force")] if "slip_force" in names else iso.slip_force
+                mm = p[names.index("m")] if "m" in names else iso.m
+                return float(sf - fac * mm * G)
+
+            nlc.append(so.NonlinearConstraint(dw, 0.0, np.inf))
+        res = so.differential_evolution(
+            obj,
+            [(0.0, 1.0)] * n,
+            seed=seed,
+            maxiter=maxiter,
+            tol=1e-8,
+            polish=False,
+            constraints=nlc,
+        )
+        s_opt = np.clip(res.x, 0.0, 1.0)
+        success, message, nfev = bool(res.success), str(res.message), int(res.nfev)
+
+    design, ds, p = evaluate(s_opt)
+    fun = float(np.max(metric(ds, objective)))
+    active = []
+    for j, k in enumerate(names):
+        if s_opt[j] <= 1e-6:
+            active.append(f"{k} lower bound")
+        elif s_opt[j] >= 1 - 1e-6:
+            active.append(f"{k} upper bound")
+    for cname, mname in (("isolation_onset_max", "isolation_onset"), ("stroke_max", "stroke")):
+        if cname in cons and np.max(metric(ds, mname)) >= cons[cname] * (1 - 1e-6):
+            active.append(cname)
+    if "slip_force_over_deadweight" in cons:
+        fac = cons["slip_force_over_deadweight"]
+        if design.slip_force <= fac * design.m * G * (1 + 1e-6):
+            active.append("slip_force_over_deadweight")
+    return DesignOptimum(
+        isolator=design,
+        x={k: float(v) for k, v in zip(names, p, strict=True)},
+        fun=fun,
+        active=active,
+        history=history,
+        success=success,
+        message=message,
+        nfev=nfev,
+    )
+
+
+def pareto_front(
+    iso: Isolator,
+    vary: dict[str, Any],
+    excitation: dict[str, Any],
+    objectives: tuple[str, str] = ("peak_T_abs", "isolation_onset"),
+    omega: tuple[float, float] | None = None,
+    *,
+    n_amplitudes: int = 5,
+    progress: bool = False,
+) -> Any:
+    """The designs of a map that no other design beats in both objectives (each the worst case
+    over the amplitudes, both minimised), as a pandas DataFrame sorted by the first objective.
+
+    ``vary``: as for :func:`design_map`; ``excitation``: as for :func:`optimize_design`.
+    """
+    import pandas as pd
+
+    for o in objectives:
+        if o not in METRICS:
+            raise ValueError(f"objective {o!r} is invalid: allowed are {', '.join(METRICS)}")
+    zname, zs = _amplitudes(excitation, n_amplitudes)
+    window = omega or (0.02 * iso.omega_n, 0.4 * iso.omega_n)
+    ds = design_map(iso, vary=vary, omega=window, progress=progress, **{zname: zs})
+    a = ds[objectives[0]].max(dim=zname).to_dataframe()
+    b = ds[objectives[1]].max(dim=zname).to_dataframe()
+    df = a.join(b, rsuffix="_2").reset_index()
+    df = df.dropna(subset=list(objectives))
+    f1, f2 = df[objectives[0]].to_numpy(), df[objectives[1]].to_numpy()
+    keep = np.ones(len(df), dtype=bool)
+    for i in range(len(df)):
+        dom = (f1 <= f1[i]) & (f2 <= f2[i]) & ((f1 < f1[i]) | (f2 < f2[i]))
+        keep[i] = not dom.any()
+    return pd.DataFrame(df[keep]).sort_values(objectives[0]).reset_index(drop=True)
