@@ -227,6 +227,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     n.add_argument("--threads", type=int, help="threads (default: all cores)")
 
+    d = sub.add_parser(
+        "design",
+        help="design map of frequency-response metrics over parameters and amplitudes "
+        "(NetCDF or CSV, contour PNGs, summary.md)",
+    )
+    _common(d)
+
     e = sub.add_parser(
         "element",
         help="hysteresis loops and Fourier coefficients of the friction element (PNG + CSV)",
@@ -686,6 +693,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     shown = warnings.showwarning
     warnings.showwarning = _one_line_warning
     try:
+        if ns.command == "design":  # its config has tables of its own (_design_cli)
+            if not ns.out or not ns.config:
+                raise _ConfigError("qzsfric design needs --config FILE.toml and --out DIR")
+            from . import _design_cli
+
+            return _design_cli.run(ns.config, _check_out(ns.out), _progress_on(ns))
         ns = _merge(ns, parser)
         _check_out(ns.out)  # before any computation: a bad --out never loses a campaign
         return int(_COMMANDS[ns.command](ns))

@@ -1,0 +1,215 @@
+"""``qzsfric design --config study.toml --out DIR``: a design map, its contour plots and a
+summary (the command line's design study; the example config is ``_examples/design.toml``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .isolator import Isolator
+
+G = 9.80665  # standard gravity [m/s^2]
+
+_TABLES = {
+    "isolator": ["m", "kv", "kh", "a", "L0", "slip_force", "zeta"],
+    "vary": None,  # any isolator field (checked by design_map)
+    "excitation": ["Zhat", "Z", "Omega_min", "Omega_max", "omega_min", "omega_max"],
+    "constraints": ["isolation_onset_max", "stroke_max", "slip_force_over_deadweight"],
+    "plot": ["metrics", "x", "y", "objective"],
+    "output": ["out", "quiet"],
+}
+
+
+def _fail(msg: str) -> None:
+    raise ValueError(msg)
+
+
+def load(path: str) -> dict[str, Any]:
+    """The study config as nested dicts, every table and key checked."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            cfg = tomllib.load(fh)
+    except OSError as exc:
+        _fail(f"--config {path!r}: cannot read it ({exc.strerror})")
+    except tomllib.TOMLDecodeError as exc:
+        _fail(f"--config {path!r}: not valid TOML ({exc})")
+    for t, v in cfg.items():
+        if t not in _TABLES:
+            _fail(f"--config {path!r}: unknown table [{t}]; allowed: " + ", ".join(_TABLES))
+        if not isinstance(v, dict):
+            _fail(f"--config {path!r}: {t} must be a table [{t}]")
+        keys = _TABLES[t]
+        for k in v:
+            if keys is not None and k not in keys:
+                _fail(f"--config {path!r}: unknown key {k!r} in [{t}]; allowed: " + ", ".join(keys))
+    if not cfg.get("vary"):
+        _fail(f"--config {path!r}: [vary] must name at least one parameter")
+    return cfg
+
+
+def _values(name: str, spec: Any) -> list[float]:
+    if isinstance(spec, dict):
+        if set(spec) != {"min", "max", "num"}:
+            _fail(f"{name} = {spec!r} is invalid: allowed are a list or {{min, max, num}}")
+        lo, hi, num = spec["min"], spec["max"], spec["num"]
+        if not (isinstance(num, int) and num >= 1):
+            _fail(f"{name}.num = {num!r} is invalid: allowed range is integers >= 1")
+        if not (hi > lo or (num == 1 and hi == lo)):
+            _fail(f"{name} = {spec!r} is invalid: the range is empty or reversed (need min < max)")
+        return list(np.linspace(float(lo), float(hi), num))
+    if isinstance(spec, (int, float)):
+        return [float(spec)]
+    return list(spec)
+
+
+def admissible(ds: Any, cons: dict[str, float], over: list[str]) -> Any:
+    """Boolean DataArray: the entries meeting every constraint, worst case over ``over``."""
+    ok = ds["peak_T_abs"].notnull()
+    if "isolation_onset_max" in cons:
+        ok = ok & (ds["isolation_onset"] <= float(cons["isolation_onset_max"]))
+    if "stroke_max" in cons:
+        ok = ok & (ds["stroke"] <= float(cons["stroke_max"]))
+    if "slip_force_over_deadweight" in cons:
+        sf = ds["slip_force"] if "slip_force" in ds.coords else ds.attrs["iso_slip_force"]
+        m = ds["m"] if "m" in ds.coords else ds.attrs["iso_m"]
+        ok = ok & (sf >= float(cons["slip_force_over_deadweight"]) * m * G)
+    dims = [d for d in over if d in ok.dims]
+    return ok.all(dim=dims) if dims else ok
+
+
+def run(config: str, out: Path, progress: bool) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ._design import design_map
+
+    cfg = load(config)
+    iso = Isolator(**{k: float(v) for k, v in cfg.get("isolator", {}).items()})
+    vary = {k: _values(k, v) for k, v in cfg["vary"].items()}
+    ex = cfg.get("excitation", {})
+    if ("Zhat" in ex) == ("Z" in ex):
+        _fail("[excitation] needs exactly one of Zhat = [...] or Z = [...]")
+    zname = "Zhat" if "Zhat" in ex else "Z"
+    zs = _values(zname, ex[zname])
+    wn = iso.omega_n
+
+    def w(name: str, default: float) -> float:
+        if name.lower() in ex and name.replace("o", "O", 1) in ex:
+            _fail(f"[excitation]: give {name} or {name.replace('o', 'O', 1)}, not both")
+        if name in ex:
+            return float(ex[name])
+        big = name.replace("o", "O", 1)
+        return float(ex.get(big, default)) * wn
+
+    window = (w("omega_min", 0.02), w("omega_max", 0.4))
+    ds = design_map(iso, vary=vary, omega=window, progress=progress, **{zname: zs})
+    cons = cfg.get("constraints", {})
+    plot = cfg.get("plot", {})
+    dims = list(ds["peak_T_abs"].dims)
+    objective = plot.get("objective", "peak_T_abs")
+    if objective not in ds:
+        _fail(f"[plot] objective = {objective!r} is invalid: allowed are the map's metrics")
+    # the grid optimum: least worst case over the amplitudes among admissible designs
+    adm_design = admissible(ds, cons, [zname])
+    worst = ds[objective].max(dim=zname)
+    cand = worst.where(adm_design)
+    best = None
+    if bool(cand.notnull().any()):
+        idx = cand.argmin(dim=[d for d in cand.dims]) if cand.dims else {}
+        best = {d: float(ds[d][int(i)]) for d, i in idx.items()}
+        best_val = float(cand.isel(**{d: int(i) for d, i in idx.items()}))
+
+    # data: NetCDF (scipy's netCDF3 writer) or CSV
+    written = []
+    try:
+        ds.to_netcdf(out / "design_map.nc", engine="scipy")
+        written.append("design_map.nc (NetCDF 3, written with scipy)")
+    except (ImportError, ValueError):
+        ds.to_dataframe().to_csv(out / "design_map.csv")
+        written.append("design_map.csv")
+
+    # contour plots over (x, y), worst case over the other dimensions
+    x = plot.get("x", dims[0])
+    y = plot.get("y", dims[1] if len(dims) > 1 else dims[0])
+    for d in (x, y):
+        if d not in dims:
+            _fail(f"[plot] {d!r} is invalid: allowed are the map's dimensions {', '.join(dims)}")
+    figs = []
+    if x != y:
+        others = [d for d in dims if d not in (x, y)]
+        adm = admissible(ds, cons, others)
+        for metric in plot.get("metrics", [objective]):
+            if metric not in ds:
+                _fail(f"[plot] metric {metric!r} is invalid: allowed are the map's metrics")
+            da = ds[metric].max(dim=others) if others else ds[metric]
+            da = da.transpose(y, x)
+            fig, ax = plt.subplots(figsize=(6.4, 4.8), constrained_layout=True)
+            vals = np.where(np.isfinite(da.values), da.values, np.nan)
+            cs = ax.contourf(ds[x].values, ds[y].values, vals, levels=14, cmap="viridis")
+            fig.colorbar(cs, ax=ax, label=f"{metric} [{ds[metric].attrs.get('units', '')}]")
+            a = adm.transpose(y, x).values if adm.dims else np.full(vals.shape, bool(adm))
+            ax.contourf(
+                ds[x].values,
+                ds[y].values,
+                a.astype(float),
+                levels=[0.5, 1.5],
+                colors="none",
+                hatches=["//"],
+            )
+            if best is not None and x in best:
+                yb = best.get(y)
+                if yb is None:
+                    ax.axvline(best[x], color="r", lw=1.2, label="grid optimum")
+                else:
+                    ax.plot(best[x], yb, "r*", ms=14, label="grid optimum")
+                ax.legend(fontsize=8, loc="upper left")
+            ax.set_xlabel(x)
+            ax.set_ylabel(y)
+            ax.set_title(f"{metric} (hatched: admissible)", fontsize=10)
+            name = f"contour_{metric}.png"
+            fig.savefig(out / name, dpi=110)
+            plt.close(fig)
+            figs.append(name)
+
+    lines = [
+        "# Design study",
+        "",
+        f"Base design: {iso!r}.",
+        "Varied: "
+        + ", ".join(f"{k} ({len(v)} values, {v[0]:g} .. {v[-1]:g})" for k, v in vary.items())
+        + f"; {zname}: {len(zs)} values, {zs[0]:g} .. {zs[-1]:g}.",
+        f"Window: omega = {window[0]:.4g} .. {window[1]:.4g} rad/s; {int(ds['status'].size)} "
+        f"frequency responses, {int((ds['status'] != 0).sum())} not complete.",
+        "",
+        "Constraints (worst case over the amplitudes): "
+        + (", ".join(f"{k} = {v}" for k, v in cons.items()) or "none"),
+        "",
+    ]
+    if best is None:
+        lines.append("No design of the grid meets every constraint.")
+        for k, v in cons.items():
+            one = admissible(ds, {k: v}, [zname])
+            lines.append(f"- {k} = {v}: met by {int(one.sum())} of {int(one.size)} designs")
+    else:
+        lines.append(
+            f"Grid optimum (least worst-case {objective} over the amplitudes among admissible "
+            f"designs): {', '.join(f'{k} = {v:g}' for k, v in best.items())}, "
+            f"worst-case {objective} = {best_val:.4g}."
+        )
+        sel = ds.sel(**best)
+        for k, limit, metric in (
+            ("isolation_onset_max", cons.get("isolation_onset_max"), "isolation_onset"),
+            ("stroke_max", cons.get("stroke_max"), "stroke"),
+        ):
+            if limit is not None:
+                worst_c = float(sel[metric].max())
+                lines.append(f"- {k}: worst case {worst_c:.4g} against the limit {limit}")
+    lines += ["", "Files: " + ", ".join(written + figs), ""]
+    (out / "summary.md").write_text("\n".join(lines))
+    return 0

@@ -1,0 +1,109 @@
+"""The design command line and the design optimiser: the CLI's NetCDF equals the map computed
+in Python, and optima checked against dense brute-force grids of the same objective."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import qzsfric as qf
+from qzsfric.cli import main
+
+xr = pytest.importorskip("xarray")
+
+ISO = qf.Isolator.paper()
+WN = ISO.omega_n
+G = 9.80665
+
+
+def test_design_example_is_printed_and_runs(tmp_path, capsys):
+    assert main(["design", "--example"]) == 0
+    text = capsys.readouterr().out
+    assert "[vary]" in text and "[constraints]" in text
+    cfg = tmp_path / "study.toml"
+    # the shipped example on a coarser grid (3 x 2 x 3) so that the test stays short
+    text = text.replace("num = 11 }", "num = 3 }")
+    cfg.write_text(text)
+    out = tmp_path / "out"
+    assert main(["design", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    ds = xr.open_dataset(out / "design_map.nc", engine="scipy")
+    want = qf.design_map(
+        ISO.replace(zeta=0.001),
+        vary={"slip_force": np.linspace(5, 30, 3), "zeta": [0.001, 0.005]},
+        Zhat=np.linspace(0.015, 0.065, 3),
+        omega=(0.02 * WN, 0.4 * WN),
+        progress=False,
+    )
+    for m in ("peak_T_abs", "isolation_onset", "stroke", "jump_down"):
+        np.testing.assert_array_equal(ds[m].values, want[m].values)
+    summary = (out / "summary.md").read_text()
+    assert "Grid optimum" in summary
+    for m in ("peak_T_abs", "isolation_onset", "stroke"):
+        assert (out / f"contour_{m}.png").stat().st_size > 5000
+
+
+def test_design_cli_bad_config_is_one_line(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(
+        "[vary]\nslip_force = { min = 30.0, max = 5.0, num = 3 }\n[excitation]\nZhat = [0.05]\n"
+    )
+    assert main(["design", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "empty or reversed" in err[0]
+
+
+def test_optimum_against_a_brute_force_grid():
+    """Least worst-case peak over Zhat in [0.035, 0.055] with slip_force >= 1.05 m g: SLSQP with
+    the implicit-function gradients and the global search, against a grid of 0.25 N steps of
+    the same objective (worst case over the same 3 amplitudes): both within one grid step of the
+    grid's optimum, and no worse than it (the grid's value at its own best point, 1e-9 slack)."""
+    exc = {"Zhat": (0.035, 0.055)}
+    cons = {"slip_force_over_deadweight": 1.05}
+    bounds = {"slip_force": (5.0, 30.0)}
+    grid = np.arange(5.0, 30.0 + 1e-9, 0.25)
+    ds = qf.design_map(
+        ISO,
+        vary={"slip_force": grid},
+        Zhat=np.linspace(0.035, 0.055, 3),
+        omega=(0.02 * WN, 0.4 * WN),
+        progress=False,
+    )
+    worst = ds["peak_T_abs"].max(dim="Zhat").values
+    ok = grid >= 1.05 * ISO.m * G
+    k = int(np.argmin(np.where(ok, worst, np.inf)))
+    for method in ("slsqp", "global"):
+        res = qf.optimize_design(
+            ISO, bounds=bounds, excitation=exc, constraints=cons, n_amplitudes=3, method=method
+        )
+        assert abs(res.x["slip_force"] - grid[k]) <= 0.25, (method, res.x, grid[k])
+        assert res.fun <= worst[k] + 1e-9 * worst[k]
+        assert res.x["slip_force"] >= 1.05 * ISO.m * G * (1 - 1e-9)
+        assert res.isolator.slip_force == res.x["slip_force"]
+        assert len(res.history) >= 2
+    assert "slip_force_over_deadweight" in res.active or method == "global"
+
+
+def test_infeasible_deadweight_constraint_says_by_how_much():
+    with pytest.raises(ValueError, match="infeasible: the largest slip force 8 N is 2.297 N below"):
+        qf.optimize_design(
+            ISO,
+            bounds={"slip_force": (5.0, 8.0)},
+            excitation={"Zhat": (0.035, 0.055)},
+            constraints={"slip_force_over_deadweight": 1.05},
+        )
+
+
+def test_pareto_front_is_non_dominated():
+    pf = qf.pareto_front(
+        ISO,
+        vary={"slip_force": np.linspace(5, 30, 6), "zeta": [0.001, 0.015, 0.05]},
+        excitation={"Zhat": (0.035, 0.055)},
+        objectives=("peak_T_abs", "stroke"),
+        n_amplitudes=2,
+    )
+    a, b = pf["peak_T_abs"].to_numpy(), pf["stroke"].to_numpy()
+    assert len(pf) >= 1 and np.all(np.diff(a) >= 0)
+    for i in range(len(pf)):
+        assert not np.any((a <= a[i]) & (b <= b[i]) & ((a < a[i]) | (b < b[i])))
+    assert math.isfinite(a[0])
