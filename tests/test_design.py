@@ -222,7 +222,7 @@ def test_fig13_is_a_slice_of_a_map():
     assert np.all(iso_ds["peak_T_abs"].values < 0.05)
 
 
-def _cd(iso: qf.Isolator, z: float, name: str, metric: str, rel: float = 1e-4) -> float:
+def _cd(iso: qf.Isolator, z: float, name: str, metric: str, rel: float = 1e-5) -> float:
     """Central difference of one metric of single qf.frf calls."""
     p = z if name == "Z" else getattr(iso, name)
     h = rel * abs(p)
@@ -242,13 +242,21 @@ def _cd(iso: qf.Isolator, z: float, name: str, metric: str, rel: float = 1e-4) -
 )
 def test_sensitivities_against_central_differences(slip, zhat):
     """d metric / d p by the implicit-function theorem against central differences of single
-    FRFs (step 1e-4 relative: truncation ~1e-8, the refinement's ~1e-11 in Omega over the step
-    ~1e-7). Tolerance 1e-6 relative (plus 1e-9 of the metric's scale for derivatives that
-    vanish). Checked where the metric is pinned by a smooth condition or the slip kink; a
-    metric at a non-smooth maximum has one-sided derivatives and is left out when the two
-    sides of the difference see different defining points (detected as a change of the point's
-    kind, not seen here)."""
-    iso = ISO.replace(slip_force=slip)
+    FRFs with steps of 1e-5 relative. Measured: the differences converge to the sensitivities
+    as h^2 (1e-3 -> 1e-4 -> 1e-5 relative steps: 9e-4 -> 9e-6 -> 9e-8 for kh), and at 1e-5 every
+    pair agrees to <= 1.3e-6 relative, most to 1e-9 .. 1e-7. Tolerance: 1e-6 relative, or
+    1e-5 of the derivative's natural scale |metric| / |p| where the metric hardly depends on the
+    parameter (stroke vs kh: elasticity 7e-3, agreement 1.3e-6 relative, i.e. 9e-6 of the
+    scale: the five-point differences of the Gauss-quadrature coefficients in stick-slip
+    inside the sensitivity) or not at all (every metric vs m at fixed zeta, and the jump-up
+    fold, which is stuck, vs slip_force: exact zeros, where the difference is rounding).
+    The metrics here are pinned by smooth folds, smooth peaks, the slip kink U = d and the
+    T_abs = 1 crossing; a metric whose defining point changes kind between the two sides of
+    a difference (e.g. the peak moving from the slip kink to a smooth peak) has only one-sided
+    derivatives there, and none of the designs here sits on such a switch."""
+    # slightly stiffer than exact QZS (k0 = 500 N/m), so that kh can be perturbed both ways
+    # (exact QZS with kh + h is bistable, which the friction element refuses)
+    iso = ISO.replace(slip_force=slip, kh=1.975e4)
     z = zhat * iso.a
     m = qf.frf(iso, z, WINDOW, warn=False).metrics(gradients=True)
     checked = 0
@@ -270,6 +278,6 @@ def test_sensitivities_against_central_differences(slip, zhat):
             assert math.isfinite(g), (metric, name)
             ref = _cd(iso, z, name, metric)
             scale = abs(m[metric]) / (abs(z if name == "Z" else getattr(iso, name)))
-            assert g == pytest.approx(ref, rel=1e-6, abs=1e-9 * scale), (metric, name, g, ref)
+            assert g == pytest.approx(ref, rel=1e-6, abs=1e-5 * scale), (metric, name, g, ref)
             checked += 1
     assert checked >= 15

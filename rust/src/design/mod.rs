@@ -533,14 +533,32 @@ fn phi(p: &[f64; N_PARAMS], x: [f64; 3], cond: Cond, q: Qty) -> Result<([f64; 3]
     Ok(([e.r[0] / scale, e.r[1] / scale, h], qv))
 }
 
-/// Five-point central difference of `f` at 0 with step `h`.
+/// Five-point central difference of `f` at 0 with step `h`; where `f` fails on one side (e.g.
+/// a perturbation of an exact-QZS spring that would make it bistable, which the element with
+/// friction refuses) the five-point one-sided difference of the other side (also O(h^4)).
 fn d5<const K: usize>(h: f64, f: impl Fn(f64) -> Result<[f64; K]>) -> Result<[f64; K]> {
-    let (a, b, c, d) = (f(-2.0 * h)?, f(-h)?, f(h)?, f(2.0 * h)?);
     let mut out = [0.0; K];
-    for k in 0..K {
-        out[k] = (a[k] - 8.0 * b[k] + 8.0 * c[k] - d[k]) / (12.0 * h);
+    if let (Ok(a), Ok(b), Ok(c), Ok(d)) = (f(-2.0 * h), f(-h), f(h), f(2.0 * h)) {
+        for k in 0..K {
+            out[k] = (a[k] - 8.0 * b[k] + 8.0 * c[k] - d[k]) / (12.0 * h);
+        }
+        return Ok(out);
     }
-    Ok(out)
+    let f0 = f(0.0)?;
+    for dir in [1.0, -1.0] {
+        let s = dir * h;
+        if let (Ok(f1), Ok(f2), Ok(f3), Ok(f4)) = (f(s), f(2.0 * s), f(3.0 * s), f(4.0 * s)) {
+            for k in 0..K {
+                out[k] = (-25.0 * f0[k] + 48.0 * f1[k] - 36.0 * f2[k] + 16.0 * f3[k] - 3.0 * f4[k])
+                    / (12.0 * s);
+            }
+            return Ok(out);
+        }
+    }
+    Err(QzsError::NoConvergence {
+        what: "sensitivity",
+        detail: "the parameter cannot be perturbed to either side".into(),
+    })
 }
 
 /// d Q / d p for the metric point `x` pinned by `R = 0` and `cond` (see the module doc).

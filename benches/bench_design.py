@@ -1,0 +1,80 @@
+"""Benchmark (not a test): a 40 x 40 design map, slip force 5..30 N x Zhat 0.015..0.065 (the
+branches pass through both folds), every metric, over the Table 1 window Omega = 0.02 .. 0.4:
+
+* ``qf.design_map`` on all cores (2 here) and on one thread (``threads=1``),
+* the same map built by calling ``qf.frf(...).metrics()`` in a Python loop (one core),
+* with ``gradients=True`` on all cores (the implicit-function sensitivities).
+
+All in one run, medians of ``--repeat`` runs; reported as times and ratios. The loop's metrics
+are checked equal (bit for bit) to the map's.
+
+Run: python benches/bench_design.py [--repeat N] [--n 40]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+import qzsfric as qf
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--n", type=int, default=40)
+    args = ap.parse_args()
+    iso = qf.Isolator.paper()
+    wn = iso.omega_n
+    window = (0.02 * wn, 0.4 * wn)
+    sf = np.linspace(5.0, 30.0, args.n)
+    zh = np.linspace(0.015, 0.065, args.n)
+
+    def run_map(threads: int | None, gradients: bool = False):
+        return qf.design_map(
+            iso,
+            vary={"slip_force": sf},
+            Zhat=zh,
+            omega=window,
+            progress=False,
+            threads=threads,
+            gradients=gradients,
+        )
+
+    def run_loop():
+        out = np.empty((len(sf), len(zh)))
+        for i, f in enumerate(sf):
+            d = iso.replace(slip_force=float(f))
+            for j, z in enumerate(zh):
+                out[i, j] = qf.frf(d, float(z) * d.a, window, warn=False).metrics()["peak_T_abs"]
+        return out
+
+    def med(fn, repeat):
+        ts = []
+        res = None
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            res = fn()
+            ts.append(time.perf_counter() - t0)
+        return statistics.median(ts), res
+
+    run_map(None)  # warm-up
+    t_all, ds = med(lambda: run_map(None), args.repeat)
+    t_one, ds1 = med(lambda: run_map(1), args.repeat)
+    t_loop, loop = med(run_loop, max(1, args.repeat // 2))
+    t_grad, _ = med(lambda: run_map(None, True), 1)
+    same = np.array_equal(ds["peak_T_abs"].values, loop, equal_nan=True) and ds.equals(ds1)
+    n = args.n * args.n
+    print(f"{args.n} x {args.n} map ({n} frequency responses), {os.cpu_count()} cores")
+    print(f"design_map, all cores : {t_all:.3f} s ({1e3 * t_all / n:.2f} ms per entry)")
+    print(f"design_map, 1 thread  : {t_one:.3f} s  -> second core speed-up {t_one / t_all:.2f}x")
+    print(f"qf.frf loop (Python)  : {t_loop:.3f} s  -> map is {t_loop / t_all:.2f}x faster")
+    print(f"design_map, gradients : {t_grad:.3f} s  ({t_grad / t_all:.2f}x the plain map)")
+    print(f"entries identical to the loop and across thread counts: {same}")
+
+
+if __name__ == "__main__":
+    main()
