@@ -85,7 +85,10 @@ def test_optimum_against_a_brute_force_grid():
 
 
 def test_infeasible_deadweight_constraint_says_by_how_much():
-    with pytest.raises(ValueError, match="infeasible: the largest slip force 8 N is 2.297 N below"):
+    with pytest.raises(
+        ValueError,
+        match="infeasible: the largest slip force 8 N is 2.297 N below 1.05 x the deadweight",
+    ):
         qf.optimize_design(
             ISO,
             bounds={"slip_force": (5.0, 8.0)},

@@ -52,8 +52,8 @@ METRICS: dict[str, tuple[str, str]] = {
 _CORE_METRICS = list(_core.DESIGN_METRICS)
 _CORE_PARAMS = list(_core.DESIGN_PARAMS)  # m, kv, kh, a, L0, slip_force, zeta, Z
 assert _CORE_METRICS == list(METRICS)
-#: Isolator fields the core takes (in the core's order).
-_ISO_FIELDS = _CORE_PARAMS[:7]
+#: Isolator fields of a design row (in the core's order; Z follows them).
+_ISO_FIELDS = _CORE_PARAMS[:7] + ["static_load", "payload_mismatch"]
 #: Status codes of an entry.
 STATUS = {
     -1: "failed",
@@ -160,8 +160,12 @@ def design_map(
     iso : Isolator
         The base design; the varied fields replace its values.
     vary : dict
-        ``{name: values}``, ``name`` an Isolator field (m, kv, kh, a, L0, slip_force, zeta), the
-        values strictly increasing, finite, in SI units. Dimensions follow the dict's order.
+        ``{name: values}``, ``name`` an Isolator field (m, kv, kh, a, L0, slip_force, zeta,
+        static_load, payload_mismatch), the values strictly increasing, finite, in SI units.
+        Dimensions follow the dict's order. The single-harmonic balance (like ``qf.frf``) does
+        not read static_load and payload_mismatch: the metrics are constant along them (their
+        sensitivities are 0); they matter for the ``slip_force_over_deadweight`` constraint of
+        :func:`optimize_design`.
     Zhat, Z : sequence of float
         Base amplitudes, exactly one of them: ``Zhat`` = Z / a [-] (with ``a`` of each design)
         or ``Z`` [m]; strictly increasing, > 0. The last dimension ("Zhat" or "Z").
@@ -276,11 +280,11 @@ def design_map(
     # the designs, row-major over (vary..., Zhat)
     base = {f: getattr(iso, f) for f in _ISO_FIELDS}
     grids = np.meshgrid(*axes.values(), zs, indexing="ij")
-    rows = np.empty((n, 8))
+    rows = np.empty((n, len(_ISO_FIELDS) + 1))
     for k, f in enumerate(_ISO_FIELDS):
         rows[:, k] = grids[list(axes).index(f)].ravel() if f in axes else base[f]
     zflat = grids[-1].ravel()
-    rows[:, 7] = zflat * rows[:, 3] if zname == "Zhat" else zflat
+    rows[:, -1] = zflat * rows[:, 3] if zname == "Zhat" else zflat
     for name in axes:  # validate every value up front (one message naming the parameter)
         for v in axes[name]:
             iso.replace(**{name: float(v)})
@@ -293,7 +297,7 @@ def design_map(
     coords[zname] = (zname, zs)
     dims = list(axes) + [zname]
     if zname == "Zhat":
-        coords["Z"] = (dims, rows[:, 7].reshape(shape)) if "a" in axes else (zname, zs * iso.a)
+        coords["Z"] = (dims, rows[:, -1].reshape(shape)) if "a" in axes else (zname, zs * iso.a)
     data: dict[str, Any] = {}
     for m in names:
         j = _CORE_METRICS.index(m)
@@ -308,7 +312,10 @@ def design_map(
                 continue
             j = _CORE_METRICS.index(m)
             for name in axes:
-                g = grads[:, j, _CORE_PARAMS.index(name)].copy()
+                if name not in _CORE_PARAMS:  # static_load, payload_mismatch: not in the balance
+                    g = np.where(np.isfinite(vals[:, j]), 0.0, np.nan)
+                else:
+                    g = grads[:, j, _CORE_PARAMS.index(name)].copy()
                 if name == "a" and zname == "Zhat":  # Z = Zhat a moves with a
                     g = g + zflat * grads[:, j, iz]
                 data[f"d_{m}_d_{name}"] = (

@@ -68,6 +68,8 @@ def _values(name: str, spec: Any) -> list[float]:
 
 def admissible(ds: Any, cons: dict[str, float], over: list[str]) -> Any:
     """Boolean DataArray: the entries meeting every constraint, worst case over ``over``."""
+    import xarray as xr
+
     ok = ds["peak_T_abs"].notnull()
     if "isolation_onset_max" in cons:
         ok = ok & (ds["isolation_onset"] <= float(cons["isolation_onset_max"]))
@@ -76,7 +78,9 @@ def admissible(ds: Any, cons: dict[str, float], over: list[str]) -> Any:
     if "slip_force_over_deadweight" in cons:
         sf = ds["slip_force"] if "slip_force" in ds.coords else ds.attrs["iso_slip_force"]
         m = ds["m"] if "m" in ds.coords else ds.attrs["iso_m"]
-        ok = ok & (sf >= float(cons["slip_force_over_deadweight"]) * m * G)
+        sl = ds["static_load"] if "static_load" in ds.coords else ds.attrs["iso_static_load"]
+        w = xr.where(sl > 0, sl, m * G)  # the deadweight: the static load, or m g without one
+        ok = ok & (sf >= float(cons["slip_force_over_deadweight"]) * w)
     dims = [d for d in over if d in ok.dims]
     return ok.all(dim=dims) if dims else ok
 

@@ -23,8 +23,15 @@ OBJECTIVES = ("peak_T_abs", "peak_T_rel", "stroke", "isolation_onset", "energy_a
 CONSTRAINTS = {
     "isolation_onset_max": "isolation onset at or below this omega [rad/s] at every amplitude",
     "stroke_max": "largest relative amplitude at or below this value [m] at every amplitude",
-    "slip_force_over_deadweight": "slip_force >= factor * m g (g = 9.80665 m/s^2)",
+    "slip_force_over_deadweight": "slip_force >= factor * W, W = static_load, or m g without one",
 }
+
+
+def deadweight(iso: Isolator) -> float:
+    """The deadweight the contact must carry [N]: ``static_load`` when the isolator has one,
+    else the payload's weight m g (g = 9.80665 m/s^2), as in the paper's advice that the slip
+    force exceed mg."""
+    return iso.static_load if iso.static_load > 0 else iso.m * G
 
 
 @dataclass
@@ -97,6 +104,7 @@ def optimize_design(
     options: ContinuationOptions | None = None,
     seed: int = 0,
     maxiter: int = 60,
+    n_start: int = 9,
 ) -> DesignOptimum:
     """Minimise the worst case of a metric over a range of base amplitudes.
 
@@ -114,13 +122,17 @@ def optimize_design(
         ``isolation_onset``, ``energy_at_peak``); its maximum over the amplitudes is minimised.
     constraints : dict, optional
         ``isolation_onset_max`` [rad/s], ``stroke_max`` [m] (each at every amplitude) and
-        ``slip_force_over_deadweight`` (a factor: slip_force >= factor m g).
+        ``slip_force_over_deadweight`` (a factor: slip_force >= factor W, W the static load,
+        or m g when the isolator has none).
     omega : (float, float), optional
         Frequency window [rad/s] (default 0.02 .. 0.4 omega_n of the base design).
     method : str
         ``"slsqp"``: scipy's SLSQP on the epigraph form (minimise t subject to t >= metric at
         every amplitude), with the implicit-function gradients; ``"global"``: scipy's
         ``differential_evolution`` (derivative-free, seeded by ``seed``), for multi-modal cases.
+    n_start : int
+        SLSQP starts from the best admissible design of a coarse map with ``n_start`` values
+        per parameter (at most 4096 designs in all); ``x0`` overrides it.
 
     Returns
     -------
@@ -167,12 +179,14 @@ def optimize_design(
     if "slip_force_over_deadweight" in cons:
         fac = cons["slip_force_over_deadweight"]
         sf_max = hi_a[names.index("slip_force")] if "slip_force" in names else iso.slip_force
-        m_min = lo_a[names.index("m")] if "m" in names else iso.m
-        if sf_max < fac * m_min * G:
+        # the smallest deadweight within the bounds (it grows with m and static_load)
+        lows = {k: lo_a[j] for j, k in enumerate(names) if k in ("m", "static_load")}
+        w_min = deadweight(iso.replace(**lows))
+        if sf_max < fac * w_min:
             raise ValueError(
                 f"constraint slip_force_over_deadweight = {fac} is infeasible: the largest slip "
-                f"force {sf_max:g} N is {fac * m_min * G - sf_max:.4g} N below "
-                f"{fac} m g = {fac * m_min * G:.4g} N"
+                f"force {sf_max:g} N is {fac * w_min - sf_max:.4g} N below "
+                f"{fac} x the deadweight {w_min:.4g} N = {fac * w_min:.4g} N"
             )
 
     history: list[tuple[dict[str, float], float]] = []
@@ -215,7 +229,12 @@ def optimize_design(
     if method == "slsqp":
         # epigraph form in scaled variables s in [0, 1]^n and t: minimise t
         n = len(names)
-        s0 = np.full(n, 0.5)
+        # start from the best admissible design of a coarse map over the bounds: the worst
+        # case over the amplitudes is flat where the worst amplitude stays stuck (there the
+        # slip force has no effect), and a gradient method cannot leave such a plateau
+        s0 = _coarse_start(
+            iso, names, lo_a, hi_a, zname, zs, window, objective, cons, options, n_start
+        )
         if x0:
             s0 = np.array([(x0[k] - lo_a[j]) / (hi_a[j] - lo_a[j]) for j, k in enumerate(names)])
         d0, ds0, _ = evaluate(s0)
@@ -272,8 +291,8 @@ def optimize_design(
             def dw(v: NDArray[np.float64]) -> float:
                 p = unscale(v[:-1])
                 sf = p[names.index("slip_force")] if "slip_force" in names else iso.slip_force
-                mm = p[names.index("m")] if "m" in names else iso.m
-                return float((sf - fac * mm * G) / (fac * mm * G))
+                w = deadweight(iso.replace(**dict(zip(names, map(float, p), strict=True))))
+                return float((sf - fac * w) / (fac * w))
 
             ineq.append({"type": "ineq", "fun": dw})
         res = so.minimize(
@@ -310,8 +329,8 @@ def optimize_design(
             def dw(s: NDArray[np.float64]) -> float:
                 p = unscale(s)
                 sf = p[names.index("slip_force")] if "slip_force" in names else iso.slip_force
-                mm = p[names.index("m")] if "m" in names else iso.m
-                return float(sf - fac * mm * G)
+                w = deadweight(iso.replace(**dict(zip(names, map(float, p), strict=True))))
+                return float(sf - fac * w)
 
             nlc.append(so.NonlinearConstraint(dw, 0.0, np.inf))
         res = so.differential_evolution(
@@ -339,7 +358,7 @@ def optimize_design(
             active.append(cname)
     if "slip_force_over_deadweight" in cons:
         fac = cons["slip_force_over_deadweight"]
-        if design.slip_force <= fac * design.m * G * (1 + 1e-6):
+        if design.slip_force <= fac * deadweight(design) * (1 + 1e-6):
             active.append("slip_force_over_deadweight")
     return DesignOptimum(
         isolator=design,
@@ -351,6 +370,51 @@ def optimize_design(
         message=message,
         nfev=nfev,
     )
+
+
+def _admissible(ds: Any, cons: dict[str, float], base: Isolator, zname: str) -> NDArray[np.bool_]:
+    """Per design of a map (reduced over the amplitudes): every constraint met."""
+    ok = np.isfinite(ds["peak_T_abs"].values)
+    if "isolation_onset_max" in cons:
+        ok &= ds["isolation_onset"].values <= cons["isolation_onset_max"]
+    if "stroke_max" in cons:
+        ok &= ds["stroke"].values <= cons["stroke_max"]
+    ok = ok.all(axis=-1)
+    if "slip_force_over_deadweight" in cons:
+        fac = cons["slip_force_over_deadweight"]
+        dims = [d for d in ds["peak_T_abs"].dims if d != zname]
+        grids = np.meshgrid(*[ds[d].values for d in dims], indexing="ij")
+        it = np.nditer(grids[0], flags=["multi_index"])
+        for _ in it:
+            idx = it.multi_index
+            d = base.replace(**{k: float(g[idx]) for k, g in zip(dims, grids, strict=True)})
+            ok[idx] &= d.slip_force >= fac * deadweight(d)
+    return ok
+
+
+def _coarse_start(
+    iso: Isolator,
+    names: list[str],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    zname: str,
+    zs: NDArray[np.float64],
+    window: tuple[float, float],
+    objective: str,
+    cons: dict[str, float],
+    options: ContinuationOptions | None,
+    n_start: int,
+) -> NDArray[np.float64]:
+    k = max(2, min(int(n_start), int(4096 ** (1 / len(names)))))
+    axes = {name: np.linspace(lo[j], hi[j], k) for j, name in enumerate(names)}
+    ds = design_map(iso, vary=axes, omega=window, progress=False, options=options, **{zname: zs})
+    worst = ds[objective].max(dim=zname).values
+    ok = _admissible(ds, cons, iso, zname)
+    score = np.where(ok & np.isfinite(worst), worst, np.inf)
+    if not np.isfinite(score).any():
+        return np.full(len(names), 0.5)
+    idx = np.unravel_index(int(np.argmin(score)), score.shape)
+    return np.array([idx[j] / (k - 1) for j in range(len(names))], dtype=float)
 
 
 def pareto_front(
@@ -378,7 +442,7 @@ def pareto_front(
     ds = design_map(iso, vary=vary, omega=window, progress=progress, **{zname: zs})
     a = ds[objectives[0]].max(dim=zname).to_dataframe()
     b = ds[objectives[1]].max(dim=zname).to_dataframe()
-    df = a.join(b, rsuffix="_2").reset_index()
+    df = a.join(b).reset_index()
     df = df.dropna(subset=list(objectives))
     f1, f2 = df[objectives[0]].to_numpy(), df[objectives[1]].to_numpy()
     keep = np.ones(len(df), dtype=bool)

@@ -62,7 +62,11 @@ type MapOut<'py> = (
     Vec<(usize, String)>,
 );
 
-/// Metrics of every design: `designs` (n, 8) rows (m, kv, kh, a, L0, slip_force, zeta, Z),
+/// Columns of a design row: the nine isolator parameters and Z.
+const ROW: usize = 10;
+
+/// Metrics of every design: `designs` (n, 10) rows (m, kv, kh, a, L0, slip_force, zeta,
+/// static_load, payload_mismatch, Z),
 /// each continued on `window` with `options` exactly as `hb_continue` does.
 #[pyfunction]
 #[pyo3(signature = (designs, window, options, gradients, threads, token = None))]
@@ -76,9 +80,10 @@ fn design_map<'py>(
     token: Option<PyRef<'py, DesignToken>>,
 ) -> PyResult<MapOut<'py>> {
     let a = designs.as_array();
-    if a.ncols() != N_PARAMS {
+    if a.ncols() != ROW {
         return Err(PyValueError::new_err(format!(
-            "designs must have {N_PARAMS} columns (m, kv, kh, a, L0, slip_force, zeta, Z)"
+            "designs must have {ROW} columns (m, kv, kh, a, L0, slip_force, zeta, static_load, \
+             payload_mismatch, Z)"
         )));
     }
     let n = a.nrows();
@@ -88,11 +93,11 @@ fn design_map<'py>(
     let mut index = Vec::with_capacity(n);
     for i in 0..n {
         let r = a.row(i);
-        let p: Params = (r[0], r[1], r[2], r[3], r[4], r[5], r[6]);
+        let p: Params = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]);
         match isolator(p) {
             Ok(iso) => {
                 let opt = options.core(&iso, window, true);
-                rows.push((iso, r[7], opt));
+                rows.push((iso, r[9], opt));
                 index.push(i);
             }
             Err(e) => bad.push((i, e.to_string())),

@@ -147,11 +147,12 @@ fn params_of(iso: &Isolator, z: f64) -> [f64; N_PARAMS] {
     ]
 }
 
-fn iso_of(p: &[f64; N_PARAMS]) -> Result<(Isolator, f64)> {
-    Ok((
-        Isolator::new(p[0], p[1], p[2], p[3], p[4], p[5], p[6])?,
-        p[7],
-    ))
+/// The isolator with the parameters `p` (the static load and payload mismatch of `base`, which
+/// the single-harmonic balance does not read) and Z.
+fn iso_of(p: &[f64; N_PARAMS], base: &Isolator) -> Result<(Isolator, f64)> {
+    let iso = Isolator::new(p[0], p[1], p[2], p[3], p[4], p[5], p[6])?
+        .with_static(base.static_load, base.payload_mismatch)?;
+    Ok((iso, p[7]))
 }
 
 /// The metrics of one branch (see the module doc and `qf.design_map` for the definitions).
@@ -261,7 +262,7 @@ pub fn metrics(hb: &Hb1, window: (f64, f64), v: &View, gradients: bool) -> Resul
             }
             if let Some(c) = c {
                 if let Some(cond) = c.cond {
-                    g[k] = sensitivity(&p0, c.x, cond, *q).unwrap_or([nan; N_PARAMS]);
+                    g[k] = sensitivity(&p0, &iso, c.x, cond, *q).unwrap_or([nan; N_PARAMS]);
                 }
             }
         }
@@ -463,8 +464,8 @@ fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
 
 /// The residual used for a point with condition `cond`: the stuck side (frictionless element)
 /// at a slip kink, the actual one elsewhere.
-fn residual_hb(p: &[f64; N_PARAMS], cond: Cond) -> Result<Hb1> {
-    let (iso, z) = iso_of(p)?;
+fn residual_hb(p: &[f64; N_PARAMS], base: &Isolator, cond: Cond) -> Result<Hb1> {
+    let (iso, z) = iso_of(p, base)?;
     if cond == Cond::Kink {
         let mut s = iso;
         s.slip_force = f64::INFINITY;
@@ -475,9 +476,15 @@ fn residual_hb(p: &[f64; N_PARAMS], cond: Cond) -> Result<Hb1> {
 }
 
 /// `[R1, R2] / (kv Z)` and `h` at (x, p), and the quantity `q`.
-fn phi(p: &[f64; N_PARAMS], x: [f64; 3], cond: Cond, q: Qty) -> Result<([f64; 3], f64)> {
-    let hb = residual_hb(p, cond)?;
-    let (iso, z) = iso_of(p)?;
+fn phi(
+    p: &[f64; N_PARAMS],
+    base: &Isolator,
+    x: [f64; 3],
+    cond: Cond,
+    q: Qty,
+) -> Result<([f64; 3], f64)> {
+    let hb = residual_hb(p, base, cond)?;
+    let (iso, z) = iso_of(p, base)?;
     let side = if cond == Cond::Kink {
         Side::Stuck
     } else {
@@ -562,7 +569,13 @@ fn d5<const K: usize>(h: f64, f: impl Fn(f64) -> Result<[f64; K]>) -> Result<[f6
 }
 
 /// d Q / d p for the metric point `x` pinned by `R = 0` and `cond` (see the module doc).
-fn sensitivity(p0: &[f64; N_PARAMS], x0: [f64; 3], cond: Cond, q: Qty) -> Result<[f64; N_PARAMS]> {
+fn sensitivity(
+    p0: &[f64; N_PARAMS],
+    base: &Isolator,
+    x0: [f64; 3],
+    cond: Cond,
+    q: Qty,
+) -> Result<[f64; N_PARAMS]> {
     let z = p0[7];
     let xscale = [
         z.max(x0[0].abs()),
@@ -570,7 +583,7 @@ fn sensitivity(p0: &[f64; N_PARAMS], x0: [f64; 3], cond: Cond, q: Qty) -> Result
         x0[2].abs().max(1e-300),
     ];
     // d(R, h, Q)/dx: the columns by central differences of phi (R rows: exact Jacobian below)
-    let hb = residual_hb(p0, cond)?;
+    let hb = residual_hb(p0, base, cond)?;
     let side = if cond == Cond::Kink {
         Side::Stuck
     } else {
@@ -585,7 +598,7 @@ fn sensitivity(p0: &[f64; N_PARAMS], x0: [f64; 3], cond: Cond, q: Qty) -> Result
         let col = d5(hk, |s| {
             let mut x = x0;
             x[k] += s;
-            let (f, qv) = phi(p0, x, cond, q)?;
+            let (f, qv) = phi(p0, base, x, cond, q)?;
             Ok([f[2], qv])
         })?;
         a[0][k] = e.jac[0][k] / scale;
@@ -603,7 +616,7 @@ fn sensitivity(p0: &[f64; N_PARAMS], x0: [f64; 3], cond: Cond, q: Qty) -> Result
         let b = d5(hp, |s| {
             let mut p = *p0;
             p[j] += s;
-            let (f, qv) = phi(&p, x0, cond, q)?;
+            let (f, qv) = phi(&p, base, x0, cond, q)?;
             Ok([f[0], f[1], f[2], qv])
         });
         let Ok(b) = b else { continue };
