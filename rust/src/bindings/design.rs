@@ -145,6 +145,9 @@ fn design_map<'py>(
     ))
 }
 
+/// (metrics (12,), gradients (12, 8) or None) of one branch.
+type BranchOut<'py> = (Bound<'py, PyArray1<f64>>, Option<Bound<'py, PyArray2<f64>>>);
+
 /// A special point as `FRF.special` holds it: (kind, Xs, Xc, omega, U, index, smooth, refined).
 type PySpecial = (String, f64, f64, f64, f64, usize, bool, bool);
 
@@ -166,7 +169,7 @@ fn branch_metrics<'py>(
     stuck: PyReadonlyArray1<'py, bool>,
     special: Vec<PySpecial>,
     gradients: bool,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Option<Bound<'py, PyArray2<f64>>>)> {
+) -> PyResult<BranchOut<'py>> {
     let iso = isolator(params)?;
     let hb = Hb1::new(&iso, z).map_err(to_pyerr)?;
     let (omega, xs, xc, u) = (

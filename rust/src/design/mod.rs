@@ -216,7 +216,7 @@ pub fn metrics(hb: &Hb1, window: (f64, f64), v: &View, gradients: bool) -> Resul
         if first {
             it.next()
         } else {
-            it.last()
+            it.next_back()
         }
     };
     let jd = fold(SpecialKind::FoldJumpDown, true);
