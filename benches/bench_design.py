@@ -3,7 +3,9 @@ branches pass through both folds), every metric, over the Table 1 window Omega =
 
 * ``qf.design_map`` on all cores (2 here) and on one thread (``threads=1``),
 * the same map built by calling ``qf.frf(...).metrics()`` in a Python loop (one core),
-* with ``gradients=True`` on all cores (the implicit-function sensitivities).
+* with ``gradients=True`` on all cores (the implicit-function sensitivities);
+* one optimisation of slip force and damping (worst-case peak over Zhat 0.035 .. 0.055,
+  slip force >= 1.05 m g): SLSQP with the sensitivities vs scipy's differential_evolution.
 
 All in one run, medians of ``--repeat`` runs; reported as times and ratios. The loop's metrics
 are checked equal (bit for bit) to the map's.
@@ -74,6 +76,29 @@ def main() -> None:
     print(f"qf.frf loop (Python)  : {t_loop:.3f} s  -> map is {t_loop / t_all:.2f}x faster")
     print(f"design_map, gradients : {t_grad:.3f} s  ({t_grad / t_all:.2f}x the plain map)")
     print(f"entries identical to the loop and across thread counts: {same}")
+
+    # one optimisation of slip force and damping over an amplitude range: SLSQP with the
+    # implicit-function gradients against scipy's derivative-free global search, same objective
+    bounds = {"slip_force": (5.0, 30.0), "zeta": (0.001, 0.015)}
+    exc = {"Zhat": (0.035, 0.055)}
+    cons = {"slip_force_over_deadweight": 1.05}
+    for method in ("slsqp", "global"):
+        t0 = time.perf_counter()
+        res = qf.optimize_design(
+            iso,
+            bounds=bounds,
+            excitation=exc,
+            constraints=cons,
+            n_amplitudes=3,
+            method=method,
+            maxiter=30,
+        )
+        dt = time.perf_counter() - t0
+        x = ", ".join(f"{k} = {v:.4g}" for k, v in res.x.items())
+        print(
+            f"optimize_design {method:6s}: worst-case peak {res.fun:.5f} at {x}; "
+            f"{len(res.history)} designs evaluated (x 3 amplitudes), {dt:.2f} s; {res.message}"
+        )
 
 
 if __name__ == "__main__":

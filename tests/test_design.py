@@ -281,3 +281,36 @@ def test_sensitivities_against_central_differences(slip, zhat):
             assert g == pytest.approx(ref, rel=1e-6, abs=1e-5 * scale), (metric, name, g, ref)
             checked += 1
     assert checked >= 15
+
+
+def test_cancel_token_stops_a_running_map():
+    """Ctrl-C in design_map cancels the core through its token: a cancelled map raises
+    KeyboardInterrupt instead of returning (the remaining entries are skipped)."""
+    import threading
+    import time
+
+    from qzsfric import _core
+    from qzsfric._design import _core_options
+
+    rows = np.tile(np.array(ISO._params + (0.055 * ISO.a,)), (400, 1))
+    token = _core.DesignToken()
+    box = {}
+
+    def work():
+        try:
+            box["out"] = _core.design_map(
+                rows, WINDOW, _core_options(None, WINDOW[1]), False, 1, token
+            )
+        except BaseException as exc:
+            box["err"] = exc
+
+    th = threading.Thread(target=work)
+    t0 = time.perf_counter()
+    th.start()
+    time.sleep(0.05)
+    token.cancel()
+    th.join(30)
+    assert not th.is_alive()
+    assert isinstance(box.get("err"), KeyboardInterrupt)
+    assert token.done() < 400
+    assert time.perf_counter() - t0 < 30
