@@ -110,3 +110,33 @@ def test_pareto_front_is_non_dominated():
     for i in range(len(pf)):
         assert not np.any((a <= a[i]) & (b <= b[i]) & ((a < a[i]) | (b < b[i])))
     assert math.isfinite(a[0])
+
+
+def test_static_load_can_be_varied_and_enters_the_deadweight_constraint():
+    """static_load (from the deadweight model) is a map dimension; the single-harmonic balance
+    does not read it, so every metric is constant along it (bit for bit, as qf.frf), and the
+    deadweight constraint uses it: with a static load of 12 N the least admissible slip force
+    is 1.05 x 12 N = 12.6 N instead of 1.05 m g."""
+    ds = qf.design_map(
+        ISO,
+        vary={"static_load": [0.0, 5.0, 12.0]},
+        Zhat=[0.045],
+        omega=(0.02 * WN, 0.4 * WN),
+        progress=False,
+    )
+    v = ds["peak_T_abs"].values.ravel()
+    assert (
+        v[0]
+        == v[1]
+        == v[2]
+        == qf.frf(ISO, 0.045 * ISO.a, (0.02 * WN, 0.4 * WN)).metrics()["peak_T_abs"]
+    )
+    res = qf.optimize_design(
+        ISO.replace(static_load=12.0),
+        bounds={"slip_force": (5.0, 30.0)},
+        excitation={"Zhat": (0.035, 0.055)},
+        n_amplitudes=3,
+        constraints={"slip_force_over_deadweight": 1.05},
+    )
+    assert res.x["slip_force"] == pytest.approx(12.6, rel=1e-6)
+    assert "slip_force_over_deadweight" in res.active
