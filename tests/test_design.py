@@ -314,3 +314,27 @@ def test_cancel_token_stops_a_running_map():
     assert isinstance(box.get("err"), KeyboardInterrupt)
     assert token.done() < 400
     assert time.perf_counter() - t0 < 30
+
+
+def test_store_checkpoints_and_resumes(tmp_path, small_map):
+    """A map with store= writes one checkpoint per chunk; after losing a chunk and damaging
+    another, the rerun recomputes those and gives the uninterrupted result; a store of other
+    settings is refused."""
+    kw = dict(
+        vary={"slip_force": [5.0, 10.0, 20.0], "zeta": [0.001, 0.015]},
+        Zhat=[0.035, 0.055],
+        omega=WINDOW,
+        progress=False,
+        chunk_size=5,
+    )
+    ds = qf.design_map(ISO, store=tmp_path, **kw)
+    assert ds.equals(small_map)
+    chunks = sorted(tmp_path.glob("chunk_*.npz"))
+    assert len(chunks) == 3
+    chunks[0].unlink()
+    chunks[1].write_bytes(b"damaged")
+    again = qf.design_map(ISO, store=tmp_path, **kw)
+    assert again.equals(small_map)
+    assert len(sorted(tmp_path.glob("chunk_*.npz"))) == 3
+    with pytest.raises(ValueError, match="holds a map with other settings"):
+        qf.design_map(ISO.replace(m=2.0), store=tmp_path, **kw)

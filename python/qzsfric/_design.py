@@ -148,6 +148,7 @@ def design_map(
     options: ContinuationOptions | None = None,
     chunk_size: int | None = None,
     threads: int | None = None,
+    store: str | os.PathLike[str] | None = None,
 ) -> Any:
     """Frequency-response metrics over every combination of parameters and base amplitudes.
 
@@ -194,6 +195,11 @@ def design_map(
         Entries per chunk with an executor (default: about 4 chunks per worker).
     threads : int, optional
         Threads for the in-process run (default all cores).
+    store : path, optional
+        A directory for atomic per-chunk checkpoints (``manifest.json`` and one ``.npz`` per
+        finished chunk of ``chunk_size`` entries, default about 20 chunks): rerunning the same
+        call after a crash or Ctrl-C computes only the missing chunks. A store made by a map
+        with other settings is refused; a damaged chunk is recomputed. The result is identical.
 
     Returns
     -------
@@ -289,9 +295,14 @@ def design_map(
         for v in axes[name]:
             iso.replace(**{name: float(v)})
 
-    vals, status, grads, errors = _run(
-        rows, window, opts, gradients, executor, progress, chunk_size, int(threads)
-    )
+    if store is None:
+        vals, status, grads, errors = _run(
+            rows, window, opts, gradients, executor, progress, chunk_size, int(threads)
+        )
+    else:
+        vals, status, grads, errors = _run_stored(
+            store, rows, window, opts, gradients, executor, progress, chunk_size, int(threads)
+        )
 
     coords: dict[str, Any] = {name: (name, a) for name, a in axes.items()}
     coords[zname] = (zname, zs)
@@ -423,6 +434,105 @@ def _run(
     finally:
         if bar is not None:
             bar.close()
+
+
+def _run_stored(
+    store: str | os.PathLike[str],
+    rows: NDArray[np.float64],
+    window: tuple[float, float],
+    opts: SimpleNamespace,
+    gradients: bool,
+    executor: Any,
+    progress: bool,
+    chunk_size: int | None,
+    threads: int,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64] | None, list[Any]]:
+    """``_run`` chunk by chunk, each finished chunk written atomically into ``store``."""
+    import hashlib
+    import io
+    import json
+    import tempfile
+    from pathlib import Path
+
+    d = Path(store)
+    if d.exists() and not d.is_dir():
+        raise ValueError(f"store = {str(d)!r} is invalid: it is a file; allowed is a directory")
+    d.mkdir(parents=True, exist_ok=True)
+    n = len(rows)
+    size = chunk_size or max(1, math.ceil(n / 20))
+    h = hashlib.sha256(np.ascontiguousarray(rows).tobytes())
+    h.update(json.dumps([window, sorted(vars(opts).items()), gradients, size]).encode())
+    key = h.hexdigest()[:16]
+    manifest = d / "manifest.json"
+    if manifest.exists():
+        try:
+            old = json.loads(manifest.read_text())
+        except (OSError, ValueError):
+            old = {}
+        if old.get("key") != key:
+            raise ValueError(
+                f"store = {str(d)!r} holds a map with other settings (key {old.get('key')} != "
+                f"{key}); use another directory"
+            )
+    else:
+        manifest.write_text(json.dumps({"key": key, "entries": n, "chunk_size": size}))
+
+    def write(path: Path, data: bytes) -> None:
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".npz")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    m = len(_CORE_METRICS)
+    vals = np.full((n, m), np.nan)
+    status = np.full(n, -1, dtype=np.int64)
+    grads = np.full((n, m, len(_CORE_PARAMS)), np.nan) if gradients else None
+    errors: list[Any] = []
+    bar = _progress(n, progress)
+    try:
+        for a in range(0, n, size):
+            b = min(a + size, n)
+            path = d / f"chunk_{a:09d}_{b:09d}.npz"
+            chunk = None
+            if path.exists():
+                try:
+                    with np.load(path, allow_pickle=False) as z:
+                        chunk = {k: z[k] for k in z.files}
+                    if len(chunk["vals"]) != b - a:
+                        chunk = None
+                except Exception:  # damaged: recompute, never trust
+                    chunk = None
+            if chunk is None:
+                v, st, g, e = _run(
+                    rows[a:b], window, opts, gradients, executor, False, None, threads
+                )
+                chunk = {
+                    "vals": v,
+                    "status": st,
+                    "err_index": np.array([i for i, _ in e], dtype=np.int64),
+                    "err_text": np.array([t for _, t in e], dtype=str),
+                }
+                if g is not None:
+                    chunk["grads"] = g
+                buf = io.BytesIO()
+                np.savez(buf, **chunk)
+                write(path, buf.getvalue())
+            vals[a:b] = chunk["vals"]
+            status[a:b] = chunk["status"]
+            if grads is not None:
+                grads[a:b] = chunk["grads"]
+            errors.extend(
+                (a + int(i), str(t))
+                for i, t in zip(chunk["err_index"], chunk["err_text"], strict=True)
+            )
+            if bar is not None:
+                bar.update(b - a)
+    finally:
+        if bar is not None:
+            bar.close()
+    return vals, status, grads, errors
 
 
 def _opt(g: Any) -> NDArray[np.float64] | None:
