@@ -140,3 +140,29 @@ def test_static_load_can_be_varied_and_enters_the_deadweight_constraint():
     )
     assert res.x["slip_force"] == pytest.approx(12.6, rel=1e-6)
     assert "slip_force_over_deadweight" in res.active
+
+
+def test_infeasible_stroke_limit_is_reported_with_the_miss():
+    """A stroke limit no design within the bounds meets: the result says so, naming the
+    constraint and by how much the best design found misses it (its worst-case stroke minus
+    the limit, recomputed here from the map of that design)."""
+    res = qf.optimize_design(
+        ISO,
+        bounds={"slip_force": (10.5, 30.0)},
+        excitation={"Zhat": (0.035, 0.055)},
+        n_amplitudes=2,
+        constraints={"stroke_max": 1e-4},
+        n_start=3,
+        maxiter=5,
+    )
+    assert not res.success
+    ds = qf.design_map(
+        res.isolator,
+        vary={"slip_force": [res.isolator.slip_force]},
+        Zhat=[0.035, 0.055],
+        omega=(0.02 * WN, 0.4 * WN),
+        progress=False,
+    )
+    miss = float(ds["stroke"].max()) - 1e-4
+    assert res.message.startswith("infeasible: at the best design found stroke_max = 0.0001 missed")
+    assert f"{miss:.4g} m" in res.message

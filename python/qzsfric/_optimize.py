@@ -52,7 +52,9 @@ class DesignOptimum:
     history : list of (dict, float)
         Every evaluated design and its objective, in order.
     success : bool
+        False when scipy did not converge or a constraint is missed at the result.
     message : str
+        scipy's message, or which constraint the best design found misses and by how much.
     nfev : int
         Objective evaluations (each one frequency response per amplitude).
     """
@@ -347,6 +349,21 @@ def optimize_design(
 
     design, ds, p = evaluate(s_opt)
     fun = float(np.max(metric(ds, objective)))
+    # an infeasible problem: say which constraint the best design found misses, and by how much
+    missed = []
+    for cname, mname, unit in (
+        ("isolation_onset_max", "isolation_onset", "rad/s"),
+        ("stroke_max", "stroke", "m"),
+    ):
+        if cname in cons:
+            worst_c = float(np.max(metric(ds, mname)))
+            if not worst_c <= cons[cname] * (1 + 1e-6):
+                missed.append(
+                    f"{cname} = {cons[cname]:g} missed by {worst_c - cons[cname]:.4g} {unit}"
+                )
+    if missed:
+        success = False
+        message = "infeasible: at the best design found " + "; ".join(missed)
     active = []
     for j, k in enumerate(names):
         if s_opt[j] <= 1e-6:
