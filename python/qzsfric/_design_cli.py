@@ -28,7 +28,10 @@ def _fail(msg: str) -> None:
 
 def load(path: str) -> dict[str, Any]:
     """The study config as nested dicts, every table and key checked."""
-    import tomllib
+    try:
+        import tomllib  # type: ignore[import-not-found]
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
 
     try:
         with open(path, "rb") as fh:
