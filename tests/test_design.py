@@ -244,16 +244,14 @@ def test_sensitivities_against_central_differences(slip, zhat):
     """d metric / d p by the implicit-function theorem against central differences of single
     FRFs with steps of 1e-5 relative. Measured: the differences converge to the sensitivities
     as h^2 (1e-3 -> 1e-4 -> 1e-5 relative steps: 9e-4 -> 9e-6 -> 9e-8 for kh), and at 1e-5 every
-    pair agrees to <= 1.3e-6 relative, most to 1e-9 .. 1e-7. Tolerance: 1e-6 relative, or
-    1e-5 of the derivative's natural scale |metric| / |p| where the metric hardly depends on the
-    parameter (stroke vs kh: elasticity 7e-3, agreement 1.3e-6 relative, i.e. 9e-6 of the
-    scale: the five-point differences of the Gauss-quadrature coefficients in stick-slip
-    inside the sensitivity) or not at all (every metric vs m at fixed zeta, and the jump-up
-    fold, which is stuck, vs slip_force: exact zeros, where the difference is rounding).
-    The metrics here are pinned by smooth folds, smooth peaks, the slip kink U = d and the
-    T_abs = 1 crossing; a metric whose defining point changes kind between the two sides of
-    a difference (e.g. the peak moving from the slip kink to a smooth peak) has only one-sided
-    derivatives there, and none of the designs here sits on such a switch."""
+    pair agrees to <= 6e-8 relative (a, L0 at the smooth stick-slip peak of U: 2.5e-8).
+    Tolerance: 1e-6 relative, or 1e-7 of the derivative's natural scale |metric| / |p| for the
+    exact zeros (every metric vs m at fixed zeta; the jump-up fold, which is stuck, vs
+    slip_force), where the difference is rounding. The metrics here are pinned by smooth
+    folds, smooth peaks, the slip kink U = d and the T_abs = 1 crossing; a metric whose
+    defining point changes kind between the two sides of a difference (e.g. the peak moving
+    from the slip kink to a smooth peak) has only one-sided derivatives there, and none of the
+    designs here sits on such a switch."""
     # slightly stiffer than exact QZS (k0 = 500 N/m), so that kh can be perturbed both ways
     # (exact QZS with kh + h is bistable, which the friction element refuses)
     iso = ISO.replace(slip_force=slip, kh=1.975e4)
@@ -271,16 +269,16 @@ def test_sensitivities_against_central_differences(slip, zhat):
         "slip_end",
         "energy_at_peak",
     ]:
-        for name in ["kh", "zeta", "slip_force", "Z", "m"]:
+        for name in ["kh", "kv", "a", "L0", "zeta", "slip_force", "Z", "m"]:
             g = m[f"d_{metric}_d_{name}"]
             if not math.isfinite(m[metric]) or (name == "slip_force" and math.isinf(slip)):
                 continue
             assert math.isfinite(g), (metric, name)
             ref = _cd(iso, z, name, metric)
             scale = abs(m[metric]) / (abs(z if name == "Z" else getattr(iso, name)))
-            assert g == pytest.approx(ref, rel=1e-6, abs=1e-5 * scale), (metric, name, g, ref)
+            assert g == pytest.approx(ref, rel=1e-6, abs=1e-7 * scale), (metric, name, g, ref)
             checked += 1
-    assert checked >= 15
+    assert checked >= 30
 
 
 def test_cancel_token_stops_a_running_map():

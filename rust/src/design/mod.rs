@@ -18,9 +18,11 @@
 //! `dR/dx` is the analytic Jacobian of [`crate::hb::residual`]; the rest (`dh/dx`, which for
 //! folds and peaks holds second derivatives of R, and every parameter derivative `dR/dp`,
 //! `dd/dp`, `dQ/dp|_x`) is a five-point central difference of analytic functions (the residual
-//! and element coefficients are accurate to ~1e-13, so with relative steps of 1e-3 in the
-//! parameters the truncation (h^4 ~ 1e-12) and rounding (1e-13/h ~ 1e-10) errors stay far
-//! below the 1e-6 of the checks). At a slip kink the stuck side's residual (the frictionless
+//! and element coefficients are accurate to ~1e-13; the parameter steps are 1e-4 relative,
+//! small because near exact QZS the stiffness at the origin, k0 = kv + kh (1 - L0/a), changes
+//! by 8 % of itself for a 1e-3 relative change of a, L0 or kh (steps of 1e-3 left a bias of
+//! 2e-5 in smooth-peak sensitivities w.r.t. a and L0); truncation ~ (1e-4/1e-2)^4 and
+//! rounding 1e-13/1e-4 both stay below 1e-8). At a slip kink the stuck side's residual (the frictionless
 //! element) is used: along `U = d` the two one-sided linearisations agree (the jump of
 //! `df_c/dU` times `dU = dd` cancels the slip side's `df_c/dp`).
 
@@ -612,7 +614,7 @@ fn sensitivity(
         if !pj.is_finite() {
             continue;
         }
-        let hp = if pj != 0.0 { 1e-3 * pj.abs() } else { 1e-6 };
+        let hp = if pj != 0.0 { 1e-4 * pj.abs() } else { 1e-7 };
         let b = d5(hp, |s| {
             let mut p = *p0;
             p[j] += s;
