@@ -16,6 +16,9 @@ _Arr = NDArray[np.float64]
 # the module's exports (pyo3 keeps __all__; stubtest checks this list against it)
 __all__ = [
     "CancelToken",
+    "DESIGN_METRICS",
+    "DESIGN_PARAMS",
+    "DesignToken",
     "ConvergenceError",
     "Events",
     "IntegrationError",
@@ -29,6 +32,8 @@ __all__ = [
     "SweepSteps",
     "Trajectory",
     "__version__",
+    "branch_metrics",
+    "design_map",
     "element_harmonics",
     "floquet_exponents",
     "fourier_coefficients",
@@ -543,3 +548,52 @@ def mc_chunk(
     parallel: _Parallel,
     token: CancelToken | None = None,
 ) -> McChunk: ...
+
+# design studies, rust/src/bindings/design.rs
+DESIGN_METRICS: list[str]
+DESIGN_PARAMS: list[str]
+
+@final
+class DesignToken:
+    def __init__(self) -> None: ...
+    def cancel(self) -> None: ...
+    def done(self) -> int: ...
+
+def design_map(
+    designs: NDArray[np.float64],
+    window: tuple[float, float],
+    options: _ContinuationOptions,
+    gradients: bool,
+    threads: int,
+    token: DesignToken | None = None,
+) -> tuple[
+    NDArray[np.float64], NDArray[np.int64], NDArray[np.float64] | None, list[tuple[int, str]]
+]: ...
+
+class _Branch(Protocol):
+    """What ``branch_metrics`` reads: one single-harmonic branch as ``qf.frf`` returns it."""
+
+    @property
+    def iso(self) -> _Isolator: ...
+    @property
+    def Z(self) -> float: ...
+    @property
+    def window(self) -> tuple[float, float]: ...
+    @property
+    def omega(self) -> NDArray[np.float64]: ...
+    @property
+    def Xs(self) -> NDArray[np.float64]: ...
+    @property
+    def Xc(self) -> NDArray[np.float64]: ...
+    @property
+    def U(self) -> NDArray[np.float64]: ...
+    @property
+    def stable(self) -> NDArray[np.bool_]: ...
+    @property
+    def stuck(self) -> NDArray[np.bool_]: ...
+    @property
+    def special(self) -> list[tuple[str, float, float, float, float, int, bool, bool]]: ...
+
+def branch_metrics(
+    branch: _Branch, gradients: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]: ...

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -285,6 +286,46 @@ class FRF:
         if not cand:
             return None
         return max(cand, key=lambda s: s.T_abs if kind == "abs" else s.T_rel)
+
+    # -- design metrics ----------------------------------------------------------------------
+    def metrics(self, gradients: bool = False) -> dict[str, float]:
+        """The design metrics of this branch (definitions and units: ``qf.design_map``),
+        computed by the same core code as each entry of a design map.
+
+        ``gradients=True`` adds ``d_<metric>_d_<p>`` for p in m, kv, kh, a, L0, slip_force,
+        zeta, Z (SI units; NaN where the metric has no defining condition). Single-harmonic
+        branches only.
+        """
+        if isinstance(self, MHBFRF):
+            raise ValueError(
+                "metrics() is invalid for a multi-harmonic FRF: allowed for harmonics = 1 only"
+            )
+        from . import _core
+
+        special = [
+            (s.kind, s.Xs, s.Xc, s.omega, s.U, s.index, s.smooth, s.refined) for s in self.special
+        ]
+        branch = SimpleNamespace(
+            iso=self.iso,
+            Z=self.Z,
+            window=self.window,
+            omega=np.ascontiguousarray(self.omega),
+            Xs=np.ascontiguousarray(self.Xs),
+            Xc=np.ascontiguousarray(self.Xc),
+            U=np.ascontiguousarray(self.U),
+            stable=np.ascontiguousarray(self.stable),
+            stuck=np.ascontiguousarray(self.stuck),
+            special=special,
+        )
+        vals, grads = _core.branch_metrics(branch, bool(gradients))
+        names = list(_core.DESIGN_METRICS)
+        out = {n: float(v) for n, v in zip(names, vals, strict=True)}
+        if gradients:
+            g = np.asarray(grads)
+            for i, n in enumerate(names[:-1]):  # "slips" is a flag
+                for j, p in enumerate(_core.DESIGN_PARAMS):
+                    out[f"d_{n}_d_{p}"] = float(g[i, j])
+        return out
 
     # -- output ------------------------------------------------------------------------------
     def to_dataframe(self) -> Any:

@@ -170,6 +170,27 @@ class ContinuationOptions:
             )
 
 
+def core_options_for(options: ContinuationOptions | None, w_max: float) -> SimpleNamespace:
+    """The continuation options as the core reads them (one object, types fixed here; the
+    defaults that depend on the step control and the far end resolved)."""
+    o = options or ContinuationOptions()
+    return SimpleNamespace(
+        ds_initial=float(o.ds_initial),
+        ds_min=float(o.ds_min),
+        ds_max=o.ds_max_used,
+        max_angle=o.max_angle_used,
+        max_points=int(o.max_points),
+        max_iter=int(o.max_iter),
+        target_iter=int(o.target_iter),
+        omega_far=_omega_far(w_max, o),
+        refine=bool(o.refine),
+        step_tol=float(o.step_tol) if o.step_control == "accuracy" else None,
+        tol_res=None if o.tol_res is None else float(o.tol_res),
+        tol_step=float(o.tol_step),
+        aft_check=bool(o.aft_check),
+    )
+
+
 def _check_z(Z: Any) -> float:
     if isinstance(Z, bool) or not isinstance(Z, (int, float, np.integer, np.floating)):
         raise TypeError(f"Z must be a real number [m], got {type(Z).__name__} {Z!r}")
@@ -213,23 +234,7 @@ def _continue(
         raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
     z = _check_z(Z)
     w_min, w_max = _check_window(omega)
-    o = options or ContinuationOptions()
-    # the options cross as one object whose attributes the core reads (types fixed here)
-    core_options = SimpleNamespace(
-        ds_initial=float(o.ds_initial),
-        ds_min=float(o.ds_min),
-        ds_max=o.ds_max_used,
-        max_angle=o.max_angle_used,
-        max_points=int(o.max_points),
-        max_iter=int(o.max_iter),
-        target_iter=int(o.target_iter),
-        omega_far=_omega_far(w_max, o),
-        refine=bool(o.refine),
-        step_tol=float(o.step_tol) if o.step_control == "accuracy" else None,
-        tol_res=None if o.tol_res is None else float(o.tol_res),
-        tol_step=float(o.tol_step),
-        aft_check=bool(o.aft_check),
-    )
+    core_options = core_options_for(options, w_max)
     if mhb is None:
         return _core.hb_continue(iso, z, (w_min, w_max), core_options)
     h, full, samples, hill = mhb

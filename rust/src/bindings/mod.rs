@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use crate::error::{ExceptionKind, QzsError};
 use crate::model::params::Isolator;
 
+mod design;
 mod element;
 mod hb;
 mod mhb;
@@ -149,5 +150,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     ode::register(m)?;
     hb::register(m)?;
     mhb::register(m)?;
+    design::register(m)?;
     Ok(())
 }
