@@ -1,8 +1,13 @@
 """``qzsfric reproduce``: the Table 1 isolator carrying its own weight through the contact.
 
-One figure (``deadweight``: drift per cycle along the Fig 5 branch, ratchet-free boundary
-over the paper's window against its amplitudes, and the smallest slip force that keeps the
-paper's amplitude range ratchet-free), its CSVs and summary rows.
+One figure (``deadweight``: (a) drift per cycle along the Fig 5 branch, by the steady-ratchet
+harmonic balance and by the Fig 5 stepped-sine sweep; (b) the ratchet-free boundary over the
+paper's window against its amplitudes; (c) the smallest slip force that keeps the paper's
+amplitude range ratchet-free; (d) the slider's position under the Fig 14-15 noise, with and
+without the weight on the contact: sink rate and wander), its CSVs and summary rows.
+
+``--quick`` uses the quick settings of the run: the Fig 5 sweep in 0.5 rad/s steps, the Fig 15
+noise campaign's fewer and shorter runs, and coarser boundary and slip-force grids.
 """
 
 from __future__ import annotations
@@ -11,13 +16,19 @@ from typing import Any
 
 import numpy as np
 
-from ._frf import frf
+from ._frf import FRF, frf
 from ._ratchet import ratchet_free_amplitude
 from .isolator import Isolator
+from .montecarlo import monte_carlo
+from .timedomain import paper_omegas, stepped_sine
 
 ZHAT_FIG5 = 0.055
 ZHAT_RANGE = (0.015, 0.065)  # the paper's amplitudes (Figs 8-9)
 WINDOW = (0.02, 0.40)
+# the Fig 15 campaign's noise settings (reproduce._fig15); S0, runs, duration come from the run
+MC_SEED = 1
+MC_TRANSIENT = 2.0  # s
+MC_NPERSEG = 4096
 
 
 def smallest_safe_slip_force(iso: Isolator, omega: float, z_max: float) -> float:
@@ -38,22 +49,72 @@ def smallest_safe_slip_force(iso: Isolator, omega: float, z_max: float) -> float
     return hi
 
 
+def hb_drift_at(r: FRF, Omega: np.ndarray, T_abs: np.ndarray) -> np.ndarray:
+    """The harmonic-balance drift per cycle [m] at each ``Omega`` on the stable branch of ``r``.
+
+    Linear interpolation between neighbouring stable points of the continued branch; where
+    several stable solutions coexist at a frequency, the one whose first-harmonic
+    transmissibility is nearest ``T_abs`` (the sweep's, which tells the branch it is on).
+    NaN where no stable point brackets ``Omega``.
+    """
+    x, d, t, st = r.Omega, r.drift_per_cycle, r.T_abs, r.stable
+    k = np.flatnonzero(st[:-1] & st[1:] & (x[:-1] != x[1:]))
+    x0, x1 = x[k], x[k + 1]
+    out = np.full(len(Omega), np.nan)
+    for i, (w, ta) in enumerate(zip(np.asarray(Omega), np.asarray(T_abs), strict=True)):
+        hit = (np.minimum(x0, x1) <= w) & (w <= np.maximum(x0, x1))
+        if not hit.any():
+            continue
+        j = k[hit]
+        f = (w - x[j]) / (x[j + 1] - x[j])
+        dd = d[j] + f * (d[j + 1] - d[j])
+        tt = t[j] + f * (t[j + 1] - t[j])
+        out[i] = dd[np.argmin(np.abs(tt - ta))]
+    return out
+
+
 def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
-    """Adds the deadweight figure, CSVs and summary rows to the reproduce run ``R``."""
+    """Adds the deadweight figure, CSVs and summary rows to the reproduce run ``R``.
+
+    Uses ``R.sweep_step`` (the Fig 5 sweep step [rad/s]), ``R.S0``, ``R.n_runs`` and
+    ``R.duration`` (the Fig 14-15 noise), so ``--quick`` coarsens this section as it does the
+    paper's figures.
+    """
     iso = iso0.with_deadweight()
     wn = iso.omega_n
     state: dict[str, Any] = {}
+    h = 7  # the steady ratchet at H = 7 costs well under a second
 
     def run() -> None:
-        h = 3 if quick else 7
+        Z = ZHAT_FIG5 * iso.a
         r = frf(
             iso,
-            ZHAT_FIG5 * iso.a,
+            Z,
             omega=(WINDOW[0] * wn, WINDOW[1] * wn),
             harmonics=h,
             full_harmonics=True,
             warn=False,
         )
+        # (b) the Fig 5 sweep (3 -> 50 -> 3 rad/s, 10 + 5 cycles per step) on the same isolator
+        oms = paper_omegas(3.0, 50.0, R.sweep_step)
+        sw = stepped_sine(iso, Z, oms)
+        n_up = int(np.argmax(oms)) + 1
+        sw_Om = sw.omega / wn
+        hb_sw = hb_drift_at(r, sw_Om, sw.T_abs)
+        both = (sw.drift_per_cycle != 0) & (hb_sw != 0) & np.isfinite(hb_sw)
+        rel = np.full(len(oms), np.nan)
+        rel[both] = np.abs(sw.drift_per_cycle[both] / hb_sw[both] - 1.0)
+        # (d) the slider under the Fig 14-15 noise, with and without the weight on the contact
+        mc_kw = dict(
+            duration=R.duration,
+            seed=MC_SEED,
+            transient=MC_TRANSIENT,
+            nperseg=MC_NPERSEG,
+            progress=False,
+        )
+        mc = monte_carlo(iso, R.n_runs, R.S0, **mc_kw)
+        mc0 = monte_carlo(iso.replace(static_load=0.0), R.n_runs, R.S0, **mc_kw)
+
         om = np.linspace(WINDOW[0], WINDOW[1], 40 if quick else 120)
         zsafe = ratchet_free_amplitude(iso, om * wn) / iso.a
         om_sf = np.linspace(WINDOW[0], WINDOW[1], 6 if quick else 16)
@@ -67,24 +128,105 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
                 "stuck": r.stuck,
             },
         )
+        R.csv(
+            "deadweight_sweep_drift",
+            {
+                "sweep_direction": np.where(np.arange(len(oms)) < n_up, "up", "down"),
+                "sweep_omega_rad_s": sw.omega,
+                "sweep_Omega": sw_Om,
+                "sweep_T_abs_first_harmonic": sw.T_abs,
+                "sweep_slipped": sw.slipped,
+                "sweep_drift_per_cycle_m": sw.drift_per_cycle,
+                "hb_drift_per_cycle_m": hb_sw,
+                "relative_difference": rel,
+            },
+        )
         R.csv("deadweight_boundary", {"Omega": om, "Zhat_ratchet_free": zsafe})
         R.csv("deadweight_slip_force", {"Omega": om_sf, "smallest_safe_slip_force_N": sf})
+        R.csv(
+            "deadweight_sink_rate",
+            {
+                "run": np.arange(R.n_runs),
+                "static_load_N": np.full(R.n_runs, iso.static_load),
+                "drift_m": mc.drift,
+                "sink_rate_m_s": mc.sink_rate,
+                **{f"w_m@t={t:.4f}": mc.wander[:, k] for k, t in enumerate(mc.wander_times)},
+                "no_load_drift_m": mc0.drift,
+                "no_load_sink_rate_m_s": mc0.sink_rate,
+                **{
+                    f"no_load_w_m@t={t:.4f}": mc0.wander[:, k]
+                    for k, t in enumerate(mc0.wander_times)
+                },
+            },
+        )
         fig, ax = R_fig()
-        ax[0].plot(r.Omega, r.drift_per_cycle * 1e3, c="C0")
+        st = r.stable
+        ax[0].plot(r.Omega, np.where(st, r.drift_per_cycle, np.nan) * 1e3, c="C0", label="HBM")
+        ax[0].plot(
+            r.Omega,
+            np.where(st, np.nan, r.drift_per_cycle) * 1e3,
+            "--",
+            c="C0",
+            lw=1,
+            label="HBM unstable",
+        )
+        ax[0].plot(
+            sw_Om[:n_up],
+            sw.drift_per_cycle[:n_up] * 1e3,
+            "^",
+            mfc="none",
+            c="C2",
+            ms=4,
+            label="sweep, increasing omega",
+        )
+        ax[0].plot(
+            sw_Om[n_up:],
+            sw.drift_per_cycle[n_up:] * 1e3,
+            "x",
+            c="C3",
+            ms=4,
+            label="sweep, decreasing omega",
+        )
+        ax[0].set_xlim(*WINDOW)
         ax[0].set_xlabel(r"$\Omega$")
         ax[0].set_ylabel("drift per cycle [mm]")
-        ax[0].set_title(f"Zhat = {ZHAT_FIG5}, H = {h}")
+        ax[0].set_title(f"Zhat = {ZHAT_FIG5}, H = {h}; Fig 5 sweep")
+        ax[0].legend(fontsize=7)
         ax[1].plot(om, zsafe, c="C3", label="ratchet-free boundary")
         ax[1].axhspan(*ZHAT_RANGE, color="0.9", label="paper's amplitudes")
         ax[1].set_ylim(0, 0.12)
         ax[1].set_xlabel(r"$\Omega$")
         ax[1].set_ylabel("Zhat")
-        ax[1].legend()
+        ax[1].legend(fontsize=7)
         ax[2].plot(om_sf, sf, "o-", c="C2")
         ax[2].axhline(iso.slip_force, c="0.5", lw=0.8)
         ax[2].set_xlabel(r"$\Omega$")
         ax[2].set_ylabel("smallest ratchet-free slip force [N]")
         ax[2].set_title(f"Zhat up to {ZHAT_RANGE[1]}")
+        tw = np.concatenate([[0.0], mc.wander_times])
+        for k in range(R.n_runs):
+            ax[3].plot(
+                tw,
+                np.concatenate([[0.0], mc.wander[k]]),
+                "o-",
+                c="C1",
+                ms=3,
+                lw=0.8,
+                label="weight on the contact" if k == 0 else None,
+            )
+            ax[3].plot(
+                tw,
+                np.concatenate([[0.0], mc0.wander[k]]),
+                "s-",
+                c="C4",
+                ms=3,
+                lw=0.8,
+                label="no static load" if k == 0 else None,
+            )
+        ax[3].set_xlabel("time [s]")
+        ax[3].set_ylabel("slider position w [m]")
+        ax[3].set_title(f"Fig 14-15 noise, {R.n_runs} seeds x {R.duration:g} s")
+        ax[3].legend(fontsize=7)
         R.save(
             fig,
             "deadweight",
@@ -94,30 +236,73 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
                 "Zhat": ZHAT_FIG5,
                 "Zhat_range": ZHAT_RANGE,
                 "window_Omega": WINDOW,
+                "sweep_rad_s": [3.0, 50.0, R.sweep_step],
+                "cycles_per_step": "10 settle + 5 record (15, as the paper)",
+                "noise": {
+                    "S0_g2_per_Hz": 0.1,
+                    "band_Hz": [1, 500],
+                    "fs_Hz": 5000,
+                    "duration_s": R.duration,
+                    "runs": R.n_runs,
+                    "seed": MC_SEED,
+                    "transient_s": MC_TRANSIENT,
+                    "nperseg": MC_NPERSEG,
+                },
             },
         )
-        state.update(r=r, zsafe=zsafe, om=om, sf=sf)
+        state.update(
+            r=r, zsafe=zsafe, om=om, sf=sf, sw=sw, hb_sw=hb_sw, rel=rel, both=both, mc=mc, mc0=mc0
+        )
 
     def R_fig() -> tuple[Any, Any]:
         import matplotlib.pyplot as plt
 
-        return plt.subplots(1, 3, figsize=(14.0, 4.0), constrained_layout=True)
+        return plt.subplots(1, 4, figsize=(18.0, 4.0), constrained_layout=True)
 
-    R.step("Deadweight through the contact: ratchet, ratchet-free boundary, slip force", run)
+    R.step(
+        "Deadweight through the contact: ratchet, boundary, slip force, sink rate "
+        f"({R.n_runs} runs x {R.duration:g} s x 2)",
+        run,
+    )
     r, zsafe, sf = state["r"], state["zsafe"], state["sf"]
+    sw, rel, both, mc, mc0 = state["sw"], state["rel"], state["both"], state["mc"], state["mc0"]
     moving = r.drift_per_cycle[~r.stuck]
     R.row(
         "sink per cycle at Zhat = 0.055 with the weight on the contact (not in the paper)",
         "- (deadweight-free thresholds)",
         f"up to {-r.drift_per_cycle.min() * 1e3:.2f} mm per cycle; ratchets on "
         f"{moving.size / r.drift_per_cycle.size:.0%} of the branch",
-        "steady-ratchet harmonic balance, static_load = m g = 9.81 N",
+        f"steady-ratchet harmonic balance (H = {h}), static_load = m g = 9.81 N",
+    )
+    hb_sw = state["hb_sw"]
+    agree = int(np.sum((sw.drift_per_cycle == 0) == (hb_sw == 0)))
+    R.row(
+        "drift per cycle along the Fig 5 sweep, Zhat = 0.055, weight on the contact "
+        "(not in the paper)",
+        "- (deadweight-free thresholds)",
+        f"sweep up to {-sw.drift_per_cycle.min() * 1e3:.2f} mm per cycle; against the HBM "
+        f"drift at {int(both.sum())} of {len(sw.omega)} steps where both slip: relative "
+        f"difference median {np.nanmedian(rel):.1e}, max {np.nanmax(rel):.1e}; stick or slip "
+        f"the same at {agree} of {len(sw.omega)} steps",
+        f"stepped sine 3 -> 50 -> 3 rad/s in {R.sweep_step:g} rad/s, 10 + 5 cycles per step, "
+        f"drift over the 5 record cycles; HBM H = {h} interpolated on its stable branch; the "
+        "largest differences sit at the onset of slip (Omega ~ 0.03), where the drift is small",
     )
     R.row(
         "ratchet-free base amplitude over Omega 0.02-0.40 (not in the paper)",
         "- (sec 4.4: slip force > deadweight)",
         f"Zhat {zsafe.min():.4f} .. {zsafe.max():.4f}",
         "largest Z with no slip in any stable steady state",
+    )
+    R.row(
+        "sink rate under the Fig 14 noise (0.1 g^2/Hz), weight on the contact (not in the paper)",
+        "- (deadweight-free thresholds)",
+        f"{mc.sink_rate_mean * 1e3:.0f} +- {mc.sink_rate_std * 1e3:.0f} mm/s; slider spread "
+        f"{mc.wander_std * 1e3:.0f} mm after {mc.wander_times[-1]:.0f} s (no static load: "
+        f"{mc0.sink_rate_mean * 1e3:.1f} +- {mc0.sink_rate_std * 1e3:.1f} mm/s, spread "
+        f"{mc0.wander_std * 1e3:.0f} mm)",
+        f"mean +- std over {R.n_runs} seeds of {R.duration:g} s (first {MC_TRANSIENT:g} s "
+        "discarded), the Fig 15 campaign's noise and seeds",
     )
     R.row(
         "smallest slip force keeping Zhat <= 0.065 ratchet-free (not in the paper)",
