@@ -1,0 +1,124 @@
+"""The deadweight section of ``qzsfric reproduce`` (quick mode): its CSVs, the stepped-sine drift
+against the steady-ratchet harmonic balance, and the sink rate against a direct Monte Carlo call.
+"""
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+import qzsfric as qf
+from qzsfric import _reproduce_deadweight as dw
+from qzsfric import reproduce as rp
+from qzsfric.timedomain import paper_omegas
+
+matplotlib.use("Agg")
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("deadweight")
+    R = rp._Run(out, quick=True, progress=False, total=1)
+    dw.deadweight_section(R, rp.PAPER, quick=True)
+    return R, out
+
+
+def test_csv_columns_and_summary_rows(quick_run):
+    R, out = quick_run
+    expected = {
+        "deadweight_drift": ["Omega", "drift_per_cycle_m", "stable", "stuck"],
+        "deadweight_sweep_drift": [
+            "sweep_direction",
+            "sweep_omega_rad_s",
+            "sweep_Omega",
+            "sweep_T_abs_first_harmonic",
+            "sweep_slipped",
+            "sweep_drift_per_cycle_m",
+            "hb_drift_per_cycle_m",
+            "relative_difference",
+        ],
+        "deadweight_boundary": ["Omega", "Zhat_ratchet_free"],
+        "deadweight_slip_force": ["Omega", "smallest_safe_slip_force_N"],
+        "deadweight_sink_rate": [
+            "run",
+            "static_load_N",
+            "drift_m",
+            "sink_rate_m_s",
+            "no_load_drift_m",
+            "no_load_sink_rate_m_s",
+        ],
+    }
+    for stem, cols in expected.items():
+        df = pd.read_csv(out / f"{stem}.csv")
+        assert len(df) > 0, stem
+        for c in cols:
+            assert c in df.columns, (stem, c)
+    sink = pd.read_csv(out / "deadweight_sink_rate.csv")
+    # the slider position at the four wander times, with and without the static load
+    assert sum(c.startswith("w_m@t=") for c in sink.columns) == 4
+    assert sum(c.startswith("no_load_w_m@t=") for c in sink.columns) == 4
+    assert (out / "deadweight.png").stat().st_size > 0
+    quantities = " | ".join(r["quantity"] for r in R.rows)
+    for needle in [
+        "sink per cycle at Zhat = 0.055",
+        "drift per cycle along the Fig 5 sweep",
+        "ratchet-free base amplitude",
+        "sink rate under the Fig 14 noise",
+        "smallest slip force",
+    ]:
+        assert needle in quantities, needle
+
+
+def test_sweep_drift_agrees_with_harmonic_balance(quick_run):
+    """The quick run's stepped sine (0.5 rad/s steps, 10 + 5 cycles) against a seven-harmonic
+    steady ratchet computed here and interpolated in Omega (the branch over the window is
+    single-valued and stable, checked below).
+
+    Measured (quick run): relative difference median 3.6e-3, max 2.8e-2 (at the onset of slip,
+    Omega ~ 0.032, where the drift is small and changes fastest, so both the 10 settle cycles
+    and the linear interpolation matter most). Tolerances: median 1e-2, max 5e-2 (about
+    2-3x and 1.8x margin); the contact state (stuck or slipping) must agree at every step.
+    """
+    R, out = quick_run
+    df = pd.read_csv(out / "deadweight_sweep_drift.csv")
+    iso = qf.Isolator.paper().with_deadweight()
+    wn = iso.omega_n
+    # the section's sweep: the Fig 5 protocol at the quick run's step
+    np.testing.assert_allclose(df["sweep_omega_rad_s"], paper_omegas(3.0, 50.0, R.sweep_step))
+    r = qf.frf(
+        iso,
+        dw.ZHAT_FIG5 * iso.a,
+        omega=(dw.WINDOW[0] * wn, dw.WINDOW[1] * wn),
+        harmonics=7,
+        full_harmonics=True,
+        warn=False,
+    )
+    assert np.all(np.diff(r.Omega) > 0) and r.stable.all()
+    hb = np.interp(df["sweep_Omega"], r.Omega, r.drift_per_cycle)
+    sw = df["sweep_drift_per_cycle_m"].to_numpy()
+    assert np.array_equal(sw == 0, hb == 0)
+    both = sw != 0
+    assert both.sum() > 0.9 * len(sw)  # the branch ratchets over most of the sweep
+    rel = np.abs(sw[both] / hb[both] - 1)
+    assert np.median(rel) < 1e-2, np.median(rel)
+    assert rel.max() < 5e-2, rel.max()
+    # the section's own HB column is the same branch (its interpolation, to rounding)
+    np.testing.assert_allclose(df["hb_drift_per_cycle_m"], hb, rtol=1e-9, atol=1e-15)
+
+
+def test_sink_rate_equals_direct_monte_carlo(quick_run):
+    """The CSV is the Fig 14-15 campaign's noise (0.1 g^2/Hz, 1-500 Hz, 5 kHz, seed 1, 2 s
+    transient) with the quick run's runs and duration: a direct call must give the same numbers
+    (bit for bit in the integrator; 1e-12 relative allows for the CSV's decimal round trip)."""
+    R, out = quick_run
+    assert (R.n_runs, R.duration) == (4, 20.0)
+    df = pd.read_csv(out / "deadweight_sink_rate.csv")
+    iso = qf.Isolator.paper().with_deadweight()
+    kw = dict(duration=20.0, seed=1, transient=2.0, nperseg=4096, progress=False)
+    mc = qf.monte_carlo(iso, 4, qf.g2_per_hz(0.1), **kw)
+    np.testing.assert_allclose(df["sink_rate_m_s"], mc.sink_rate, rtol=1e-12)
+    np.testing.assert_allclose(df["drift_m"], mc.drift, rtol=1e-12)
+    assert np.all(mc.sink_rate < 0)  # the weight-carrying contact sinks under this noise
+    mc0 = qf.monte_carlo(iso.replace(static_load=0.0), 4, qf.g2_per_hz(0.1), **kw)
+    np.testing.assert_allclose(df["no_load_sink_rate_m_s"], mc0.sink_rate, rtol=1e-12)
+    w_cols = [c for c in df.columns if c.startswith("w_m@t=")]
+    np.testing.assert_allclose(df[w_cols].to_numpy(), mc.wander, rtol=1e-12)
