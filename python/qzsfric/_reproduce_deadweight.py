@@ -161,15 +161,7 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
         )
         fig, ax = R_fig()
         st = r.stable
-        ax[0].plot(r.Omega, np.where(st, r.drift_per_cycle, np.nan) * 1e3, c="C0", label="HBM")
-        ax[0].plot(
-            r.Omega,
-            np.where(st, np.nan, r.drift_per_cycle) * 1e3,
-            "--",
-            c="C0",
-            lw=1,
-            label="HBM unstable",
-        )
+        every = max(1, round(0.5 / R.sweep_step))  # markers every 0.5 rad/s (all in the CSV)
         ax[0].plot(
             sw_Om[:n_up],
             sw.drift_per_cycle[:n_up] * 1e3,
@@ -177,6 +169,7 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
             mfc="none",
             c="C2",
             ms=4,
+            markevery=every,
             label="sweep, increasing omega",
         )
         ax[0].plot(
@@ -185,24 +178,42 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
             "x",
             c="C3",
             ms=4,
+            markevery=every,
             label="sweep, decreasing omega",
         )
+        ax[0].plot(
+            r.Omega,
+            np.where(st, r.drift_per_cycle, np.nan) * 1e3,
+            c="C0",
+            label=f"steady ratchet (HBM, H = {h})",
+        )
+        if not st.all():
+            ax[0].plot(
+                r.Omega,
+                np.where(st, np.nan, r.drift_per_cycle) * 1e3,
+                "--",
+                c="C0",
+                lw=1,
+                label="HBM unstable",
+            )
         ax[0].set_xlim(*WINDOW)
         ax[0].set_xlabel(r"$\Omega$")
         ax[0].set_ylabel("drift per cycle [mm]")
-        ax[0].set_title(f"Zhat = {ZHAT_FIG5}, H = {h}; Fig 5 sweep")
+        ax[0].set_title(f"(a) drift per cycle, Zhat = {ZHAT_FIG5} (Fig 5)")
         ax[0].legend(fontsize=7)
         ax[1].plot(om, zsafe, c="C3", label="ratchet-free boundary")
         ax[1].axhspan(*ZHAT_RANGE, color="0.9", label="paper's amplitudes")
         ax[1].set_ylim(0, 0.12)
+        ax[1].set_title("(b) ratchet-free base amplitude")
         ax[1].set_xlabel(r"$\Omega$")
         ax[1].set_ylabel("Zhat")
         ax[1].legend(fontsize=7)
         ax[2].plot(om_sf, sf, "o-", c="C2")
-        ax[2].axhline(iso.slip_force, c="0.5", lw=0.8)
+        ax[2].axhline(iso.slip_force, c="0.5", lw=0.8, label="Table 1: 10 N")
+        ax[2].legend(fontsize=7)
         ax[2].set_xlabel(r"$\Omega$")
         ax[2].set_ylabel("smallest ratchet-free slip force [N]")
-        ax[2].set_title(f"Zhat up to {ZHAT_RANGE[1]}")
+        ax[2].set_title(f"(c) smallest slip force, ratchet-free to Zhat = {ZHAT_RANGE[1]}")
         tw = np.concatenate([[0.0], mc.wander_times])
         for k in range(R.n_runs):
             ax[3].plot(
@@ -212,7 +223,9 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
                 c="C1",
                 ms=3,
                 lw=0.8,
-                label="weight on the contact" if k == 0 else None,
+                label=f"weight on the contact: {mc.sink_rate_mean * 1e3:.0f} mm/s"
+                if k == 0
+                else None,
             )
             ax[3].plot(
                 tw,
@@ -221,11 +234,11 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
                 c="C4",
                 ms=3,
                 lw=0.8,
-                label="no static load" if k == 0 else None,
+                label=f"no static load: {mc0.sink_rate_mean * 1e3:.1f} mm/s" if k == 0 else None,
             )
         ax[3].set_xlabel("time [s]")
         ax[3].set_ylabel("slider position w [m]")
-        ax[3].set_title(f"Fig 14-15 noise, {R.n_runs} seeds x {R.duration:g} s")
+        ax[3].set_title(f"(d) slider under the Fig 14 noise, {R.n_runs} seeds x {R.duration:g} s")
         ax[3].legend(fontsize=7)
         R.save(
             fig,
