@@ -213,7 +213,7 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
         ax[2].legend(fontsize=7)
         ax[2].set_xlabel(r"$\Omega$")
         ax[2].set_ylabel("smallest ratchet-free slip force [N]")
-        ax[2].set_title(f"(c) smallest slip force, ratchet-free to Zhat = {ZHAT_RANGE[1]}")
+        ax[2].set_title(f"(c) least slip force, no ratchet to Zhat = {ZHAT_RANGE[1]}")
         tw = np.concatenate([[0.0], mc.wander_times])
         for k in range(R.n_runs):
             ax[3].plot(
@@ -238,7 +238,7 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
             )
         ax[3].set_xlabel("time [s]")
         ax[3].set_ylabel("slider position w [m]")
-        ax[3].set_title(f"(d) slider under the Fig 14 noise, {R.n_runs} seeds x {R.duration:g} s")
+        ax[3].set_title(f"(d) slider, Fig 14 noise, {R.n_runs} seeds x {R.duration:g} s")
         ax[3].legend(fontsize=7)
         R.save(
             fig,
