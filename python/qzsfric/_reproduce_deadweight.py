@@ -299,7 +299,8 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
         f"the same at {agree} of {len(sw.omega)} steps",
         f"stepped sine 3 -> 50 -> 3 rad/s in {R.sweep_step:g} rad/s, 10 + 5 cycles per step, "
         f"drift over the 5 record cycles; HBM H = {h} interpolated on its stable branch; the "
-        "largest differences sit at the onset of slip (Omega ~ 0.03), where the drift is small",
+        f"largest difference at Omega = {sw.omega[np.nanargmax(rel)] / wn:.3f}, where the "
+        f"drift is {hb_sw[np.nanargmax(rel)] * 1e3:.2f} mm per cycle",
     )
     R.row(
         "ratchet-free base amplitude over Omega 0.02-0.40 (not in the paper)",
