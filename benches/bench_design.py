@@ -2,6 +2,12 @@
 branches pass through both folds), every metric, over the Table 1 window Omega = 0.02 .. 0.4:
 
 * ``qf.design_map`` on all cores (2 here) and on one thread (``threads=1``),
+* the same map on a pool of 2 worker processes (``executor=ProcessPoolExecutor(2)``, each
+  chunk single-threaded): the control for the thread speed-up. Processes share no lock, no
+  allocator and no GIL, so if the threads scale worse than the processes the cause is inside
+  the process; if both scale alike the machine did not give the second core,
+* the CPU time of the process during the all-cores map over its wall time: the cores the
+  process actually obtained (2.0 on a quiet 2-core machine),
 * the same map built by calling ``qf.frf(...).metrics()`` in a Python loop (one core),
 * with ``gradients=True`` on all cores (the implicit-function sensitivities);
 * one optimisation of slip force and damping (worst-case peak over Zhat 0.035 .. 0.055,
@@ -16,6 +22,7 @@ Run: python benches/bench_design.py [--repeat N] [--n 40]
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
 import os
 import statistics
 import time
@@ -29,13 +36,14 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--n", type=int, default=40)
     args = ap.parse_args()
+    load0 = os.getloadavg()
     iso = qf.Isolator.paper()
     wn = iso.omega_n
     window = (0.02 * wn, 0.4 * wn)
     sf = np.linspace(5.0, 30.0, args.n)
     zh = np.linspace(0.015, 0.065, args.n)
 
-    def run_map(threads: int | None, gradients: bool = False):
+    def run_map(threads: int | None, gradients: bool = False, executor=None):
         return qf.design_map(
             iso,
             vary={"slip_force": sf},
@@ -44,6 +52,8 @@ def main() -> None:
             progress=False,
             threads=threads,
             gradients=gradients,
+            executor=executor,
+            chunk_size=max(1, args.n * args.n // 16) if executor is not None else None,
         )
 
     def run_loop():
@@ -63,16 +73,42 @@ def main() -> None:
             ts.append(time.perf_counter() - t0)
         return statistics.median(ts), res
 
+    pool = cf.ProcessPoolExecutor(2)
     run_map(None)  # warm-up
-    t_all, ds = med(lambda: run_map(None), args.repeat)
-    t_one, ds1 = med(lambda: run_map(1), args.repeat)
+    run_map(1, executor=pool)  # starts the workers
+    # alternate the three variants so that a change of the machine's load hits all alike
+    t = {"all": [], "one": [], "proc": []}
+    cores = []
+    for _ in range(args.repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        ds = run_map(None)
+        t["all"].append(time.perf_counter() - t0)
+        cores.append((time.process_time() - c0) / t["all"][-1])
+        t0 = time.perf_counter()
+        ds1 = run_map(1)
+        t["one"].append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        dsp = run_map(1, executor=pool)
+        t["proc"].append(time.perf_counter() - t0)
+    pool.shutdown()
+    t_all, t_one, t_proc = (statistics.median(t[k]) for k in ("all", "one", "proc"))
     t_loop, loop = med(run_loop, max(1, args.repeat // 2))
     t_grad, _ = med(lambda: run_map(None, True), 1)
-    same = np.array_equal(ds["peak_T_abs"].values, loop, equal_nan=True) and ds.equals(ds1)
+    same = (
+        np.array_equal(ds["peak_T_abs"].values, loop, equal_nan=True)
+        and ds.equals(ds1)
+        and ds.equals(dsp)
+    )
     n = args.n * args.n
     print(f"{args.n} x {args.n} map ({n} frequency responses), {os.cpu_count()} cores")
+    print(f"load average before/after: {load0} / {os.getloadavg()}")
     print(f"design_map, all cores : {t_all:.3f} s ({1e3 * t_all / n:.2f} ms per entry)")
     print(f"design_map, 1 thread  : {t_one:.3f} s  -> second core speed-up {t_one / t_all:.2f}x")
+    print(f"design_map, 2 procs   : {t_proc:.3f} s  -> process-pool speed-up {t_one / t_proc:.2f}x")
+    print(
+        f"cores obtained by the all-cores map (CPU time / wall): "
+        f"median {statistics.median(cores):.2f} (runs {', '.join(f'{c:.2f}' for c in cores)})"
+    )
     print(f"qf.frf loop (Python)  : {t_loop:.3f} s  -> map is {t_loop / t_all:.2f}x faster")
     print(f"design_map, gradients : {t_grad:.3f} s  ({t_grad / t_all:.2f}x the plain map)")
     print(f"entries identical to the loop and across thread counts: {same}")
