@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 import qzsfric as qf
 from qzsfric.cli import main
@@ -41,6 +42,36 @@ def test_design_example_is_printed_and_runs(tmp_path, capsys):
     assert "Grid optimum" in summary
     for m in ("peak_T_abs", "isolation_onset", "stroke"):
         assert (out / f"contour_{m}.png").stat().st_size > 5000
+    # the example asks for two objectives: the front's rows are exactly the admissible designs
+    # (worst case over Zhat) that no other admissible design beats in both, by brute force
+    assert "Pareto front" in summary
+    assert (out / "pareto_front.png").stat().st_size > 5000
+    front = pd.read_csv(out / "pareto_front.csv")
+    worst = want[["peak_T_abs", "stroke"]].max(dim="Zhat")
+    ok = (
+        (want["isolation_onset"] <= 60.0).all(dim="Zhat")
+        & (want["stroke"] <= 0.025).all(dim="Zhat")
+        & (want["slip_force"] >= 1.05 * ISO.m * G)
+        & want["peak_T_abs"].notnull().all(dim="Zhat")
+    )
+    pts = [
+        (
+            float(sf),
+            float(z),
+            float(worst["peak_T_abs"].sel(slip_force=sf, zeta=z)),
+            float(worst["stroke"].sel(slip_force=sf, zeta=z)),
+        )
+        for sf in want["slip_force"].values
+        for z in want["zeta"].values
+        if bool(ok.sel(slip_force=sf, zeta=z))
+    ]
+    brute = sorted(
+        p
+        for p in pts
+        if not any(q[2] <= p[2] and q[3] <= p[3] and (q[2] < p[2] or q[3] < p[3]) for q in pts)
+    )
+    got = sorted(map(tuple, front[["slip_force", "zeta", "peak_T_abs", "stroke"]].to_numpy()))
+    assert len(got) >= 1 and got == brute
 
 
 def test_design_cli_bad_config_is_one_line(tmp_path, capsys):
@@ -110,6 +141,52 @@ def test_pareto_front_is_non_dominated():
     for i in range(len(pf)):
         assert not np.any((a <= a[i]) & (b <= b[i]) & ((a < a[i]) | (b < b[i])))
     assert math.isfinite(a[0])
+
+
+def test_plot_pareto_draws_the_fronts_points():
+    """plot_pareto draws exactly the front's points (the designs no other design of an
+    independently computed map beats in worst-case peak and worst-case stroke, by brute force),
+    in the order of the x objective, over every design of the map (grey)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from qzsfric._optimize import front_of_map
+
+    vary = {"slip_force": np.linspace(5, 30, 6), "zeta": [0.001, 0.015, 0.05]}
+    pf = qf.pareto_front(
+        ISO,
+        vary=vary,
+        excitation={"Zhat": (0.035, 0.055)},
+        objectives=("peak_T_abs", "stroke"),
+        n_amplitudes=2,
+    )
+    assert pf.attrs["objectives"] == ["peak_T_abs", "stroke"]
+    ds = qf.design_map(
+        ISO, vary=vary, Zhat=[0.035, 0.055], omega=(0.02 * WN, 0.4 * WN), progress=False
+    )
+    a = ds["peak_T_abs"].max(dim="Zhat").values.ravel()
+    b = ds["stroke"].max(dim="Zhat").values.ravel()
+    dom = [
+        bool(np.any((a <= a[i]) & (b <= b[i]) & ((a < a[i]) | (b < b[i])))) for i in range(a.size)
+    ]
+    brute = sorted((a[i], b[i]) for i in range(a.size) if not dom[i])
+    assert len(brute) >= 2  # the two objectives compete on this grid
+    _, every = front_of_map(ds, ("peak_T_abs", "stroke"), "Zhat")
+    fig, ax = plt.subplots()
+    assert qf.plot_pareto(pf, ax=ax, designs=every) is ax
+    grey, line = ax.lines
+    np.testing.assert_array_equal(line.get_xydata(), np.array(brute))
+    np.testing.assert_array_equal(np.sort(grey.get_xydata()[:, 0]), np.sort(a))
+    assert ax.get_xlabel() == "peak_T_abs" and ax.get_ylabel() == "stroke [m]"
+    # other columns on the axes, and a bad one refused in one line naming it
+    ax2 = qf.plot_pareto(pf, x="slip_force", y="peak_T_abs")
+    np.testing.assert_array_equal(
+        ax2.lines[0].get_xydata(), pf.sort_values("slip_force")[["slip_force", "peak_T_abs"]]
+    )
+    with pytest.raises(ValueError, match="x = 'nope' is invalid"):
+        qf.plot_pareto(pf, x="nope")
+    plt.close("all")
 
 
 def test_static_load_can_be_varied_and_enters_the_deadweight_constraint():

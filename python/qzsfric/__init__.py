@@ -26,6 +26,7 @@ from ._frf import harmonic_convergence as harmonic_convergence
 from ._optimize import DesignOptimum as DesignOptimum
 from ._optimize import optimize_design as optimize_design
 from ._optimize import pareto_front as pareto_front
+from ._optimize import plot_pareto as plot_pareto
 from ._ratchet import ratchet_free_amplitude as ratchet_free_amplitude
 from .continuation import ContinuationOptions as ContinuationOptions
 from .element import element_harmonics as element_harmonics

@@ -17,7 +17,7 @@ _TABLES = {
     "vary": None,  # any isolator field (checked by design_map)
     "excitation": ["Zhat", "Z", "Omega_min", "Omega_max", "omega_min", "omega_max"],
     "constraints": ["isolation_onset_max", "stroke_max", "slip_force_over_deadweight"],
-    "plot": ["metrics", "x", "y", "objective"],
+    "plot": ["metrics", "x", "y", "objective", "objectives"],
     "output": ["out", "quiet"],
 }
 
@@ -184,6 +184,27 @@ def run(config: str, out: Path, progress: bool) -> int:
             plt.close(fig)
             figs.append(name)
 
+    # the Pareto front of two competing objectives among the admissible designs
+    front = None
+    if "objectives" in plot:
+        from ._optimize import front_of_map, plot_pareto
+
+        objs = plot["objectives"]
+        if not (isinstance(objs, list) and len(objs) == 2 and all(o in ds for o in objs)):
+            _fail(f"[plot] objectives = {objs!r} is invalid: allowed are two of the map's metrics")
+        front, every = front_of_map(ds.where(adm_design), (objs[0], objs[1]), zname)
+        front.to_csv(out / "pareto_front.csv", index=False)
+        written.append("pareto_front.csv")
+        fig, ax = plt.subplots(figsize=(6.4, 4.8), constrained_layout=True)
+        plot_pareto(front, ax=ax, designs=every)
+        ax.set_title(
+            f"worst case over {zname}; admissible designs ({len(every)}), front ({len(front)})",
+            fontsize=10,
+        )
+        fig.savefig(out / "pareto_front.png", dpi=110)
+        plt.close(fig)
+        figs.append("pareto_front.png")
+
     lines = [
         "# Design study",
         "",
@@ -217,6 +238,14 @@ def run(config: str, out: Path, progress: bool) -> int:
             if limit is not None:
                 worst_c = float(sel[metric].max())
                 lines.append(f"- {k}: worst case {worst_c:.4g} against the limit {limit}")
+    if front is not None:
+        o1, o2 = front.attrs["objectives"]
+        lines += [
+            "",
+            f"Pareto front of worst-case {o1} against worst-case {o2} (admissible designs, "
+            f"both minimised): {len(front)} designs, {o1} {front[o1].min():.4g} .. "
+            f"{front[o1].max():.4g}, {o2} {front[o2].min():.4g} .. {front[o2].max():.4g}.",
+        ]
     lines += ["", "Files: " + ", ".join(written + figs), ""]
     (out / "summary.md").write_text("\n".join(lines))
     return 0

@@ -14,7 +14,7 @@ from ._design import METRICS, _allowed_names, design_map
 from .continuation import ContinuationOptions
 from .isolator import Isolator
 
-__all__ = ["DesignOptimum", "optimize_design", "pareto_front"]
+__all__ = ["DesignOptimum", "optimize_design", "pareto_front", "plot_pareto"]
 
 G = 9.80665  # standard gravity [m/s^2], for the deadweight m g
 
@@ -445,25 +445,127 @@ def pareto_front(
     progress: bool = False,
 ) -> Any:
     """The designs of a map that no other design beats in both objectives (each the worst case
-    over the amplitudes, both minimised), as a pandas DataFrame sorted by the first objective.
+    over the amplitudes, both minimised), as a pandas DataFrame sorted by the first objective
+    (``attrs["objectives"]`` names the two; :func:`plot_pareto` draws it).
 
     ``vary``: as for :func:`design_map`; ``excitation``: as for :func:`optimize_design`.
+    Designs whose objective is NaN (failed entries) are left out; ``isolation_onset`` = inf
+    (no isolation in the window) stays, as the worst value.
     """
-    import pandas as pd
-
     for o in objectives:
         if o not in METRICS:
             raise ValueError(f"objective {o!r} is invalid: allowed are {', '.join(METRICS)}")
     zname, zs = _amplitudes(excitation, n_amplitudes)
     window = omega or (0.02 * iso.omega_n, 0.4 * iso.omega_n)
     ds = design_map(iso, vary=vary, omega=window, progress=progress, **{zname: zs})
+    return front_of_map(ds, objectives, zname)[0]
+
+
+def front_of_map(ds: Any, objectives: tuple[str, str], zname: str) -> tuple[Any, Any]:
+    """(front, designs) of a design map: ``designs`` every design with both objectives (the
+    worst case over the dimension ``zname``) not NaN, ``front`` its non-dominated rows sorted by
+    the first objective. Both DataFrames carry ``attrs["objectives"]``."""
+    import pandas as pd
+
+    for o in objectives:
+        if o not in METRICS:
+            raise ValueError(f"objective {o!r} is invalid: allowed are {', '.join(METRICS)}")
+    if len(objectives) != 2 or objectives[0] == objectives[1]:
+        raise ValueError(
+            f"objectives = {tuple(objectives)!r} is invalid: allowed are two different metrics"
+        )
     a = ds[objectives[0]].max(dim=zname).to_dataframe()
     b = ds[objectives[1]].max(dim=zname).to_dataframe()
     df = a.join(b).reset_index()
     df = df.dropna(subset=list(objectives))
+    df = pd.DataFrame(df).reset_index(drop=True)
     f1, f2 = df[objectives[0]].to_numpy(), df[objectives[1]].to_numpy()
     keep = np.ones(len(df), dtype=bool)
     for i in range(len(df)):
         dom = (f1 <= f1[i]) & (f2 <= f2[i]) & ((f1 < f1[i]) | (f2 < f2[i]))
         keep[i] = not dom.any()
-    return pd.DataFrame(df[keep]).sort_values(objectives[0]).reset_index(drop=True)
+    front = pd.DataFrame(df[keep]).sort_values(objectives[0]).reset_index(drop=True)
+    front.attrs["objectives"] = list(objectives)
+    df.attrs["objectives"] = list(objectives)
+    return front, df
+
+
+def plot_pareto(
+    front: Any,
+    x: str | None = None,
+    y: str | None = None,
+    ax: Any = None,
+    *,
+    designs: Any = None,
+    label: str | None = None,
+) -> Any:
+    """Plot a Pareto front (the DataFrame of :func:`pareto_front`): its designs as markers
+    joined in the order of ``x``, optionally over all designs of the map (grey dots).
+
+    Parameters
+    ----------
+    front : pandas.DataFrame
+        The front, one row per design, with the two objective columns.
+    x, y : str, optional
+        The columns on the axes (default the front's two objectives, ``front.attrs
+        ["objectives"]``, as :func:`pareto_front` sets them). Units follow the metric:
+        ``peak_T_abs``, ``peak_T_rel`` [-], ``isolation_onset`` [rad/s], ``stroke`` [m],
+        ``energy_at_peak`` [J] (listed in ``qzsfric._design.METRICS``).
+    ax : matplotlib Axes, optional
+        Where to draw (default a new figure).
+    designs : pandas.DataFrame, optional
+        Every design of the map with the same columns (the dominated ones drawn grey).
+        Points with an infinite coordinate (``isolation_onset`` = inf) cannot be drawn and
+        are left out of the picture.
+    label : str, optional
+        Legend label of the front.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    objs = list(front.attrs.get("objectives", []))
+    if x is None or y is None:
+        if len(objs) != 2:
+            raise ValueError(
+                "x and y are needed: the front carries no attrs['objectives'] (give x= and y=)"
+            )
+        x = objs[0] if x is None else x
+        y = objs[1] if y is None else y
+    for name, col in (("x", x), ("y", y)):
+        if col not in front.columns:
+            raise ValueError(
+                f"{name} = {col!r} is invalid: allowed are the front's columns "
+                + ", ".join(map(str, front.columns))
+            )
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.4, 4.8), constrained_layout=True)
+
+    def finite(df: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        xv = np.asarray(df[x], dtype=float)
+        yv = np.asarray(df[y], dtype=float)
+        ok = np.isfinite(xv) & np.isfinite(yv)
+        return xv[ok], yv[ok]
+
+    if designs is not None:
+        ax.plot(*finite(designs), ".", color="0.75", ms=4, label="designs of the map", zorder=1)
+    ax.plot(
+        *finite(front.sort_values(x)),
+        "o-",
+        color="C3",
+        ms=5,
+        lw=1.2,
+        label=label or "Pareto front",
+        zorder=2,
+    )
+
+    def unit(c: str) -> str:
+        u = METRICS[c][0] if c in METRICS else ""
+        return f"{c} [{u}]" if u and u != "-" else c
+
+    ax.set_xlabel(unit(x))
+    ax.set_ylabel(unit(y))
+    ax.legend(fontsize=8)
+    return ax
