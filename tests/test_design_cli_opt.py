@@ -243,3 +243,88 @@ def test_infeasible_stroke_limit_is_reported_with_the_miss():
     miss = float(ds["stroke"].max()) - 1e-4
     assert res.message.startswith("infeasible: at the best design found stroke_max = 0.0001 missed")
     assert f"{miss:.4g} m" in res.message
+
+
+def _ratchets_brute_force(design, zhats, window):
+    """True when some stable point in the window of the single-harmonic FRF (qf.frf's
+    continuation through the folds, marks from the stretch against the static load's slip thresholds) ratchets at
+    one of the amplitudes: an independent path from the stuck oscillator's amplitude equation
+    that ratchet_free_amplitude solves."""
+    for zh in zhats:
+        r = qf.frf(design, float(zh) * design.a, window, warn=False)
+        inside = (r.omega >= window[0]) & (r.omega <= window[1])  # the branch may run past
+        if bool(np.any(r.ratchets & r.stable & inside)):
+            return True
+    return False
+
+
+def test_ratchet_free_margin_against_brute_force_frf_marks():
+    """Where ratchet_margin >= 0 no FRF at any amplitude of the range ratchets on a stable
+    point in the window (brute force on a small grid of slip forces x largest amplitude; the
+    weight-carrying Table 1 isolator, zeta = 0.015, Omega 0.02..0.4). The converse is not
+    asserted: the margin counts every stable state of the stuck oscillator, the FRF only the
+    branch continued from w_min. Measured on this grid (margins -0.32 .. 1.14, none within
+    3 %): the 7 designs with margin >= 0 are ratchet-free by the FRF; of the 5 with margin < 0,
+    4 ratchet by the FRF, one does not (slip force 185 N, Zhat up to 0.05: margin -0.13, the FRF's stable U stays at 0.0396 m, below the
+    threshold 0.0405 m, in the window). Designs within 3 % of the boundary are skipped: the FRF
+    marks only its discrete points (steps of about 1 % in U near the resonance)."""
+    from qzsfric._optimize import ratchet_margin
+
+    iso = ISO.with_deadweight()
+    window = (0.02 * WN, 0.4 * WN)
+    free, agree_neg, neg = 0, 0, 0
+    for sf in (10.5, 150.0, 185.0, 200.0):
+        for zmax in (0.03, 0.04, 0.05):
+            d = iso.replace(slip_force=sf)
+            m = ratchet_margin(d, window, zmax * d.a)
+            if abs(m) < 0.03:
+                continue
+            brute = _ratchets_brute_force(d, np.linspace(0.01, zmax, 4), window)
+            if m >= 0:
+                assert not brute, (sf, zmax, m)
+                free += 1
+            else:
+                neg += 1
+                agree_neg += brute
+    assert free == 7 and neg == 5 and agree_neg == 4
+
+
+def test_optimize_design_ratchet_free_against_a_grid():
+    """With ratchet_free the optimum is a design that ratchets at no amplitude of the range
+    (brute force, FRF marks) while the unconstrained optimum ratchets; its worst-case peak is
+    no worse than the best ratchet-free design of a grid of slip forces (1e-9 slack). A
+    ratchet-free design never slips, so its peak does not depend on the slip force: the
+    objective is flat over the admissible region and the check is the grid's value."""
+    from qzsfric._optimize import ratchet_margin
+
+    iso = ISO.with_deadweight()
+    window = (0.02 * WN, 0.4 * WN)
+    zs = np.linspace(0.01, 0.04, 3)
+    kw = dict(
+        bounds={"slip_force": (10.5, 200.0)}, excitation={"Zhat": (0.01, 0.04)}, n_amplitudes=3
+    )
+    free = qf.optimize_design(iso, constraints={"ratchet_free": True}, n_start=5, **kw)
+    assert not _ratchets_brute_force(free.isolator, zs, window)
+    assert ratchet_margin(free.isolator, window, 0.04 * iso.a) >= 0
+    plain = qf.optimize_design(iso, n_start=5, **kw)
+    assert _ratchets_brute_force(plain.isolator, zs, window)
+    assert plain.fun < free.fun
+    grid = [190.0, 195.0, 200.0]
+    best = min(
+        float(
+            qf.design_map(iso, vary={"slip_force": [sf]}, Zhat=zs, omega=window, progress=False)[
+                "peak_T_abs"
+            ].max()
+        )
+        for sf in grid
+        if not _ratchets_brute_force(iso.replace(slip_force=sf), zs, window)
+    )
+    assert free.fun <= best + 1e-9
+
+
+def test_ratchet_free_bad_input_is_one_line():
+    kw = dict(bounds={"slip_force": (10.5, 30.0)}, excitation={"Zhat": (0.01, 0.04)})
+    with pytest.raises(ValueError, match="ratchet_free needs a static load: static_load = 0.0"):
+        qf.optimize_design(ISO, constraints={"ratchet_free": True}, **kw)
+    with pytest.raises(ValueError, match="ratchet_free = 0.5 is invalid"):
+        qf.optimize_design(ISO.with_deadweight(), constraints={"ratchet_free": 0.5}, **kw)

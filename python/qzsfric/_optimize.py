@@ -24,7 +24,27 @@ CONSTRAINTS = {
     "isolation_onset_max": "isolation onset at or below this omega [rad/s] at every amplitude",
     "stroke_max": "largest relative amplitude at or below this value [m] at every amplitude",
     "slip_force_over_deadweight": "slip_force >= factor * W, W = static_load, or m g without one",
+    "ratchet_free": "with a static load: no stable steady state slips (the payload does not "
+    "ratchet) at any amplitude of the range anywhere in the window; True, or a factor f >= 1 "
+    "on the largest amplitude",
 }
+
+
+def ratchet_margin(
+    design: Isolator, window: tuple[float, float], z_max: float, factor: float = 1.0
+) -> float:
+    """Relative margin of the ratchet-free constraint [-]: ``Z_free / (factor z_max) - 1``,
+    ``Z_free`` [m] the smallest ratchet-free base amplitude over the window (``omega`` [rad/s])
+    of the design, ``z_max`` [m] the largest base amplitude of the range. >= 0: no stable
+    single-harmonic steady state slips (with a static load: ratchets) at any amplitude up to
+    ``z_max`` in the window. -1 when the contact cannot hold the static load at rest
+    (static_load >= slip_force)."""
+    from ._ratchet import ratchet_free_over_window
+
+    if not design.static_load < design.slip_force:
+        return -1.0
+    z_free, _ = ratchet_free_over_window(design, window)
+    return z_free / (factor * z_max) - 1.0
 
 
 def deadweight(iso: Isolator) -> float:
@@ -123,9 +143,15 @@ def optimize_design(
         A metric of :func:`design_map` (``peak_T_abs``, ``peak_T_rel``, ``stroke``,
         ``isolation_onset``, ``energy_at_peak``); its maximum over the amplitudes is minimised.
     constraints : dict, optional
-        ``isolation_onset_max`` [rad/s], ``stroke_max`` [m] (each at every amplitude) and
+        ``isolation_onset_max`` [rad/s], ``stroke_max`` [m] (each at every amplitude),
         ``slip_force_over_deadweight`` (a factor: slip_force >= factor W, W the static load,
-        or m g when the isolator has none).
+        or m g when the isolator has none) and ``ratchet_free`` (True, or a factor f >= 1):
+        with a static load, no stable steady state may slip (the payload would ratchet) at any
+        amplitude of the range anywhere in the window, i.e. f times the largest amplitude at
+        or below the smallest :func:`ratchet_free_amplitude` over the window (single-harmonic,
+        the stuck oscillator's amplitude equation; a design whose static load is not below
+        its slip force fails it). Its derivatives are central differences (step 1e-5 of the
+        scaled bounds), not implicit-function sensitivities.
     omega : (float, float), optional
         Frequency window [rad/s] (default 0.02 .. 0.4 omega_n of the base design).
     method : str
@@ -169,11 +195,28 @@ def optimize_design(
         hi.append(float(b[1]))
     lo_a, hi_a = np.array(lo), np.array(hi)
     cons = dict(constraints or {})
+    if cons.get("ratchet_free") is False:
+        del cons["ratchet_free"]
     for k, v in cons.items():
         if k not in CONSTRAINTS:
             raise ValueError(f"constraint {k!r} is invalid: allowed are {', '.join(CONSTRAINTS)}")
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"constraint {k} = {v!r} is invalid: allowed range is 0 < value < inf")
+        if k == "ratchet_free" and v < 1:
+            raise ValueError(
+                f"constraint ratchet_free = {v!r} is invalid: allowed are True or a factor >= 1"
+            )
+    if "ratchet_free" in cons:
+        if iso.static_load == 0 and "static_load" not in names:
+            raise ValueError(
+                "constraint ratchet_free needs a static load: static_load = 0.0 is invalid, "
+                "allowed range is 0 < static_load < slip_force [N] (e.g. iso.with_deadweight())"
+            )
+        if iso.payload_mismatch != 0 or "payload_mismatch" in names:
+            raise ValueError(
+                f"constraint ratchet_free needs the design payload: payload_mismatch = "
+                f"{iso.payload_mismatch!r} (or varied) is invalid, allowed value is 0 [N]"
+            )
     zname, zs = _amplitudes(excitation, n_amplitudes)
     window = omega or (0.02 * iso.omega_n, 0.4 * iso.omega_n)
     # the deadweight constraint is linear in (slip_force, m): refuse it up front when no design
@@ -193,6 +236,28 @@ def optimize_design(
 
     history: list[tuple[dict[str, float], float]] = []
     cache: dict[tuple[float, ...], Any] = {}
+    rcache: dict[tuple[float, ...], float] = {}
+
+    def ratchet(s: NDArray[np.float64]) -> float:
+        """The ratchet-free margin of the design at scaled s (cached)."""
+        s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+        key = tuple(float(v) for v in s)
+        if key not in rcache:
+            p = unscale(s)
+            d = iso.replace(**{k: float(v) for k, v in zip(names, p, strict=True)})
+            z_max = float(np.max(zs)) * (d.a if zname == "Zhat" else 1.0)
+            rcache[key] = ratchet_margin(d, window, z_max, float(cons["ratchet_free"]))
+        return rcache[key]
+
+    def ratchet_jac(s: NDArray[np.float64]) -> NDArray[np.float64]:
+        h = 1e-5
+        g = np.zeros(len(names))
+        for j in range(len(names)):
+            e = np.zeros(len(names))
+            e[j] = h
+            a, b = np.clip(s - e, 0.0, 1.0), np.clip(s + e, 0.0, 1.0)
+            g[j] = (ratchet(b) - ratchet(a)) / (b[j] - a[j])
+        return g
 
     def unscale(s: NDArray[np.float64]) -> NDArray[np.float64]:
         return lo_a + np.clip(s, 0.0, 1.0) * (hi_a - lo_a)
@@ -297,6 +362,14 @@ def optimize_design(
                 return float((sf - fac * w) / (fac * w))
 
             ineq.append({"type": "ineq", "fun": dw})
+        if "ratchet_free" in cons:
+            ineq.append(
+                {
+                    "type": "ineq",
+                    "fun": lambda v: ratchet(v[:-1]),
+                    "jac": lambda v: np.append(ratchet_jac(v[:-1]), 0.0),
+                }
+            )
         res = so.minimize(
             f,
             np.append(s0, t0 * 1.0),
@@ -335,6 +408,8 @@ def optimize_design(
                 return float(sf - fac * w)
 
             nlc.append(so.NonlinearConstraint(dw, 0.0, np.inf))
+        if "ratchet_free" in cons:
+            nlc.append(so.NonlinearConstraint(ratchet, 0.0, np.inf))
         res = so.differential_evolution(
             obj,
             [(0.0, 1.0)] * n,
@@ -361,6 +436,14 @@ def optimize_design(
                 missed.append(
                     f"{cname} = {cons[cname]:g} missed by {worst_c - cons[cname]:.4g} {unit}"
                 )
+    if "ratchet_free" in cons:
+        r = ratchet(s_opt)
+        if r < -1e-6:
+            z_max = float(np.max(zs)) * (design.a if zname == "Zhat" else 1.0)
+            missed.append(
+                f"ratchet_free missed: the ratchet-free amplitude is {-r:.3g} (relative) below "
+                f"{float(cons['ratchet_free']):g} x the largest amplitude {z_max:.4g} m"
+            )
     if missed:
         success = False
         message = "infeasible: at the best design found " + "; ".join(missed)
@@ -377,6 +460,8 @@ def optimize_design(
         fac = cons["slip_force_over_deadweight"]
         if design.slip_force <= fac * deadweight(design) * (1 + 1e-6):
             active.append("slip_force_over_deadweight")
+    if "ratchet_free" in cons and abs(ratchet(s_opt)) <= 1e-6:
+        active.append("ratchet_free")
     return DesignOptimum(
         isolator=design,
         x={k: float(v) for k, v in zip(names, p, strict=True)},
@@ -389,8 +474,15 @@ def optimize_design(
     )
 
 
-def _admissible(ds: Any, cons: dict[str, float], base: Isolator, zname: str) -> NDArray[np.bool_]:
-    """Per design of a map (reduced over the amplitudes): every constraint met."""
+def _admissible(
+    ds: Any,
+    cons: dict[str, float],
+    base: Isolator,
+    zname: str,
+    window: tuple[float, float] | None = None,
+) -> NDArray[np.bool_]:
+    """Per design of a map (reduced over the amplitudes): every constraint met (the
+    ratchet-free one needs the window [rad/s])."""
     ok = np.isfinite(ds["peak_T_abs"].values)
     if "isolation_onset_max" in cons:
         ok &= ds["isolation_onset"].values <= cons["isolation_onset_max"]
@@ -406,6 +498,19 @@ def _admissible(ds: Any, cons: dict[str, float], base: Isolator, zname: str) -> 
             idx = it.multi_index
             d = base.replace(**{k: float(g[idx]) for k, g in zip(dims, grids, strict=True)})
             ok[idx] &= d.slip_force >= fac * deadweight(d)
+    if "ratchet_free" in cons:
+        assert window is not None
+        dims = [d for d in ds["peak_T_abs"].dims if d != zname]
+        grids = np.meshgrid(*[ds[d].values for d in dims], indexing="ij")
+        zmax = float(np.max(ds[zname].values))
+        it = np.nditer(grids[0], flags=["multi_index"])
+        for _ in it:
+            idx = it.multi_index
+            if not ok[idx]:
+                continue
+            d = base.replace(**{k: float(g[idx]) for k, g in zip(dims, grids, strict=True)})
+            z_max = zmax * (d.a if zname == "Zhat" else 1.0)
+            ok[idx] &= ratchet_margin(d, window, z_max, float(cons["ratchet_free"])) >= 0
     return ok
 
 
@@ -426,7 +531,7 @@ def _coarse_start(
     axes = {name: np.linspace(lo[j], hi[j], k) for j, name in enumerate(names)}
     ds = design_map(iso, vary=axes, omega=window, progress=False, options=options, **{zname: zs})
     worst = ds[objective].max(dim=zname).values
-    ok = _admissible(ds, cons, iso, zname)
+    ok = _admissible(ds, cons, iso, zname, window)
     score = np.where(ok & np.isfinite(worst), worst, np.inf)
     if not np.isfinite(score).any():
         return np.full(len(names), 0.5)

@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .isolator import Isolator
 
-__all__ = ["ratchet_free_amplitude"]
+__all__ = ["ratchet_free_amplitude", "ratchet_free_over_window"]
 
 # samples of the first-harmonic quadrature of g(S sin psi): the integrand is smooth and
 # periodic, so the trapezoid rule converges geometrically (256 points: exact to rounding for
@@ -102,30 +102,77 @@ def ratchet_free_amplitude(iso: Isolator, omega: ArrayLike) -> NDArray[np.float6
             f"omega = {bad[0] if bad.size else omega!r} is invalid: allowed range is "
             "0 < omega < inf [rad/s]"
         )
+    grid = _stretch_grid(iso)
+    f1 = _first_harmonic(iso, grid)
+    out = np.array([_free_at(iso, grid, f1, float(wi)) for wi in w.ravel()])
+    return out.reshape(w.shape)
+
+
+def _stretch_grid(iso: Isolator) -> NDArray[np.float64]:
+    """The stretch amplitudes S_near .. _SPAN S_near searched for the smallest base amplitude."""
     s_dn, s_up = iso.slip_thresholds
     s_near = min(-s_dn, s_up)
-    grid = s_near * np.geomspace(1.0, _SPAN, _GRID)
-    out = np.empty(flat.size)
-    for i, wi in enumerate(flat):
-        z = _base_amplitude(iso, grid, float(wi))
-        k = int(np.argmin(z))
-        best = float(z[k])
-        if 0 < k < grid.size - 1:
-            # golden-section refinement of the interior minimum (Z smooth in S)
-            lo, hi = float(grid[k - 1]), float(grid[k + 1])
-            g = (math.sqrt(5.0) - 1.0) / 2.0
-            a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-            za = float(_base_amplitude(iso, np.array([a]), float(wi))[0])
-            zb = float(_base_amplitude(iso, np.array([b]), float(wi))[0])
-            for _ in range(60):
-                if za < zb:
-                    hi, b, zb = b, a, za
-                    a = hi - g * (hi - lo)
-                    za = float(_base_amplitude(iso, np.array([a]), float(wi))[0])
-                else:
-                    lo, a, za = a, b, zb
-                    b = lo + g * (hi - lo)
-                    zb = float(_base_amplitude(iso, np.array([b]), float(wi))[0])
-            best = min(best, za, zb)
-        out[i] = best
-    return out.reshape(w.shape)
+    return s_near * np.geomspace(1.0, _SPAN, _GRID)
+
+
+def _free_at(iso: Isolator, grid: NDArray[np.float64], f1: NDArray[np.float64], wi: float) -> float:
+    """The ratchet-free amplitude [m] at omega = wi [rad/s], from the first harmonics ``f1`` of
+    the spring force on ``grid`` (``_first_harmonic(iso, grid)``, computed once per design)."""
+    mw2 = iso.m * wi * wi
+    z = np.hypot(f1 - mw2 * grid, iso.c * wi * grid) / mw2
+    k = int(np.argmin(z))
+    best = float(z[k])
+    if k < grid.size - 1:
+        # golden-section refinement of the minimum (Z smooth in S), also between the first two
+        # grid points: the minimum may lie inside that interval (or on S_near, to which the
+        # search then converges)
+        lo, hi = float(grid[max(k - 1, 0)]), float(grid[k + 1])
+        g = (math.sqrt(5.0) - 1.0) / 2.0
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        za = float(_base_amplitude(iso, np.array([a]), wi)[0])
+        zb = float(_base_amplitude(iso, np.array([b]), wi)[0])
+        for _ in range(60):
+            if za < zb:
+                hi, b, zb = b, a, za
+                a = hi - g * (hi - lo)
+                za = float(_base_amplitude(iso, np.array([a]), wi)[0])
+            else:
+                lo, a, za = a, b, zb
+                b = lo + g * (hi - lo)
+                zb = float(_base_amplitude(iso, np.array([b]), wi)[0])
+        best = min(best, za, zb)
+    return best
+
+
+def ratchet_free_over_window(
+    iso: Isolator, window: tuple[float, float], n_omega: int = 65
+) -> tuple[float, float]:
+    """The smallest ratchet-free amplitude over a frequency window: (Z [m], omega [rad/s]).
+
+    ``min over w_min <= omega <= w_max`` of :func:`ratchet_free_amplitude`: a base amplitude
+    at or below it never makes a stable steady state slip (with a static load: ratchet)
+    anywhere in the window. Found on a geometric grid of ``n_omega`` frequencies, refined by a
+    bounded scalar search between the grid neighbours of the smallest (the minimum is smooth
+    in omega there, or sits on a window edge, which the grid holds exactly). The same checks
+    of ``iso`` as :func:`ratchet_free_amplitude`.
+    """
+    from scipy.optimize import minimize_scalar
+
+    w_lo, w_hi = float(window[0]), float(window[1])
+    ratchet_free_amplitude(iso, w_lo)  # the checks of the isolator, one message each
+    grid = _stretch_grid(iso)
+    f1 = _first_harmonic(iso, grid)
+    w = np.geomspace(w_lo, w_hi, n_omega)
+    zw = np.array([_free_at(iso, grid, f1, float(x)) for x in w])
+    k = int(np.argmin(zw))
+    best = (float(zw[k]), float(w[k]))
+    if 0 < k < n_omega - 1:
+        r = minimize_scalar(
+            lambda x: _free_at(iso, grid, f1, float(x)),
+            bounds=(float(w[k - 1]), float(w[k + 1])),
+            method="bounded",
+            options={"xatol": 1e-10 * w_hi},
+        )
+        if float(r.fun) < best[0]:
+            best = (float(r.fun), float(r.x))
+    return best
