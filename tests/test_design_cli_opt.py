@@ -247,9 +247,9 @@ def test_infeasible_stroke_limit_is_reported_with_the_miss():
 
 def _ratchets_brute_force(design, zhats, window):
     """True when some stable point in the window of the single-harmonic FRF (qf.frf's
-    continuation through the folds, marks from the stretch against the static load's slip thresholds) ratchets at
-    one of the amplitudes: an independent path from the stuck oscillator's amplitude equation
-    that ratchet_free_amplitude solves."""
+    continuation through the folds, marks from the stretch against the static load's slip
+    thresholds) ratchets at one of the amplitudes: an independent path from the stuck
+    oscillator's amplitude equation that ratchet_free_amplitude solves."""
     for zh in zhats:
         r = qf.frf(design, float(zh) * design.a, window, warn=False)
         inside = (r.omega >= window[0]) & (r.omega <= window[1])  # the branch may run past
@@ -265,9 +265,10 @@ def test_ratchet_free_margin_against_brute_force_frf_marks():
     asserted: the margin counts every stable state of the stuck oscillator, the FRF only the
     branch continued from w_min. Measured on this grid (margins -0.32 .. 1.14, none within
     3 %): the 7 designs with margin >= 0 are ratchet-free by the FRF; of the 5 with margin < 0,
-    4 ratchet by the FRF, one does not (slip force 185 N, Zhat up to 0.05: margin -0.13, the FRF's stable U stays at 0.0396 m, below the
-    threshold 0.0405 m, in the window). Designs within 3 % of the boundary are skipped: the FRF
-    marks only its discrete points (steps of about 1 % in U near the resonance)."""
+    4 ratchet by the FRF, one does not (slip force 185 N, Zhat up to 0.05: margin -0.13, the
+    FRF's stable U stays at 0.0396 m, below the threshold 0.0405 m, in the window). Designs
+    within 3 % of the boundary are skipped: the FRF marks only its discrete points (steps of
+    about 1 % in U near the resonance)."""
     from qzsfric._optimize import ratchet_margin
 
     iso = ISO.with_deadweight()
@@ -328,3 +329,60 @@ def test_ratchet_free_bad_input_is_one_line():
         qf.optimize_design(ISO, constraints={"ratchet_free": True}, **kw)
     with pytest.raises(ValueError, match="ratchet_free = 0.5 is invalid"):
         qf.optimize_design(ISO.with_deadweight(), constraints={"ratchet_free": 0.5}, **kw)
+
+
+def test_white_noise_rms_objective_with_common_random_numbers():
+    """Mean RMS absolute acceleration under white noise (S0 = 1 (m/s^2)^2/Hz, 1..100 Hz, 8
+    runs of 4 s at 1 kHz, seed 0), minimised over slip force 5..20 N with slip_force >=
+    1.05 m g: against a brute-force grid of Monte Carlo campaigns with the same seed (0.5 N
+    steps from the bound 1.05 m g = 10.297 N), the optimum is within one step of the grid's
+    best admissible point and no worse than it (1e-9 slack); fun_error is the standard error of
+    the runs' RMS (the same campaign recomputed independently). Common random numbers make
+    the objective smooth: moving the slip force by 0.01 N changes the mean by far less than
+    its sampling error (measured: 0.0028 against 0.126 m/s^2, while another seed moves it by 0.17; asserted
+    below 0.2 of the error)."""
+    wn = {"S0": 1.0, "band": (1.0, 100.0), "duration": 4.0, "fs": 1000.0, "seed": 0}
+    res = qf.optimize_design(
+        ISO,
+        bounds={"slip_force": (5.0, 20.0)},
+        excitation={"white_noise": {**wn, "n_runs": 8}},
+        objective="rms_acc",
+        constraints={"slip_force_over_deadweight": 1.05},
+    )
+    sf_min = 1.05 * ISO.m * G
+
+    def campaign(sf):
+        return qf.monte_carlo(ISO.replace(slip_force=sf), 8, progress=False, **wn).rms
+
+    grid = sf_min + 0.5 * np.arange(5)
+    vals = [float(np.mean(campaign(sf))) for sf in grid]
+    best = int(np.argmin(vals))
+    assert abs(res.x["slip_force"] - grid[best]) <= 0.5 + 1e-9
+    assert res.fun <= vals[best] + 1e-9
+    assert "slip_force_over_deadweight" in res.active and res.success
+    rms = campaign(res.x["slip_force"])
+    assert res.fun == pytest.approx(float(np.mean(rms)), rel=1e-12)
+    assert res.fun_error == pytest.approx(float(np.std(rms, ddof=1) / np.sqrt(8)), rel=1e-12)
+    step = abs(float(np.mean(campaign(res.x["slip_force"] + 0.01))) - res.fun)
+    assert step < 0.2 * res.fun_error
+
+
+def test_white_noise_objective_bad_input_is_one_line():
+    wn = {"white_noise": {"S0": 1.0, "n_runs": 4}}
+    with pytest.raises(ValueError, match="objective = 'peak_T_abs' is invalid with white-noise"):
+        qf.optimize_design(ISO, bounds={"slip_force": (5.0, 20.0)}, excitation=wn)
+    with pytest.raises(ValueError, match="constraint 'stroke_max' is invalid with white-noise"):
+        qf.optimize_design(
+            ISO,
+            bounds={"slip_force": (5.0, 20.0)},
+            excitation=wn,
+            objective="rms_acc",
+            constraints={"stroke_max": 0.01},
+        )
+    with pytest.raises(ValueError, match="white_noise key 'S1' is invalid"):
+        qf.optimize_design(
+            ISO,
+            bounds={"slip_force": (5.0, 20.0)},
+            excitation={"white_noise": {"S1": 1.0}},
+            objective="rms_acc",
+        )

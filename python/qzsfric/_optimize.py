@@ -77,6 +77,9 @@ class DesignOptimum:
         scipy's message, or which constraint the best design found misses and by how much.
     nfev : int
         Objective evaluations (each one frequency response per amplitude).
+    fun_error : float
+        With the white-noise objective: the standard error of ``fun`` [m/s^2] (the standard
+        deviation of the runs' RMS over sqrt(n_runs)); NaN otherwise.
     """
 
     isolator: Isolator
@@ -87,6 +90,7 @@ class DesignOptimum:
     success: bool = True
     message: str = ""
     nfev: int = 0
+    fun_error: float = math.nan
 
 
 def _amplitudes(excitation: Any, n: int) -> tuple[str, NDArray[np.float64]]:
@@ -139,9 +143,18 @@ def optimize_design(
     excitation : dict
         ``{"Zhat": (lo, hi)}`` (Z / a) or ``{"Z": (lo, hi)}`` [m]: the range is sampled at
         ``n_amplitudes`` evenly spaced amplitudes (ends included); or a list of amplitudes.
+        Or ``{"white_noise": {"S0": ..., "band": (f_lo, f_hi), "duration": ..., "fs": ...,
+        "n_runs": ..., "seed": 0}}`` (S0 [(m/s^2)^2/Hz], band [Hz], duration [s], fs [Hz], as
+        for :func:`monte_carlo`) with ``objective="rms_acc"``: the mean over ``n_runs`` runs
+        of the RMS absolute acceleration [m/s^2] is minimised, every design driven by the
+        same realisations (common random numbers: the same seed for every design), so the
+        objective is smooth across designs; ``fun_error`` reports its sampling error. Only
+        the ``slip_force_over_deadweight`` constraint applies; SLSQP uses central differences
+        (step 1e-3 of the scaled bounds).
     objective : str
         A metric of :func:`design_map` (``peak_T_abs``, ``peak_T_rel``, ``stroke``,
         ``isolation_onset``, ``energy_at_peak``); its maximum over the amplitudes is minimised.
+        ``"rms_acc"`` with the white-noise excitation.
     constraints : dict, optional
         ``isolation_onset_max`` [rad/s], ``stroke_max`` [m] (each at every amplitude),
         ``slip_force_over_deadweight`` (a factor: slip_force >= factor W, W the static load,
@@ -170,6 +183,10 @@ def optimize_design(
 
     if not isinstance(iso, Isolator):
         raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    if isinstance(excitation, dict) and "white_noise" in excitation:
+        return _optimize_white_noise(
+            iso, bounds, excitation, objective, constraints, method, x0, seed, maxiter
+        )
     if objective not in OBJECTIVES:
         raise ValueError(
             f"objective = {objective!r} is invalid: allowed are {', '.join(OBJECTIVES)}"
@@ -674,3 +691,167 @@ def plot_pareto(
     ax.set_ylabel(unit(y))
     ax.legend(fontsize=8)
     return ax
+
+
+#: Keys of the white-noise excitation of :func:`optimize_design`.
+_WHITE_NOISE_KEYS = ("S0", "band", "duration", "fs", "n_runs", "seed")
+
+
+def _optimize_white_noise(
+    iso: Isolator,
+    bounds: dict[str, tuple[float, float]],
+    excitation: dict[str, Any],
+    objective: str,
+    constraints: dict[str, float] | None,
+    method: str,
+    x0: dict[str, float] | None,
+    seed: int,
+    maxiter: int,
+) -> DesignOptimum:
+    """``optimize_design`` of the mean RMS absolute acceleration under white noise, by Monte
+    Carlo with common random numbers (the same runs for every design)."""
+    from scipy import optimize as so
+
+    from .montecarlo import monte_carlo
+
+    if not isinstance(iso, Isolator):
+        raise TypeError(f"iso must be a qzsfric.Isolator, got {type(iso).__name__}")
+    if len(excitation) != 1 or not isinstance(excitation["white_noise"], dict):
+        raise ValueError(
+            f"excitation = {excitation!r} is invalid: allowed is {{'white_noise': {{S0, band, "
+            "duration, fs, n_runs, seed}}"
+        )
+    wn = dict(excitation["white_noise"])
+    for k in wn:
+        if k not in _WHITE_NOISE_KEYS:
+            raise ValueError(
+                f"white_noise key {k!r} is invalid: allowed are {', '.join(_WHITE_NOISE_KEYS)}"
+            )
+    if "S0" not in wn:
+        raise ValueError("white_noise needs S0 [(m/s^2)^2/Hz]")
+    n_runs = wn.pop("n_runs", 16)
+    if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 2:
+        raise ValueError(f"white_noise n_runs = {n_runs!r} is invalid: allowed are integers >= 2")
+    if objective != "rms_acc":
+        raise ValueError(
+            f"objective = {objective!r} is invalid with white-noise excitation: allowed is "
+            '"rms_acc"'
+        )
+    if method not in ("slsqp", "global"):
+        raise ValueError(f'method = {method!r} is invalid: allowed values are "slsqp", "global"')
+    cons = dict(constraints or {})
+    for k, v in cons.items():
+        if k != "slip_force_over_deadweight":
+            raise ValueError(
+                f"constraint {k!r} is invalid with white-noise excitation: allowed is "
+                "slip_force_over_deadweight"
+            )
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"constraint {k} = {v!r} is invalid: allowed range is 0 < value < inf")
+    if not bounds:
+        raise ValueError("bounds = {} is invalid: give at least one parameter (lo, hi)")
+    names = list(bounds)
+    allowed = _allowed_names()
+    for k in names:
+        if k not in allowed:
+            raise ValueError(
+                f"bounds name {k!r} is invalid: allowed names are {', '.join(allowed)}"
+            )
+        b = bounds[k]
+        if len(b) != 2 or not (math.isfinite(b[0]) and math.isfinite(b[1]) and b[0] < b[1]):
+            raise ValueError(f"bounds {k} = {b!r} is invalid: need finite lo < hi")
+        iso.replace(**{k: float(b[0])})
+        iso.replace(**{k: float(b[1])})
+    lo_a = np.array([float(bounds[k][0]) for k in names])
+    hi_a = np.array([float(bounds[k][1]) for k in names])
+    history: list[tuple[dict[str, float], float]] = []
+    cache: dict[tuple[float, ...], tuple[float, float]] = {}
+
+    def design_at(s: NDArray[np.float64]) -> Isolator:
+        p = lo_a + np.clip(s, 0.0, 1.0) * (hi_a - lo_a)
+        return iso.replace(**{k: float(v) for k, v in zip(names, p, strict=True)})
+
+    def evaluate(s: NDArray[np.float64]) -> tuple[float, float]:
+        s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+        key = tuple(float(v) for v in s)
+        if key not in cache:
+            d = design_at(s)
+            mc = monte_carlo(d, int(n_runs), progress=False, **wn)
+            rms = np.asarray(mc.rms, dtype=float)
+            cache[key] = (float(rms.mean()), float(rms.std(ddof=1) / math.sqrt(rms.size)))
+            history.append(({k: float(getattr(d, k)) for k in names}, cache[key][0]))
+        return cache[key]
+
+    def dw(s: NDArray[np.float64]) -> float:
+        d = design_at(s)
+        fac = cons["slip_force_over_deadweight"]
+        return float((d.slip_force - fac * deadweight(d)) / (fac * deadweight(d)))
+
+    n = len(names)
+    s0 = np.full(n, 0.5)
+    if x0:
+        s0 = np.array([(x0[k] - lo_a[j]) / (hi_a[j] - lo_a[j]) for j, k in enumerate(names)])
+    if method == "slsqp":
+        scale = evaluate(s0)[0] or 1.0
+        h = 1e-3
+
+        def f(s: NDArray[np.float64]) -> float:
+            return evaluate(s)[0] / scale
+
+        def fprime(s: NDArray[np.float64]) -> NDArray[np.float64]:
+            g = np.zeros(n)
+            for j in range(n):
+                e = np.zeros(n)
+                e[j] = h
+                a, b = np.clip(s - e, 0.0, 1.0), np.clip(s + e, 0.0, 1.0)
+                g[j] = (f(b) - f(a)) / (b[j] - a[j])
+            return g
+
+        ineq = [{"type": "ineq", "fun": dw}] if cons else []
+        res = so.minimize(
+            f,
+            s0,
+            jac=fprime,
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * n,
+            constraints=ineq,
+            options={"maxiter": maxiter, "ftol": 1e-8},
+        )
+    else:
+        nlc = [so.NonlinearConstraint(dw, 0.0, np.inf)] if cons else []
+        res = so.differential_evolution(
+            lambda s: evaluate(s)[0],
+            [(0.0, 1.0)] * n,
+            seed=seed,
+            maxiter=maxiter,
+            tol=1e-8,
+            polish=False,
+            constraints=nlc,
+        )
+    s_opt = np.clip(res.x, 0.0, 1.0)
+    design = design_at(s_opt)
+    fun, err = evaluate(s_opt)
+    active = []
+    for j, k in enumerate(names):
+        if s_opt[j] <= 1e-6:
+            active.append(f"{k} lower bound")
+        elif s_opt[j] >= 1 - 1e-6:
+            active.append(f"{k} upper bound")
+    success, message = bool(res.success), str(res.message)
+    if cons:
+        if dw(s_opt) < -1e-6:
+            success = False
+            message = "infeasible: slip_force_over_deadweight missed at the best design found"
+        elif abs(dw(s_opt)) <= 1e-6:
+            active.append("slip_force_over_deadweight")
+    return DesignOptimum(
+        isolator=design,
+        x={k: float(getattr(design, k)) for k in names},
+        fun=fun,
+        active=active,
+        history=history,
+        success=success,
+        message=message,
+        nfev=len(history),
+        fun_error=err,
+    )
