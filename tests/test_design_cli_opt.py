@@ -339,8 +339,8 @@ def test_white_noise_rms_objective_with_common_random_numbers():
     best admissible point and no worse than it (1e-9 slack); fun_error is the standard error of
     the runs' RMS (the same campaign recomputed independently). Common random numbers make
     the objective smooth: moving the slip force by 0.01 N changes the mean by far less than
-    its sampling error (measured: 0.0028 against 0.126 m/s^2, while another seed moves it by 0.17; asserted
-    below 0.2 of the error)."""
+    its sampling error (measured: 0.0028 against 0.126 m/s^2, while another seed moves it by
+    0.17; asserted below 0.2 of the error)."""
     wn = {"S0": 1.0, "band": (1.0, 100.0), "duration": 4.0, "fs": 1000.0, "seed": 0}
     res = qf.optimize_design(
         ISO,
