@@ -38,7 +38,8 @@ use num_complex::Complex64;
 use std::f64::consts::PI;
 
 use crate::cont::{
-    self, dense_step, dense_tangent, BranchProblem, Constraint, Test, FAR_END_COS, MARGINAL_TOL,
+    self, dense_step, dense_tangent, BranchProblem, Constraint, RunBranch, Test, FAR_END_COS,
+    MARGINAL_TOL,
 };
 use crate::error::{QzsError, Result};
 use crate::hb::continuation::Continuation as Hb1Continuation;
@@ -46,7 +47,7 @@ use crate::hb::Hb1;
 use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
 use crate::mhb::continuation::hill_on;
 use crate::model::params::Isolator;
-use crate::poll::{self, Poll};
+use crate::poll::Poll;
 
 /// Newton convergence on |R| / (kv Z) (as the multi-harmonic branch).
 const TOL_RES: f64 = 1e-9;
@@ -470,38 +471,25 @@ impl RatchetContinuation {
             1.0
         }
     }
+}
 
-    /// The whole continuation on the window of `opt`, checking `poll`.
-    pub fn run_polled(
-        pr: Ratchet,
-        opt: &cont::ContinuationOptions,
-        poll: &mut Poll,
-    ) -> Result<RatchetBranch> {
-        opt.validate()?;
-        let mut prob = RatchetContinuation::new(pr, (opt.w_max - opt.w_min) / 10.0)?;
+impl RunBranch for RatchetContinuation {
+    type Model = Ratchet;
+    type Special = RatchetSpecial;
+    fn build(pr: Ratchet, omega_scale: f64, opt: &cont::ContinuationOptions) -> Result<Self> {
+        let mut prob = RatchetContinuation::new(pr, omega_scale)?;
         prob.hill = opt.hill;
-        Ok(
-            cont::run_polled(&prob, opt, poll)?.map_special(|s| RatchetSpecial {
-                kind: s.kind,
-                q: s.point.q,
-                omega: s.point.omega,
-                index: s.index,
-                smooth: s.smooth,
-                refined: s.refined,
-            }),
-        )
+        Ok(prob)
     }
-
-    pub fn run(pr: Ratchet, opt: &cont::ContinuationOptions) -> Result<RatchetBranch> {
-        Self::run_polled(pr, opt, &mut Poll::never())
-    }
-
-    pub fn run_with_check(
-        pr: Ratchet,
-        opt: &cont::ContinuationOptions,
-        check: &mut dyn FnMut() -> Result<()>,
-    ) -> Result<RatchetBranch> {
-        Self::run_polled(pr, opt, &mut Poll::new(poll::INTERVAL, check))
+    fn special(s: cont::SpecialPoint<RatchetPoint>) -> RatchetSpecial {
+        RatchetSpecial {
+            kind: s.kind,
+            q: s.point.q,
+            omega: s.point.omega,
+            index: s.index,
+            smooth: s.smooth,
+            refined: s.refined,
+        }
     }
 }
 
@@ -754,6 +742,15 @@ mod tests {
         let z = 0.03 * iso.a;
         let mhb = Mhb::new(&iso, z, Layout::full(h).unwrap(), default_samples(h)).unwrap();
         Ratchet::new(mhb, load, dw).unwrap()
+    }
+
+    /// The ratchet continuation runs through the one engine entry point of [`RunBranch`]: a
+    /// check that never fails leaves the branch unchanged, one that fails aborts it.
+    #[test]
+    fn check_error_aborts_the_run() {
+        let wn = Isolator::paper().omega_n();
+        let opt = cont::ContinuationOptions::new(0.02 * wn, 0.6 * wn);
+        cont::check_error_aborts_the_run::<RatchetContinuation>(|| problem(9.81, 0.3, 3), &opt);
     }
 
     /// The exact Jacobian against central differences in every regime: stuck, ratchet down
