@@ -122,6 +122,64 @@ fn mhb_hill(
     ))
 }
 
+/// The dict of a multi-harmonic branch `$br` (of `MhbPoint`s or `RatchetPoint`s, which share
+/// these field names): coefficients `q` [m] per point, the per-point columns and the special
+/// points; the caller adds its own columns and the summary.
+macro_rules! branch_dict {
+    ($py:expr, $br:expr) => {{
+        let py = $py;
+        let p = &$br.points;
+        let n = p.first().map(|x| x.q.len()).unwrap_or(0);
+        let out = PyDict::new(py);
+        let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
+        let qa = if q.is_empty() {
+            PyArray2::zeros(py, [0, n], false)
+        } else {
+            PyArray2::from_vec2(py, &q)
+                .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
+        };
+        macro_rules! col {
+            ($f:expr) => {
+                p.iter().map($f).collect::<Vec<f64>>().into_pyarray(py)
+            };
+        }
+        out.set_item("q", qa)?;
+        out.set_item("omega", col!(|x| x.omega))?;
+        out.set_item("domega_ds", col!(|x| x.t[n]))?;
+        out.set_item("x_pp", col!(|x| x.x_pp))?;
+        out.set_item("u_pp", col!(|x| x.u_pp))?;
+        out.set_item("u_half_range", col!(|x| x.u_half_range))?;
+        out.set_item("max_re", col!(|x| x.max_re))?;
+        out.set_item("hill_accuracy", col!(|x| x.hill_accuracy))?;
+        out.set_item("hill_accuracy_dominant", col!(|x| x.hill_accuracy_dominant))?;
+        out.set_item("aft_error", col!(|x| x.aft_error))?;
+        out.set_item("floquet1_re", col!(|x| x.floquet[0].re))?;
+        out.set_item("floquet1_im", col!(|x| x.floquet[0].im))?;
+        out.set_item("floquet2_re", col!(|x| x.floquet[1].re))?;
+        out.set_item("floquet2_im", col!(|x| x.floquet[1].im))?;
+        let stuck: Vec<bool> = p.iter().map(|x| x.stuck).collect();
+        out.set_item("stuck", stuck.into_pyarray(py))?;
+        let iterations: Vec<i64> = p.iter().map(|x| x.iterations as i64).collect();
+        out.set_item("iterations", iterations.into_pyarray(py))?;
+        let special: Vec<Special> = $br
+            .special
+            .iter()
+            .map(|s| {
+                (
+                    s.kind.name(),
+                    s.q.clone(),
+                    s.omega,
+                    s.index,
+                    s.smooth,
+                    s.refined,
+                )
+            })
+            .collect();
+        out.set_item("special", special)?;
+        out
+    }};
+}
+
 /// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
 /// `aft = (harmonics, full, samples)`, `hill`: Hill stability per point.
 #[pyfunction]
@@ -139,62 +197,7 @@ fn mhb_continue<'py>(
     let samples = mhb.samples();
     let opt = options.core(mhb.isolator(), window, hill);
     let br = py.detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))?;
-    let p = &br.points;
-    let n = p.first().map(|x| x.q.len()).unwrap_or(0);
-    let col = |f: &dyn Fn(&crate::mhb::MhbPoint) -> f64| {
-        p.iter().map(f).collect::<Vec<f64>>().into_pyarray(py)
-    };
-    let out = PyDict::new(py);
-    let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
-    let qa = if q.is_empty() {
-        PyArray2::zeros(py, [0, n], false)
-    } else {
-        PyArray2::from_vec2(py, &q)
-            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
-    };
-    out.set_item("q", qa)?;
-    out.set_item("omega", col(&|x| x.omega))?;
-    out.set_item("domega_ds", col(&|x| x.t[n]))?;
-    out.set_item("x_pp", col(&|x| x.x_pp))?;
-    out.set_item("u_pp", col(&|x| x.u_pp))?;
-    out.set_item("u_half_range", col(&|x| x.u_half_range))?;
-    out.set_item("max_re", col(&|x| x.max_re))?;
-    out.set_item("hill_accuracy", col(&|x| x.hill_accuracy))?;
-    out.set_item("hill_accuracy_dominant", col(&|x| x.hill_accuracy_dominant))?;
-    out.set_item("aft_error", col(&|x| x.aft_error))?;
-    out.set_item("floquet1_re", col(&|x| x.floquet[0].re))?;
-    out.set_item("floquet1_im", col(&|x| x.floquet[0].im))?;
-    out.set_item("floquet2_re", col(&|x| x.floquet[1].re))?;
-    out.set_item("floquet2_im", col(&|x| x.floquet[1].im))?;
-    out.set_item(
-        "stuck",
-        p.iter()
-            .map(|x| x.stuck)
-            .collect::<Vec<bool>>()
-            .into_pyarray(py),
-    )?;
-    out.set_item(
-        "iterations",
-        p.iter()
-            .map(|x| x.iterations as i64)
-            .collect::<Vec<i64>>()
-            .into_pyarray(py),
-    )?;
-    let special: Vec<Special> = br
-        .special
-        .iter()
-        .map(|s| {
-            (
-                s.kind.name(),
-                s.q.clone(),
-                s.omega,
-                s.index,
-                s.smooth,
-                s.refined,
-            )
-        })
-        .collect();
-    out.set_item("special", special)?;
+    let out = branch_dict!(py, br);
     set_summary(py, &out, &br, Some(samples))?;
     Ok(out)
 }
@@ -221,63 +224,16 @@ fn ratchet_continue<'py>(
     let core = *mhb.isolator();
     let pr = Ratchet::new(mhb, core.static_load, core.payload_mismatch)?;
     let br = py.detach(|| RatchetContinuation::run_with_check(pr, &opt, &mut poll_signals))?;
-    let p = &br.points;
-    let n = p.first().map(|x| x.q.len()).unwrap_or(0);
-    let col =
-        |f: &dyn Fn(&RatchetPoint) -> f64| p.iter().map(f).collect::<Vec<f64>>().into_pyarray(py);
-    let out = PyDict::new(py);
-    let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
-    let qa = if q.is_empty() {
-        PyArray2::zeros(py, [0, n], false)
-    } else {
-        PyArray2::from_vec2(py, &q)
-            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
+    let out = branch_dict!(py, br);
+    let col = |f: &dyn Fn(&RatchetPoint) -> f64| {
+        br.points
+            .iter()
+            .map(f)
+            .collect::<Vec<f64>>()
+            .into_pyarray(py)
     };
-    out.set_item("q", qa)?;
-    out.set_item("omega", col(&|x| x.omega))?;
-    out.set_item("domega_ds", col(&|x| x.t[n]))?;
-    out.set_item("x_pp", col(&|x| x.x_pp))?;
-    out.set_item("u_pp", col(&|x| x.u_pp))?;
-    out.set_item("u_half_range", col(&|x| x.u_half_range))?;
-    out.set_item("max_re", col(&|x| x.max_re))?;
-    out.set_item("hill_accuracy", col(&|x| x.hill_accuracy))?;
-    out.set_item("hill_accuracy_dominant", col(&|x| x.hill_accuracy_dominant))?;
-    out.set_item("aft_error", col(&|x| x.aft_error))?;
-    out.set_item("floquet1_re", col(&|x| x.floquet[0].re))?;
-    out.set_item("floquet1_im", col(&|x| x.floquet[0].im))?;
-    out.set_item("floquet2_re", col(&|x| x.floquet[1].re))?;
-    out.set_item("floquet2_im", col(&|x| x.floquet[1].im))?;
     out.set_item("drift_per_cycle", col(&|x| x.delta))?;
     out.set_item("level", col(&|x| x.level))?;
-    out.set_item(
-        "stuck",
-        p.iter()
-            .map(|x| x.stuck)
-            .collect::<Vec<bool>>()
-            .into_pyarray(py),
-    )?;
-    out.set_item(
-        "iterations",
-        p.iter()
-            .map(|x| x.iterations as i64)
-            .collect::<Vec<i64>>()
-            .into_pyarray(py),
-    )?;
-    let special: Vec<Special> = br
-        .special
-        .iter()
-        .map(|s| {
-            (
-                s.kind.name(),
-                s.q.clone(),
-                s.omega,
-                s.index,
-                s.smooth,
-                s.refined,
-            )
-        })
-        .collect();
-    out.set_item("special", special)?;
     set_summary(py, &out, &br, Some(samples))?;
     Ok(out)
 }
