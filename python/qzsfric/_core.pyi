@@ -24,6 +24,7 @@ __all__ = [
     "IntegrationError",
     "InternalError",
     "McChunk",
+    "MhbBranch",
     "NoiseSpec",
     "SolverError",
     "Stats",
@@ -425,30 +426,60 @@ def mhb_hill(
 class _MhbStats(_Stats):
     evaluations: int
 
-class _MhbBranch(TypedDict):
-    q: _Arr  # (n_points, n) coefficients of x [m]
-    omega: _Arr
-    domega_ds: _Arr
-    x_pp: _Arr
-    u_pp: _Arr
-    u_half_range: _Arr
-    max_re: _Arr
-    hill_accuracy: _Arr
-    hill_accuracy_dominant: _Arr
-    aft_error: _Arr
-    floquet1_re: _Arr
-    floquet1_im: _Arr
-    floquet2_re: _Arr
-    floquet2_im: _Arr
-    stuck: NDArray[np.bool_]
-    iterations: NDArray[np.int64]
+@final
+class MhbBranch:
+    """A multi-harmonic (or steady-ratchet) branch; numpy arrays built once, one per column."""
+    @property
+    def q(self) -> _Arr: ...  # (n_points, n) coefficients of x [m]
+    @property
+    def omega(self) -> _Arr: ...
+    @property
+    def domega_ds(self) -> _Arr: ...
+    @property
+    def x_pp(self) -> _Arr: ...
+    @property
+    def u_pp(self) -> _Arr: ...
+    @property
+    def u_half_range(self) -> _Arr: ...
+    @property
+    def max_re(self) -> _Arr: ...
+    @property
+    def hill_accuracy(self) -> _Arr: ...
+    @property
+    def hill_accuracy_dominant(self) -> _Arr: ...
+    @property
+    def aft_error(self) -> _Arr: ...
+    @property
+    def floquet1_re(self) -> _Arr: ...
+    @property
+    def floquet1_im(self) -> _Arr: ...
+    @property
+    def floquet2_re(self) -> _Arr: ...
+    @property
+    def floquet2_im(self) -> _Arr: ...
+    @property
+    def stuck(self) -> NDArray[np.bool_]: ...
+    @property
+    def iterations(self) -> NDArray[np.int64]: ...
     # (kind, coefficients [m], omega, index, smooth, refined)
-    special: list[tuple[str, list[float], float, int, bool, bool]]
-    status: str
-    message: str
-    omega_scale: float
-    samples: int
-    stats: _MhbStats
+    @property
+    def special(self) -> list[tuple[str, list[float], float, int, bool, bool]]: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def message(self) -> str: ...
+    @property
+    def omega_scale(self) -> float: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def stats(self) -> _MhbStats: ...
+    # ratchet branch only (None from mhb_continue): m per cycle (0 where stuck, negative =
+    # sinking) and the slider level unknown [m]
+    @property
+    def drift_per_cycle(self) -> _Arr | None: ...
+    @property
+    def level(self) -> _Arr | None: ...
 
 def mhb_continue(
     iso: _Isolator,
@@ -457,13 +488,8 @@ def mhb_continue(
     options: _ContinuationOptions,
     aft: tuple[int, bool, int],
     hill: bool,
-) -> _MhbBranch: ...
+) -> MhbBranch: ...
 def mhb_default_samples(harmonics: int) -> int: ...
-
-class _RatchetBranch(_MhbBranch):
-    drift_per_cycle: _Arr  # m per cycle (0 where stuck, negative = sinking)
-    level: _Arr  # slider level unknown [m]
-
 def ratchet_continue(
     iso: _Isolator,
     z: float,
@@ -471,7 +497,7 @@ def ratchet_continue(
     options: _ContinuationOptions,
     aft: tuple[int, int],
     hill: bool,
-) -> _RatchetBranch: ...
+) -> MhbBranch: ...
 
 @final
 class CancelToken:

@@ -492,7 +492,7 @@ def frf(
         _special(iso, z, kind, xs, xc, om, idx, smooth, refined, uu)
         for kind, xs, xc, om, uu, idx, smooth, refined in raw["special"]
     ]
-    stable, marginal = _stability(raw, w, True)
+    stable, marginal = _stability(_f(raw["max_re"]), w, True)
     ratchets = _single_harmonic_ratchets(iso, u)
     res = FRF(
         iso=iso,
@@ -506,7 +506,9 @@ def frf(
         marginal=marginal,
         stuck=(u <= d) | kink,
         kink=kink,
-        floquet=_floquet(raw),
+        floquet=_floquet(
+            raw["floquet1_re"], raw["floquet1_im"], raw["floquet2_re"], raw["floquet2_im"]
+        ),
         domega_ds=_f(raw["domega_ds"]),
         iterations=np.asarray(raw["iterations"], dtype=np.int64),
         special=special,
@@ -571,23 +573,20 @@ def _special(
 
 
 def _stability(
-    raw: dict[str, Any], w: NDArray[np.float64], enabled: bool
+    max_re: NDArray[np.float64], w: NDArray[np.float64], enabled: bool
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """(stable, marginal) per point from max Re of the Floquet exponents (tol 1e-9 omega);
     all stable and none marginal when Hill was not run."""
     if not enabled:
         return np.ones(len(w), dtype=bool), np.zeros(len(w), dtype=bool)
-    max_re = _f(raw["max_re"])
     tol = MARGINAL_TOL * w
     return max_re < tol, np.abs(max_re) <= tol
 
 
-def _floquet(raw: dict[str, Any]) -> NDArray[np.complex128]:
+def _floquet(re1: Any, im1: Any, re2: Any, im2: Any) -> NDArray[np.complex128]:
+    """The two Floquet exponents [1/s] per point, (n_points, 2), from their parts."""
     return np.stack(
-        [
-            _f(raw["floquet1_re"]) + 1j * _f(raw["floquet1_im"]),
-            _f(raw["floquet2_re"]) + 1j * _f(raw["floquet2_im"]),
-        ],
+        [_f(re1) + 1j * _f(im1), _f(re2) + 1j * _f(im2)],
         axis=1,
     )
 
@@ -735,16 +734,16 @@ def frf_mhb(
     )
     lay = harmonic_orders(h, full_harmonics)
     i1 = _first(lay)
-    q = np.asarray(raw["q"], dtype=np.float64)
-    w = np.asarray(raw["omega"], dtype=np.float64)
+    q = np.asarray(raw.q, dtype=np.float64)
+    w = np.asarray(raw.omega, dtype=np.float64)
     xs, xc = q[:, i1], q[:, i1 + 1]
     u1 = np.hypot(xs - z, xc)
     special = [
         _special(iso, z, kind, qs[i1], qs[i1 + 1], om, idx, smooth, refined)
-        for kind, qs, om, idx, smooth, refined in raw["special"]
+        for kind, qs, om, idx, smooth, refined in raw.special
     ]
-    stable, marginal = _stability(raw, w, stability)
-    fl = _floquet(raw)
+    stable, marginal = _stability(_f(raw.max_re), w, stability)
+    fl = _floquet(raw.floquet1_re, raw.floquet1_im, raw.floquet2_re, raw.floquet2_im)
     res = MHBFRF(
         iso=iso,
         Z=z,
@@ -755,26 +754,29 @@ def frf_mhb(
         U=u1,
         stable=stable,
         marginal=marginal,
-        stuck=np.asarray(raw["stuck"], dtype=bool),
+        stuck=np.asarray(raw.stuck, dtype=bool),
         kink=np.zeros(len(w), dtype=bool),
         floquet=fl,
-        domega_ds=np.asarray(raw["domega_ds"], dtype=np.float64),
-        iterations=np.asarray(raw["iterations"], dtype=np.int64),
+        domega_ds=np.asarray(raw.domega_ds, dtype=np.float64),
+        iterations=np.asarray(raw.iterations, dtype=np.int64),
         special=special,
-        status=str(raw["status"]),
-        message=str(raw["message"]),
-        stats=dict(raw["stats"]),
+        status=str(raw.status),
+        message=str(raw.message),
+        stats=dict(raw.stats),
         harmonics=h,
         full_harmonics=bool(full_harmonics),
         orders=lay[0],
-        samples=int(raw["samples"]),
+        samples=int(raw.samples),
         coefficients=q,
-        x_pp=np.asarray(raw["x_pp"], dtype=np.float64),
-        u_pp=np.asarray(raw["u_pp"], dtype=np.float64),
-        aft_error=np.asarray(raw["aft_error"], dtype=np.float64),
-        hill_accuracy=np.asarray(raw["hill_accuracy"], dtype=np.float64),
-        hill_accuracy_dominant=np.asarray(raw["hill_accuracy_dominant"], dtype=np.float64),
-        drift_per_cycle=np.asarray(raw.get("drift_per_cycle", np.zeros(len(w))), dtype=np.float64),
+        x_pp=np.asarray(raw.x_pp, dtype=np.float64),
+        u_pp=np.asarray(raw.u_pp, dtype=np.float64),
+        aft_error=np.asarray(raw.aft_error, dtype=np.float64),
+        hill_accuracy=np.asarray(raw.hill_accuracy, dtype=np.float64),
+        hill_accuracy_dominant=np.asarray(raw.hill_accuracy_dominant, dtype=np.float64),
+        drift_per_cycle=np.asarray(
+            np.zeros(len(w)) if raw.drift_per_cycle is None else raw.drift_per_cycle,
+            dtype=np.float64,
+        ),
     )
     if warn and res.status != "complete":
         warnings.warn(f"frf: {res.status}: {res.message}", FRFWarning, stacklevel=3)

@@ -1,5 +1,5 @@
 //! Bindings of the multi-harmonic balance (AFT): residual + Jacobian, Hill, sampling check and
-//! the whole continuation (a dict of numpy arrays).
+//! the whole continuation (an `MhbBranch` of numpy arrays).
 
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -122,15 +122,49 @@ fn mhb_hill(
     ))
 }
 
-/// The dict of a multi-harmonic branch `$br` (of `MhbPoint`s or `RatchetPoint`s, which share
-/// these field names): coefficients `q` [m] per point, the per-point columns and the special
-/// points; the caller adds its own columns and the summary.
-macro_rules! branch_dict {
-    ($py:expr, $br:expr) => {{
+/// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it: one
+/// numpy array per column, built once (no copy per access). `q` (n_points, n): coefficients of
+/// x [m] in layout order; `omega` [rad/s]; `x_pp`, `u_pp`, `u_half_range` [m]; `max_re` and the
+/// two Floquet exponents [1/s]; `special` as (kind, coefficients [m], omega [rad/s], index,
+/// smooth, refined); `drift_per_cycle` [m] and `level` [m] only on the ratchet branch.
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct MhbBranch {
+    q: Py<PyArray2<f64>>,
+    omega: Col,
+    domega_ds: Col,
+    x_pp: Col,
+    u_pp: Col,
+    u_half_range: Col,
+    max_re: Col,
+    hill_accuracy: Col,
+    hill_accuracy_dominant: Col,
+    aft_error: Col,
+    floquet1_re: Col,
+    floquet1_im: Col,
+    floquet2_re: Col,
+    floquet2_im: Col,
+    stuck: Py<PyArray1<bool>>,
+    iterations: Py<PyArray1<i64>>,
+    special: Vec<Special>,
+    status: &'static str,
+    message: String,
+    omega_scale: f64,
+    samples: usize,
+    stats: Py<PyDict>,
+    drift_per_cycle: Option<Col>,
+    level: Option<Col>,
+}
+
+type Col = Py<PyArray1<f64>>;
+
+/// The [`MhbBranch`] of `$br` (of `MhbPoint`s or `RatchetPoint`s, which share these field
+/// names) with `samples` per period; the ratchet columns are `None`.
+macro_rules! mhb_branch {
+    ($py:expr, $br:expr, $samples:expr) => {{
         let py = $py;
-        let p = &$br.points;
+        let br = &$br;
+        let p = &br.points;
         let n = p.first().map(|x| x.q.len()).unwrap_or(0);
-        let out = PyDict::new(py);
         let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
         let qa = if q.is_empty() {
             PyArray2::zeros(py, [0, n], false)
@@ -140,82 +174,105 @@ macro_rules! branch_dict {
         };
         macro_rules! col {
             ($f:expr) => {
-                p.iter().map($f).collect::<Vec<f64>>().into_pyarray(py)
+                p.iter()
+                    .map($f)
+                    .collect::<Vec<f64>>()
+                    .into_pyarray(py)
+                    .unbind()
             };
         }
-        out.set_item("q", qa)?;
-        out.set_item("omega", col!(|x| x.omega))?;
-        out.set_item("domega_ds", col!(|x| x.t[n]))?;
-        out.set_item("x_pp", col!(|x| x.x_pp))?;
-        out.set_item("u_pp", col!(|x| x.u_pp))?;
-        out.set_item("u_half_range", col!(|x| x.u_half_range))?;
-        out.set_item("max_re", col!(|x| x.max_re))?;
-        out.set_item("hill_accuracy", col!(|x| x.hill_accuracy))?;
-        out.set_item("hill_accuracy_dominant", col!(|x| x.hill_accuracy_dominant))?;
-        out.set_item("aft_error", col!(|x| x.aft_error))?;
-        out.set_item("floquet1_re", col!(|x| x.floquet[0].re))?;
-        out.set_item("floquet1_im", col!(|x| x.floquet[0].im))?;
-        out.set_item("floquet2_re", col!(|x| x.floquet[1].re))?;
-        out.set_item("floquet2_im", col!(|x| x.floquet[1].im))?;
-        let stuck: Vec<bool> = p.iter().map(|x| x.stuck).collect();
-        out.set_item("stuck", stuck.into_pyarray(py))?;
-        let iterations: Vec<i64> = p.iter().map(|x| x.iterations as i64).collect();
-        out.set_item("iterations", iterations.into_pyarray(py))?;
-        let special: Vec<Special> = $br
-            .special
-            .iter()
-            .map(|s| {
-                (
-                    s.kind.name(),
-                    s.q.clone(),
-                    s.omega,
-                    s.index,
-                    s.smooth,
-                    s.refined,
-                )
-            })
-            .collect();
-        out.set_item("special", special)?;
-        out
+        let summary = PyDict::new(py);
+        set_summary(py, &summary, br, Some($samples))?;
+        MhbBranch {
+            q: qa.unbind(),
+            omega: col!(|x| x.omega),
+            domega_ds: col!(|x| x.t[n]),
+            x_pp: col!(|x| x.x_pp),
+            u_pp: col!(|x| x.u_pp),
+            u_half_range: col!(|x| x.u_half_range),
+            max_re: col!(|x| x.max_re),
+            hill_accuracy: col!(|x| x.hill_accuracy),
+            hill_accuracy_dominant: col!(|x| x.hill_accuracy_dominant),
+            aft_error: col!(|x| x.aft_error),
+            floquet1_re: col!(|x| x.floquet[0].re),
+            floquet1_im: col!(|x| x.floquet[0].im),
+            floquet2_re: col!(|x| x.floquet[1].re),
+            floquet2_im: col!(|x| x.floquet[1].im),
+            stuck: p
+                .iter()
+                .map(|x| x.stuck)
+                .collect::<Vec<bool>>()
+                .into_pyarray(py)
+                .unbind(),
+            iterations: p
+                .iter()
+                .map(|x| x.iterations as i64)
+                .collect::<Vec<i64>>()
+                .into_pyarray(py)
+                .unbind(),
+            special: br
+                .special
+                .iter()
+                .map(|s| {
+                    (
+                        s.kind.name(),
+                        s.q.clone(),
+                        s.omega,
+                        s.index,
+                        s.smooth,
+                        s.refined,
+                    )
+                })
+                .collect(),
+            status: br.status.name(),
+            message: br.message.clone(),
+            omega_scale: br.omega_scale,
+            samples: $samples,
+            stats: summary
+                .get_item("stats")?
+                .expect("set_summary sets stats")
+                .cast_into::<PyDict>()?
+                .unbind(),
+            drift_per_cycle: None,
+            level: None,
+        }
     }};
 }
 
 /// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
 /// `aft = (harmonics, full, samples)`, `hill`: Hill stability per point.
 #[pyfunction]
-fn mhb_continue<'py>(
-    py: Python<'py>,
+fn mhb_continue(
+    py: Python<'_>,
     iso: PyIsolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
     aft: Aft,
     hill: bool,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<MhbBranch> {
     let (harmonics, full, samples) = aft;
     let mhb = build(iso, z, harmonics, full, samples)?;
     let samples = mhb.samples();
     let opt = options.core(mhb.isolator(), window, hill);
     let br = py.detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))?;
-    let out = branch_dict!(py, br);
-    set_summary(py, &out, &br, Some(samples))?;
-    Ok(out)
+    Ok(mhb_branch!(py, br, samples))
 }
 
 /// The steady ratchet (the isolator's static load through the contact and its payload
 /// mismatch) continued on the window (w_min, w_max) [rad/s] with the full harmonic set 0..=H;
-/// `aft = (harmonics, samples)`. The dict of `mhb_continue` plus `drift_per_cycle` [m] and
-/// `level` [m] (the slider level unknown); `q` has a zero mean.
+/// `aft = (harmonics, samples)`. The [`MhbBranch`] of `mhb_continue` with `drift_per_cycle`
+/// [m] and `level` [m] (the slider level unknown) set; `q` has a zero mean.
 #[pyfunction]
-fn ratchet_continue<'py>(
-    py: Python<'py>,
+fn ratchet_continue(
+    py: Python<'_>,
     iso: PyIsolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
     aft: (usize, usize),
     hill: bool,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<MhbBranch> {
     use crate::mhb::ratchet::{Ratchet, RatchetContinuation, RatchetPoint};
     let (harmonics, samples) = aft;
     let mhb = build(iso, z, harmonics, true, samples)?;
@@ -224,18 +281,19 @@ fn ratchet_continue<'py>(
     let core = *mhb.isolator();
     let pr = Ratchet::new(mhb, core.static_load, core.payload_mismatch)?;
     let br = py.detach(|| RatchetContinuation::run_with_check(pr, &opt, &mut poll_signals))?;
-    let out = branch_dict!(py, br);
     let col = |f: &dyn Fn(&RatchetPoint) -> f64| {
         br.points
             .iter()
             .map(f)
             .collect::<Vec<f64>>()
             .into_pyarray(py)
+            .unbind()
     };
-    out.set_item("drift_per_cycle", col(&|x| x.delta))?;
-    out.set_item("level", col(&|x| x.level))?;
-    set_summary(py, &out, &br, Some(samples))?;
-    Ok(out)
+    Ok(MhbBranch {
+        drift_per_cycle: Some(col(&|x| x.delta)),
+        level: Some(col(&|x| x.level)),
+        ..mhb_branch!(py, br, samples)
+    })
 }
 
 /// The documented sample-count rule N(H).
@@ -252,5 +310,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mhb_continue, m)?)?;
     m.add_function(wrap_pyfunction!(ratchet_continue, m)?)?;
     m.add_function(wrap_pyfunction!(mhb_default_samples, m)?)?;
+    m.add_class::<MhbBranch>()?;
     Ok(())
 }
