@@ -108,3 +108,38 @@ def test_results_cross_as_pyclasses_whose_getters_hand_out_the_arrays_built_once
     np.testing.assert_array_equal(ev.t, tr.events["t"])
     assert st.events == st.stick_to_slip + st.slip_to_stick + st.kept == tr.stats["events"]
     assert st.accepted == tr.stats["accepted"] and isinstance(st.accepted, int)
+
+
+def test_continuation_results_cross_as_pyclasses_read_the_same_as_the_frf():
+    """hb_continue, mhb_continue and ratchet_continue hand out typed branches whose columns are
+    built once; the FRF is made of exactly these numbers (compared bit for bit) and
+    continue_branch still hands the single-harmonic branch out as a dict."""
+    from qzsfric.continuation import _continue, continue_branch
+
+    wn, z = PAPER.omega_n, 0.055 * PAPER.a
+    window = (0.02 * wn, 0.6 * wn)
+    hb = _continue(PAPER, z, window, None)
+    assert isinstance(hb, _core.HbBranch) and hb.omega is hb.omega
+    assert hb.kink.dtype == np.bool_ and hb.iterations.dtype == np.int64
+    f1 = qf.frf(PAPER, z, omega=window)
+    np.testing.assert_array_equal(hb.omega, f1.omega)
+    np.testing.assert_array_equal(hb.u, f1.U)
+    d = continue_branch(PAPER, z, window)
+    assert isinstance(d, dict) and d["status"] == hb.status == f1.status
+    np.testing.assert_array_equal(d["xs"], hb.xs)
+    assert d["stats"] == hb.stats and len(d["special"]) == len(f1.special)
+
+    mhb = _continue(PAPER, z, window, None, (3, False, _core.mhb_default_samples(3), True))
+    assert isinstance(mhb, _core.MhbBranch) and mhb.q is mhb.q
+    assert mhb.drift_per_cycle is None and mhb.level is None
+    # odd harmonics 1, 3: (sin, cos) each
+    assert mhb.q.shape == (len(mhb.omega), 4) and mhb.stuck.dtype == np.bool_
+    assert mhb.stats["evaluations"] > 0 and mhb.samples > 0
+
+    dead = PAPER.with_deadweight()
+    f3 = qf.frf(dead, z, omega=window, harmonics=3, full_harmonics=True)
+    r = _continue(dead, z, window, None, (3, True, f3.samples, True), True)
+    assert isinstance(r, _core.MhbBranch) and r.drift_per_cycle is r.drift_per_cycle
+    assert r.level is not None and len(r.level) == len(r.omega)
+    np.testing.assert_array_equal(r.drift_per_cycle, f3.drift_per_cycle)
+    np.testing.assert_array_equal(r.q, f3.coefficients)

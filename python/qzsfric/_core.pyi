@@ -21,6 +21,7 @@ __all__ = [
     "DesignToken",
     "ConvergenceError",
     "Events",
+    "HbBranch",
     "IntegrationError",
     "InternalError",
     "McChunk",
@@ -384,29 +385,48 @@ class _Stats(TypedDict):
     newton_iterations: int
     refine_evaluations: int
 
-class _HbBranch(TypedDict):
-    xs: _Arr
-    xc: _Arr
-    omega: _Arr
-    u: _Arr
-    domega_ds: _Arr
-    max_re: _Arr
-    floquet1_re: _Arr
-    floquet1_im: _Arr
-    floquet2_re: _Arr
-    floquet2_im: _Arr
-    kink: NDArray[np.bool_]
-    iterations: NDArray[np.int64]
+@final
+class HbBranch:
+    """A single-harmonic branch; numpy arrays built once, one per column."""
+    @property
+    def xs(self) -> _Arr: ...
+    @property
+    def xc(self) -> _Arr: ...
+    @property
+    def omega(self) -> _Arr: ...
+    @property
+    def u(self) -> _Arr: ...
+    @property
+    def domega_ds(self) -> _Arr: ...
+    @property
+    def max_re(self) -> _Arr: ...
+    @property
+    def floquet1_re(self) -> _Arr: ...
+    @property
+    def floquet1_im(self) -> _Arr: ...
+    @property
+    def floquet2_re(self) -> _Arr: ...
+    @property
+    def floquet2_im(self) -> _Arr: ...
+    @property
+    def kink(self) -> NDArray[np.bool_]: ...
+    @property
+    def iterations(self) -> NDArray[np.int64]: ...
     # (kind, Xs, Xc, omega, U, index, smooth, refined)
-    special: list[tuple[str, float, float, float, float, int, bool, bool]]
-    status: str
-    message: str
-    omega_scale: float
-    stats: _Stats
+    @property
+    def special(self) -> list[tuple[str, float, float, float, float, int, bool, bool]]: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def message(self) -> str: ...
+    @property
+    def omega_scale(self) -> float: ...
+    @property
+    def stats(self) -> _Stats: ...
 
 def hb_continue(
     iso: _Isolator, z: float, window: tuple[float, float], options: _ContinuationOptions
-) -> _HbBranch: ...
+) -> HbBranch: ...
 
 # multi-harmonic balance (AFT), rust/src/bindings/mhb.rs
 # aft = (harmonics, full, samples)

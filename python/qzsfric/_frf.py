@@ -484,37 +484,35 @@ def frf(
             stacklevel=2,
         )
     raw = _continue(iso, z, window, options)
-    w = _f(raw["omega"])
+    w = _f(raw.omega)
     d = iso.slip_deflection if iso.has_friction else math.inf
-    u = _f(raw["u"])
-    kink = np.asarray(raw["kink"], dtype=bool)
+    u = _f(raw.u)
+    kink = np.asarray(raw.kink, dtype=bool)
     special = [
         _special(iso, z, kind, xs, xc, om, idx, smooth, refined, uu)
-        for kind, xs, xc, om, uu, idx, smooth, refined in raw["special"]
+        for kind, xs, xc, om, uu, idx, smooth, refined in raw.special
     ]
-    stable, marginal = _stability(_f(raw["max_re"]), w, True)
+    stable, marginal = _stability(_f(raw.max_re), w, True)
     ratchets = _single_harmonic_ratchets(iso, u)
     res = FRF(
         iso=iso,
         Z=z,
         window=window,
         omega=w,
-        Xs=_f(raw["xs"]),
-        Xc=_f(raw["xc"]),
+        Xs=_f(raw.xs),
+        Xc=_f(raw.xc),
         U=u,
         stable=stable,
         marginal=marginal,
         stuck=(u <= d) | kink,
         kink=kink,
-        floquet=_floquet(
-            raw["floquet1_re"], raw["floquet1_im"], raw["floquet2_re"], raw["floquet2_im"]
-        ),
-        domega_ds=_f(raw["domega_ds"]),
-        iterations=np.asarray(raw["iterations"], dtype=np.int64),
+        floquet=_floquet(raw.floquet1_re, raw.floquet1_im, raw.floquet2_re, raw.floquet2_im),
+        domega_ds=_f(raw.domega_ds),
+        iterations=np.asarray(raw.iterations, dtype=np.int64),
         special=special,
-        status=str(raw["status"]),
-        message=str(raw["message"]),
-        stats=dict(raw["stats"]),
+        status=str(raw.status),
+        message=str(raw.message),
+        stats=dict(raw.stats),
         ratchets=ratchets,
     )
     if warn and ratchets.any():

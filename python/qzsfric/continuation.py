@@ -243,6 +243,28 @@ def _continue(
     return _core.mhb_continue(iso, z, (w_min, w_max), core_options, (h, full, samples), hill)
 
 
+# The fields of the core's single-harmonic branch that continue_branch hands out as a dict.
+_BRANCH_FIELDS = (
+    "xs",
+    "xc",
+    "omega",
+    "u",
+    "domega_ds",
+    "max_re",
+    "floquet1_re",
+    "floquet1_im",
+    "floquet2_re",
+    "floquet2_im",
+    "kink",
+    "iterations",
+    "special",
+    "status",
+    "message",
+    "omega_scale",
+    "stats",
+)
+
+
 def continue_branch(
     iso: Isolator, Z: float, omega: tuple[float, float], options: ContinuationOptions | None = None
 ) -> dict[str, Any]:
@@ -251,7 +273,8 @@ def continue_branch(
     Raises ``qzsfric.SolverError`` when no solution is found at ``w_min``; other failures end the
     branch early with ``status`` and ``message`` set.
     """
-    return dict(_continue(iso, Z, omega, options))
+    raw = _continue(iso, Z, omega, options)
+    return {k: getattr(raw, k) for k in _BRANCH_FIELDS}
 
 
 def residual(

@@ -1,5 +1,5 @@
 //! Bindings of the single-harmonic balance: residual, corrector, Hill's method and the whole
-//! continuation (returned as a dict of numpy arrays).
+//! continuation (returned as an `HbBranch` of numpy arrays).
 
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
@@ -143,56 +143,50 @@ impl PyOptions {
     }
 }
 
-/// The whole continuation on the window (w_min, w_max) [rad/s]; a dict of per-point numpy
-/// arrays, special points and status.
+/// A single-harmonic branch as Python reads it: one numpy array per column, built once (no
+/// copy per access). `xs`, `xc`, `u` [m], `omega` [rad/s], `max_re` and the two Floquet
+/// exponents [1/s]; `special` as (kind, Xs [m], Xc [m], omega [rad/s], U [m], index, smooth,
+/// refined).
+#[pyclass(module = "qzsfric._core", frozen, get_all)]
+pub(crate) struct HbBranch {
+    xs: Col,
+    xc: Col,
+    omega: Col,
+    u: Col,
+    domega_ds: Col,
+    max_re: Col,
+    floquet1_re: Col,
+    floquet1_im: Col,
+    floquet2_re: Col,
+    floquet2_im: Col,
+    kink: Py<PyArray1<bool>>,
+    iterations: Py<PyArray1<i64>>,
+    special: Vec<Special>,
+    status: &'static str,
+    message: String,
+    omega_scale: f64,
+    stats: Py<PyDict>,
+}
+
+type Col = Py<PyArray1<f64>>;
+
+/// The whole continuation on the window (w_min, w_max) [rad/s] as an [`HbBranch`].
 #[pyfunction]
-fn hb_continue<'py>(
-    py: Python<'py>,
+fn hb_continue(
+    py: Python<'_>,
     iso: PyIsolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<HbBranch> {
     let iso = iso.core()?;
     let hb = Hb1::new(&iso, z)?;
     let opt = options.core(&iso, window, true);
     let br = py.detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))?;
     let p = &br.points;
-    let col = |f: &dyn Fn(&crate::hb::BranchPoint) -> f64| p.iter().map(f).collect::<Vec<f64>>();
-    let out = PyDict::new(py);
-    out.set_item("xs", arr(py, col(&|q| q.xs)))?;
-    out.set_item("xc", arr(py, col(&|q| q.xc)))?;
-    out.set_item("omega", arr(py, col(&|q| q.omega)))?;
-    out.set_item("u", arr(py, col(&|q| q.u)))?;
-    out.set_item("domega_ds", arr(py, col(&|q| q.t_out[2])))?;
-    out.set_item("max_re", arr(py, col(&|q| q.floquet_in.max_re)))?;
-    out.set_item(
-        "floquet1_re",
-        arr(py, col(&|q| q.floquet_in.exponents[0].re)),
-    )?;
-    out.set_item(
-        "floquet1_im",
-        arr(py, col(&|q| q.floquet_in.exponents[0].im)),
-    )?;
-    out.set_item(
-        "floquet2_re",
-        arr(py, col(&|q| q.floquet_in.exponents[1].re)),
-    )?;
-    out.set_item(
-        "floquet2_im",
-        arr(py, col(&|q| q.floquet_in.exponents[1].im)),
-    )?;
-    out.set_item(
-        "kink",
-        arr(py, p.iter().map(|q| q.kink).collect::<Vec<bool>>()),
-    )?;
-    out.set_item(
-        "iterations",
-        arr(
-            py,
-            p.iter().map(|q| q.iterations as i64).collect::<Vec<i64>>(),
-        ),
-    )?;
+    let col = |f: &dyn Fn(&crate::hb::BranchPoint) -> f64| {
+        arr(py, p.iter().map(f).collect::<Vec<f64>>()).unbind()
+    };
     let special: Vec<Special> = br
         .special
         .iter()
@@ -209,33 +203,47 @@ fn hb_continue<'py>(
             )
         })
         .collect();
-    out.set_item("special", special)?;
-    set_summary(py, &out, &br, None)?;
-    Ok(out)
+    Ok(HbBranch {
+        xs: col(&|q| q.xs),
+        xc: col(&|q| q.xc),
+        omega: col(&|q| q.omega),
+        u: col(&|q| q.u),
+        domega_ds: col(&|q| q.t_out[2]),
+        max_re: col(&|q| q.floquet_in.max_re),
+        floquet1_re: col(&|q| q.floquet_in.exponents[0].re),
+        floquet1_im: col(&|q| q.floquet_in.exponents[0].im),
+        floquet2_re: col(&|q| q.floquet_in.exponents[1].re),
+        floquet2_im: col(&|q| q.floquet_in.exponents[1].im),
+        kink: arr(py, p.iter().map(|q| q.kink).collect::<Vec<bool>>()).unbind(),
+        iterations: arr(
+            py,
+            p.iter().map(|q| q.iterations as i64).collect::<Vec<i64>>(),
+        )
+        .unbind(),
+        special,
+        status: br.status.name(),
+        message: br.message.clone(),
+        omega_scale: br.omega_scale,
+        stats: stats(py, &br, None)?.unbind(),
+    })
 }
 
-/// Status, message, omega_scale and the work counters of a branch into `out`; `samples`: the
-/// AFT samples of a multi-harmonic branch (then its residual evaluations are counted too).
-pub(crate) fn set_summary<P, S>(
-    py: Python<'_>,
-    out: &Bound<'_, PyDict>,
+/// The work counters of a branch as a dict; `samples`: the AFT samples of a multi-harmonic
+/// branch (then its residual evaluations are counted too).
+pub(crate) fn stats<'py, P, S>(
+    py: Python<'py>,
     br: &crate::cont::Branch<P, S>,
     samples: Option<usize>,
-) -> PyResult<()> {
-    out.set_item("status", br.status.name())?;
-    out.set_item("message", br.message.clone())?;
-    out.set_item("omega_scale", br.omega_scale)?;
+) -> PyResult<Bound<'py, PyDict>> {
     let st = PyDict::new(py);
     st.set_item("steps_accepted", br.stats.steps_accepted)?;
     st.set_item("steps_rejected", br.stats.steps_rejected)?;
     st.set_item("newton_iterations", br.stats.newton_iterations)?;
-    if let Some(n) = samples {
-        out.set_item("samples", n)?;
+    if samples.is_some() {
         st.set_item("evaluations", br.stats.evaluations)?;
     }
     st.set_item("refine_evaluations", br.stats.refine_evaluations)?;
-    out.set_item("stats", st)?;
-    Ok(())
+    Ok(st)
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -243,5 +251,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(hb_correct, m)?)?;
     m.add_function(wrap_pyfunction!(floquet_exponents, m)?)?;
     m.add_function(wrap_pyfunction!(hb_continue, m)?)?;
+    m.add_class::<HbBranch>()?;
     Ok(())
 }

@@ -5,7 +5,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::hb::{set_summary, PyOptions};
+use super::hb::{stats, PyOptions};
 use super::{poll_signals, slice, PyIsolator};
 use crate::cont::RunBranch;
 use crate::mhb::continuation::MhbContinuation;
@@ -181,8 +181,6 @@ macro_rules! mhb_branch {
                     .unbind()
             };
         }
-        let summary = PyDict::new(py);
-        set_summary(py, &summary, br, Some($samples))?;
         MhbBranch {
             q: qa.unbind(),
             omega: col!(|x| x.omega),
@@ -228,11 +226,7 @@ macro_rules! mhb_branch {
             message: br.message.clone(),
             omega_scale: br.omega_scale,
             samples: $samples,
-            stats: summary
-                .get_item("stats")?
-                .expect("set_summary sets stats")
-                .cast_into::<PyDict>()?
-                .unbind(),
+            stats: stats(py, br, Some($samples))?.unbind(),
             drift_per_cycle: None,
             level: None,
         }
