@@ -703,6 +703,58 @@ pub fn correct<P: BranchProblem>(
     Ok(out)
 }
 
+/// Damped Newton on R(y) = 0 in the unknowns y[0..n] at the fixed last unknown (omega) of
+/// `y0` (n + 1 entries): the full step, halved (at most 30 times) until |R|_max falls; at most
+/// `max_iter` iterations, stopping at |R|_max <= `tol`, a singular Jacobian or a step that
+/// does not reduce |R|_max. `eval` gives (R, dR/dy) (n and n x (n + 1), an error where y cannot
+/// be evaluated). Returns the best iterate (the corrector then polishes and judges it).
+pub fn damped_newton(
+    y0: DVector<f64>,
+    max_iter: usize,
+    tol: f64,
+    poll: &mut Poll,
+    eval: impl Fn(&DVector<f64>) -> Result<(DVector<f64>, DMatrix<f64>)>,
+) -> Result<DVector<f64>> {
+    let n = y0.len() - 1;
+    let mut y = y0;
+    let Ok((mut r, mut js)) = eval(&y) else {
+        return Ok(y);
+    };
+    for _ in 0..max_iter {
+        let rn = r.amax();
+        if rn <= tol {
+            break;
+        }
+        let a = js.view((0, 0), (n, n)).into_owned();
+        let Some(dq) = a.lu().solve(&(-&r)) else {
+            break;
+        };
+        let mut lam = 1.0;
+        let mut moved = false;
+        for _ in 0..30 {
+            poll.tick()?;
+            let mut yt = y.clone();
+            for i in 0..n {
+                yt[i] += lam * dq[i];
+            }
+            if let Ok((rt, jt)) = eval(&yt) {
+                if rt.amax() < rn {
+                    y = yt;
+                    r = rt;
+                    js = jt;
+                    moved = true;
+                    break;
+                }
+            }
+            lam *= 0.5;
+        }
+        if !moved {
+            break;
+        }
+    }
+    Ok(y)
+}
+
 /// Newton step of a dense problem: solves `[J; row] dy = -[r; g]` by LU (`js` is n x (n+1)).
 pub fn dense_step(
     js: &DMatrix<f64>,

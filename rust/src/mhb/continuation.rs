@@ -186,44 +186,9 @@ impl MhbContinuation {
     /// Damped Newton on R(q) = 0 at the fixed omega of `y0` (backtracking on |R|, at most 100
     /// iterations); returns the best iterate (the corrector then polishes and judges it).
     fn damped_start(&self, y0: DVector<f64>, poll: &mut Poll) -> Result<DVector<f64>> {
-        let n = self.n();
-        let mut y = y0;
-        let Ok(MhbScaled { mut r, mut js, .. }) = self.eval_scaled(&y) else {
-            return Ok(y);
-        };
-        for _ in 0..100 {
-            let rn = r.amax();
-            if rn <= TOL_RES {
-                break;
-            }
-            let a = js.view((0, 0), (n, n)).into_owned();
-            let Some(dq) = a.lu().solve(&(-&r)) else {
-                break;
-            };
-            let mut lam = 1.0;
-            let mut moved = false;
-            for _ in 0..30 {
-                poll.tick()?;
-                let mut yt = y.clone();
-                for i in 0..n {
-                    yt[i] += lam * dq[i];
-                }
-                if let Ok(MhbScaled { r: rt, js: jt, .. }) = self.eval_scaled(&yt) {
-                    if rt.amax() < rn {
-                        y = yt;
-                        r = rt;
-                        js = jt;
-                        moved = true;
-                        break;
-                    }
-                }
-                lam *= 0.5;
-            }
-            if !moved {
-                break;
-            }
-        }
-        Ok(y)
+        cont::damped_newton(y0, 100, TOL_RES, poll, |y| {
+            self.eval_scaled(y).map(|e| (e.r, e.js))
+        })
     }
 
     /// cos of the phase of the first harmonic of u against the base.

@@ -421,45 +421,12 @@ impl RatchetContinuation {
         Ok(RatchetScaled { phys: e, r, js })
     }
 
+    /// Damped Newton at the fixed omega of `y0` (at most 200 iterations, see
+    /// [`cont::damped_newton`]).
     fn damped_start(&self, y0: DVector<f64>, poll: &mut Poll) -> Result<DVector<f64>> {
-        let n = self.n();
-        let mut y = y0;
-        let Ok(RatchetScaled { mut r, mut js, .. }) = self.eval_scaled(&y) else {
-            return Ok(y);
-        };
-        for _ in 0..200 {
-            let rn = r.amax();
-            if rn <= TOL_RES {
-                break;
-            }
-            let a = js.view((0, 0), (n, n)).into_owned();
-            let Some(dq) = a.lu().solve(&(-&r)) else {
-                break;
-            };
-            let mut lam = 1.0;
-            let mut moved = false;
-            for _ in 0..30 {
-                poll.tick()?;
-                let mut yt = y.clone();
-                for i in 0..n {
-                    yt[i] += lam * dq[i];
-                }
-                if let Ok(RatchetScaled { r: rt, js: jt, .. }) = self.eval_scaled(&yt) {
-                    if rt.amax() < rn {
-                        y = yt;
-                        r = rt;
-                        js = jt;
-                        moved = true;
-                        break;
-                    }
-                }
-                lam *= 0.5;
-            }
-            if !moved {
-                break;
-            }
-        }
-        Ok(y)
+        cont::damped_newton(y0, 200, TOL_RES, poll, |y| {
+            self.eval_scaled(y).map(|e| (e.r, e.js))
+        })
     }
 
     fn cos_phase(&self, p: &RatchetPoint) -> f64 {
