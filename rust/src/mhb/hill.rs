@@ -14,7 +14,8 @@
 //! reduces to eqs 31-36 of the paper (`D1 = [[c, -2 w m], [2 w m, c]]`). Linearised to the
 //! standard eigenproblem of size 2(2H+1):
 //! `lambda [v; lambda v] = [[0, I], [-J/m, -(c I + 2 m omega D)/m]] [v; lambda v]`,
-//! solved by the real Schur form (bounded iterations).
+//! solved by the eigenvalues of the real Schur form (bounded iterations), see
+//! [`schur_eigenvalues`].
 //!
 //! The spectrum is the family `lambda_i + i k omega` of the true exponents, truncated. The
 //! Floquet exponents are the two eigenvalues with the smallest |Im| (the centre of each family,
@@ -23,7 +24,11 @@
 //! shifts of (distance to the nearest eigenvalue) / omega`. It is ~1e-12 for a converged
 //! spectrum and grows when H is too small for the perturbation.
 
-use nalgebra::{DMatrix, Schur};
+use nalgebra::linalg::givens::GivensRotation;
+use nalgebra::linalg::householder;
+use nalgebra::{
+    Const, DMatrix, DVector, Dyn, Hessenberg, Reflection, Schur, Unit, Vector2, Vector3,
+};
 use num_complex::Complex64;
 
 use crate::error::{QzsError, Result};
@@ -110,11 +115,217 @@ pub fn hill_spectrum(
             allowed: "finite Jacobian entries",
         });
     }
-    let schur = Schur::try_new(a, 1e-15, 10_000).ok_or_else(|| QzsError::NoConvergence {
-        what: "Hill eigenvalues (real Schur form)",
-        detail: format!("omega = {omega} rad/s, {} x {}", 2 * n, 2 * n),
-    })?;
-    Ok(schur.complex_eigenvalues().iter().copied().collect())
+    schur_eigenvalues(a, HILL_SCHUR_EPS, HILL_SCHUR_MAX_ITER).ok_or_else(|| {
+        QzsError::NoConvergence {
+            what: "Hill eigenvalues (real Schur form)",
+            detail: format!("omega = {omega} rad/s, {} x {}", 2 * n, 2 * n),
+        }
+    })
+}
+
+/// Deflation tolerance of the Hill QR iteration (relative to the neighbouring diagonal).
+const HILL_SCHUR_EPS: f64 = 1e-15;
+/// Iteration cap of the Hill QR iteration (a QR sweep converges a block in a few sweeps).
+const HILL_SCHUR_MAX_ITER: usize = 10_000;
+
+/// The eigenvalues of `m`, in the order and to the bit of
+/// `Schur::try_new(m, eps, max_niter)?.complex_eigenvalues()` (nalgebra 0.35), at a fraction of
+/// its cost: the same Hessenberg reduction and implicit double-shift QR sweeps, but without the
+/// orthogonal factor (neither assembled from the Hessenberg reflectors nor updated by the
+/// sweeps) and with each reflection applied only inside the active window `[start, end]`
+/// instead of to whole rows and columns of `T`.
+///
+/// Why the bits are the same: a reflection (rotation) updates each column (row) it touches
+/// from that column's (row's) own entries only, so restricting it to the window leaves every
+/// entry with both indices inside the window computed by the same operations; the deflation
+/// tests and the eigenvalue formulas read only such entries (entries of a later, higher window
+/// are never written by a sweep on a lower one, in either version). `None`: no convergence in
+/// `max_niter` sweeps (as `Schur::try_new`).
+pub fn schur_eigenvalues(
+    mut m: DMatrix<f64>,
+    eps: f64,
+    max_niter: usize,
+) -> Option<Vec<Complex64>> {
+    let dim = m.nrows();
+    assert_eq!(dim, m.ncols(), "schur_eigenvalues needs a square matrix");
+    if dim <= 2 {
+        // nalgebra's closed-form small cases
+        let s = Schur::try_new(m, eps, max_niter)?;
+        return Some(s.complex_eigenvalues().iter().copied().collect());
+    }
+    let amax = m.camax();
+    if amax != 0.0 {
+        m.unscale_mut(amax);
+    }
+    let mut t = Hessenberg::new(m).unpack_h();
+    let mut work = DVector::<f64>::zeros(dim);
+    let mut niter = 0;
+    let (mut start, mut end) = delimit_subproblem(&mut t, eps, dim - 1);
+    while end != start {
+        let subdim = end - start + 1;
+        if subdim > 2 {
+            let mm = end - 1;
+            let n = end;
+            let h11 = t[(start, start)];
+            let h12 = t[(start, start + 1)];
+            let h21 = t[(start + 1, start)];
+            let h22 = t[(start + 1, start + 1)];
+            let h32 = t[(start + 2, start + 1)];
+            let hnn = t[(n, n)];
+            let hmm = t[(mm, mm)];
+            let hnm = t[(n, mm)];
+            let hmn = t[(mm, n)];
+            let tra = hnn + hmm;
+            let det = hnn * hmm - hnm * hmn;
+            let mut axis = Vector3::new(
+                h11 * h11 + h12 * h21 - tra * h11 + det,
+                h21 * (h11 + h22 - tra),
+                h21 * h32,
+            );
+            for k in start..n - 1 {
+                let (norm, not_zero) = householder::reflection_axis_mut(&mut axis);
+                if not_zero {
+                    if k > start {
+                        t[(k, k - 1)] = norm;
+                        t[(k + 1, k - 1)] = 0.0;
+                        t[(k + 2, k - 1)] = 0.0;
+                    }
+                    let refl = Reflection::new(Unit::new_unchecked(axis), 0.0);
+                    let krows = (k + 4).min(end + 1);
+                    refl.reflect(&mut t.generic_view_mut((k, k), (Const::<3>, Dyn(end + 1 - k))));
+                    let mut w = work.rows_mut(0, krows - start);
+                    refl.reflect_rows(
+                        &mut t.generic_view_mut((start, k), (Dyn(krows - start), Const::<3>)),
+                        &mut w,
+                    );
+                }
+                axis.x = t[(k + 1, k)];
+                axis.y = t[(k + 2, k)];
+                if k < n - 2 {
+                    axis.z = t[(k + 3, k)];
+                }
+            }
+            let mut axis = Vector2::new(axis.x, axis.y);
+            let (norm, not_zero) = householder::reflection_axis_mut(&mut axis);
+            if not_zero {
+                let refl = Reflection::new(Unit::new_unchecked(axis), 0.0);
+                t[(mm, mm - 1)] = norm;
+                t[(n, mm - 1)] = 0.0;
+                refl.reflect(&mut t.generic_view_mut((mm, mm), (Const::<2>, Dyn(end + 1 - mm))));
+                let mut w = work.rows_mut(0, end + 1 - start);
+                refl.reflect_rows(
+                    &mut t.generic_view_mut((start, mm), (Dyn(end + 1 - start), Const::<2>)),
+                    &mut w,
+                );
+            }
+        } else {
+            // decouple the 2x2 block if it has real eigenvalues
+            if let Some(rot) = basis_2x2(&t, start) {
+                let inv_rot = rot.inverse();
+                inv_rot.rotate(
+                    &mut t.generic_view_mut((start, start), (Const::<2>, Dyn(end + 1 - start))),
+                );
+                rot.rotate_rows(
+                    &mut t.generic_view_mut((start, start), (Dyn(end + 1 - start), Const::<2>)),
+                );
+                t[(end, start)] = 0.0;
+            }
+            if end > 2 {
+                end -= 2;
+            } else {
+                break;
+            }
+        }
+        let sub = delimit_subproblem(&mut t, eps, end);
+        start = sub.0;
+        end = sub.1;
+        niter += 1;
+        if niter == max_niter {
+            return None;
+        }
+    }
+    t.scale_mut(amax);
+    // the eigenvalues of the quasi-triangular T, as nalgebra's complex_eigenvalues
+    let mut out = Vec::with_capacity(dim);
+    let mut mi = 0;
+    while mi < dim - 1 {
+        let n = mi + 1;
+        if t[(n, mi)] == 0.0 {
+            out.push(Complex64::new(t[(mi, mi)], 0.0));
+            mi += 1;
+        } else {
+            let (hmm, hnm, hmn, hnn) = (t[(mi, mi)], t[(n, mi)], t[(mi, n)], t[(n, n)]);
+            let val = (hmm - hnn) * 0.5;
+            let discr = hnm * hmn + val * val;
+            let sqrt_discr = Complex64::new(0.0, (-discr).sqrt());
+            let half_tra = (hnn + hmm) * 0.5;
+            out.push(Complex64::new(half_tra, 0.0) + sqrt_discr);
+            out.push(Complex64::new(half_tra, 0.0) - sqrt_discr);
+            mi += 2;
+        }
+    }
+    if mi == dim - 1 {
+        out.push(Complex64::new(t[(mi, mi)], 0.0));
+    }
+    Some(out)
+}
+
+/// nalgebra's `delimit_subproblem` of the Schur iteration (the same tests, in the same order).
+fn delimit_subproblem(t: &mut DMatrix<f64>, eps: f64, end: usize) -> (usize, usize) {
+    let mut n = end;
+    let absolute_threshold = eps * eps;
+    while n > 0 {
+        let m = n - 1;
+        let off = t[(n, m)].abs();
+        if off <= absolute_threshold || off <= eps * (t[(n, n)].abs() + t[(m, m)].abs()) {
+            t[(n, m)] = 0.0;
+        } else {
+            break;
+        }
+        n -= 1;
+    }
+    if n == 0 {
+        return (0, 0);
+    }
+    let mut new_start = n - 1;
+    while new_start > 0 {
+        let m = new_start - 1;
+        let off_diag = t[(new_start, m)];
+        let off = off_diag.abs();
+        if off_diag == 0.0
+            || off <= absolute_threshold
+            || off <= eps * (t[(new_start, new_start)].abs() + t[(m, m)].abs())
+        {
+            t[(new_start, m)] = 0.0;
+            break;
+        }
+        new_start -= 1;
+    }
+    (new_start, n)
+}
+
+/// nalgebra's `compute_2x2_basis` on the block at (s, s): the rotation that triangulates a
+/// 2x2 block with real eigenvalues; `None` for complex ones or an already triangular block.
+fn basis_2x2(t: &DMatrix<f64>, s: usize) -> Option<GivensRotation<f64>> {
+    let (h00, h01, h10, h11) = (t[(s, s)], t[(s, s + 1)], t[(s + 1, s)], t[(s + 1, s + 1)]);
+    if h10 == 0.0 {
+        return None;
+    }
+    let val = (h00 - h11) * 0.5;
+    let discr = h10 * h01 + val * val;
+    if !(discr >= 0.0) {
+        return None;
+    }
+    let sq = discr.sqrt();
+    let half_tra = (h00 + h11) * 0.5;
+    let (e1, e2) = (half_tra + sq, half_tra - sq);
+    let x1 = e1 - h11;
+    let x2 = e2 - h11;
+    if x1.abs() > x2.abs() {
+        Some(GivensRotation::new(x1, h10).0)
+    } else {
+        Some(GivensRotation::new(x2, h10).0)
+    }
 }
 
 /// The two exponents with the smallest |Im mu| (ties: larger Re first, so that an unstable
@@ -168,6 +379,69 @@ pub fn select_exponents(mu: &[Complex64], omega: f64) -> HillFloquet {
 mod tests {
     use super::*;
     use crate::hb::floquet;
+
+    /// The eigenvalue-only QR against nalgebra's full real Schur form, bit for bit (same order,
+    /// same bits of every real and imaginary part): random dense matrices of sizes 3..40,
+    /// matrices with exactly repeated and real eigenvalue clusters (block-diagonal copies, so
+    /// that deflation happens in the middle of a window and 2x2 blocks with real eigenvalues
+    /// are decoupled), a zero matrix, and Hill companion matrices of random Jacobians.
+    #[test]
+    fn eigenvalue_only_qr_is_bitwise_nalgebra_schur() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let check = |a: DMatrix<f64>| {
+            let want: Vec<Complex64> = Schur::try_new(a.clone(), 1e-15, 10_000)
+                .unwrap()
+                .complex_eigenvalues()
+                .iter()
+                .copied()
+                .collect();
+            let got = schur_eigenvalues(a, 1e-15, 10_000).unwrap();
+            assert_eq!(want.len(), got.len());
+            for (x, y) in want.iter().zip(&got) {
+                assert_eq!(x.re.to_bits(), y.re.to_bits(), "{want:?} vs {got:?}");
+                assert_eq!(x.im.to_bits(), y.im.to_bits(), "{want:?} vs {got:?}");
+            }
+        };
+        for n in 3..=40 {
+            for _ in 0..3 {
+                check(DMatrix::from_fn(n, n, |_, _| rnd()));
+            }
+            // symmetric: real eigenvalues only (2x2 blocks decoupled by rotations)
+            let b = DMatrix::from_fn(n, n, |_, _| rnd());
+            check(&b + b.transpose());
+            // block-diagonal copies: exactly repeated eigenvalues, deflation mid-window
+            let c = DMatrix::from_fn(n, n, |_, _| rnd());
+            let mut d = DMatrix::zeros(2 * n, 2 * n);
+            d.view_mut((0, 0), (n, n)).copy_from(&c);
+            d.view_mut((n, n), (n, n)).copy_from(&c);
+            check(d);
+        }
+        check(DMatrix::zeros(6, 6));
+        check(DMatrix::identity(5, 5));
+        // Hill companion matrices of random stiffness-like Jacobians (through hill_spectrum)
+        for h in [1usize, 3, 5, 7] {
+            let lay = Layout::full(h).unwrap();
+            let n = lay.len();
+            let j = DMatrix::from_fn(n, n, |i, k| 2e4 * rnd() + if i == k { 3e4 } else { 0.0 });
+            let (m, c, w) = (1.0, 4.2, 60.0);
+            let mw2 = m * w * w;
+            let mut a = DMatrix::<f64>::zeros(2 * n, 2 * n);
+            for i in 0..n {
+                a[(i, n + i)] = 1.0;
+                for k in 0..n {
+                    a[(n + i, k)] = -j[(i, k)] / mw2;
+                }
+                a[(n + i, n + i)] = -c / (m * w);
+            }
+            check(a);
+        }
+    }
 
     #[test]
     fn one_harmonic_equals_the_quartic() {
