@@ -5,8 +5,8 @@
    points (ds_max varied at H = 7).
 2. Monte Carlo time against the number of runs (10 s each) and against the duration of one run
    (1 and 2 threads).
-3. Peak memory (max RSS of a fresh interpreter) against the duration of one summary-mode run
-   and of one full-trajectory run.
+3. Peak memory (max RSS of a fresh interpreter above its RSS after the import) against the
+   duration of one summary-mode run and of one full-trajectory run.
 
 Each timing is the median of `--repeat` calls; all points of one figure are measured in the same
 run. Run: python benches/perf_figures.py [--repeat 3] [--quick]
@@ -133,6 +133,7 @@ def fig_memory(quick):
     durs = [10.0, 30.0, 100.0] if quick else [10.0, 30.0, 100.0, 300.0, 1000.0]
     env = dict(os.environ)
     out = {}
+    bases = []
     for summary in ("1", "0"):
         out[summary] = []
         for dur in durs:
@@ -143,17 +144,23 @@ def fig_memory(quick):
                 env=env,
                 check=True,
             )
-            _, peak = (int(v) for v in r.stdout.split())
-            out[summary].append(peak / 1024)
-            print(f"{'summary' if summary == '1' else 'trajectory'} {dur} s: {peak / 1024:.1f} MB")
+            # ru_maxrss is a high-water mark: the import alone (numpy, scipy, ...) sets a floor
+            # of a few hundred MB, under which a short run does not show; plot the run's peak
+            # above the RSS right after the import
+            base, peak = (int(v) for v in r.stdout.split())
+            out[summary].append(max(peak - base, 0) / 1024)
+            bases.append(base / 1024)
+            kind = "summary" if summary == "1" else "trajectory"
+            print(f"{kind} {dur} s: peak {peak / 1024:.1f} MB, {(peak - base) / 1024:.1f} MB above "
+                  f"the import ({base / 1024:.1f} MB)")  # fmt: skip
     fig, ax = plt.subplots(figsize=(5, 3.6))
-    ax.loglog(durs, out["1"], "o-", label="summary=True (record only)")
-    ax.loglog(durs, out["0"], "s--", label="full trajectory at 5 kHz")
+    ax.semilogx(durs, out["1"], "o-", label="summary=True (record only)")
+    ax.semilogx(durs, out["0"], "s--", label="full trajectory at 5 kHz")
     ax.set_xlabel("duration of the run [s]")
-    ax.set_ylabel("peak RSS [MB]")
+    ax.set_ylabel("peak RSS above the import [MB]")
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
-    ax.set_title("Memory of one random run (5 kHz)")
+    ax.set_title(f"Memory of one random run (import: {min(bases):.0f} MB)")
     fig.tight_layout()
     fig.savefig(OUT / "memory.png", dpi=110)
     plt.close(fig)
