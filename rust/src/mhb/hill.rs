@@ -313,7 +313,7 @@ fn basis_2x2(t: &DMatrix<f64>, s: usize) -> Option<GivensRotation<f64>> {
     }
     let val = (h00 - h11) * 0.5;
     let discr = h10 * h01 + val * val;
-    if !(discr >= 0.0) {
+    if discr.is_nan() || discr < 0.0 {
         return None;
     }
     let sq = discr.sqrt();
