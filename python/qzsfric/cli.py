@@ -154,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick",
         action="store_true",
         default=None,
-        help="coarser sweeps and fewer, shorter random runs (a first look in about 10 s)",
+        help="coarser sweeps and fewer, shorter random runs (a first look in about 15 s)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress lines")
 

@@ -194,9 +194,9 @@ def reproduce(out: str | Path, quick: bool = False, progress: bool = True) -> di
     out : path
         Output directory (created).
     quick : bool
-        Coarser sweeps (0.5 rad/s steps), fewer and shorter random runs: a first look in about
-        10 s (mostly drawing the figures). The FRFs are computed in full either way (they take
-        milliseconds).
+        Coarser sweeps (0.5 rad/s steps), fewer and shorter random runs, coarser grids in the
+        deadweight section: a first look in about 15 s (the full run: about 30 s). The FRFs
+        are computed in full either way (they take milliseconds).
     progress : bool
         Print one line per figure.
 
