@@ -48,11 +48,11 @@ const N_SERIES: usize = 18;
 /// 96-point rule (slip forces 0.05 N to 1e5 N, w0/d from 1e-9 to 1e5, stuck U/a from 0.3 to
 /// 100): 20 points on one piece and 12 per graded piece give <= 2e-15 relative for f_s and
 /// df_s/dU in every case; 16 on one piece gave 4e-14 at d/a = 0.19 as U -> d+.
-const GL_SINGLE: usize = 20;
+pub(crate) const GL_SINGLE: usize = 20;
 /// From U = 1.8 d on, the stick arc is integrated in t = sin(theta/2) (no trigonometry per
 /// node; t <= 0.75 keeps the Jacobian (1 - t^2)^-1/2 well inside its region of analyticity).
 const T_VARIABLE: f64 = 1.8;
-const GL_PIECE: usize = 12;
+pub(crate) const GL_PIECE: usize = 12;
 
 /// Series coefficients 2 c_n c_{n+1} (c_n = binom(2n, n)/4^n), n = 1..=N_SERIES, for
 /// (4/pi) int_0^{pi/2} sin^2 (1 - (1 + x sin^2)^-1/2) = sum (-1)^{n+1} SERIES[n-1] x^n.
@@ -373,7 +373,7 @@ impl Element {
 
 /// psi1 = 3pi/2 - 2 asin(sqrt(w0/U)) = pi/2 + 2 asin(sqrt(d/U)), whichever argument is smaller
 /// (asin is ill-conditioned near 1).
-fn psi1_of(u: f64, d: f64) -> f64 {
+pub(crate) fn psi1_of(u: f64, d: f64) -> f64 {
     let w0 = u - d;
     if w0 < d {
         1.5 * PI - 2.0 * (w0 / u).sqrt().asin()
@@ -385,7 +385,7 @@ fn psi1_of(u: f64, d: f64) -> f64 {
 /// Breakpoints on [lo, hi] (lo <= 0 <= hi... or lo = 0) for integrating a function of s whose
 /// nearest singularities are at s = +-i a: nothing inside when the interval is short compared
 /// with a; otherwise 0 and the graded points +-a/2 * 2^k. Returns the count; ascending order.
-fn breakpoints(lo: f64, hi: f64, a: f64, out: &mut [f64; 80]) -> usize {
+pub(crate) fn breakpoints(lo: f64, hi: f64, a: f64, out: &mut [f64; 80]) -> usize {
     let mut n = 0;
     out[n] = lo;
     n += 1;

@@ -2,4 +2,5 @@
 
 pub mod asymmetric;
 pub mod element;
+pub mod jet;
 pub mod params;
