@@ -379,13 +379,13 @@ mod tests {
         };
         let d = Element::new(&iso).unwrap().slip_deflection();
         let g = slip_deflection_gradient(&iso, d);
-        for j in 0..N_EP {
+        for (j, gj) in g.iter().enumerate() {
             let p = get(&iso, j);
             let fd = d5(p, 1e-4 * p, |v| {
                 Element::new(&with(&iso, j, v)).unwrap().slip_deflection()
             });
             // d is exact to a few ulp: truncation and rounding both below 1e-10 of d/p
-            assert!((fd - g[j]).abs() <= 1e-9 * (d / p), "{j}: {} vs {fd}", g[j]);
+            assert!((fd - gj).abs() <= 1e-9 * (d / p), "{j}: {gj} vs {fd}");
         }
     }
 }
