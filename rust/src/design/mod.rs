@@ -15,16 +15,18 @@
 //! | window edge | `omega - w_min = 0` |
 //!
 //! Then `dx/dp = -[dR/dx; dh/dx]^-1 [dR/dp; dh/dp]` and `dQ/dp = grad Q . dx/dp + dQ/dp|_x`.
-//! `dR/dx` is the analytic Jacobian of [`crate::hb::residual`]; the rest (`dh/dx`, which for
-//! folds and peaks holds second derivatives of R, and every parameter derivative `dR/dp`,
-//! `dd/dp`, `dQ/dp|_x`) is a five-point central difference of analytic functions (the residual
-//! and element coefficients are accurate to ~1e-13; the parameter steps are 1e-4 relative,
-//! small because near exact QZS the stiffness at the origin, k0 = kv + kh (1 - L0/a), changes
-//! by 8 % of itself for a 1e-3 relative change of a, L0 or kh (steps of 1e-3 left a bias of
-//! 2e-5 in smooth-peak sensitivities w.r.t. a and L0); truncation ~ (1e-4/1e-2)^4 and
-//! rounding 1e-13/1e-4 both stay below 1e-8). At a slip kink the stuck side's residual (the frictionless
-//! element) is used: along `U = d` the two one-sided linearisations agree (the jump of
-//! `df_c/dU` times `dU = dd` cancels the slip side's `df_c/dp`).
+//! Every derivative in this is exact (see [`sens`]): one evaluation of `(R, h, Q)` on dual
+//! numbers in the directions `(Xs, Xc, omega)` and the eight parameters, with the element's
+//! coefficients carrying their analytic parameter derivatives and second U-derivatives
+//! ([`crate::model::jet`]), so `dh/dx` (second derivatives of R at folds and peaks), `dR/dp`,
+//! `dd/dp` and `dQ/dp|_x` come out together. At a slip kink the stuck side's residual (the
+//! frictionless element) is used: along `U = d` the two one-sided linearisations agree (the
+//! jump of `df_c/dU` times `dU = dd` cancels the slip side's `df_c/dp`). The metrics are
+//! one-sided where their defining point changes kind under a parameter change (a peak moving
+//! from the kink to a smooth maximum, the isolation onset jumping between crossings or to a
+//! fold, a fold appearing or vanishing); the gradient there is the one of the kind found.
+
+mod sens;
 
 use crate::cont::RunBranch;
 use rayon::prelude::*;
@@ -34,7 +36,6 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use crate::cont::{SpecialKind, MARGINAL_TOL};
 use crate::error::{QzsError, Result};
 use crate::hb::{Branch, Continuation, ContinuationOptions, Hb1, Side, SpecialPoint};
-use crate::model::element::Element;
 use crate::model::params::Isolator;
 
 /// The metrics, in the order of every metric array.
@@ -265,7 +266,7 @@ pub fn metrics(hb: &Hb1, window: (f64, f64), v: &View, gradients: bool) -> Resul
             }
             if let Some(c) = c {
                 if let Some(cond) = c.cond {
-                    g[k] = sensitivity(&p0, &iso, c.x, cond, *q).unwrap_or([nan; N_PARAMS]);
+                    g[k] = sens::sensitivity(&p0, &iso, c.x, cond, *q).unwrap_or([nan; N_PARAMS]);
                 }
             }
         }
@@ -463,172 +464,6 @@ fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
         *xk = det(&m) / d;
     }
     Some(x)
-}
-
-/// The residual used for a point with condition `cond`: the stuck side (frictionless element)
-/// at a slip kink, the actual one elsewhere.
-fn residual_hb(p: &[f64; N_PARAMS], base: &Isolator, cond: Cond) -> Result<Hb1> {
-    let (iso, z) = iso_of(p, base)?;
-    if cond == Cond::Kink {
-        let mut s = iso;
-        s.slip_force = f64::INFINITY;
-        Hb1::new(&s, z)
-    } else {
-        Hb1::new(&iso, z)
-    }
-}
-
-/// `[R1, R2] / (kv Z)` and `h` at (x, p), and the quantity `q`.
-fn phi(
-    p: &[f64; N_PARAMS],
-    base: &Isolator,
-    x: [f64; 3],
-    cond: Cond,
-    q: Qty,
-) -> Result<([f64; 3], f64)> {
-    let hb = residual_hb(p, base, cond)?;
-    let (iso, z) = iso_of(p, base)?;
-    let side = if cond == Cond::Kink {
-        Side::Stuck
-    } else {
-        Side::Auto
-    };
-    let e = hb.eval(x[0], x[1], x[2], side)?;
-    let u = hb.rel_amplitude(x[0], x[1]);
-    let d = if iso.slip_force.is_finite() {
-        Element::new(&iso)?.slip_deflection()
-    } else {
-        f64::INFINITY
-    };
-    let scale = iso.kv * z;
-    let h = match cond {
-        Cond::Fold => {
-            let j = &e.jac;
-            (j[0][0] * j[1][1] - j[0][1] * j[1][0]) / (scale * scale / (z * z))
-        }
-        Cond::PeakAbs | Cond::PeakU => {
-            let j = &e.jac;
-            // tangent r1 x r2 of the (Xs, Xc, omega) rows
-            let t = [
-                j[0][1] * j[1][2] - j[0][2] * j[1][1],
-                j[0][2] * j[1][0] - j[0][0] * j[1][2],
-                j[0][0] * j[1][1] - j[0][1] * j[1][0],
-            ];
-            let g = if cond == Cond::PeakAbs {
-                let xa = x[0].hypot(x[1]);
-                [x[0] / xa, x[1] / xa]
-            } else {
-                [(x[0] - z) / u, x[1] / u]
-            };
-            (g[0] * t[0] + g[1] * t[1]) * z / (scale * scale)
-        }
-        Cond::Kink => (u - d) / z,
-        Cond::Iso => (x[0] * x[0] + x[1] * x[1]) / (z * z) - 1.0,
-        Cond::Edge(w) => (x[2] - w) / w,
-    };
-    let qv = match q {
-        Qty::TAbs => x[0].hypot(x[1]) / z,
-        Qty::TRel => u / z,
-        Qty::U => u,
-        Qty::Omega => x[2],
-        Qty::Energy => {
-            let fr = if cond != Cond::Kink && d.is_finite() {
-                4.0 * iso.slip_force * (u - d).max(0.0)
-            } else {
-                0.0
-            };
-            PI * iso.c() * x[2] * u * u + fr
-        }
-    };
-    Ok(([e.r[0] / scale, e.r[1] / scale, h], qv))
-}
-
-/// Five-point central difference of `f` at 0 with step `h`; where `f` fails on one side (e.g.
-/// a perturbation of an exact-QZS spring that would make it bistable, which the element with
-/// friction refuses) the five-point one-sided difference of the other side (also O(h^4)).
-fn d5<const K: usize>(h: f64, f: impl Fn(f64) -> Result<[f64; K]>) -> Result<[f64; K]> {
-    let mut out = [0.0; K];
-    if let (Ok(a), Ok(b), Ok(c), Ok(d)) = (f(-2.0 * h), f(-h), f(h), f(2.0 * h)) {
-        for k in 0..K {
-            out[k] = (a[k] - 8.0 * b[k] + 8.0 * c[k] - d[k]) / (12.0 * h);
-        }
-        return Ok(out);
-    }
-    let f0 = f(0.0)?;
-    for dir in [1.0, -1.0] {
-        let s = dir * h;
-        if let (Ok(f1), Ok(f2), Ok(f3), Ok(f4)) = (f(s), f(2.0 * s), f(3.0 * s), f(4.0 * s)) {
-            for k in 0..K {
-                out[k] = (-25.0 * f0[k] + 48.0 * f1[k] - 36.0 * f2[k] + 16.0 * f3[k] - 3.0 * f4[k])
-                    / (12.0 * s);
-            }
-            return Ok(out);
-        }
-    }
-    Err(QzsError::NoConvergence {
-        what: "sensitivity",
-        detail: "the parameter cannot be perturbed to either side".into(),
-    })
-}
-
-/// d Q / d p for the metric point `x` pinned by `R = 0` and `cond` (see the module doc).
-fn sensitivity(
-    p0: &[f64; N_PARAMS],
-    base: &Isolator,
-    x0: [f64; 3],
-    cond: Cond,
-    q: Qty,
-) -> Result<[f64; N_PARAMS]> {
-    let z = p0[7];
-    let xscale = [
-        z.max(x0[0].abs()),
-        z.max(x0[1].abs()),
-        x0[2].abs().max(1e-300),
-    ];
-    // d(R, h, Q)/dx: the columns by central differences of phi (R rows: exact Jacobian below)
-    let hb = residual_hb(p0, base, cond)?;
-    let side = if cond == Cond::Kink {
-        Side::Stuck
-    } else {
-        Side::Auto
-    };
-    let e = hb.eval(x0[0], x0[1], x0[2], side)?;
-    let scale = p0[1] * z;
-    let mut a = [[0.0; 3]; 3];
-    let mut gq = [0.0; 3];
-    for k in 0..3 {
-        let hk = 1e-4 * xscale[k];
-        let col = d5(hk, |s| {
-            let mut x = x0;
-            x[k] += s;
-            let (f, qv) = phi(p0, base, x, cond, q)?;
-            Ok([f[2], qv])
-        })?;
-        a[0][k] = e.jac[0][k] / scale;
-        a[1][k] = e.jac[1][k] / scale;
-        a[2][k] = col[0];
-        gq[k] = col[1];
-    }
-    let mut out = [f64::NAN; N_PARAMS];
-    for (j, o) in out.iter_mut().enumerate() {
-        let pj = p0[j];
-        if !pj.is_finite() {
-            continue;
-        }
-        let hp = if pj != 0.0 { 1e-4 * pj.abs() } else { 1e-7 };
-        let b = d5(hp, |s| {
-            let mut p = *p0;
-            p[j] += s;
-            let (f, qv) = phi(&p, base, x0, cond, q)?;
-            Ok([f[0], f[1], f[2], qv])
-        });
-        let Ok(b) = b else { continue };
-        let Some(dx) = solve3(a, [-b[0], -b[1], -b[2]]) else {
-            continue;
-        };
-        *o = gq[0] * dx[0] + gq[1] * dx[1] + gq[2] * dx[2] + b[3];
-    }
-    Ok(out)
 }
 
 /// The branch of `hb` on `opt` and its metrics.

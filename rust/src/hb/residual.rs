@@ -24,6 +24,7 @@
 use std::f64::consts::PI;
 
 use crate::error::{invalid, Result};
+use crate::math::dual::Scalar;
 use crate::model::element::{Element, Fourier, FourierMethod};
 use crate::model::params::Isolator;
 
@@ -133,38 +134,18 @@ impl Hb1 {
                 }
             }
         }
-        let (hs, hc) = if u > 0.0 {
-            (f.fs / u, f.fc / u)
-        } else {
-            (f.dfs, 0.0)
-        };
-        let (es, ec) = if u > 0.0 {
-            (f.dfs - hs, f.dfc - hc)
-        } else {
-            (0.0, 0.0)
-        };
-        let f_sin = f.fs * cp - f.fc * sq;
-        let f_cos = f.fc * cp + f.fs * sq;
-        let cs = cp * sq;
-        let dfsin_dp = hs + es * cp * cp - ec * cs;
-        let dfsin_dq = es * cs - hc - ec * sq * sq;
-        let dfcos_dp = hc + ec * cp * cp + es * cs;
-        let dfcos_dq = ec * cs + hs + es * sq * sq;
-        let mw2 = m * omega * omega;
-        let cw = c * omega;
-        let r = [-mw2 * xs - cw * xc + f_sin, -mw2 * xc + cw * p + f_cos];
-        let jac = [
-            [
-                -mw2 + dfsin_dp,
-                -cw + dfsin_dq,
-                -2.0 * m * omega * xs - c * xc,
-            ],
-            [
-                cw + dfcos_dp,
-                -mw2 + dfcos_dq,
-                -2.0 * m * omega * xc + c * p,
-            ],
-        ];
+        let (r, jac) = assemble(
+            m,
+            c,
+            omega,
+            xs,
+            xc,
+            p,
+            u,
+            cp,
+            sq,
+            [f.fs, f.fc, f.dfs, f.dfc],
+        );
         Ok(HbEval {
             r,
             jac,
@@ -173,6 +154,63 @@ impl Hb1 {
             fourier: f,
         })
     }
+}
+
+/// The residual `R` and its Jacobian `dR/d(Xs, Xc, omega)` from the element coefficients
+/// `f = (f_s, f_c, df_s/dU, df_c/dU)` at `U = |(p, Xc)|`, `p = Xs - Z`, `(cp, sq) = (p, Xc)/U`
+/// (see the module doc). Generic over the scalar: [`Hb1::eval`] runs it on `f64`, the design
+/// sensitivities on dual numbers (whose coefficients carry their parameter derivatives), so
+/// the derivatives of the Jacobian come from this same arithmetic.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn assemble<T: Scalar>(
+    m: T,
+    c: T,
+    omega: T,
+    xs: T,
+    xc: T,
+    p: T,
+    u: T,
+    cp: T,
+    sq: T,
+    f: [T; 4],
+) -> ([T; 2], [[T; 3]; 2]) {
+    let [fs, fc, dfs, dfc] = f;
+    let zero = T::cst(0.0);
+    let (hs, hc) = if u.val() > 0.0 {
+        (fs / u, fc / u)
+    } else {
+        (dfs, zero)
+    };
+    let (es, ec) = if u.val() > 0.0 {
+        (dfs - hs, dfc - hc)
+    } else {
+        (zero, zero)
+    };
+    let f_sin = fs * cp - fc * sq;
+    let f_cos = fc * cp + fs * sq;
+    let cs = cp * sq;
+    let dfsin_dp = hs + es * cp * cp - ec * cs;
+    let dfsin_dq = es * cs - hc - ec * sq * sq;
+    let dfcos_dp = hc + ec * cp * cp + es * cs;
+    let dfcos_dq = ec * cs + hs + es * sq * sq;
+    let mw2 = m * omega * omega;
+    let cw = c * omega;
+    let neg2 = T::cst(-2.0);
+    let r = [-mw2 * xs - cw * xc + f_sin, -mw2 * xc + cw * p + f_cos];
+    let jac = [
+        [
+            -mw2 + dfsin_dp,
+            -cw + dfsin_dq,
+            neg2 * m * omega * xs - c * xc,
+        ],
+        [
+            cw + dfcos_dp,
+            -mw2 + dfcos_dq,
+            neg2 * m * omega * xc + c * p,
+        ],
+    ];
+    (r, jac)
 }
 
 #[cfg(test)]
