@@ -36,6 +36,43 @@ def slip_deflection(kv, kh, a, L0, slip_force):
         return mp.findroot(lambda s: _g(s, kv, kh, a, L0) - sf, (lo + hi) / 2)
 
 
+def coefficients(U, kv, kh, a, L0, slip_force):
+    """(f_s, f_c) of the steady loop at the current mpmath precision (parameters may be mpf:
+    central differences in them give the parameter derivatives)."""
+    Uq = mp.mpf(U)
+    kvq, khq, aq, L0q = map(mp.mpf, (kv, kh, a, L0))
+    if slip_force == float("inf"):
+        d = mp.inf
+    else:
+        d = slip_deflection(kv, kh, a, L0, slip_force)
+    if Uq <= d:
+        # F = g(U sin psi); f_s = (4/pi) int_0^{pi/2} g sin.
+        psi_s0 = []
+        f = lambda p: _g(Uq * mp.sin(p), kvq, khq, aq, L0q) * mp.sin(p)  # noqa: E731
+        fs = 4 / mp.pi * mp.quad(f, [0] + psi_s0 + [mp.pi / 2])
+        return fs, mp.mpf(0)
+    sf = mp.mpf(slip_force)
+    w0 = Uq - d
+    psi1 = mp.pi - mp.asin(1 - 2 * d / Uq)
+    psi0 = mp.pi - mp.asin(w0 / Uq)  # s = 0 on the stick arc
+
+    def F(p):
+        return _g(Uq * mp.sin(p) - w0, kvq, khq, aq, L0q)
+
+    pts = [mp.pi / 2, psi0, psi1]
+    fs = (
+        2
+        / mp.pi
+        * (mp.quad(lambda p: F(p) * mp.sin(p), pts) - sf * mp.quad(mp.sin, [psi1, 3 * mp.pi / 2]))
+    )
+    fc = (
+        2
+        / mp.pi
+        * (mp.quad(lambda p: F(p) * mp.cos(p), pts) - sf * mp.quad(mp.cos, [psi1, 3 * mp.pi / 2]))
+    )
+    return fs, fc
+
+
 def fourier(U, kv, kh, a, L0, slip_force):
     """(f_s, f_c, df_s/dU, df_c/dU) of the steady loop, as mpf, from the defining integrals
     (1/pi) int_0^{2 pi} F(psi) {sin, cos} psi dpsi. Derivatives by high-precision central
@@ -43,44 +80,7 @@ def fourier(U, kv, kh, a, L0, slip_force):
 
     def coeffs(U):
         with mp.workdps(DPS + 15):
-            Uq = mp.mpf(U)
-            kvq, khq, aq, L0q = map(mp.mpf, (kv, kh, a, L0))
-            if slip_force == float("inf"):
-                d = mp.inf
-            else:
-                d = slip_deflection(kv, kh, a, L0, slip_force)
-            if Uq <= d:
-                # F = g(U sin psi); f_s = (4/pi) int_0^{pi/2} g sin.
-                psi_s0 = []
-                f = lambda p: _g(Uq * mp.sin(p), kvq, khq, aq, L0q) * mp.sin(p)  # noqa: E731
-                fs = 4 / mp.pi * mp.quad(f, [0] + psi_s0 + [mp.pi / 2])
-                return fs, mp.mpf(0)
-            sf = mp.mpf(slip_force)
-            w0 = Uq - d
-            psi1 = mp.pi - mp.asin(1 - 2 * d / Uq)
-            psi0 = mp.pi - mp.asin(w0 / Uq)  # s = 0 on the stick arc
-
-            def F(p):
-                return _g(Uq * mp.sin(p) - w0, kvq, khq, aq, L0q)
-
-            pts = [mp.pi / 2, psi0, psi1]
-            fs = (
-                2
-                / mp.pi
-                * (
-                    mp.quad(lambda p: F(p) * mp.sin(p), pts)
-                    - sf * mp.quad(mp.sin, [psi1, 3 * mp.pi / 2])
-                )
-            )
-            fc = (
-                2
-                / mp.pi
-                * (
-                    mp.quad(lambda p: F(p) * mp.cos(p), pts)
-                    - sf * mp.quad(mp.cos, [psi1, 3 * mp.pi / 2])
-                )
-            )
-            return fs, fc
+            return coefficients(U, kv, kh, a, L0, slip_force)
 
     with mp.workdps(DPS + 15):
         fs, fc = coeffs(U)

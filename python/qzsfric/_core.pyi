@@ -39,6 +39,7 @@ __all__ = [
     "element_harmonics",
     "floquet_exponents",
     "fourier_coefficients",
+    "fourier_jet",
     "hb_continue",
     "hb_correct",
     "hb_residual",
@@ -97,6 +98,9 @@ def rest_point(iso: _Isolator) -> float: ...
 def fourier_coefficients(
     iso: _Isolator, u: _Arr, method: object
 ) -> tuple[_Arr, _Arr, _Arr, _Arr]: ...
+def fourier_jet(
+    iso: _Isolator, u: float, stuck: bool
+) -> tuple[list[float], list[float], list[float], list[float], list[float]]: ...
 def loop_force(iso: _Isolator, u: float, psi: _Arr) -> _Arr: ...
 def element_harmonics(
     iso: _Isolator, u0: float, u: _Arr, h: int

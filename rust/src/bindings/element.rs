@@ -189,6 +189,27 @@ fn loop_force_static<'py>(
         .into_pyarray(py))
 }
 
+/// The element coefficients at U with their analytic derivatives: (f_s, f_c, df_s/dU,
+/// df_c/dU, d2f_s/dU2, d2f_c/dU2) and the partials of (f_s, f_c, df_s/dU, df_c/dU) with
+/// respect to (kv, kh, a, L0, slip_force), each a list of 5; `stuck`: the stuck side.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn fourier_jet(
+    iso: PyIsolator,
+    u: f64,
+    stuck: bool,
+) -> PyResult<([f64; 6], [f64; 5], [f64; 5], [f64; 5], [f64; 5])> {
+    let iso = iso.core()?;
+    let j = Element::new(&iso)?.jet(u, stuck)?;
+    Ok((
+        [j.f.fs, j.f.fc, j.f.dfs, j.f.dfc, j.d2fs, j.d2fc],
+        j.fs_p,
+        j.fc_p,
+        j.dfs_p,
+        j.dfc_p,
+    ))
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(spring_force, m)?)?;
     m.add_function(wrap_pyfunction!(stiffness, m)?)?;
@@ -199,5 +220,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(loop_force, m)?)?;
     m.add_function(wrap_pyfunction!(element_harmonics, m)?)?;
     m.add_function(wrap_pyfunction!(loop_force_static, m)?)?;
+    m.add_function(wrap_pyfunction!(fourier_jet, m)?)?;
     Ok(())
 }
