@@ -13,11 +13,9 @@ from __future__ import annotations
 
 import mpmath as mp
 import pytest
-
 import qzsfric as qf
-from qzsfric import _core
-
 from _reference import coefficients
+from qzsfric import _core
 
 NAMES = ("kv", "kh", "a", "L0", "slip_force")
 # steps: 1e-9 relative at 36 digits. The mixed difference
