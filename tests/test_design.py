@@ -222,17 +222,37 @@ def test_fig13_is_a_slice_of_a_map():
     assert np.all(iso_ds["peak_T_abs"].values < 0.05)
 
 
-def _cd(iso: qf.Isolator, z: float, name: str, metric: str, rel: float = 1e-5) -> float:
-    """Central difference of one metric of single qf.frf calls."""
+def _richardson(iso: qf.Isolator, z: float, name: str, metrics, rel: float = 1e-5, window=WINDOW):
+    """Richardson-extrapolated central differences (steps h and h/2, h = rel |p|) of metrics
+    of single qf.frf calls: O(h^4), where the plain central difference is O(h^2)."""
     p = z if name == "Z" else getattr(iso, name)
     h = rel * abs(p)
 
-    def at(v: float) -> float:
+    def at(v: float) -> dict[str, float]:
         if name == "Z":
-            return _single(iso, v)[metric]
-        return _single(iso.replace(**{name: v}), z)[metric]
+            return _single(iso, v, window)
+        return _single(iso.replace(**{name: v}), z, window)
 
-    return (at(p + h) - at(p - h)) / (2 * h)
+    r = {s: at(p + s * h) for s in (-1.0, -0.5, 0.5, 1.0)}
+    out = {}
+    for metric in metrics:
+        d1 = (r[1.0][metric] - r[-1.0][metric]) / (2 * h)
+        d2 = (r[0.5][metric] - r[-0.5][metric]) / h
+        out[metric] = (4 * d2 - d1) / 3
+    return out
+
+
+SENS_METRICS = [
+    "peak_T_abs",
+    "omega_peak_T_abs",
+    "jump_down",
+    "jump_up",
+    "isolation_onset",
+    "stroke",
+    "slip_onset",
+    "slip_end",
+    "energy_at_peak",
+]
 
 
 @pytest.mark.parametrize(
@@ -241,44 +261,59 @@ def _cd(iso: qf.Isolator, z: float, name: str, metric: str, rel: float = 1e-5) -
     ids=["friction", "frictionless"],
 )
 def test_sensitivities_against_central_differences(slip, zhat):
-    """d metric / d p by the implicit-function theorem against central differences of single
-    FRFs with steps of 1e-5 relative. Measured: the differences converge to the sensitivities
-    as h^2 (1e-3 -> 1e-4 -> 1e-5 relative steps: 9e-4 -> 9e-6 -> 9e-8 for kh), and at 1e-5 every
-    pair agrees to <= 6e-8 relative (a, L0 at the smooth stick-slip peak of U: 2.5e-8).
-    Tolerance: 1e-6 relative, or 1e-7 of the derivative's natural scale |metric| / |p| for the
-    exact zeros (every metric vs m at fixed zeta; the jump-up fold, which is stuck, vs
-    slip_force), where the difference is rounding. The metrics here are pinned by smooth
-    folds, smooth peaks, the slip kink U = d and the T_abs = 1 crossing; a metric whose
-    defining point changes kind between the two sides of a difference (e.g. the peak moving
-    from the slip kink to a smooth peak) has only one-sided derivatives there, and none of the
-    designs here sits on such a switch."""
+    """d metric / d p by the implicit-function theorem (exact derivatives: dual numbers and
+    the element's analytic parameter derivatives) against Richardson-extrapolated central
+    differences of single FRFs (steps 1e-5 and 5e-6 relative). Measured: the plain central
+    differences at 1e-5 differ by up to 2.6e-7 (jump-up fold vs a: their O(h^2) truncation),
+    the extrapolated ones by <= 2.5e-10 with friction and 2.9e-10 without (before, with
+    five-point differences of 1e-4 inside the sensitivities: 2.1e-9, stroke vs L0).
+    Tolerance: 1e-8 of max(|derivative|, |metric| / |p|) (the latter is the natural scale, for
+    the exact zeros: every metric vs m at fixed zeta; the jump-up fold, which is stuck, vs
+    slip_force). The metrics here are pinned by smooth folds, smooth peaks, the slip kink
+    U = d and the T_abs = 1 crossing; a metric whose defining point changes kind between the
+    two sides of a difference (e.g. the peak moving from the slip kink to a smooth peak) has
+    only one-sided derivatives there, and none of the designs here sits on such a switch."""
     # slightly stiffer than exact QZS (k0 = 500 N/m), so that kh can be perturbed both ways
     # (exact QZS with kh + h is bistable, which the friction element refuses)
     iso = ISO.replace(slip_force=slip, kh=1.975e4)
     z = zhat * iso.a
     m = qf.frf(iso, z, WINDOW, warn=False).metrics(gradients=True)
     checked = 0
-    for metric in [
-        "peak_T_abs",
-        "omega_peak_T_abs",
-        "jump_down",
-        "jump_up",
-        "isolation_onset",
-        "stroke",
-        "slip_onset",
-        "slip_end",
-        "energy_at_peak",
-    ]:
-        for name in ["kh", "kv", "a", "L0", "zeta", "slip_force", "Z", "m"]:
+    for name in ["kh", "kv", "a", "L0", "zeta", "slip_force", "Z", "m"]:
+        if name == "slip_force" and math.isinf(slip):
+            continue
+        mets = [k for k in SENS_METRICS if math.isfinite(m[k])]
+        ref = _richardson(iso, z, name, mets)
+        p = abs(z if name == "Z" else getattr(iso, name))
+        for metric in mets:
             g = m[f"d_{metric}_d_{name}"]
-            if not math.isfinite(m[metric]) or (name == "slip_force" and math.isinf(slip)):
-                continue
             assert math.isfinite(g), (metric, name)
-            ref = _cd(iso, z, name, metric)
-            scale = abs(m[metric]) / (abs(z if name == "Z" else getattr(iso, name)))
-            assert g == pytest.approx(ref, rel=1e-6, abs=1e-7 * scale), (metric, name, g, ref)
+            scale = max(abs(ref[metric]), abs(m[metric]) / p)
+            assert abs(g - ref[metric]) <= 1e-8 * scale, (metric, name, g, ref[metric])
             checked += 1
     assert checked >= 30
+
+
+def test_sensitivity_at_a_fold_next_to_the_kink():
+    """Exact QZS, slip force 5 N, Zhat = 0.0483: the jump-down fold is smooth and sits just
+    above the slip kink (U / d - 1 = 4e-5, the slip end 1e-6 rad/s below it). Differences of
+    the slip-side residual with parameter steps of 1e-4 crossed the kink (the sensitivity to
+    the slip force came out 1.175 instead of 1.105); the analytic derivatives do not difference
+    anything. Against Richardson-extrapolated central differences of single FRFs in the
+    parameters exact QZS allows to perturb both ways (kv, kh, a, L0 would make the spring
+    bistable on one side). Measured: <= 1.2e-10; tolerance 1e-8 of max(|derivative|,
+    |metric| / |p|)."""
+    iso = ISO.replace(slip_force=5.0)
+    z = (0.015 + 10 * 0.05 / 15) * iso.a
+    m = qf.frf(iso, z, WINDOW, warn=False).metrics(gradients=True)
+    mets = ["jump_down", "slip_end", "peak_T_abs", "energy_at_peak"]
+    for name in ["slip_force", "zeta", "Z", "m"]:
+        ref = _richardson(iso, z, name, mets)
+        p = abs(z if name == "Z" else getattr(iso, name))
+        for metric in mets:
+            g = m[f"d_{metric}_d_{name}"]
+            scale = max(abs(ref[metric]), abs(m[metric]) / p)
+            assert abs(g - ref[metric]) <= 1e-8 * scale, (metric, name, g, ref[metric])
 
 
 def test_cancel_token_stops_a_running_map():
