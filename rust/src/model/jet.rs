@@ -283,14 +283,15 @@ mod tests {
         let el = Element::new(&iso).unwrap();
         let jet = el.jet(u, stuck).unwrap();
         let coef = |iso: &Isolator, u: f64| -> [f64; 4] {
-            let mut e = Element::new(iso).unwrap();
-            if stuck {
-                e = Element::new(&Isolator {
+            let e = if stuck {
+                Element::new(&Isolator {
                     slip_force: f64::INFINITY,
                     ..*iso
                 })
-                .unwrap();
+            } else {
+                Element::new(iso)
             }
+            .unwrap();
             let f = e.fourier(u, FourierMethod::Analytic).unwrap();
             [f.fs, f.fc, f.dfs, f.dfc]
         };
@@ -350,6 +351,13 @@ mod tests {
         // stick-slip: near the kink, moderate, on the plateau (U >> d)
         for u in [1.02 * d, 1.5 * d, 3.0 * d, 40.0 * d, 2.0 * iso.a] {
             check(iso, u, false, 1e-8);
+        }
+        // exact QZS: the frictionless (stuck-side) element accepts the bistable side of a
+        // perturbation, so the stuck jets can be differenced both ways there
+        let qzs = Isolator::paper();
+        let dq = Element::new(&qzs).unwrap().slip_deflection();
+        for u in [1e-3 * qzs.a, 0.3 * dq, dq] {
+            check(qzs, u, true, 1e-8);
         }
         // a large slip force (d > a/2: graded pieces) and a stiff, non-QZS spring
         let big = Isolator {
