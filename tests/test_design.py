@@ -133,8 +133,8 @@ def test_failed_and_zero_size_inputs_are_refused():
         qf.design_map(ISO, vary={"m": big, "kv": big + 2e4}, Zhat=[0.05], omega=WINDOW)
     with pytest.raises(ValueError, match="metric 'peak' is invalid"):
         qf.design_map(ISO, vary={"zeta": [0.01]}, Zhat=[0.05], omega=WINDOW, metrics=["peak"])
-    with pytest.raises(ValueError, match="harmonics = 3 is invalid"):
-        qf.design_map(ISO, vary={"zeta": [0.01]}, Zhat=[0.05], omega=WINDOW, harmonics=3)
+    with pytest.raises(ValueError, match="harmonics = 0 is invalid"):
+        qf.design_map(ISO, vary={"zeta": [0.01]}, Zhat=[0.05], omega=WINDOW, harmonics=0)
 
 
 def test_map_to_dataframe_and_Z_axis():

@@ -24,6 +24,7 @@ from . import _core
 from ._errors import check_omega_window
 from .continuation import ContinuationOptions, core_options_for
 from .isolator import Isolator
+from .mhb import _check_harmonics
 
 __all__ = ["METRICS", "DesignWarning", "design_map"]
 
@@ -45,7 +46,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "stroke": ("m", "largest relative amplitude U on stable points in the window"),
     "energy_at_peak": (
         "J",
-        "energy dissipated per cycle at the peak_T_abs point: pi c omega U^2 + 4 F (U - d)+",
+        "energy dissipated per cycle at the peak_T_abs point: pi c omega U^2 + 4 F (U - d)+ "
+        "(NaN at harmonics > 1)",
     ),
     "slips": ("-", "1 if the contact slips at some stable point in the window, else 0"),
 }
@@ -141,9 +143,9 @@ def design_map(
 ) -> Any:
     """Frequency-response metrics over every combination of parameters and base amplitudes.
 
-    Each entry is the single-harmonic branch of ``qf.frf(design, Z, omega, options=options)``
-    (the same continuation and far end) and its metrics, computed by the same core code as
-    ``FRF.metrics()``: the entries are bit for bit those of the single calls.
+    Each entry is the branch of ``qf.frf(design, Z, omega, harmonics=harmonics,
+    options=options)`` (the same continuation and far end) and its metrics, computed by the
+    same core code as ``FRF.metrics()``: the entries are bit for bit those of the single calls.
 
     Parameters
     ----------
@@ -162,7 +164,17 @@ def design_map(
     omega : (float, float)
         Frequency window (w_min, w_max) [rad/s], 0 < w_min < w_max < inf.
     harmonics : int
-        1 (single-harmonic balance; the only value supported by maps).
+        Highest harmonic order H, 1 <= H <= 200. 1: the closed-form single-harmonic balance;
+        H > 1: the multi-harmonic (AFT) balance on the odd orders 1, 3, ..., H with the default
+        samples per period and Hill stability, as ``qf.frf(..., harmonics=H)``. At H > 1 the
+        metrics read the first harmonic, as the multi-harmonic FRF's ``T_abs``, ``T_rel`` and
+        ``U`` do: ``peak_T_abs`` is the largest |X1|/Z, ``peak_T_rel`` and ``stroke`` the
+        largest first-harmonic amplitude U1 of u (over Z, and in m); the half peak-to-peak
+        values of the time signals (``FRF.T_abs_pp``, ``T_rel_pp``) are not metrics. The fold,
+        slip and isolation-onset frequencies are those of the multi-harmonic branch (slip: the
+        element slips somewhere in the period; isolation onset: |X1|/Z = 1 located by Newton
+        on the multi-harmonic residual). ``energy_at_peak`` is NaN (its formula is the
+        single-harmonic one) and ``gradients=True`` is refused.
     metrics : list of str, optional
         The metric variables to keep (default all, see below).
     gradients : bool
@@ -213,7 +225,7 @@ def design_map(
         * ``stroke`` [m]: the largest relative amplitude U on stable points in the window.
         * ``energy_at_peak`` [J]: energy dissipated per cycle at the ``peak_T_abs`` point,
           pi c omega U^2 (viscous) + 4 F (U - d) (friction, F the slip force, d the slip
-          deflection, when U > d).
+          deflection, when U > d); NaN at harmonics > 1.
         * ``slips`` [-]: 1 where the contact slips at some stable point in the window, else 0.
         * ``status`` [-]: 0 complete, 1 point_cap, 2 omega_cap, 3 step_underflow,
           4 amplitude_cap, -1 failed (no solution at w_min; metrics NaN, with a warning).
@@ -242,9 +254,11 @@ def design_map(
     if omega is None:
         raise ValueError("omega = None is invalid: give the window (w_min, w_max) [rad/s]")
     window = check_omega_window(omega)
-    if isinstance(harmonics, bool) or harmonics != 1:
+    harmonics = _check_harmonics(harmonics)
+    if gradients and harmonics != 1:
         raise ValueError(
-            f"harmonics = {harmonics!r} is invalid: design maps support harmonics = 1 only"
+            f"gradients = True is invalid with harmonics = {harmonics}: sensitivities exist for "
+            "harmonics = 1 only (allowed: gradients = False)"
         )
     names = list(METRICS) if metrics is None else list(metrics)
     for m in names:
@@ -271,6 +285,8 @@ def design_map(
             "split it or use fewer values"
         )
     opts = _core_options(options, window[1])
+    if harmonics != 1:  # read by the core's map (absent: the single-harmonic balance)
+        opts.harmonics = harmonics
 
     # the designs, row-major over (vary..., Zhat)
     base = {f: getattr(iso, f) for f in _ISO_FIELDS}
@@ -328,7 +344,7 @@ def design_map(
         **{f"iso_{f}": float(getattr(iso, f)) for f in _ISO_FIELDS},
         "omega_min": window[0],
         "omega_max": window[1],
-        "harmonics": 1,
+        "harmonics": harmonics,
         "qzsfric_version": _core.__version__,
     }
     ds = xr.Dataset(data, coords=coords, attrs=attrs)

@@ -295,12 +295,24 @@ class FRF:
         ``gradients=True`` adds ``d_<metric>_d_<p>`` for p in m, kv, kh, a, L0, slip_force,
         zeta, Z (SI units; NaN where the metric has no defining condition). Single-harmonic
         branches only.
+
+        A multi-harmonic FRF (odd orders, ``full_harmonics=False``) has the metrics of
+        ``qf.design_map(..., harmonics=H)``: read from the first harmonic (``T_abs``,
+        ``T_rel``, ``U``), ``energy_at_peak`` NaN, no gradients (see ``design_map``).
         """
-        if isinstance(self, MHBFRF):
-            raise ValueError(
-                "metrics() is invalid for a multi-harmonic FRF: allowed for harmonics = 1 only"
-            )
         from . import _core
+
+        multi = isinstance(self, MHBFRF)
+        if multi and self.full_harmonics:
+            raise ValueError(
+                "metrics() is invalid for full_harmonics = True: allowed are single-harmonic "
+                "FRFs and multi-harmonic ones on the odd orders (full_harmonics = False)"
+            )
+        if multi and gradients:
+            raise ValueError(
+                f"gradients = True is invalid for a multi-harmonic FRF (harmonics = "
+                f"{self.harmonics}): allowed for harmonics = 1 only"
+            )
 
         special = [
             (s.kind, s.Xs, s.Xc, s.omega, s.U, s.index, s.smooth, s.refined) for s in self.special
@@ -316,6 +328,9 @@ class FRF:
             stable=np.ascontiguousarray(self.stable),
             stuck=np.ascontiguousarray(self.stuck),
             special=special,
+            harmonics=self.harmonics if multi else 1,
+            samples=self.samples if multi else 0,
+            coefficients=np.ascontiguousarray(self.coefficients) if multi else None,
         )
         vals, grads = _core.branch_metrics(branch, bool(gradients))
         names = list(_core.DESIGN_METRICS)

@@ -14,6 +14,7 @@ use crate::cont::Status;
 use crate::design::{self, Metrics, View, N_METRICS, N_PARAMS};
 use crate::error::QzsError;
 use crate::hb::{Hb1, SpecialPoint};
+use crate::mhb::aft::{Layout, Mhb};
 use crate::model::params::Isolator;
 
 /// A cancellation flag and a counter of finished entries, shared with a running map.
@@ -66,20 +67,45 @@ type MapOut<'py> = (
 /// Columns of a design row: the nine isolator parameters and Z.
 const ROW: usize = 10;
 
+/// The multi-harmonic set-up of a map from its options object: `harmonics` (highest odd
+/// order, absent or 1: the single-harmonic balance) with the default samples per period.
+fn aft_of(options: &Bound<'_, PyAny>) -> PyResult<Option<(usize, usize)>> {
+    let h: usize = match options.getattr_opt("harmonics")? {
+        Some(v) if !v.is_none() => v.extract()?,
+        _ => 1,
+    };
+    if !(1..=200).contains(&h) {
+        return Err(PyValueError::new_err(format!(
+            "harmonics = {h} is invalid: allowed values are integers 1 <= harmonics <= 200"
+        )));
+    }
+    Ok((h > 1).then(|| (h, crate::mhb::default_samples(h))))
+}
+
 /// Metrics of every design: `designs` (n, 10) rows (m, kv, kh, a, L0, slip_force, zeta,
 /// static_load, payload_mismatch, Z),
-/// each continued on `window` with `options` exactly as `hb_continue` does.
+/// each continued on `window` with `options` exactly as `hb_continue` does (with
+/// `options.harmonics = H > 1`: as `mhb_continue` on the odd orders up to H with the default
+/// samples and Hill, the per-point sampling check off: it does not enter the metrics).
 #[pyfunction]
 #[pyo3(signature = (designs, window, options, gradients, threads, token = None))]
 fn design_map<'py>(
     py: Python<'py>,
     designs: PyReadonlyArray2<'py, f64>,
     window: (f64, f64),
-    options: PyOptions,
+    options: Bound<'py, PyAny>,
     gradients: bool,
     threads: usize,
     token: Option<PyRef<'py, DesignToken>>,
 ) -> PyResult<MapOut<'py>> {
+    let aft = aft_of(&options)?;
+    if aft.is_some() && gradients {
+        return Err(PyValueError::new_err(
+            "gradients = True is invalid with harmonics > 1: sensitivities exist for the \
+             single-harmonic balance only (allowed: gradients = False)",
+        ));
+    }
+    let options: PyOptions = options.extract()?;
     let a = designs.as_array();
     if a.ncols() != ROW {
         return Err(PyValueError::new_err(format!(
@@ -98,7 +124,10 @@ fn design_map<'py>(
             .and_then(|iso| iso.with_static(r[7], r[8]))
         {
             Ok(iso) => {
-                let opt = options.core(&iso, window, true);
+                let mut opt = options.core(&iso, window, true);
+                if aft.is_some() {
+                    opt.aft_check = false;
+                }
                 rows.push((iso, r[9], opt));
                 index.push(i);
             }
@@ -113,7 +142,7 @@ fn design_map<'py>(
         ),
     };
     let out = py
-        .detach(|| design::map(&rows, gradients, threads, &flag, &done))
+        .detach(|| design::map(&rows, aft, gradients, threads, &flag, &done))
         .map_err(PyErr::from)?;
     let mut vals = Array2::<f64>::from_elem((n, N_METRICS), f64::NAN);
     let mut status = vec![-1_i64; n];
@@ -172,6 +201,11 @@ struct PyBranch<'py> {
     stable: PyReadonlyArray1<'py, bool>,
     stuck: PyReadonlyArray1<'py, bool>,
     special: Vec<PySpecial>,
+    /// Multi-harmonic branch: H (0 or 1 with `coefficients` None: single-harmonic), the
+    /// samples per period and the coefficients (n_points, len) of x [m] on the odd layout.
+    harmonics: usize,
+    samples: usize,
+    coefficients: Option<PyReadonlyArray2<'py, f64>>,
 }
 
 /// The metrics of one branch given as `qf.frf` returns it (per-point arrays and special points);
@@ -194,9 +228,11 @@ fn branch_metrics<'py>(
         stable,
         stuck,
         special,
+        harmonics,
+        samples,
+        coefficients,
     } = branch;
     let iso = iso.core()?;
-    let hb = Hb1::new(&iso, z)?;
     let (omega, xs, xc, u) = (
         slice(&omega, "omega")?,
         slice(&xs, "xs")?,
@@ -218,8 +254,13 @@ fn branch_metrics<'py>(
             "omega, xs, xc, u, stable, stuck must have equal lengths",
         ));
     }
+    // multi-harmonic: U is recomputed here as the map computes it, |(Xs - Z, Xc)|
+    let multi = coefficients.is_some();
+    let u_mh: Vec<f64> = xs.iter().zip(xc).map(|(a, b)| (a - z).hypot(*b)).collect();
+    let u = if multi { &u_mh[..] } else { u };
     let mut sp = Vec::with_capacity(special.len());
     for (kind, sxs, sxc, som, su, index, smooth, refined) in special {
+        let su = if multi { (sxs - z).hypot(sxc) } else { su };
         let kind = design::special_kind(&kind).ok_or_else(|| {
             PyValueError::new_err(format!("special point kind {kind:?} is unknown"))
         })?;
@@ -248,9 +289,27 @@ fn branch_metrics<'py>(
         stuck,
         special: &sp,
     };
-    let m: Metrics = py
-        .detach(|| design::metrics(&hb, window, &v, gradients))
-        .map_err(PyErr::from)?;
+    let m: Metrics = match coefficients {
+        None => {
+            let hb = Hb1::new(&iso, z)?;
+            py.detach(|| design::metrics(&hb, window, &v, gradients))?
+        }
+        Some(c) => {
+            let mhb = Mhb::new(&iso, z, Layout::odd(harmonics)?, samples)?;
+            let c = c.as_array();
+            if c.nrows() != n || c.ncols() != mhb.len() {
+                return Err(PyValueError::new_err(format!(
+                    "coefficients must have shape ({n}, {}), got ({}, {})",
+                    mhb.len(),
+                    c.nrows(),
+                    c.ncols()
+                )));
+            }
+            let q: Vec<f64> = c.iter().copied().collect();
+            let bal = design::MhbMetrics { mhb: &mhb, q: &q };
+            py.detach(|| design::metrics(&bal, window, &v, gradients))?
+        }
+    };
     let g = m.gradients.map(|g| {
         let rows: Vec<Vec<f64>> = g.iter().map(|r| r.to_vec()).collect();
         rows

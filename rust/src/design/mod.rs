@@ -34,6 +34,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use crate::cont::{SpecialKind, MARGINAL_TOL};
 use crate::error::{QzsError, Result};
 use crate::hb::{Branch, Continuation, ContinuationOptions, Hb1, Side, SpecialPoint};
+use crate::mhb::aft::{Layout, Mhb};
+use crate::mhb::continuation::{MhbBranch, MhbContinuation};
 use crate::model::element::Element;
 use crate::model::params::Isolator;
 
@@ -68,6 +70,123 @@ pub struct View<'a> {
     pub stable: &'a [bool],
     pub stuck: &'a [bool],
     pub special: &'a [SpecialPoint],
+}
+
+/// What the metrics need of the harmonic balance a branch was computed with: the
+/// single-harmonic closed form ([`Hb1`]) or the multi-harmonic AFT balance ([`MhbMetrics`]).
+/// The branch's `xs`, `xc` are the first-harmonic coefficients of x and `u` the first-harmonic
+/// amplitude of u in both.
+pub trait Balance {
+    fn isolator(&self) -> &Isolator;
+    /// Base amplitude Z [m].
+    fn z(&self) -> f64;
+    /// Viscous damping coefficient [N s/m].
+    fn c(&self) -> f64;
+    /// Slip deflection d [m] (read only with a finite slip force).
+    fn slip_deflection(&self) -> f64;
+    /// The single-harmonic balance (energy and sensitivities are defined for it only).
+    fn single_harmonic(&self) -> bool;
+    /// The point where T_abs = 1 between branch points `i` and `j = i + 1` of `v`, from the
+    /// guess at the fraction `s` of the interval: ((Xs, Xc, omega), U), None when Newton fails.
+    fn solve_iso(&self, v: &View, i: usize, s: f64) -> Option<([f64; 3], f64)>;
+}
+
+impl Balance for Hb1 {
+    fn isolator(&self) -> &Isolator {
+        Hb1::isolator(self)
+    }
+    fn z(&self) -> f64 {
+        Hb1::z(self)
+    }
+    fn c(&self) -> f64 {
+        Hb1::c(self)
+    }
+    fn slip_deflection(&self) -> f64 {
+        self.element().slip_deflection()
+    }
+    fn single_harmonic(&self) -> bool {
+        true
+    }
+    fn solve_iso(&self, v: &View, i: usize, s: f64) -> Option<([f64; 3], f64)> {
+        let j = i + 1;
+        let guess = [
+            v.xs[i] + s * (v.xs[j] - v.xs[i]),
+            v.xc[i] + s * (v.xc[j] - v.xc[i]),
+            v.omega[i] + s * (v.omega[j] - v.omega[i]),
+        ];
+        let x = solve_iso(self, guess)?;
+        Some((x, self.rel_amplitude(x[0], x[1])))
+    }
+}
+
+/// The multi-harmonic balance of a branch with the coefficients of its points (row-major,
+/// `points x mhb.len()`, layout order), for the T_abs = 1 crossings of the isolation onset.
+pub struct MhbMetrics<'a> {
+    pub mhb: &'a Mhb,
+    pub q: &'a [f64],
+}
+
+impl Balance for MhbMetrics<'_> {
+    fn isolator(&self) -> &Isolator {
+        self.mhb.isolator()
+    }
+    fn z(&self) -> f64 {
+        self.mhb.z()
+    }
+    fn c(&self) -> f64 {
+        self.mhb.c()
+    }
+    fn slip_deflection(&self) -> f64 {
+        self.mhb.d()
+    }
+    fn single_harmonic(&self) -> bool {
+        false
+    }
+    /// Newton on `[R / (kv Z); |X1|^2 / Z^2 - 1] = 0` in (q, omega) from the linear
+    /// interpolation of the two points' coefficients.
+    fn solve_iso(&self, v: &View, i: usize, s: f64) -> Option<([f64; 3], f64)> {
+        let n = self.mhb.len();
+        let i1 = self.mhb.layout().sin_index(1)?;
+        let (a, b) = (
+            &self.q[i * n..(i + 1) * n],
+            &self.q[(i + 1) * n..(i + 2) * n],
+        );
+        let mut q: Vec<f64> = (0..n).map(|k| a[k] + s * (b[k] - a[k])).collect();
+        let mut w = v.omega[i] + s * (v.omega[i + 1] - v.omega[i]);
+        let z = self.mhb.z();
+        let scale = self.mhb.isolator().kv * z;
+        for _ in 0..30 {
+            let e = self.mhb.eval(&q, w).ok()?;
+            let mut f = nalgebra::DVector::zeros(n + 1);
+            let mut m = nalgebra::DMatrix::zeros(n + 1, n + 1);
+            for r in 0..n {
+                f[r] = -e.r[r] / scale;
+                for k in 0..=n {
+                    m[(r, k)] = e.jac[(r, k)] / scale;
+                }
+            }
+            let (xs, xc) = (q[i1], q[i1 + 1]);
+            f[n] = -((xs * xs + xc * xc) / (z * z) - 1.0);
+            m[(n, i1)] = 2.0 * xs / (z * z);
+            m[(n, i1 + 1)] = 2.0 * xc / (z * z);
+            let dx = m.lu().solve(&f)?;
+            let res = f.amax();
+            for k in 0..n {
+                q[k] += dx[k];
+            }
+            w += dx[n];
+            let qn = q.iter().fold(z, |acc, v| acc.max(v.abs()));
+            let small = (0..n).all(|k| dx[k].abs() <= 1e-14 * qn) && dx[n].abs() <= 1e-14 * w.abs();
+            if !(w.is_finite() && w > 0.0) {
+                return None;
+            }
+            if small && res < 1e-10 {
+                let (xs, xc) = (q[i1], q[i1 + 1]);
+                return Some(([xs, xc, w], (xs - z).hypot(xc)));
+            }
+        }
+        None
+    }
 }
 
 /// Metrics of one design, with their sensitivities (NaN where there are none).
@@ -159,7 +278,14 @@ fn iso_of(p: &[f64; N_PARAMS], base: &Isolator) -> Result<(Isolator, f64)> {
 }
 
 /// The metrics of one branch (see the module doc and `qf.design_map` for the definitions).
-pub fn metrics(hb: &Hb1, window: (f64, f64), v: &View, gradients: bool) -> Result<Metrics> {
+pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) -> Result<Metrics> {
+    if gradients && !hb.single_harmonic() {
+        return Err(QzsError::InvalidParameter {
+            name: "gradients",
+            value: 1.0,
+            allowed: "false with harmonics > 1 (sensitivities of the single-harmonic balance only)",
+        });
+    }
     let (w0, w1) = window;
     let z = hb.z();
     let n = v.omega.len();
@@ -228,11 +354,14 @@ pub fn metrics(hb: &Hb1, window: (f64, f64), v: &View, gradients: bool) -> Resul
     let iso_on = isolation_onset(hb, window, v, &cands)?;
     let slips = (0..n).any(|i| v.stable[i] && inw(v.omega[i]) && !v.stuck[i]);
 
-    let el = hb.element();
     let iso = *hb.isolator();
+    let single = hb.single_harmonic();
     let energy = |c: &Cand| -> f64 {
+        if !single {
+            return nan; // the formula is the single-harmonic one
+        }
         let fr = if iso.slip_force.is_finite() {
-            4.0 * iso.slip_force * (c.u - el.slip_deflection()).max(0.0)
+            4.0 * iso.slip_force * (c.u - hb.slip_deflection()).max(0.0)
         } else {
             0.0
         };
@@ -337,7 +466,7 @@ fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
 /// w_min when it isolates everywhere, +inf when a stable stretch still has T_abs >= 1 at w_max.
 /// Crossings T_abs = 1 between branch points are located by Newton on `[R; |X|^2/Z^2 - 1]`.
 fn isolation_onset(
-    hb: &Hb1,
+    hb: &dyn Balance,
     window: (f64, f64),
     v: &View,
     cands: &[Cand],
@@ -373,14 +502,8 @@ fn isolation_onset(
         }
         if (ta >= 1.0) != (tb >= 1.0) {
             let s = (1.0 - ta) / (tb - ta);
-            let guess = [
-                v.xs[i] + s * (v.xs[j] - v.xs[i]),
-                v.xc[i] + s * (v.xc[j] - v.xc[i]),
-                wa + s * (wb - wa),
-            ];
-            if let Some(x) = solve_iso(hb, guess) {
+            if let Some((x, u)) = hb.solve_iso(v, i, s) {
                 if x[2] >= w0 && x[2] <= w1 {
-                    let u = hb.rel_amplitude(x[0], x[1]);
                     consider(
                         Cand {
                             x,
@@ -673,15 +796,84 @@ pub fn branch_metrics(
     metrics(hb, (opt.w_min, opt.w_max), &v, gradients)
 }
 
+/// The multi-harmonic branch of `mhb` on `opt` and its metrics (no sensitivities).
+pub fn evaluate_mhb(
+    mhb: Mhb,
+    opt: &ContinuationOptions,
+    check: &mut dyn FnMut() -> Result<()>,
+) -> Result<(Metrics, crate::cont::Status)> {
+    let br = MhbContinuation::run_with_check(mhb.clone(), opt, check)?;
+    let m = mhb_branch_metrics(&mhb, opt, &br)?;
+    Ok((m, br.status))
+}
+
+/// The metrics of a continued multi-harmonic branch, read as `qf.frf(..., harmonics=H)` reads
+/// it: the first-harmonic coefficients (Xs, Xc) of x, U = |(Xs - Z, Xc)| (the first harmonic of
+/// u), stable from Hill, stuck when the element never slips over the period.
+pub fn mhb_branch_metrics(mhb: &Mhb, opt: &ContinuationOptions, br: &MhbBranch) -> Result<Metrics> {
+    let i1 = mhb
+        .layout()
+        .sin_index(1)
+        .ok_or(QzsError::InvalidParameter {
+            name: "harmonics",
+            value: 0.0,
+            allowed: "a layout containing the first harmonic",
+        })?;
+    let z = mhb.z();
+    let p = &br.points;
+    let omega: Vec<f64> = p.iter().map(|q| q.omega).collect();
+    let xs: Vec<f64> = p.iter().map(|q| q.q[i1]).collect();
+    let xc: Vec<f64> = p.iter().map(|q| q.q[i1 + 1]).collect();
+    let u: Vec<f64> = p.iter().map(|q| (q.q[i1] - z).hypot(q.q[i1 + 1])).collect();
+    let stable: Vec<bool> = p
+        .iter()
+        .map(|q| q.max_re < MARGINAL_TOL * q.omega)
+        .collect();
+    let stuck: Vec<bool> = p.iter().map(|q| q.stuck).collect();
+    let q: Vec<f64> = p.iter().flat_map(|q| q.q.iter().copied()).collect();
+    let special: Vec<SpecialPoint> = br
+        .special
+        .iter()
+        .map(|s| SpecialPoint {
+            kind: s.kind,
+            xs: s.q[i1],
+            xc: s.q[i1 + 1],
+            omega: s.omega,
+            u: (s.q[i1] - z).hypot(s.q[i1 + 1]),
+            index: s.index,
+            smooth: s.smooth,
+            refined: s.refined,
+        })
+        .collect();
+    let v = View {
+        omega: &omega,
+        xs: &xs,
+        xc: &xc,
+        u: &u,
+        stable: &stable,
+        stuck: &stuck,
+        special: &special,
+    };
+    metrics(
+        &MhbMetrics { mhb, q: &q },
+        (opt.w_min, opt.w_max),
+        &v,
+        false,
+    )
+}
+
 /// One entry of a map: the metrics, or the error of its continuation, and the branch status.
 pub type Entry = std::result::Result<(Metrics, crate::cont::Status), QzsError>;
 
 /// Every design `(isolator, Z)` with its options, over rayon on `threads` threads (0: all
-/// cores). `cancel` stops the remaining entries (each running continuation stops within one
-/// point: they poll it); `done` counts finished entries. Entries are independent and each is
-/// computed exactly as alone, so the results do not depend on the thread count.
+/// cores). `aft = Some((H, samples))`: the multi-harmonic balance on the odd orders up to H
+/// ([`evaluate_mhb`]; no sensitivities), None: the single-harmonic one. `cancel` stops the
+/// remaining entries (each running continuation stops within one point: they poll it); `done`
+/// counts finished entries. Entries are independent and each is computed exactly as alone, so
+/// the results do not depend on the thread count.
 pub fn map(
     designs: &[(Isolator, f64, ContinuationOptions)],
+    aft: Option<(usize, usize)>,
     gradients: bool,
     threads: usize,
     cancel: &AtomicBool,
@@ -702,7 +894,14 @@ pub fn map(
                         Ok(())
                     }
                 };
-                let r = Hb1::new(iso, *z).and_then(|hb| evaluate(hb, opt, gradients, &mut check));
+                let r = match aft {
+                    None => {
+                        Hb1::new(iso, *z).and_then(|hb| evaluate(hb, opt, gradients, &mut check))
+                    }
+                    Some((h, samples)) => Layout::odd(h)
+                        .and_then(|lay| Mhb::new(iso, *z, lay, samples))
+                        .and_then(|mhb| evaluate_mhb(mhb, opt, &mut check)),
+                };
                 done.fetch_add(1, Ordering::Relaxed);
                 r
             })
