@@ -386,3 +386,87 @@ def test_white_noise_objective_bad_input_is_one_line():
             excitation={"white_noise": {"S1": 1.0}},
             objective="rms_acc",
         )
+
+
+_STUDY = """
+[isolator]
+static_load = 5.0
+[vary]
+slip_force = [8.0, 20.0, 30.0]
+[excitation]
+Zhat = [0.02, 0.035]
+[constraints]
+ratchet_free = true
+[white_noise]
+S0 = 1.0
+band = [1.0, 100.0]
+duration = 2.0
+fs = 500.0
+n_runs = 3
+seed = 0
+[plot]
+metrics = ["peak_T_abs"]
+x = "slip_force"
+y = "Zhat"
+objective = "rms_acc"
+objectives = ["peak_T_abs", "rms_acc"]
+"""
+
+
+def test_design_cli_ratchet_free_and_white_noise_objective(tmp_path):
+    """The CLI's ratchet-free constraint and white-noise objective on a tiny study (3 slip
+    forces x 2 amplitudes, static load 5 N, 3 runs of 2 s): rms_acc and its sampling error
+    equal Monte Carlo campaigns recomputed with the same seed for each design (rel 1e-12: the
+    same runs), the ratchet-free amplitude equals ratchet_free_over_window, and the reported
+    optimum is the brute-force least rms_acc among the designs ratchet-free up to the largest
+    amplitude."""
+    from qzsfric._ratchet import ratchet_free_over_window
+
+    cfg = tmp_path / "study.toml"
+    cfg.write_text(_STUDY)
+    out = tmp_path / "out"
+    assert main(["design", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    ds = xr.open_dataset(out / "design_map.nc", engine="scipy")
+    base = ISO.replace(static_load=5.0)
+    window = (0.02 * WN, 0.4 * WN)
+    wn = {"S0": 1.0, "band": (1.0, 100.0), "duration": 2.0, "fs": 500.0, "seed": 0}
+    ok = []
+    for i, sf in enumerate([8.0, 20.0, 30.0]):
+        d = base.replace(slip_force=sf)
+        rms = np.asarray(qf.monte_carlo(d, 3, progress=False, **wn).rms)
+        assert float(ds["rms_acc"][i]) == pytest.approx(rms.mean(), rel=1e-12)
+        err = rms.std(ddof=1) / np.sqrt(3)
+        assert float(ds["rms_acc_error"][i]) == pytest.approx(err, rel=1e-12)
+        zf = ratchet_free_over_window(d, window)[0]
+        assert float(ds["ratchet_free_Z"][i]) == pytest.approx(zf, rel=1e-12)
+        assert float(ds["Z_max"][i]) == pytest.approx(0.035 * d.a, rel=1e-15)
+        if zf >= 0.035 * d.a:
+            ok.append((float(rms.mean()), sf, float(err)))
+    summary = (out / "summary.md").read_text()
+    assert "rms_acc_error is its sampling error" in summary
+    assert ok, "the study should have an admissible design"
+    val, sf, err = min(ok)
+    assert f"slip_force = {sf:g}, rms_acc = {val:.4g}." in summary
+    assert f"rms_acc = {val:.5g} +- {err:.2g} m/s^2" in summary
+    assert "- ratchet_free (factor 1): ratchet-free up to" in summary
+    assert (out / "pareto_front.png").stat().st_size > 5000
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (("n_runs = 3", "runs = 3"), "unknown key 'runs' in [white_noise]; allowed: S0, band"),
+        (("n_runs = 3", "n_runs = 1"), "[white_noise] n_runs = 1 is invalid"),
+        (("S0 = 1.0\n", ""), "[white_noise] needs S0"),
+        (("static_load = 5.0", "static_load = 0.0"), "ratchet_free needs a static load"),
+        (("ratchet_free = true", "ratchet_free = 0.5"), "ratchet_free = 0.5 is invalid"),
+        (("ratchet_free = true", "ratchet_fre = true"), "unknown key 'ratchet_fre'"),
+        (('objective = "rms_acc"', 'objective = "rms"'), "objective = 'rms' is invalid"),
+    ],
+)
+def test_design_cli_new_keys_bad_input_is_one_line(tmp_path, capsys, edit, message):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(_STUDY.replace(*edit))
+    assert main(["design", "--config", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err

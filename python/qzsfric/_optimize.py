@@ -590,14 +590,19 @@ def front_of_map(ds: Any, objectives: tuple[str, str], zname: str) -> tuple[Any,
     import pandas as pd
 
     for o in objectives:
-        if o not in METRICS:
+        if o not in METRICS and o not in ds.data_vars:
             raise ValueError(f"objective {o!r} is invalid: allowed are {', '.join(METRICS)}")
     if len(objectives) != 2 or objectives[0] == objectives[1]:
         raise ValueError(
             f"objectives = {tuple(objectives)!r} is invalid: allowed are two different metrics"
         )
-    a = ds[objectives[0]].max(dim=zname).to_dataframe()
-    b = ds[objectives[1]].max(dim=zname).to_dataframe()
+
+    def worst(o: str) -> Any:  # a variable without the amplitude dimension (e.g. rms_acc) as is
+        v = ds[o]
+        return (v.max(dim=zname) if zname in v.dims else v).to_dataframe()
+
+    a = worst(objectives[0])
+    b = worst(objectives[1])
     df = a.join(b).reset_index()
     df = df.dropna(subset=list(objectives))
     df = pd.DataFrame(df).reset_index(drop=True)
