@@ -10,13 +10,15 @@ branches pass through both folds), every metric, over the Table 1 window Omega =
   process actually obtained (2.0 on a quiet 2-core machine),
 * the same map built by calling ``qf.frf(...).metrics()`` in a Python loop (one core),
 * with ``gradients=True`` on all cores (the implicit-function sensitivities);
+* a ``--mhb`` x ``--mhb`` map at ``harmonics=5`` (all cores and one thread) against the loop
+  over ``qf.frf(..., harmonics=5).metrics()`` (entries checked bit for bit);
 * one optimisation of slip force and damping (worst-case peak over Zhat 0.035 .. 0.055,
   slip force >= 1.05 m g): SLSQP with the sensitivities vs scipy's differential_evolution.
 
 All in one run, medians of ``--repeat`` runs; reported as times and ratios. The loop's metrics
 are checked equal (bit for bit) to the map's.
 
-Run: python benches/bench_design.py [--repeat N] [--n 40]
+Run: python benches/bench_design.py [--repeat N] [--n 40] [--mhb 6]
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--n", type=int, default=40)
+    ap.add_argument("--mhb", type=int, default=6, help="side of the H = 5 map (0: skip)")
     args = ap.parse_args()
     load0 = os.getloadavg()
     iso = qf.Isolator.paper()
@@ -112,6 +115,57 @@ def main() -> None:
     print(f"qf.frf loop (Python)  : {t_loop:.3f} s  -> map is {t_loop / t_all:.2f}x faster")
     print(f"design_map, gradients : {t_grad:.3f} s  ({t_grad / t_all:.2f}x the plain map)")
     print(f"entries identical to the loop and across thread counts: {same}")
+
+    if args.mhb > 0:  # the multi-harmonic map (H = 5, odd orders) against the loop
+        sf5 = np.linspace(5.0, 30.0, args.mhb)
+        zh5 = np.linspace(0.015, 0.065, args.mhb)
+
+        def map5(threads: int | None):
+            return qf.design_map(
+                iso,
+                vary={"slip_force": sf5},
+                Zhat=zh5,
+                omega=window,
+                harmonics=5,
+                progress=False,
+                threads=threads,
+            )
+
+        def loop5():
+            out = {}
+            for f in sf5:
+                d = iso.replace(slip_force=float(f))
+                for z in zh5:
+                    out[(f, z)] = qf.frf(d, float(z) * d.a, window, harmonics=5, warn=False)
+            return {k: r.metrics() for k, r in out.items()}
+
+        t5 = {"all": [], "one": []}
+        for _ in range(max(1, args.repeat // 2)):
+            t0 = time.perf_counter()
+            ds5 = map5(None)
+            t5["all"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            map5(1)
+            t5["one"].append(time.perf_counter() - t0)
+        t5_all, t5_one = (statistics.median(t5[k]) for k in ("all", "one"))
+        t5_loop, lp = med(loop5, 1)
+        same5 = all(
+            (ds5[m].sel(slip_force=f, Zhat=z).item() == v)
+            or (np.isnan(v) and np.isnan(ds5[m].sel(slip_force=f, Zhat=z).item()))
+            for (f, z), mm in lp.items()
+            for m, v in mm.items()
+        )
+        n5 = args.mhb * args.mhb
+        print(
+            f"H = 5 map {args.mhb} x {args.mhb}, all cores: {t5_all:.3f} s "
+            f"({t5_all / n5:.3f} s per entry)"
+        )
+        print(f"H = 5 map, 1 thread     : {t5_one:.3f} s -> second core {t5_one / t5_all:.2f}x")
+        print(
+            f"H = 5 qf.frf loop       : {t5_loop:.3f} s "
+            f"-> 1-thread map {t5_loop / t5_one:.2f}x faster"
+        )
+        print(f"H = 5 entries identical to the loop: {same5}")
 
     # one optimisation of slip force and damping over an amplitude range: SLSQP with the
     # implicit-function gradients against scipy's derivative-free global search, same objective
