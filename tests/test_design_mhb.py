@@ -139,3 +139,36 @@ def test_refusals_at_harmonics_above_one():
     full = qf.frf(ISO, 0.05 * ISO.a, WINDOW, harmonics=2, full_harmonics=True, warn=False)
     with pytest.raises(ValueError, match="full_harmonics = True"):
         full.metrics()
+
+
+def test_cancel_token_stops_a_running_multi_harmonic_map():
+    """Ctrl-C at H = 5: the token stops the core within one continuation's poll (0.2 s of
+    wall time plus one point), not after the 40 entries (about 2 s here on one thread)."""
+    import threading
+    import time
+
+    from qzsfric import _core
+    from qzsfric._design import _core_options
+
+    rows = np.tile(np.array(ISO._params + (0.055 * ISO.a,)), (40, 1))
+    opts = _core_options(None, WINDOW[1])
+    opts.harmonics = 5
+    token = _core.DesignToken()
+    box = {}
+
+    def work():
+        try:
+            box["out"] = _core.design_map(rows, WINDOW, opts, False, 1, token)
+        except BaseException as exc:
+            box["err"] = exc
+
+    th = threading.Thread(target=work)
+    th.start()
+    time.sleep(0.1)
+    t0 = time.perf_counter()
+    token.cancel()
+    th.join(30)
+    assert not th.is_alive()
+    assert isinstance(box.get("err"), KeyboardInterrupt)
+    assert token.done() < 40
+    assert time.perf_counter() - t0 < 5
