@@ -416,6 +416,12 @@ class HbBranch:
     @property
     def special(self) -> list[tuple[str, float, float, float, float, int, bool, bool]]: ...
     @property
+    def harmonics(self) -> int: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def coefficients(self) -> NDArray[np.float64] | None: ...
+    @property
     def status(self) -> str: ...
     @property
     def message(self) -> str: ...
@@ -608,7 +614,7 @@ class DesignToken:
 def design_map(
     designs: NDArray[np.float64],
     window: tuple[float, float],
-    options: _ContinuationOptions,
+    options: _ContinuationOptions,  # plus an optional ``harmonics`` (H > 1: multi-harmonic)
     gradients: bool,
     threads: int,
     token: DesignToken | None = None,
@@ -617,7 +623,8 @@ def design_map(
 ]: ...
 
 class _Branch(Protocol):
-    """What ``branch_metrics`` reads: one single-harmonic branch as ``qf.frf`` returns it."""
+    """What ``branch_metrics`` reads: one branch as ``qf.frf`` returns it (multi-harmonic:
+    ``coefficients`` not None, on the odd layout of ``harmonics`` with ``samples``)."""
 
     @property
     def iso(self) -> _Isolator: ...
@@ -639,6 +646,12 @@ class _Branch(Protocol):
     def stuck(self) -> NDArray[np.bool_]: ...
     @property
     def special(self) -> list[tuple[str, float, float, float, float, int, bool, bool]]: ...
+    @property
+    def harmonics(self) -> int: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def coefficients(self) -> NDArray[np.float64] | None: ...
 
 def branch_metrics(
     branch: _Branch, gradients: bool

@@ -302,16 +302,16 @@ class FRF:
         """
         from . import _core
 
-        multi = isinstance(self, MHBFRF)
-        if multi and self.full_harmonics:
+        mh = self if isinstance(self, MHBFRF) else None
+        if mh is not None and mh.full_harmonics:
             raise ValueError(
                 "metrics() is invalid for full_harmonics = True: allowed are single-harmonic "
                 "FRFs and multi-harmonic ones on the odd orders (full_harmonics = False)"
             )
-        if multi and gradients:
+        if mh is not None and gradients:
             raise ValueError(
                 f"gradients = True is invalid for a multi-harmonic FRF (harmonics = "
-                f"{self.harmonics}): allowed for harmonics = 1 only"
+                f"{mh.harmonics}): allowed for harmonics = 1 only"
             )
 
         special = [
@@ -328,9 +328,9 @@ class FRF:
             stable=np.ascontiguousarray(self.stable),
             stuck=np.ascontiguousarray(self.stuck),
             special=special,
-            harmonics=self.harmonics if multi else 1,
-            samples=self.samples if multi else 0,
-            coefficients=np.ascontiguousarray(self.coefficients) if multi else None,
+            harmonics=1 if mh is None else mh.harmonics,
+            samples=0 if mh is None else mh.samples,
+            coefficients=None if mh is None else np.ascontiguousarray(mh.coefficients),
         )
         vals, grads = _core.branch_metrics(branch, bool(gradients))
         names = list(_core.DESIGN_METRICS)
