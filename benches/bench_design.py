@@ -68,35 +68,39 @@ def main() -> None:
         return out
 
     def med(fn, repeat):
-        ts = []
+        """(median wall time, result, median CPU time of this process) of ``repeat`` runs."""
+        ts, cs = [], []
         res = None
         for _ in range(repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = fn()
             ts.append(time.perf_counter() - t0)
-        return statistics.median(ts), res
+            cs.append(time.process_time() - c0)
+        return statistics.median(ts), res, statistics.median(cs)
 
     pool = cf.ProcessPoolExecutor(2)
     run_map(None)  # warm-up
     run_map(1, executor=pool)  # starts the workers
     # alternate the three variants so that a change of the machine's load hits all alike
     t = {"all": [], "one": [], "proc": []}
-    cores = []
+    cores, cpu_one = [], []
     for _ in range(args.repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         ds = run_map(None)
         t["all"].append(time.perf_counter() - t0)
         cores.append((time.process_time() - c0) / t["all"][-1])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         ds1 = run_map(1)
         t["one"].append(time.perf_counter() - t0)
+        cpu_one.append(time.process_time() - c0)
         t0 = time.perf_counter()
         dsp = run_map(1, executor=pool)
         t["proc"].append(time.perf_counter() - t0)
     pool.shutdown()
     t_all, t_one, t_proc = (statistics.median(t[k]) for k in ("all", "one", "proc"))
-    t_loop, loop = med(run_loop, max(1, args.repeat // 2))
-    t_grad, _ = med(lambda: run_map(None, True), 1)
+    t_loop, loop, c_loop = med(run_loop, max(1, args.repeat // 2))
+    t_grad, _, _ = med(lambda: run_map(None, True), 1)
+    c_one = statistics.median(cpu_one)
     same = (
         np.array_equal(ds["peak_T_abs"].values, loop, equal_nan=True)
         and ds.equals(ds1)
@@ -113,6 +117,10 @@ def main() -> None:
         f"median {statistics.median(cores):.2f} (runs {', '.join(f'{c:.2f}' for c in cores)})"
     )
     print(f"qf.frf loop (Python)  : {t_loop:.3f} s  -> map is {t_loop / t_all:.2f}x faster")
+    print(
+        f"CPU time (robust on a shared machine): 1-thread map {c_one:.3f} s "
+        f"({1e3 * c_one / n:.2f} ms per entry), loop {c_loop:.3f} s -> {c_loop / c_one:.2f}x"
+    )
     print(f"design_map, gradients : {t_grad:.3f} s  ({t_grad / t_all:.2f}x the plain map)")
     print(f"entries identical to the loop and across thread counts: {same}")
 
@@ -140,15 +148,18 @@ def main() -> None:
             return {k: r.metrics() for k, r in out.items()}
 
         t5 = {"all": [], "one": []}
+        c5 = []
         for _ in range(max(1, args.repeat // 2)):
             t0 = time.perf_counter()
             ds5 = map5(None)
             t5["all"].append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             map5(1)
             t5["one"].append(time.perf_counter() - t0)
+            c5.append(time.process_time() - c0)
         t5_all, t5_one = (statistics.median(t5[k]) for k in ("all", "one"))
-        t5_loop, lp = med(loop5, 1)
+        t5_loop, lp, c5_loop = med(loop5, 1)
+        c5_one = statistics.median(c5)
         same5 = all(
             (ds5[m].sel(slip_force=f, Zhat=z).item() == v)
             or (np.isnan(v) and np.isnan(ds5[m].sel(slip_force=f, Zhat=z).item()))
@@ -164,6 +175,10 @@ def main() -> None:
         print(
             f"H = 5 qf.frf loop       : {t5_loop:.3f} s "
             f"-> 1-thread map {t5_loop / t5_one:.2f}x faster"
+        )
+        print(
+            f"H = 5 CPU time: 1-thread map {c5_one:.3f} s ({1e3 * c5_one / n5:.1f} ms per "
+            f"entry), loop {c5_loop:.3f} s -> {c5_loop / c5_one:.2f}x"
         )
         print(f"H = 5 entries identical to the loop: {same5}")
 
