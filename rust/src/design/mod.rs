@@ -949,6 +949,47 @@ mod tests {
         assert_eq!(m.values[11], 1.0);
     }
 
+    /// The multi-harmonic metrics at H = 1 (the AFT branch, its T_abs = 1 Newton) against the
+    /// closed form: the AFT sampling error of the slip kink, measured <= 3.1e-5 relative
+    /// (omega of a flat U maximum), <= 3e-7 for the rest; bound 1e-4. No energy, no gradients.
+    #[test]
+    fn mhb_metrics_at_h1_match_the_closed_form() {
+        let (hb, opt, br) = paper_branch(5.0, 0.035);
+        let a = branch_metrics(&hb, &opt, &br, false).unwrap();
+        let mhb = Mhb::new(
+            hb.isolator(),
+            hb.z(),
+            Layout::odd(1).unwrap(),
+            crate::mhb::default_samples(1),
+        )
+        .unwrap();
+        let bm = MhbContinuation::run(mhb.clone(), &opt).unwrap();
+        let b = mhb_branch_metrics(&mhb, &opt, &bm).unwrap();
+        for (name, (&x, &y)) in METRIC_NAMES.iter().zip(a.values.iter().zip(&b.values)) {
+            if *name == "energy_at_peak" {
+                assert!(y.is_nan());
+            } else if x.is_nan() {
+                assert!(y.is_nan(), "{name}");
+            } else {
+                assert!((y - x).abs() <= 1e-4 * x.abs(), "{name}: {x} {y}");
+            }
+        }
+        let q: Vec<f64> = bm.points.iter().flat_map(|p| p.q.clone()).collect();
+        let omega: Vec<f64> = bm.points.iter().map(|p| p.omega).collect();
+        let f = vec![false; omega.len()];
+        let v = View {
+            omega: &omega,
+            xs: &omega,
+            xc: &omega,
+            u: &omega,
+            stable: &f,
+            stuck: &f,
+            special: &[],
+        };
+        let bal = MhbMetrics { mhb: &mhb, q: &q };
+        assert!(metrics(&bal, (opt.w_min, opt.w_max), &v, true).is_err());
+    }
+
     #[test]
     fn solve3_matches_a_known_solution() {
         let a = [[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]];
