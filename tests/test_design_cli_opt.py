@@ -462,6 +462,7 @@ def test_design_cli_ratchet_free_and_white_noise_objective(tmp_path):
         (("ratchet_free = true", "ratchet_free = 0.5"), "ratchet_free = 0.5 is invalid"),
         (("ratchet_free = true", "ratchet_fre = true"), "unknown key 'ratchet_fre'"),
         (('objective = "rms_acc"', 'objective = "rms"'), "objective = 'rms' is invalid"),
+        (("Zhat = [0.02, 0.035]", "Zhat = [0.02, 0.035]\nharmonics = 0"), "harmonics = 0 is"),
     ],
 )
 def test_design_cli_new_keys_bad_input_is_one_line(tmp_path, capsys, edit, message):
@@ -470,3 +471,31 @@ def test_design_cli_new_keys_bad_input_is_one_line(tmp_path, capsys, edit, messa
     assert main(["design", "--config", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
+
+
+def test_design_cli_harmonics_gives_the_multi_harmonic_map(tmp_path):
+    """``harmonics = 3`` in [excitation]: the CLI's NetCDF holds design_map(..., harmonics=3)
+    exactly (energy_at_peak NaN, as documented)."""
+    cfg = tmp_path / "h3.toml"
+    cfg.write_text(
+        "[vary]\nslip_force = [5.0, 10.0]\n[excitation]\nZhat = [0.035]\nharmonics = 3\n"
+        '[plot]\nmetrics = ["peak_T_abs"]\n'
+    )
+    out = tmp_path / "out"
+    assert main(["design", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    ds = xr.open_dataset(out / "design_map.nc", engine="scipy")
+    want = qf.design_map(
+        ISO,
+        vary={"slip_force": [5.0, 10.0]},
+        Zhat=[0.035],
+        omega=(0.02 * WN, 0.4 * WN),
+        harmonics=3,
+        progress=False,
+    )
+    for m in ("peak_T_abs", "jump_down", "isolation_onset", "stroke", "energy_at_peak"):
+        np.testing.assert_array_equal(ds[m].values, want[m].values)
+    assert np.isnan(ds["energy_at_peak"].values).all()
+    summary = (out / "summary.md").read_text()
+    assert "harmonics = 3" in summary
+    # one amplitude: no contour over (slip_force, Zhat), said in the summary instead of failing
+    assert "no contour plots: slip_force or Zhat has a single value" in summary

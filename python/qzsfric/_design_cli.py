@@ -310,7 +310,10 @@ def run(config: str, out: Path, progress: bool) -> int:
         if d not in dims:
             _fail(f"[plot] {d!r} is invalid: allowed are the map's dimensions {', '.join(dims)}")
     figs = []
-    if x != y:
+    skipped = None
+    if x != y and min(ds.sizes[x], ds.sizes[y]) < 2:  # a contour needs two values per axis
+        skipped = f"no contour plots: {x} or {y} has a single value"
+    elif x != y:
         others = [d for d in dims if d not in (x, y)]
         adm = admissible(ds, cons, others)
         for metric in plot.get("metrics", [objective]):
@@ -438,6 +441,6 @@ def run(config: str, out: Path, progress: bool) -> int:
             f"both minimised): {len(front)} designs, {o1} {front[o1].min():.4g} .. "
             f"{front[o1].max():.4g}, {o2} {front[o2].min():.4g} .. {front[o2].max():.4g}.",
         ]
-    lines += ["", "Files: " + ", ".join(written + figs), ""]
+    lines += ["", "Files: " + ", ".join(written + figs) + (f" ({skipped})" if skipped else ""), ""]
     (out / "summary.md").write_text("\n".join(lines))
     return 0
