@@ -499,3 +499,27 @@ def test_design_cli_harmonics_gives_the_multi_harmonic_map(tmp_path):
     assert "harmonics = 3" in summary
     # one amplitude: no contour over (slip_force, Zhat), said in the summary instead of failing
     assert "no contour plots: slip_force or Zhat has a single value" in summary
+
+
+def test_design_example_shows_the_optional_keys_commented(capsys):
+    """--example prints ratchet_free, static_load, harmonics and the [white_noise] table as
+    comments, each uncommented key valid in the table the comment sits in."""
+    from qzsfric import _design_cli
+
+    assert main(["design", "--example"]) == 0
+    text = capsys.readouterr().out
+    for key in ("ratchet_free", "static_load", "harmonics", "S0", "band", "n_runs", "seed"):
+        assert f"# {key} = " in text, key
+    assert "# [white_noise]" in text
+    import re
+
+    table, seen = None, 0
+    for line in text.splitlines():
+        t = re.match(r"^#? ?\[(\w+)\]", line)
+        k = re.match(r"^#? ?([A-Za-z_]\w*) *=", line)
+        if t:
+            table = t.group(1)
+        elif k and table is not None and _design_cli._TABLES[table] is not None:
+            assert k.group(1) in _design_cli._TABLES[table], (table, line)
+            seen += 1
+    assert seen >= 20
