@@ -89,8 +89,17 @@ fn floquet_exponents(m: f64, c: f64, omega: f64, a: [[f64; 2]; 2]) -> PyResult<(
     Ok((f.exponents.map(|z| c(&z)), f.roots.map(|z| c(&z))))
 }
 
-fn arr<'py, T: numpy::Element>(py: Python<'py>, v: Vec<T>) -> Bound<'py, PyArray1<T>> {
-    v.into_pyarray(py)
+/// The column `f` of the points `p` as a numpy array.
+pub(crate) fn column<P, T: numpy::Element>(
+    py: Python<'_>,
+    p: &[P],
+    f: impl Fn(&P) -> T,
+) -> Py<PyArray1<T>> {
+    p.iter()
+        .map(f)
+        .collect::<Vec<T>>()
+        .into_pyarray(py)
+        .unbind()
 }
 
 /// The continuation options as Python passes them: any object with these attributes
@@ -184,9 +193,7 @@ fn hb_continue(
     let opt = options.core(&iso, window, true);
     let br = py.detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))?;
     let p = &br.points;
-    let col = |f: &dyn Fn(&crate::hb::BranchPoint) -> f64| {
-        arr(py, p.iter().map(f).collect::<Vec<f64>>()).unbind()
-    };
+    let col = |f: fn(&crate::hb::BranchPoint) -> f64| column(py, p, f);
     let special: Vec<Special> = br
         .special
         .iter()
@@ -204,22 +211,18 @@ fn hb_continue(
         })
         .collect();
     Ok(HbBranch {
-        xs: col(&|q| q.xs),
-        xc: col(&|q| q.xc),
-        omega: col(&|q| q.omega),
-        u: col(&|q| q.u),
-        domega_ds: col(&|q| q.t_out[2]),
-        max_re: col(&|q| q.floquet_in.max_re),
-        floquet1_re: col(&|q| q.floquet_in.exponents[0].re),
-        floquet1_im: col(&|q| q.floquet_in.exponents[0].im),
-        floquet2_re: col(&|q| q.floquet_in.exponents[1].re),
-        floquet2_im: col(&|q| q.floquet_in.exponents[1].im),
-        kink: arr(py, p.iter().map(|q| q.kink).collect::<Vec<bool>>()).unbind(),
-        iterations: arr(
-            py,
-            p.iter().map(|q| q.iterations as i64).collect::<Vec<i64>>(),
-        )
-        .unbind(),
+        xs: col(|q| q.xs),
+        xc: col(|q| q.xc),
+        omega: col(|q| q.omega),
+        u: col(|q| q.u),
+        domega_ds: col(|q| q.t_out[2]),
+        max_re: col(|q| q.floquet_in.max_re),
+        floquet1_re: col(|q| q.floquet_in.exponents[0].re),
+        floquet1_im: col(|q| q.floquet_in.exponents[0].im),
+        floquet2_re: col(|q| q.floquet_in.exponents[1].re),
+        floquet2_im: col(|q| q.floquet_in.exponents[1].im),
+        kink: column(py, p, |q| q.kink),
+        iterations: column(py, p, |q| q.iterations as i64),
         special,
         status: br.status.name(),
         message: br.message.clone(),

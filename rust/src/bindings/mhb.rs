@@ -5,10 +5,10 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::hb::{stats, PyOptions};
+use super::hb::{column, stats, PyOptions};
 use super::{poll_signals, slice, PyIsolator};
 use crate::cont::RunBranch;
-use crate::mhb::continuation::MhbContinuation;
+use crate::mhb::continuation::{MhbContinuation, MhbPoint, MhbSpecial};
 use crate::mhb::{hill_floquet, Layout, Mhb};
 
 type C = (f64, f64);
@@ -157,80 +157,62 @@ pub(crate) struct MhbBranch {
 
 type Col = Py<PyArray1<f64>>;
 
-/// The [`MhbBranch`] of `$br` (of `MhbPoint`s or `RatchetPoint`s, which share these field
-/// names) with `samples` per period; the ratchet columns are `None`.
-macro_rules! mhb_branch {
-    ($py:expr, $br:expr, $samples:expr) => {{
-        let py = $py;
-        let br = &$br;
-        let p = &br.points;
-        let n = p.first().map(|x| x.q.len()).unwrap_or(0);
-        let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
-        let qa = if q.is_empty() {
-            PyArray2::zeros(py, [0, n], false)
-        } else {
-            PyArray2::from_vec2(py, &q)
-                .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
-        };
-        macro_rules! col {
-            ($f:expr) => {
-                p.iter()
-                    .map($f)
-                    .collect::<Vec<f64>>()
-                    .into_pyarray(py)
-                    .unbind()
-            };
-        }
-        MhbBranch {
-            q: qa.unbind(),
-            omega: col!(|x| x.omega),
-            domega_ds: col!(|x| x.t[n]),
-            x_pp: col!(|x| x.x_pp),
-            u_pp: col!(|x| x.u_pp),
-            u_half_range: col!(|x| x.u_half_range),
-            max_re: col!(|x| x.max_re),
-            hill_accuracy: col!(|x| x.hill_accuracy),
-            hill_accuracy_dominant: col!(|x| x.hill_accuracy_dominant),
-            aft_error: col!(|x| x.aft_error),
-            floquet1_re: col!(|x| x.floquet[0].re),
-            floquet1_im: col!(|x| x.floquet[0].im),
-            floquet2_re: col!(|x| x.floquet[1].re),
-            floquet2_im: col!(|x| x.floquet[1].im),
-            stuck: p
-                .iter()
-                .map(|x| x.stuck)
-                .collect::<Vec<bool>>()
-                .into_pyarray(py)
-                .unbind(),
-            iterations: p
-                .iter()
-                .map(|x| x.iterations as i64)
-                .collect::<Vec<i64>>()
-                .into_pyarray(py)
-                .unbind(),
-            special: br
-                .special
-                .iter()
-                .map(|s| {
-                    (
-                        s.kind.name(),
-                        s.q.clone(),
-                        s.omega,
-                        s.index,
-                        s.smooth,
-                        s.refined,
-                    )
-                })
-                .collect(),
-            status: br.status.name(),
-            message: br.message.clone(),
-            omega_scale: br.omega_scale,
-            samples: $samples,
-            stats: stats(py, br, Some($samples))?.unbind(),
-            drift_per_cycle: None,
-            level: None,
-        }
-    }};
+/// The [`MhbBranch`] of `br` (of `MhbPoint`s or `RatchetPoint`s) with `samples` per period;
+/// the ratchet columns are `None`.
+fn mhb_branch<X>(
+    py: Python<'_>,
+    br: &crate::cont::Branch<MhbPoint<X>, MhbSpecial>,
+    samples: usize,
+) -> PyResult<MhbBranch> {
+    let p = &br.points;
+    let n = p.first().map(|x| x.q.len()).unwrap_or(0);
+    let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
+    let qa = if q.is_empty() {
+        PyArray2::zeros(py, [0, n], false)
+    } else {
+        PyArray2::from_vec2(py, &q)
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
+    };
+    let col = |f: fn(&MhbPoint<X>) -> f64| column(py, p, f);
+    Ok(MhbBranch {
+        q: qa.unbind(),
+        omega: col(|x| x.omega),
+        domega_ds: column(py, p, |x| x.t[n]),
+        x_pp: col(|x| x.x_pp),
+        u_pp: col(|x| x.u_pp),
+        u_half_range: col(|x| x.u_half_range),
+        max_re: col(|x| x.max_re),
+        hill_accuracy: col(|x| x.hill_accuracy),
+        hill_accuracy_dominant: col(|x| x.hill_accuracy_dominant),
+        aft_error: col(|x| x.aft_error),
+        floquet1_re: col(|x| x.floquet[0].re),
+        floquet1_im: col(|x| x.floquet[0].im),
+        floquet2_re: col(|x| x.floquet[1].re),
+        floquet2_im: col(|x| x.floquet[1].im),
+        stuck: column(py, p, |x| x.stuck),
+        iterations: column(py, p, |x| x.iterations as i64),
+        special: br
+            .special
+            .iter()
+            .map(|s| {
+                (
+                    s.kind.name(),
+                    s.q.clone(),
+                    s.omega,
+                    s.index,
+                    s.smooth,
+                    s.refined,
+                )
+            })
+            .collect(),
+        status: br.status.name(),
+        message: br.message.clone(),
+        omega_scale: br.omega_scale,
+        samples,
+        stats: stats(py, br, Some(samples))?.unbind(),
+        drift_per_cycle: None,
+        level: None,
+    })
 }
 
 /// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
@@ -250,7 +232,7 @@ fn mhb_continue(
     let samples = mhb.samples();
     let opt = options.core(mhb.isolator(), window, hill);
     let br = py.detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))?;
-    Ok(mhb_branch!(py, br, samples))
+    mhb_branch(py, &br, samples)
 }
 
 /// The steady ratchet (the isolator's static load through the contact and its payload
@@ -267,7 +249,7 @@ fn ratchet_continue(
     aft: (usize, usize),
     hill: bool,
 ) -> PyResult<MhbBranch> {
-    use crate::mhb::ratchet::{Ratchet, RatchetContinuation, RatchetPoint};
+    use crate::mhb::ratchet::{Ratchet, RatchetContinuation};
     let (harmonics, samples) = aft;
     let mhb = build(iso, z, harmonics, true, samples)?;
     let samples = mhb.samples();
@@ -275,18 +257,10 @@ fn ratchet_continue(
     let core = *mhb.isolator();
     let pr = Ratchet::new(mhb, core.static_load, core.payload_mismatch)?;
     let br = py.detach(|| RatchetContinuation::run_with_check(pr, &opt, &mut poll_signals))?;
-    let col = |f: &dyn Fn(&RatchetPoint) -> f64| {
-        br.points
-            .iter()
-            .map(f)
-            .collect::<Vec<f64>>()
-            .into_pyarray(py)
-            .unbind()
-    };
     Ok(MhbBranch {
-        drift_per_cycle: Some(col(&|x| x.delta)),
-        level: Some(col(&|x| x.level)),
-        ..mhb_branch!(py, br, samples)
+        drift_per_cycle: Some(column(py, &br.points, |x| x.extra.delta)),
+        level: Some(column(py, &br.points, |x| x.extra.level)),
+        ..mhb_branch(py, &br, samples)?
     })
 }
 

@@ -17,10 +17,7 @@
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
-use crate::cont::{
-    self, dense_step, dense_tangent, BranchProblem, Constraint, RunBranch, Test, FAR_END_COS,
-    MARGINAL_TOL,
-};
+use crate::cont::{self, BranchProblem, Constraint, RunBranch, Test};
 use crate::error::{QzsError, Result};
 use crate::hb::continuation::Continuation as Hb1Continuation;
 use crate::hb::Hb1;
@@ -41,9 +38,10 @@ pub type MhbOptions = cont::ContinuationOptions;
 /// Counters.
 pub type MhbStats = cont::Stats;
 
-/// One point of the branch.
+/// One point of a dense multi-harmonic branch; `X` is what a kind of branch adds (nothing on
+/// the multi-harmonic branch, [`crate::mhb::ratchet::Drift`] on the ratchet branch).
 #[derive(Debug, Clone)]
-pub struct MhbPoint {
+pub struct MhbPoint<X = ()> {
     /// Coefficients of x [m] (layout order) and omega [rad/s].
     pub q: Vec<f64>,
     pub omega: f64,
@@ -67,9 +65,59 @@ pub struct MhbPoint {
     /// AFT sampling check: max |R| with 2N samples at this solution, over kv Z (NaN when the
     /// check is off).
     pub aft_error: f64,
+    /// What the kind of branch adds.
+    pub extra: X,
 }
 
-/// A special point.
+impl<X> MhbPoint<X> {
+    /// The point of the corrected `c` with tangent `t`, coefficients `q` [m], `omega` [rad/s]
+    /// and the march summary of `e`; Hill, the sampling check and the peak-to-peak signals are
+    /// NaN until set.
+    pub(crate) fn new<E>(
+        c: &Corr<E>,
+        t: DVector<f64>,
+        q: Vec<f64>,
+        omega: f64,
+        e: &MhbEval,
+        extra: X,
+    ) -> Self {
+        let nan = Complex64::new(f64::NAN, f64::NAN);
+        MhbPoint {
+            q,
+            omega,
+            y: c.y.clone(),
+            t,
+            iterations: c.iterations,
+            stuck: e.stuck,
+            u_half_range: 0.5 * (e.u_max - e.u_min),
+            x_pp: f64::NAN,
+            u_pp: f64::NAN,
+            floquet: [nan, nan],
+            max_re: f64::NAN,
+            hill_accuracy: f64::NAN,
+            hill_accuracy_dominant: f64::NAN,
+            aft_error: f64::NAN,
+            extra,
+        }
+    }
+
+    pub(crate) fn set_hill(&mut self, f: crate::mhb::hill::HillFloquet) {
+        let acc = f.accuracies;
+        self.floquet = f.exponents;
+        self.max_re = f.max_re;
+        self.hill_accuracy = acc[0].max(acc[1]);
+        self.hill_accuracy_dominant = acc[0];
+    }
+
+    /// The half peak-to-peak of x and u, sampled on `m`'s grid.
+    pub(crate) fn set_peak_to_peak(&mut self, m: &Mhb) {
+        let uq = m.relative(&self.q);
+        self.x_pp = half_peak_to_peak(m.layout(), &self.q, m.samples());
+        self.u_pp = half_peak_to_peak(m.layout(), &uq, m.samples());
+    }
+}
+
+/// A special point (of either dense branch).
 #[derive(Debug, Clone)]
 pub struct MhbSpecial {
     pub kind: SpecialKind,
@@ -83,144 +131,8 @@ pub struct MhbSpecial {
     pub refined: bool,
 }
 
-/// The continued branch.
-pub type MhbBranch = cont::Branch<MhbPoint, MhbSpecial>;
-
-/// One evaluation in scaled unknowns.
-#[derive(Debug, Clone)]
-pub struct MhbScaled {
-    pub phys: MhbEval,
-    pub r: DVector<f64>,
-    pub js: DMatrix<f64>,
-}
-
-type Corr = cont::Corrected<DVector<f64>, MhbScaled>;
-
-/// The scaled problem.
-pub struct MhbContinuation {
-    mhb: Mhb,
-    /// The full-set problem for Hill (same samples), when the layout is odd-only.
-    full: Option<Mhb>,
-    /// The same layout with 2N samples (sampling check per point).
-    fine: Mhb,
-    ws: f64,
-    rs: f64,
-    /// Hill stability per point?
-    hill: bool,
-    /// AFT sampling check per point?
-    aft_check: bool,
-    /// Newton tolerances of the corrector (residual, step).
-    tol_res: f64,
-    tol_step: f64,
-    evals: std::cell::Cell<usize>,
-}
-
-impl MhbContinuation {
-    pub fn new(mhb: Mhb, omega_scale: f64) -> Result<Self> {
-        if !(omega_scale.is_finite() && omega_scale > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega_scale",
-                value: omega_scale,
-                allowed: "0 < omega_scale < inf [rad/s]",
-            });
-        }
-        let full = if mhb.layout().mean && mhb.layout().orders.len() == mhb.layout().max_order() {
-            None
-        } else {
-            Some(Mhb::new(
-                mhb.isolator(),
-                mhb.z(),
-                Layout::full(mhb.layout().max_order())?,
-                mhb.samples(),
-            )?)
-        };
-        let rs = mhb.isolator().kv * mhb.z();
-        let fine = Mhb::new(
-            mhb.isolator(),
-            mhb.z(),
-            mhb.layout().clone(),
-            (2 * mhb.samples()).min(crate::mhb::aft::MAX_SAMPLES),
-        )?;
-        Ok(MhbContinuation {
-            mhb,
-            full,
-            fine,
-            ws: omega_scale,
-            rs,
-            hill: true,
-            aft_check: true,
-            tol_res: TOL_RES,
-            tol_step: cont::TOL_STEP,
-            evals: std::cell::Cell::new(0),
-        })
-    }
-
-    pub fn mhb(&self) -> &Mhb {
-        &self.mhb
-    }
-
-    fn n(&self) -> usize {
-        self.mhb.len()
-    }
-
-    fn physical(&self, y: &DVector<f64>) -> (Vec<f64>, f64) {
-        let n = self.n();
-        let z = self.mhb.z();
-        ((0..n).map(|i| y[i] * z).collect(), y[n] * self.ws)
-    }
-
-    fn eval_scaled(&self, y: &DVector<f64>) -> Result<MhbScaled> {
-        let n = self.n();
-        let (q, w) = self.physical(y);
-        let e = self.mhb.eval(&q, w)?;
-        self.evals.set(self.evals.get() + 1);
-        let z = self.mhb.z();
-        let r = &e.r / self.rs;
-        let mut js = e.jac.clone() * (z / self.rs);
-        for i in 0..n {
-            js[(i, n)] = e.jac[(i, n)] * self.ws / self.rs;
-        }
-        Ok(MhbScaled { phys: e, r, js })
-    }
-
-    /// Damped Newton on R(q) = 0 at the fixed omega of `y0` (backtracking on |R|, at most 100
-    /// iterations); returns the best iterate (the corrector then polishes and judges it).
-    fn damped_start(&self, y0: DVector<f64>, poll: &mut Poll) -> Result<DVector<f64>> {
-        cont::damped_newton(y0, 100, TOL_RES, poll, |y| {
-            self.eval_scaled(y).map(|e| (e.r, e.js))
-        })
-    }
-
-    /// cos of the phase of the first harmonic of u against the base.
-    fn cos_phase(&self, p: &MhbPoint) -> f64 {
-        let lay = self.mhb.layout();
-        match lay.sin_index(1) {
-            Some(i) => {
-                let (a, b) = (p.q[i] - self.mhb.z(), p.q[i + 1]);
-                let u = a.hypot(b);
-                if u > 0.0 {
-                    a / u
-                } else {
-                    1.0
-                }
-            }
-            None => 1.0,
-        }
-    }
-}
-
-impl RunBranch for MhbContinuation {
-    type Model = Mhb;
-    type Special = MhbSpecial;
-    fn build(mhb: Mhb, omega_scale: f64, opt: &MhbOptions) -> Result<Self> {
-        let mut prob = MhbContinuation::new(mhb, omega_scale)?;
-        prob.hill = opt.hill;
-        prob.aft_check = opt.aft_check;
-        prob.tol_res = opt.tol_res.unwrap_or(TOL_RES);
-        prob.tol_step = opt.tol_step;
-        Ok(prob)
-    }
-    fn special(s: cont::SpecialPoint<MhbPoint>) -> MhbSpecial {
+impl MhbSpecial {
+    pub(crate) fn of<X>(s: cont::SpecialPoint<MhbPoint<X>>) -> Self {
         MhbSpecial {
             kind: s.kind,
             q: s.point.q,
@@ -232,64 +144,121 @@ impl RunBranch for MhbContinuation {
     }
 }
 
-impl BranchProblem for MhbContinuation {
-    type V = DVector<f64>;
-    type Eval = MhbScaled;
-    type Point = MhbPoint;
-    type Side = ();
+/// The continued branch.
+pub type MhbBranch = cont::Branch<MhbPoint, MhbSpecial>;
 
-    fn omega_scale(&self) -> f64 {
-        self.ws
-    }
-    fn tol_res(&self) -> f64 {
-        self.tol_res
-    }
-    fn tol_step(&self) -> f64 {
-        self.tol_step
-    }
-    fn eval(&self, y: &DVector<f64>, _side: ()) -> Result<MhbScaled> {
-        self.eval_scaled(y)
-    }
-    fn residual_norm(&self, e: &MhbScaled) -> f64 {
-        e.r.amax()
-    }
-    fn newton_step(&self, e: &MhbScaled, row: &DVector<f64>, g: f64) -> Option<DVector<f64>> {
-        dense_step(&e.js, &e.r, row, g)
-    }
-    fn tangent(&self, e: &MhbScaled, t_prev: &DVector<f64>, _orient: f64) -> Option<DVector<f64>> {
-        dense_tangent(&e.js, t_prev)
-    }
-    fn evaluations(&self) -> usize {
-        self.evals.get()
+/// One evaluation `phys` in scaled unknowns.
+#[derive(Debug, Clone)]
+pub struct Scaled<E> {
+    pub phys: E,
+    pub r: DVector<f64>,
+    pub js: DMatrix<f64>,
+}
+
+/// One multi-harmonic evaluation in scaled unknowns.
+pub type MhbScaled = Scaled<MhbEval>;
+
+pub(crate) type Corr<E> = cont::Corrected<DVector<f64>, Scaled<E>>;
+
+/// What the dense multi-harmonic branches (this one and the ratchet) share: the scaling
+/// `y = (q / z, omega / ws)` with the residual over `rs = kv z`, the Newton tolerances, Hill per
+/// point on or off, the index of the first harmonic's sine and the evaluation counter.
+pub(crate) struct Dense {
+    pub(crate) z: f64,
+    pub(crate) n: usize,
+    pub(crate) ws: f64,
+    pub(crate) rs: f64,
+    pub(crate) i1: Option<usize>,
+    pub(crate) amp_scale: f64,
+    pub(crate) hill: bool,
+    pub(crate) tol_res: f64,
+    pub(crate) tol_step: f64,
+    pub(crate) evals: std::cell::Cell<usize>,
+}
+
+impl Dense {
+    /// The scaling of `m` with `n` unknowns besides omega and `omega_scale` [rad/s].
+    pub(crate) fn new(m: &Mhb, n: usize, omega_scale: f64) -> Result<Self> {
+        if !(omega_scale.is_finite() && omega_scale > 0.0) {
+            return Err(QzsError::InvalidParameter {
+                name: "omega_scale",
+                value: omega_scale,
+                allowed: "0 < omega_scale < inf [rad/s]",
+            });
+        }
+        Ok(Dense {
+            z: m.z(),
+            n,
+            ws: omega_scale,
+            rs: m.isolator().kv * m.z(),
+            i1: m.layout().sin_index(1),
+            amp_scale: m.z().max(m.isolator().a),
+            hill: true,
+            tol_res: TOL_RES,
+            tol_step: cont::TOL_STEP,
+            evals: std::cell::Cell::new(0),
+        })
     }
 
-    fn start(&self, opt: &MhbOptions, poll: &mut Poll) -> Result<(Corr, ())> {
-        let iso: Isolator = *self.mhb.isolator();
-        let z = self.mhb.z();
-        let n = self.n();
-        // start: single-harmonic smallest-amplitude solution at w_min, embedded
-        let hb = Hb1::new(&iso, z)?;
+    /// The physical unknowns [m] and omega [rad/s] of scaled `y`.
+    pub(crate) fn physical(&self, y: &DVector<f64>) -> (Vec<f64>, f64) {
+        (
+            (0..self.n).map(|i| y[i] * self.z).collect(),
+            y[self.n] * self.ws,
+        )
+    }
+
+    /// Residual and Jacobian in scaled unknowns (counts one evaluation).
+    pub(crate) fn scale(
+        &self,
+        r: &DVector<f64>,
+        jac: &DMatrix<f64>,
+    ) -> (DVector<f64>, DMatrix<f64>) {
+        self.evals.set(self.evals.get() + 1);
+        let n = self.n;
+        let rs = r / self.rs;
+        let mut js = jac.clone() * (self.z / self.rs);
+        for i in 0..n {
+            js[(i, n)] = jac[(i, n)] * self.ws / self.rs;
+        }
+        (rs, js)
+    }
+
+    /// The converged start at w_min: the single-harmonic smallest-amplitude solution embedded
+    /// as the first harmonic, damped Newton at fixed omega (at most `cap` iterations; the
+    /// single-harmonic guess can be far off when the higher harmonics are large), then the
+    /// corrector for the converged evaluation. `what` names the branch in the error.
+    pub(crate) fn start<P, E>(
+        &self,
+        p: &P,
+        iso: &Isolator,
+        cap: usize,
+        what: &str,
+        opt: &cont::ContinuationOptions,
+        poll: &mut Poll,
+    ) -> Result<(Corr<E>, ())>
+    where
+        P: BranchProblem<V = DVector<f64>, Eval = Scaled<E>, Side = ()>,
+    {
+        let (z, n) = (self.z, self.n);
+        let hb = Hb1::new(iso, z)?;
         let x1 = Hb1Continuation::new(hb, self.ws)?.start(opt.w_min)?;
-        let i1 = self
-            .mhb
-            .layout()
-            .sin_index(1)
-            .ok_or(QzsError::InvalidParameter {
-                name: "harmonics",
-                value: 0.0,
-                allowed: "a layout containing the first harmonic",
-            })?;
+        let i1 = self.i1.ok_or(QzsError::InvalidParameter {
+            name: "harmonics",
+            value: 0.0,
+            allowed: "a layout containing the first harmonic",
+        })?;
         let mut y0 = DVector::zeros(n + 1);
         y0[i1] = x1[0] / z;
         y0[i1 + 1] = x1[1] / z;
         y0[n] = opt.w_min / self.ws;
         let mut e_w = DVector::zeros(n + 1);
         e_w[n] = 1.0;
-        // damped Newton at fixed omega first (the single-harmonic guess can be far off when the
-        // higher harmonics are large), then the corrector for the converged evaluation
-        let y0 = self.damped_start(y0, poll)?;
+        let y0 = cont::damped_newton(y0, cap, TOL_RES, poll, |y| {
+            p.eval(y, ()).map(|e| (e.r, e.js))
+        })?;
         let c0 = cont::correct(
-            self,
+            p,
             y0.clone(),
             Constraint::Arc {
                 t: &e_w,
@@ -304,92 +273,243 @@ impl BranchProblem for MhbContinuation {
                 omega: opt.w_min,
                 iterations: c0.iterations,
                 residual: c0.residual,
-                hint: "the multi-harmonic start point (from the single-harmonic solution at \
-                       w_min) does not converge; try a different w_min or more samples"
-                    .into(),
+                hint: format!(
+                    "the {what} start point (from the single-harmonic solution at w_min) does \
+                     not converge; try a different w_min or more samples"
+                ),
             });
         }
         Ok((c0, ()))
     }
+
     /// Every periodic solution at w_min is (to the harmonic truncation) one of the roots of the
     /// single-harmonic amplitude equation.
+    pub(crate) fn solutions_at_start(
+        &self,
+        iso: &Isolator,
+        opt: &cont::ContinuationOptions,
+    ) -> Result<usize> {
+        Hb1Continuation::new(Hb1::new(iso, self.z)?, self.ws)?.count_solutions(opt.w_min)
+    }
+
+    /// The physical evaluation kept by the corrector.
+    pub(crate) fn phys<E>(c: &Corr<E>) -> Result<&E> {
+        c.eval
+            .as_ref()
+            .map(|e| &e.phys)
+            .ok_or_else(|| QzsError::NoConvergence {
+                what: "corrector",
+                detail: "no evaluation".into(),
+            })
+    }
+
+    /// cos of the phase of the first harmonic of u against the base.
+    pub(crate) fn cos_phase(&self, q: &[f64]) -> f64 {
+        match self.i1 {
+            Some(i) => {
+                let (a, b) = (q[i] - self.z, q[i + 1]);
+                let u = a.hypot(b);
+                if u > 0.0 {
+                    a / u
+                } else {
+                    1.0
+                }
+            }
+            None => 1.0,
+        }
+    }
+}
+
+/// The [`BranchProblem`] items both dense branches share, for an implementor with a field
+/// `d: Dense` whose `Point` is an [`MhbPoint`] and whose `Eval` a [`Scaled`].
+macro_rules! dense_branch_items {
+    () => {
+        type V = DVector<f64>;
+        type Side = ();
+
+        fn omega_scale(&self) -> f64 {
+            self.d.ws
+        }
+        fn tol_res(&self) -> f64 {
+            self.d.tol_res
+        }
+        fn tol_step(&self) -> f64 {
+            self.d.tol_step
+        }
+        fn residual_norm(&self, e: &Self::Eval) -> f64 {
+            e.r.amax()
+        }
+        fn newton_step(&self, e: &Self::Eval, row: &DVector<f64>, g: f64) -> Option<DVector<f64>> {
+            $crate::cont::dense_step(&e.js, &e.r, row, g)
+        }
+        fn tangent(&self, e: &Self::Eval, t_prev: &DVector<f64>, _o: f64) -> Option<DVector<f64>> {
+            $crate::cont::dense_tangent(&e.js, t_prev)
+        }
+        fn evaluations(&self) -> usize {
+            self.d.evals.get()
+        }
+        fn y<'a>(&self, p: &'a Self::Point) -> &'a DVector<f64> {
+            &p.y
+        }
+        fn t_in<'a>(&self, p: &'a Self::Point) -> &'a DVector<f64> {
+            &p.t
+        }
+        fn t_out<'a>(&self, p: &'a Self::Point) -> &'a DVector<f64> {
+            &p.t
+        }
+        fn omega(&self, p: &Self::Point) -> f64 {
+            p.omega
+        }
+        fn side(&self, _p: &Self::Point) {}
+        fn reverse(&self, p: &Self::Point) -> Self::Point {
+            let mut r = p.clone();
+            r.t = -r.t;
+            r
+        }
+        fn amplitude(&self, p: &Self::Point) -> f64 {
+            p.u_half_range
+        }
+        fn amplitude_scale(&self) -> f64 {
+            self.d.amp_scale
+        }
+        fn post_resonance(&self, q: &Self::Point) -> Result<bool> {
+            let stable = !self.d.hill || q.max_re <= $crate::cont::MARGINAL_TOL * q.omega;
+            Ok(stable && self.d.cos_phase(&q.q) < $crate::cont::FAR_END_COS)
+        }
+        fn underflow_hint(&self) -> &'static str {
+            ", or try more samples"
+        }
+        fn amplitude_hint(&self) -> &'static str {
+            " (unbounded resonance?); add damping or lower Z"
+        }
+        fn tests(&self) -> &'static [Test] {
+            &[
+                Test::Fold,
+                Test::Stability,
+                Test::PeakTAbs,
+                Test::PeakTRel,
+                Test::Slip,
+            ]
+        }
+        fn first_harmonic(&self) -> usize {
+            self.d.i1.unwrap_or(0)
+        }
+        /// Marginal counts as stable; an exponent passes exactly through 0 at a fold.
+        fn stability_test(&self, p: &Self::Point, _out: bool) -> f64 {
+            let r = p.max_re / p.omega;
+            if r.is_nan() {
+                -1.0
+            } else {
+                r - $crate::cont::MARGINAL_TOL
+            }
+        }
+    };
+}
+pub(crate) use dense_branch_items;
+
+/// The scaled problem.
+pub struct MhbContinuation {
+    mhb: Mhb,
+    /// The full-set problem for Hill (same samples), when the layout is odd-only.
+    full: Option<Mhb>,
+    /// The same layout with 2N samples (sampling check per point).
+    fine: Mhb,
+    d: Dense,
+    /// AFT sampling check per point?
+    aft_check: bool,
+}
+
+impl MhbContinuation {
+    pub fn new(mhb: Mhb, omega_scale: f64) -> Result<Self> {
+        let d = Dense::new(&mhb, mhb.len(), omega_scale)?;
+        let full = if mhb.layout().mean && mhb.layout().orders.len() == mhb.layout().max_order() {
+            None
+        } else {
+            Some(Mhb::new(
+                mhb.isolator(),
+                mhb.z(),
+                Layout::full(mhb.layout().max_order())?,
+                mhb.samples(),
+            )?)
+        };
+        let fine = Mhb::new(
+            mhb.isolator(),
+            mhb.z(),
+            mhb.layout().clone(),
+            (2 * mhb.samples()).min(crate::mhb::aft::MAX_SAMPLES),
+        )?;
+        Ok(MhbContinuation {
+            mhb,
+            full,
+            fine,
+            d,
+            aft_check: true,
+        })
+    }
+
+    pub fn mhb(&self) -> &Mhb {
+        &self.mhb
+    }
+}
+
+impl RunBranch for MhbContinuation {
+    type Model = Mhb;
+    type Special = MhbSpecial;
+    fn build(mhb: Mhb, omega_scale: f64, opt: &MhbOptions) -> Result<Self> {
+        let mut prob = MhbContinuation::new(mhb, omega_scale)?;
+        prob.d.hill = opt.hill;
+        prob.aft_check = opt.aft_check;
+        prob.d.tol_res = opt.tol_res.unwrap_or(TOL_RES);
+        prob.d.tol_step = opt.tol_step;
+        Ok(prob)
+    }
+    fn special(s: cont::SpecialPoint<MhbPoint>) -> MhbSpecial {
+        MhbSpecial::of(s)
+    }
+}
+
+impl BranchProblem for MhbContinuation {
+    type Eval = MhbScaled;
+    type Point = MhbPoint;
+    dense_branch_items!();
+
+    fn eval(&self, y: &DVector<f64>, _side: ()) -> Result<MhbScaled> {
+        let (q, w) = self.d.physical(y);
+        let e = self.mhb.eval(&q, w)?;
+        let (r, js) = self.d.scale(&e.r, &e.jac);
+        Ok(Scaled { phys: e, r, js })
+    }
+    fn start(&self, opt: &MhbOptions, poll: &mut Poll) -> Result<(Corr<MhbEval>, ())> {
+        // damped Newton: at most 100 iterations
+        self.d
+            .start(self, self.mhb.isolator(), 100, "multi-harmonic", opt, poll)
+    }
     fn solutions_at_start(&self, opt: &MhbOptions) -> Result<usize> {
-        let hb = Hb1::new(self.mhb.isolator(), self.mhb.z())?;
-        Hb1Continuation::new(hb, self.ws)?.count_solutions(opt.w_min)
+        self.d.solutions_at_start(self.mhb.isolator(), opt)
     }
     fn linear(&self) -> bool {
         let iso = self.mhb.isolator();
         iso.kh == 0.0 && !iso.has_friction()
     }
 
-    fn make_point(&self, c: &Corr, t: DVector<f64>, _side: ()) -> Result<MhbPoint> {
+    fn make_point(&self, c: &Corr<MhbEval>, t: DVector<f64>, _side: ()) -> Result<MhbPoint> {
         self.point(c, t, true)
     }
     /// The refinement's test functions read y, t, u_half_range and (stability) the Hill
     /// exponents; the special point keeps q and omega: Hill only for the stability test, no
     /// sampling check or peak-to-peak signals (NaN).
-    fn make_probe(&self, c: &Corr, t: DVector<f64>, _side: (), test: Test) -> Result<MhbPoint> {
+    fn make_probe(
+        &self,
+        c: &Corr<MhbEval>,
+        t: DVector<f64>,
+        _side: (),
+        test: Test,
+    ) -> Result<MhbPoint> {
         let mut p = self.point(c, t, test == Test::Stability)?;
         if test != Test::Stability {
             p.max_re = f64::NAN;
         }
         Ok(p)
-    }
-    fn y<'a>(&self, p: &'a MhbPoint) -> &'a DVector<f64> {
-        &p.y
-    }
-    fn t_in<'a>(&self, p: &'a MhbPoint) -> &'a DVector<f64> {
-        &p.t
-    }
-    fn t_out<'a>(&self, p: &'a MhbPoint) -> &'a DVector<f64> {
-        &p.t
-    }
-    fn omega(&self, p: &MhbPoint) -> f64 {
-        p.omega
-    }
-    fn side(&self, _p: &MhbPoint) {}
-    fn reverse(&self, p: &MhbPoint) -> MhbPoint {
-        let mut r = p.clone();
-        r.t = -r.t;
-        r
-    }
-    fn amplitude(&self, p: &MhbPoint) -> f64 {
-        p.u_half_range
-    }
-    fn amplitude_scale(&self) -> f64 {
-        self.mhb.z().max(self.mhb.isolator().a)
-    }
-    fn post_resonance(&self, q: &MhbPoint) -> Result<bool> {
-        let stable = !self.hill || q.max_re <= MARGINAL_TOL * q.omega;
-        Ok(stable && self.cos_phase(q) < FAR_END_COS)
-    }
-    fn underflow_hint(&self) -> &'static str {
-        ", or try more samples"
-    }
-    fn amplitude_hint(&self) -> &'static str {
-        " (unbounded resonance?); add damping or lower Z"
-    }
-
-    fn tests(&self) -> &'static [Test] {
-        &[
-            Test::Fold,
-            Test::Stability,
-            Test::PeakTAbs,
-            Test::PeakTRel,
-            Test::Slip,
-        ]
-    }
-    fn first_harmonic(&self) -> usize {
-        self.mhb.layout().sin_index(1).unwrap_or(0)
-    }
-    /// Marginal counts as stable; an exponent passes exactly through 0 at a fold.
-    fn stability_test(&self, p: &MhbPoint, _out: bool) -> f64 {
-        let r = p.max_re / p.omega;
-        if r.is_nan() {
-            -1.0
-        } else {
-            r - MARGINAL_TOL
-        }
     }
     fn slip_test(&self, p: &MhbPoint) -> f64 {
         let d = self.mhb.d();
@@ -404,63 +524,30 @@ impl BranchProblem for MhbContinuation {
 impl MhbContinuation {
     /// A branch point; `full`: with Hill (when on), the sampling check (when on) and the
     /// peak-to-peak signals, else without them (NaN).
-    fn point(&self, c: &Corr, t: DVector<f64>, full: bool) -> Result<MhbPoint> {
-        let (q, w) = self.physical(&c.y);
-        let e = &c
-            .eval
-            .as_ref()
-            .ok_or_else(|| QzsError::NoConvergence {
-                what: "corrector",
-                detail: "no evaluation".into(),
-            })?
-            .phys;
+    fn point(&self, c: &Corr<MhbEval>, t: DVector<f64>, full: bool) -> Result<MhbPoint> {
+        let (q, w) = self.d.physical(&c.y);
+        let e = Dense::phys(c)?;
         let lay = self.mhb.layout();
-        let uq = self.mhb.relative(&q);
-        let ns = self.mhb.samples();
-        let (floquet, max_re, acc) = if self.hill && full {
+        let mut p = MhbPoint::new(c, t, q, w, e, ());
+        if self.d.hill && full {
             let iso = self.mhb.isolator();
-            let f = match &self.full {
+            p.set_hill(match &self.full {
                 None => hill_on(lay, e, iso.m, self.mhb.c(), w, false)?,
                 Some(full) => {
-                    let qf = embed(lay, full.layout(), &q);
+                    let qf = embed(lay, full.layout(), &p.q);
                     let ef = full.eval(&qf, w)?;
                     hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)?
                 }
-            };
-            (f.exponents, f.max_re, f.accuracies)
-        } else {
-            let nan = Complex64::new(f64::NAN, f64::NAN);
-            ([nan, nan], f64::NAN, [f64::NAN; 2])
-        };
+            });
+        }
         // residual only: the check needs no Jacobian
-        let aft_error = if self.aft_check && full {
-            self.fine.residual(&q, w)?.amax() / self.rs
-        } else {
-            f64::NAN
-        };
-        let pp = |v: &[f64]| {
-            if full {
-                half_peak_to_peak(lay, v, ns)
-            } else {
-                f64::NAN
-            }
-        };
-        Ok(MhbPoint {
-            aft_error,
-            x_pp: pp(&q),
-            u_pp: pp(&uq),
-            q,
-            omega: w,
-            y: c.y.clone(),
-            t,
-            iterations: c.iterations,
-            stuck: e.stuck,
-            u_half_range: 0.5 * (e.u_max - e.u_min),
-            floquet,
-            max_re,
-            hill_accuracy: acc[0].max(acc[1]),
-            hill_accuracy_dominant: acc[0],
-        })
+        if self.aft_check && full {
+            p.aft_error = self.fine.residual(&p.q, w)?.amax() / self.d.rs;
+        }
+        if full {
+            p.set_peak_to_peak(&self.mhb);
+        }
+        Ok(p)
     }
 }
 

@@ -37,20 +37,13 @@ use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 use std::f64::consts::PI;
 
-use crate::cont::{
-    self, dense_step, dense_tangent, BranchProblem, Constraint, RunBranch, Test, FAR_END_COS,
-    MARGINAL_TOL,
-};
+use crate::cont::{self, BranchProblem, RunBranch, Test};
 use crate::error::{QzsError, Result};
-use crate::hb::continuation::Continuation as Hb1Continuation;
-use crate::hb::Hb1;
-use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
-use crate::mhb::continuation::hill_on;
-use crate::model::params::Isolator;
+use crate::mhb::aft::{Layout, Mhb, MhbEval};
+use crate::mhb::continuation::{dense_branch_items, hill_on, Dense, MhbPoint, MhbSpecial, Scaled};
 use crate::poll::Poll;
 
-/// Newton convergence on |R| / (kv Z) (as the multi-harmonic branch).
-const TOL_RES: f64 = 1e-9;
+type Corr = crate::mhb::continuation::Corr<RatchetEval>;
 
 /// The ratchet balance: the full harmonic set 0..=H with the thresholds of a static load.
 #[derive(Debug, Clone)]
@@ -311,73 +304,38 @@ impl Ratchet {
     }
 }
 
-/// One point of the ratchet branch.
+/// What a point of the ratchet branch adds to the multi-harmonic point.
 #[derive(Debug, Clone)]
-pub struct RatchetPoint {
-    /// Full-layout coefficients of x_p [m] (mean 0), omega [rad/s], slider level p [m].
-    pub q: Vec<f64>,
-    pub omega: f64,
+pub struct Drift {
+    /// Slider level p [m].
     pub level: f64,
     /// Drift per cycle [m] (0 where stuck, negative = sinking).
     pub delta: f64,
-    pub y: DVector<f64>,
-    pub t: DVector<f64>,
-    pub iterations: usize,
-    pub stuck: bool,
-    pub u_half_range: f64,
-    pub x_pp: f64,
-    pub u_pp: f64,
-    pub floquet: [Complex64; 2],
-    pub max_re: f64,
-    pub hill_accuracy: f64,
-    pub hill_accuracy_dominant: f64,
-    pub aft_error: f64,
     slip_margin: f64,
 }
 
+/// One point of the ratchet branch: `q` the full-layout coefficients of x_p [m] (mean 0).
+pub type RatchetPoint = MhbPoint<Drift>;
+
 /// A special point of the ratchet branch.
-#[derive(Debug, Clone)]
-pub struct RatchetSpecial {
-    pub kind: cont::SpecialKind,
-    pub q: Vec<f64>,
-    pub omega: f64,
-    pub index: usize,
-    pub smooth: bool,
-    pub refined: bool,
-}
+pub type RatchetSpecial = MhbSpecial;
 
 pub type RatchetBranch = cont::Branch<RatchetPoint, RatchetSpecial>;
 
 /// A scaled evaluation.
-#[derive(Debug, Clone)]
-pub struct RatchetScaled {
-    pub phys: RatchetEval,
-    pub r: DVector<f64>,
-    pub js: DMatrix<f64>,
-}
-
-type Corr = cont::Corrected<DVector<f64>, RatchetScaled>;
+pub type RatchetScaled = Scaled<RatchetEval>;
 
 /// The scaled ratchet problem: `y = (v / Z, omega / ws)`, residual over kv Z.
 pub struct RatchetContinuation {
     pr: Ratchet,
     fine: Ratchet,
-    ws: f64,
-    rs: f64,
-    hill: bool,
-    evals: std::cell::Cell<usize>,
+    d: Dense,
 }
 
 impl RatchetContinuation {
     pub fn new(pr: Ratchet, omega_scale: f64) -> Result<Self> {
-        if !(omega_scale.is_finite() && omega_scale > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega_scale",
-                value: omega_scale,
-                allowed: "0 < omega_scale < inf [rad/s]",
-            });
-        }
         let m = pr.mhb();
+        let d = Dense::new(m, pr.len(), omega_scale)?;
         let fine_mhb = Mhb::new(
             m.isolator(),
             m.z(),
@@ -386,57 +344,7 @@ impl RatchetContinuation {
         )?;
         let load = 0.5 * (m.thresholds().f_up + m.thresholds().f_dn);
         let fine = Ratchet::new(fine_mhb, load, pr.dw())?;
-        let rs = m.isolator().kv * m.z();
-        Ok(RatchetContinuation {
-            pr,
-            fine,
-            ws: omega_scale,
-            rs,
-            hill: true,
-            evals: std::cell::Cell::new(0),
-        })
-    }
-
-    fn n(&self) -> usize {
-        self.pr.len()
-    }
-
-    fn physical(&self, y: &DVector<f64>) -> (Vec<f64>, f64) {
-        let n = self.n();
-        let z = self.pr.mhb().z();
-        ((0..n).map(|i| y[i] * z).collect(), y[n] * self.ws)
-    }
-
-    fn eval_scaled(&self, y: &DVector<f64>) -> Result<RatchetScaled> {
-        let n = self.n();
-        let (v, w) = self.physical(y);
-        let e = self.pr.eval(&v, w)?;
-        self.evals.set(self.evals.get() + 1);
-        let z = self.pr.mhb().z();
-        let r = &e.r / self.rs;
-        let mut js = e.jac.clone() * (z / self.rs);
-        for i in 0..n {
-            js[(i, n)] = e.jac[(i, n)] * self.ws / self.rs;
-        }
-        Ok(RatchetScaled { phys: e, r, js })
-    }
-
-    /// Damped Newton at the fixed omega of `y0` (at most 200 iterations, see
-    /// [`cont::damped_newton`]).
-    fn damped_start(&self, y0: DVector<f64>, poll: &mut Poll) -> Result<DVector<f64>> {
-        cont::damped_newton(y0, 200, TOL_RES, poll, |y| {
-            self.eval_scaled(y).map(|e| (e.r, e.js))
-        })
-    }
-
-    fn cos_phase(&self, p: &RatchetPoint) -> f64 {
-        let (a, b) = (p.q[1] - self.pr.mhb().z(), p.q[2]);
-        let u = a.hypot(b);
-        if u > 0.0 {
-            a / u
-        } else {
-            1.0
-        }
+        Ok(RatchetContinuation { pr, fine, d })
     }
 }
 
@@ -445,200 +353,62 @@ impl RunBranch for RatchetContinuation {
     type Special = RatchetSpecial;
     fn build(pr: Ratchet, omega_scale: f64, opt: &cont::ContinuationOptions) -> Result<Self> {
         let mut prob = RatchetContinuation::new(pr, omega_scale)?;
-        prob.hill = opt.hill;
+        prob.d.hill = opt.hill;
         Ok(prob)
     }
     fn special(s: cont::SpecialPoint<RatchetPoint>) -> RatchetSpecial {
-        RatchetSpecial {
-            kind: s.kind,
-            q: s.point.q,
-            omega: s.point.omega,
-            index: s.index,
-            smooth: s.smooth,
-            refined: s.refined,
-        }
+        MhbSpecial::of(s)
     }
 }
 
 impl BranchProblem for RatchetContinuation {
-    type V = DVector<f64>;
     type Eval = RatchetScaled;
     type Point = RatchetPoint;
-    type Side = ();
+    dense_branch_items!();
 
-    fn omega_scale(&self) -> f64 {
-        self.ws
-    }
-    fn tol_res(&self) -> f64 {
-        TOL_RES
-    }
     fn eval(&self, y: &DVector<f64>, _side: ()) -> Result<RatchetScaled> {
-        self.eval_scaled(y)
+        let (v, w) = self.d.physical(y);
+        let e = self.pr.eval(&v, w)?;
+        let (r, js) = self.d.scale(&e.r, &e.jac);
+        Ok(Scaled { phys: e, r, js })
     }
-    fn residual_norm(&self, e: &RatchetScaled) -> f64 {
-        e.r.amax()
-    }
-    fn newton_step(&self, e: &RatchetScaled, row: &DVector<f64>, g: f64) -> Option<DVector<f64>> {
-        dense_step(&e.js, &e.r, row, g)
-    }
-    fn tangent(&self, e: &RatchetScaled, t_prev: &DVector<f64>, _o: f64) -> Option<DVector<f64>> {
-        dense_tangent(&e.js, t_prev)
-    }
-    fn evaluations(&self) -> usize {
-        self.evals.get()
-    }
-
     fn start(&self, opt: &cont::ContinuationOptions, poll: &mut Poll) -> Result<(Corr, ())> {
-        let m = self.pr.mhb();
-        let iso: Isolator = *m.isolator();
-        let z = m.z();
-        let n = self.n();
-        let hb = Hb1::new(&iso, z)?;
-        let x1 = Hb1Continuation::new(hb, self.ws)?.start(opt.w_min)?;
-        let mut y0 = DVector::zeros(n + 1);
-        y0[1] = x1[0] / z;
-        y0[2] = x1[1] / z;
-        y0[n] = opt.w_min / self.ws;
-        let mut e_w = DVector::zeros(n + 1);
-        e_w[n] = 1.0;
-        let y0 = self.damped_start(y0, poll)?;
-        let c0 = cont::correct(
-            self,
-            y0.clone(),
-            Constraint::Arc {
-                t: &e_w,
-                y_pred: &y0,
-            },
-            (),
-            4 * opt.max_iter,
-            poll,
-        )?;
-        if !c0.converged {
-            return Err(QzsError::Newton {
-                omega: opt.w_min,
-                iterations: c0.iterations,
-                residual: c0.residual,
-                hint: "the ratchet start point (from the single-harmonic solution at w_min) \
-                       does not converge; try a different w_min or more samples"
-                    .into(),
-            });
-        }
-        Ok((c0, ()))
+        // damped Newton: at most 200 iterations
+        let iso = self.pr.mhb().isolator();
+        self.d.start(self, iso, 200, "ratchet", opt, poll)
     }
     fn solutions_at_start(&self, opt: &cont::ContinuationOptions) -> Result<usize> {
-        let m = self.pr.mhb();
-        let hb = Hb1::new(m.isolator(), m.z())?;
-        Hb1Continuation::new(hb, self.ws)?.count_solutions(opt.w_min)
+        self.d.solutions_at_start(self.pr.mhb().isolator(), opt)
     }
     fn linear(&self) -> bool {
         false
     }
 
     fn make_point(&self, c: &Corr, t: DVector<f64>, _side: ()) -> Result<RatchetPoint> {
-        let (v, w) = self.physical(&c.y);
-        let e = &c
-            .eval
-            .as_ref()
-            .ok_or_else(|| QzsError::NoConvergence {
-                what: "corrector",
-                detail: "no evaluation".into(),
-            })?
-            .phys;
+        let (v, w) = self.d.physical(&c.y);
+        let e = Dense::phys(c)?;
         let m = self.pr.mhb();
-        let lay = m.layout();
-        let q = self.pr.coefficients(&v);
-        let uq = m.relative(&q);
-        let ns = m.samples();
-        let (floquet, max_re, acc) = if self.hill {
-            let iso = m.isolator();
-            let f = if e.stuck {
-                hill_on(lay, &e.hill, iso.m, m.c(), w, false)?
-            } else {
-                hill_ratchet(lay, e, iso.m, m.c(), w)?
-            };
-            (f.exponents, f.max_re, f.accuracies)
-        } else {
-            let nan = Complex64::new(f64::NAN, f64::NAN);
-            ([nan, nan], f64::NAN, [f64::NAN; 2])
-        };
-        let aft_error = self.fine.eval(&v, w)?.r.amax() / self.rs;
-        Ok(RatchetPoint {
-            aft_error,
-            x_pp: half_peak_to_peak(lay, &q, ns),
-            u_pp: half_peak_to_peak(lay, &uq, ns),
-            q,
-            omega: w,
+        let drift = Drift {
             level: v[0],
             delta: e.delta,
-            y: c.y.clone(),
-            t,
-            iterations: c.iterations,
-            stuck: e.stuck,
-            u_half_range: 0.5 * (e.u_max - e.u_min),
-            floquet,
-            max_re,
-            hill_accuracy: acc[0].max(acc[1]),
-            hill_accuracy_dominant: acc[0],
             slip_margin: e.slip_margin,
-        })
-    }
-    fn y<'a>(&self, p: &'a RatchetPoint) -> &'a DVector<f64> {
-        &p.y
-    }
-    fn t_in<'a>(&self, p: &'a RatchetPoint) -> &'a DVector<f64> {
-        &p.t
-    }
-    fn t_out<'a>(&self, p: &'a RatchetPoint) -> &'a DVector<f64> {
-        &p.t
-    }
-    fn omega(&self, p: &RatchetPoint) -> f64 {
-        p.omega
-    }
-    fn side(&self, _p: &RatchetPoint) {}
-    fn reverse(&self, p: &RatchetPoint) -> RatchetPoint {
-        let mut r = p.clone();
-        r.t = -r.t;
-        r
-    }
-    fn amplitude(&self, p: &RatchetPoint) -> f64 {
-        p.u_half_range
-    }
-    fn amplitude_scale(&self) -> f64 {
-        self.pr.mhb().z().max(self.pr.mhb().isolator().a)
-    }
-    fn post_resonance(&self, q: &RatchetPoint) -> Result<bool> {
-        let stable = !self.hill || q.max_re <= MARGINAL_TOL * q.omega;
-        Ok(stable && self.cos_phase(q) < FAR_END_COS)
-    }
-    fn underflow_hint(&self) -> &'static str {
-        ", or try more samples"
-    }
-    fn amplitude_hint(&self) -> &'static str {
-        " (unbounded resonance?); add damping or lower Z"
-    }
-    fn tests(&self) -> &'static [Test] {
-        &[
-            Test::Fold,
-            Test::Stability,
-            Test::PeakTAbs,
-            Test::PeakTRel,
-            Test::Slip,
-        ]
-    }
-    fn first_harmonic(&self) -> usize {
-        1
-    }
-    fn stability_test(&self, p: &RatchetPoint, _out: bool) -> f64 {
-        let r = p.max_re / p.omega;
-        if r.is_nan() {
-            -1.0
-        } else {
-            r - MARGINAL_TOL
+        };
+        let mut p = MhbPoint::new(c, t, self.pr.coefficients(&v), w, &e.hill, drift);
+        if self.d.hill {
+            let iso = m.isolator();
+            p.set_hill(if e.stuck {
+                hill_on(m.layout(), &e.hill, iso.m, m.c(), w, false)?
+            } else {
+                hill_ratchet(m.layout(), e, iso.m, m.c(), w)?
+            });
         }
+        p.aft_error = self.fine.eval(&v, w)?.r.amax() / self.d.rs;
+        p.set_peak_to_peak(m);
+        Ok(p)
     }
     /// Positive while the element slips (the slider level outside the stuck interval).
     fn slip_test(&self, p: &RatchetPoint) -> f64 {
-        p.slip_margin / self.pr.mhb().z()
+        p.extra.slip_margin / self.pr.mhb().z()
     }
 }
 
@@ -703,6 +473,7 @@ fn hill_ratchet(
 mod tests {
     use super::*;
     use crate::mhb::aft::default_samples;
+    use crate::model::params::Isolator;
 
     fn problem(load: f64, dw: f64, h: usize) -> Ratchet {
         let iso = Isolator::paper();
