@@ -711,6 +711,29 @@ impl Mhb {
             }
         };
         let kink = KinkDrift { dr, ga_d: 0.0 };
+        // a slip from `anchor` at the unwrapped angle `th` (input `v`) on the threshold
+        // stretch `sb`: the kink correction of the stick arc it ends (through `th_end`, the
+        // angle where the slip ends, evaluated only then), then the slider follows the input
+        macro_rules! slip_at {
+            ($at:expr, $th:expr, $v:expr, $sb:expr, $th_end:expr) => {
+                if in_stick {
+                    self.kink_correction(
+                        &uq,
+                        [th_prev, $th, $th_end],
+                        (w + $sb, $sb),
+                        &ga,
+                        KinkDrift { ga_d, ..kink },
+                        &mut corr,
+                        &mut dcorr,
+                        &mut dcorr_dd,
+                    );
+                }
+                w = $v - $sb;
+                anchor = $at;
+                grad(anchor, &mut ga);
+                ga_d = $th / (2.0 * PI);
+            };
+        }
         // if the start is a sample, it is processed last (it closes the loop); if it is a turn,
         // the sample after it is processed first.
         for visit in order {
@@ -722,22 +745,7 @@ impl Mhb {
                     let s = v - w;
                     if s > thr.s_up || s < thr.s_dn {
                         let sb = if s > thr.s_up { thr.s_up } else { thr.s_dn };
-                        if in_stick {
-                            self.kink_correction(
-                                &uq,
-                                [th_prev, th_t, th_t],
-                                (w + sb, sb),
-                                &ga,
-                                KinkDrift { ga_d, ..kink },
-                                &mut corr,
-                                &mut dcorr,
-                                &mut dcorr_dd,
-                            );
-                        }
-                        w = v - sb;
-                        anchor = Visit::Turn(i);
-                        grad(anchor, &mut ga);
-                        ga_d = th_t / (2.0 * PI);
+                        slip_at!(Visit::Turn(i), th_t, v, sb, th_t);
                     }
                     // after a turning point u reverses: the element sticks
                     in_stick = true;
@@ -758,30 +766,13 @@ impl Mhb {
                 } else {
                     (thr.s_dn, thr.f_dn)
                 };
-                if in_stick {
-                    // the slip lasts until the next turning point of u
-                    let mut th_end = th_j + 2.0 * PI;
-                    for m in 0..n {
-                        if let Some(i) = turn_after[(j + m) % n][0] {
-                            th_end = unwrap(turns[i].0, th_j);
-                            break;
-                        }
-                    }
-                    self.kink_correction(
-                        &uq,
-                        [th_prev, th_j, th_end],
-                        (w + sb, sb),
-                        &ga,
-                        KinkDrift { ga_d, ..kink },
-                        &mut corr,
-                        &mut dcorr,
-                        &mut dcorr_dd,
-                    );
-                }
-                w = uj - sb;
-                anchor = Visit::Sample(j);
-                grad(anchor, &mut ga);
-                ga_d = th_j / (2.0 * PI);
+                // the slip lasts until the next turning point of u
+                let th_end = || {
+                    (0..n)
+                        .find_map(|m| turn_after[(j + m) % n][0])
+                        .map_or(th_j + 2.0 * PI, |i| unwrap(turns[i].0, th_j))
+                };
+                slip_at!(Visit::Sample(j), th_j, uj, sb, th_end());
                 f[j] = fb;
                 slip_count += 1;
                 in_stick = false;
