@@ -21,18 +21,27 @@ fn method(obj: &Bound<'_, PyAny>) -> PyResult<FourierMethod> {
     )
 }
 
+type Arr<'py> = Bound<'py, PyArray1<f64>>;
+
+/// `f` of every entry of the array `name`.
+fn map<'py>(
+    py: Python<'py>,
+    a: &PyReadonlyArray1<'py, f64>,
+    name: &str,
+    f: impl Fn(f64) -> f64,
+) -> PyResult<Arr<'py>> {
+    let v: Vec<f64> = slice(a, name)?.iter().map(|&x| f(x)).collect();
+    Ok(v.into_pyarray(py))
+}
+
 #[pyfunction]
 fn spring_force<'py>(
     py: Python<'py>,
     iso: PyIsolator,
     s: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
+) -> PyResult<Arr<'py>> {
     let iso = iso.core()?;
-    let s = slice(&s, "s")?;
-    Ok(s.iter()
-        .map(|&v| iso.spring_force(v))
-        .collect::<Vec<_>>()
-        .into_pyarray(py))
+    map(py, &s, "s", |v| iso.spring_force(v))
 }
 
 #[pyfunction]
@@ -40,13 +49,9 @@ fn stiffness<'py>(
     py: Python<'py>,
     iso: PyIsolator,
     s: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
+) -> PyResult<Arr<'py>> {
     let iso = iso.core()?;
-    let s = slice(&s, "s")?;
-    Ok(s.iter()
-        .map(|&v| iso.stiffness(v))
-        .collect::<Vec<_>>()
-        .into_pyarray(py))
+    map(py, &s, "s", |v| iso.stiffness(v))
 }
 
 #[pyfunction]
@@ -68,8 +73,6 @@ fn rest_point(iso: PyIsolator) -> PyResult<f64> {
     let iso = iso.core()?;
     Ok(crate::model::element::rest_point(&iso)?)
 }
-
-type Arr<'py> = Bound<'py, PyArray1<f64>>;
 
 /// (f_s, f_c, df_s/dU, df_c/dU) for each amplitude.
 #[pyfunction]
@@ -119,12 +122,7 @@ fn loop_force<'py>(
 ) -> PyResult<Arr<'py>> {
     let iso = iso.core()?;
     let el = Element::new(&iso)?;
-    let psi = slice(&psi, "psi")?;
-    Ok(psi
-        .iter()
-        .map(|&p| el.loop_force(u, p))
-        .collect::<Vec<_>>()
-        .into_pyarray(py))
+    map(py, &psi, "psi", |p| el.loop_force(u, p))
 }
 
 /// Mean, cosine and sine coefficients (flat, n x h row-major) and (d b_1/dU, d a_1/dU) of the
@@ -181,12 +179,7 @@ fn loop_force_static<'py>(
 ) -> PyResult<Arr<'py>> {
     let iso = iso.core()?;
     let el = AsymElement::new(&iso)?;
-    let psi = slice(&psi, "psi")?;
-    Ok(psi
-        .iter()
-        .map(|&p| el.loop_force(u0, u, p))
-        .collect::<Vec<_>>()
-        .into_pyarray(py))
+    map(py, &psi, "psi", |p| el.loop_force(u0, u, p))
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

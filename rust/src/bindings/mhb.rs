@@ -27,7 +27,8 @@ fn layout(harmonics: usize, full: bool) -> PyResult<Layout> {
     })
 }
 
-fn build(iso: PyIsolator, z: f64, harmonics: usize, full: bool, samples: usize) -> PyResult<Mhb> {
+fn build(iso: PyIsolator, z: f64, aft: Aft) -> PyResult<Mhb> {
+    let (harmonics, full, samples) = aft;
     let iso = iso.core()?;
     Ok(Mhb::new(&iso, z, layout(harmonics, full)?, samples)?)
 }
@@ -51,8 +52,7 @@ fn mhb_residual<'py>(
     omega: f64,
     aft: Aft,
 ) -> PyResult<(Arr1<'py>, Arr2<'py>, bool)> {
-    let (harmonics, full, samples) = aft;
-    let mhb = build(iso, z, harmonics, full, samples)?;
+    let mhb = build(iso, z, aft)?;
     let e = mhb.eval(slice(&q, "q")?, omega)?;
     Ok((
         e.r.iter().copied().collect::<Vec<_>>().into_pyarray(py),
@@ -72,7 +72,7 @@ fn mhb_march<'py>(
     full: bool,
     samples: usize,
 ) -> PyResult<(Arr1<'py>, Arr2<'py>)> {
-    let mhb = build(iso, z, harmonics, full, samples)?;
+    let mhb = build(iso, z, (harmonics, full, samples))?;
     let q = slice(&q, "q")?;
     if q.len() != mhb.len() {
         return Err(pyo3::exceptions::PyValueError::new_err(format!(
@@ -94,8 +94,7 @@ fn mhb_sampling_error(
     omega: f64,
     aft: Aft,
 ) -> PyResult<f64> {
-    let (harmonics, full, samples) = aft;
-    let mhb = build(iso, z, harmonics, full, samples)?;
+    let mhb = build(iso, z, aft)?;
     Ok(mhb.sampling_error(slice(&q, "q")?, omega)?)
 }
 
@@ -227,8 +226,7 @@ fn mhb_continue(
     aft: Aft,
     hill: bool,
 ) -> PyResult<MhbBranch> {
-    let (harmonics, full, samples) = aft;
-    let mhb = build(iso, z, harmonics, full, samples)?;
+    let mhb = build(iso, z, aft)?;
     let samples = mhb.samples();
     let opt = options.core(mhb.isolator(), window, hill);
     let br = py.detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))?;
@@ -250,8 +248,7 @@ fn ratchet_continue(
     hill: bool,
 ) -> PyResult<MhbBranch> {
     use crate::mhb::ratchet::{Ratchet, RatchetContinuation};
-    let (harmonics, samples) = aft;
-    let mhb = build(iso, z, harmonics, true, samples)?;
+    let mhb = build(iso, z, (aft.0, true, aft.1))?;
     let samples = mhb.samples();
     let opt = options.core(mhb.isolator(), window, hill);
     let core = *mhb.isolator();
