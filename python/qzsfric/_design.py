@@ -12,7 +12,6 @@ import concurrent.futures as cf
 import dataclasses
 import math
 import os
-import threading
 import warnings
 from types import SimpleNamespace
 from typing import Any
@@ -22,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from ._errors import check_omega_window
+from ._runner import cancelling, run_polled
 from .continuation import ContinuationOptions, core_options_for
 from .isolator import Isolator
 
@@ -359,30 +359,10 @@ def _run(
     try:
         if executor is None:
             token = _core.DesignToken()
-            box: dict[str, Any] = {}
-
-            def work() -> None:
-                try:
-                    box["out"] = _core.design_map(rows, window, opts, gradients, threads, token)
-                except BaseException as exc:  # re-raised in the calling thread
-                    box["err"] = exc
-
-            th = threading.Thread(target=work, daemon=True)
-            th.start()
-            shown = 0
-            try:
-                while th.is_alive():
-                    th.join(0.1)
-                    if bar is not None and token.done() > shown:
-                        bar.update(token.done() - shown)
-                        shown = token.done()
-            except KeyboardInterrupt:
-                token.cancel()
-                th.join()
-                raise
-            if "err" in box:
-                raise box["err"]
-            vals, status, grads, errors = box["out"]
+            out, shown = run_polled(
+                lambda: _core.design_map(rows, window, opts, gradients, threads, token), token, bar
+            )
+            vals, status, grads, errors = out
             if bar is not None:
                 bar.update(n - shown)
             return np.asarray(vals), np.asarray(status), _opt(grads), list(errors)
@@ -402,8 +382,8 @@ def _run(
         status = np.full(n, -1, dtype=np.int64)
         grads = np.full((n, len(_CORE_METRICS), len(_CORE_PARAMS)), np.nan) if gradients else None
         errors: list[Any] = []
-        try:
-            for fut in cf.as_completed(futs):
+        with cancelling(futs) as finished:
+            for fut in finished:
                 a = futs[fut]
                 v, s, g, e = fut.result()
                 v = np.asarray(v)
@@ -414,10 +394,6 @@ def _run(
                 errors.extend((a + i, msg) for i, msg in e)
                 if bar is not None:
                     bar.update(len(v))
-        except KeyboardInterrupt:
-            for fut in futs:
-                fut.cancel()
-            raise
         errors.sort()
         return vals, status, grads, errors
     finally:

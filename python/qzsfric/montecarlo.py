@@ -16,7 +16,6 @@ import json
 import math
 import os
 import tempfile
-import threading
 import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -26,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
+from ._runner import cancelling, run_polled
 from .isolator import Isolator
 from .random import _check_noise, _default_nperseg, _positive, _seed
 from .timedomain import _Parallel, _warn_if_sliding
@@ -581,45 +581,23 @@ def monte_carlo(
         if executor is None:
             token = _core.CancelToken()
             for start, stop in todo:
-                box: dict[str, Any] = {}
-
-                def work(start: int = start, stop: int = stop, box: dict[str, Any] = box) -> None:
-                    try:
-                        box["out"] = _core.mc_chunk(
-                            iso, cfg, (start, stop), _Parallel(threads, lanes), token
-                        )
-                    except BaseException as exc:  # re-raised in the calling thread
-                        box["err"] = exc
-
-                th = threading.Thread(target=work, daemon=True)
-                th.start()
-                shown = 0
-                try:
-                    while th.is_alive():
-                        th.join(0.1)
-                        if bar is not None and token.done() > shown:
-                            bar.update(token.done() - shown)
-                            shown = token.done()
-                except KeyboardInterrupt:
-                    token.cancel()
-                    th.join()
-                    if "out" in box:
-                        accept(_chunk_dict(box["out"], start, stop))
-                    raise
-                if "err" in box:
-                    raise box["err"]
+                out, shown = run_polled(
+                    lambda a=start, b=stop: _core.mc_chunk(
+                        iso, cfg, (a, b), _Parallel(threads, lanes), token
+                    ),
+                    token,
+                    bar,
+                    # Monte Carlo keeps the runs of a chunk cut short by Ctrl-C
+                    lambda out, a=start, b=stop: accept(_chunk_dict(out, a, b)),
+                )
                 if bar is not None:  # accept() adds the chunk's runs again
                     bar.update(-shown)
-                accept(_chunk_dict(box["out"], start, stop))
+                accept(_chunk_dict(out, start, stop))
         else:
             futures = {executor.submit(_run_chunk, cfg, a, b, 1, lanes): (a, b) for a, b in todo}
-            try:
-                for fut in cf.as_completed(futures):
+            with cancelling(futures) as finished:
+                for fut in finished:
                     accept(fut.result())
-            except KeyboardInterrupt:
-                for fut in futures:
-                    fut.cancel()
-                raise
     except KeyboardInterrupt:
         status = "interrupted"
         message = f"interrupted after {len(done)} of {n_runs} runs"
