@@ -1,5 +1,6 @@
 """A separately written event-located integrator of the isolator with a static load through
-the contact and a payload mismatch (test reference; copy-adapted from ``_eventint.py``).
+the contact and a payload mismatch (test reference; copy-adapted from ``_eventint.py``; its
+modes, events and switches are also those of ``_ratchetint.py``).
 
 Nothing here calls qzsfric: scipy ``solve_ivp`` (DOP853) integrates one mode at a time with
 terminal events, restarted at every event:
@@ -38,13 +39,56 @@ def inverse(iso, f):
     return lo if abs(spring(iso, lo) - f) <= abs(spring(iso, hi) - f) else hi
 
 
+def thresholds(iso):
+    """(f_dn, f_up, s_dn, s_up): the slip forces L -+ muN and their stretches."""
+    f_dn, f_up = iso.static_load - iso.slip_force, iso.static_load + iso.slip_force
+    return f_dn, f_up, inverse(iso, f_dn), inverse(iso, f_up)
+
+
+def mode_system(iso, zdd, mode, w, f_dn, f_up):
+    """(rhs, terminal events) of ``mode`` (0 stick with w frozen, +1/-1 slip up/down) for
+    y = (u, u'); in stick event 0 is the slip up, event 1 the slip down."""
+    m, c, dw = iso.m, iso.c, iso.payload_mismatch
+    if mode == 0:
+
+        def rhs(t, y):
+            return [y[1], -zdd(t) - (c * y[1] + spring(iso, y[0] - w) + dw) / m]
+
+        def e_up(t, y):
+            return spring(iso, y[0] - w) - f_up
+
+        def e_dn(t, y):
+            return f_dn - spring(iso, y[0] - w)
+
+        e_up.terminal = e_dn.terminal = True
+        e_up.direction = e_dn.direction = 1
+        return rhs, [e_up, e_dn]
+    f = f_up if mode > 0 else f_dn
+
+    def rhs(t, y):
+        return [y[1], -zdd(t) - (c * y[1] + f + dw) / m]
+
+    def e_v(t, y):
+        return y[1]
+
+    e_v.terminal = True
+    e_v.direction = -mode
+    return rhs, [e_v]
+
+
+def switch(mode, hit, u, v, s_dn, s_up):
+    """(mode, w, v) after event ``hit`` of ``mode`` at (u, v): stick -> slip keeps v, the
+    slider on the threshold; slip -> stick at u' = 0 (set exactly)."""
+    if mode == 0:
+        mode = 1 if hit == 0 else -1
+        return mode, u - (s_up if mode > 0 else s_dn), v
+    return 0, u - (s_up if mode > 0 else s_dn), 0.0
+
+
 def simulate(iso, zdd, t_end, t_out, rtol=1e-12, atol=1e-15):
     """From rest (u = u' = w = 0) to t_end; returns dict of arrays t, u, v, w at t_out and the
     number of events."""
-    m, c, dW = iso.m, iso.c, iso.payload_mismatch
-    f_up = iso.static_load + iso.slip_force
-    f_dn = iso.static_load - iso.slip_force
-    s_up, s_dn = inverse(iso, f_up), inverse(iso, f_dn)
+    f_dn, f_up, s_dn, s_up = thresholds(iso)
     t_out = np.asarray(t_out, dtype=float)
     out = {k: np.full(t_out.size, np.nan) for k in ("u", "v", "w")}
     u = v = w = 0.0
@@ -53,33 +97,7 @@ def simulate(iso, zdd, t_end, t_out, rtol=1e-12, atol=1e-15):
     n_events = 0
     filled = np.zeros(t_out.size, dtype=bool)
     while t < t_end:
-        if mode == 0:
-            wf = w
-
-            def rhs(t, y, wf=wf):
-                return [y[1], -zdd(t) - (c * y[1] + spring(iso, y[0] - wf) + dW) / m]
-
-            def e_up(t, y, wf=wf):
-                return spring(iso, y[0] - wf) - f_up
-
-            def e_dn(t, y, wf=wf):
-                return f_dn - spring(iso, y[0] - wf)
-
-            e_up.terminal = e_dn.terminal = True
-            e_up.direction = e_dn.direction = 1
-            evs = [e_up, e_dn]
-        else:
-            f = f_up if mode > 0 else f_dn
-
-            def rhs(t, y, f=f):
-                return [y[1], -zdd(t) - (c * y[1] + f + dW) / m]
-
-            def e_v(t, y):
-                return y[1]
-
-            e_v.terminal = True
-            e_v.direction = -mode
-            evs = [e_v]
+        rhs, evs = mode_system(iso, zdd, mode, w, f_dn, f_up)
         sol = solve_ivp(
             rhs, (t, t_end), [u, v], method="DOP853", rtol=rtol, atol=atol, events=evs,
             dense_output=True,
@@ -95,14 +113,8 @@ def simulate(iso, zdd, t_end, t_out, rtol=1e-12, atol=1e-15):
             filled |= sel
         if sol.status == 1:
             y = sol.y_events[hit[0]][0]
-            u, v = float(y[0]), float(y[1])
-            if mode == 0:
-                mode = 1 if hit[0] == 0 else -1
-                w = u - (s_up if mode > 0 else s_dn)
-            else:
-                w = u - (s_up if mode > 0 else s_dn)
-                v = 0.0
-                mode = 0
+            u = float(y[0])
+            mode, w, v = switch(mode, hit[0], u, float(y[1]), s_dn, s_up)
             n_events += 1
         else:
             u, v = float(sol.y[0, -1]), float(sol.y[1, -1])
