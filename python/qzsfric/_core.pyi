@@ -1,6 +1,8 @@
 # Type stubs of the Rust extension module qzsfric._core (thin wrappers; see rust/src/bindings).
+# A read-only field of a result pyclass (a pyo3 getter) is stated as `name: Final[type]`; the
+# argument types the core reads from Python objects are Protocols with read-only properties.
 from collections.abc import Sequence
-from typing import Protocol, TypedDict, final
+from typing import Final, Protocol, TypedDict, final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -107,14 +109,10 @@ def loop_force_static(iso: _Isolator, u0: float, u: float, psi: _Arr) -> _Arr: .
 @final
 class NoiseSpec:
     def __new__(cls, s0: float, f_lo: float, f_hi: float, fs: float) -> NoiseSpec: ...
-    @property
-    def s0(self) -> float: ...
-    @property
-    def f_lo(self) -> float: ...
-    @property
-    def f_hi(self) -> float: ...
-    @property
-    def fs(self) -> float: ...
+    s0: Final[float]
+    f_lo: Final[float]
+    f_hi: Final[float]
+    fs: Final[float]
     def variance(self, block: int | None = None) -> float: ...
 
 def white_noise(
@@ -189,143 +187,82 @@ class _Parallel(Protocol):
 
 @final
 class Stats:
-    @property
-    def accepted(self) -> int: ...
-    @property
-    def rejected(self) -> int: ...
-    @property
-    def rhs_evals(self) -> int: ...
-    @property
-    def stick_to_slip(self) -> int: ...
-    @property
-    def slip_to_stick(self) -> int: ...
-    @property
-    def kept(self) -> int: ...
-    @property
-    def events(self) -> int: ...
-    @property
-    def breaks(self) -> int: ...
-    @property
-    def slip_time(self) -> float: ...
-    @property
-    def high_order(self) -> int: ...
-    @property
-    def handed(self) -> int: ...
+    accepted: Final[int]
+    rejected: Final[int]
+    rhs_evals: Final[int]
+    stick_to_slip: Final[int]
+    slip_to_stick: Final[int]
+    kept: Final[int]
+    events: Final[int]
+    breaks: Final[int]
+    slip_time: Final[float]
+    high_order: Final[int]
+    handed: Final[int]
 
 @final
 class Summary:
-    @property
-    def n(self) -> int: ...
-    @property
-    def mean_acc(self) -> float: ...
-    @property
-    def rms_acc(self) -> float: ...
-    @property
-    def mean_u(self) -> float: ...
-    @property
-    def rms_u(self) -> float: ...
-    @property
-    def max_abs_x(self) -> float: ...
-    @property
-    def max_abs_u(self) -> float: ...
-    @property
-    def max_abs_force(self) -> float: ...
-    @property
-    def x1(self) -> float: ...
-    @property
-    def u1(self) -> float: ...
-    @property
-    def slip_fraction(self) -> float: ...
-    @property
-    def work_in(self) -> float: ...
-    @property
-    def dissipated_viscous(self) -> float: ...
-    @property
-    def dissipated_friction(self) -> float: ...
-    @property
-    def energy_start(self) -> float: ...
-    @property
-    def energy_end(self) -> float: ...
-    @property
-    def drift(self) -> float: ...
-    @property
-    def drift_time(self) -> float: ...
-    @property
-    def mean_x(self) -> float: ...
-    @property
-    def static_work(self) -> float: ...
+    n: Final[int]
+    mean_acc: Final[float]
+    rms_acc: Final[float]
+    mean_u: Final[float]
+    rms_u: Final[float]
+    max_abs_x: Final[float]
+    max_abs_u: Final[float]
+    max_abs_force: Final[float]
+    x1: Final[float]
+    u1: Final[float]
+    slip_fraction: Final[float]
+    work_in: Final[float]
+    dissipated_viscous: Final[float]
+    dissipated_friction: Final[float]
+    energy_start: Final[float]
+    energy_end: Final[float]
+    drift: Final[float]
+    drift_time: Final[float]
+    mean_x: Final[float]
+    static_work: Final[float]
 
 @final
 class Trajectory:
-    @property
-    def t(self) -> _Arr: ...
-    @property
-    def x(self) -> _Arr: ...
-    @property
-    def u(self) -> _Arr: ...
-    @property
-    def v(self) -> _Arr: ...
-    @property
-    def w(self) -> _Arr: ...
-    @property
-    def force(self) -> _Arr: ...
-    @property
-    def acc(self) -> _Arr: ...
-    @property
-    def slipping(self) -> NDArray[np.bool_]: ...
+    t: Final[_Arr]
+    x: Final[_Arr]
+    u: Final[_Arr]
+    v: Final[_Arr]
+    w: Final[_Arr]
+    force: Final[_Arr]
+    acc: Final[_Arr]
+    slipping: Final[NDArray[np.bool_]]
 
 @final
 class Events:
-    @property
-    def t(self) -> _Arr: ...
-    @property
-    def u(self) -> _Arr: ...
-    @property
-    def v(self) -> _Arr: ...
-    @property
-    def from_mode(self) -> NDArray[np.int8]: ...
-    @property
-    def to_mode(self) -> NDArray[np.int8]: ...
+    t: Final[_Arr]
+    u: Final[_Arr]
+    v: Final[_Arr]
+    from_mode: Final[NDArray[np.int8]]
+    to_mode: Final[NDArray[np.int8]]
 
 @final
 class SweepSteps:
-    @property
-    def omega(self) -> _Arr: ...
-    @property
-    def x_max(self) -> _Arr: ...
-    @property
-    def u_max(self) -> _Arr: ...
-    @property
-    def x1(self) -> _Arr: ...
-    @property
-    def u1(self) -> _Arr: ...
-    @property
-    def x_half_pp(self) -> _Arr: ...
-    @property
-    def x_mean(self) -> _Arr: ...
-    @property
-    def drift_per_cycle(self) -> _Arr: ...
-    @property
-    def cycles(self) -> _Arr: ...
-    @property
-    def events(self) -> _Arr: ...
-    @property
-    def slipped(self) -> NDArray[np.bool_]: ...
+    omega: Final[_Arr]
+    x_max: Final[_Arr]
+    u_max: Final[_Arr]
+    x1: Final[_Arr]
+    u1: Final[_Arr]
+    x_half_pp: Final[_Arr]
+    x_mean: Final[_Arr]
+    drift_per_cycle: Final[_Arr]
+    cycles: Final[_Arr]
+    events: Final[_Arr]
+    slipped: Final[NDArray[np.bool_]]
 
 @final
 class SweepHistory:
-    @property
-    def t(self) -> _Arr: ...
-    @property
-    def omega(self) -> _Arr: ...
-    @property
-    def u(self) -> _Arr: ...
-    @property
-    def x(self) -> _Arr: ...
-    @property
-    def w(self) -> _Arr: ...
-    @property
-    def force(self) -> _Arr: ...
+    t: Final[_Arr]
+    omega: Final[_Arr]
+    u: Final[_Arr]
+    x: Final[_Arr]
+    w: Final[_Arr]
+    force: Final[_Arr]
 
 def simulate(
     iso: _Isolator, exc: _HarmonicBase | _SampledBase, run: _Run
@@ -388,41 +325,25 @@ class _Stats(TypedDict):
 @final
 class HbBranch:
     """A single-harmonic branch; numpy arrays built once, one per column."""
-    @property
-    def xs(self) -> _Arr: ...
-    @property
-    def xc(self) -> _Arr: ...
-    @property
-    def omega(self) -> _Arr: ...
-    @property
-    def u(self) -> _Arr: ...
-    @property
-    def domega_ds(self) -> _Arr: ...
-    @property
-    def max_re(self) -> _Arr: ...
-    @property
-    def floquet1_re(self) -> _Arr: ...
-    @property
-    def floquet1_im(self) -> _Arr: ...
-    @property
-    def floquet2_re(self) -> _Arr: ...
-    @property
-    def floquet2_im(self) -> _Arr: ...
-    @property
-    def kink(self) -> NDArray[np.bool_]: ...
-    @property
-    def iterations(self) -> NDArray[np.int64]: ...
+
+    xs: Final[_Arr]
+    xc: Final[_Arr]
+    omega: Final[_Arr]
+    u: Final[_Arr]
+    domega_ds: Final[_Arr]
+    max_re: Final[_Arr]
+    floquet1_re: Final[_Arr]
+    floquet1_im: Final[_Arr]
+    floquet2_re: Final[_Arr]
+    floquet2_im: Final[_Arr]
+    kink: Final[NDArray[np.bool_]]
+    iterations: Final[NDArray[np.int64]]
     # (kind, Xs, Xc, omega, U, index, smooth, refined)
-    @property
-    def special(self) -> list[tuple[str, float, float, float, float, int, bool, bool]]: ...
-    @property
-    def status(self) -> str: ...
-    @property
-    def message(self) -> str: ...
-    @property
-    def omega_scale(self) -> float: ...
-    @property
-    def stats(self) -> _Stats: ...
+    special: Final[list[tuple[str, float, float, float, float, int, bool, bool]]]
+    status: Final[str]
+    message: Final[str]
+    omega_scale: Final[float]
+    stats: Final[_Stats]
 
 def hb_continue(
     iso: _Isolator, z: float, window: tuple[float, float], options: _ContinuationOptions
@@ -449,57 +370,34 @@ class _MhbStats(_Stats):
 @final
 class MhbBranch:
     """A multi-harmonic (or steady-ratchet) branch; numpy arrays built once, one per column."""
-    @property
-    def q(self) -> _Arr: ...  # (n_points, n) coefficients of x [m]
-    @property
-    def omega(self) -> _Arr: ...
-    @property
-    def domega_ds(self) -> _Arr: ...
-    @property
-    def x_pp(self) -> _Arr: ...
-    @property
-    def u_pp(self) -> _Arr: ...
-    @property
-    def u_half_range(self) -> _Arr: ...
-    @property
-    def max_re(self) -> _Arr: ...
-    @property
-    def hill_accuracy(self) -> _Arr: ...
-    @property
-    def hill_accuracy_dominant(self) -> _Arr: ...
-    @property
-    def aft_error(self) -> _Arr: ...
-    @property
-    def floquet1_re(self) -> _Arr: ...
-    @property
-    def floquet1_im(self) -> _Arr: ...
-    @property
-    def floquet2_re(self) -> _Arr: ...
-    @property
-    def floquet2_im(self) -> _Arr: ...
-    @property
-    def stuck(self) -> NDArray[np.bool_]: ...
-    @property
-    def iterations(self) -> NDArray[np.int64]: ...
+
+    q: Final[_Arr]  # (n_points, n) coefficients of x [m]
+    omega: Final[_Arr]
+    domega_ds: Final[_Arr]
+    x_pp: Final[_Arr]
+    u_pp: Final[_Arr]
+    u_half_range: Final[_Arr]
+    max_re: Final[_Arr]
+    hill_accuracy: Final[_Arr]
+    hill_accuracy_dominant: Final[_Arr]
+    aft_error: Final[_Arr]
+    floquet1_re: Final[_Arr]
+    floquet1_im: Final[_Arr]
+    floquet2_re: Final[_Arr]
+    floquet2_im: Final[_Arr]
+    stuck: Final[NDArray[np.bool_]]
+    iterations: Final[NDArray[np.int64]]
     # (kind, coefficients [m], omega, index, smooth, refined)
-    @property
-    def special(self) -> list[tuple[str, list[float], float, int, bool, bool]]: ...
-    @property
-    def status(self) -> str: ...
-    @property
-    def message(self) -> str: ...
-    @property
-    def omega_scale(self) -> float: ...
-    @property
-    def samples(self) -> int: ...
-    @property
-    def stats(self) -> _MhbStats: ...
+    special: Final[list[tuple[str, list[float], float, int, bool, bool]]]
+    status: Final[str]
+    message: Final[str]
+    omega_scale: Final[float]
+    samples: Final[int]
+    stats: Final[_MhbStats]
     # ratchet branch only (None from mhb_continue): m per cycle (0 where stuck, negative =
     # sinking) and the slider level unknown [m]
-    @property
-    def drift_per_cycle(self) -> _Arr | None: ...
-    @property
-    def level(self) -> _Arr | None: ...
+    drift_per_cycle: Final[_Arr | None]
+    level: Final[_Arr | None]
 
 def mhb_continue(
     iso: _Isolator,
@@ -552,40 +450,23 @@ class _Campaign(Protocol):
 
 @final
 class McChunk:
-    @property
-    def f(self) -> _Arr: ...
-    @property
-    def psd(self) -> NDArray[np.float64]: ...  # (runs, frequencies)
-    @property
-    def segments(self) -> NDArray[np.int64]: ...
-    @property
-    def completed(self) -> NDArray[np.bool_]: ...
-    @property
-    def rms_acc(self) -> _Arr: ...
-    @property
-    def mean_acc(self) -> _Arr: ...
-    @property
-    def rms_u(self) -> _Arr: ...
-    @property
-    def max_abs_u(self) -> _Arr: ...
-    @property
-    def slip_fraction(self) -> _Arr: ...
-    @property
-    def events(self) -> _Arr: ...
-    @property
-    def accepted_steps(self) -> _Arr: ...
-    @property
-    def rejected_steps(self) -> _Arr: ...
-    @property
-    def drift(self) -> _Arr: ...
-    @property
-    def w_q1(self) -> _Arr: ...
-    @property
-    def w_q2(self) -> _Arr: ...
-    @property
-    def w_q3(self) -> _Arr: ...
-    @property
-    def w_end(self) -> _Arr: ...
+    f: Final[_Arr]
+    psd: Final[NDArray[np.float64]]  # (runs, frequencies)
+    segments: Final[NDArray[np.int64]]
+    completed: Final[NDArray[np.bool_]]
+    rms_acc: Final[_Arr]
+    mean_acc: Final[_Arr]
+    rms_u: Final[_Arr]
+    max_abs_u: Final[_Arr]
+    slip_fraction: Final[_Arr]
+    events: Final[_Arr]
+    accepted_steps: Final[_Arr]
+    rejected_steps: Final[_Arr]
+    drift: Final[_Arr]
+    w_q1: Final[_Arr]
+    w_q2: Final[_Arr]
+    w_q3: Final[_Arr]
+    w_end: Final[_Arr]
 
 def mc_chunk(
     iso: _Isolator,
