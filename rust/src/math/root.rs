@@ -1,6 +1,7 @@
-//! The one bracketing root finder of the crate: the Illinois variant of regula falsi with a
-//! bisection safeguard. Used by the event location of the time integrator and by the
-//! refinement of special points on continued branches.
+//! The bracketing root finders of the crate: the Illinois variant of regula falsi with a
+//! bisection safeguard, used by the event location of the time integrator and by the
+//! refinement of special points on continued branches; and Newton kept in a bracket, used by
+//! the AFT march for the turning points and the stick-slip transitions of smooth inputs.
 
 use std::convert::Infallible;
 
@@ -91,6 +92,41 @@ pub fn try_illinois<E, F: FnMut(f64) -> std::result::Result<f64, E>>(
         }
     }
     Ok(b)
+}
+
+/// Newton on `f` (value and derivative from `fd`) from `x` inside the bracket [lo, hi] on
+/// which f changes sign, `f_lo` of the sign f has at lo: a step leaving the bracket is replaced
+/// by bisection. Stops where f = 0, after a step below 1e-15 (1 + |x|), once the bracket is no
+/// wider than `width`, or after 60 iterations; returns the last iterate.
+#[inline]
+pub fn newton_bracketed(
+    mut x: f64,
+    (mut lo, mut hi): (f64, f64),
+    f_lo: f64,
+    width: f64,
+    mut fd: impl FnMut(f64) -> (f64, f64),
+) -> f64 {
+    for _ in 0..60 {
+        let (f, df) = fd(x);
+        if f == 0.0 {
+            break;
+        }
+        if (f > 0.0) == (f_lo > 0.0) {
+            lo = x;
+        } else {
+            hi = x;
+        }
+        let mut nx = x - f / df;
+        if !(nx > lo && nx < hi && nx.is_finite()) {
+            nx = 0.5 * (lo + hi);
+        }
+        let done = (nx - x).abs() <= 1e-15 * (1.0 + x.abs()) || hi - lo <= width;
+        x = nx;
+        if done {
+            break;
+        }
+    }
+    x
 }
 
 #[cfg(test)]

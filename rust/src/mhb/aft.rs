@@ -53,6 +53,7 @@ use std::f64::consts::PI;
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{QzsError, Result};
+use crate::math::root::newton_bracketed;
 use crate::model::element::Element;
 use crate::model::params::Isolator;
 
@@ -488,16 +489,17 @@ impl Mhb {
             (v + dr * th, d1 + dr)
         };
         // root of the `deriv`-th theta-derivative (1: u', 2: u'') on [lo, hi] with a sign change
-        let root = |deriv: usize, lo0: f64, hi0: f64, flo: f64, guess: f64| -> f64 {
-            let (mut lo, mut hi) = (lo0, hi0);
-            let mut th = if guess > lo && guess < hi {
+        let root = |deriv: usize, lo: f64, hi: f64, flo: f64, guess: f64| -> f64 {
+            let th = if guess > lo && guess < hi {
                 guess
             } else {
                 0.5 * (lo + hi)
             };
-            for _ in 0..60 {
+            // the largest double below 1e-15: the bracket test `hi - lo < 1e-15`
+            let width = f64::from_bits(1e-15f64.to_bits() - 1);
+            newton_bracketed(th, (lo, hi), flo, width, |th| {
                 let (_, d1, d2) = lay.eval3(&uq, th);
-                let (f, df) = if deriv == 1 {
+                if deriv == 1 {
                     (d1 + dr, d2)
                 } else {
                     // the third derivative by a central difference of u'' steers the bisection
@@ -506,26 +508,8 @@ impl Mhb {
                         d2,
                         (lay.eval3(&uq, th + e).2 - lay.eval3(&uq, th - e).2) / (2.0 * e),
                     )
-                };
-                if f == 0.0 {
-                    break;
                 }
-                if (f > 0.0) == (flo > 0.0) {
-                    lo = th;
-                } else {
-                    hi = th;
-                }
-                let mut nt = th - f / df;
-                if !(nt > lo && nt < hi && nt.is_finite()) {
-                    nt = 0.5 * (lo + hi);
-                }
-                let done = (nt - th).abs() <= 1e-15 * (1.0 + th.abs()) || hi - lo < 1e-15;
-                th = nt;
-                if done {
-                    break;
-                }
-            }
-            th
+            })
         };
         // Certainly stuck without a slip offset (|u| < d everywhere, with the sampled extremes
         // widened by twice the interpolation bound max|u''| h^2 / 8): the turning points are
@@ -844,7 +828,7 @@ impl Mhb {
             (v + dr * th, d1 + dr, d2)
         };
         // bracketed Newton on u(theta) - target (u monotone on [th0, th1])
-        let (mut lo, mut hi) = (th0, th1);
+        let (lo, hi) = (th0, th1);
         let f_lo = ev3(lo).0 - target;
         let f_hi = ev3(hi).0 - target;
         if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
@@ -862,27 +846,10 @@ impl Mhb {
             lo - f_lo * (hi - lo) / (f_hi - f_lo)
         };
         if f_lo * f_hi <= 0.0 {
-            for _ in 0..60 {
+            th = newton_bracketed(th, (lo, hi), f_lo, 1e-15, |th| {
                 let (v, d1, _) = ev3(th);
-                let fv = v - target;
-                if fv == 0.0 {
-                    break;
-                }
-                if (fv > 0.0) == (f_lo > 0.0) {
-                    lo = th;
-                } else {
-                    hi = th;
-                }
-                let mut nt = th - fv / d1;
-                if !(nt > lo && nt < hi && nt.is_finite()) {
-                    nt = 0.5 * (lo + hi);
-                }
-                let done = (nt - th).abs() <= 1e-15 * (1.0 + th.abs()) || hi - lo <= 1e-15;
-                th = nt;
-                if done {
-                    break;
-                }
-            }
+                (v - target, d1)
+            });
         }
         let (_, u1, u2) = ev3(th);
         if u1 == 0.0 || !u1.is_finite() {

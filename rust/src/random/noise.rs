@@ -152,11 +152,6 @@ impl NoiseStream {
         Ok(s)
     }
 
-    /// Synthesis block length.
-    pub fn block_len(&self) -> usize {
-        self.n
-    }
-
     /// Exact variance of every sample: `s0 * df * (in-band bins)`, df = fs/n, with the DC and
     /// Nyquist bins counting one half (the two-sided sum of E|X_k|^2 is `2 amp^2` per two-sided
     /// bin: 2 per in-band bin, 1 for DC/Nyquist).

@@ -162,11 +162,6 @@ impl Welch {
         self.sum.iter().map(|v| v / m).collect()
     }
 
-    /// Sum of the segment periodograms (for combining accumulators exactly).
-    pub fn psd_sum(&self) -> &[f64] {
-        &self.sum
-    }
-
     /// Samples pushed, their mean and their root mean square.
     pub fn moments(&self) -> (u64, f64, f64) {
         let n = self.n.max(1) as f64;
