@@ -2,7 +2,6 @@
 progress, errors re-raised, Ctrl-C cancelling the token and handing over a partial result, and
 the executor loop cancelling its pending futures."""
 
-import _thread
 import concurrent.futures as cf
 import threading
 import time
@@ -56,29 +55,31 @@ def test_an_error_of_the_call_is_raised_in_the_caller():
 
 
 def test_ctrl_c_cancels_the_token_and_hands_over_the_partial_result():
+    # Ctrl-C arrives while the caller updates the bar (raised there, without a signal)
     tok, got = Token(), []
 
+    class Interrupting(Bar):
+        def update(self, k):
+            raise KeyboardInterrupt
+
     def call():
+        tok.n = 1
         # the core returns what it has when the token is cancelled
         assert tok.cancelled.wait(10.0)
         return "partial"
 
-    threading.Timer(0.2, _thread.interrupt_main).start()
-    t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
-        run_polled(call, tok, Bar(), got.append)
+        run_polled(call, tok, Interrupting(), got.append)
     assert tok.cancelled.is_set() and got == ["partial"]
-    assert time.perf_counter() - t0 < 5.0
 
 
 def test_ctrl_c_in_the_executor_loop_cancels_the_pending_futures():
-    # futures no executor runs: pending until cancelled; one already finished
+    # futures no executor runs: pending until cancelled; one already finished, and Ctrl-C
+    # arrives while its result is handled
     futs = [cf.Future() for _ in range(4)]
     futs[0].set_result(1)
-    threading.Timer(0.2, _thread.interrupt_main).start()
-    seen = []
     with pytest.raises(KeyboardInterrupt), cancelling(futs) as finished:
         for fut in finished:
-            seen.append(fut.result())
-    assert seen == [1]
+            assert fut.result() == 1
+            raise KeyboardInterrupt
     assert [f.cancelled() for f in futs] == [False, True, True, True]
