@@ -223,7 +223,11 @@ pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
         for c in 0..2 {
             let mut e = 0.0;
             for j in 0..7 {
-                e += E[j] * ks[j][c][l];
+                // Zero weights (E[1]) skipped: adding the exact zero 0 * k changes nothing
+                // (up to the sign of a zero sum); the condition folds at compile time.
+                if E[j] != 0.0 {
+                    e += E[j] * ks[j][c][l];
+                }
             }
             let sc = atol + rtol * y0[c][l].abs().max(y1[c][l].abs());
             let r = h[l] * e / sc;
@@ -234,7 +238,10 @@ pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
             for c in 0..2 {
                 let mut s = 0.0;
                 for j in 0..7 {
-                    s += P[j][i] * ks[j][c][l];
+                    // The zero entries of P (row 1, column 0 below row 0) skipped, as for E.
+                    if P[j][i] != 0.0 {
+                        s += P[j][i] * ks[j][c][l];
+                    }
                 }
                 qi[c] = h[l] * s;
             }

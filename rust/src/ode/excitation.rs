@@ -129,6 +129,41 @@ impl Sampled {
         (v, z)
     }
 
+    /// Base displacement z(t) alone: the z of [`Sampled::vel_disp`], the same operations.
+    #[inline]
+    fn disp(&self, t: f64) -> f64 {
+        let (k, tau) = self.locate(t);
+        let a0 = self.acc[k];
+        let s = (self.acc[k + 1] - a0) * self.fs;
+        let (vel, disp) = self.integrals();
+        disp[k] + tau * (vel[k] + tau * (0.5 * a0 + s * tau / 6.0))
+    }
+
+    /// [`Sampled::next_break`]`(t)` and the [`Forcing`] of a step from t (the sample interval
+    /// of [`Sampled::step_index`]) with one floor: the two share the sample count k.
+    #[inline(always)]
+    fn plan(&self, t: f64) -> (f64, Forcing) {
+        let x = t * self.fs;
+        // t >= 0 in every caller: truncation is floor.
+        let mut k = (x.max(0.0) as u64) as f64 + 1.0;
+        if k - x < 1e-6 {
+            k += 1.0;
+        }
+        let last = self.acc.len() - 2;
+        let i = if k < 1.0 {
+            0
+        } else {
+            ((k - 1.0) as usize).min(last)
+        };
+        let a0 = self.acc[i];
+        let f = Forcing::Linear {
+            t0: i as f64 / self.fs,
+            a0,
+            slope: (self.acc[i + 1] - a0) * self.fs,
+        };
+        (k / self.fs, f)
+    }
+
     /// Index of the sample interval that a step starting at t covers (the one ending at
     /// [`Sampled::next_break`]`(t)`), clamped to the valid range.
     #[inline]
@@ -418,6 +453,25 @@ impl Excitation {
                 (z * omega * c, z * s)
             }
             Excitation::Sampled(s) => s.vel_disp(t),
+        }
+    }
+
+    /// Base displacement z(t) [m] (the second of [`Excitation::vel_disp`]).
+    #[inline]
+    pub fn disp(&self, t: f64) -> f64 {
+        match self {
+            Excitation::Harmonic { .. } => self.vel_disp(t).1,
+            Excitation::Sampled(s) => s.disp(t),
+        }
+    }
+
+    /// For a sampled base, ([`Excitation::next_break`]`(t)`, [`Excitation::forcing`]`(t, h)`)
+    /// together (the forcing of a sampled base does not depend on h); None for a harmonic one.
+    #[inline(always)]
+    pub fn sampled_plan(&self, t: f64) -> Option<(f64, Forcing)> {
+        match self {
+            Excitation::Harmonic { .. } => None,
+            Excitation::Sampled(s) => Some(s.plan(t)),
         }
     }
 

@@ -233,11 +233,24 @@ impl Model {
     /// enters last, g(s)/m = s k0/m + (kg/m) s^3 / (r (r + a)) (the form of [`Model::g`]).
     #[inline(always)]
     pub fn stage_accel(&self, mode: Mode, u: f64, w: f64, v: f64, base: f64) -> f64 {
-        let lin = -base - self.c_m * v - self.dw_m;
         match mode {
-            Mode::Stick => lin - self.g_over_m(u - w),
-            m => lin - self.slip_accel(m),
+            Mode::Stick => self.stick_accel(u, w, v, base),
+            m => self.slip_stage_accel(self.slip_accel(m), v, base),
         }
+    }
+
+    /// [`Model::stage_accel`] in stick (the same operations), for a step whose mode is fixed.
+    #[inline(always)]
+    pub fn stick_accel(&self, u: f64, w: f64, v: f64, base: f64) -> f64 {
+        let lin = -base - self.c_m * v - self.dw_m;
+        lin - self.g_over_m(u - w)
+    }
+
+    /// [`Model::stage_accel`] in a slip mode whose [`Model::slip_accel`] is `sa`.
+    #[inline(always)]
+    pub fn slip_stage_accel(&self, sa: f64, v: f64, base: f64) -> f64 {
+        let lin = -base - self.c_m * v - self.dw_m;
+        lin - sa
     }
 
     /// g(s) / m, as used by [`Model::stage_accel`].

@@ -503,7 +503,12 @@ impl Integrator {
                 ),
             });
         }
-        let brk = self.exc.next_break(self.t).min(t_stop);
+        let planned = self.exc.sampled_plan(self.t);
+        let brk = match planned {
+            Some((b, _)) => b,
+            None => self.exc.next_break(self.t),
+        }
+        .min(t_stop);
         let mut h = h_prop.min(self.opts.max_step);
         let mut hits = false;
         if self.t + h >= brk {
@@ -520,17 +525,23 @@ impl Integrator {
                     .into(),
             });
         }
-        let sc = match self.phase_at {
-            Some((t, s, c)) if t == self.t => Some((s, c)),
-            _ => None,
-        };
-        let forcing = self.exc.forcing_with(self.t, h, sc);
-        if let Forcing::Harmonic { s0, c0, .. } = forcing {
-            if sc.is_none() {
-                self.phase_at = Some((self.t, s0, c0));
-                self.phase_rotations = 0;
+        let forcing = match planned {
+            Some((_, f)) => f,
+            None => {
+                let sc = match self.phase_at {
+                    Some((t, s, c)) if t == self.t => Some((s, c)),
+                    _ => None,
+                };
+                let forcing = self.exc.forcing_with(self.t, h, sc);
+                if let Forcing::Harmonic { s0, c0, .. } = forcing {
+                    if sc.is_none() {
+                        self.phase_at = Some((self.t, s0, c0));
+                        self.phase_rotations = 0;
+                    }
+                }
+                forcing
             }
-        }
+        };
         *a = Attempt {
             t0: self.t,
             y0: self.y,

@@ -82,7 +82,7 @@ impl Segment<'_> {
     pub fn base_disp(&self, t: f64) -> f64 {
         match *self.exc {
             Excitation::Harmonic { z, .. } => z * self.forcing.phase_sin_cos(t).0,
-            Excitation::Sampled(_) => self.exc.vel_disp(t).1,
+            Excitation::Sampled(_) => self.exc.disp(t),
         }
     }
 

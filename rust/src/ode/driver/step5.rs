@@ -59,14 +59,27 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
     // One monomorphised step per forcing kind keeps each right-hand side small enough
     // to be inlined into the stages.
     match a.forcing {
+        // The mode is fixed over the step: one step per mode, so that no stage branches on it
+        // (and a slip step has no spring force at all).
         Forcing::Linear { t0, a0, slope } => {
-            let mut f = |t: f64, y: &State| -> State {
-                [
-                    y[1],
-                    model.stage_accel(mode, y[0], w, y[1], a0 + slope * (t - t0)),
-                ]
-            };
-            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+            if mode == Mode::Stick {
+                let mut f = |t: f64, y: &State| -> State {
+                    [
+                        y[1],
+                        model.stick_accel(y[0], w, y[1], a0 + slope * (t - t0)),
+                    ]
+                };
+                dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+            } else {
+                let sa = model.slip_accel(mode);
+                let mut f = |t: f64, y: &State| -> State {
+                    [
+                        y[1],
+                        model.slip_stage_accel(sa, y[1], a0 + slope * (t - t0)),
+                    ]
+                };
+                dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+            }
         }
         Forcing::Harmonic {
             zw2,
