@@ -61,7 +61,19 @@ impl Sampled {
     }
 
     /// Base velocity and displacement at the sample times.
+    #[inline(always)]
     fn integrals(&self) -> (&[f64], &[f64]) {
+        // The initialised case inline (one load and a test per output sample), the first
+        // call out of line.
+        match self.integrals.get() {
+            Some((v, z)) => (v, z),
+            None => self.integrals_init(),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn integrals_init(&self) -> (&[f64], &[f64]) {
         let (v, z) = self.integrals.get_or_init(|| self.integrate());
         (v, z)
     }
@@ -130,7 +142,7 @@ impl Sampled {
     }
 
     /// Base displacement z(t) alone: the z of [`Sampled::vel_disp`], the same operations.
-    #[inline]
+    #[inline(always)]
     fn disp(&self, t: f64) -> f64 {
         let (k, tau) = self.locate(t);
         let a0 = self.acc[k];
@@ -457,7 +469,7 @@ impl Excitation {
     }
 
     /// Base displacement z(t) [m] (the second of [`Excitation::vel_disp`]).
-    #[inline]
+    #[inline(always)]
     pub fn disp(&self, t: f64) -> f64 {
         match self {
             Excitation::Harmonic { .. } => self.vel_disp(t).1,

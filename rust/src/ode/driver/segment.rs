@@ -78,7 +78,7 @@ impl DenseRef<'_> {
 impl Segment<'_> {
     /// Base displacement z(t) for t in the segment [m] (harmonic: from the step's rotated phase,
     /// no libm call).
-    #[inline]
+    #[inline(always)]
     pub fn base_disp(&self, t: f64) -> f64 {
         match *self.exc {
             Excitation::Harmonic { z, .. } => z * self.forcing.phase_sin_cos(t).0,
@@ -101,7 +101,7 @@ impl Segment<'_> {
     }
 
     /// State and derived quantities at t in [t0, t1].
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, t: f64) -> Sample {
         let [u, v] = self.dense.eval(self.dense.theta(t));
         let (w, force) = match self.mode {
