@@ -2,8 +2,9 @@
 //! summary-only observer (running statistics, first harmonic over the last cycles, energy
 //! balance) that stores no time history.
 
-use super::driver::{Observer, Segment};
-use super::excitation::Excitation;
+use super::dopri::Dense;
+use super::driver::{DenseRef, Observer, Segment};
+use super::excitation::{Excitation, Forcing};
 use super::model::Mode;
 use crate::error::Result;
 
@@ -311,6 +312,50 @@ impl SummaryObserver {
     }
 }
 
+/// (int_0^1 -m z'' u' dtheta, int_0^1 c u'^2 dtheta) over a segment of length `len` by
+/// 5-point Gauss-Legendre on its dense output (exact for the products of quartics and the
+/// linear base acceleration of a sampled base; the harmonic one to ~1e-12 per step).
+fn energy_gl5(seg: &Segment<'_>, len: f64) -> (f64, f64) {
+    let m = seg.model;
+    let (mut wi, mut vi) = (0.0, 0.0);
+    for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
+        let t = seg.t0 + x * len;
+        let [_, v] = seg.dense.eval(seg.dense.theta(t));
+        wi += wgt * (-m.m * seg.forcing.acc(t) * v);
+        vi += wgt * m.c * v * v;
+    }
+    (wi, vi)
+}
+
+/// [`energy_gl5`] of a whole DOPRI5 step in closed form: u'(theta) = sum_i c_i theta^i
+/// (c_0 = u'_0, c_(i+1) = q_i) and z'' = alpha + beta theta linear between its values at the
+/// step ends, so int_0^1 z'' u' = sum_i c_i (alpha/(i+1) + beta/(i+2)) and
+/// int_0^1 u'^2 = sum_(i,j) c_i c_j/(i+j+1): the same integrals as the quadrature (which is
+/// exact for them), to rounding, without its five evaluations of the dense output.
+#[inline(always)]
+fn energy_moments(d: &Dense, acc0: f64, acc1: f64, mass: f64, c: f64) -> (f64, f64) {
+    // Reciprocals as constants (multiplications, not divisions, per step).
+    const R3: f64 = 1.0 / 3.0;
+    const R5: f64 = 1.0 / 5.0;
+    const R6: f64 = 1.0 / 6.0;
+    const R7: f64 = 1.0 / 7.0;
+    const R9: f64 = 1.0 / 9.0;
+    let v = [d.y0[1], d.q[0][1], d.q[1][1], d.q[2][1], d.q[3][1]];
+    let (al, be) = (acc0, acc1 - acc0);
+    let av = v[0] * (al + be * 0.5)
+        + v[1] * (al * 0.5 + be * R3)
+        + v[2] * (al * R3 + be * 0.25)
+        + v[3] * (al * 0.25 + be * R5)
+        + v[4] * (al * R5 + be * R6);
+    let sq =
+        v[0] * v[0] + v[1] * v[1] * R3 + v[2] * v[2] * R5 + v[3] * v[3] * R7 + v[4] * v[4] * R9;
+    let cross = v[0] * (v[1] * 0.5 + v[2] * R3 + v[3] * 0.25 + v[4] * R5)
+        + v[1] * (v[2] * 0.25 + v[3] * R5 + v[4] * R6)
+        + v[2] * (v[3] * R6 + v[4] * R7)
+        + v[3] * v[4] * 0.125;
+    (-mass * av, c * (sq + 2.0 * cross))
+}
+
 /// Stored energy at the start of a segment.
 fn stored(seg: &Segment<'_>, t: f64) -> f64 {
     let smp = seg.sample(t);
@@ -326,17 +371,17 @@ impl Observer for SummaryObserver {
             self.model = Some(*seg.model);
             self.first = false;
         }
-        // Exact integrals over the segment (Gauss-Legendre 5 on the dense output).
+        // Exact integrals over the segment: in closed form for a whole DOPRI5 step under a
+        // sampled base (the common case), else Gauss-Legendre 5 on the dense output.
         let (t0, t1) = (seg.t0, seg.t1);
         let len = t1 - t0;
         let m = seg.model;
-        let (mut wi, mut vi) = (0.0, 0.0);
-        for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
-            let t = t0 + x * len;
-            let [_, v] = seg.dense.eval(seg.dense.theta(t));
-            wi += wgt * (-m.m * seg.forcing.acc(t) * v);
-            vi += wgt * m.c * v * v;
-        }
+        let (wi, vi) = match (seg.end, seg.dense, seg.forcing) {
+            (Some(_), DenseRef::Dopri5(d), &Forcing::Linear { .. }) => {
+                energy_moments(d, seg.forcing.acc(t0), seg.forcing.acc(t0 + len), m.m, m.c)
+            }
+            _ => energy_gl5(seg, len),
+        };
         {
             let [u, v] = seg.dense.eval(seg.dense.theta(t1));
             let w = match seg.mode {
@@ -413,6 +458,60 @@ impl Observer for SummaryObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn closed_form_energy_integrals_match_gauss_legendre() {
+        // Against an independent 5-point Gauss-Legendre quadrature over theta (exact for the
+        // degree-5 and degree-8 integrands), on 20000 pseudo-random quartic velocity profiles
+        // (coefficients of mixed signs and sizes down to 1e-6 of u'_0, as in real steps) and
+        // base accelerations; both relative to the sum of the magnitudes of the integrand's
+        // terms (the scale of their rounding). Measured: 6.2e-16 (work) and 5.8e-16
+        // (viscous); the bound 2e-15 leaves a margin of 3 (a wrong weight, e.g. 1/6 for 1/7,
+        // errs by ~1e-2).
+        let mut s: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut uni = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut worst_w, mut worst_v) = (0.0f64, 0.0f64);
+        for _ in 0..20_000 {
+            let scale = 10f64.powf(-6.0 * uni().abs());
+            let y0v = uni();
+            let q = [
+                [0.0, uni() * scale],
+                [0.0, uni() * scale],
+                [0.0, uni() * scale * scale],
+                [0.0, uni() * scale * scale],
+            ];
+            let d = Dense {
+                t0: 0.0,
+                h: 2e-4,
+                y0: [0.0, y0v],
+                q,
+            };
+            let (a0, a1) = (50.0 * uni(), 50.0 * uni());
+            let (mass, c) = (1.0 + uni().abs(), 0.1 + uni().abs());
+            let (w, v) = energy_moments(&d, a0, a1, mass, c);
+            let (mut wq, mut vq, mut wmag, mut vmag) = (0.0, 0.0, 0.0, 0.0);
+            for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
+                let vel = d.comp(1, *x);
+                let acc = a0 + (a1 - a0) * x;
+                wq += wgt * (-mass * acc * vel);
+                vq += wgt * c * vel * vel;
+                let vabs = y0v.abs() + q.iter().map(|r| r[1].abs()).sum::<f64>();
+                wmag += wgt * mass * acc.abs() * vabs;
+                vmag += wgt * c * vabs * vabs;
+            }
+            worst_w = worst_w.max((w - wq).abs() / wmag);
+            worst_v = worst_v.max((v - vq).abs() / vmag);
+        }
+        assert!(
+            worst_w < 2e-15 && worst_v < 2e-15,
+            "{worst_w:e} {worst_v:e}"
+        );
+    }
 
     #[test]
     fn sample_counts_include_t_end_within_rounding_and_nothing_beyond() {
