@@ -55,9 +55,14 @@ impl Dense {
         let b2 = a0 + 0.5 * a1 + a2 / 6.0;
         let b3 = a0 + 0.75 * a1 + 0.5 * a2 + 0.25 * a3;
         let b4 = a0 + a1 + a2 + a3 + a4;
-        // Balanced reductions (shorter dependency chains than a linear fold).
-        let lo = a0.min(b1).min(b2.min(b3)).min(b4);
-        let hi = a0.max(b1).max(b2.max(b3)).max(b4);
+        // Balanced reductions (shorter dependency chains than a linear fold), by plain
+        // comparisons: one instruction each where f64::min/max also handle NaN, which cannot
+        // occur here (a step whose stages hold a NaN has a NaN error and is rejected before
+        // its dense output is looked at); for finite values the results are the same.
+        let mn = |x: f64, y: f64| if y < x { y } else { x };
+        let mx = |x: f64, y: f64| if y > x { y } else { x };
+        let lo = mn(mn(mn(a0, b1), mn(b2, b3)), b4);
+        let hi = mx(mx(mx(a0, b1), mx(b2, b3)), b4);
         // Rounding of the b_j: widen by a few ulps of their size.
         let pad = 8.0 * f64::EPSILON * (a0.abs() + a1.abs() + a2.abs() + a3.abs() + a4.abs());
         (lo - pad, hi + pad)

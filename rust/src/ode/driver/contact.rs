@@ -255,6 +255,7 @@ impl Integrator {
 
     /// The mask survives a step only while the state stays on its manifold within the
     /// rounding level (an equilibrium exactly on the slip threshold); otherwise it is cleared.
+    #[inline]
     pub(super) fn mask_after_step(&self) -> Mask {
         let m = &self.model;
         let tol = self.mask_tol;
