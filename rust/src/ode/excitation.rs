@@ -118,8 +118,9 @@ impl Sampled {
         let k = if x <= 0.0 {
             0
         } else {
-            // x > 0: truncation is floor (and avoids a libm call on baseline x86-64).
-            (x as usize).min(last)
+            // x > 0: truncation is floor (and avoids a libm call on baseline x86-64); through
+            // i64, one instruction, the same value (saturated beyond 2^63, then clamped).
+            ((x as i64) as usize).min(last)
         };
         (k, t - k as f64 / self.fs)
     }
@@ -156,8 +157,10 @@ impl Sampled {
     #[inline(always)]
     fn plan(&self, t: f64) -> (f64, Forcing) {
         let x = t * self.fs;
-        // t >= 0 in every caller: truncation is floor.
-        let mut k = (x.max(0.0) as u64) as f64 + 1.0;
+        // t >= 0 in every caller: truncation is floor. Through i64 (one instruction on
+        // x86-64, where a conversion to u64 takes a branchy sequence): the same values for
+        // 0 <= x < 2^63, far beyond any sample count.
+        let mut k = (x.max(0.0) as i64) as f64 + 1.0;
         if k - x < 1e-6 {
             k += 1.0;
         }
@@ -165,7 +168,7 @@ impl Sampled {
         let i = if k < 1.0 {
             0
         } else {
-            ((k - 1.0) as usize).min(last)
+            (((k - 1.0) as i64) as usize).min(last)
         };
         let a0 = self.acc[i];
         let f = Forcing::Linear {

@@ -171,6 +171,38 @@ pub fn compute_lanes<const K: usize>(
     a: &[Attempt; K],
     out: &mut [dopri::StepResult; K],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if K >= 4 && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        unsafe { compute_lanes_avx2(model, rtol, atol, a, out) };
+        return;
+    }
+    compute_lanes_generic(model, rtol, atol, a, out);
+}
+
+/// [`compute_lanes_generic`] compiled for AVX2, so that four lanes fill one 256-bit register.
+/// Every operation is the same IEEE operation (no FMA contraction: Rust never fuses a
+/// multiply and an add by itself), so the results are bit-for-bit those of the baseline code.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2")]
+unsafe fn compute_lanes_avx2<const K: usize>(
+    model: &Model,
+    rtol: f64,
+    atol: f64,
+    a: &[Attempt; K],
+    out: &mut [dopri::StepResult; K],
+) {
+    compute_lanes_generic(model, rtol, atol, a, out);
+}
+
+#[inline(always)]
+fn compute_lanes_generic<const K: usize>(
+    model: &Model,
+    rtol: f64,
+    atol: f64,
+    a: &[Attempt; K],
+    out: &mut [dopri::StepResult; K],
+) {
     let mut lin = [(0.0, 0.0, 0.0); K];
     for (l, at) in a.iter().enumerate() {
         match at.forcing {
