@@ -61,7 +61,19 @@ impl Sampled {
     }
 
     /// Base velocity and displacement at the sample times.
+    #[inline(always)]
     fn integrals(&self) -> (&[f64], &[f64]) {
+        // The initialised case inline (one load and a test per output sample), the first
+        // call out of line.
+        match self.integrals.get() {
+            Some((v, z)) => (v, z),
+            None => self.integrals_init(),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn integrals_init(&self) -> (&[f64], &[f64]) {
         let (v, z) = self.integrals.get_or_init(|| self.integrate());
         (v, z)
     }
@@ -106,8 +118,9 @@ impl Sampled {
         let k = if x <= 0.0 {
             0
         } else {
-            // x > 0: truncation is floor (and avoids a libm call on baseline x86-64).
-            (x as usize).min(last)
+            // x > 0: truncation is floor (and avoids a libm call on baseline x86-64); through
+            // i64, one instruction, the same value (saturated beyond 2^63, then clamped).
+            ((x as i64) as usize).min(last)
         };
         (k, t - k as f64 / self.fs)
     }
@@ -127,6 +140,43 @@ impl Sampled {
         let v = vel[k] + tau * (a0 + 0.5 * s * tau);
         let z = disp[k] + tau * (vel[k] + tau * (0.5 * a0 + s * tau / 6.0));
         (v, z)
+    }
+
+    /// Base displacement z(t) alone: the z of [`Sampled::vel_disp`], the same operations.
+    #[inline(always)]
+    fn disp(&self, t: f64) -> f64 {
+        let (k, tau) = self.locate(t);
+        let a0 = self.acc[k];
+        let s = (self.acc[k + 1] - a0) * self.fs;
+        let (vel, disp) = self.integrals();
+        disp[k] + tau * (vel[k] + tau * (0.5 * a0 + s * tau / 6.0))
+    }
+
+    /// [`Sampled::next_break`]`(t)` and the [`Forcing`] of a step from t (the sample interval
+    /// of [`Sampled::step_index`]) with one floor: the two share the sample count k.
+    #[inline(always)]
+    fn plan(&self, t: f64) -> (f64, Forcing) {
+        let x = t * self.fs;
+        // t >= 0 in every caller: truncation is floor. Through i64 (one instruction on
+        // x86-64, where a conversion to u64 takes a branchy sequence): the same values for
+        // 0 <= x < 2^63, far beyond any sample count.
+        let mut k = (x.max(0.0) as i64) as f64 + 1.0;
+        if k - x < 1e-6 {
+            k += 1.0;
+        }
+        let last = self.acc.len() - 2;
+        let i = if k < 1.0 {
+            0
+        } else {
+            (((k - 1.0) as i64) as usize).min(last)
+        };
+        let a0 = self.acc[i];
+        let f = Forcing::Linear {
+            t0: i as f64 / self.fs,
+            a0,
+            slope: (self.acc[i + 1] - a0) * self.fs,
+        };
+        (k / self.fs, f)
     }
 
     /// Index of the sample interval that a step starting at t covers (the one ending at
@@ -418,6 +468,25 @@ impl Excitation {
                 (z * omega * c, z * s)
             }
             Excitation::Sampled(s) => s.vel_disp(t),
+        }
+    }
+
+    /// Base displacement z(t) [m] (the second of [`Excitation::vel_disp`]).
+    #[inline(always)]
+    pub fn disp(&self, t: f64) -> f64 {
+        match self {
+            Excitation::Harmonic { .. } => self.vel_disp(t).1,
+            Excitation::Sampled(s) => s.disp(t),
+        }
+    }
+
+    /// For a sampled base, ([`Excitation::next_break`]`(t)`, [`Excitation::forcing`]`(t, h)`)
+    /// together (the forcing of a sampled base does not depend on h); None for a harmonic one.
+    #[inline(always)]
+    pub fn sampled_plan(&self, t: f64) -> Option<(f64, Forcing)> {
+        match self {
+            Excitation::Harmonic { .. } => None,
+            Excitation::Sampled(s) => Some(s.plan(t)),
         }
     }
 

@@ -59,14 +59,27 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
     // One monomorphised step per forcing kind keeps each right-hand side small enough
     // to be inlined into the stages.
     match a.forcing {
+        // The mode is fixed over the step: one step per mode, so that no stage branches on it
+        // (and a slip step has no spring force at all).
         Forcing::Linear { t0, a0, slope } => {
-            let mut f = |t: f64, y: &State| -> State {
-                [
-                    y[1],
-                    model.stage_accel(mode, y[0], w, y[1], a0 + slope * (t - t0)),
-                ]
-            };
-            dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+            if mode == Mode::Stick {
+                let mut f = |t: f64, y: &State| -> State {
+                    [
+                        y[1],
+                        model.stick_accel(y[0], w, y[1], a0 + slope * (t - t0)),
+                    ]
+                };
+                dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+            } else {
+                let sa = model.slip_accel(mode);
+                let mut f = |t: f64, y: &State| -> State {
+                    [
+                        y[1],
+                        model.slip_stage_accel(sa, y[1], a0 + slope * (t - t0)),
+                    ]
+                };
+                dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
+            }
         }
         Forcing::Harmonic {
             zw2,
@@ -152,6 +165,38 @@ impl<const K: usize> dopri::LaneRhs<K> for LinearLanes<K> {
 /// bit-for-bit what [`Integrator::compute`] gives for that attempt alone.
 #[inline(always)]
 pub fn compute_lanes<const K: usize>(
+    model: &Model,
+    rtol: f64,
+    atol: f64,
+    a: &[Attempt; K],
+    out: &mut [dopri::StepResult; K],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if K >= 4 && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        unsafe { compute_lanes_avx2(model, rtol, atol, a, out) };
+        return;
+    }
+    compute_lanes_generic(model, rtol, atol, a, out);
+}
+
+/// [`compute_lanes_generic`] compiled for AVX2, so that four lanes fill one 256-bit register.
+/// Every operation is the same IEEE operation (no FMA contraction: Rust never fuses a
+/// multiply and an add by itself), so the results are bit-for-bit those of the baseline code.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2")]
+unsafe fn compute_lanes_avx2<const K: usize>(
+    model: &Model,
+    rtol: f64,
+    atol: f64,
+    a: &[Attempt; K],
+    out: &mut [dopri::StepResult; K],
+) {
+    compute_lanes_generic(model, rtol, atol, a, out);
+}
+
+#[inline(always)]
+fn compute_lanes_generic<const K: usize>(
     model: &Model,
     rtol: f64,
     atol: f64,
