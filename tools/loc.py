@@ -10,7 +10,8 @@ counts). Test lines are the ``tests.rs`` files and every ``#[cfg(test)]`` item (
 line, the item and its body, found by brace matching with strings, chars and comments
 skipped). A room is the first directory below ``rust/src`` (files directly in it count as
 ``(root)``). The feature rows name what was added since d2d49a1: whole files (``design/``,
-``mhb/ratchet.rs``, ``model/asymmetric.rs``, ``bindings/design.rs``) and the deadweight and
+``mhb/ratchet.rs``, ``model/asymmetric.rs``, ``model/jet.rs``, ``math/dual.rs``,
+``bindings/design.rs``) and the deadweight and
 ratchet parts in other files,
 counted as the net lines their merges into main added to the other files of rust/src (code and
 tests together, so an estimate: a merge also carries the merged branch's other edits).
@@ -27,7 +28,14 @@ OLD_DEFAULT = "d2d49a1"
 # The merges that brought the deadweight (static load) and the ratchet branch into main; their
 # net lines outside FEATURE_FILES are the feature's parts spread over other files.
 FEATURE_MERGES = {"deadweight": ("6c96f30",), "ratchet": ("8b0797a",)}
-FEATURE_FILES = ("design/", "mhb/ratchet.rs", "model/asymmetric.rs", "bindings/design.rs")
+FEATURE_FILES = (
+    "design/",
+    "mhb/ratchet.rs",
+    "model/asymmetric.rs",
+    "model/jet.rs",
+    "math/dual.rs",
+    "bindings/design.rs",
+)
 _TOKEN = re.compile(r'//[^\n]*|/\*.*?\*/|"(?:\\.|[^"\\])*"|\'(?:\\.|[^\'\\])\'|[{};]', re.S)
 
 
