@@ -3,6 +3,7 @@ summary (the command line's design study; the example config is ``_examples/desi
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -13,17 +14,7 @@ from .isolator import Isolator
 G = 9.80665  # standard gravity [m/s^2]
 
 _TABLES = {
-    "isolator": [
-        "m",
-        "kv",
-        "kh",
-        "a",
-        "L0",
-        "slip_force",
-        "zeta",
-        "static_load",
-        "payload_mismatch",
-    ],
+    "isolator": [f.name for f in dataclasses.fields(Isolator)],
     "vary": None,  # any isolator field (checked by design_map)
     "excitation": [
         "Zhat",

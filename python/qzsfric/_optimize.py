@@ -116,6 +116,28 @@ def _amplitudes(excitation: Any, n: int) -> tuple[str, NDArray[np.float64]]:
     return name, v
 
 
+def _check_bounds(iso: Isolator, bounds: Any) -> tuple[list[str], list[float], list[float]]:
+    """Names and finite ``lo < hi`` of ``bounds``, each end valid for ``iso`` (else ValueError)."""
+    if not bounds:
+        raise ValueError("bounds = {} is invalid: give at least one parameter (lo, hi)")
+    names = list(bounds)
+    allowed = _allowed_names()
+    lo, hi = [], []
+    for k in names:
+        if k not in allowed:
+            raise ValueError(
+                f"bounds name {k!r} is invalid: allowed names are {', '.join(allowed)}"
+            )
+        b = bounds[k]
+        if len(b) != 2 or not (math.isfinite(b[0]) and math.isfinite(b[1]) and b[0] < b[1]):
+            raise ValueError(f"bounds {k} = {b!r} is invalid: need finite lo < hi")
+        iso.replace(**{k: float(b[0])})
+        iso.replace(**{k: float(b[1])})
+        lo.append(float(b[0]))
+        hi.append(float(b[1]))
+    return names, lo, hi
+
+
 def optimize_design(
     iso: Isolator,
     bounds: dict[str, tuple[float, float]],
@@ -193,23 +215,7 @@ def optimize_design(
         )
     if method not in ("slsqp", "global"):
         raise ValueError(f'method = {method!r} is invalid: allowed values are "slsqp", "global"')
-    if not bounds:
-        raise ValueError("bounds = {} is invalid: give at least one parameter (lo, hi)")
-    names = list(bounds)
-    allowed = _allowed_names()
-    lo, hi = [], []
-    for k in names:
-        if k not in allowed:
-            raise ValueError(
-                f"bounds name {k!r} is invalid: allowed names are {', '.join(allowed)}"
-            )
-        b = bounds[k]
-        if len(b) != 2 or not (math.isfinite(b[0]) and math.isfinite(b[1]) and b[0] < b[1]):
-            raise ValueError(f"bounds {k} = {b!r} is invalid: need finite lo < hi")
-        iso.replace(**{k: float(b[0])})
-        iso.replace(**{k: float(b[1])})
-        lo.append(float(b[0]))
-        hi.append(float(b[1]))
+    names, lo, hi = _check_bounds(iso, bounds)
     lo_a, hi_a = np.array(lo), np.array(hi)
     cons = dict(constraints or {})
     if cons.get("ratchet_free") is False:
@@ -753,22 +759,8 @@ def _optimize_white_noise(
             )
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"constraint {k} = {v!r} is invalid: allowed range is 0 < value < inf")
-    if not bounds:
-        raise ValueError("bounds = {} is invalid: give at least one parameter (lo, hi)")
-    names = list(bounds)
-    allowed = _allowed_names()
-    for k in names:
-        if k not in allowed:
-            raise ValueError(
-                f"bounds name {k!r} is invalid: allowed names are {', '.join(allowed)}"
-            )
-        b = bounds[k]
-        if len(b) != 2 or not (math.isfinite(b[0]) and math.isfinite(b[1]) and b[0] < b[1]):
-            raise ValueError(f"bounds {k} = {b!r} is invalid: need finite lo < hi")
-        iso.replace(**{k: float(b[0])})
-        iso.replace(**{k: float(b[1])})
-    lo_a = np.array([float(bounds[k][0]) for k in names])
-    hi_a = np.array([float(bounds[k][1]) for k in names])
+    names, lo, hi = _check_bounds(iso, bounds)
+    lo_a, hi_a = np.array(lo), np.array(hi)
     history: list[tuple[dict[str, float], float]] = []
     cache: dict[tuple[float, ...], tuple[float, float]] = {}
 

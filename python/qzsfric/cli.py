@@ -8,6 +8,7 @@ with a one-line error naming it, exit code 2, no traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -37,17 +38,7 @@ class _ConfigError(ValueError):
 
 # option name (dest) -> TOML section; the TOML key is the option name with '-' or '_'.
 _SECTIONS = {
-    "isolator": [
-        "m",
-        "kv",
-        "kh",
-        "a",
-        "L0",
-        "slip_force",
-        "zeta",
-        "static_load",
-        "payload_mismatch",
-    ],
+    "isolator": [f.name for f in dataclasses.fields(Isolator)],
     "excitation": [
         "Z",
         "Zhat",
