@@ -6,7 +6,13 @@ so that both see the same machine load. Reports medians, the spread (min-max) of
 each alternated pair, the CPU time of the process and the load average before and after (on a
 shared machine the second vCPU's share varies from minute to minute: read the pair ratios).
 
-Run: python benches/bench_mc_scaling.py [--repeat 5] [--runs 16] [--duration 100]
+With ``--processes`` it also measures what the machine itself allows: two separate
+one-thread processes of runs/2 runs each started together, against one such process alone
+(alternated). Their ratio 2 T(one alone) / T(two together) is the speed-up two fully independent
+workers get on this machine, with no shared memory, pool or synchronisation at all: the ceiling
+that any threading of one process can reach.
+
+Run: python benches/bench_mc_scaling.py [--repeat 5] [--runs 16] [--duration 100] [--processes]
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
 import time
 
 import qzsfric as qf
@@ -24,6 +32,11 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--runs", type=int, default=16)
     ap.add_argument("--duration", type=float, default=100.0)
+    ap.add_argument(
+        "--processes",
+        action="store_true",
+        help="also time two independent one-thread processes against one alone",
+    )
     args = ap.parse_args()
     iso = qf.Isolator.paper()
     s0 = qf.g2_per_hz(0.1)
@@ -55,7 +68,62 @@ def main():
         f"(spread {min(pairs):.2f}-{max(pairs):.2f}); ratio of medians "
         f"{statistics.median(wall[1]) / statistics.median(wall[2]):.2f}"
     )
+    if args.processes:
+        processes(args)
     print(f"load average after: {os.getloadavg()}")
+
+
+_CHILD = """
+import sys, time, qzsfric as qf
+runs, duration = int(sys.argv[1]), float(sys.argv[2])
+iso, s0 = qf.Isolator.paper(), qf.g2_per_hz(0.1)
+qf.monte_carlo(iso, 2, s0, duration=1.0, progress=False, threads=1)  # warm-up
+sys.stdout.write("ready\\n"); sys.stdout.flush(); sys.stdin.readline()
+t0 = time.perf_counter()
+qf.monte_carlo(iso, runs, s0, duration=duration, progress=False, threads=1)
+print(time.perf_counter() - t0)
+"""
+
+
+def processes(args):
+    """Two independent one-thread processes at once against one alone (the machine's own
+    ceiling for two workers), alternated; each process times only its campaign."""
+    half = max(args.runs // 2, 1)
+
+    def launch(n):
+        ps = [
+            subprocess.Popen(
+                [sys.executable, "-c", _CHILD, str(half), str(args.duration)],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for _ in range(n)
+        ]
+        for p in ps:  # all imported and warmed up before the clock starts
+            assert p.stdout.readline().strip() == "ready"
+        t0 = time.perf_counter()
+        for p in ps:
+            p.stdin.write("go\n")
+            p.stdin.flush()
+        own = [float(p.communicate()[0]) for p in ps]
+        return time.perf_counter() - t0, own
+
+    alone, together, ratios = [], [], []
+    for _ in range(args.repeat):
+        a, _ = launch(1)
+        b, own = launch(2)
+        alone.append(a)
+        together.append(b)
+        ratios.append(2 * a / b)
+    print(
+        f"independent processes ({half} runs each): one alone median "
+        f"{statistics.median(alone):.2f} s, two together median {statistics.median(together):.2f} s"
+    )
+    print(
+        f"machine ceiling for two workers, 2 T(alone) / T(together): median "
+        f"{statistics.median(ratios):.2f} (spread {min(ratios):.2f}-{max(ratios):.2f})"
+    )
 
 
 if __name__ == "__main__":
