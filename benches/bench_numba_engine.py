@@ -24,8 +24,11 @@ acceleration within 1e-7 relative (both are 5th-order solutions at rtol 1e-8 who
 on this chaotic stick-slip record is measured at ~1e-9..1e-8 relative), the stick->slip and
 slip->stick counts within 0.5 % and the accepted steps within 1 %, and fails loudly if not.
 Then it times, alternated in one run (medians; on a shared 2-vCPU machine the ratios are the
-numbers to read): numba with 5 kHz output, ``qf.simulate`` with 5 kHz output, ``qf.simulate``
-in summary mode, and ``qf.simulate_many`` with 4 records (summary mode) per run.
+numbers to read): numba with 5 kHz output, numba with the RMS only, the floor of the method
+(``stages_only``: one Dormand-Prince step per sample of the stick equation and its error norm,
+nothing else; what any engine of this model must do per step at least), ``qf.simulate`` with 5
+kHz output, ``qf.simulate`` in summary mode, and ``qf.simulate_many`` with 4 records (summary
+mode) per run.
 
 Run: python benches/bench_numba_engine.py [--repeat 7] [--duration 100]
 """
@@ -342,6 +345,61 @@ def integrate(p, acc, fs, n_out, rtol, atol, out_acc):
     return accepted, rejected, s2s, s2k, ssq
 
 
+@numba.njit(cache=True)
+def stages_only(p, acc, fs, n_out, rtol, atol):
+    """The floor of the method: per sample interval one Dormand-Prince 5(4) step of the stick
+    equation (FSAL: six right-hand sides, each with the spring's square root and division) and
+    its scaled error norm, and nothing else: no event test, no dense output, no controller, no
+    output (the step is the sample interval, as in the runs above). Not an integrator of the
+    isolator with friction (it never slips): it times what any Dormand-Prince engine of this
+    model must do per step at least. Returns (the largest scaled error, sum of acc^2)."""
+    m, c, kv, kh, a, l0 = p[0], p[1], p[3], p[4], p[5], p[6]
+    hh = 1.0 / fs
+    u, v, w = 0.0, 0.0, 0.0
+    k1u, k1v = v, _rhs(u, v, acc[0], 0, w, p)
+    err_max = 0.0
+    ssq = 0.0
+    for i in range(n_out - 1):
+        b1 = acc[i]
+        slope = (acc[i + 1] - b1) * fs
+        k2u = v + hh * A21 * k1v
+        k2v = _rhs(u + hh * A21 * k1u, k2u, b1 + slope * C2 * hh, 0, w, p)
+        k3u = v + hh * (A31 * k1v + A32 * k2v)
+        k3v = _rhs(u + hh * (A31 * k1u + A32 * k2u), k3u, b1 + slope * C3 * hh, 0, w, p)
+        k4u = v + hh * (A41 * k1v + A42 * k2v + A43 * k3v)
+        k4v = _rhs(u + hh * (A41 * k1u + A42 * k2u + A43 * k3u), k4u, b1 + slope * C4 * hh, 0, w, p)
+        k5u = v + hh * (A51 * k1v + A52 * k2v + A53 * k3v + A54 * k4v)
+        k5v = _rhs(
+            u + hh * (A51 * k1u + A52 * k2u + A53 * k3u + A54 * k4u),
+            k5u,
+            b1 + slope * C5 * hh,
+            0,
+            w,
+            p,
+        )
+        k6u = v + hh * (A61 * k1v + A62 * k2v + A63 * k3v + A64 * k4v + A65 * k5v)
+        k6v = _rhs(
+            u + hh * (A61 * k1u + A62 * k2u + A63 * k3u + A64 * k4u + A65 * k5u),
+            k6u,
+            b1 + slope * hh,
+            0,
+            w,
+            p,
+        )
+        u1 = u + hh * (B1 * k1u + B3 * k3u + B4 * k4u + B5 * k5u + B6 * k6u)
+        v1 = v + hh * (B1 * k1v + B3 * k3v + B4 * k4v + B5 * k5v + B6 * k6v)
+        k7u, k7v = v1, _rhs(u1, v1, b1 + slope * hh, 0, w, p)
+        eu = hh * (E1 * k1u + E3 * k3u + E4 * k4u + E5 * k5u + E6 * k6u + E7 * k7u)
+        ev = hh * (E1 * k1v + E3 * k3v + E4 * k4v + E5 * k5v + E6 * k6v + E7 * k7v)
+        ru = eu / (atol + rtol * max(abs(u), abs(u1)))
+        rv = ev / (atol + rtol * max(abs(v), abs(v1)))
+        err_max = max(err_max, math.sqrt(0.5 * (ru * ru + rv * rv)))
+        u, v, k1u, k1v = u1, v1, k7u, k7v
+        x2 = -(c * v + _g(u - w, kv, kh, a, l0)) / m
+        ssq += x2 * x2
+    return err_max, ssq
+
+
 def random_base(duration: float = 100.0, fs: float = 5000.0, seed: int = 0) -> np.ndarray:
     """Band-limited (1-500 Hz) Gaussian base acceleration, one-sided PSD 0.1 g^2/Hz (as
     benches/bench_timedomain.py)."""
@@ -404,12 +462,15 @@ def main() -> None:
     if not ok:
         sys.exit("FAILED: the numba engine does not reproduce qzsfric on this record")
     print("check passed: same record, same events, same RMS to 1e-7")
+    err_max, _ = stages_only(p, acc, fs, acc.size, rtol, atol)
+    print(f"floor loop (stick only, one step per sample): largest scaled error {err_max:.2g}")
 
     # --- timings, alternated --------------------------------------------------------------------
     excs = [qf.sampled_base(r, fs) for r in recs]
     cases = {
         "numba, 5 kHz output": lambda: numba_run(p, acc, fs, rtol, atol),
         "numba, RMS only": lambda: numba_run(p, acc, fs, rtol, atol, write=False),
+        "numba, DOPRI5 stages only (floor)": lambda: stages_only(p, acc, fs, acc.size, rtol, atol),
         "qf.simulate, 5 kHz output": lambda: qf.simulate(iso, exc, t_end=te, rtol=rtol, atol=atol),
         "qf.simulate, summary": lambda: qf.simulate(
             iso, exc, t_end=te, rtol=rtol, atol=atol, summary=True
