@@ -6,9 +6,9 @@ so that both see the same machine load. Reports medians, the spread (min-max) of
 each alternated pair, the CPU time of the process and the load average before and after (on a
 shared machine the second vCPU's share varies from minute to minute: read the pair ratios).
 
-With ``--processes`` it also measures what the machine itself allows: two separate
-one-thread processes of runs/2 runs each started together, against one such process alone
-(alternated). Their ratio 2 T(one alone) / T(two together) is the speed-up two fully independent
+With ``--processes`` it also measures, in each repeat, what the machine itself allows: two
+separate one-thread processes of runs/2 runs each started together, against one such process
+alone. Their ratio 2 T(one alone) / T(two together) is the speed-up two fully independent
 workers get on this machine, with no shared memory, pool or synchronisation at all: the ceiling
 that any threading of one process can reach.
 
@@ -50,12 +50,16 @@ def main():
     run(2)  # warm-up
     wall = {1: [], 2: []}
     cpu = {1: [], 2: []}
+    ceiling = []
     for _ in range(args.repeat):
         for th in (1, 2):
             c0, t0 = time.process_time(), time.perf_counter()
             run(th)
             wall[th].append(time.perf_counter() - t0)
             cpu[th].append(time.process_time() - c0)
+        if args.processes:
+            # in the same repeat, so that both speed-ups see the same machine
+            ceiling.append(2 * launch(args, 1) / launch(args, 2))
     pairs = [a / b for a, b in zip(wall[1], wall[2], strict=True)]
     for th in (1, 2):
         print(
@@ -69,7 +73,16 @@ def main():
         f"{statistics.median(wall[1]) / statistics.median(wall[2]):.2f}"
     )
     if args.processes:
-        processes(args)
+        share = [a / b for a, b in zip(pairs, ceiling, strict=True)]
+        print(
+            f"two independent one-thread processes ({max(args.runs // 2, 1)} runs each) against "
+            f"one alone, 2 T(alone) / T(together): median {statistics.median(ceiling):.2f} "
+            f"(spread {min(ceiling):.2f}-{max(ceiling):.2f})"
+        )
+        print(
+            f"thread speed-up / process speed-up of the same repeat: median "
+            f"{statistics.median(share):.2f} (spread {min(share):.2f}-{max(share):.2f})"
+        )
     print(f"load average after: {os.getloadavg()}")
 
 
@@ -85,45 +98,28 @@ print(time.perf_counter() - t0)
 """
 
 
-def processes(args):
-    """Two independent one-thread processes at once against one alone (the machine's own
-    ceiling for two workers), alternated; each process times only its campaign."""
+def launch(args, n):
+    """Wall time of n one-thread processes of runs/2 runs each started together (all imported
+    and warmed up before the clock starts; each times only its campaign)."""
     half = max(args.runs // 2, 1)
-
-    def launch(n):
-        ps = [
-            subprocess.Popen(
-                [sys.executable, "-c", _CHILD, str(half), str(args.duration)],
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                text=True,
-            )
-            for _ in range(n)
-        ]
-        for p in ps:  # all imported and warmed up before the clock starts
-            assert p.stdout.readline().strip() == "ready"
-        t0 = time.perf_counter()
-        for p in ps:
-            p.stdin.write("go\n")
-            p.stdin.flush()
-        own = [float(p.communicate()[0]) for p in ps]
-        return time.perf_counter() - t0, own
-
-    alone, together, ratios = [], [], []
-    for _ in range(args.repeat):
-        a, _ = launch(1)
-        b, own = launch(2)
-        alone.append(a)
-        together.append(b)
-        ratios.append(2 * a / b)
-    print(
-        f"independent processes ({half} runs each): one alone median "
-        f"{statistics.median(alone):.2f} s, two together median {statistics.median(together):.2f} s"
-    )
-    print(
-        f"machine ceiling for two workers, 2 T(alone) / T(together): median "
-        f"{statistics.median(ratios):.2f} (spread {min(ratios):.2f}-{max(ratios):.2f})"
-    )
+    ps = [
+        subprocess.Popen(
+            [sys.executable, "-c", _CHILD, str(half), str(args.duration)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(n)
+    ]
+    for p in ps:
+        assert p.stdout.readline().strip() == "ready"
+    t0 = time.perf_counter()
+    for p in ps:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    for p in ps:
+        p.communicate()
+    return time.perf_counter() - t0
 
 
 if __name__ == "__main__":

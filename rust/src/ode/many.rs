@@ -122,6 +122,17 @@ pub fn advance_lanes<const K: usize, O: Observer>(
     }
 }
 
+/// How `runs` runs are spread over `threads` threads with at most `lanes` (1, 2, 4 or 8)
+/// interleaved per thread: `(group, k)`, at most `group` runs in flight per thread, computed as
+/// `k` lanes (the power of two >= group; spare lanes idle). `group` is `lanes` unless there are
+/// too few runs to give every thread that many: then ceil(runs / threads), so that 4 runs on 2
+/// threads go 2 and 2 rather than all 4 to one thread. Each run's result does not depend on
+/// it (bit for bit).
+pub fn lane_plan(lanes: usize, runs: usize, threads: usize) -> (usize, usize) {
+    let group = lanes.min(runs.div_ceil(threads.max(1))).max(1);
+    (group, group.next_power_of_two())
+}
+
 /// Integrates the isolator from `init` to `t_end` under each excitation of `excs`, `lanes` runs
 /// interleaved per thread (1, 2, 4 or 8) on `threads` threads (0: all cores); `fs_out` as for
 /// [`super::simulate`] (None: each excitation's default). Results in the order of `excs`.
@@ -173,11 +184,12 @@ pub fn simulate_many(
         runs.push((Integrator::new(iso, exc, opts, init)?, obs));
     }
     let pool = crate::thread_pool(threads)?;
+    let (group_len, k) = lane_plan(lanes, runs.len(), pool.current_num_threads());
     pool.install(|| {
-        runs.par_chunks_mut(lanes)
+        runs.par_chunks_mut(group_len)
             .enumerate()
             .try_for_each(|(g, group)| {
-                let r = match lanes {
+                let r = match k {
                     1 => advance_lanes::<1, Obs>(group, t_end, check),
                     2 => advance_lanes::<2, Obs>(group, t_end, check),
                     4 => advance_lanes::<4, Obs>(group, t_end, check),
@@ -187,7 +199,7 @@ pub fn simulate_many(
                     QzsError::Integration { t, h, detail } => QzsError::Integration {
                         t,
                         h,
-                        detail: format!("run {}: {detail}", g * lanes + l),
+                        detail: format!("run {}: {detail}", g * group_len + l),
                     },
                     other => other,
                 })
@@ -210,6 +222,25 @@ pub fn simulate_many(
 mod tests {
     use super::*;
     use crate::random::noise::{generate, NoiseSpec};
+
+    #[test]
+    fn few_runs_are_spread_over_the_threads() {
+        // (lanes, runs, threads) -> (runs in flight per thread, lanes computed)
+        for (args, want) in [
+            ((4, 16, 2), (4, 4)),
+            ((4, 8, 2), (4, 4)),
+            ((4, 6, 2), (3, 4)),
+            ((4, 4, 2), (2, 2)),
+            ((4, 3, 2), (2, 2)),
+            ((4, 1, 2), (1, 1)),
+            ((8, 9, 2), (5, 8)),
+            ((1, 16, 2), (1, 1)),
+            ((4, 4, 1), (4, 4)),
+            ((4, 0, 2), (1, 1)),
+        ] {
+            assert_eq!(lane_plan(args.0, args.1, args.2), want, "{args:?}");
+        }
+    }
 
     #[test]
     fn interleaved_runs_are_bit_for_bit_the_runs_alone() {

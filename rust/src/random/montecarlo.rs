@@ -474,19 +474,22 @@ pub fn run_chunk_lanes(
         done,
         results: &results,
     };
+    if ![1, 2, 4, 8].contains(&lanes) {
+        return Err(QzsError::InvalidParameter {
+            name: "lanes",
+            value: lanes as f64,
+            allowed: "1, 2, 4 or 8 runs interleaved per thread",
+        });
+    }
+    let (group, k) = crate::ode::many::lane_plan(lanes, total, workers);
     pool.install(|| {
         (0..workers)
             .into_par_iter()
-            .map(|_| match lanes {
-                1 => worker::<1>(&q),
-                2 => worker::<2>(&q),
-                4 => worker::<4>(&q),
-                8 => worker::<8>(&q),
-                _ => Err(QzsError::InvalidParameter {
-                    name: "lanes",
-                    value: lanes as f64,
-                    allowed: "1, 2, 4 or 8 runs interleaved per thread",
-                }),
+            .map(|_| match k {
+                1 => worker::<1>(&q, group),
+                2 => worker::<2>(&q, group),
+                4 => worker::<4>(&q, group),
+                _ => worker::<8>(&q, group),
             })
             .collect::<Result<Vec<()>>>()
     })?;
@@ -542,22 +545,24 @@ impl Queue<'_> {
     }
 }
 
-/// One thread's loop: keeps K runs in flight, plans one attempt for each, computes the K steps
-/// together and hands each result back to its run.
-fn worker<const K: usize>(q: &Queue<'_>) -> Result<()> {
-    let out = worker_inner::<K>(q);
+/// One thread's loop: keeps up to `group` (<= K) runs in flight, plans one attempt for each,
+/// computes the K steps together and hands each result back to its run.
+fn worker<const K: usize>(q: &Queue<'_>, group: usize) -> Result<()> {
+    let out = worker_inner::<K>(q, group);
     if out.is_err() {
         q.failed.store(true, Ordering::Relaxed);
     }
     out
 }
 
-fn worker_inner<const K: usize>(q: &Queue<'_>) -> Result<()> {
+fn worker_inner<const K: usize>(q: &Queue<'_>, group: usize) -> Result<()> {
     let c = q.c;
     // The model every run of the campaign builds for itself (same parameters, same values).
     let model = Model::new(&c.iso)?;
     let mut lanes: [Option<(usize, LaneRun)>; K] = std::array::from_fn(|_| None);
-    for slot in lanes.iter_mut() {
+    // Lanes past `group` stay empty (a lane whose run ends takes the next one, an empty lane
+    // never does), so that a small chunk is shared by all the threads.
+    for slot in lanes.iter_mut().take(group) {
         *slot = q.take()?;
     }
     // Idle lanes keep their last attempt, computed again and discarded.
