@@ -44,10 +44,25 @@ impl Dense {
         (t - self.t0) / self.h
     }
 
+    /// Both components at time t, bit for bit `eval(theta(t))`: at the end of a step planned
+    /// onto a break (t - t0 == h, so theta is exactly 1) without the division, and with the
+    /// multiplications by theta = 1 (exact) left out.
+    #[inline(always)]
+    pub fn eval_at(&self, t: f64) -> State {
+        let dt = t - self.t0;
+        if dt == self.h {
+            let q = &self.q;
+            let end = |c: usize| self.y0[c] + (q[0][c] + (q[1][c] + (q[2][c] + q[3][c])));
+            [end(0), end(1)]
+        } else {
+            self.eval(dt / self.h)
+        }
+    }
+
     /// Bounds (lo, hi) of component `c` over theta in [0, 1]: the extreme Bernstein
     /// coefficients of the quartic (convex-hull property of the Bernstein form; exact at the
     /// end points and much tighter than summing the monomial coefficients).
-    #[inline]
+    #[inline(always)]
     pub fn bounds(&self, c: usize) -> (f64, f64) {
         let a0 = self.y0[c];
         let (a1, a2, a3, a4) = (self.q[0][c], self.q[1][c], self.q[2][c], self.q[3][c]);

@@ -382,8 +382,11 @@ impl Observer for SummaryObserver {
             }
             _ => energy_gl5(seg, len),
         };
+        // The dense-output state at t1: kept for the energy at the end, and the sample there
+        // when one falls on t1 (the common case of output at the excitation's sample rate).
+        let y_t1 = seg.dense.eval_at(t1);
         {
-            let [u, v] = seg.dense.eval(seg.dense.theta(t1));
+            let [u, v] = y_t1;
             let w = match seg.mode {
                 Mode::Stick => seg.w,
                 _ => u - seg.s_frozen,
@@ -399,7 +402,7 @@ impl Observer for SummaryObserver {
             }
             // F w' = sigma sf u' in slip: integral sigma sf (u(t1) - u(t0)) >= 0.
             let u0 = seg.dense.comp(0, seg.dense.theta(t0));
-            let u1 = seg.dense.comp(0, seg.dense.theta(t1));
+            let u1 = y_t1[0];
             self.s.dissipated_friction += seg.mode.sign() * m.sf * (u1 - u0);
         }
         if let Some((omega, t_ref, phase, start)) = self.harm {
@@ -432,7 +435,11 @@ impl Observer for SummaryObserver {
             }
             self.next += 1;
             let t = t.min(t1);
-            let smp = seg.sample(t);
+            let smp = if t == t1 {
+                seg.sample_of(y_t1)
+            } else {
+                seg.sample(t)
+            };
             let z = seg.base_disp(t);
             let s = &mut self.s;
             s.n += 1;

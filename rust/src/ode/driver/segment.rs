@@ -73,6 +73,15 @@ impl DenseRef<'_> {
             DenseRef::Dop853(d) => d.theta(t),
         }
     }
+
+    /// Both components at time t: `eval(theta(t))`, bit for bit (see [`Dense::eval_at`]).
+    #[inline(always)]
+    pub fn eval_at(&self, t: f64) -> State {
+        match self {
+            DenseRef::Dopri5(d) => d.eval_at(t),
+            DenseRef::Dop853(d) => d.eval(d.theta(t)),
+        }
+    }
 }
 
 impl Segment<'_> {
@@ -103,7 +112,12 @@ impl Segment<'_> {
     /// State and derived quantities at t in [t0, t1].
     #[inline(always)]
     pub fn sample(&self, t: f64) -> Sample {
-        let [u, v] = self.dense.eval(self.dense.theta(t));
+        self.sample_of(self.dense.eval_at(t))
+    }
+
+    /// [`Segment::sample`] of the dense-output state `[u, v]` at some time of the segment.
+    #[inline(always)]
+    pub fn sample_of(&self, [u, v]: State) -> Sample {
         let (w, force) = match self.mode {
             // Clamped to the friction cone: stuck, |g(u - w)| <= slip_force holds for the
             // exact state, and u - w carries a rounding error of ulp(u), which exceeds the
