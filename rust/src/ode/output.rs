@@ -62,7 +62,9 @@ pub fn first_sample(fs: f64, t_start: f64) -> u64 {
 /// last one of [`sample_count`] may lie above t_end by rounding; it is t_end).
 #[inline]
 pub fn sample_time(j: u64, fs: f64, t_end: f64) -> f64 {
-    (j as f64 / fs).min(t_end)
+    // Through i64 (one instruction on x86-64; a conversion from u64 takes a branchy sequence):
+    // the same value for j < 2^63, far beyond any sample count (at most 1e9 + 1).
+    ((j as i64) as f64 / fs).min(t_end)
 }
 
 /// Whether sample `j` (of `n`) at time t belongs to a segment ending at t1: t <= t1, or the
@@ -93,6 +95,8 @@ pub struct Recorder {
     fs: f64,
     t_end: f64,
     next: u64,
+    /// sample_time(next) (computed once per sample, not once per segment).
+    t_next: f64,
     n: u64,
     pub traj: Trajectory,
 }
@@ -106,6 +110,7 @@ impl Recorder {
             fs,
             t_end,
             next: 0,
+            t_next: sample_time(0, fs, t_end),
             n,
             traj: Trajectory {
                 t: v(),
@@ -124,7 +129,7 @@ impl Recorder {
 impl Observer for Recorder {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         while self.next < self.n {
-            let t = sample_time(self.next, self.fs, self.t_end);
+            let t = self.t_next;
             if !in_segment(self.next, self.n, t, seg.t1) {
                 break;
             }
@@ -140,6 +145,7 @@ impl Observer for Recorder {
             tr.acc.push(s.acc);
             tr.slipping.push(s.slipping);
             self.next += 1;
+            self.t_next = sample_time(self.next, self.fs, self.t_end);
         }
         Ok(())
     }
@@ -192,6 +198,8 @@ pub struct Summary {
 pub struct SummaryObserver {
     fs: f64,
     next: u64,
+    /// sample_time(next) (computed once per sample, not once per segment).
+    t_next: f64,
     n: u64,
     /// (omega, t_ref, phase, window start) for the first harmonic.
     harm: Option<(f64, f64, f64, f64)>,
@@ -239,9 +247,11 @@ impl SummaryObserver {
             }
             Excitation::Sampled(_) => None,
         };
+        let next = first_sample(fs, t_stat);
         SummaryObserver {
             fs,
-            next: first_sample(fs, t_stat),
+            next,
+            t_next: sample_time(next, fs, t_end),
             n: sample_count(fs, t_end),
             harm,
             s: Summary {
@@ -429,11 +439,12 @@ impl Observer for SummaryObserver {
         while self.next < self.n {
             // From first_sample(fs, t_stat) on: no time comparison with t_stat (a sample at
             // t_stat to within rounding belongs to the window).
-            let t = sample_time(self.next, self.fs, self.t_end);
+            let t = self.t_next;
             if !in_segment(self.next, self.n, t, t1) {
                 break;
             }
             self.next += 1;
+            self.t_next = sample_time(self.next, self.fs, self.t_end);
             let t = t.min(t1);
             let smp = if t == t1 {
                 seg.sample_of(y_t1)

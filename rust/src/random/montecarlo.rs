@@ -153,7 +153,8 @@ impl Sampler {
 impl Observer for Sampler {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         while self.next <= self.last {
-            let t = self.next as f64 / self.fs;
+            // Through i64: one instruction on x86-64, the same value below 2^63.
+            let t = (self.next as i64) as f64 / self.fs;
             if t > seg.t1 * (1.0 + 1e-15) + 1e-300 {
                 break;
             }
