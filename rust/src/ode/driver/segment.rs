@@ -199,7 +199,7 @@ impl<O: Observer, F: FnMut() -> Result<()>> Observer for Polled<'_, O, F> {
         self.inner.needs_dense()
     }
 
-    #[inline]
+    #[inline(always)]
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         self.inner.segment(seg)?;
         self.count = self.count.wrapping_add(1);
