@@ -238,9 +238,10 @@ pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
     );
     let k7 = f(&t_end, &y1);
     let ks: [&Lanes<K>; 7] = [k1, &k2, &k3, &k4, &k5, &k6, &k7];
-    for (l, o) in out.iter_mut().enumerate() {
-        let mut err2 = 0.0;
-        for c in 0..2 {
+    // The error norms of all lanes together (one loop over the lanes per operation).
+    let mut err2 = [0.0; K];
+    for c in 0..2 {
+        for l in 0..K {
             let mut e = 0.0;
             for j in 0..7 {
                 // Zero weights (E[1]) skipped: adding the exact zero 0 * k changes nothing
@@ -251,8 +252,14 @@ pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
             }
             let sc = atol + rtol * y0[c][l].abs().max(y1[c][l].abs());
             let r = h[l] * e / sc;
-            err2 += r * r;
+            err2[l] += r * r;
         }
+    }
+    let mut err = [0.0; K];
+    for l in 0..K {
+        err[l] = (0.5 * err2[l]).sqrt();
+    }
+    for (l, o) in out.iter_mut().enumerate() {
         let mut q = [[0.0; 2]; 4];
         for (i, qi) in q.iter_mut().enumerate() {
             for c in 0..2 {
@@ -269,7 +276,7 @@ pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
         *o = StepResult {
             y1: [y1[0][l], y1[1][l]],
             k7: [k7[0][l], k7[1][l]],
-            err: (0.5 * err2).sqrt(),
+            err: err[l],
             dense: Dense {
                 t0: t0[l],
                 h: h[l],
