@@ -445,6 +445,7 @@ fn stored(seg: &Segment<'_>, t: f64) -> f64 {
 }
 
 impl Observer for SummaryObserver {
+    #[inline(always)]
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         if self.first {
             self.s.energy_start = stored(seg, seg.t0);
