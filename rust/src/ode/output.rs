@@ -127,6 +127,7 @@ impl Recorder {
 }
 
 impl Observer for Recorder {
+    #[inline(always)]
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         while self.next < self.n {
             let t = self.t_next;
