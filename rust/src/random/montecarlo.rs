@@ -151,6 +151,7 @@ impl Sampler {
 }
 
 impl Observer for Sampler {
+    #[inline(always)]
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         while self.next <= self.last {
             // Through i64: one instruction on x86-64, the same value below 2^63.
