@@ -44,10 +44,25 @@ impl Dense {
         (t - self.t0) / self.h
     }
 
+    /// Both components at time t, bit for bit `eval(theta(t))`: at the end of a step planned
+    /// onto a break (t - t0 == h, so theta is exactly 1) without the division, and with the
+    /// multiplications by theta = 1 (exact) left out.
+    #[inline(always)]
+    pub fn eval_at(&self, t: f64) -> State {
+        let dt = t - self.t0;
+        if dt == self.h {
+            let q = &self.q;
+            let end = |c: usize| self.y0[c] + (q[0][c] + (q[1][c] + (q[2][c] + q[3][c])));
+            [end(0), end(1)]
+        } else {
+            self.eval(dt / self.h)
+        }
+    }
+
     /// Bounds (lo, hi) of component `c` over theta in [0, 1]: the extreme Bernstein
     /// coefficients of the quartic (convex-hull property of the Bernstein form; exact at the
     /// end points and much tighter than summing the monomial coefficients).
-    #[inline]
+    #[inline(always)]
     pub fn bounds(&self, c: usize) -> (f64, f64) {
         let a0 = self.y0[c];
         let (a1, a2, a3, a4) = (self.q[0][c], self.q[1][c], self.q[2][c], self.q[3][c]);
@@ -223,9 +238,10 @@ pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
     );
     let k7 = f(&t_end, &y1);
     let ks: [&Lanes<K>; 7] = [k1, &k2, &k3, &k4, &k5, &k6, &k7];
-    for (l, o) in out.iter_mut().enumerate() {
-        let mut err2 = 0.0;
-        for c in 0..2 {
+    // The error norms of all lanes together (one loop over the lanes per operation).
+    let mut err2 = [0.0; K];
+    for c in 0..2 {
+        for l in 0..K {
             let mut e = 0.0;
             for j in 0..7 {
                 // Zero weights (E[1]) skipped: adding the exact zero 0 * k changes nothing
@@ -236,8 +252,14 @@ pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
             }
             let sc = atol + rtol * y0[c][l].abs().max(y1[c][l].abs());
             let r = h[l] * e / sc;
-            err2 += r * r;
+            err2[l] += r * r;
         }
+    }
+    let mut err = [0.0; K];
+    for l in 0..K {
+        err[l] = (0.5 * err2[l]).sqrt();
+    }
+    for (l, o) in out.iter_mut().enumerate() {
         let mut q = [[0.0; 2]; 4];
         for (i, qi) in q.iter_mut().enumerate() {
             for c in 0..2 {
@@ -254,7 +276,7 @@ pub fn step_lanes<const K: usize, F: LaneRhs<K>>(
         *o = StepResult {
             y1: [y1[0][l], y1[1][l]],
             k7: [k7[0][l], k7[1][l]],
-            err: (0.5 * err2).sqrt(),
+            err: err[l],
             dense: Dense {
                 t0: t0[l],
                 h: h[l],

@@ -8,7 +8,7 @@ use super::super::model::{Mode, Model};
 use crate::error::Result;
 
 /// Values at one instant.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
     pub u: f64,
     pub v: f64,
@@ -73,6 +73,15 @@ impl DenseRef<'_> {
             DenseRef::Dop853(d) => d.theta(t),
         }
     }
+
+    /// Both components at time t: `eval(theta(t))`, bit for bit (see [`Dense::eval_at`]).
+    #[inline(always)]
+    pub fn eval_at(&self, t: f64) -> State {
+        match self {
+            DenseRef::Dopri5(d) => d.eval_at(t),
+            DenseRef::Dop853(d) => d.eval(d.theta(t)),
+        }
+    }
 }
 
 impl Segment<'_> {
@@ -103,7 +112,12 @@ impl Segment<'_> {
     /// State and derived quantities at t in [t0, t1].
     #[inline(always)]
     pub fn sample(&self, t: f64) -> Sample {
-        let [u, v] = self.dense.eval(self.dense.theta(t));
+        self.sample_of(self.dense.eval_at(t))
+    }
+
+    /// [`Segment::sample`] of the dense-output state `[u, v]` at some time of the segment.
+    #[inline(always)]
+    pub fn sample_of(&self, [u, v]: State) -> Sample {
         let (w, force) = match self.mode {
             // Clamped to the friction cone: stuck, |g(u - w)| <= slip_force holds for the
             // exact state, and u - w carries a rounding error of ulp(u), which exceeds the
@@ -131,6 +145,23 @@ impl Segment<'_> {
 /// Receives every accepted segment in time order.
 pub trait Observer {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()>;
+
+    /// One whole-step segment for each of K observers (lane l's segment `segs[l]` to
+    /// `obs[l]`): the same as [`Observer::segment`] on each in turn, which is what this does;
+    /// an observer may compute the lanes together instead.
+    #[inline(always)]
+    fn segment_lanes<const K: usize>(
+        obs: &mut [&mut Self; K],
+        segs: &[Segment<'_>; K],
+    ) -> Result<()>
+    where
+        Self: Sized,
+    {
+        for (o, seg) in obs.iter_mut().zip(segs) {
+            o.segment(seg)?;
+        }
+        Ok(())
+    }
 
     /// Whether the observer reads the dense output of the segments it is given now (false
     /// lets a DOP853 step of a frictionless model skip its three dense-output stages; a
@@ -168,7 +199,7 @@ impl<O: Observer, F: FnMut() -> Result<()>> Observer for Polled<'_, O, F> {
         self.inner.needs_dense()
     }
 
-    #[inline]
+    #[inline(always)]
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()> {
         self.inner.segment(seg)?;
         self.count = self.count.wrapping_add(1);
