@@ -115,6 +115,7 @@ fn bench_random(c: &mut Criterion) {
                 1.0,
                 opts,
                 InitialState::default(),
+                || Ok(()),
             )
             .unwrap()
         })

@@ -282,7 +282,7 @@ fn simulate_summary(
     let opts = run.ode.core(false)?;
     let init = run.init();
     let (s, st) = py.detach(move || {
-        ode::simulate_summary_polled(
+        ode::simulate_summary(
             &iso,
             exc,
             run.t_end,

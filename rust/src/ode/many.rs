@@ -243,8 +243,18 @@ mod tests {
             let sums: Vec<(Summary, Stats)> = excs
                 .iter()
                 .map(|e| {
-                    super::super::simulate_summary(&iso, e.clone(), 2.0, None, 0.5, 3.0, opts, init)
-                        .unwrap()
+                    super::super::simulate_summary(
+                        &iso,
+                        e.clone(),
+                        2.0,
+                        None,
+                        0.5,
+                        3.0,
+                        opts,
+                        init,
+                        || Ok(()),
+                    )
+                    .unwrap()
                 })
                 .collect();
             if iso.has_friction() {

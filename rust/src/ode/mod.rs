@@ -98,35 +98,10 @@ pub fn simulate(
 
 /// Like [`simulate`] but keeps only running statistics: samples at `fs` in [t_stat, t_end],
 /// first harmonic over the last `harmonic_cycles` periods (harmonic input), exact energy
-/// integrals. Stores no history.
-#[allow(clippy::too_many_arguments)]
-pub fn simulate_summary(
-    iso: &Isolator,
-    exc: Excitation,
-    t_end: f64,
-    fs: Option<f64>,
-    t_stat: f64,
-    harmonic_cycles: f64,
-    opts: Options,
-    init: InitialState,
-) -> Result<(Summary, Stats)> {
-    simulate_summary_polled(
-        iso,
-        exc,
-        t_end,
-        fs,
-        t_stat,
-        harmonic_cycles,
-        opts,
-        init,
-        || Ok(()),
-    )
-}
-
-/// [`simulate_summary`] calling `check` every ~0.2 s of wall time (an error from it, e.g.
+/// integrals. Stores no history. Calls `check` every ~0.2 s of wall time (an error from it, e.g.
 /// [`QzsError::Interrupted`], stops the run).
 #[allow(clippy::too_many_arguments)]
-pub fn simulate_summary_polled<F: FnMut() -> Result<()>>(
+pub fn simulate_summary<F: FnMut() -> Result<()>>(
     iso: &Isolator,
     exc: Excitation,
     t_end: f64,

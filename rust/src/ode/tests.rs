@@ -88,7 +88,7 @@ fn summary_at_rest(
     opts: Options,
 ) -> crate::Result<(Summary, Stats)> {
     let init = InitialState::default();
-    simulate_summary(iso, exc, t_end, None, 0.0, cycles, opts, init)
+    simulate_summary(iso, exc, t_end, None, 0.0, cycles, opts, init, || Ok(()))
 }
 
 /// Input work = viscous + friction dissipation + change of stored energy, to `rel` of the work.
