@@ -246,34 +246,47 @@ pub const SHORT_PHASE: f64 = 0.25;
 /// < 1e-16 relative). Cheaper than [`sin_cos_small`]; used when the whole step allows it.
 #[inline(always)]
 pub fn sin_cos_short(d: f64) -> (f64, f64) {
-    // Horner in d^2 with the Taylor coefficients as constants (multiplications only).
-    const S: [f64; 6] = [
-        1.0,
-        -1.0 / 6.0,
-        1.0 / 120.0,
-        -1.0 / 5040.0,
-        1.0 / 362_880.0,
-        -1.0 / 39_916_800.0,
-    ];
-    const C: [f64; 7] = [
-        1.0,
-        -0.5,
-        1.0 / 24.0,
-        -1.0 / 720.0,
-        1.0 / 40320.0,
-        -1.0 / 3_628_800.0,
-        1.0 / 479_001_600.0,
-    ];
-    sin_cos_taylor(d, &S, &C)
+    sin_cos_taylor::<6, 7>(d)
 }
 
-/// d * S(d^2) and C(d^2) by Horner's rule (the highest coefficient last in each array).
+/// Largest phase increment [rad] for [`sin_cos_small`].
+pub const SMALL_PHASE: f64 = 0.6;
+
+/// (sin d, cos d) for |d| <= [`SMALL_PHASE`] = 0.6: Taylor to d^15 / d^16 (remainders
+/// 0.6^17/17! = 5e-19 and 0.6^18/18! = 1.6e-20, far below 1e-16).
 #[inline(always)]
-fn sin_cos_taylor<const NS: usize, const NC: usize>(
-    d: f64,
-    s: &[f64; NS],
-    c: &[f64; NC],
-) -> (f64, f64) {
+pub fn sin_cos_small(d: f64) -> (f64, f64) {
+    sin_cos_taylor::<8, 9>(d)
+}
+
+/// The Taylor coefficients of sin(d) / d and of cos(d) in d^2, the highest last.
+const SIN_TAYLOR: [f64; 8] = [
+    1.0,
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5040.0,
+    1.0 / 362_880.0,
+    -1.0 / 39_916_800.0,
+    1.0 / 6_227_020_800.0,
+    -1.0 / 1_307_674_368_000.0,
+];
+const COS_TAYLOR: [f64; 9] = [
+    1.0,
+    -0.5,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40320.0,
+    -1.0 / 3_628_800.0,
+    1.0 / 479_001_600.0,
+    -1.0 / 87_178_291_200.0,
+    1.0 / 20_922_789_888_000.0,
+];
+
+/// d * S(d^2) and C(d^2) by Horner's rule on the first `NS` / `NC` Taylor coefficients of sin
+/// and cos, with the coefficients as constants (multiplications only).
+#[inline(always)]
+fn sin_cos_taylor<const NS: usize, const NC: usize>(d: f64) -> (f64, f64) {
+    let (s, c) = (&SIN_TAYLOR[..NS], &COS_TAYLOR[..NC]);
     let d2 = d * d;
     let sp = s
         .iter()
@@ -286,38 +299,6 @@ fn sin_cos_taylor<const NS: usize, const NC: usize>(
         .skip(1)
         .fold(c[NC - 1], |acc, &k| k + d2 * acc);
     (d * sp, cp)
-}
-
-/// Largest phase increment [rad] for [`sin_cos_small`].
-pub const SMALL_PHASE: f64 = 0.6;
-
-/// (sin d, cos d) for |d| <= [`SMALL_PHASE`] = 0.6: Taylor to d^15 / d^16 (remainders
-/// 0.6^17/17! = 5e-19 and 0.6^18/18! = 1.6e-20, far below 1e-16).
-#[inline(always)]
-pub fn sin_cos_small(d: f64) -> (f64, f64) {
-    // Horner in d^2 with the Taylor coefficients as constants (multiplications only).
-    const S: [f64; 8] = [
-        1.0,
-        -1.0 / 6.0,
-        1.0 / 120.0,
-        -1.0 / 5040.0,
-        1.0 / 362_880.0,
-        -1.0 / 39_916_800.0,
-        1.0 / 6_227_020_800.0,
-        -1.0 / 1_307_674_368_000.0,
-    ];
-    const C: [f64; 9] = [
-        1.0,
-        -0.5,
-        1.0 / 24.0,
-        -1.0 / 720.0,
-        1.0 / 40320.0,
-        -1.0 / 3_628_800.0,
-        1.0 / 479_001_600.0,
-        -1.0 / 87_178_291_200.0,
-        1.0 / 20_922_789_888_000.0,
-    ];
-    sin_cos_taylor(d, &S, &C)
 }
 
 #[cold]
