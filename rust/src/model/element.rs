@@ -181,7 +181,7 @@ impl Element {
             let (fs, dfs) = match method {
                 FourierMethod::Analytic => self.stuck_closed(u, Q_SERIES),
                 FourierMethod::Closed => self.stuck_closed(u, 0.0),
-                FourierMethod::Quadrature => self.stuck_quad(u, GL_SINGLE),
+                FourierMethod::Quadrature => self.stuck_quad(u),
             };
             Fourier {
                 fs,
@@ -194,7 +194,7 @@ impl Element {
             let d = self.d;
             let fc = 4.0 * sf / PI * ((u - d) / u);
             let dfc = 4.0 * sf / PI * d / (u * u);
-            let (fs_q, dfs) = self.slip_quad(u, GL_SINGLE);
+            let (fs_q, dfs) = self.slip_quad(u);
             let fs = match method {
                 FourierMethod::Closed => self.slip_closed_fs(u),
                 _ => fs_q,
@@ -233,32 +233,14 @@ impl Element {
     }
 
     /// Stuck f_s = (4/pi) int_0^{pi/2} g(U sin psi) sin psi, df_s/dU = (4/pi) int k sin^2.
-    fn stuck_quad(&self, u: f64, order: usize) -> (f64, f64) {
+    fn stuck_quad(&self, u: f64) -> (f64, f64) {
         let iso = self.iso;
-        let mut br = [0.0f64; 80];
-        let nb = breakpoints(0.0, u, iso.a, &mut br);
-        // psi = asin(s/U) maps s in [0, U] onto [0, pi/2].
         let (mut fs, mut dfs) = (0.0, 0.0);
-        let r = gauss::rule(if nb == 2 {
-            order
-        } else {
-            GL_PIECE.max(order / 2)
+        stuck_arc(u, iso.a, |w, sn| {
+            let (g, k) = iso.force_and_stiffness(u * sn);
+            fs += w * g * sn;
+            dfs += w * k * sn * sn;
         });
-        for i in 0..nb - 1 {
-            let p0 = (br[i] / u).min(1.0).asin();
-            let p1 = if i + 2 == nb {
-                FRAC_PI_2
-            } else {
-                (br[i + 1] / u).min(1.0).asin()
-            };
-            let (c, h) = (0.5 * (p1 + p0), 0.5 * (p1 - p0));
-            for (xi, wi) in r.x.iter().zip(&r.w) {
-                let (sn, _) = (c + h * xi).sin_cos();
-                let (g, k) = iso.force_and_stiffness(u * sn);
-                fs += wi * h * g * sn;
-                dfs += wi * h * k * sn * sn;
-            }
-        }
         (4.0 / PI * fs, 4.0 / PI * dfs)
     }
 
@@ -267,7 +249,7 @@ impl Element {
     /// Parametrised by theta = psi - pi/2 in [0, theta1], theta1 = 2 asin(sqrt(d/U)), with the
     /// spring deflection written as s = d - 2 U sin^2(theta/2): the textbook U sin(psi) - w0
     /// cancels for U >> d (U and w0 nearly equal) and would lose log10(U/d) digits.
-    fn slip_quad(&self, u: f64, order: usize) -> (f64, f64) {
+    fn slip_quad(&self, u: f64) -> (f64, f64) {
         let iso = self.iso;
         let d = self.d;
         let w0 = u - d;
@@ -275,31 +257,13 @@ impl Element {
         // U -> d+, and an error in theta1 would not cancel against the exact cos(psi1) below).
         let theta1 = psi1_of(u, d) - FRAC_PI_2;
         let cos1 = -2.0 * (w0 * d).sqrt() / u;
-        // Breakpoints in s from d down to -d, graded towards s = 0 where g has its nearest
-        // complex singularities s = +-i a.
-        let mut br = [0.0f64; 80];
-        let nb = breakpoints(-d, d, iso.a, &mut br);
-        let theta_of = |s: f64| 2.0 * ((d - s) / (2.0 * u)).clamp(0.0, 1.0).sqrt().asin();
         let (mut i1, mut di) = (0.0, 0.0);
-        let r = gauss::rule(if nb == 2 {
-            order
-        } else {
-            GL_PIECE.max(order / 2)
-        });
         if u >= T_VARIABLE * d {
             // t = sin(theta/2) in [0, sqrt(d/U)]: s = d - 2 U t^2, sin(psi) = 1 - 2 t^2,
             // dtheta = 2 dt / sqrt(1 - t^2). No trigonometry per node; the factor
             // (1 - t^2)^-1/2 is analytic on the interval since t <= 0.75 here.
-            let t_end = (d / u).sqrt();
             let t_of = |s: f64| ((d - s) / (2.0 * u)).max(0.0).sqrt();
-            for j in 0..nb - 1 {
-                let a0 = if j == 0 { 0.0 } else { t_of(br[nb - 1 - j]) };
-                let a1 = if j + 2 == nb {
-                    t_end
-                } else {
-                    t_of(br[nb - 2 - j])
-                };
-                let (c, h) = (0.5 * (a1 + a0), 0.5 * (a1 - a0));
+            stick_pieces(d, iso.a, (d / u).sqrt(), t_of, |r, c, h| {
                 for (xi, wi) in r.x.iter().zip(&r.w) {
                     let t = c + h * xi;
                     let t2 = t * t;
@@ -310,43 +274,37 @@ impl Element {
                     i1 += wj * g * sn;
                     di -= wj * k * one_minus_sin * sn;
                 }
-            }
+            });
             let fs = 2.0 / PI * (i1 - iso.slip_force * cos1);
             return (fs, 2.0 / PI * di);
         }
-        for j in 0..nb - 1 {
-            // br ascending in s; theta ascending as s descends.
-            let t0 = if j == 0 {
-                0.0
-            } else {
-                theta_of(br[nb - 1 - j])
-            };
-            let t1 = if j + 2 == nb {
-                theta1
-            } else {
-                theta_of(br[nb - 2 - j])
-            };
-            let (c, h) = (0.5 * (t1 + t0), 0.5 * (t1 - t0));
-            // Nodes come in pairs c +- h x_i: sin/cos of (c +- h x_i)/2 from one sin_cos of
-            // h x_i / 2 and the angle-addition formulas (halves the trigonometry).
-            let (sc, cc) = (0.5 * c).sin_cos();
-            let mut node = |sh: f64, ch: f64, wi: f64| {
-                let one_minus_sin = 2.0 * sh * sh; // 1 - sin(psi)
-                let sn = (ch - sh) * (ch + sh); // sin(psi) = cos(theta)
-                let (g, k) = iso.force_and_stiffness(d - u * one_minus_sin);
-                i1 += wi * g * sn;
-                di -= wi * k * one_minus_sin * sn;
-            };
-            let n = r.x.len();
-            for i in n / 2..n {
-                let (sx, cx) = (0.5 * h * r.x[i]).sin_cos();
-                let wi = r.w[i] * h;
-                node(sc * cx + cc * sx, cc * cx - sc * sx, wi);
-                if 2 * i + 1 != n {
-                    node(sc * cx - cc * sx, cc * cx + sc * sx, wi);
+        stick_pieces(
+            d,
+            iso.a,
+            theta1,
+            |s| theta_of(u, d, s),
+            |r, c, h| {
+                // Nodes come in pairs c +- h x_i: sin/cos of (c +- h x_i)/2 from one sin_cos of
+                // h x_i / 2 and the angle-addition formulas (halves the trigonometry).
+                let (sc, cc) = (0.5 * c).sin_cos();
+                let mut node = |sh: f64, ch: f64, wi: f64| {
+                    let one_minus_sin = 2.0 * sh * sh; // 1 - sin(psi)
+                    let sn = (ch - sh) * (ch + sh); // sin(psi) = cos(theta)
+                    let (g, k) = iso.force_and_stiffness(d - u * one_minus_sin);
+                    i1 += wi * g * sn;
+                    di -= wi * k * one_minus_sin * sn;
+                };
+                let n = r.x.len();
+                for i in n / 2..n {
+                    let (sx, cx) = (0.5 * h * r.x[i]).sin_cos();
+                    let wi = r.w[i] * h;
+                    node(sc * cx + cc * sx, cc * cx - sc * sx, wi);
+                    if 2 * i + 1 != n {
+                        node(sc * cx - cc * sx, cc * cx + sc * sx, wi);
+                    }
                 }
-            }
-        }
+            },
+        );
         let fs = 2.0 / PI * (i1 - iso.slip_force * cos1);
         (fs, 2.0 / PI * di)
     }
@@ -379,6 +337,58 @@ pub(crate) fn psi1_of(u: f64, d: f64) -> f64 {
         1.5 * PI - 2.0 * (w0 / u).sqrt().asin()
     } else {
         FRAC_PI_2 + 2.0 * (d / u).sqrt().asin()
+    }
+}
+
+/// The Gauss-Legendre rule on each of the `nb - 1` pieces between `nb` breakpoints.
+fn piece_rule(nb: usize) -> &'static gauss::Rule {
+    gauss::rule(if nb == 2 { GL_SINGLE } else { GL_PIECE })
+}
+
+/// Calls `f(w, sin psi)` at the nodes (weights `w`) of the stuck quadrature over psi in
+/// [0, pi/2], s = U sin psi: psi = asin(s/U) of the [`breakpoints`] of s in [0, U].
+pub(crate) fn stuck_arc(u: f64, a: f64, mut f: impl FnMut(f64, f64)) {
+    let mut br = [0.0f64; 80];
+    let nb = breakpoints(0.0, u, a, &mut br);
+    let r = piece_rule(nb);
+    for i in 0..nb - 1 {
+        let p0 = (br[i] / u).min(1.0).asin();
+        let p1 = if i + 2 == nb {
+            FRAC_PI_2
+        } else {
+            (br[i + 1] / u).min(1.0).asin()
+        };
+        let (c, h) = (0.5 * (p1 + p0), 0.5 * (p1 - p0));
+        for (xi, wi) in r.x.iter().zip(&r.w) {
+            f(wi * h, (c + h * xi).sin());
+        }
+    }
+}
+
+/// theta = psi - pi/2 on the stick arc at the spring stretch s = d - U (1 - cos theta).
+pub(crate) fn theta_of(u: f64, d: f64, s: f64) -> f64 {
+    2.0 * ((d - s) / (2.0 * u)).clamp(0.0, 1.0).sqrt().asin()
+}
+
+/// Calls `piece(rule, c, h)` for the pieces [c - h, c + h] of the stick-slip quadrature in a
+/// variable x = `of(s)` of the stretch, from x = 0 at s = d to `end` at s = -d (the
+/// well-conditioned value of `of(-d)`): the [`breakpoints`] of s in [-d, d], graded towards
+/// s = 0 where g has its nearest complex singularities s = +-i a.
+pub(crate) fn stick_pieces(
+    d: f64,
+    a: f64,
+    end: f64,
+    of: impl Fn(f64) -> f64,
+    mut piece: impl FnMut(&gauss::Rule, f64, f64),
+) {
+    let mut br = [0.0f64; 80];
+    let nb = breakpoints(-d, d, a, &mut br);
+    let r = piece_rule(nb);
+    for j in 0..nb - 1 {
+        // br ascending in s; x ascending as s descends.
+        let x0 = if j == 0 { 0.0 } else { of(br[nb - 1 - j]) };
+        let x1 = if j + 2 == nb { end } else { of(br[nb - 2 - j]) };
+        piece(r, 0.5 * (x1 + x0), 0.5 * (x1 - x0));
     }
 }
 

@@ -40,10 +40,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use crate::error::Result;
-use crate::math::gauss;
-use crate::model::element::{
-    breakpoints, psi1_of, Element, Fourier, FourierMethod, GL_PIECE, GL_SINGLE,
-};
+use crate::model::element::{self, psi1_of, Element, Fourier, FourierMethod};
 use crate::model::params::Isolator;
 
 /// Number of element parameters, in the order `kv, kh, a, L0, slip_force`.
@@ -103,25 +100,12 @@ fn stuck_arc<const K: usize>(u: f64, a: f64, mut f: impl FnMut(f64, f64) -> [f64
     if u <= 0.0 {
         return out;
     }
-    let mut br = [0.0f64; 80];
-    let nb = breakpoints(0.0, u, a, &mut br);
-    let r = gauss::rule(if nb == 2 { GL_SINGLE } else { GL_PIECE });
-    for i in 0..nb - 1 {
-        let p0 = (br[i] / u).min(1.0).asin();
-        let p1 = if i + 2 == nb {
-            FRAC_PI_2
-        } else {
-            (br[i + 1] / u).min(1.0).asin()
-        };
-        let (c, h) = (0.5 * (p1 + p0), 0.5 * (p1 - p0));
-        for (xi, wi) in r.x.iter().zip(&r.w) {
-            let sn = (c + h * xi).sin();
-            let v = f(u * sn, sn);
-            for k in 0..K {
-                out[k] += wi * h * v[k];
-            }
+    element::stuck_arc(u, a, |w, sn| {
+        let v = f(u * sn, sn);
+        for k in 0..K {
+            out[k] += w * v[k];
         }
-    }
+    });
     out
 }
 
@@ -135,22 +119,8 @@ fn stick_arc<const K: usize>(
 ) -> [f64; K] {
     let mut out = [0.0; K];
     let theta1 = psi1_of(u, d) - FRAC_PI_2;
-    let mut br = [0.0f64; 80];
-    let nb = breakpoints(-d, d, a, &mut br);
-    let theta_of = |s: f64| 2.0 * ((d - s) / (2.0 * u)).clamp(0.0, 1.0).sqrt().asin();
-    let r = gauss::rule(if nb == 2 { GL_SINGLE } else { GL_PIECE });
-    for j in 0..nb - 1 {
-        let t0 = if j == 0 {
-            0.0
-        } else {
-            theta_of(br[nb - 1 - j])
-        };
-        let t1 = if j + 2 == nb {
-            theta1
-        } else {
-            theta_of(br[nb - 2 - j])
-        };
-        let (c, h) = (0.5 * (t1 + t0), 0.5 * (t1 - t0));
+    let theta_of = |s: f64| element::theta_of(u, d, s);
+    element::stick_pieces(d, a, theta1, theta_of, |r, c, h| {
         for (xi, wi) in r.x.iter().zip(&r.w) {
             let sh = (0.5 * (c + h * xi)).sin();
             let om = 2.0 * sh * sh;
@@ -159,7 +129,7 @@ fn stick_arc<const K: usize>(
                 out[k] += wi * h * v[k];
             }
         }
-    }
+    });
     out
 }
 
