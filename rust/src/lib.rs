@@ -18,6 +18,8 @@ pub mod model;
 pub mod ode;
 pub mod poll;
 pub mod random;
+#[cfg(test)]
+mod testing;
 
 #[cfg(feature = "python")]
 mod bindings;

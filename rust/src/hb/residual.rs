@@ -216,6 +216,7 @@ pub fn assemble<T: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::assert_jacobian;
     use std::f64::consts::PI;
 
     /// Time-domain projection of m x'' + c (x' - z') + F(u) onto sin and cos of wt, F from the
@@ -301,28 +302,13 @@ mod tests {
                 let (xs, xc, w) = (hb.z() + du * d, dv * d, w * wn);
                 let e = hb.eval(xs, xc, w, Side::Auto).unwrap();
                 let x = [xs, xc, w];
-                for j in 0..3 {
-                    let h = 1e-6 * if j < 2 { d } else { wn };
-                    let mut xp = x;
-                    let mut xm = x;
-                    xp[j] += h;
-                    xm[j] -= h;
-                    let rp = hb.eval(xp[0], xp[1], xp[2], Side::Auto).unwrap().r;
-                    let rm = hb.eval(xm[0], xm[1], xm[2], Side::Auto).unwrap().r;
-                    for i in 0..2 {
-                        let fd = (rp[i] - rm[i]) / (2.0 * h);
-                        // central differences: truncation O(h^2) ~ 1e-12 relative, rounding
-                        // eps |R| / h ~ 1e-10 relative to the Jacobian scale kv.
-                        let scale = iso.kv.max(e.jac[i][j].abs());
-                        assert!(
-                            (fd - e.jac[i][j]).abs() < 1e-6 * scale,
-                            "J[{i}][{j}] = {} vs fd {} at U/d = {}",
-                            e.jac[i][j],
-                            fd,
-                            e.u / d
-                        );
-                    }
-                }
+                let h = |j| 1e-6 * if j < 2 { d } else { wn };
+                let r = |x: &[f64]| hb.eval(x[0], x[1], x[2], Side::Auto).unwrap().r.to_vec();
+                // central differences: truncation O(h^2) ~ 1e-12 relative, rounding eps |R| / h
+                // ~ 1e-10 relative to the Jacobian scale kv.
+                let what = format!("U/d = {}", e.u / d);
+                let jac = |i: usize, j: usize| e.jac[i][j];
+                assert_jacobian(&x, h, r, jac, (iso.kv, 1e-6), &what);
             }
         }
     }

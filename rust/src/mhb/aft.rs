@@ -1065,10 +1065,46 @@ pub fn half_peak_to_peak(layout: &Layout, q: &[f64], n: usize) -> f64 {
     0.5 * (vmax - vmin)
 }
 
+/// Brute-force reference of the march: the return mapping (stuck while `s_dn <= u - w <=
+/// s_up`) on a fine grid of `per` points per sample, over `periods` periods from w = 0, of
+/// the input of `q` drifting by `delta` per period; F at the samples of the last period.
+#[cfg(test)]
+pub(crate) fn fine_march(
+    mhb: &Mhb,
+    q: &[f64],
+    delta: f64,
+    (s_dn, s_up): (f64, f64),
+    per: usize,
+    periods: usize,
+) -> Vec<f64> {
+    let uq = mhb.relative(q);
+    let (lay, n, iso) = (mhb.layout(), mhb.samples(), mhb.isolator());
+    let fine = n * per;
+    let mut w = 0.0;
+    let mut out = vec![0.0; n];
+    for pp in 0..periods {
+        for i in 0..fine {
+            let th = 2.0 * PI * (pp * fine + i) as f64 / fine as f64;
+            let u = lay.eval3(&uq, th).0 + delta * th / (2.0 * PI);
+            let sv = u - w;
+            if sv > s_up {
+                w = u - s_up;
+            } else if sv < s_dn {
+                w = u - s_dn;
+            }
+            if pp == periods - 1 && i % per == 0 {
+                out[i / per] = iso.spring_force(u - w);
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::hb::{Hb1, Side};
+    use crate::testing::assert_jacobian;
 
     fn coeffs(lay: &Layout, z: f64, u1: f64, seed: f64) -> Vec<f64> {
         // first harmonic of u of amplitude ~u1, higher harmonics decaying like k^-2
@@ -1086,35 +1122,6 @@ mod tests {
         q
     }
 
-    /// Brute-force reference: return mapping on a fine grid over three periods from w = 0;
-    /// F at the coarse sample times of the last period.
-    fn brute_force(mhb: &Mhb, q: &[f64], fine: usize) -> Vec<f64> {
-        let uq = mhb.relative(q);
-        let lay = mhb.layout();
-        let n = mhb.samples();
-        let per = fine / n;
-        let d = mhb.d();
-        let iso = mhb.isolator();
-        let mut w = 0.0;
-        let mut out = vec![0.0; n];
-        for p in 0..3 {
-            for i in 0..fine {
-                let th = 2.0 * PI * i as f64 / fine as f64;
-                let u = lay.eval3(&uq, th).0;
-                let s = u - w;
-                if s > d {
-                    w = u - d;
-                } else if s < -d {
-                    w = u + d;
-                }
-                if p == 2 && i % per == 0 {
-                    out[i / per] = iso.spring_force(u - w);
-                }
-            }
-        }
-        out
-    }
-
     #[test]
     fn march_matches_fine_return_mapping() {
         let iso = Isolator::paper();
@@ -1126,8 +1133,7 @@ mod tests {
                 let q = coeffs(&lay, z, u1, seed);
                 let mr = mhb.march(&q);
                 let (f, stuck) = (mr.f, mr.stuck);
-                let fine = 64 * 4096;
-                let r = brute_force(&mhb, &q, fine);
+                let r = fine_march(&mhb, &q, 0.0, (-d, d), 4096, 3);
                 for (a, b) in f.iter().zip(&r) {
                     // the fine march misses turning points by O(h^2) in u: with h = 2 pi /
                     // 262144, k h^2 u ~ 2e4 * 6e-10 * 0.03 ~ 4e-7 N; 1e-5 N leaves room.
@@ -1169,36 +1175,16 @@ mod tests {
                     let w = 0.17 * iso.omega_n();
                     let e = mhb.eval(&q, w).unwrap();
                     let n = lay.len();
-                    for j in 0..=n {
-                        let h = if j < n { 1e-7 * d } else { 1e-6 * w };
-                        let (mut qp, mut qm) = (q.clone(), q.clone());
-                        let (mut wp, mut wm) = (w, w);
-                        if j < n {
-                            qp[j] += h;
-                            qm[j] -= h;
-                        } else {
-                            wp += h;
-                            wm -= h;
-                        }
-                        let rp = mhb.eval(&qp, wp).unwrap().r;
-                        let rm = mhb.eval(&qm, wm).unwrap().r;
-                        for i in 0..n {
-                            let fd = (rp[i] - rm[i]) / (2.0 * h);
-                            // central differences of a piecewise-smooth map: exact up to
-                            // O(h^2) ~ 1e-14 relative unless a sample changes stick/slip state
-                            // within +-h (then O(1) on that sample's 1/N share: skip none, the
-                            // chosen points are away from switches); rounding eps |R|/h ~ 1e-8
-                            // relative to kv.
-                            let scale = iso.kv.max(e.jac[(i, j)].abs());
-                            assert!(
-                                (fd - e.jac[(i, j)]).abs() < 1e-6 * scale,
-                                "{lay:?} u1/d={} J[{i},{j}] = {} vs fd {}",
-                                u1 / d,
-                                e.jac[(i, j)],
-                                fd
-                            );
-                        }
-                    }
+                    let x: Vec<f64> = q.iter().copied().chain([w]).collect();
+                    let h = |j| if j < n { 1e-7 * d } else { 1e-6 * w };
+                    let r = |x: &[f64]| mhb.eval(&x[..n], x[n]).unwrap().r.as_slice().to_vec();
+                    // central differences of a piecewise-smooth map: exact up to O(h^2) ~
+                    // 1e-14 relative unless a sample changes stick/slip state within +-h (then
+                    // O(1) on that sample's 1/N share: skip none, the chosen points are away
+                    // from switches); rounding eps |R|/h ~ 1e-8 relative to kv.
+                    let what = format!("{lay:?} u1/d={}", u1 / d);
+                    let jac = |i: usize, j: usize| e.jac[(i, j)];
+                    assert_jacobian(&x, h, r, jac, (iso.kv, 1e-6), &what);
                 }
             }
         }

@@ -472,8 +472,9 @@ fn hill_ratchet(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mhb::aft::default_samples;
+    use crate::mhb::aft::{default_samples, fine_march};
     use crate::model::params::Isolator;
+    use crate::testing::assert_jacobian;
 
     fn problem(load: f64, dw: f64, h: usize) -> Ratchet {
         let iso = Isolator::paper();
@@ -518,34 +519,14 @@ mod tests {
                 "L={load} p={level}: delta={:.3e} stuck={}",
                 e.delta, e.stuck
             );
-            for j in 0..=n {
-                let h = if j < n { 1e-8 } else { 1e-6 * w };
-                let (mut vp, mut vm) = (v.clone(), v.clone());
-                let (mut wp, mut wm) = (w, w);
-                if j < n {
-                    vp[j] += h;
-                    vm[j] -= h;
-                } else {
-                    wp += h;
-                    wm -= h;
-                }
-                let rp = pr.eval(&vp, wp).unwrap().r;
-                let rm = pr.eval(&vm, wm).unwrap().r;
-                for i in 0..n {
-                    let fd = (rp[i] - rm[i]) / (2.0 * h);
-                    // piecewise smooth: exact to O(h^2) away from switches; rounding
-                    // eps |R| / h ~ 1e-7 relative to kv
-                    let scale = 2e4f64.max(e.jac[(i, j)].abs());
-                    assert!(
-                        (fd - e.jac[(i, j)]).abs() < 1e-5 * scale,
-                        "L={load} p={level} delta={} stuck={} J[{i},{j}] = {} vs fd {}",
-                        e.delta,
-                        e.stuck,
-                        e.jac[(i, j)],
-                        fd
-                    );
-                }
-            }
+            let x: Vec<f64> = v.iter().copied().chain([w]).collect();
+            let h = |j| if j < n { 1e-8 } else { 1e-6 * w };
+            let r = |x: &[f64]| pr.eval(&x[..n], x[n]).unwrap().r.as_slice().to_vec();
+            // piecewise smooth: exact to O(h^2) away from switches; rounding eps |R| / h ~ 1e-7
+            // relative to kv
+            let what = format!("L={load} p={level} delta={} stuck={}", e.delta, e.stuck);
+            let jac = |i: usize, j: usize| e.jac[(i, j)];
+            assert_jacobian(&x, h, r, jac, (2e4, 1e-5), &what);
         }
     }
 
@@ -563,7 +544,6 @@ mod tests {
             let mhb = pr.mhb();
             let lay = mhb.layout();
             let thr = mhb.thresholds();
-            let iso = *mhb.isolator();
             let mut q = vec![0.0; lay.len()];
             for k in 1..=5 {
                 let a = u1 / (k * k) as f64;
@@ -572,28 +552,7 @@ mod tests {
             }
             q[1] += mhb.z();
             let mr = mhb.march_drift(&q, delta);
-            let uq = mhb.relative(&q);
-            let n = mhb.samples();
-            let per = 2048;
-            let fine = n * per;
-            let mut w = 0.0;
-            let mut out = vec![0.0; n];
-            let periods = 8;
-            for pp in 0..periods {
-                for i in 0..fine {
-                    let th = 2.0 * PI * (pp * fine + i) as f64 / fine as f64;
-                    let u = lay.eval3(&uq, th).0 + delta * th / (2.0 * PI);
-                    let sv = u - w;
-                    if sv > thr.s_up {
-                        w = u - thr.s_up;
-                    } else if sv < thr.s_dn {
-                        w = u - thr.s_dn;
-                    }
-                    if pp == periods - 1 && i % per == 0 {
-                        out[i / per] = iso.spring_force(u - w);
-                    }
-                }
-            }
+            let out = fine_march(mhb, &q, delta, (thr.s_dn, thr.s_up), 2048, 8);
             let mut worst = 0.0f64;
             for (a, b) in mr.f.iter().zip(&out) {
                 worst = worst.max((a - b).abs());

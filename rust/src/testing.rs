@@ -1,0 +1,28 @@
+//! Checks shared by the unit tests.
+
+/// Asserts `|fd - jac(i, j)| < rel * max(floor, |jac(i, j)|)` for every row `i` of `r` and
+/// every column `j` of `x`, `fd` the central difference of `r` at `x` with the step `h(j)`;
+/// `what` names the point in the message.
+pub(crate) fn assert_jacobian(
+    x: &[f64],
+    h: impl Fn(usize) -> f64,
+    r: impl Fn(&[f64]) -> Vec<f64>,
+    jac: impl Fn(usize, usize) -> f64,
+    (floor, rel): (f64, f64),
+    what: &str,
+) {
+    for j in 0..x.len() {
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+        xp[j] += h(j);
+        xm[j] -= h(j);
+        let (rp, rm) = (r(&xp), r(&xm));
+        for i in 0..rp.len() {
+            let fd = (rp[i] - rm[i]) / (2.0 * h(j));
+            let jij = jac(i, j);
+            assert!(
+                (fd - jij).abs() < rel * floor.max(jij.abs()),
+                "{what}: J[{i},{j}] = {jij} vs fd {fd}"
+            );
+        }
+    }
+}
