@@ -96,11 +96,6 @@ pub enum Constraint {
 }
 
 #[inline]
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -207,7 +202,7 @@ impl Continuation {
     /// singular point).
     pub fn tangent_oriented(&self, js: &[[f64; 3]; 2], orient: f64) -> Option<[f64; 3]> {
         let t = cross(&js[0], &js[1]);
-        let n = dot(&t, &t).sqrt();
+        let n = t.dot(&t).sqrt();
         if n > 0.0 && n.is_finite() {
             Some([orient * t[0] / n, orient * t[1] / n, orient * t[2] / n])
         } else {
@@ -474,10 +469,7 @@ impl Continuation {
         if !c.converged {
             return Ok(Kink::Failed);
         }
-        let ahead = dot(
-            &p.t_out,
-            &[c.y[0] - p.y[0], c.y[1] - p.y[1], c.y[2] - p.y[2]],
-        );
+        let ahead = p.t_out.dot(&c.y.minus(&p.y));
         if ahead <= 0.0 {
             return Ok(Kink::Failed);
         }
@@ -488,7 +480,7 @@ impl Continuation {
             return Ok(Kink::Failed);
         };
         // the branch must arrive smoothly from p (no jump to another branch)
-        if dot(&t_in, &p.t_out) < 0.5 {
+        if t_in.dot(&p.t_out) < 0.5 {
             return Ok(Kink::Failed);
         }
         Ok(Kink::Found(
