@@ -959,22 +959,7 @@ impl Mhb {
         }
         let mut jac = DMatrix::zeros(nc, nc + 1);
         jac.view_mut((0, 0), (nc, nc)).copy_from(&jf);
-        let (m, c, z) = (self.iso.m, self.c, self.z);
-        let off = self.layout.offset();
-        for (i, &k) in self.layout.orders.iter().enumerate() {
-            let kf = k as f64;
-            let (is, ic) = (off + 2 * i, off + 2 * i + 1);
-            let (a, b) = (q[is], q[ic]);
-            let mk = m * kf * kf * omega * omega;
-            let ck = c * kf * omega;
-            let zk = if k == 1 { z } else { 0.0 };
-            jac[(is, is)] -= mk;
-            jac[(is, ic)] -= ck;
-            jac[(ic, ic)] -= mk;
-            jac[(ic, is)] += ck;
-            jac[(is, nc)] = -2.0 * m * kf * kf * omega * a - c * kf * b;
-            jac[(ic, nc)] = -2.0 * m * kf * kf * omega * b + c * kf * (a - zk);
-        }
+        self.add_linear(q, omega, None, Some(&mut jac));
         Ok(MhbEval {
             r,
             jac,
@@ -1005,8 +990,22 @@ impl Mhb {
         if self.layout.mean && !mr.stuck {
             r[0] += self.iso.kv * mr.w_mean;
         }
+        self.add_linear(q, omega, Some(&mut r), None);
+        r
+    }
+
+    /// Adds the linear terms of the orders k >= 1 (inertia, damping and the base input) at
+    /// coefficients `q` [m] and `omega` [rad/s] to the residual `r`, and to dR/dq of `jac`
+    /// (n x (n+1)) with dR/domega set in its last column.
+    pub(crate) fn add_linear(
+        &self,
+        q: &[f64],
+        omega: f64,
+        mut r: Option<&mut DVector<f64>>,
+        mut jac: Option<&mut DMatrix<f64>>,
+    ) {
         let (m, c, z) = (self.iso.m, self.c, self.z);
-        let off = self.layout.offset();
+        let (off, nc) = (self.layout.offset(), self.layout.len());
         for (i, &k) in self.layout.orders.iter().enumerate() {
             let kf = k as f64;
             let (is, ic) = (off + 2 * i, off + 2 * i + 1);
@@ -1014,10 +1013,19 @@ impl Mhb {
             let mk = m * kf * kf * omega * omega;
             let ck = c * kf * omega;
             let zk = if k == 1 { z } else { 0.0 };
-            r[is] += -mk * a - ck * b;
-            r[ic] += -mk * b + ck * (a - zk);
+            if let Some(r) = r.as_deref_mut() {
+                r[is] += -mk * a - ck * b;
+                r[ic] += -mk * b + ck * (a - zk);
+            }
+            if let Some(jac) = jac.as_deref_mut() {
+                jac[(is, is)] -= mk;
+                jac[(is, ic)] -= ck;
+                jac[(ic, ic)] -= mk;
+                jac[(ic, is)] += ck;
+                jac[(is, nc)] = -2.0 * m * kf * kf * omega * a - c * kf * b;
+                jac[(ic, nc)] = -2.0 * m * kf * kf * omega * b + c * kf * (a - zk);
+            }
         }
-        r
     }
 
     /// AFT sampling check: max-norm of the residual at `q` evaluated with 2N samples, relative

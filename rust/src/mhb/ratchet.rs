@@ -214,7 +214,7 @@ impl Ratchet {
         dd[0] = -1.0; // d delta / dp (the mean of x_p is not an unknown)
         let slip_margin = (r_lo - p).max(p - r_hi);
         let proj = mhb.projection();
-        let (mut r, mut jfix, dr_dd) = if stuck {
+        let (mut r, jfix, dr_dd) = if stuck {
             let phi = mhb.basis_samples();
             let ns = mhb.samples();
             let mut f = DVector::zeros(ns);
@@ -239,31 +239,15 @@ impl Ratchet {
             let dr_dd = proj * DVector::from_vec(mr.dfdd) + &mr.dcorr_dd;
             (r, jfix, dr_dd)
         };
-        // linear terms on the orders k >= 1 (as Mhb::eval)
-        let iso = mhb.isolator();
-        let (m, c, z) = (iso.m, mhb.c(), mhb.z());
-        let mut jw = DVector::zeros(nc);
-        let off = lay.offset();
-        for (i, &k) in lay.orders.iter().enumerate() {
-            let kf = k as f64;
-            let (is, ic) = (off + 2 * i, off + 2 * i + 1);
-            let (a, b) = (q[is], q[ic]);
-            let mk = m * kf * kf * omega * omega;
-            let ck = c * kf * omega;
-            let zk = if k == 1 { z } else { 0.0 };
-            r[is] += -mk * a - ck * b;
-            r[ic] += -mk * b + ck * (a - zk);
-            jfix[(is, is)] -= mk;
-            jfix[(is, ic)] -= ck;
-            jfix[(ic, ic)] -= mk;
-            jfix[(ic, is)] += ck;
-            jw[is] = -2.0 * m * kf * kf * omega * a - c * kf * b;
-            jw[ic] = -2.0 * m * kf * kf * omega * b + c * kf * (a - zk);
-        }
+        // linear terms on the orders k >= 1 (as Mhb::eval), dR/domega in the last column
+        let mut jf = DMatrix::zeros(nc, nc + 1);
+        jf.view_mut((0, 0), (nc, nc)).copy_from(&jfix);
+        mhb.add_linear(&q, omega, Some(&mut r), Some(&mut jf));
         // mean row: the drift velocity's viscous force and the payload mismatch
+        let c = mhb.c();
         let tau = 1.0 / (2.0 * PI);
         r[0] += c * omega * delta * tau + self.dw;
-        jw[0] = c * delta * tau;
+        jf[(0, nc)] = c * delta * tau;
         let dforce_ddelta = dr_dd.clone();
         let mut dr_dd = dr_dd;
         dr_dd[0] += c * omega * tau;
@@ -271,17 +255,13 @@ impl Ratchet {
         let mut jac = DMatrix::zeros(nc, nc + 1);
         for i in 0..nc {
             for j in 1..nc {
-                jac[(i, j)] = jfix[(i, j)] + dr_dd[i] * dd[j];
+                jac[(i, j)] = jf[(i, j)] + dr_dd[i] * dd[j];
             }
-            jac[(i, 0)] = if stuck {
-                -jfix[(i, 0)]
-            } else {
-                dr_dd[i] * dd[0]
-            };
-            jac[(i, nc)] = jw[i];
+            jac[(i, 0)] = if stuck { -jf[(i, 0)] } else { dr_dd[i] * dd[0] };
+            jac[(i, nc)] = jf[(i, nc)];
         }
-        let mut hj = DMatrix::zeros(nc, nc + 1);
-        hj.view_mut((0, 0), (nc, nc)).copy_from(&jfix);
+        let mut hj = jf;
+        hj.column_mut(nc).fill(0.0);
         let hill = MhbEval {
             r: r.clone(),
             jac: hj,
