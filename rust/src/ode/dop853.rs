@@ -379,24 +379,26 @@ mod tests {
                 k * om * (om * t + p).cos() - a * t.sin() + b * t.cos(),
             ]
         };
+        // the right-hand side on the step [t0, t0 + h]: forcing exact or from the stages
+        let rhs = |t0: f64, h: f64, exact_forcing: bool| {
+            let (s0, c0) = (om * t0 + p).sin_cos();
+            let (s1, c1) = (om * (t0 + h) + p).sin_cos();
+            let st = oscillator_stages(s0, c0, om * h, s1, c1);
+            move |i: usize, tt: f64, y: &State| {
+                let fo = if exact_forcing {
+                    (om * tt + p).sin()
+                } else {
+                    st[i]
+                };
+                [y[1], -y[0] + fo]
+            }
+        };
         let run = |n: usize, exact_forcing: bool| {
             let h = 2.0 / n as f64;
             let (mut t, mut y) = (0.0, [0.0, 0.0]);
             let mut k = [0.0, p.sin()];
             for _ in 0..n {
-                let (s0, c0) = (om * t + p).sin_cos();
-                let (s1, c1) = (om * (t + h) + p).sin_cos();
-                let st = oscillator_stages(s0, c0, om * h, s1, c1);
-                let t0 = t;
-                let mut f = |i: usize, tt: f64, y: &State| {
-                    let fo = if exact_forcing {
-                        (om * tt + p).sin()
-                    } else {
-                        st[i]
-                    };
-                    [y[1], -y[0] + fo]
-                };
-                let s = step(&mut f, t0, &y, &k, h, 1e-6, 1e-9);
+                let s = step(&mut rhs(t, h, exact_forcing), t, &y, &k, h, 1e-6, 1e-9);
                 y = s.y1;
                 k = s.k[12];
                 t += h;
@@ -417,17 +419,7 @@ mod tests {
         for (h, exact_forcing) in [(0.2, false), (0.2, true), (0.1, false)] {
             let t0 = 0.7;
             let y0 = exact(t0);
-            let (s0, c0) = (om * t0 + p).sin_cos();
-            let (s1, c1) = (om * (t0 + h) + p).sin_cos();
-            let st = oscillator_stages(s0, c0, om * h, s1, c1);
-            let mut f = |i: usize, tt: f64, y: &State| {
-                let fo = if exact_forcing {
-                    (om * tt + p).sin()
-                } else {
-                    st[i]
-                };
-                [y[1], -y[0] + fo]
-            };
+            let mut f = rhs(t0, h, exact_forcing);
             let k = f(0, t0, &y0);
             let s = step(&mut f, t0, &y0, &k, h, 0.0, 1.0);
             let e = exact(t0 + h);
