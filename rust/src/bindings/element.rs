@@ -4,8 +4,8 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
 use super::{slice, PyIsolator};
-use crate::model::asymmetric::AsymElement;
-use crate::model::element::{Element, FourierMethod};
+use crate::model::asymmetric::{AsymElement, Harmonics};
+use crate::model::element::{Element, Fourier, FourierMethod};
 
 /// The Fourier method named by the caller (the one check of `method`).
 fn method(obj: &Bound<'_, PyAny>) -> PyResult<FourierMethod> {
@@ -86,30 +86,13 @@ fn fourier_coefficients<'py>(
     let m = self::method(method)?;
     let el = Element::new(&iso)?;
     let u = slice(&u, "U")?;
-    let n = u.len();
-    let (mut fs, mut fc, mut dfs, mut dfc) = (
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-    );
-    let res: Result<(), crate::QzsError> = py.detach(|| {
-        for &ui in u {
-            let f = el.fourier(ui, m)?;
-            fs.push(f.fs);
-            fc.push(f.fc);
-            dfs.push(f.dfs);
-            dfc.push(f.dfc);
-        }
-        Ok(())
-    });
-    res?;
-    Ok((
-        fs.into_pyarray(py),
-        fc.into_pyarray(py),
-        dfs.into_pyarray(py),
-        dfc.into_pyarray(py),
-    ))
+    let f = py.detach(|| {
+        u.iter()
+            .map(|&ui| el.fourier(ui, m))
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    let col = |c: fn(&Fourier) -> f64| f.iter().map(c).collect::<Vec<_>>().into_pyarray(py);
+    Ok((col(|f| f.fs), col(|f| f.fc), col(|f| f.dfs), col(|f| f.dfc)))
 }
 
 /// Steady-loop force at phases psi of u = U sin psi.
@@ -139,32 +122,19 @@ fn element_harmonics<'py>(
     let iso = iso.core()?;
     let el = AsymElement::new(&iso)?;
     let u = slice(&u, "U")?;
-    let n = u.len();
-    let (mut mean, mut ca, mut sb, mut dfs, mut dfc) = (
-        Vec::with_capacity(n),
-        Vec::with_capacity(n * h),
-        Vec::with_capacity(n * h),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-    );
-    let res: Result<(), crate::QzsError> = py.detach(|| {
-        for &ui in u {
-            let r = el.harmonics(u0, ui, h)?;
-            mean.push(r.mean);
-            ca.extend_from_slice(&r.cos);
-            sb.extend_from_slice(&r.sin);
-            dfs.push(r.dfs);
-            dfc.push(r.dfc);
-        }
-        Ok(())
-    });
-    res?;
+    let r = py.detach(|| {
+        u.iter()
+            .map(|&ui| el.harmonics(u0, ui, h))
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    let col = |c: fn(&Harmonics) -> f64| r.iter().map(c).collect::<Vec<_>>().into_pyarray(py);
+    let flat = |c: fn(&Harmonics) -> &[f64]| r.iter().flat_map(c).copied().collect::<Vec<_>>();
     Ok((
-        mean.into_pyarray(py),
-        ca.into_pyarray(py),
-        sb.into_pyarray(py),
-        dfs.into_pyarray(py),
-        dfc.into_pyarray(py),
+        col(|r| r.mean),
+        flat(|r| &r.cos).into_pyarray(py),
+        flat(|r| &r.sin).into_pyarray(py),
+        col(|r| r.dfs),
+        col(|r| r.dfc),
     ))
 }
 

@@ -3,6 +3,7 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
+use super::hb::column;
 use super::slice;
 use crate::random::noise::{generate, NoiseSpec};
 use crate::random::Welch;
@@ -191,12 +192,12 @@ fn mc_chunk(
             ..Default::default()
         },
     };
-    let (flag, done) = match token {
-        Some(t) => (t.flag.clone(), t.done.clone()),
-        None => (
-            std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
-            std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0)),
-        ),
+    let CancelToken { flag, done } = match token {
+        Some(t) => CancelToken {
+            flag: t.flag.clone(),
+            done: t.done.clone(),
+        },
+        None => CancelToken::new(),
     };
     let (start, stop) = runs;
     let super::PyParallel { threads, lanes } = parallel;
@@ -213,36 +214,25 @@ fn mc_chunk(
             detail: e.to_string(),
         })
     })?;
-    let col = |g: &dyn Fn(&RunStats) -> f64| runs.iter().map(g).collect::<Vec<f64>>();
-    let a = |v: Vec<f64>| v.into_pyarray(py).unbind();
+    let col = |g: fn(&RunStats) -> f64| column(py, &runs, g);
     Ok(McChunk {
-        f: a(f),
+        f: f.into_pyarray(py).unbind(),
         psd: numpy::PyArray2::from_owned_array(py, psd).unbind(),
-        segments: runs
-            .iter()
-            .map(|r| r.segments as i64)
-            .collect::<Vec<i64>>()
-            .into_pyarray(py)
-            .unbind(),
-        completed: runs
-            .iter()
-            .map(|r| r.completed)
-            .collect::<Vec<bool>>()
-            .into_pyarray(py)
-            .unbind(),
-        rms_acc: a(col(&|r| r.rms_acc)),
-        mean_acc: a(col(&|r| r.mean_acc)),
-        rms_u: a(col(&|r| r.rms_u)),
-        max_abs_u: a(col(&|r| r.max_abs_u)),
-        slip_fraction: a(col(&|r| r.slip_fraction)),
-        events: a(col(&|r| r.events as f64)),
-        accepted_steps: a(col(&|r| r.accepted as f64)),
-        rejected_steps: a(col(&|r| r.rejected as f64)),
-        drift: a(col(&|r| r.drift)),
-        w_q1: a(col(&|r| r.w_at[0])),
-        w_q2: a(col(&|r| r.w_at[1])),
-        w_q3: a(col(&|r| r.w_at[2])),
-        w_end: a(col(&|r| r.w_at[3])),
+        segments: column(py, &runs, |r| r.segments as i64),
+        completed: column(py, &runs, |r| r.completed),
+        rms_acc: col(|r| r.rms_acc),
+        mean_acc: col(|r| r.mean_acc),
+        rms_u: col(|r| r.rms_u),
+        max_abs_u: col(|r| r.max_abs_u),
+        slip_fraction: col(|r| r.slip_fraction),
+        events: col(|r| r.events as f64),
+        accepted_steps: col(|r| r.accepted as f64),
+        rejected_steps: col(|r| r.rejected as f64),
+        drift: col(|r| r.drift),
+        w_q1: col(|r| r.w_at[0]),
+        w_q2: col(|r| r.w_at[1]),
+        w_q3: col(|r| r.w_at[2]),
+        w_end: col(|r| r.w_at[3]),
     })
 }
 
