@@ -26,3 +26,14 @@ pub(crate) fn assert_jacobian(
         }
     }
 }
+
+/// Uniform pseudo-random numbers in [-1, 1) (xorshift64 from a fixed seed).
+pub(crate) fn uniform() -> impl FnMut() -> f64 {
+    let mut s: u64 = 0x2545_F491_4F6C_DD1D;
+    move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}

@@ -387,13 +387,7 @@ mod tests {
     /// are decoupled), a zero matrix, and Hill companion matrices of random Jacobians.
     #[test]
     fn eigenvalue_only_qr_is_bitwise_nalgebra_schur() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = crate::testing::uniform();
         let check = |a: DMatrix<f64>| {
             let want: Vec<Complex64> = Schur::try_new(a.clone(), 1e-15, 10_000)
                 .unwrap()

@@ -468,13 +468,7 @@ mod tests {
         // terms (the scale of their rounding). Measured: 6.2e-16 (work) and 5.8e-16
         // (viscous); the bound 2e-15 leaves a margin of 3 (a wrong weight, e.g. 1/6 for 1/7,
         // errs by ~1e-2).
-        let mut s: u64 = 0x2545_F491_4F6C_DD1D;
-        let mut uni = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut uni = crate::testing::uniform();
         let (mut worst_w, mut worst_v) = (0.0f64, 0.0f64);
         for _ in 0..20_000 {
             let scale = 10f64.powf(-6.0 * uni().abs());
