@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use super::hb::PyOptions;
+use super::mhb::array2;
 use super::{slice, PyIsolator};
 use crate::cont::Status;
 use crate::design::{self, Metrics, View, N_METRICS, N_PARAMS};
@@ -312,15 +313,9 @@ fn branch_metrics<'py>(
     };
     let g = m.gradients.map(|g| {
         let rows: Vec<Vec<f64>> = g.iter().map(|r| r.to_vec()).collect();
-        rows
+        array2(py, &rows)
     });
-    let g = match g {
-        Some(rows) => {
-            Some(PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))?)
-        }
-        None => None,
-    };
-    Ok((m.values.to_vec().into_pyarray(py), g))
+    Ok((m.values.to_vec().into_pyarray(py), g.transpose()?))
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -33,12 +33,17 @@ fn build(iso: PyIsolator, z: f64, aft: Aft) -> PyResult<Mhb> {
     Ok(Mhb::new(&iso, z, layout(harmonics, full)?, samples)?)
 }
 
-fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+/// A 2-d array of `rows` (of equal lengths).
+pub(crate) fn array2<'py>(py: Python<'py>, rows: &[Vec<f64>]) -> PyResult<Arr2<'py>> {
+    PyArray2::from_vec2(py, rows)
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+}
+
+fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Arr2<'py>> {
     let rows: Vec<Vec<f64>> = (0..m.nrows())
         .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
         .collect();
-    PyArray2::from_vec2(py, &rows)
-        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+    array2(py, &rows)
 }
 
 /// (R [N], dR/d(q, omega) (n, n+1), stuck) at coefficients q [m] and omega [rad/s];
@@ -169,8 +174,7 @@ fn mhb_branch<X>(
     let qa = if q.is_empty() {
         PyArray2::zeros(py, [0, n], false)
     } else {
-        PyArray2::from_vec2(py, &q)
-            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
+        array2(py, &q)?
     };
     let col = |f: fn(&MhbPoint<X>) -> f64| column(py, p, f);
     Ok(MhbBranch {
