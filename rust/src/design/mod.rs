@@ -226,6 +226,20 @@ struct Cand {
     cond: Option<Cond>,
 }
 
+impl Cand {
+    /// A special point, pinned by its condition when refined.
+    fn special(s: &SpecialPoint) -> Cand {
+        let (x, cond) = ([s.xs, s.xc, s.omega], special_cond(s));
+        Cand { x, u: s.u, cond }
+    }
+
+    /// Point `k` of the branch `v`, pinned by `cond`.
+    fn point(v: &View, k: usize, cond: Option<Cond>) -> Cand {
+        let x = [v.xs[k], v.xc[k], v.omega[k]];
+        Cand { x, u: v.u[k], cond }
+    }
+}
+
 fn special_cond(s: &SpecialPoint) -> Option<Cond> {
     if !s.refined {
         return None;
@@ -300,24 +314,13 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
         let i = s.index.min(n.saturating_sub(1));
         let j = (s.index + 1).min(n.saturating_sub(1));
         if n > 0 && inw(s.omega) && (v.stable[i] || v.stable[j]) {
-            cands.push(Cand {
-                x: [s.xs, s.xc, s.omega],
-                u: s.u,
-                cond: special_cond(s),
-            });
+            cands.push(Cand::special(s));
         }
     }
     for i in 0..n {
         if v.stable[i] && inw(v.omega[i]) {
-            cands.push(Cand {
-                x: [v.xs[i], v.xc[i], v.omega[i]],
-                u: v.u[i],
-                cond: if v.omega[i] == w0 {
-                    Some(Cond::Edge(w0))
-                } else {
-                    None
-                },
-            });
+            let edge = (v.omega[i] == w0).then_some(Cond::Edge(w0));
+            cands.push(Cand::point(v, i, edge));
         }
     }
     let argmax = |f: &dyn Fn(&Cand) -> f64| -> Option<Cand> {
@@ -338,11 +341,7 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
             .special
             .iter()
             .filter(|s| s.kind == kind && inw(s.omega))
-            .map(|s| Cand {
-                x: [s.xs, s.xc, s.omega],
-                u: s.u,
-                cond: special_cond(s),
-            });
+            .map(Cand::special);
         if first {
             it.next()
         } else {
@@ -413,16 +412,8 @@ fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
     if n == 0 {
         return (None, None);
     }
-    let end = |k: usize| Cand {
-        x: [v.xs[k], v.xc[k], v.omega[k]],
-        u: v.u[k],
-        cond: None,
-    };
-    let sp = |s: &SpecialPoint| Cand {
-        x: [s.xs, s.xc, s.omega],
-        u: s.u,
-        cond: special_cond(s),
-    };
+    let end = |k: usize| Cand::point(v, k, None);
+    let sp = Cand::special;
     // (candidate, branch index) of the stretch ends
     let mut stretches: Vec<((Cand, usize), (Cand, usize))> = Vec::new();
     let mut start = if !v.stuck[0] { Some((end(0), 0)) } else { None };
