@@ -81,8 +81,6 @@ pub trait Balance {
     fn isolator(&self) -> &Isolator;
     /// Base amplitude Z [m].
     fn z(&self) -> f64;
-    /// Viscous damping coefficient [N s/m].
-    fn c(&self) -> f64;
     /// Slip deflection d [m] (read only with a finite slip force).
     fn slip_deflection(&self) -> f64;
     /// The single-harmonic balance (energy and sensitivities are defined for it only).
@@ -98,9 +96,6 @@ impl Balance for Hb1 {
     }
     fn z(&self) -> f64 {
         Hb1::z(self)
-    }
-    fn c(&self) -> f64 {
-        Hb1::c(self)
     }
     fn slip_deflection(&self) -> f64 {
         self.element().slip_deflection()
@@ -133,9 +128,6 @@ impl Balance for MhbMetrics<'_> {
     }
     fn z(&self) -> f64 {
         self.mhb.z()
-    }
-    fn c(&self) -> f64 {
-        self.mhb.c()
     }
     fn slip_deflection(&self) -> f64 {
         self.mhb.d()
@@ -365,7 +357,7 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
         } else {
             0.0
         };
-        PI * hb.c() * c.x[2] * c.u * c.u + fr
+        PI * iso.c() * c.x[2] * c.u * c.u + fr
     };
     let slots: [(Option<Cand>, Qty, f64); N_METRICS] = [
         (pk_abs, Qty::TAbs, pk_abs.map_or(nan, |c| tabs(&c.x))),
