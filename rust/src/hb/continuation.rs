@@ -639,13 +639,8 @@ impl BranchProblem for Continuation {
         if self.side_of(up) == p.slip {
             return Ok(Kink::None);
         }
-        let t = p.t_out;
         let frac = ((d - p.u) / (up - p.u)).clamp(0.0, 1.0);
-        let guess = [
-            p.y[0] + frac * ds * t[0],
-            p.y[1] + frac * ds * t[1],
-            p.y[2] + frac * ds * t[2],
-        ];
+        let guess = p.y.axpy(frac * ds, &p.t_out);
         self.find_kink(p, guess, orient, opt.max_iter, poll)
     }
 
@@ -663,11 +658,7 @@ impl BranchProblem for Continuation {
             return Ok(Kink::None);
         }
         let frac = ((d - p.u) / (u - p.u)).clamp(0.0, 1.0);
-        let guess = [
-            p.y[0] + frac * (c.y[0] - p.y[0]),
-            p.y[1] + frac * (c.y[1] - p.y[1]),
-            p.y[2] + frac * (c.y[2] - p.y[2]),
-        ];
+        let guess = p.y.axpy(frac, &c.y.minus(&p.y));
         self.find_kink(p, guess, orient, opt.max_iter, poll)
     }
     fn kink_kind(&self, p: &BranchPoint) -> Option<bool> {
