@@ -1028,6 +1028,13 @@ impl Mhb {
         }
     }
 
+    /// The same balance with twice the samples (at most [`MAX_SAMPLES`]), for the per-point
+    /// sampling check of the branches.
+    pub(crate) fn doubled(&self) -> Result<Mhb> {
+        let n = (2 * self.n).min(MAX_SAMPLES);
+        Mhb::new(&self.iso, self.z, self.layout.clone(), n)
+    }
+
     /// AFT sampling check: max-norm of the residual at `q` evaluated with 2N samples, relative
     /// to kv Z (at a solution converged with N samples this is the AFT error in force units).
     pub fn sampling_error(&self, q: &[f64], omega: f64) -> Result<f64> {

@@ -432,12 +432,7 @@ impl MhbContinuation {
                 mhb.samples(),
             )?)
         };
-        let fine = Mhb::new(
-            mhb.isolator(),
-            mhb.z(),
-            mhb.layout().clone(),
-            (2 * mhb.samples()).min(crate::mhb::aft::MAX_SAMPLES),
-        )?;
+        let fine = mhb.doubled()?;
         Ok(MhbContinuation {
             mhb,
             full,

@@ -316,14 +316,8 @@ impl RatchetContinuation {
     pub fn new(pr: Ratchet, omega_scale: f64) -> Result<Self> {
         let m = pr.mhb();
         let d = Dense::new(m, pr.len(), omega_scale)?;
-        let fine_mhb = Mhb::new(
-            m.isolator(),
-            m.z(),
-            m.layout().clone(),
-            (2 * m.samples()).min(crate::mhb::aft::MAX_SAMPLES),
-        )?;
         let load = 0.5 * (m.thresholds().f_up + m.thresholds().f_dn);
-        let fine = Ratchet::new(fine_mhb, load, pr.dw())?;
+        let fine = Ratchet::new(m.doubled()?, load, pr.dw())?;
         Ok(RatchetContinuation { pr, fine, d })
     }
 }
