@@ -739,15 +739,7 @@ mod tests {
                 assert!((p.u - hb_d(&iso)).abs() < 1e-11 * hb_d(&iso));
             }
         }
-        let b = run(
-            Isolator {
-                slip_force: f64::INFINITY,
-                ..iso
-            },
-            0.055,
-            0.02,
-            0.6,
-        );
+        let b = run(iso.frictionless(), 0.055, 0.02, 0.6);
         eprintln!(
             "frictionless: {} points {:?} last {}",
             b.points.len(),

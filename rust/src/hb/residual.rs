@@ -279,10 +279,7 @@ mod tests {
     fn jacobian_matches_central_differences() {
         for iso in [
             Isolator::paper(),
-            Isolator {
-                slip_force: f64::INFINITY,
-                ..Isolator::paper()
-            },
+            Isolator::paper().frictionless(),
             Isolator {
                 kh: 0.0,
                 slip_force: f64::INFINITY,

@@ -1171,10 +1171,7 @@ mod tests {
                 kh: 0.0,
                 ..Isolator::paper()
             },
-            Isolator {
-                slip_force: f64::INFINITY,
-                ..Isolator::paper()
-            },
+            Isolator::paper().frictionless(),
         ] {
             let z = 0.045 * iso.a;
             for lay in [Layout::odd(7).unwrap(), Layout::full(4).unwrap()] {

@@ -541,10 +541,7 @@ mod tests {
             let g = e.isolator().spring_force(d);
             assert!((g - sf).abs() <= 4e-16 * sf * 4.0, "sf={sf} g={g}");
         }
-        let e = el(Isolator {
-            slip_force: f64::INFINITY,
-            ..Isolator::paper()
-        });
+        let e = el(Isolator::paper().frictionless());
         assert!(e.slip_deflection().is_infinite());
     }
 
@@ -556,11 +553,7 @@ mod tests {
         };
         let err = Element::new(&iso).unwrap_err();
         assert!(err.to_string().contains("bistable"), "{err}");
-        assert!(Element::new(&Isolator {
-            slip_force: f64::INFINITY,
-            ..iso
-        })
-        .is_ok());
+        assert!(Element::new(&iso.frictionless()).is_ok());
     }
 
     #[test]

@@ -141,10 +141,7 @@ impl Element {
         let iso = *self.isolator();
         let d = self.slip_deflection();
         if stuck || u <= d {
-            let free = Element::new(&Isolator {
-                slip_force: f64::INFINITY,
-                ..iso
-            })?;
+            let free = Element::new(&iso.frictionless())?;
             let f = free.fourier(u, FourierMethod::Analytic)?;
             let v = stuck_arc(u, iso.a, |s, sn| {
                 let (gp, kp, ks) = spring_partials(&iso, s);
@@ -254,10 +251,7 @@ mod tests {
         let jet = el.jet(u, stuck).unwrap();
         let coef = |iso: &Isolator, u: f64| -> [f64; 4] {
             let e = if stuck {
-                Element::new(&Isolator {
-                    slip_force: f64::INFINITY,
-                    ..*iso
-                })
+                Element::new(&iso.frictionless())
             } else {
                 Element::new(iso)
             }

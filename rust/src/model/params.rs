@@ -113,6 +113,14 @@ impl Isolator {
         }
     }
 
+    /// The same isolator without friction (an infinite slip force).
+    pub fn frictionless(&self) -> Isolator {
+        Isolator {
+            slip_force: f64::INFINITY,
+            ..*self
+        }
+    }
+
     /// Checks every parameter; the error names the first one out of range.
     pub fn validate(&self) -> Result<()> {
         let fin = |v: f64| v.is_finite();

@@ -218,10 +218,7 @@ fn double_crossing_inside_one_step_is_found_and_grazing_below_is_not() {
             let t_out = (std::f64::consts::PI - (1.0 / (1.0 + eps)).asin() - ph) / wn;
             if slips && eps <= 1e-7 {
                 let mut steps = Steps(Vec::new());
-                let free = Isolator {
-                    slip_force: f64::INFINITY,
-                    ..iso
-                };
+                let free = iso.frictionless();
                 let mut it = Integrator::new(&free, exc.clone(), opts, init).unwrap();
                 it.advance(per, &mut steps).unwrap();
                 assert!(
@@ -573,10 +570,7 @@ fn dop853_agrees_with_dopri5_on_an_event_rich_run_and_takes_fewer_steps() {
     assert_eq!(c.state(), b.state());
     assert_eq!(c.stats().accepted, b.stats().accepted);
     // Without friction no step is handed over.
-    let free_iso = Isolator {
-        slip_force: f64::INFINITY,
-        ..iso
-    };
+    let free_iso = iso.frictionless();
     let free = run_at_rest(&free_iso, exc, t_end, o(Method::Dop853));
     assert_eq!(free.stats().handed, 0);
     assert_eq!(free.stats().high_order, free.stats().accepted);

@@ -665,13 +665,7 @@ mod tests {
         // friction, with a transient: every lane count and thread count gives exactly the
         // results of each run integrated alone.
         let never = AtomicBool::new(false);
-        for iso in [
-            Isolator::paper(),
-            Isolator {
-                slip_force: f64::INFINITY,
-                ..Isolator::paper()
-            },
-        ] {
+        for iso in [Isolator::paper(), Isolator::paper().frictionless()] {
             let mut c = campaign(iso, 3.7);
             c.transient = 0.5;
             let single: Vec<RunStats> = (0..5).map(|r| run(&c, r, &never).unwrap()).collect();
