@@ -113,6 +113,15 @@ pub fn invalid<T>(name: &'static str, value: f64, allowed: &'static str) -> Resu
     })
 }
 
+/// `Ok(())` when `ok`, else [`invalid`].
+pub fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        invalid(name, value, allowed)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

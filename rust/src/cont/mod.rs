@@ -24,7 +24,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::math::root::{try_illinois, Bracket};
 use crate::poll::{self, Poll};
 
@@ -137,58 +137,51 @@ impl ContinuationOptions {
     }
 
     pub fn validate(&self) -> Result<()> {
-        let bad = |name: &'static str, value: f64, allowed: &'static str| {
-            Err(QzsError::InvalidParameter {
-                name,
-                value,
-                allowed,
-            })
-        };
         if !(self.w_min.is_finite() && self.w_min > 0.0) {
-            return bad("w_min", self.w_min, "0 < w_min < w_max < inf [rad/s]");
+            return invalid("w_min", self.w_min, "0 < w_min < w_max < inf [rad/s]");
         }
         if !(self.w_max.is_finite() && self.w_max > self.w_min) {
-            return bad("w_max", self.w_max, "0 < w_min < w_max < inf [rad/s]");
+            return invalid("w_max", self.w_max, "0 < w_min < w_max < inf [rad/s]");
         }
         if !(self.ds_min > 0.0
             && self.ds_min <= self.ds_initial
             && self.ds_initial <= self.ds_max
             && self.ds_max.is_finite())
         {
-            return bad(
+            return invalid(
                 "ds_initial",
                 self.ds_initial,
                 "0 < ds_min <= ds_initial <= ds_max < inf (scaled arc length)",
             );
         }
         if !(self.max_angle > 0.0 && self.max_angle < 1.5) {
-            return bad("max_angle", self.max_angle, "0 < max_angle < 1.5 [rad]");
+            return invalid("max_angle", self.max_angle, "0 < max_angle < 1.5 [rad]");
         }
         if self.max_points < 2 {
-            return bad("max_points", self.max_points as f64, "max_points >= 2");
+            return invalid("max_points", self.max_points as f64, "max_points >= 2");
         }
         if self.max_iter < 2 || self.target_iter < 1 || self.target_iter > self.max_iter {
-            return bad(
+            return invalid(
                 "max_iter",
                 self.max_iter as f64,
                 "2 <= max_iter, 1 <= target_iter <= max_iter",
             );
         }
         if self.omega_far.partial_cmp(&self.w_max) != Some(std::cmp::Ordering::Greater) {
-            return bad("omega_far", self.omega_far, "omega_far > w_max [rad/s]");
+            return invalid("omega_far", self.omega_far, "omega_far > w_max [rad/s]");
         }
         if let Some(t) = self.step_tol {
             if !(t.is_finite() && t > 0.0) {
-                return bad("step_tol", t, "0 < step_tol < inf (scaled arc length)");
+                return invalid("step_tol", t, "0 < step_tol < inf (scaled arc length)");
             }
         }
         if let Some(t) = self.tol_res {
             if !(t.is_finite() && t > 0.0) {
-                return bad("tol_res", t, "0 < tol_res < inf (scaled residual)");
+                return invalid("tol_res", t, "0 < tol_res < inf (scaled residual)");
             }
         }
         if !(self.tol_step.is_finite() && self.tol_step > 0.0) {
-            return bad(
+            return invalid(
                 "tol_step",
                 self.tol_step,
                 "0 < tol_step < inf (relative step)",

@@ -34,7 +34,7 @@ use std::f64::consts::PI;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use crate::cont::{SpecialKind, MARGINAL_TOL};
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::hb::{Branch, Continuation, ContinuationOptions, Hb1, Side, SpecialPoint};
 use crate::mhb::aft::{Layout, Mhb};
 use crate::mhb::continuation::{MhbBranch, MhbContinuation};
@@ -287,11 +287,11 @@ fn iso_of(p: &[f64; N_PARAMS], base: &Isolator) -> Result<(Isolator, f64)> {
 /// The metrics of one branch (see the module doc and `qf.design_map` for the definitions).
 pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) -> Result<Metrics> {
     if gradients && !hb.single_harmonic() {
-        return Err(QzsError::InvalidParameter {
-            name: "gradients",
-            value: 1.0,
-            allowed: "false with harmonics > 1 (sensitivities of the single-harmonic balance only)",
-        });
+        return invalid(
+            "gradients",
+            1.0,
+            "false with harmonics > 1 (sensitivities of the single-harmonic balance only)",
+        );
     }
     let (w0, w1) = window;
     let z = hb.z();

@@ -52,7 +52,7 @@ use std::f64::consts::PI;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 use crate::math::root::newton_bracketed;
 use crate::model::element::Element;
 use crate::model::params::Isolator;
@@ -151,11 +151,11 @@ fn check_order(h: usize) -> Result<()> {
     if (1..=MAX_ORDER).contains(&h) {
         Ok(())
     } else {
-        Err(QzsError::InvalidParameter {
-            name: "harmonics",
-            value: h as f64,
-            allowed: "1 <= harmonics <= 200 (highest harmonic order)",
-        })
+        invalid(
+            "harmonics",
+            h as f64,
+            "1 <= harmonics <= 200 (highest harmonic order)",
+        )
     }
 }
 
@@ -231,12 +231,9 @@ impl Thresholds {
     pub fn new(iso: &Isolator, load: f64) -> Result<Self> {
         let sf = iso.slip_force;
         if !(load.is_finite() && load >= 0.0 && (load < sf || !sf.is_finite())) {
-            return Err(QzsError::InvalidParameter {
-                name: "static_load",
-                value: load,
-                allowed:
-                    "0 <= static_load < slip_force [N] (the contact must hold the load at rest)",
-            });
+            let allowed =
+                "0 <= static_load < slip_force [N] (the contact must hold the load at rest)";
+            return invalid("static_load", load, allowed);
         }
         if !sf.is_finite() {
             return Ok(Thresholds {
@@ -312,26 +309,22 @@ impl Mhb {
     /// at least 2 max_order + 2 and at most 65536 (use [`default_samples`]).
     pub fn new(iso: &Isolator, z: f64, layout: Layout, samples: usize) -> Result<Self> {
         if !(z.is_finite() && z > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "Z",
-                value: z,
-                allowed: "0 < Z < inf [m] (base amplitude)",
-            });
+            return invalid("Z", z, "0 < Z < inf [m] (base amplitude)");
         }
         if layout.is_empty() || layout.max_order() > MAX_ORDER {
-            return Err(QzsError::InvalidParameter {
-                name: "harmonics",
-                value: layout.max_order() as f64,
-                allowed: "1 <= harmonics <= 200 (highest harmonic order)",
-            });
+            return invalid(
+                "harmonics",
+                layout.max_order() as f64,
+                "1 <= harmonics <= 200 (highest harmonic order)",
+            );
         }
         let nmin = 2 * layout.max_order() + 2;
         if samples < nmin.max(8) || samples > MAX_SAMPLES {
-            return Err(QzsError::InvalidParameter {
-                name: "samples",
-                value: samples as f64,
-                allowed: "max(8, 2 H + 2) <= samples <= 65536 (time samples per period)",
-            });
+            return invalid(
+                "samples",
+                samples as f64,
+                "max(8, 2 H + 2) <= samples <= 65536 (time samples per period)",
+            );
         }
         let el = Element::new(iso)?;
         let nc = layout.len();
@@ -929,18 +922,18 @@ impl Mhb {
     pub fn eval(&self, q: &[f64], omega: f64) -> Result<MhbEval> {
         let nc = self.layout.len();
         if q.len() != nc {
-            return Err(QzsError::InvalidParameter {
-                name: "q",
-                value: q.len() as f64,
-                allowed: "len(q) = number of unknowns of the harmonic layout",
-            });
+            return invalid(
+                "q",
+                q.len() as f64,
+                "len(q) = number of unknowns of the harmonic layout",
+            );
         }
         if !(omega.is_finite() && omega > 0.0) || q.iter().any(|v| !v.is_finite()) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega",
-                value: omega,
-                allowed: "0 < omega < inf [rad/s] with finite coefficients",
-            });
+            return invalid(
+                "omega",
+                omega,
+                "0 < omega < inf [rad/s] with finite coefficients",
+            );
         }
         let mr = self.march(q);
         let (stuck, slip_samples, u_max, u_min) = (mr.stuck, mr.slip_samples, mr.u_max, mr.u_min);

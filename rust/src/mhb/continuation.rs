@@ -18,7 +18,7 @@ use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
 use crate::cont::{self, BranchProblem, Constraint, RunBranch, Test};
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::hb::continuation::Continuation as Hb1Continuation;
 use crate::hb::Hb1;
 use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
@@ -180,11 +180,7 @@ impl Dense {
     /// The scaling of `m` with `n` unknowns besides omega and `omega_scale` [rad/s].
     pub(crate) fn new(m: &Mhb, n: usize, omega_scale: f64) -> Result<Self> {
         if !(omega_scale.is_finite() && omega_scale > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega_scale",
-                value: omega_scale,
-                allowed: "0 < omega_scale < inf [rad/s]",
-            });
+            return invalid("omega_scale", omega_scale, "0 < omega_scale < inf [rad/s]");
         }
         Ok(Dense {
             z: m.z(),

@@ -31,7 +31,7 @@ use nalgebra::{
 };
 use num_complex::Complex64;
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::mhb::aft::Layout;
 
 /// Floquet exponents of one multi-harmonic solution.
@@ -73,19 +73,15 @@ pub fn hill_spectrum(
 ) -> Result<Vec<Complex64>> {
     let n = layout.len();
     if jac.nrows() != n || jac.ncols() < n {
-        return Err(QzsError::InvalidParameter {
-            name: "jac",
-            value: jac.nrows() as f64,
-            allowed: "an n x n (or n x (n+1)) Jacobian for the layout's n unknowns",
-        });
+        return invalid(
+            "jac",
+            jac.nrows() as f64,
+            "an n x n (or n x (n+1)) Jacobian for the layout's n unknowns",
+        );
     }
     if !(m > 0.0 && m.is_finite() && c >= 0.0 && c.is_finite() && omega > 0.0 && omega.is_finite())
     {
-        return Err(QzsError::InvalidParameter {
-            name: "omega",
-            value: omega,
-            allowed: "0 < m, 0 <= c, 0 < omega, all finite",
-        });
+        return invalid("omega", omega, "0 < m, 0 <= c, 0 < omega, all finite");
     }
     if n == 0 {
         return Ok(Vec::new());
@@ -109,11 +105,7 @@ pub fn hill_spectrum(
         a[(n + ic, n + is)] -= 2.0 * kf;
     }
     if a.iter().any(|v| !v.is_finite()) {
-        return Err(QzsError::InvalidParameter {
-            name: "jac",
-            value: f64::NAN,
-            allowed: "finite Jacobian entries",
-        });
+        return invalid("jac", f64::NAN, "finite Jacobian entries");
     }
     schur_eigenvalues(a, HILL_SCHUR_EPS, HILL_SCHUR_MAX_ITER).ok_or_else(|| {
         QzsError::NoConvergence {

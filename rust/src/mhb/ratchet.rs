@@ -38,7 +38,7 @@ use num_complex::Complex64;
 use std::f64::consts::PI;
 
 use crate::cont::{self, BranchProblem, RunBranch, Test};
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::mhb::aft::{Layout, Mhb, MhbEval};
 use crate::mhb::continuation::{dense_branch_items, hill_on, Dense, MhbPoint, MhbSpecial, Scaled};
 use crate::poll::Poll;
@@ -119,25 +119,21 @@ impl Ratchet {
     pub fn new(mhb: Mhb, load: f64, dw: f64) -> Result<Self> {
         let lay = mhb.layout();
         if !(lay.mean && lay.orders.len() == lay.max_order()) {
-            return Err(QzsError::InvalidParameter {
-                name: "full_harmonics",
-                value: 0.0,
-                allowed: "the ratchet balance needs the full harmonic set 0..=H",
-            });
+            return invalid(
+                "full_harmonics",
+                0.0,
+                "the ratchet balance needs the full harmonic set 0..=H",
+            );
         }
         if !mhb.isolator().has_friction() {
-            return Err(QzsError::InvalidParameter {
-                name: "slip_force",
-                value: mhb.isolator().slip_force,
-                allowed: "0 < slip_force < inf [N] (the ratchet balance needs a friction contact)",
-            });
+            return invalid(
+                "slip_force",
+                mhb.isolator().slip_force,
+                "0 < slip_force < inf [N] (the ratchet balance needs a friction contact)",
+            );
         }
         if !dw.is_finite() {
-            return Err(QzsError::InvalidParameter {
-                name: "payload_mismatch",
-                value: dw,
-                allowed: "-inf < payload_mismatch < inf [N]",
-            });
+            return invalid("payload_mismatch", dw, "-inf < payload_mismatch < inf [N]");
         }
         let mhb = mhb.with_static_load(load)?;
         Ok(Ratchet { mhb, dw })
@@ -170,18 +166,18 @@ impl Ratchet {
         let lay = mhb.layout();
         let nc = lay.len();
         if v.len() != nc {
-            return Err(QzsError::InvalidParameter {
-                name: "q",
-                value: v.len() as f64,
-                allowed: "len(q) = 2 H + 1 (slider level and the harmonics 1..=H)",
-            });
+            return invalid(
+                "q",
+                v.len() as f64,
+                "len(q) = 2 H + 1 (slider level and the harmonics 1..=H)",
+            );
         }
         if !(omega.is_finite() && omega > 0.0) || v.iter().any(|x| !x.is_finite()) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega",
-                value: omega,
-                allowed: "0 < omega < inf [rad/s] with finite coefficients",
-            });
+            return invalid(
+                "omega",
+                omega,
+                "0 < omega < inf [rad/s] with finite coefficients",
+            );
         }
         let p = v[0];
         let q = self.coefficients(v);
@@ -428,11 +424,7 @@ fn hill_ratchet(
     }
     a[(2 * n, 2 * n)] = -(c + cc[0]) / (m * w);
     if a.iter().any(|v| !v.is_finite()) {
-        return Err(QzsError::InvalidParameter {
-            name: "jac",
-            value: f64::NAN,
-            allowed: "finite Jacobian entries",
-        });
+        return invalid("jac", f64::NAN, "finite Jacobian entries");
     }
     let schur =
         nalgebra::Schur::try_new(a, 1e-15, 10_000).ok_or_else(|| QzsError::NoConvergence {

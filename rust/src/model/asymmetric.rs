@@ -26,7 +26,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 use crate::math::gauss;
 use crate::model::element::slip_thresholds;
 use crate::model::params::Isolator;
@@ -83,12 +83,12 @@ impl AsymElement {
     pub fn new(iso: &Isolator) -> Result<Self> {
         iso.validate()?;
         if iso.has_friction() && iso.static_load >= iso.slip_force {
-            return Err(QzsError::InvalidParameter {
-                name: "static_load",
-                value: iso.static_load,
-                allowed: "0 <= static_load < slip_force [N] (a larger load slides the payload: \
+            return invalid(
+                "static_load",
+                iso.static_load,
+                "0 <= static_load < slip_force [N] (a larger load slides the payload: \
                           the contact cannot hold it at rest)",
-            });
+            );
         }
         let (s_dn, s_up) = slip_thresholds(iso)?;
         Ok(AsymElement {
@@ -221,18 +221,10 @@ impl AsymElement {
     /// Mean and harmonics 1..=h of the steady element force, with d b_1/dU and d a_1/dU.
     pub fn harmonics(&self, u0: f64, u: f64, h: usize) -> Result<Harmonics> {
         if !(u.is_finite() && u >= 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "U",
-                value: u,
-                allowed: "0 <= U < inf [m] (relative amplitude)",
-            });
+            return invalid("U", u, "0 <= U < inf [m] (relative amplitude)");
         }
         if !u0.is_finite() {
-            return Err(QzsError::InvalidParameter {
-                name: "u0",
-                value: u0,
-                allowed: "-inf < u0 < inf [m] (mean relative motion)",
-            });
+            return invalid("u0", u0, "-inf < u0 < inf [m] (mean relative motion)");
         }
         self.harmonics_with(u0, u, h, GL_ORDER, PANEL_S)
     }

@@ -35,7 +35,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use num_complex::Complex64;
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::math::{carlson, gauss};
 use crate::model::params::Isolator;
 
@@ -171,11 +171,7 @@ impl Element {
     /// First-harmonic coefficients and their U-derivatives. `u` is the relative amplitude U >= 0.
     pub fn fourier(&self, u: f64, method: FourierMethod) -> Result<Fourier> {
         if !(u.is_finite() && u >= 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "U",
-                value: u,
-                allowed: "0 <= U < inf [m] (relative amplitude)",
-            });
+            return invalid("U", u, "0 <= U < inf [m] (relative amplitude)");
         }
         Ok(if u <= self.d {
             let (fs, dfs) = match method {

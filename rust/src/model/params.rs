@@ -1,6 +1,6 @@
 //! Isolator parameters (Table 1 of the paper) and the QZS spring force `g(s)` and stiffness.
 
-use crate::error::{QzsError, Result};
+use crate::error::{check, Result};
 
 /// Parameters of the QZS dry-friction isolator, SI units.
 ///
@@ -30,18 +30,6 @@ pub struct Isolator {
 /// Smallest slip force accepted [N] (exclusive): below it the slip deflection is a few ulps
 /// of any motion, so a run can only end in a Zeno cascade of rounding-level stick/slip events.
 pub const MIN_SLIP_FORCE: f64 = 1e-100;
-
-fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<()> {
-    if ok {
-        Ok(())
-    } else {
-        Err(QzsError::InvalidParameter {
-            name,
-            value,
-            allowed,
-        })
-    }
-}
 
 impl Isolator {
     /// Validated constructor.
@@ -276,6 +264,7 @@ impl Isolator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::QzsError;
 
     #[test]
     fn validation_names_the_parameter() {

@@ -13,7 +13,7 @@ use super::driver::{InitialState, Integrator, Observer, Options, Segment, Stats}
 use super::excitation::Excitation;
 use super::model::Mode;
 use super::output::{GL5_W, GL5_X};
-use crate::error::{invalid, Result};
+use crate::error::{check, Result};
 use crate::model::params::Isolator;
 
 /// Sweep options.
@@ -244,14 +244,6 @@ fn refined_max(xs: &[f64], sign: f64) -> f64 {
         }
     }
     y1
-}
-
-fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<()> {
-    if ok {
-        Ok(())
-    } else {
-        invalid(name, value, allowed)
-    }
 }
 
 /// Runs the sweep from rest (stuck, no slip offset). `interrupt` is polled once per step.

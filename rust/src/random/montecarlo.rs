@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use super::noise::{NoiseSpec, NoiseStream};
 use super::welch::Welch;
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::model::params::Isolator;
 use crate::ode::dopri::{StepResult, EMPTY};
 use crate::ode::model::{Mode, Model};
@@ -72,27 +72,19 @@ impl Campaign {
         self.opts.validate()?;
         let n = self.samples();
         if !(self.duration.is_finite() && self.duration > 0.0) || n < 2 {
-            return Err(QzsError::InvalidParameter {
-                name: "duration",
-                value: self.duration,
-                allowed: "duration * fs >= 2 samples [s]",
-            });
+            return invalid("duration", self.duration, "duration * fs >= 2 samples [s]");
         }
         if !(self.transient.is_finite() && self.transient >= 0.0 && self.transient < self.duration)
         {
-            return Err(QzsError::InvalidParameter {
-                name: "transient",
-                value: self.transient,
-                allowed: "0 <= transient < duration [s]",
-            });
+            return invalid("transient", self.transient, "0 <= transient < duration [s]");
         }
         let n_stat = n - self.first_stat_sample();
         if self.nperseg > n_stat {
-            return Err(QzsError::InvalidParameter {
-                name: "nperseg",
-                value: self.nperseg as f64,
-                allowed: "nperseg <= (duration - transient) * fs samples",
-            });
+            return invalid(
+                "nperseg",
+                self.nperseg as f64,
+                "nperseg <= (duration - transient) * fs samples",
+            );
         }
         Welch::new(self.nperseg, self.noverlap, self.noise.fs)?;
         // Each run is integrated in chunks, each checked on its own: refuse up front a run
@@ -452,11 +444,7 @@ pub fn run_chunk_lanes(
 ) -> Result<Vec<RunStats>> {
     c.validate()?;
     if stop < start {
-        return Err(QzsError::InvalidParameter {
-            name: "stop",
-            value: stop as f64,
-            allowed: "stop >= start",
-        });
+        return invalid("stop", stop as f64, "stop >= start");
     }
     let pool = crate::thread_pool(threads)?;
     let total = (stop - start) as usize;
@@ -482,11 +470,11 @@ pub fn run_chunk_lanes(
                 2 => worker::<2>(&q),
                 4 => worker::<4>(&q),
                 8 => worker::<8>(&q),
-                _ => Err(QzsError::InvalidParameter {
-                    name: "lanes",
-                    value: lanes as f64,
-                    allowed: "1, 2, 4 or 8 runs interleaved per thread",
-                }),
+                _ => invalid(
+                    "lanes",
+                    lanes as f64,
+                    "1, 2, 4 or 8 runs interleaved per thread",
+                ),
             })
             .collect::<Result<Vec<()>>>()
     })?;

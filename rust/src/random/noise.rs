@@ -22,7 +22,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use realfft::{ComplexToReal, RealFftPlanner};
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 
 /// Specification of band-limited white noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,27 +39,20 @@ pub struct NoiseSpec {
 
 impl NoiseSpec {
     pub fn validate(&self) -> Result<()> {
-        let bad = |name, value, allowed| {
-            Err(QzsError::InvalidParameter {
-                name,
-                value,
-                allowed,
-            })
-        };
         if !(self.s0.is_finite() && self.s0 >= 0.0) {
-            return bad("S0", self.s0, "0 <= S0 < inf [(unit)^2/Hz]");
+            return invalid("S0", self.s0, "0 <= S0 < inf [(unit)^2/Hz]");
         }
         if !(self.fs.is_finite() && self.fs > 0.0) {
-            return bad("fs", self.fs, "0 < fs < inf [Hz]");
+            return invalid("fs", self.fs, "0 < fs < inf [Hz]");
         }
         if !(self.f_lo.is_finite() && self.f_lo >= 0.0) {
-            return bad("band[0]", self.f_lo, "0 <= band[0] < band[1] [Hz]");
+            return invalid("band[0]", self.f_lo, "0 <= band[0] < band[1] [Hz]");
         }
         if !(self.f_hi.is_finite() && self.f_hi > self.f_lo) {
-            return bad("band[1]", self.f_hi, "band[0] < band[1] <= fs/2 [Hz]");
+            return invalid("band[1]", self.f_hi, "band[0] < band[1] <= fs/2 [Hz]");
         }
         if self.f_hi > 0.5 * self.fs {
-            return bad("fs", self.fs, "fs >= 2 band[1] (Nyquist) [Hz]");
+            return invalid("fs", self.fs, "fs >= 2 band[1] (Nyquist) [Hz]");
         }
         Ok(())
     }
@@ -107,11 +100,7 @@ impl NoiseStream {
         spec.validate()?;
         let n = block.unwrap_or(DEFAULT_BLOCK);
         if n < 16 || !n.is_power_of_two() || n > (1 << 24) {
-            return Err(QzsError::InvalidParameter {
-                name: "block",
-                value: n as f64,
-                allowed: "a power of two, 16 <= block <= 2^24",
-            });
+            return invalid("block", n as f64, "a power of two, 16 <= block <= 2^24");
         }
         let df = spec.fs / n as f64;
         let k_lo = (spec.f_lo / df).ceil() as usize;

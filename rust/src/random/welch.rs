@@ -13,7 +13,7 @@ use std::sync::Arc;
 use num_complex::Complex64;
 use realfft::{RealFftPlanner, RealToComplex};
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 
 /// Accumulates a Welch PSD and running moments (mean, mean square) of the samples pushed.
 pub struct Welch {
@@ -42,25 +42,13 @@ impl Welch {
     /// `nperseg` >= 8 samples per segment, `0 <= noverlap < nperseg`, sampling rate `fs` [Hz].
     pub fn new(nperseg: usize, noverlap: usize, fs: f64) -> Result<Self> {
         if !(8..=(1 << 24)).contains(&nperseg) {
-            return Err(QzsError::InvalidParameter {
-                name: "nperseg",
-                value: nperseg as f64,
-                allowed: "8 <= nperseg <= 2^24 samples",
-            });
+            return invalid("nperseg", nperseg as f64, "8 <= nperseg <= 2^24 samples");
         }
         if noverlap >= nperseg {
-            return Err(QzsError::InvalidParameter {
-                name: "noverlap",
-                value: noverlap as f64,
-                allowed: "0 <= noverlap < nperseg",
-            });
+            return invalid("noverlap", noverlap as f64, "0 <= noverlap < nperseg");
         }
         if !(fs.is_finite() && fs > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "fs",
-                value: fs,
-                allowed: "0 < fs < inf [Hz]",
-            });
+            return invalid("fs", fs, "0 < fs < inf [Hz]");
         }
         let mut planner = RealFftPlanner::<f64>::new();
         let fft = planner.plan_fft_forward(nperseg);
