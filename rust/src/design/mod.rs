@@ -34,7 +34,7 @@ use std::f64::consts::PI;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use crate::cont::{SpecialKind, MARGINAL_TOL};
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::hb::{Branch, Continuation, ContinuationOptions, Hb1, Side, SpecialPoint};
 use crate::mhb::aft::{Layout, Mhb};
 use crate::mhb::continuation::{MhbBranch, MhbContinuation};
@@ -81,8 +81,6 @@ pub trait Balance {
     fn isolator(&self) -> &Isolator;
     /// Base amplitude Z [m].
     fn z(&self) -> f64;
-    /// Viscous damping coefficient [N s/m].
-    fn c(&self) -> f64;
     /// Slip deflection d [m] (read only with a finite slip force).
     fn slip_deflection(&self) -> f64;
     /// The single-harmonic balance (energy and sensitivities are defined for it only).
@@ -98,9 +96,6 @@ impl Balance for Hb1 {
     }
     fn z(&self) -> f64 {
         Hb1::z(self)
-    }
-    fn c(&self) -> f64 {
-        Hb1::c(self)
     }
     fn slip_deflection(&self) -> f64 {
         self.element().slip_deflection()
@@ -133,9 +128,6 @@ impl Balance for MhbMetrics<'_> {
     }
     fn z(&self) -> f64 {
         self.mhb.z()
-    }
-    fn c(&self) -> f64 {
-        self.mhb.c()
     }
     fn slip_deflection(&self) -> f64 {
         self.mhb.d()
@@ -226,6 +218,20 @@ struct Cand {
     cond: Option<Cond>,
 }
 
+impl Cand {
+    /// A special point, pinned by its condition when refined.
+    fn special(s: &SpecialPoint) -> Cand {
+        let (x, cond) = ([s.xs, s.xc, s.omega], special_cond(s));
+        Cand { x, u: s.u, cond }
+    }
+
+    /// Point `k` of the branch `v`, pinned by `cond`.
+    fn point(v: &View, k: usize, cond: Option<Cond>) -> Cand {
+        let x = [v.xs[k], v.xc[k], v.omega[k]];
+        Cand { x, u: v.u[k], cond }
+    }
+}
+
 fn special_cond(s: &SpecialPoint) -> Option<Cond> {
     if !s.refined {
         return None;
@@ -281,11 +287,11 @@ fn iso_of(p: &[f64; N_PARAMS], base: &Isolator) -> Result<(Isolator, f64)> {
 /// The metrics of one branch (see the module doc and `qf.design_map` for the definitions).
 pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) -> Result<Metrics> {
     if gradients && !hb.single_harmonic() {
-        return Err(QzsError::InvalidParameter {
-            name: "gradients",
-            value: 1.0,
-            allowed: "false with harmonics > 1 (sensitivities of the single-harmonic balance only)",
-        });
+        return invalid(
+            "gradients",
+            1.0,
+            "false with harmonics > 1 (sensitivities of the single-harmonic balance only)",
+        );
     }
     let (w0, w1) = window;
     let z = hb.z();
@@ -300,24 +306,13 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
         let i = s.index.min(n.saturating_sub(1));
         let j = (s.index + 1).min(n.saturating_sub(1));
         if n > 0 && inw(s.omega) && (v.stable[i] || v.stable[j]) {
-            cands.push(Cand {
-                x: [s.xs, s.xc, s.omega],
-                u: s.u,
-                cond: special_cond(s),
-            });
+            cands.push(Cand::special(s));
         }
     }
     for i in 0..n {
         if v.stable[i] && inw(v.omega[i]) {
-            cands.push(Cand {
-                x: [v.xs[i], v.xc[i], v.omega[i]],
-                u: v.u[i],
-                cond: if v.omega[i] == w0 {
-                    Some(Cond::Edge(w0))
-                } else {
-                    None
-                },
-            });
+            let edge = (v.omega[i] == w0).then_some(Cond::Edge(w0));
+            cands.push(Cand::point(v, i, edge));
         }
     }
     let argmax = |f: &dyn Fn(&Cand) -> f64| -> Option<Cand> {
@@ -338,11 +333,7 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
             .special
             .iter()
             .filter(|s| s.kind == kind && inw(s.omega))
-            .map(|s| Cand {
-                x: [s.xs, s.xc, s.omega],
-                u: s.u,
-                cond: special_cond(s),
-            });
+            .map(Cand::special);
         if first {
             it.next()
         } else {
@@ -366,7 +357,7 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
         } else {
             0.0
         };
-        PI * hb.c() * c.x[2] * c.u * c.u + fr
+        PI * iso.c() * c.x[2] * c.u * c.u + fr
     };
     let slots: [(Option<Cand>, Qty, f64); N_METRICS] = [
         (pk_abs, Qty::TAbs, pk_abs.map_or(nan, |c| tabs(&c.x))),
@@ -413,16 +404,8 @@ fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
     if n == 0 {
         return (None, None);
     }
-    let end = |k: usize| Cand {
-        x: [v.xs[k], v.xc[k], v.omega[k]],
-        u: v.u[k],
-        cond: None,
-    };
-    let sp = |s: &SpecialPoint| Cand {
-        x: [s.xs, s.xc, s.omega],
-        u: s.u,
-        cond: special_cond(s),
-    };
+    let end = |k: usize| Cand::point(v, k, None);
+    let sp = Cand::special;
     // (candidate, branch index) of the stretch ends
     let mut stretches: Vec<((Cand, usize), (Cand, usize))> = Vec::new();
     let mut start = if !v.stuck[0] { Some((end(0), 0)) } else { None };

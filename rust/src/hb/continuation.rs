@@ -96,11 +96,6 @@ pub enum Constraint {
 }
 
 #[inline]
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -207,7 +202,7 @@ impl Continuation {
     /// singular point).
     pub fn tangent_oriented(&self, js: &[[f64; 3]; 2], orient: f64) -> Option<[f64; 3]> {
         let t = cross(&js[0], &js[1]);
-        let n = dot(&t, &t).sqrt();
+        let n = t.dot(&t).sqrt();
         if n > 0.0 && n.is_finite() {
             Some([orient * t[0] / n, orient * t[1] / n, orient * t[2] / n])
         } else {
@@ -474,10 +469,7 @@ impl Continuation {
         if !c.converged {
             return Ok(Kink::Failed);
         }
-        let ahead = dot(
-            &p.t_out,
-            &[c.y[0] - p.y[0], c.y[1] - p.y[1], c.y[2] - p.y[2]],
-        );
+        let ahead = p.t_out.dot(&c.y.minus(&p.y));
         if ahead <= 0.0 {
             return Ok(Kink::Failed);
         }
@@ -488,7 +480,7 @@ impl Continuation {
             return Ok(Kink::Failed);
         };
         // the branch must arrive smoothly from p (no jump to another branch)
-        if dot(&t_in, &p.t_out) < 0.5 {
+        if t_in.dot(&p.t_out) < 0.5 {
             return Ok(Kink::Failed);
         }
         Ok(Kink::Found(
@@ -647,13 +639,8 @@ impl BranchProblem for Continuation {
         if self.side_of(up) == p.slip {
             return Ok(Kink::None);
         }
-        let t = p.t_out;
         let frac = ((d - p.u) / (up - p.u)).clamp(0.0, 1.0);
-        let guess = [
-            p.y[0] + frac * ds * t[0],
-            p.y[1] + frac * ds * t[1],
-            p.y[2] + frac * ds * t[2],
-        ];
+        let guess = p.y.axpy(frac * ds, &p.t_out);
         self.find_kink(p, guess, orient, opt.max_iter, poll)
     }
 
@@ -671,11 +658,7 @@ impl BranchProblem for Continuation {
             return Ok(Kink::None);
         }
         let frac = ((d - p.u) / (u - p.u)).clamp(0.0, 1.0);
-        let guess = [
-            p.y[0] + frac * (c.y[0] - p.y[0]),
-            p.y[1] + frac * (c.y[1] - p.y[1]),
-            p.y[2] + frac * (c.y[2] - p.y[2]),
-        ];
+        let guess = p.y.axpy(frac, &c.y.minus(&p.y));
         self.find_kink(p, guess, orient, opt.max_iter, poll)
     }
     fn kink_kind(&self, p: &BranchPoint) -> Option<bool> {
@@ -756,15 +739,7 @@ mod tests {
                 assert!((p.u - hb_d(&iso)).abs() < 1e-11 * hb_d(&iso));
             }
         }
-        let b = run(
-            Isolator {
-                slip_force: f64::INFINITY,
-                ..iso
-            },
-            0.055,
-            0.02,
-            0.6,
-        );
+        let b = run(iso.frictionless(), 0.055, 0.02, 0.6);
         eprintln!(
             "frictionless: {} points {:?} last {}",
             b.points.len(),

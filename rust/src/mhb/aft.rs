@@ -52,7 +52,7 @@ use std::f64::consts::PI;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, Result};
 use crate::math::root::newton_bracketed;
 use crate::model::element::Element;
 use crate::model::params::Isolator;
@@ -151,11 +151,11 @@ fn check_order(h: usize) -> Result<()> {
     if (1..=MAX_ORDER).contains(&h) {
         Ok(())
     } else {
-        Err(QzsError::InvalidParameter {
-            name: "harmonics",
-            value: h as f64,
-            allowed: "1 <= harmonics <= 200 (highest harmonic order)",
-        })
+        invalid(
+            "harmonics",
+            h as f64,
+            "1 <= harmonics <= 200 (highest harmonic order)",
+        )
     }
 }
 
@@ -231,12 +231,9 @@ impl Thresholds {
     pub fn new(iso: &Isolator, load: f64) -> Result<Self> {
         let sf = iso.slip_force;
         if !(load.is_finite() && load >= 0.0 && (load < sf || !sf.is_finite())) {
-            return Err(QzsError::InvalidParameter {
-                name: "static_load",
-                value: load,
-                allowed:
-                    "0 <= static_load < slip_force [N] (the contact must hold the load at rest)",
-            });
+            let allowed =
+                "0 <= static_load < slip_force [N] (the contact must hold the load at rest)";
+            return invalid("static_load", load, allowed);
         }
         if !sf.is_finite() {
             return Ok(Thresholds {
@@ -312,26 +309,22 @@ impl Mhb {
     /// at least 2 max_order + 2 and at most 65536 (use [`default_samples`]).
     pub fn new(iso: &Isolator, z: f64, layout: Layout, samples: usize) -> Result<Self> {
         if !(z.is_finite() && z > 0.0) {
-            return Err(QzsError::InvalidParameter {
-                name: "Z",
-                value: z,
-                allowed: "0 < Z < inf [m] (base amplitude)",
-            });
+            return invalid("Z", z, "0 < Z < inf [m] (base amplitude)");
         }
         if layout.is_empty() || layout.max_order() > MAX_ORDER {
-            return Err(QzsError::InvalidParameter {
-                name: "harmonics",
-                value: layout.max_order() as f64,
-                allowed: "1 <= harmonics <= 200 (highest harmonic order)",
-            });
+            return invalid(
+                "harmonics",
+                layout.max_order() as f64,
+                "1 <= harmonics <= 200 (highest harmonic order)",
+            );
         }
         let nmin = 2 * layout.max_order() + 2;
         if samples < nmin.max(8) || samples > MAX_SAMPLES {
-            return Err(QzsError::InvalidParameter {
-                name: "samples",
-                value: samples as f64,
-                allowed: "max(8, 2 H + 2) <= samples <= 65536 (time samples per period)",
-            });
+            return invalid(
+                "samples",
+                samples as f64,
+                "max(8, 2 H + 2) <= samples <= 65536 (time samples per period)",
+            );
         }
         let el = Element::new(iso)?;
         let nc = layout.len();
@@ -929,18 +922,18 @@ impl Mhb {
     pub fn eval(&self, q: &[f64], omega: f64) -> Result<MhbEval> {
         let nc = self.layout.len();
         if q.len() != nc {
-            return Err(QzsError::InvalidParameter {
-                name: "q",
-                value: q.len() as f64,
-                allowed: "len(q) = number of unknowns of the harmonic layout",
-            });
+            return invalid(
+                "q",
+                q.len() as f64,
+                "len(q) = number of unknowns of the harmonic layout",
+            );
         }
         if !(omega.is_finite() && omega > 0.0) || q.iter().any(|v| !v.is_finite()) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega",
-                value: omega,
-                allowed: "0 < omega < inf [rad/s] with finite coefficients",
-            });
+            return invalid(
+                "omega",
+                omega,
+                "0 < omega < inf [rad/s] with finite coefficients",
+            );
         }
         let mr = self.march(q);
         let (stuck, slip_samples, u_max, u_min) = (mr.stuck, mr.slip_samples, mr.u_max, mr.u_min);
@@ -959,22 +952,7 @@ impl Mhb {
         }
         let mut jac = DMatrix::zeros(nc, nc + 1);
         jac.view_mut((0, 0), (nc, nc)).copy_from(&jf);
-        let (m, c, z) = (self.iso.m, self.c, self.z);
-        let off = self.layout.offset();
-        for (i, &k) in self.layout.orders.iter().enumerate() {
-            let kf = k as f64;
-            let (is, ic) = (off + 2 * i, off + 2 * i + 1);
-            let (a, b) = (q[is], q[ic]);
-            let mk = m * kf * kf * omega * omega;
-            let ck = c * kf * omega;
-            let zk = if k == 1 { z } else { 0.0 };
-            jac[(is, is)] -= mk;
-            jac[(is, ic)] -= ck;
-            jac[(ic, ic)] -= mk;
-            jac[(ic, is)] += ck;
-            jac[(is, nc)] = -2.0 * m * kf * kf * omega * a - c * kf * b;
-            jac[(ic, nc)] = -2.0 * m * kf * kf * omega * b + c * kf * (a - zk);
-        }
+        self.add_linear(q, omega, None, Some(&mut jac));
         Ok(MhbEval {
             r,
             jac,
@@ -1005,8 +983,22 @@ impl Mhb {
         if self.layout.mean && !mr.stuck {
             r[0] += self.iso.kv * mr.w_mean;
         }
+        self.add_linear(q, omega, Some(&mut r), None);
+        r
+    }
+
+    /// Adds the linear terms of the orders k >= 1 (inertia, damping and the base input) at
+    /// coefficients `q` [m] and `omega` [rad/s] to the residual `r`, and to dR/dq of `jac`
+    /// (n x (n+1)) with dR/domega set in its last column.
+    pub(crate) fn add_linear(
+        &self,
+        q: &[f64],
+        omega: f64,
+        mut r: Option<&mut DVector<f64>>,
+        mut jac: Option<&mut DMatrix<f64>>,
+    ) {
         let (m, c, z) = (self.iso.m, self.c, self.z);
-        let off = self.layout.offset();
+        let (off, nc) = (self.layout.offset(), self.layout.len());
         for (i, &k) in self.layout.orders.iter().enumerate() {
             let kf = k as f64;
             let (is, ic) = (off + 2 * i, off + 2 * i + 1);
@@ -1014,10 +1006,26 @@ impl Mhb {
             let mk = m * kf * kf * omega * omega;
             let ck = c * kf * omega;
             let zk = if k == 1 { z } else { 0.0 };
-            r[is] += -mk * a - ck * b;
-            r[ic] += -mk * b + ck * (a - zk);
+            if let Some(r) = r.as_deref_mut() {
+                r[is] += -mk * a - ck * b;
+                r[ic] += -mk * b + ck * (a - zk);
+            }
+            if let Some(jac) = jac.as_deref_mut() {
+                jac[(is, is)] -= mk;
+                jac[(is, ic)] -= ck;
+                jac[(ic, ic)] -= mk;
+                jac[(ic, is)] += ck;
+                jac[(is, nc)] = -2.0 * m * kf * kf * omega * a - c * kf * b;
+                jac[(ic, nc)] = -2.0 * m * kf * kf * omega * b + c * kf * (a - zk);
+            }
         }
-        r
+    }
+
+    /// The same balance with twice the samples (at most [`MAX_SAMPLES`]), for the per-point
+    /// sampling check of the branches.
+    pub(crate) fn doubled(&self) -> Result<Mhb> {
+        let n = (2 * self.n).min(MAX_SAMPLES);
+        Mhb::new(&self.iso, self.z, self.layout.clone(), n)
     }
 
     /// AFT sampling check: max-norm of the residual at `q` evaluated with 2N samples, relative
@@ -1065,10 +1073,46 @@ pub fn half_peak_to_peak(layout: &Layout, q: &[f64], n: usize) -> f64 {
     0.5 * (vmax - vmin)
 }
 
+/// Brute-force reference of the march: the return mapping (stuck while `s_dn <= u - w <=
+/// s_up`) on a fine grid of `per` points per sample, over `periods` periods from w = 0, of
+/// the input of `q` drifting by `delta` per period; F at the samples of the last period.
+#[cfg(test)]
+pub(crate) fn fine_march(
+    mhb: &Mhb,
+    q: &[f64],
+    delta: f64,
+    (s_dn, s_up): (f64, f64),
+    per: usize,
+    periods: usize,
+) -> Vec<f64> {
+    let uq = mhb.relative(q);
+    let (lay, n, iso) = (mhb.layout(), mhb.samples(), mhb.isolator());
+    let fine = n * per;
+    let mut w = 0.0;
+    let mut out = vec![0.0; n];
+    for pp in 0..periods {
+        for i in 0..fine {
+            let th = 2.0 * PI * (pp * fine + i) as f64 / fine as f64;
+            let u = lay.eval3(&uq, th).0 + delta * th / (2.0 * PI);
+            let sv = u - w;
+            if sv > s_up {
+                w = u - s_up;
+            } else if sv < s_dn {
+                w = u - s_dn;
+            }
+            if pp == periods - 1 && i % per == 0 {
+                out[i / per] = iso.spring_force(u - w);
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::hb::{Hb1, Side};
+    use crate::testing::assert_jacobian;
 
     fn coeffs(lay: &Layout, z: f64, u1: f64, seed: f64) -> Vec<f64> {
         // first harmonic of u of amplitude ~u1, higher harmonics decaying like k^-2
@@ -1086,35 +1130,6 @@ mod tests {
         q
     }
 
-    /// Brute-force reference: return mapping on a fine grid over three periods from w = 0;
-    /// F at the coarse sample times of the last period.
-    fn brute_force(mhb: &Mhb, q: &[f64], fine: usize) -> Vec<f64> {
-        let uq = mhb.relative(q);
-        let lay = mhb.layout();
-        let n = mhb.samples();
-        let per = fine / n;
-        let d = mhb.d();
-        let iso = mhb.isolator();
-        let mut w = 0.0;
-        let mut out = vec![0.0; n];
-        for p in 0..3 {
-            for i in 0..fine {
-                let th = 2.0 * PI * i as f64 / fine as f64;
-                let u = lay.eval3(&uq, th).0;
-                let s = u - w;
-                if s > d {
-                    w = u - d;
-                } else if s < -d {
-                    w = u + d;
-                }
-                if p == 2 && i % per == 0 {
-                    out[i / per] = iso.spring_force(u - w);
-                }
-            }
-        }
-        out
-    }
-
     #[test]
     fn march_matches_fine_return_mapping() {
         let iso = Isolator::paper();
@@ -1126,8 +1141,7 @@ mod tests {
                 let q = coeffs(&lay, z, u1, seed);
                 let mr = mhb.march(&q);
                 let (f, stuck) = (mr.f, mr.stuck);
-                let fine = 64 * 4096;
-                let r = brute_force(&mhb, &q, fine);
+                let r = fine_march(&mhb, &q, 0.0, (-d, d), 4096, 3);
                 for (a, b) in f.iter().zip(&r) {
                     // the fine march misses turning points by O(h^2) in u: with h = 2 pi /
                     // 262144, k h^2 u ~ 2e4 * 6e-10 * 0.03 ~ 4e-7 N; 1e-5 N leaves room.
@@ -1150,10 +1164,7 @@ mod tests {
                 kh: 0.0,
                 ..Isolator::paper()
             },
-            Isolator {
-                slip_force: f64::INFINITY,
-                ..Isolator::paper()
-            },
+            Isolator::paper().frictionless(),
         ] {
             let z = 0.045 * iso.a;
             for lay in [Layout::odd(7).unwrap(), Layout::full(4).unwrap()] {
@@ -1169,36 +1180,16 @@ mod tests {
                     let w = 0.17 * iso.omega_n();
                     let e = mhb.eval(&q, w).unwrap();
                     let n = lay.len();
-                    for j in 0..=n {
-                        let h = if j < n { 1e-7 * d } else { 1e-6 * w };
-                        let (mut qp, mut qm) = (q.clone(), q.clone());
-                        let (mut wp, mut wm) = (w, w);
-                        if j < n {
-                            qp[j] += h;
-                            qm[j] -= h;
-                        } else {
-                            wp += h;
-                            wm -= h;
-                        }
-                        let rp = mhb.eval(&qp, wp).unwrap().r;
-                        let rm = mhb.eval(&qm, wm).unwrap().r;
-                        for i in 0..n {
-                            let fd = (rp[i] - rm[i]) / (2.0 * h);
-                            // central differences of a piecewise-smooth map: exact up to
-                            // O(h^2) ~ 1e-14 relative unless a sample changes stick/slip state
-                            // within +-h (then O(1) on that sample's 1/N share: skip none, the
-                            // chosen points are away from switches); rounding eps |R|/h ~ 1e-8
-                            // relative to kv.
-                            let scale = iso.kv.max(e.jac[(i, j)].abs());
-                            assert!(
-                                (fd - e.jac[(i, j)]).abs() < 1e-6 * scale,
-                                "{lay:?} u1/d={} J[{i},{j}] = {} vs fd {}",
-                                u1 / d,
-                                e.jac[(i, j)],
-                                fd
-                            );
-                        }
-                    }
+                    let x: Vec<f64> = q.iter().copied().chain([w]).collect();
+                    let h = |j| if j < n { 1e-7 * d } else { 1e-6 * w };
+                    let r = |x: &[f64]| mhb.eval(&x[..n], x[n]).unwrap().r.as_slice().to_vec();
+                    // central differences of a piecewise-smooth map: exact up to O(h^2) ~
+                    // 1e-14 relative unless a sample changes stick/slip state within +-h (then
+                    // O(1) on that sample's 1/N share: skip none, the chosen points are away
+                    // from switches); rounding eps |R|/h ~ 1e-8 relative to kv.
+                    let what = format!("{lay:?} u1/d={}", u1 / d);
+                    let jac = |i: usize, j: usize| e.jac[(i, j)];
+                    assert_jacobian(&x, h, r, jac, (iso.kv, 1e-6), &what);
                 }
             }
         }

@@ -38,7 +38,7 @@ use num_complex::Complex64;
 use std::f64::consts::PI;
 
 use crate::cont::{self, BranchProblem, RunBranch, Test};
-use crate::error::{QzsError, Result};
+use crate::error::{invalid, QzsError, Result};
 use crate::mhb::aft::{Layout, Mhb, MhbEval};
 use crate::mhb::continuation::{dense_branch_items, hill_on, Dense, MhbPoint, MhbSpecial, Scaled};
 use crate::poll::Poll;
@@ -119,25 +119,21 @@ impl Ratchet {
     pub fn new(mhb: Mhb, load: f64, dw: f64) -> Result<Self> {
         let lay = mhb.layout();
         if !(lay.mean && lay.orders.len() == lay.max_order()) {
-            return Err(QzsError::InvalidParameter {
-                name: "full_harmonics",
-                value: 0.0,
-                allowed: "the ratchet balance needs the full harmonic set 0..=H",
-            });
+            return invalid(
+                "full_harmonics",
+                0.0,
+                "the ratchet balance needs the full harmonic set 0..=H",
+            );
         }
         if !mhb.isolator().has_friction() {
-            return Err(QzsError::InvalidParameter {
-                name: "slip_force",
-                value: mhb.isolator().slip_force,
-                allowed: "0 < slip_force < inf [N] (the ratchet balance needs a friction contact)",
-            });
+            return invalid(
+                "slip_force",
+                mhb.isolator().slip_force,
+                "0 < slip_force < inf [N] (the ratchet balance needs a friction contact)",
+            );
         }
         if !dw.is_finite() {
-            return Err(QzsError::InvalidParameter {
-                name: "payload_mismatch",
-                value: dw,
-                allowed: "-inf < payload_mismatch < inf [N]",
-            });
+            return invalid("payload_mismatch", dw, "-inf < payload_mismatch < inf [N]");
         }
         let mhb = mhb.with_static_load(load)?;
         Ok(Ratchet { mhb, dw })
@@ -170,18 +166,18 @@ impl Ratchet {
         let lay = mhb.layout();
         let nc = lay.len();
         if v.len() != nc {
-            return Err(QzsError::InvalidParameter {
-                name: "q",
-                value: v.len() as f64,
-                allowed: "len(q) = 2 H + 1 (slider level and the harmonics 1..=H)",
-            });
+            return invalid(
+                "q",
+                v.len() as f64,
+                "len(q) = 2 H + 1 (slider level and the harmonics 1..=H)",
+            );
         }
         if !(omega.is_finite() && omega > 0.0) || v.iter().any(|x| !x.is_finite()) {
-            return Err(QzsError::InvalidParameter {
-                name: "omega",
-                value: omega,
-                allowed: "0 < omega < inf [rad/s] with finite coefficients",
-            });
+            return invalid(
+                "omega",
+                omega,
+                "0 < omega < inf [rad/s] with finite coefficients",
+            );
         }
         let p = v[0];
         let q = self.coefficients(v);
@@ -214,7 +210,7 @@ impl Ratchet {
         dd[0] = -1.0; // d delta / dp (the mean of x_p is not an unknown)
         let slip_margin = (r_lo - p).max(p - r_hi);
         let proj = mhb.projection();
-        let (mut r, mut jfix, dr_dd) = if stuck {
+        let (mut r, jfix, dr_dd) = if stuck {
             let phi = mhb.basis_samples();
             let ns = mhb.samples();
             let mut f = DVector::zeros(ns);
@@ -239,31 +235,15 @@ impl Ratchet {
             let dr_dd = proj * DVector::from_vec(mr.dfdd) + &mr.dcorr_dd;
             (r, jfix, dr_dd)
         };
-        // linear terms on the orders k >= 1 (as Mhb::eval)
-        let iso = mhb.isolator();
-        let (m, c, z) = (iso.m, mhb.c(), mhb.z());
-        let mut jw = DVector::zeros(nc);
-        let off = lay.offset();
-        for (i, &k) in lay.orders.iter().enumerate() {
-            let kf = k as f64;
-            let (is, ic) = (off + 2 * i, off + 2 * i + 1);
-            let (a, b) = (q[is], q[ic]);
-            let mk = m * kf * kf * omega * omega;
-            let ck = c * kf * omega;
-            let zk = if k == 1 { z } else { 0.0 };
-            r[is] += -mk * a - ck * b;
-            r[ic] += -mk * b + ck * (a - zk);
-            jfix[(is, is)] -= mk;
-            jfix[(is, ic)] -= ck;
-            jfix[(ic, ic)] -= mk;
-            jfix[(ic, is)] += ck;
-            jw[is] = -2.0 * m * kf * kf * omega * a - c * kf * b;
-            jw[ic] = -2.0 * m * kf * kf * omega * b + c * kf * (a - zk);
-        }
+        // linear terms on the orders k >= 1 (as Mhb::eval), dR/domega in the last column
+        let mut jf = DMatrix::zeros(nc, nc + 1);
+        jf.view_mut((0, 0), (nc, nc)).copy_from(&jfix);
+        mhb.add_linear(&q, omega, Some(&mut r), Some(&mut jf));
         // mean row: the drift velocity's viscous force and the payload mismatch
+        let c = mhb.c();
         let tau = 1.0 / (2.0 * PI);
         r[0] += c * omega * delta * tau + self.dw;
-        jw[0] = c * delta * tau;
+        jf[(0, nc)] = c * delta * tau;
         let dforce_ddelta = dr_dd.clone();
         let mut dr_dd = dr_dd;
         dr_dd[0] += c * omega * tau;
@@ -271,17 +251,13 @@ impl Ratchet {
         let mut jac = DMatrix::zeros(nc, nc + 1);
         for i in 0..nc {
             for j in 1..nc {
-                jac[(i, j)] = jfix[(i, j)] + dr_dd[i] * dd[j];
+                jac[(i, j)] = jf[(i, j)] + dr_dd[i] * dd[j];
             }
-            jac[(i, 0)] = if stuck {
-                -jfix[(i, 0)]
-            } else {
-                dr_dd[i] * dd[0]
-            };
-            jac[(i, nc)] = jw[i];
+            jac[(i, 0)] = if stuck { -jf[(i, 0)] } else { dr_dd[i] * dd[0] };
+            jac[(i, nc)] = jf[(i, nc)];
         }
-        let mut hj = DMatrix::zeros(nc, nc + 1);
-        hj.view_mut((0, 0), (nc, nc)).copy_from(&jfix);
+        let mut hj = jf;
+        hj.column_mut(nc).fill(0.0);
         let hill = MhbEval {
             r: r.clone(),
             jac: hj,
@@ -336,14 +312,8 @@ impl RatchetContinuation {
     pub fn new(pr: Ratchet, omega_scale: f64) -> Result<Self> {
         let m = pr.mhb();
         let d = Dense::new(m, pr.len(), omega_scale)?;
-        let fine_mhb = Mhb::new(
-            m.isolator(),
-            m.z(),
-            m.layout().clone(),
-            (2 * m.samples()).min(crate::mhb::aft::MAX_SAMPLES),
-        )?;
         let load = 0.5 * (m.thresholds().f_up + m.thresholds().f_dn);
-        let fine = Ratchet::new(fine_mhb, load, pr.dw())?;
+        let fine = Ratchet::new(m.doubled()?, load, pr.dw())?;
         Ok(RatchetContinuation { pr, fine, d })
     }
 }
@@ -454,11 +424,7 @@ fn hill_ratchet(
     }
     a[(2 * n, 2 * n)] = -(c + cc[0]) / (m * w);
     if a.iter().any(|v| !v.is_finite()) {
-        return Err(QzsError::InvalidParameter {
-            name: "jac",
-            value: f64::NAN,
-            allowed: "finite Jacobian entries",
-        });
+        return invalid("jac", f64::NAN, "finite Jacobian entries");
     }
     let schur =
         nalgebra::Schur::try_new(a, 1e-15, 10_000).ok_or_else(|| QzsError::NoConvergence {
@@ -472,8 +438,9 @@ fn hill_ratchet(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mhb::aft::default_samples;
+    use crate::mhb::aft::{default_samples, fine_march};
     use crate::model::params::Isolator;
+    use crate::testing::assert_jacobian;
 
     fn problem(load: f64, dw: f64, h: usize) -> Ratchet {
         let iso = Isolator::paper();
@@ -518,34 +485,14 @@ mod tests {
                 "L={load} p={level}: delta={:.3e} stuck={}",
                 e.delta, e.stuck
             );
-            for j in 0..=n {
-                let h = if j < n { 1e-8 } else { 1e-6 * w };
-                let (mut vp, mut vm) = (v.clone(), v.clone());
-                let (mut wp, mut wm) = (w, w);
-                if j < n {
-                    vp[j] += h;
-                    vm[j] -= h;
-                } else {
-                    wp += h;
-                    wm -= h;
-                }
-                let rp = pr.eval(&vp, wp).unwrap().r;
-                let rm = pr.eval(&vm, wm).unwrap().r;
-                for i in 0..n {
-                    let fd = (rp[i] - rm[i]) / (2.0 * h);
-                    // piecewise smooth: exact to O(h^2) away from switches; rounding
-                    // eps |R| / h ~ 1e-7 relative to kv
-                    let scale = 2e4f64.max(e.jac[(i, j)].abs());
-                    assert!(
-                        (fd - e.jac[(i, j)]).abs() < 1e-5 * scale,
-                        "L={load} p={level} delta={} stuck={} J[{i},{j}] = {} vs fd {}",
-                        e.delta,
-                        e.stuck,
-                        e.jac[(i, j)],
-                        fd
-                    );
-                }
-            }
+            let x: Vec<f64> = v.iter().copied().chain([w]).collect();
+            let h = |j| if j < n { 1e-8 } else { 1e-6 * w };
+            let r = |x: &[f64]| pr.eval(&x[..n], x[n]).unwrap().r.as_slice().to_vec();
+            // piecewise smooth: exact to O(h^2) away from switches; rounding eps |R| / h ~ 1e-7
+            // relative to kv
+            let what = format!("L={load} p={level} delta={} stuck={}", e.delta, e.stuck);
+            let jac = |i: usize, j: usize| e.jac[(i, j)];
+            assert_jacobian(&x, h, r, jac, (2e4, 1e-5), &what);
         }
     }
 
@@ -563,7 +510,6 @@ mod tests {
             let mhb = pr.mhb();
             let lay = mhb.layout();
             let thr = mhb.thresholds();
-            let iso = *mhb.isolator();
             let mut q = vec![0.0; lay.len()];
             for k in 1..=5 {
                 let a = u1 / (k * k) as f64;
@@ -572,28 +518,7 @@ mod tests {
             }
             q[1] += mhb.z();
             let mr = mhb.march_drift(&q, delta);
-            let uq = mhb.relative(&q);
-            let n = mhb.samples();
-            let per = 2048;
-            let fine = n * per;
-            let mut w = 0.0;
-            let mut out = vec![0.0; n];
-            let periods = 8;
-            for pp in 0..periods {
-                for i in 0..fine {
-                    let th = 2.0 * PI * (pp * fine + i) as f64 / fine as f64;
-                    let u = lay.eval3(&uq, th).0 + delta * th / (2.0 * PI);
-                    let sv = u - w;
-                    if sv > thr.s_up {
-                        w = u - thr.s_up;
-                    } else if sv < thr.s_dn {
-                        w = u - thr.s_dn;
-                    }
-                    if pp == periods - 1 && i % per == 0 {
-                        out[i / per] = iso.spring_force(u - w);
-                    }
-                }
-            }
+            let out = fine_march(mhb, &q, delta, (thr.s_dn, thr.s_up), 2048, 8);
             let mut worst = 0.0f64;
             for (a, b) in mr.f.iter().zip(&out) {
                 worst = worst.max((a - b).abs());
