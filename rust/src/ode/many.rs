@@ -46,24 +46,6 @@ impl Observer for Obs {
             Obs::Sum(s) => s.segment(seg),
         }
     }
-
-    #[inline(always)]
-    fn segment_lanes<const K: usize>(
-        obs: &mut [&mut Self; K],
-        segs: &[Segment<'_>; K],
-    ) -> Result<()> {
-        if obs.iter().all(|o| matches!(**o, Obs::Sum(_))) {
-            let mut sums = obs.each_mut().map(|o| match &mut **o {
-                Obs::Sum(s) => s,
-                Obs::Rec(_) => unreachable!("all summaries"),
-            });
-            return SummaryObserver::segment_lanes(&mut sums, segs);
-        }
-        for (o, seg) in obs.iter_mut().zip(segs) {
-            o.segment(seg)?;
-        }
-        Ok(())
-    }
 }
 
 /// Advances every (integrator, observer) pair of `runs` (at most K; all of the same model and
@@ -128,31 +110,9 @@ pub fn advance_lanes<const K: usize, O: Observer>(
             return Ok(());
         }
         compute_lanes(&model, opts.rtol, opts.atol, &att, &mut out);
-        // Lockstep: when every lane's step is accepted whole (the common case), the observers
-        // take the K segments together, then each integrator moves on (what `finish` does,
-        // in that order); otherwise each lane is finished alone.
-        let mut lockstep = n == K;
-        for l in 0..n {
-            lockstep &= active[l] && runs[l].0.accepts_quietly(&out[l]);
-        }
-        if let (true, Ok(all)) = (lockstep, <&mut [(Integrator, O); K]>::try_from(&mut *runs)) {
-            {
-                let pairs = all.each_mut().map(|(it, obs)| (&*it, obs));
-                let mut segs = [pairs[0].0.quiet_segment(&att[0], &out[0]); K];
-                for l in 1..K {
-                    segs[l] = pairs[l].0.quiet_segment(&att[l], &out[l]);
-                }
-                let mut obs = pairs.map(|(_, o)| o);
-                O::segment_lanes(&mut obs, &segs).map_err(|e| (0, e))?;
-            }
-            for (l, (it, _)) in all.iter_mut().enumerate() {
-                it.finish_quiet(&att[l], &out[l]);
-            }
-        } else {
-            for (l, (it, obs)) in runs.iter_mut().enumerate() {
-                if active[l] {
-                    it.finish(&att[l], &out[l], obs).map_err(|e| (l, e))?;
-                }
+        for (l, (it, obs)) in runs.iter_mut().enumerate() {
+            if active[l] {
+                it.finish(&att[l], &out[l], obs).map_err(|e| (l, e))?;
             }
         }
         count = count.wrapping_add(1);

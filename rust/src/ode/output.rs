@@ -2,8 +2,8 @@
 //! summary-only observer (running statistics, first harmonic over the last cycles, energy
 //! balance) that stores no time history.
 
-use super::dopri::{Dense, State};
-use super::driver::{DenseRef, Observer, Sample, Segment};
+use super::dopri::Dense;
+use super::driver::{DenseRef, Observer, Segment};
 use super::excitation::{Excitation, Forcing};
 use super::model::Mode;
 use crate::error::Result;
@@ -345,98 +345,26 @@ fn energy_gl5(seg: &Segment<'_>, len: f64) -> (f64, f64) {
 /// exact for them), to rounding, without its five evaluations of the dense output.
 #[inline(always)]
 fn energy_moments(d: &Dense, acc0: f64, acc1: f64, mass: f64, c: f64) -> (f64, f64) {
-    let v = [d.y0[1], d.q[0][1], d.q[1][1], d.q[2][1], d.q[3][1]];
-    energy_moments_of(v, acc0, acc1, mass, c)
-}
-
-/// [`energy_moments`] of the velocity coefficients v = (u'_0, q_0, ..., q_3), for one step
-/// (`T = f64`) or several lane by lane (`T = `[`Lanes`]: the same operations on each).
-#[inline(always)]
-fn energy_moments_of<T: Num>(v: [T; 5], acc0: T, acc1: T, mass: T, c: T) -> (T, T) {
     // Reciprocals as constants (multiplications, not divisions, per step).
-    let k = |x: f64| T::from(x);
-    let (half, quarter, eighth, two) = (k(0.5), k(0.25), k(0.125), k(2.0));
-    let (r3, r5, r6, r7, r9) = (
-        k(1.0 / 3.0),
-        k(1.0 / 5.0),
-        k(1.0 / 6.0),
-        k(1.0 / 7.0),
-        k(1.0 / 9.0),
-    );
+    const R3: f64 = 1.0 / 3.0;
+    const R5: f64 = 1.0 / 5.0;
+    const R6: f64 = 1.0 / 6.0;
+    const R7: f64 = 1.0 / 7.0;
+    const R9: f64 = 1.0 / 9.0;
+    let v = [d.y0[1], d.q[0][1], d.q[1][1], d.q[2][1], d.q[3][1]];
     let (al, be) = (acc0, acc1 - acc0);
-    let av = v[0] * (al + be * half)
-        + v[1] * (al * half + be * r3)
-        + v[2] * (al * r3 + be * quarter)
-        + v[3] * (al * quarter + be * r5)
-        + v[4] * (al * r5 + be * r6);
+    let av = v[0] * (al + be * 0.5)
+        + v[1] * (al * 0.5 + be * R3)
+        + v[2] * (al * R3 + be * 0.25)
+        + v[3] * (al * 0.25 + be * R5)
+        + v[4] * (al * R5 + be * R6);
     let sq =
-        v[0] * v[0] + v[1] * v[1] * r3 + v[2] * v[2] * r5 + v[3] * v[3] * r7 + v[4] * v[4] * r9;
-    let cross = v[0] * (v[1] * half + v[2] * r3 + v[3] * quarter + v[4] * r5)
-        + v[1] * (v[2] * quarter + v[3] * r5 + v[4] * r6)
-        + v[2] * (v[3] * r6 + v[4] * r7)
-        + v[3] * v[4] * eighth;
-    (-mass * av, c * (sq + two * cross))
-}
-
-/// The arithmetic [`energy_moments_of`] needs.
-trait Num:
-    Copy
-    + From<f64>
-    + std::ops::Add<Output = Self>
-    + std::ops::Sub<Output = Self>
-    + std::ops::Mul<Output = Self>
-    + std::ops::Neg<Output = Self>
-{
-}
-
-impl Num for f64 {}
-
-/// K values operated on lane by lane (each operation one loop over the lanes, which the
-/// compiler turns into SIMD instructions).
-#[derive(Debug, Clone, Copy)]
-struct Lanes<const K: usize>([f64; K]);
-
-impl<const K: usize> From<f64> for Lanes<K> {
-    #[inline(always)]
-    fn from(x: f64) -> Self {
-        Lanes([x; K])
-    }
-}
-
-macro_rules! lanes_op {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl<const K: usize> std::ops::$tr for Lanes<K> {
-            type Output = Self;
-            #[inline(always)]
-            fn $f(self, o: Self) -> Self {
-                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
-            }
-        }
-    };
-}
-lanes_op!(Add, add, +);
-lanes_op!(Sub, sub, -);
-lanes_op!(Mul, mul, *);
-lanes_op!(Div, div, /);
-
-impl<const K: usize> std::ops::Neg for Lanes<K> {
-    type Output = Self;
-    #[inline(always)]
-    fn neg(self) -> Self {
-        Lanes(std::array::from_fn(|l| -self.0[l]))
-    }
-}
-
-impl<const K: usize> Num for Lanes<K> {}
-
-impl<const K: usize> Lanes<K> {
-    /// Lane l: `a` where `mask[l]`, else `b`.
-    #[inline(always)]
-    fn select(mask: [bool; K], a: Self, b: Self) -> Self {
-        Lanes(std::array::from_fn(
-            |l| if mask[l] { a.0[l] } else { b.0[l] },
-        ))
-    }
+        v[0] * v[0] + v[1] * v[1] * R3 + v[2] * v[2] * R5 + v[3] * v[3] * R7 + v[4] * v[4] * R9;
+    let cross = v[0] * (v[1] * 0.5 + v[2] * R3 + v[3] * 0.25 + v[4] * R5)
+        + v[1] * (v[2] * 0.25 + v[3] * R5 + v[4] * R6)
+        + v[2] * (v[3] * R6 + v[4] * R7)
+        + v[3] * v[4] * 0.125;
+    (-mass * av, c * (sq + 2.0 * cross))
 }
 
 /// Stored energy at the start of a segment.
@@ -469,168 +397,6 @@ impl Observer for SummaryObserver {
         // The dense-output state at t1: kept for the energy at the end, and the sample there
         // when one falls on t1 (the common case of output at the excitation's sample rate).
         let y_t1 = seg.dense.eval_at(t1);
-        self.accumulate(seg, wi, vi, y_t1, None);
-        Ok(())
-    }
-
-    #[inline(always)]
-    fn segment_lanes<const K: usize>(
-        obs: &mut [&mut Self; K],
-        segs: &[Segment<'_>; K],
-    ) -> Result<()> {
-        // Together when every lane is past its first segment, under a sampled base, and gets a
-        // whole DOPRI5 step (the closed-form energy integrals); otherwise one by one.
-        let mut d: [&Dense; K] = [&EMPTY_DENSE; K];
-        let mut lin = [(0.0, 0.0, 0.0); K];
-        for l in 0..K {
-            let seg = &segs[l];
-            match (obs[l].first, obs[l].harm, seg.end, seg.dense, *seg.forcing) {
-                (false, None, Some(_), DenseRef::Dopri5(dl), Forcing::Linear { t0, a0, slope }) => {
-                    d[l] = dl;
-                    lin[l] = (t0, a0, slope);
-                }
-                _ => {
-                    for (o, seg) in obs.iter_mut().zip(segs) {
-                        o.segment(seg)?;
-                    }
-                    return Ok(());
-                }
-            }
-        }
-        let ends = step_ends(segs, &d, &lin);
-        for l in 0..K {
-            let (wi, vi, y_t1, at_t1) = ends.lane(l);
-            obs[l].accumulate(&segs[l], wi, vi, y_t1, Some(at_t1));
-        }
-        Ok(())
-    }
-}
-
-/// A placeholder dense output (all zero).
-const EMPTY_DENSE: Dense = super::dopri::EMPTY.dense;
-
-/// For K whole DOPRI5 steps under sampled bases (lane l: segment `segs[l]`, dense output
-/// `d[l]`, linear base acceleration `lin[l]` = (t0, a0, slope)): the energy integrals
-/// ([`energy_moments`]), the dense-output state at t1 and the sample there, each bit for bit
-/// what [`SummaryObserver::segment`] computes for the lane alone, computed together (AVX2
-/// when the CPU has it: the same IEEE operations, four lanes to a register).
-#[inline(always)]
-fn step_ends<const K: usize>(
-    segs: &[Segment<'_>; K],
-    d: &[&Dense; K],
-    lin: &[(f64, f64, f64); K],
-) -> StepEnds<K> {
-    #[cfg(target_arch = "x86_64")]
-    if K >= 4 && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { step_ends_avx2(segs, d, lin) };
-    }
-    step_ends_generic(segs, d, lin)
-}
-
-/// What [`step_ends`] gives, lane by lane.
-struct StepEnds<const K: usize> {
-    wi: [f64; K],
-    vi: [f64; K],
-    u: [f64; K],
-    v: [f64; K],
-    w: [f64; K],
-    force: [f64; K],
-    acc: [f64; K],
-    stick: [bool; K],
-}
-
-impl<const K: usize> StepEnds<K> {
-    /// Lane l's (wi, vi, dense-output state at t1, sample at t1).
-    #[inline(always)]
-    fn lane(&self, l: usize) -> (f64, f64, State, Sample) {
-        let smp = Sample {
-            u: self.u[l],
-            v: self.v[l],
-            w: self.w[l],
-            force: self.force[l],
-            acc: self.acc[l],
-            slipping: !self.stick[l],
-        };
-        (self.wi[l], self.vi[l], [self.u[l], self.v[l]], smp)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx,avx2")]
-unsafe fn step_ends_avx2<const K: usize>(
-    segs: &[Segment<'_>; K],
-    d: &[&Dense; K],
-    lin: &[(f64, f64, f64); K],
-) -> StepEnds<K> {
-    step_ends_generic(segs, d, lin)
-}
-
-#[inline(always)]
-fn step_ends_generic<const K: usize>(
-    segs: &[Segment<'_>; K],
-    d: &[&Dense; K],
-    lin: &[(f64, f64, f64); K],
-) -> StepEnds<K> {
-    // All lanes integrate one model (checked by the lanes' driver).
-    let m = segs[0].model;
-    let g = |f: &dyn Fn(usize) -> f64| Lanes::<K>(std::array::from_fn(f));
-    let t0 = g(&|l| segs[l].t0);
-    let t1 = g(&|l| segs[l].t1);
-    let stick: [bool; K] = std::array::from_fn(|l| segs[l].mode == Mode::Stick);
-    let w = g(&|l| segs[l].w);
-    let s_frozen = g(&|l| segs[l].s_frozen);
-    let slip_force = g(&|l| m.slip_level(segs[l].mode.sign()));
-    let (ft0, a0, slope) = (g(&|l| lin[l].0), g(&|l| lin[l].1), g(&|l| lin[l].2));
-    let (dt0, dh) = (g(&|l| d[l].t0), g(&|l| d[l].h));
-    let y0 = [g(&|l| d[l].y0[0]), g(&|l| d[l].y0[1])];
-    let q: [[Lanes<K>; 2]; 4] =
-        std::array::from_fn(|i| [g(&|l| d[l].q[i][0]), g(&|l| d[l].q[i][1])]);
-    let len = t1 - t0;
-    // Forcing::acc of a linear base at t0 and t0 + len.
-    let acc0 = a0 + slope * (t0 - ft0);
-    let acc1 = a0 + slope * ((t0 + len) - ft0);
-    let vq = [y0[1], q[0][1], q[1][1], q[2][1], q[3][1]];
-    let (wi, vi) = energy_moments_of(vq, acc0, acc1, m.m.into(), m.c.into());
-    // Dense::eval_at(t1) as a select: Dense::eval(1.0) is bit for bit its shortened sum.
-    let dt = t1 - dt0;
-    let on_end: [bool; K] = std::array::from_fn(|l| dt.0[l] == dh.0[l]);
-    let th = Lanes::select(on_end, 1.0.into(), dt / dh);
-    let comp = |c: usize| y0[c] + th * (q[0][c] + th * (q[1][c] + th * (q[2][c] + th * q[3][c])));
-    let (u, v) = (comp(0), comp(1));
-    // Segment::sample_of([u, v]), both modes computed; the clamp as f64::clamp does it.
-    let s = u - w;
-    let f_stick = g(&|l| m.g(s.0[l]).clamp(m.f_dn, m.f_up));
-    let force = Lanes::select(stick, f_stick, slip_force);
-    let acc = -(Lanes::from(m.c) * v + force) * m.inv_m.into() - m.dw_m().into();
-    StepEnds {
-        wi: wi.0,
-        vi: vi.0,
-        u: u.0,
-        v: v.0,
-        w: Lanes::select(stick, w, u - s_frozen).0,
-        force: force.0,
-        acc: acc.0,
-        stick,
-    }
-}
-
-impl SummaryObserver {
-    /// The rest of [`Observer::segment`] after the first segment and the energy integrals
-    /// (wi, vi) over it: `y_t1` the dense-output state at t1, `at_t1` the sample there when
-    /// the caller has it.
-    #[inline(always)]
-    fn accumulate(
-        &mut self,
-        seg: &Segment<'_>,
-        wi: f64,
-        vi: f64,
-        y_t1: State,
-        at_t1: Option<Sample>,
-    ) {
-        let (t0, t1) = (seg.t0, seg.t1);
-        let len = t1 - t0;
-        let m = seg.model;
         {
             let [u, v] = y_t1;
             let w = match seg.mode {
@@ -683,7 +449,7 @@ impl SummaryObserver {
             self.t_next = sample_time(self.next, self.fs, self.t_end);
             let t = t.min(t1);
             let smp = if t == t1 {
-                at_t1.unwrap_or_else(|| seg.sample_of(y_t1))
+                seg.sample_of(y_t1)
             } else {
                 seg.sample(t)
             };
@@ -705,6 +471,7 @@ impl SummaryObserver {
             s.max_abs_u = s.max_abs_u.max(smp.u.abs());
             s.max_abs_force = s.max_abs_force.max(smp.force.abs());
         }
+        Ok(())
     }
 }
 

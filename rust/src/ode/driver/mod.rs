@@ -565,43 +565,8 @@ impl Integrator {
         f1: State,
         obs: &mut O,
     ) -> Result<()> {
-        obs.segment(&self.whole_segment(a, dense, y1, f1))?;
-        self.end_step(a, y1, f1);
-        Ok(())
-    }
-
-    /// The segment of the accepted whole step of attempt `a` (no event in it; dense output
-    /// `dense`, exact end state `y1` and derivative `f1`), before [`Integrator::end_step`].
-    #[inline(always)]
-    pub(crate) fn whole_segment<'s>(
-        &'s self,
-        a: &'s Attempt,
-        dense: DenseRef<'s>,
-        y1: State,
-        f1: State,
-    ) -> Segment<'s> {
-        Segment {
-            dense,
-            forcing: &a.forcing,
-            t0: self.t,
-            t1: a.t1(),
-            mode: self.mode,
-            w: self.w,
-            s_frozen: self.s_frozen,
-            model: &self.model,
-            exc: &self.exc,
-            end: Some((y1, f1)),
-        }
-    }
-
-    /// Moves the integrator to the end of the accepted whole step of attempt `a` (its segment
-    /// handed to the observer), counting its slip time and break.
-    #[inline(always)]
-    fn end_step(&mut self, a: &Attempt, y1: State, f1: State) {
         let t1 = a.t1();
-        if self.mode != Mode::Stick {
-            self.stats.slip_time += t1 - self.t;
-        }
+        self.emit(dense, t1, &a.forcing, Some((y1, f1)), obs)?;
         if a.hits && a.brk < a.t_stop {
             self.stats.breaks += 1;
         }
@@ -609,6 +574,7 @@ impl Integrator {
         self.y = y1;
         self.k1 = f1;
         self.mask = self.mask_after_step();
+        Ok(())
     }
 
     /// Hands the segment [t, t1] of the current step (dense output `dense`, base acceleration

@@ -8,7 +8,7 @@ use super::super::model::{Mode, Model};
 use crate::error::Result;
 
 /// Values at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
     pub u: f64,
     pub v: f64,
@@ -145,23 +145,6 @@ impl Segment<'_> {
 /// Receives every accepted segment in time order.
 pub trait Observer {
     fn segment(&mut self, seg: &Segment<'_>) -> Result<()>;
-
-    /// One whole-step segment for each of K observers (lane l's segment `segs[l]` to
-    /// `obs[l]`): the same as [`Observer::segment`] on each in turn, which is what this does;
-    /// an observer may compute the lanes together instead.
-    #[inline(always)]
-    fn segment_lanes<const K: usize>(
-        obs: &mut [&mut Self; K],
-        segs: &[Segment<'_>; K],
-    ) -> Result<()>
-    where
-        Self: Sized,
-    {
-        for (o, seg) in obs.iter_mut().zip(segs) {
-            o.segment(seg)?;
-        }
-        Ok(())
-    }
 
     /// Whether the observer reads the dense output of the segments it is given now (false
     /// lets a DOP853 step of a frictionless model skip its three dense-output stages; a

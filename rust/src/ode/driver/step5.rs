@@ -5,7 +5,7 @@
 use super::super::dopri::{self, State};
 use super::super::excitation::{sin_cos_short, sin_cos_small, Forcing};
 use super::super::model::{Mode, Model};
-use super::{Attempt, DenseRef, Integrator, Observer, Segment};
+use super::{Attempt, DenseRef, Integrator, Observer};
 use crate::error::Result;
 
 impl Integrator {
@@ -48,39 +48,6 @@ impl Integrator {
             }
         }
         Ok(())
-    }
-}
-
-impl Integrator {
-    /// Whether [`Integrator::finish`] accepts the computed step `r` of attempt `a` whole: error
-    /// within tolerance and certainly no event in it ([`Integrator::quiet`]). Such a step may
-    /// be finished as [`Integrator::quiet_segment`] handed to the observer, then
-    /// [`Integrator::finish_quiet`]: the same as `finish`.
-    #[inline(always)]
-    pub fn accepts_quietly(&self, r: &dopri::StepResult) -> bool {
-        // The Bernstein bounds inlined here (the lanes' path), called in `finish`.
-        let d = &r.dense;
-        !(r.err.is_nan() || r.err > 1.0)
-            && self.quiet_within(
-                #[inline(always)]
-                |c| d.bounds(c),
-            )
-    }
-
-    /// The segment of a step that [`Integrator::accepts_quietly`].
-    #[inline(always)]
-    pub fn quiet_segment<'s>(&'s self, a: &'s Attempt, r: &'s dopri::StepResult) -> Segment<'s> {
-        self.whole_segment(a, DenseRef::Dopri5(&r.dense), r.y1, r.k7)
-    }
-
-    /// [`Integrator::finish`] of a step that [`Integrator::accepts_quietly`], after its
-    /// [`Integrator::quiet_segment`] went to the observer.
-    #[inline(always)]
-    pub fn finish_quiet(&mut self, a: &Attempt, r: &dopri::StepResult) {
-        self.stats.rhs_evals += 6;
-        self.stats.accepted += 1;
-        self.end_step(a, r.y1, r.k7);
-        self.h = self.ctrl.next(a.h, r.err, a.hits, self.h);
     }
 }
 
