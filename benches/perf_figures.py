@@ -116,16 +116,22 @@ def fig_mc(repeat, quick):
     plt.close(fig)
 
 
+# VmHWM (the peak RSS of this process's own address space, kB), not getrusage's ru_maxrss: on
+# Linux ru_maxrss survives exec, so a child started by this (large) script would inherit the
+# parent's high-water mark and hide every run smaller than it.
 CHILD = """
-import resource, sys, qzsfric as qf
+import sys, qzsfric as qf
+def hwm():
+    with open("/proc/self/status") as f:
+        return next(int(l.split()[1]) for l in f if l.startswith("VmHWM:"))
 dur, summary = float(sys.argv[1]), sys.argv[2] == "1"
 iso = qf.Isolator.paper()
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = hwm()
 if dur > 0:
     exc = qf.white_noise(qf.g2_per_hz(0.1), (1.0, 500.0), dur, 5000.0, seed=0)
     te = (exc.acc.size - 1) / exc.fs
     r = qf.simulate(iso, exc, t_end=te, summary=summary)
-print(base, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print(base, hwm())
 """
 
 
@@ -144,9 +150,8 @@ def fig_memory(quick):
                 env=env,
                 check=True,
             )
-            # ru_maxrss is a high-water mark: the import alone (numpy, scipy, ...) sets a floor
-            # of a few hundred MB, under which a short run does not show; plot the run's peak
-            # above the RSS right after the import
+            # the peak is a high-water mark: plot the run's peak above the one right after the
+            # import
             base, peak = (int(v) for v in r.stdout.split())
             out[summary].append(max(peak - base, 0) / 1024)
             bases.append(base / 1024)
