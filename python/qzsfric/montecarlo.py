@@ -452,9 +452,11 @@ def monte_carlo(
         Threads for in-process runs (default: all cores).
     lanes : int
         Runs interleaved on each thread: 1, 2, 4 (default) or 8. Each thread keeps ``lanes``
-        runs in flight and computes their Dormand-Prince steps together, which hides the
-        latency of one run's sequential stages. Every run takes exactly the steps it takes
-        alone, so results are bit-for-bit the same for any value; 1 is one run at a time.
+        runs in flight (ceil(runs / threads) when a chunk has fewer runs than
+        ``threads * lanes``, so that every thread has work) and computes their
+        Dormand-Prince steps together, which hides the latency of one run's sequential
+        stages. Every run takes exactly the steps it takes alone, so results are bit-for-bit
+        the same for any value; 1 is one run at a time.
 
     Returns
     -------

@@ -636,8 +636,10 @@ def simulate_many(
     threads : int, optional
         Threads (default: all cores).
     lanes : int
-        Runs interleaved per thread: 1, 2, 4 (default) or 8 (sampled bases; runs that take
-        DOP853 steps, harmonic bases with ``method="auto"``, go one at a time per thread).
+        Runs interleaved per thread at most: 1, 2, 4 (default) or 8 (sampled bases; runs that
+        take DOP853 steps, harmonic bases with ``method="auto"``, go one at a time per thread).
+        With fewer runs than ``threads * lanes`` each thread takes ceil(runs / threads), so
+        that every thread has work. Results are bit-for-bit the same for any value.
     method : str
         As for :func:`simulate`.
 
