@@ -10,7 +10,7 @@ use super::dopri::EMPTY;
 use super::driver::{compute_lanes, Attempt, InitialState, Integrator, Observer, Options, Polled};
 use super::output::{Recorder, Summary, SummaryObserver, Trajectory};
 use super::{check_run, default_fs_out, Excitation, Segment, Stats};
-use crate::error::{invalid, QzsError, Result};
+use crate::error::{QzsError, Result};
 use crate::model::params::Isolator;
 
 /// What a run of [`simulate_many`] keeps.
@@ -122,6 +122,16 @@ pub fn advance_lanes<const K: usize, O: Observer>(
     }
 }
 
+/// The `lanes` argument of [`simulate_many`] and of the Monte Carlo chunks: 1, 2, 4 or 8.
+pub fn check_lanes(lanes: usize) -> Result<()> {
+    crate::error::check(
+        "lanes",
+        lanes as f64,
+        [1, 2, 4, 8].contains(&lanes),
+        "1, 2, 4 or 8 runs interleaved per thread",
+    )
+}
+
 /// How `runs` runs are spread over `threads` threads with at most `lanes` (1, 2, 4 or 8)
 /// interleaved per thread: `(group, k)`, at most `group` runs in flight per thread, computed as
 /// `k` lanes (the power of two >= group; spare lanes idle). `group` is `lanes` unless there are
@@ -150,13 +160,7 @@ pub fn simulate_many(
     lanes: usize,
     check: &(dyn Fn() -> Result<()> + Sync),
 ) -> Result<Vec<(RunOutput, Stats)>> {
-    if ![1, 2, 4, 8].contains(&lanes) {
-        return invalid(
-            "lanes",
-            lanes as f64,
-            "1, 2, 4 or 8 runs interleaved per thread",
-        );
-    }
+    check_lanes(lanes)?;
     if let Keep::Summary {
         t_stat,
         harmonic_cycles,

@@ -464,12 +464,7 @@ pub fn run_chunk_lanes(
         done,
         results: &results,
     };
-    crate::error::check(
-        "lanes",
-        lanes as f64,
-        [1, 2, 4, 8].contains(&lanes),
-        "1, 2, 4 or 8 runs interleaved per thread",
-    )?;
+    crate::ode::many::check_lanes(lanes)?;
     let (group, k) = crate::ode::many::lane_plan(lanes, total, workers);
     pool.install(|| {
         (0..workers)
