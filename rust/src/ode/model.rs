@@ -45,10 +45,9 @@ pub struct Model {
     kg: f64,
     a: f64,
     a2: f64,
-    /// c/m, k0/m, (kh L0/a)/m, slip_force/m (for [`Model::stage_accel`]).
-    c_m: f64,
-    k0_m: f64,
-    kg_m: f64,
+    /// The constants of the stage right-hand side (c/m, k0/m, (kh L0/a)/m, dW/m, a, a^2).
+    stage: Stage,
+    /// slip_force/m.
     sf_m: f64,
     /// Slip deflection d = g^-1(slip_force) for a monotone spring (infinite without friction;
     /// NaN for a bistable spring with friction, where the threshold is located on g itself).
@@ -69,12 +68,71 @@ pub struct Model {
     pub s_dn: f64,
     /// max(|f_up|, |f_dn|) [N]: the force scale of rounding tolerances (slip_force at L = 0).
     pub f_scale: f64,
-    /// f_up/m, f_dn/m, dW/m.
+    /// f_up/m, f_dn/m.
     f_up_m: f64,
     f_dn_m: f64,
-    dw_m: f64,
     /// Payload mismatch dW [N].
     pub dw: f64,
+}
+
+/// The constants of the right-hand side of an integration stage.
+#[derive(Debug, Clone, Copy)]
+pub struct Stage {
+    c_m: f64,
+    k0_m: f64,
+    kg_m: f64,
+    dw_m: f64,
+    a: f64,
+    a2: f64,
+}
+
+impl Stage {
+    /// u'' in `mode` at (u, u' = v) with slip w and base acceleration `base`; `sa` is
+    /// [`Model::slip_accel`] of the mode. Arranged for latency, since one run's stages form a
+    /// dependency chain through it: 1/m is folded into the constants, the viscous and base
+    /// terms are formed while the spring force is still being computed, and the spring force
+    /// enters last, g(s)/m = s k0/m + (kg/m) s^3 / (r (r + a)) (the form of [`Model::g`]).
+    #[inline(always)]
+    pub fn accel(&self, mode: Mode, sa: f64, u: f64, w: f64, v: f64, base: f64) -> f64 {
+        match mode {
+            Mode::Stick => self.stick_accel(u, w, v, base),
+            _ => self.slip_accel(sa, v, base),
+        }
+    }
+
+    /// [`Stage::accel`] in stick (the same operations), for a step whose mode is fixed.
+    #[inline(always)]
+    pub fn stick_accel(&self, u: f64, w: f64, v: f64, base: f64) -> f64 {
+        let lin = -base - self.c_m * v - self.dw_m;
+        lin - self.g_over_m(u - w)
+    }
+
+    /// [`Stage::accel`] in a slip mode whose [`Model::slip_accel`] is `sa`.
+    #[inline(always)]
+    pub fn slip_accel(&self, sa: f64, v: f64, base: f64) -> f64 {
+        let lin = -base - self.c_m * v - self.dw_m;
+        lin - sa
+    }
+
+    /// g(s) / m, as used by [`Stage::accel`].
+    #[inline(always)]
+    pub fn g_over_m(&self, s: f64) -> f64 {
+        let s2 = s * s;
+        let r = (s2 + self.a2).sqrt();
+        s * self.k0_m + (self.kg_m * s * s2) / (r * (r + self.a))
+    }
+
+    /// c / m [1/s].
+    #[inline(always)]
+    pub fn c_m(&self) -> f64 {
+        self.c_m
+    }
+
+    /// dW / m [m/s^2].
+    #[inline(always)]
+    pub fn dw_m(&self) -> f64 {
+        self.dw_m
+    }
 }
 
 impl Model {
@@ -118,9 +176,14 @@ impl Model {
             kg: iso.kg(),
             a: iso.a,
             a2: iso.a * iso.a,
-            c_m: iso.c() / iso.m,
-            k0_m: iso.k0() / iso.m,
-            kg_m: iso.kg() / iso.m,
+            stage: Stage {
+                c_m: iso.c() / iso.m,
+                k0_m: iso.k0() / iso.m,
+                kg_m: iso.kg() / iso.m,
+                dw_m: iso.payload_mismatch / iso.m,
+                a: iso.a,
+                a2: iso.a * iso.a,
+            },
             sf_m: iso.slip_force / iso.m,
             d,
             s_star,
@@ -132,7 +195,6 @@ impl Model {
             f_scale: f_up.abs().max(f_dn.abs()),
             f_up_m: f_up / iso.m,
             f_dn_m: f_dn / iso.m,
-            dw_m: iso.payload_mismatch / iso.m,
             dw: iso.payload_mismatch,
         };
         if m.has_friction() {
@@ -223,48 +285,27 @@ impl Model {
     /// dW / m [m/s^2]: the constant acceleration of the payload mismatch.
     #[inline(always)]
     pub fn dw_m(&self) -> f64 {
-        self.dw_m
+        self.stage.dw_m
     }
 
     /// u'' in `mode` at (u, u' = v) with slip w and base acceleration `base`: the right-hand
-    /// side of every integration stage. Arranged for latency, since one run's stages form a
-    /// dependency chain through it: 1/m is folded into the constants, the viscous and base
-    /// terms are formed while the spring force is still being computed, and the spring force
-    /// enters last, g(s)/m = s k0/m + (kg/m) s^3 / (r (r + a)) (the form of [`Model::g`]).
+    /// side of every integration stage ([`Stage::accel`]).
     #[inline(always)]
     pub fn stage_accel(&self, mode: Mode, u: f64, w: f64, v: f64, base: f64) -> f64 {
-        match mode {
-            Mode::Stick => self.stick_accel(u, w, v, base),
-            m => self.slip_stage_accel(self.slip_accel(m), v, base),
-        }
+        self.stage.accel(mode, self.slip_accel(mode), u, w, v, base)
     }
 
-    /// [`Model::stage_accel`] in stick (the same operations), for a step whose mode is fixed.
+    /// The constants of the stage right-hand side, small enough to be copied into a step's
+    /// stage closures (the whole `Model` is not: its copy is a `memcpy` call per step).
     #[inline(always)]
-    pub fn stick_accel(&self, u: f64, w: f64, v: f64, base: f64) -> f64 {
-        let lin = -base - self.c_m * v - self.dw_m;
-        lin - self.g_over_m(u - w)
-    }
-
-    /// [`Model::stage_accel`] in a slip mode whose [`Model::slip_accel`] is `sa`.
-    #[inline(always)]
-    pub fn slip_stage_accel(&self, sa: f64, v: f64, base: f64) -> f64 {
-        let lin = -base - self.c_m * v - self.dw_m;
-        lin - sa
-    }
-
-    /// g(s) / m, as used by [`Model::stage_accel`].
-    #[inline(always)]
-    pub fn g_over_m(&self, s: f64) -> f64 {
-        let s2 = s * s;
-        let r = (s2 + self.a2).sqrt();
-        s * self.k0_m + (self.kg_m * s * s2) / (r * (r + self.a))
+    pub fn stage(&self) -> Stage {
+        self.stage
     }
 
     /// c / m [1/s].
     #[inline(always)]
     pub fn c_m(&self) -> f64 {
-        self.c_m
+        self.stage.c_m
     }
 
     /// Slip force level / m of a slip mode (f_up/m, f_dn/m; 0, or NaN without friction, for
@@ -281,7 +322,7 @@ impl Model {
     /// u'' for a given element force and base acceleration.
     #[inline]
     pub fn accel(&self, v: f64, force: f64, base_acc: f64) -> f64 {
-        -base_acc - (self.c * v + force) * self.inv_m - self.dw_m
+        -base_acc - (self.c * v + force) * self.inv_m - self.stage.dw_m
     }
 }
 

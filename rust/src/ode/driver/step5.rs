@@ -4,7 +4,7 @@
 
 use super::super::dopri::{self, State};
 use super::super::excitation::{sin_cos_short, sin_cos_small, Forcing};
-use super::super::model::{Mode, Model};
+use super::super::model::{Mode, Model, Stage};
 use super::{Attempt, DenseRef, Integrator, Observer};
 use crate::error::Result;
 
@@ -54,7 +54,8 @@ impl Integrator {
 /// The Dormand-Prince step of an attempt of an integrator of `model`.
 #[inline(always)]
 fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepResult {
-    let model = *model;
+    // The stage constants only: a copy of the whole model is a memcpy call per step.
+    let (st, sa) = (model.stage(), model.slip_accel(a.mode));
     let (mode, w, h) = (a.mode, a.w, a.h);
     // One monomorphised step per forcing kind keeps each right-hand side small enough
     // to be inlined into the stages.
@@ -66,17 +67,13 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
                 let mut f = |t: f64, y: &State| -> State {
                     [
                         y[1],
-                        model.stick_accel(y[0], w, y[1], a0 + slope * (t - t0)),
+                        st.stick_accel(y[0], w, y[1], a0 + slope * (t - t0)),
                     ]
                 };
                 dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
             } else {
-                let sa = model.slip_accel(mode);
                 let mut f = |t: f64, y: &State| -> State {
-                    [
-                        y[1],
-                        model.slip_stage_accel(sa, y[1], a0 + slope * (t - t0)),
-                    ]
+                    [y[1], st.slip_accel(sa, y[1], a0 + slope * (t - t0))]
                 };
                 dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
             }
@@ -95,14 +92,14 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
             // the shorter series): the phase rotated from the step start.
             let rot = (zw2, omega, t0, s0, c0);
             if short {
-                harmonic_step(model, a, rtol, atol, rot, sin_cos_short)
+                harmonic_step((st, sa), a, rtol, atol, rot, sin_cos_short)
             } else {
-                harmonic_step(model, a, rtol, atol, rot, sin_cos_small)
+                harmonic_step((st, sa), a, rtol, atol, rot, sin_cos_small)
             }
         }
         fo @ Forcing::Harmonic { .. } => {
             let mut f = |t: f64, y: &State| -> State {
-                [y[1], model.stage_accel(mode, y[0], w, y[1], fo.acc(t))]
+                [y[1], st.accel(mode, sa, y[0], w, y[1], fo.acc(t))]
             };
             dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
         }
@@ -113,7 +110,7 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
 /// step start by `series` (monomorphised per series, so each stage inlines it).
 #[inline(always)]
 fn harmonic_step<S: Fn(f64) -> (f64, f64)>(
-    model: Model,
+    (st, sa): (Stage, f64),
     a: &Attempt,
     rtol: f64,
     atol: f64,
@@ -125,7 +122,7 @@ fn harmonic_step<S: Fn(f64) -> (f64, f64)>(
         let (sd, cd) = series(omega * (t - t0));
         [
             y[1],
-            model.stage_accel(mode, y[0], w, y[1], -zw2 * (s0 * cd + c0 * sd)),
+            st.accel(mode, sa, y[0], w, y[1], -zw2 * (s0 * cd + c0 * sd)),
         ]
     };
     dopri::step(&mut f, a.t0, &a.y0, &a.k1, a.h, rtol, atol)
@@ -133,7 +130,7 @@ fn harmonic_step<S: Fn(f64) -> (f64, f64)>(
 
 /// Right-hand side of K lanes with sampled (linear) forcing.
 struct LinearLanes<const K: usize> {
-    m: Model,
+    m: Stage,
     stick: [bool; K],
     slip_accel: [f64; K],
     c_m: f64,
@@ -216,7 +213,7 @@ fn compute_lanes_generic<const K: usize>(
         }
     }
     let mut f = LinearLanes {
-        m: *model,
+        m: model.stage(),
         stick: std::array::from_fn(|l| a[l].mode == Mode::Stick),
         slip_accel: std::array::from_fn(|l| model.slip_accel(a[l].mode)),
         c_m: model.c_m(),

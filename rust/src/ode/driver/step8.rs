@@ -82,8 +82,9 @@ impl Integrator {
     /// One DOP853 attempt `a` (planned with the DOP853 proposal): rejected (smaller proposal),
     /// handed to DOPRI5 when its dense output may hold an event, or accepted as one segment.
     fn step8<O: Observer>(&mut self, a: &Attempt, obs: &mut O) -> Result<()> {
-        let model = self.model;
+        let model = &self.model;
         let (mode, w, fo) = (a.mode, a.w, a.forcing);
+        let (st, sa) = (model.stage(), model.slip_accel(mode));
         let h = a.h;
         let mut end_phase = None;
         // Base acceleration at the stages: harmonic through the oscillator stages of the
@@ -104,7 +105,7 @@ impl Integrator {
             _ => std::array::from_fn(|i| fo.acc(a.t0 + tableau8::C[i] * h)),
         };
         let mut f = |i: usize, _t: f64, y: &State| -> State {
-            [y[1], model.stage_accel(mode, y[0], w, y[1], base[i])]
+            [y[1], st.accel(mode, sa, y[0], w, y[1], base[i])]
         };
         let mut s = dop853::step(
             &mut f,
