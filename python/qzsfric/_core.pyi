@@ -4,6 +4,7 @@ from typing import Protocol, TypedDict, final
 
 import numpy as np
 from numpy.typing import NDArray
+from typing_extensions import disjoint_base
 
 # The typed errors are the classes of qzsfric._errors (raised from Rust, re-exported here).
 from ._errors import ConvergenceError as ConvergenceError
@@ -15,6 +16,7 @@ _Arr = NDArray[np.float64]
 
 # the module's exports (pyo3 keeps __all__; stubtest checks this list against it)
 __all__ = [
+    "BranchColumns",
     "CancelToken",
     "DESIGN_METRICS",
     "DESIGN_PARAMS",
@@ -389,17 +391,11 @@ class _Stats(TypedDict):
     newton_iterations: int
     refine_evaluations: int
 
-@final
-class HbBranch:
-    """A single-harmonic branch; numpy arrays built once, one per column."""
-    @property
-    def xs(self) -> _Arr: ...
-    @property
-    def xc(self) -> _Arr: ...
+@disjoint_base
+class BranchColumns:
+    """The columns and run data of every branch (the base of HbBranch and MhbBranch)."""
     @property
     def omega(self) -> _Arr: ...
-    @property
-    def u(self) -> _Arr: ...
     @property
     def domega_ds(self) -> _Arr: ...
     @property
@@ -413,12 +409,7 @@ class HbBranch:
     @property
     def floquet2_im(self) -> _Arr: ...
     @property
-    def kink(self) -> NDArray[np.bool_]: ...
-    @property
     def iterations(self) -> NDArray[np.int64]: ...
-    # (kind, Xs, Xc, omega, U, index, smooth, refined)
-    @property
-    def special(self) -> list[tuple[str, float, float, float, float, int, bool, bool]]: ...
     @property
     def status(self) -> str: ...
     @property
@@ -427,6 +418,21 @@ class HbBranch:
     def omega_scale(self) -> float: ...
     @property
     def stats(self) -> _Stats: ...
+
+@final
+class HbBranch(BranchColumns):
+    """A single-harmonic branch; numpy arrays built once, one per column."""
+    @property
+    def xs(self) -> _Arr: ...
+    @property
+    def xc(self) -> _Arr: ...
+    @property
+    def u(self) -> _Arr: ...
+    @property
+    def kink(self) -> NDArray[np.bool_]: ...
+    # (kind, Xs, Xc, omega, U, index, smooth, refined)
+    @property
+    def special(self) -> list[tuple[str, float, float, float, float, int, bool, bool]]: ...
 
 def hb_continue(
     iso: _Isolator, z: float, window: tuple[float, float], options: _ContinuationOptions
@@ -451,14 +457,10 @@ class _MhbStats(_Stats):
     evaluations: int
 
 @final
-class MhbBranch:
+class MhbBranch(BranchColumns):
     """A multi-harmonic (or steady-ratchet) branch; numpy arrays built once, one per column."""
     @property
     def q(self) -> _Arr: ...  # (n_points, n) coefficients of x [m]
-    @property
-    def omega(self) -> _Arr: ...
-    @property
-    def domega_ds(self) -> _Arr: ...
     @property
     def x_pp(self) -> _Arr: ...
     @property
@@ -466,34 +468,16 @@ class MhbBranch:
     @property
     def u_half_range(self) -> _Arr: ...
     @property
-    def max_re(self) -> _Arr: ...
-    @property
     def hill_accuracy(self) -> _Arr: ...
     @property
     def hill_accuracy_dominant(self) -> _Arr: ...
     @property
     def aft_error(self) -> _Arr: ...
     @property
-    def floquet1_re(self) -> _Arr: ...
-    @property
-    def floquet1_im(self) -> _Arr: ...
-    @property
-    def floquet2_re(self) -> _Arr: ...
-    @property
-    def floquet2_im(self) -> _Arr: ...
-    @property
     def stuck(self) -> NDArray[np.bool_]: ...
-    @property
-    def iterations(self) -> NDArray[np.int64]: ...
     # (kind, coefficients [m], omega, index, smooth, refined)
     @property
     def special(self) -> list[tuple[str, list[float], float, int, bool, bool]]: ...
-    @property
-    def status(self) -> str: ...
-    @property
-    def message(self) -> str: ...
-    @property
-    def omega_scale(self) -> float: ...
     @property
     def samples(self) -> int: ...
     @property

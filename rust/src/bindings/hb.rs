@@ -152,32 +152,67 @@ impl PyOptions {
     }
 }
 
-/// A single-harmonic branch as Python reads it: one numpy array per column, built once (no
-/// copy per access). `xs`, `xc`, `u` [m], `omega` [rad/s], `max_re` and the two Floquet
-/// exponents [1/s]; `special` as (kind, Xs [m], Xc [m], omega [rad/s], U [m], index, smooth,
-/// refined).
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct HbBranch {
-    xs: Col,
-    xc: Col,
+/// The columns and run data of every branch, the base class of [`HbBranch`] and
+/// `MhbBranch`: one numpy array per column, built once (no copy per access). `omega`
+/// [rad/s], `domega_ds`, `max_re` and the two Floquet exponents [1/s], the Newton `iterations`
+/// per point; the run's `status`, `message`, `omega_scale` [rad/s] and work counters `stats`.
+#[pyclass(module = "qzsfric._core", frozen, get_all, subclass)]
+pub(crate) struct BranchColumns {
     omega: Col,
-    u: Col,
     domega_ds: Col,
     max_re: Col,
     floquet1_re: Col,
     floquet1_im: Col,
     floquet2_re: Col,
     floquet2_im: Col,
-    kink: Py<PyArray1<bool>>,
     iterations: Py<PyArray1<i64>>,
-    special: Vec<Special>,
     status: &'static str,
     message: String,
     omega_scale: f64,
     stats: Py<PyDict>,
 }
 
-type Col = Py<PyArray1<f64>>;
+pub(crate) type Col = Py<PyArray1<f64>>;
+
+/// What [`branch_columns`] reads of a point: omega [rad/s], d omega / ds, max Re of the
+/// Floquet exponents and the two exponents [1/s], Newton iterations.
+pub(crate) type PointColumns = (f64, f64, f64, [Complex64; 2], usize);
+
+/// The [`BranchColumns`] of `br`, each point read by `pt`; `samples`: see [`stats`].
+pub(crate) fn branch_columns<P, S>(
+    py: Python<'_>,
+    br: &crate::cont::Branch<P, S>,
+    pt: impl Fn(&P) -> PointColumns,
+    samples: Option<usize>,
+) -> PyResult<BranchColumns> {
+    let c: Vec<PointColumns> = br.points.iter().map(pt).collect();
+    Ok(BranchColumns {
+        omega: column(py, &c, |x| x.0),
+        domega_ds: column(py, &c, |x| x.1),
+        max_re: column(py, &c, |x| x.2),
+        floquet1_re: column(py, &c, |x| x.3[0].re),
+        floquet1_im: column(py, &c, |x| x.3[0].im),
+        floquet2_re: column(py, &c, |x| x.3[1].re),
+        floquet2_im: column(py, &c, |x| x.3[1].im),
+        iterations: column(py, &c, |x| x.4 as i64),
+        status: br.status.name(),
+        message: br.message.clone(),
+        omega_scale: br.omega_scale,
+        stats: stats(py, br, samples)?.unbind(),
+    })
+}
+
+/// A single-harmonic branch as Python reads it, with the [`BranchColumns`]: `xs`, `xc`, `u`
+/// [m], `kink`; `special` as (kind, Xs [m], Xc [m], omega [rad/s], U [m], index, smooth,
+/// refined).
+#[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
+pub(crate) struct HbBranch {
+    xs: Col,
+    xc: Col,
+    u: Col,
+    kink: Py<PyArray1<bool>>,
+    special: Vec<Special>,
+}
 
 /// The whole continuation on the window (w_min, w_max) [rad/s] as an [`HbBranch`].
 #[pyfunction]
@@ -187,7 +222,7 @@ fn hb_continue(
     z: f64,
     window: (f64, f64),
     options: PyOptions,
-) -> PyResult<HbBranch> {
+) -> PyResult<Py<HbBranch>> {
     let iso = iso.core()?;
     let hb = Hb1::new(&iso, z)?;
     let opt = options.core(&iso, window, true);
@@ -210,25 +245,19 @@ fn hb_continue(
             )
         })
         .collect();
-    Ok(HbBranch {
+    let f = |q: &crate::hb::BranchPoint| {
+        let fl = &q.floquet_in;
+        (q.omega, q.t_out[2], fl.max_re, fl.exponents, q.iterations)
+    };
+    let base = branch_columns(py, &br, f, None)?;
+    let sub = HbBranch {
         xs: col(|q| q.xs),
         xc: col(|q| q.xc),
-        omega: col(|q| q.omega),
         u: col(|q| q.u),
-        domega_ds: col(|q| q.t_out[2]),
-        max_re: col(|q| q.floquet_in.max_re),
-        floquet1_re: col(|q| q.floquet_in.exponents[0].re),
-        floquet1_im: col(|q| q.floquet_in.exponents[0].im),
-        floquet2_re: col(|q| q.floquet_in.exponents[1].re),
-        floquet2_im: col(|q| q.floquet_in.exponents[1].im),
         kink: column(py, p, |q| q.kink),
-        iterations: column(py, p, |q| q.iterations as i64),
         special,
-        status: br.status.name(),
-        message: br.message.clone(),
-        omega_scale: br.omega_scale,
-        stats: stats(py, &br, None)?.unbind(),
-    })
+    };
+    Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
 }
 
 /// The work counters of a branch as a dict; `samples`: the AFT samples of a multi-harmonic
@@ -254,6 +283,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(hb_correct, m)?)?;
     m.add_function(wrap_pyfunction!(floquet_exponents, m)?)?;
     m.add_function(wrap_pyfunction!(hb_continue, m)?)?;
+    m.add_class::<BranchColumns>()?;
     m.add_class::<HbBranch>()?;
     Ok(())
 }

@@ -3,9 +3,8 @@
 
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
-use super::hb::{column, stats, PyOptions};
+use super::hb::{branch_columns, column, BranchColumns, Col, PyOptions};
 use super::{poll_signals, slice, PyIsolator};
 use crate::cont::RunBranch;
 use crate::mhb::continuation::{MhbContinuation, MhbPoint, MhbSpecial};
@@ -126,48 +125,34 @@ fn mhb_hill(
     ))
 }
 
-/// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it: one
-/// numpy array per column, built once (no copy per access). `q` (n_points, n): coefficients of
-/// x [m] in layout order; `omega` [rad/s]; `x_pp`, `u_pp`, `u_half_range` [m]; `max_re` and the
-/// two Floquet exponents [1/s]; `special` as (kind, coefficients [m], omega [rad/s], index,
+/// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it, with
+/// the [`BranchColumns`]: `q` (n_points, n): coefficients of x [m] in layout order; `x_pp`,
+/// `u_pp`, `u_half_range` [m]; `special` as (kind, coefficients [m], omega [rad/s], index,
 /// smooth, refined); `drift_per_cycle` [m] and `level` [m] only on the ratchet branch.
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
+#[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
 pub(crate) struct MhbBranch {
     q: Py<PyArray2<f64>>,
-    omega: Col,
-    domega_ds: Col,
     x_pp: Col,
     u_pp: Col,
     u_half_range: Col,
-    max_re: Col,
     hill_accuracy: Col,
     hill_accuracy_dominant: Col,
     aft_error: Col,
-    floquet1_re: Col,
-    floquet1_im: Col,
-    floquet2_re: Col,
-    floquet2_im: Col,
     stuck: Py<PyArray1<bool>>,
-    iterations: Py<PyArray1<i64>>,
     special: Vec<Special>,
-    status: &'static str,
-    message: String,
-    omega_scale: f64,
     samples: usize,
-    stats: Py<PyDict>,
     drift_per_cycle: Option<Col>,
     level: Option<Col>,
 }
 
-type Col = Py<PyArray1<f64>>;
-
-/// The [`MhbBranch`] of `br` (of `MhbPoint`s or `RatchetPoint`s) with `samples` per period;
-/// the ratchet columns are `None`.
+/// The [`MhbBranch`] of `br` (of `MhbPoint`s or `RatchetPoint`s) with `samples` per period,
+/// with the ratchet columns `drift_per_cycle` and `level` (`None` off the ratchet branch).
 fn mhb_branch<X>(
     py: Python<'_>,
     br: &crate::cont::Branch<MhbPoint<X>, MhbSpecial>,
     samples: usize,
-) -> PyResult<MhbBranch> {
+    ratchet: Option<(Col, Col)>,
+) -> PyResult<Py<MhbBranch>> {
     let p = &br.points;
     let n = p.first().map(|x| x.q.len()).unwrap_or(0);
     let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
@@ -177,23 +162,18 @@ fn mhb_branch<X>(
         array2(py, &q)?
     };
     let col = |f: fn(&MhbPoint<X>) -> f64| column(py, p, f);
-    Ok(MhbBranch {
+    let f = |x: &MhbPoint<X>| (x.omega, x.t[n], x.max_re, x.floquet, x.iterations);
+    let base = branch_columns(py, br, f, Some(samples))?;
+    let (drift_per_cycle, level) = ratchet.unzip();
+    let sub = MhbBranch {
         q: qa.unbind(),
-        omega: col(|x| x.omega),
-        domega_ds: column(py, p, |x| x.t[n]),
         x_pp: col(|x| x.x_pp),
         u_pp: col(|x| x.u_pp),
         u_half_range: col(|x| x.u_half_range),
-        max_re: col(|x| x.max_re),
         hill_accuracy: col(|x| x.hill_accuracy),
         hill_accuracy_dominant: col(|x| x.hill_accuracy_dominant),
         aft_error: col(|x| x.aft_error),
-        floquet1_re: col(|x| x.floquet[0].re),
-        floquet1_im: col(|x| x.floquet[0].im),
-        floquet2_re: col(|x| x.floquet[1].re),
-        floquet2_im: col(|x| x.floquet[1].im),
         stuck: column(py, p, |x| x.stuck),
-        iterations: column(py, p, |x| x.iterations as i64),
         special: br
             .special
             .iter()
@@ -208,14 +188,11 @@ fn mhb_branch<X>(
                 )
             })
             .collect(),
-        status: br.status.name(),
-        message: br.message.clone(),
-        omega_scale: br.omega_scale,
         samples,
-        stats: stats(py, br, Some(samples))?.unbind(),
-        drift_per_cycle: None,
-        level: None,
-    })
+        drift_per_cycle,
+        level,
+    };
+    Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
 }
 
 /// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
@@ -229,12 +206,12 @@ fn mhb_continue(
     options: PyOptions,
     aft: Aft,
     hill: bool,
-) -> PyResult<MhbBranch> {
+) -> PyResult<Py<MhbBranch>> {
     let mhb = build(iso, z, aft)?;
     let samples = mhb.samples();
     let opt = options.core(mhb.isolator(), window, hill);
     let br = py.detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))?;
-    mhb_branch(py, &br, samples)
+    mhb_branch(py, &br, samples, None)
 }
 
 /// The steady ratchet (the isolator's static load through the contact and its payload
@@ -250,7 +227,7 @@ fn ratchet_continue(
     options: PyOptions,
     aft: (usize, usize),
     hill: bool,
-) -> PyResult<MhbBranch> {
+) -> PyResult<Py<MhbBranch>> {
     use crate::mhb::ratchet::{Ratchet, RatchetContinuation};
     let mhb = build(iso, z, (aft.0, true, aft.1))?;
     let samples = mhb.samples();
@@ -258,11 +235,9 @@ fn ratchet_continue(
     let core = *mhb.isolator();
     let pr = Ratchet::new(mhb, core.static_load, core.payload_mismatch)?;
     let br = py.detach(|| RatchetContinuation::run_with_check(pr, &opt, &mut poll_signals))?;
-    Ok(MhbBranch {
-        drift_per_cycle: Some(column(py, &br.points, |x| x.extra.delta)),
-        level: Some(column(py, &br.points, |x| x.extra.level)),
-        ..mhb_branch(py, &br, samples)?
-    })
+    let drift = column(py, &br.points, |x| x.extra.delta);
+    let level = column(py, &br.points, |x| x.extra.level);
+    mhb_branch(py, &br, samples, Some((drift, level)))
 }
 
 /// The documented sample-count rule N(H).

@@ -43,8 +43,6 @@ pub struct Model {
     pub sf: f64,
     k0: f64,
     kg: f64,
-    a: f64,
-    a2: f64,
     /// The constants of the stage right-hand side (c/m, k0/m, (kh L0/a)/m, dW/m, a, a^2).
     stage: Stage,
     /// slip_force/m.
@@ -122,12 +120,6 @@ impl Stage {
         s * self.k0_m + (self.kg_m * s * s2) / (r * (r + self.a))
     }
 
-    /// c / m [1/s].
-    #[inline(always)]
-    pub fn c_m(&self) -> f64 {
-        self.c_m
-    }
-
     /// dW / m [m/s^2].
     #[inline(always)]
     pub fn dw_m(&self) -> f64 {
@@ -174,8 +166,6 @@ impl Model {
             sf: iso.slip_force,
             k0: iso.k0(),
             kg: iso.kg(),
-            a: iso.a,
-            a2: iso.a * iso.a,
             stage: Stage {
                 c_m: iso.c() / iso.m,
                 k0_m: iso.k0() / iso.m,
@@ -222,16 +212,16 @@ impl Model {
     #[inline]
     pub fn g(&self, s: f64) -> f64 {
         let s2 = s * s;
-        let r = (s2 + self.a2).sqrt();
-        s * (self.k0 + self.kg * s2 / (r * (r + self.a)))
+        let r = (s2 + self.stage.a2).sqrt();
+        s * (self.k0 + self.kg * s2 / (r * (r + self.stage.a)))
     }
 
     /// Stored spring energy G(s) = int_0^s g = (s^2/2) (k0 + (kh L0/a) s^2 / (r + a)^2).
     #[inline]
     pub fn energy(&self, s: f64) -> f64 {
         let s2 = s * s;
-        let r = (s2 + self.a2).sqrt();
-        let rpa = r + self.a;
+        let r = (s2 + self.stage.a2).sqrt();
+        let rpa = r + self.stage.a;
         0.5 * s2 * (self.k0 + self.kg * s2 / (rpa * rpa))
     }
 

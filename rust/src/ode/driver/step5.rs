@@ -65,10 +65,7 @@ fn compute_one(model: &Model, rtol: f64, atol: f64, a: &Attempt) -> dopri::StepR
         Forcing::Linear { t0, a0, slope } => {
             if mode == Mode::Stick {
                 let mut f = |t: f64, y: &State| -> State {
-                    [
-                        y[1],
-                        st.stick_accel(y[0], w, y[1], a0 + slope * (t - t0)),
-                    ]
+                    [y[1], st.stick_accel(y[0], w, y[1], a0 + slope * (t - t0))]
                 };
                 dopri::step(&mut f, a.t0, &a.y0, &a.k1, h, rtol, atol)
             } else {
