@@ -46,7 +46,9 @@ def test_design_example_is_printed_and_runs(tmp_path, capsys):
     # (worst case over Zhat) that no other admissible design beats in both, by brute force
     assert "Pareto front" in summary
     assert (out / "pareto_front.png").stat().st_size > 5000
-    front = pd.read_csv(out / "pareto_front.csv")
+    # round-trip parsing: the CSV holds shortest-repr floats, which the default parser of
+    # pandas 2.x may read one ulp off (pandas 3 reads them exactly)
+    front = pd.read_csv(out / "pareto_front.csv", float_precision="round_trip")
     worst = want[["peak_T_abs", "stroke"]].max(dim="Zhat")
     ok = (
         (want["isolation_onset"] <= 60.0).all(dim="Zhat")

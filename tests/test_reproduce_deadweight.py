@@ -48,11 +48,11 @@ def test_csv_columns_and_summary_rows(quick_run):
         ],
     }
     for stem, cols in expected.items():
-        df = pd.read_csv(out / f"{stem}.csv")
+        df = pd.read_csv(out / f"{stem}.csv", float_precision="round_trip")
         assert len(df) > 0, stem
         for c in cols:
             assert c in df.columns, (stem, c)
-    sink = pd.read_csv(out / "deadweight_sink_rate.csv")
+    sink = pd.read_csv(out / "deadweight_sink_rate.csv", float_precision="round_trip")
     # the slider position at the four wander times, with and without the static load
     assert sum(c.startswith("w_m@t=") for c in sink.columns) == 4
     assert sum(c.startswith("no_load_w_m@t=") for c in sink.columns) == 4
@@ -79,7 +79,7 @@ def test_sweep_drift_agrees_with_harmonic_balance(quick_run):
     2-3x and 1.8x margin); the contact state (stuck or slipping) must agree at every step.
     """
     R, out = quick_run
-    df = pd.read_csv(out / "deadweight_sweep_drift.csv")
+    df = pd.read_csv(out / "deadweight_sweep_drift.csv", float_precision="round_trip")
     iso = qf.Isolator.paper().with_deadweight()
     wn = iso.omega_n
     # the section's sweep: the Fig 5 protocol at the quick run's step
@@ -111,7 +111,7 @@ def test_sink_rate_equals_direct_monte_carlo(quick_run):
     (bit for bit in the integrator; 1e-12 relative allows for the CSV's decimal round trip)."""
     R, out = quick_run
     assert (R.n_runs, R.duration) == (4, 20.0)
-    df = pd.read_csv(out / "deadweight_sink_rate.csv")
+    df = pd.read_csv(out / "deadweight_sink_rate.csv", float_precision="round_trip")
     iso = qf.Isolator.paper().with_deadweight()
     kw = dict(duration=20.0, seed=1, transient=2.0, nperseg=4096, progress=False)
     mc = qf.monte_carlo(iso, 4, qf.g2_per_hz(0.1), **kw)
