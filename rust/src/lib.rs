@@ -8,6 +8,7 @@
 //! `s = u - w` deflection of the QZS spring, `g(s)` its force, `d = g^-1(slip_force)` the
 //! deflection at which the contact slips.
 
+pub mod alloc;
 pub mod cont;
 pub mod design;
 pub mod error;
@@ -23,6 +24,11 @@ mod testing;
 
 #[cfg(feature = "python")]
 mod bindings;
+
+/// The extension's allocator: see [`alloc`].
+#[cfg(feature = "python")]
+#[global_allocator]
+static GLOBAL: alloc::Huge = alloc::Huge;
 
 pub use error::{QzsError, Result};
 pub use hb::{Branch, ContinuationOptions, Hb1};

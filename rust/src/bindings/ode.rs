@@ -37,10 +37,7 @@ impl PyExcitation<'_> {
         Ok(match self {
             PyExcitation::Harmonic { z, omega } => Excitation::harmonic(*z, *omega)?,
             PyExcitation::Sampled { acc, fs } => {
-                let acc = slice(acc, "acc")?;
-                let mut v = crate::ode::output::buffer(acc.len());
-                v.extend_from_slice(acc);
-                Excitation::sampled(v, *fs)?
+                Excitation::sampled(slice(acc, "acc")?.to_vec(), *fs)?
             }
         })
     }

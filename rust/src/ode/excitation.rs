@@ -82,8 +82,8 @@ impl Sampled {
         let acc = &self.acc;
         let n = acc.len();
         let dt = 1.0 / self.fs;
-        let mut vel = super::output::buffer(n);
-        let mut disp = super::output::buffer(n);
+        let mut vel = Vec::with_capacity(n);
+        let mut disp = Vec::with_capacity(n);
         let (mut v, mut z) = (0.0, 0.0);
         vel.push(v);
         disp.push(z);

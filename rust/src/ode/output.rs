@@ -90,33 +90,6 @@ pub struct Trajectory {
     pub slipping: Vec<bool>,
 }
 
-/// `Vec::with_capacity(cap)`, with the kernel asked to back a buffer of 2 MiB or more with
-/// transparent huge pages (`madvise(MADV_HUGEPAGE)`, as numpy does for its large arrays). The
-/// 2 MiB-aligned part of the buffer then takes one page fault per 2 MiB instead of 512: a 100 s
-/// run at 5 kHz with its trajectory recorded takes about 5,300 page faults instead of about
-/// 9,900 and 6-10 % less time on a 2-vCPU virtual machine. The contents and every number
-/// computed from them are the same either way; where the kernel declines (huge pages off,
-/// another system), nothing changes.
-pub fn buffer<T>(cap: usize) -> Vec<T> {
-    let v = Vec::with_capacity(cap);
-    #[cfg(target_os = "linux")]
-    {
-        const PAGE: usize = 4096;
-        let (addr, len) = (
-            v.as_ptr() as usize,
-            cap.saturating_mul(std::mem::size_of::<T>()),
-        );
-        let (start, end) = (addr.next_multiple_of(PAGE), (addr + len) / PAGE * PAGE);
-        if len >= 2 << 20 && end > start {
-            // SAFETY: [start, end) is whole pages inside the allocation just made, not yet
-            // touched; MADV_HUGEPAGE changes only how the kernel backs them (its error is
-            // ignored: the buffer then stays on normal pages).
-            unsafe { libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE) };
-        }
-    }
-    v
-}
-
 /// Records samples at t = j / fs (see [`sample_count`], [`sample_time`]).
 pub struct Recorder {
     fs: f64,
@@ -132,7 +105,7 @@ impl Recorder {
     pub fn new(fs: f64, t_end: f64) -> Self {
         let n = sample_count(fs, t_end);
         let cap = n.min(1 << 28) as usize;
-        let v = || buffer(cap);
+        let v = || Vec::with_capacity(cap);
         Recorder {
             fs,
             t_end,
@@ -147,7 +120,7 @@ impl Recorder {
                 w: v(),
                 force: v(),
                 acc: v(),
-                slipping: buffer(cap),
+                slipping: Vec::with_capacity(cap),
             },
         }
     }
@@ -505,43 +478,6 @@ impl Observer for SummaryObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn large_buffers_are_advised_for_huge_pages() {
-        // An empty Vec of the capacity asked for; where the kernel has transparent huge pages
-        // (the sysfs switch exists), the whole pages inside a large buffer carry the "hg"
-        // (MADV_HUGEPAGE) flag in /proc/self/smaps, and a small buffer is left alone.
-        let big: Vec<f64> = buffer(1 << 20);
-        let small: Vec<f64> = buffer(1000);
-        assert!(big.is_empty() && big.capacity() >= 1 << 20 && small.capacity() >= 1000);
-        let thp = std::path::Path::new("/sys/kernel/mm/transparent_hugepage/enabled");
-        if !(cfg!(target_os = "linux") && thp.exists()) {
-            return;
-        }
-        let smaps = std::fs::read_to_string("/proc/self/smaps").unwrap();
-        let flags_at = |addr: usize| -> String {
-            let mut inside = false;
-            for line in smaps.lines() {
-                if let Some((range, _)) = line.split_once(' ') {
-                    if let Some((lo, hi)) = range.split_once('-') {
-                        if let (Ok(lo), Ok(hi)) =
-                            (usize::from_str_radix(lo, 16), usize::from_str_radix(hi, 16))
-                        {
-                            inside = lo <= addr && addr < hi;
-                            continue;
-                        }
-                    }
-                }
-                if inside && line.starts_with("VmFlags:") {
-                    return line.to_string();
-                }
-            }
-            panic!("no mapping holds {addr:#x}");
-        };
-        let mid = big.as_ptr() as usize + (4 << 20); // the middle of its 8 MiB
-        assert!(flags_at(mid).contains(" hg"), "{}", flags_at(mid));
-        assert!(!flags_at(small.as_ptr() as usize).contains(" hg"));
-    }
 
     #[test]
     fn closed_form_energy_integrals_match_gauss_legendre() {
