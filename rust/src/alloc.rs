@@ -5,9 +5,9 @@
 //! that the kernel backs it with one page fault per 2 MiB instead of one per 4 KiB. Smaller
 //! allocations, and every allocation off Linux, go to the system allocator unchanged.
 //!
-//! A 100 s run at 5 kHz with its trajectory recorded allocates eleven buffers of 0.5-4 MB;
-//! on a 2-vCPU virtual machine each 4 KiB page fault costs about 2 us, some 20 ms of a 100 ms
-//! run in all. Contents are never touched: the numbers are the same with or without it.
+//! A 100 s run at 5 kHz with its trajectory recorded allocates eleven buffers of 0.5-4 MB,
+//! about 9,900 page faults of 4 KiB; on a 2-vCPU virtual machine each costs about 3 us, some
+//! 30 ms of a 100 ms run in all (20 faults with this allocator). Contents are never touched: the numbers are the same with or without it.
 //! A Rust program can install it with `#[global_allocator] static A: qzsfric::alloc::Huge =
 //! qzsfric::alloc::Huge;`.
 
