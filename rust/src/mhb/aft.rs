@@ -1042,10 +1042,23 @@ impl Mhb {
 pub fn half_peak_to_peak(layout: &Layout, q: &[f64], n: usize) -> f64 {
     let n = n.clamp(8, MAX_SAMPLES);
     let h = 2.0 * PI / n as f64;
-    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
-    for j in 0..n {
+    let samples = (0..n).map(|j| {
         let th = j as f64 * h;
-        let (v, _, _) = layout.eval3(q, th);
+        (th, layout.eval3(q, th).0)
+    });
+    refined_half_range(layout, q, h, samples)
+}
+
+/// (max - min)/2 of the polynomial `q`: the extremes of `samples` (theta, value), spaced `h`,
+/// refined by Newton on the derivative (steps limited to `h`).
+fn refined_half_range(
+    layout: &Layout,
+    q: &[f64],
+    h: f64,
+    samples: impl Iterator<Item = (f64, f64)>,
+) -> f64 {
+    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
+    for (th, v) in samples {
         if v > vmax {
             (vmax, tmax) = (v, th);
         }
@@ -1071,6 +1084,21 @@ pub fn half_peak_to_peak(layout: &Layout, q: &[f64], n: usize) -> f64 {
     vmax = vmax.max(refine(tmax));
     vmin = vmin.min(refine(tmin));
     0.5 * (vmax - vmin)
+}
+
+impl Mhb {
+    /// [`half_peak_to_peak`] of coefficients `q` on this balance's layout over its own N
+    /// samples, read from its basis table (one matrix-vector product instead of a sine and a
+    /// cosine per order and sample), refined the same way.
+    pub fn half_peak_to_peak(&self, q: &[f64]) -> f64 {
+        let v = &self.phi * DVector::from_column_slice(q);
+        let n = self.n as f64;
+        let samples = v
+            .iter()
+            .enumerate()
+            .map(|(j, &x)| (2.0 * PI * j as f64 / n, x));
+        refined_half_range(&self.layout, q, 2.0 * PI / n, samples)
+    }
 }
 
 /// Brute-force reference of the march: the return mapping (stuck while `s_dn <= u - w <=
@@ -1128,6 +1156,36 @@ mod tests {
         }
         q[lay.sin_index(1).unwrap()] += z;
         q
+    }
+
+    #[test]
+    fn half_peak_to_peak_from_the_basis_table_matches_the_direct_one_and_brute_force() {
+        // The table's samples sum the same products in another order and place theta_j by
+        // 2 pi j / N instead of j (2 pi / N): the Newton-refined extremes agree to rounding
+        // (1e-15 relative), and both with the max - min of 2^20 samples (whose own error is
+        // below (pi / 2^20)^2 / 2 * 49 ~ 2e-10 relative at order 7).
+        let iso = Isolator::paper();
+        let z = 0.055 * iso.a;
+        for lay in [Layout::odd(7).unwrap(), Layout::full(5).unwrap()] {
+            let mhb = Mhb::new(&iso, z, lay.clone(), 128).unwrap();
+            for (u1, seed) in [
+                (0.5 * mhb.d(), 0.3),
+                (2.5 * mhb.d(), 1.1),
+                (8.0 * mhb.d(), 2.0),
+            ] {
+                let q = coeffs(&lay, z, u1, seed);
+                let (a, b) = (mhb.half_peak_to_peak(&q), half_peak_to_peak(&lay, &q, 128));
+                assert!((a - b).abs() <= 1e-15 * b.abs(), "{lay:?}: {a} vs {b}");
+                let m = 1 << 20;
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for j in 0..m {
+                    let v = lay.eval3(&q, 2.0 * PI * j as f64 / m as f64).0;
+                    (lo, hi) = (lo.min(v), hi.max(v));
+                }
+                let brute = 0.5 * (hi - lo);
+                assert!((a - brute).abs() <= 1e-9 * brute && a >= brute * (1.0 - 1e-15));
+            }
+        }
     }
 
     #[test]

@@ -21,7 +21,7 @@ use crate::cont::{self, BranchProblem, Constraint, RunBranch, Test};
 use crate::error::{invalid, QzsError, Result};
 use crate::hb::continuation::Continuation as Hb1Continuation;
 use crate::hb::Hb1;
-use crate::mhb::aft::{half_peak_to_peak, Layout, Mhb, MhbEval};
+use crate::mhb::aft::{Layout, Mhb, MhbEval};
 use crate::model::params::Isolator;
 use crate::poll::Poll;
 
@@ -112,8 +112,8 @@ impl<X> MhbPoint<X> {
     /// The half peak-to-peak of x and u, sampled on `m`'s grid.
     pub(crate) fn set_peak_to_peak(&mut self, m: &Mhb) {
         let uq = m.relative(&self.q);
-        self.x_pp = half_peak_to_peak(m.layout(), &self.q, m.samples());
-        self.u_pp = half_peak_to_peak(m.layout(), &uq, m.samples());
+        self.x_pp = m.half_peak_to_peak(&self.q);
+        self.u_pp = m.half_peak_to_peak(&uq);
     }
 }
 
