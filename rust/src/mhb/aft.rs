@@ -543,8 +543,7 @@ impl Mhb {
                 }
             }
         }
-        let mut dfdq = DMatrix::zeros(n, nc);
-        let mut dfdd = vec![0.0; n];
+        let dfdd = vec![0.0; n];
         let mut f = vec![0.0; n];
         // global extremes (over samples and turning points)
         let (mut imax, mut umax) = (Visit::Sample(0), us[0]);
@@ -593,13 +592,12 @@ impl Mhb {
             if let Some(a) = anchor {
                 grad(a, &mut ga);
             }
+            let mut ks = vec![0.0; n];
             for j in 0..n {
-                let (g, k) = self.iso.force_and_stiffness(us[j] - w);
-                f[j] = g;
-                for c in 0..nc {
-                    dfdq[(j, c)] = k * (self.phi[(j, c)] - ga[c]);
-                }
+                (f[j], ks[j]) = self.iso.force_and_stiffness(us[j] - w);
             }
+            // every entry written once: no zeroed N x n block first
+            let dfdq = DMatrix::from_fn(n, nc, |j, c| ks[j] * (self.phi[(j, c)] - ga[c]));
             return March {
                 f,
                 dfdq,
@@ -615,6 +613,8 @@ impl Mhb {
                 dcorr_dd: DVector::zeros(nc),
             };
         }
+        let mut dfdq = DMatrix::zeros(n, nc);
+        let mut dfdd = dfdd;
         // slipping: start at the global maximum with w = umax - s_up (at the minimum with
         // w = umin - s_dn for a negative drift, see `march_drift`)
         let istart = if delta < 0.0 { imin } else { imax };
