@@ -156,20 +156,8 @@ impl Sampled {
     /// of [`Sampled::step_index`]) with one floor: the two share the sample count k.
     #[inline(always)]
     fn plan(&self, t: f64) -> (f64, Forcing) {
-        let x = t * self.fs;
-        // t >= 0 in every caller: truncation is floor. Through i64 (one instruction on
-        // x86-64, where a conversion to u64 takes a branchy sequence): the same values for
-        // 0 <= x < 2^63, far beyond any sample count.
-        let mut k = (x.max(0.0) as i64) as f64 + 1.0;
-        if k - x < 1e-6 {
-            k += 1.0;
-        }
-        let last = self.acc.len() - 2;
-        let i = if k < 1.0 {
-            0
-        } else {
-            (((k - 1.0) as i64) as usize).min(last)
-        };
+        let k = self.break_count(t);
+        let i = self.interval(k);
         let a0 = self.acc[i];
         let f = Forcing::Linear {
             t0: i as f64 / self.fs,
@@ -183,31 +171,39 @@ impl Sampled {
     /// [`Sampled::next_break`]`(t)`), clamped to the valid range.
     #[inline]
     fn step_index(&self, t: f64) -> usize {
-        let x = t * self.fs;
-        // t >= 0 in every caller: truncation is floor.
-        let mut k = (x.max(0.0) as u64) as f64 + 1.0;
-        if k - x < 1e-6 {
-            k += 1.0;
-        }
-        let last = self.acc.len() - 2;
-        if k < 1.0 {
-            0
-        } else {
-            ((k - 1.0) as usize).min(last)
-        }
+        self.interval(self.break_count(t))
     }
 
     /// The first sample time strictly after t (ignoring samples within 1e-6 of a sample
     /// interval of t, so that rounding never produces a step of a few ulps).
     #[inline]
     fn next_break(&self, t: f64) -> f64 {
+        self.break_count(t) / self.fs
+    }
+
+    /// The sample count k of [`Sampled::next_break`]`(t)` = k / fs. t >= 0 in every caller:
+    /// truncation is floor. Through i64 (one instruction on x86-64, where a conversion to u64
+    /// takes a branchy sequence): the same values for 0 <= t fs < 2^63, far beyond any sample
+    /// count.
+    #[inline(always)]
+    fn break_count(&self, t: f64) -> f64 {
         let x = t * self.fs;
-        // t >= 0 in every caller: truncation is floor.
-        let mut k = (x.max(0.0) as u64) as f64 + 1.0;
+        let k = (x.max(0.0) as i64) as f64 + 1.0;
         if k - x < 1e-6 {
-            k += 1.0;
+            k + 1.0
+        } else {
+            k
         }
-        k / self.fs
+    }
+
+    /// The sample interval that ends at sample count k, clamped to the valid range.
+    #[inline(always)]
+    fn interval(&self, k: f64) -> usize {
+        if k < 1.0 {
+            0
+        } else {
+            (((k - 1.0) as i64) as usize).min(self.acc.len() - 2)
+        }
     }
 }
 
