@@ -19,14 +19,16 @@ pub struct Huge;
 /// Size of a transparent huge page on x86-64 and aarch64 with 4 KiB pages [bytes].
 const HUGE: usize = 2 << 20;
 
-/// Whether an allocation of layout `l` takes a mapping of its own.
+/// Whether an allocation of layout `l` takes a mapping of its own (its alignment at most
+/// 4 KiB, the page alignment a moved mapping keeps).
 #[inline]
 fn large(l: &Layout) -> bool {
-    cfg!(target_os = "linux") && l.size() >= HUGE && l.align() <= HUGE
+    cfg!(target_os = "linux") && l.size() >= HUGE && l.align() <= 4096
 }
 
 // SAFETY: a large layout gets a fresh private mapping of at least its size, aligned to 2 MiB
-// (so to its alignment), zero-filled, used by nothing else, and unmapped only by `dealloc`
+// (a mapping moved by `realloc` stays page-aligned: 4 KiB, so to the layout's alignment),
+// zero-filled, used by nothing else, and unmapped only by `dealloc`
 // of the same layout; everything else is the system allocator's, with the layout it was
 // given. Whether a layout is large depends on the layout alone, so every block is freed by
 // the allocator that made it.
