@@ -54,6 +54,8 @@ def test_ctrl_c_stops_a_long_simulation_promptly(tmp_path):
     script.write_text(
         textwrap.dedent(
             """
+        import signal
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # even if launched ignoring it
         import qzsfric as qf
         print("start", flush=True)
         try:
@@ -83,6 +85,8 @@ def test_ctrl_c_stops_a_long_multi_harmonic_continuation_promptly(tmp_path):
     script.write_text(
         textwrap.dedent(
             """
+        import signal
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # even if launched ignoring it
         import qzsfric as qf
         iso = qf.Isolator.paper()
         wn = iso.omega_n

@@ -147,6 +147,8 @@ def test_ctrl_c_stops_promptly_and_reports_what_finished(tmp_path):
     script.write_text(
         textwrap.dedent(
             """
+        import signal
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # even if launched ignoring it
         import qzsfric as qf, time, warnings
         warnings.simplefilter("ignore")
         print("start", flush=True)
