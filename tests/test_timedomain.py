@@ -56,6 +56,7 @@ def test_invalid_arguments_name_themselves(call, name):
         call()
     msg = str(ei.value)
     assert msg.startswith(name) and "allowed" in msg, msg
+    assert "  " not in msg, msg  # one line, no stray runs of spaces
 
 
 def test_zeno_and_step_limits_raise_solver_error():

@@ -7,8 +7,8 @@
 //!
 //! A 100 s run at 5 kHz with its trajectory recorded allocates eleven buffers of 0.5-4 MB,
 //! about 9,900 page faults of 4 KiB; on a 2-vCPU virtual machine each costs about 3 us, some
-//! 30 ms of a 100 ms run in all (20 faults with this allocator). Contents are never touched: the numbers are the same with or without it.
-//! A Rust program can install it with `#[global_allocator] static A: qzsfric::alloc::Huge =
+//! 30 ms of a 100 ms run in all (20 faults with this allocator). Contents are never touched:
+//! the numbers are the same with or without it. A Rust program can install it with `#[global_allocator] static A: qzsfric::alloc::Huge =
 //! qzsfric::alloc::Huge;`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -204,8 +204,8 @@ mod tests {
             assert!((0..1000).all(|i| *r.add(i) == i as f64));
             a.dealloc(r as *mut u8, Layout::array::<f64>(1000).unwrap());
         }
-        // small blocks are the system allocator's (not on a huge-page boundary of their own)
-        let v: Vec<u8> = Vec::with_capacity(100);
-        assert!(!large(&Layout::array::<u8>(100).unwrap()) && v.capacity() >= 100);
+        // the system allocator keeps what is below 2 MiB or aligned beyond a page
+        let at = |size, align| large(&Layout::from_size_align(size, align).unwrap());
+        assert!(at(HUGE, 8) && at(HUGE, 4096) && !at(HUGE - 1, 8) && !at(HUGE, 8192));
     }
 }

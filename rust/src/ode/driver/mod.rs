@@ -267,7 +267,9 @@ impl Integrator {
                 let sg = sigma as f64;
                 if f != model.slip_level(sg) {
                     if model.bistable() {
-                        return invalid("u0 - w0", init.u - it.w, "a spring deflection with static_load - slip_force <=                                       g(u0 - w0) <= static_load + slip_force");
+                        const ALLOWED: &str = "a spring deflection with static_load - \
+                            slip_force <= g(u0 - w0) <= static_load + slip_force";
+                        return invalid("u0 - w0", init.u - it.w, ALLOWED);
                     }
                     it.w = init.u - model.threshold_s(sg);
                 }
