@@ -96,8 +96,10 @@ pub fn try_illinois<E, F: FnMut(f64) -> std::result::Result<f64, E>>(
 
 /// Newton on `f` (value and derivative from `fd`) from `x` inside the bracket [lo, hi] on
 /// which f changes sign, `f_lo` of the sign f has at lo: a step leaving the bracket is replaced
-/// by bisection. Stops where f = 0, after a step below 1e-15 (1 + |x|), once the bracket is no
-/// wider than `width`, or after 60 iterations; returns the last iterate.
+/// by bisection, unless the step is below the tolerance (at convergence the iterate is a
+/// bracket end, and the step from it may round onto it). Stops where f = 0, after a step below
+/// 1e-15 (1 + |x|), once the bracket is no wider than `width`, or after 60 iterations; returns
+/// the last iterate.
 #[inline]
 pub fn newton_bracketed(
     mut x: f64,
@@ -116,11 +118,18 @@ pub fn newton_bracketed(
         } else {
             hi = x;
         }
+        let tol = 1e-15 * (1.0 + x.abs());
         let mut nx = x - f / df;
         if !(nx > lo && nx < hi && nx.is_finite()) {
+            if (nx - x).abs() <= tol {
+                // Converged onto the bracket end x has just become (the step rounds to x or
+                // lands on the end): x is the root to the step tolerance. Bisecting from here
+                // would take ~20 more evaluations to shrink the bracket to `width`.
+                break;
+            }
             nx = 0.5 * (lo + hi);
         }
-        let done = (nx - x).abs() <= 1e-15 * (1.0 + x.abs()) || hi - lo <= width;
+        let done = (nx - x).abs() <= tol || hi - lo <= width;
         x = nx;
         if done {
             break;
@@ -165,5 +174,28 @@ mod tests {
         );
         assert_eq!(r, Err("stop"));
         assert_eq!(n, 3);
+    }
+
+    /// Newton converges quadratically to the zero of cos at pi/2 from a bracket's secant point,
+    /// and stops there: f64 cos never reaches 0 near pi/2, so at convergence the step (about
+    /// 6e-17) rounds onto the iterate, which is then a bracket end. That once sent the iteration
+    /// into bisection until the bracket was 1e-15 wide (about 20 more evaluations).
+    #[test]
+    fn newton_stops_when_the_step_rounds_onto_a_bracket_end() {
+        for (lo, hi) in [(1.0f64, 2.0f64), (1.2, 1.6), (1.5, 1.6)] {
+            let mut evals = 0;
+            let (flo, fhi) = (lo.cos(), hi.cos());
+            let x0 = lo - flo * (hi - lo) / (fhi - flo);
+            let r = newton_bracketed(x0, (lo, hi), flo, 1e-15, |x| {
+                evals += 1;
+                (x.cos(), -x.sin())
+            });
+            assert!(
+                (r - std::f64::consts::FRAC_PI_2).abs() <= 2.0 * f64::EPSILON,
+                "{r} on [{lo}, {hi}]"
+            );
+            // quadratic convergence from within 0.5 of the root: 6 steps at the most
+            assert!(evals <= 6, "{evals} evaluations on [{lo}, {hi}]");
+        }
     }
 }
