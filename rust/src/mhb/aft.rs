@@ -117,16 +117,64 @@ impl Layout {
             .map(|i| self.offset() + 2 * i)
     }
 
-    /// Writes the basis values at theta into `out` (length len()).
-    pub fn basis(&self, theta: f64, out: &mut [f64]) {
+    /// Writes the basis values at theta into `out` (length len()), the sines and cosines by the
+    /// recurrence of [`Layout::for_each_order`] (a few ulps), or each by its own `sin_cos` if
+    /// `direct` (within an ulp; the sample tables, built once).
+    pub fn basis_with(&self, theta: f64, out: &mut [f64], direct: bool) {
         let off = self.offset();
         if self.mean {
             out[0] = 1.0;
         }
+        if direct {
+            for (i, &k) in self.orders.iter().enumerate() {
+                (out[off + 2 * i], out[off + 2 * i + 1]) = (k as f64 * theta).sin_cos();
+            }
+        } else {
+            self.for_each_order(theta, |i, _, s, c| {
+                (out[off + 2 * i], out[off + 2 * i + 1]) = (s, c);
+            });
+        }
+    }
+
+    /// [`Layout::basis_with`] by the recurrence: the basis at a point between samples.
+    pub fn basis(&self, theta: f64, out: &mut [f64]) {
+        self.basis_with(theta, out, false);
+    }
+
+    /// Calls `f(i, k, sin k theta, cos k theta)` for each order k (index i) in turn. One sine and
+    /// cosine per eight orders; the orders between by the angle-addition recurrence, a rotation
+    /// by the step to the next order (the first order's own angle for a step equal to it, its
+    /// double angle for twice it: the odd and the full layouts take one `sin_cos` per eight
+    /// orders). Each rotation adds a few ulps of absolute rounding, at most 7 in a row.
+    #[inline]
+    fn for_each_order(&self, theta: f64, mut f: impl FnMut(usize, f64, f64, f64)) {
+        let mut prev = (0usize, 0.0f64, 1.0f64); // (order, sine, cosine) of the last one
+        let mut first = (0usize, 0.0f64, 1.0f64);
+        let mut rot = (0usize, 0.0f64, 1.0f64); // (step, sine, cosine) of the last rotation
         for (i, &k) in self.orders.iter().enumerate() {
-            let (s, c) = (k as f64 * theta).sin_cos();
-            out[off + 2 * i] = s;
-            out[off + 2 * i + 1] = c;
+            let (s, c) = if i % 8 == 0 {
+                (k as f64 * theta).sin_cos()
+            } else {
+                let d = k - prev.0;
+                if d != rot.0 {
+                    let (s1, c1) = (first.1, first.2);
+                    rot = if d == first.0 {
+                        (d, s1, c1)
+                    } else if d == 2 * first.0 {
+                        (d, 2.0 * s1 * c1, (c1 - s1) * (c1 + s1))
+                    } else {
+                        let (sd, cd) = (d as f64 * theta).sin_cos();
+                        (d, sd, cd)
+                    };
+                }
+                let (sp, cp) = (prev.1, prev.2);
+                (sp * rot.2 + cp * rot.1, cp * rot.2 - sp * rot.1)
+            };
+            if i == 0 {
+                first = (k, s, c);
+            }
+            prev = (k, s, c);
+            f(i, k as f64, s, c);
         }
     }
 
@@ -135,14 +183,12 @@ impl Layout {
         let off = self.offset();
         let mut v = if self.mean { q[0] } else { 0.0 };
         let (mut d1, mut d2) = (0.0, 0.0);
-        for (i, &k) in self.orders.iter().enumerate() {
-            let kf = k as f64;
-            let (s, c) = (kf * theta).sin_cos();
+        self.for_each_order(theta, |i, kf, s, c| {
             let (a, b) = (q[off + 2 * i], q[off + 2 * i + 1]);
             v += a * s + b * c;
             d1 += kf * (a * c - b * s);
             d2 -= kf * kf * (a * s + b * c);
-        }
+        });
         (v, d1, d2)
     }
 }
@@ -334,7 +380,7 @@ impl Mhb {
         let mut row = vec![0.0; nc];
         for j in 0..samples {
             let th = 2.0 * PI * j as f64 / samples as f64;
-            layout.basis(th, &mut row);
+            layout.basis_with(th, &mut row, true);
             for (c, v) in row.iter().enumerate() {
                 phi[(j, c)] = *v;
                 let w = if layout.mean && c == 0 { 1.0 } else { 2.0 };
@@ -1156,6 +1202,53 @@ mod tests {
         }
         q[lay.sin_index(1).unwrap()] += z;
         q
+    }
+
+    /// The recurrence of `for_each_order` against one `sin_cos` per order (libm's, within an
+    /// ulp), for the odd and the full layouts up to the largest order and a layout with uneven
+    /// steps, at 2,400 angles over [-12.5, 25] on a grid of 1/64 (so that k theta is exact in
+    /// f64 and the direct values carry no argument rounding): within 8 eps absolute (7
+    /// rotations of about one ulp each after a direct value), and eval3's value and
+    /// derivatives within 16 eps k^p of the coefficients' sum.
+    #[test]
+    fn order_recurrence_matches_direct_sines_and_cosines() {
+        let mut layouts = vec![Layout {
+            orders: vec![1, 2, 4, 5, 9, 11, 12, 30],
+            mean: false,
+        }];
+        for h in [1, 2, 7, 8, 17, 31, MAX_ORDER] {
+            layouts.push(Layout::odd(h).unwrap());
+            layouts.push(Layout::full(h).unwrap());
+        }
+        for lay in &layouts {
+            let q: Vec<f64> = (0..lay.len())
+                .map(|j| (1.7 * j as f64 + 0.4).sin())
+                .collect();
+            let scale: f64 = q.iter().map(|v| v.abs()).sum();
+            for m in 0..2400 {
+                let th = (m as f64 - 800.0) / 64.0;
+                lay.for_each_order(th, |i, kf, s, c| {
+                    let (s0, c0) = (kf * th).sin_cos();
+                    let e = (s - s0).abs().max((c - c0).abs());
+                    assert!(e <= 8.0 * f64::EPSILON, "{lay:?} order {kf} at {th}: {e:e}");
+                    assert_eq!(kf as usize, lay.orders[i]);
+                });
+                let (v, d1, d2) = lay.eval3(&q, th);
+                let (mut v0, mut d10, mut d20) = (if lay.mean { q[0] } else { 0.0 }, 0.0, 0.0);
+                for (i, &k) in lay.orders.iter().enumerate() {
+                    let (kf, o) = (k as f64, lay.offset() + 2 * i);
+                    let (s0, c0) = (kf * th).sin_cos();
+                    v0 += q[o] * s0 + q[o + 1] * c0;
+                    d10 += kf * (q[o] * c0 - q[o + 1] * s0);
+                    d20 -= kf * kf * (q[o] * s0 + q[o + 1] * c0);
+                }
+                let k = lay.max_order() as f64;
+                let tol = 16.0 * f64::EPSILON * scale;
+                assert!((v - v0).abs() <= tol, "{lay:?}: {v} vs {v0}");
+                assert!((d1 - d10).abs() <= tol * k, "{lay:?}: {d1} vs {d10}");
+                assert!((d2 - d20).abs() <= tol * k * k, "{lay:?}: {d2} vs {d20}");
+            }
+        }
     }
 
     #[test]
