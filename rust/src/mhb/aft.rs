@@ -930,23 +930,30 @@ impl Mhb {
             dphi_t[off + 2 * i + 1] = -kf * phi_t[off + 2 * i];
         }
         let wc = |c: usize| if lay.mean && c == 0 { 1.0 } else { 2.0 } / (2.0 * PI);
+        // dtheta_s/dq_m and drho/dq_m do not depend on the row c: once per column
+        let mut dth_m = vec![0.0; nc];
+        let mut drho_m = vec![0.0; nc];
+        for m in 0..nc {
+            let dth = (ga[m] - phi[m]) / u1;
+            // theta_end: u'(theta_end) = 0 -> dtheta_end/dq = -phi'(theta_end) / u''
+            let dth_end = if ut2 != 0.0 && delta > 0.0 {
+                -dphi_t[m] / ut2
+            } else {
+                0.0
+            };
+            dth_m[m] = dth;
+            drho_m[m] = drho_dr * 2.0 * delta / (h * h) * (dth_end - dth);
+        }
         for c in 0..nc {
             let wcc = wc(c);
             let g = kk * kd * u1 * phi[c];
             corr[c] += wcc * rho * g;
             // d/dtheta_s of K k u' phi_c
             let a = kd * (dk * u1 * phi[c] + kk * u2 * phi[c] + kk * u1 * dphi[c]);
+            let kkp = kd * kk * phi[c];
             for m in 0..nc {
-                let dth = (ga[m] - phi[m]) / u1;
-                let dg = a * dth + kd * kk * phi[c] * dphi[m];
-                // theta_end: u'(theta_end) = 0 -> dtheta_end/dq = -phi'(theta_end) / u''
-                let dth_end = if ut2 != 0.0 && delta > 0.0 {
-                    -dphi_t[m] / ut2
-                } else {
-                    0.0
-                };
-                let drho = drho_dr * 2.0 * delta / (h * h) * (dth_end - dth);
-                dcorr[(c, m)] += wcc * (rho * dg + g * drho);
+                let dg = a * dth_m[m] + kkp * dphi[m];
+                dcorr[(c, m)] += wcc * (rho * dg + g * drho_m[m]);
             }
             // drift: dtheta_s = (ga_d - theta_s / 2 pi) / u', du'/ddelta = 1 / 2 pi,
             // dtheta_end = -(1 / 2 pi) / u''(theta_end)
