@@ -103,89 +103,76 @@ impl PyRun<'_> {
     }
 }
 
-/// Integrator counts of a run (or of a whole sweep).
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct Stats {
-    accepted: u64,
-    rejected: u64,
-    rhs_evals: u64,
-    stick_to_slip: u64,
-    slip_to_stick: u64,
-    kept: u64,
-    events: u64,
-    breaks: u64,
-    slip_time: f64,
-    high_order: u64,
-    handed: u64,
+/// A frozen `#[pyclass]` whose fields Python reads, each copied by name from the core result
+/// `$core` (named `$s` in the expressions after `=`, which compute a field instead).
+macro_rules! mirror {
+    (
+        $(#[$m:meta])* $name:ident from $core:ty as $s:ident {
+            $($f:ident: $t:ty $(= $e:expr)?,)*
+        }
+    ) => {
+        $(#[$m])*
+        #[pyclass(module = "qzsfric._core", frozen, get_all)]
+        pub(crate) struct $name {
+            $($f: $t,)*
+        }
+
+        impl From<&$core> for $name {
+            fn from($s: &$core) -> Self {
+                $name {
+                    $($f: mirror!(@field $s $f $($e)?),)*
+                }
+            }
+        }
+    };
+    (@field $s:ident $f:ident) => {
+        $s.$f
+    };
+    (@field $s:ident $f:ident $e:expr) => {
+        $e
+    };
 }
 
-impl From<&ode::Stats> for Stats {
-    fn from(s: &ode::Stats) -> Self {
-        Stats {
-            accepted: s.accepted,
-            rejected: s.rejected,
-            rhs_evals: s.rhs_evals,
-            stick_to_slip: s.stick_to_slip,
-            slip_to_stick: s.slip_to_stick,
-            kept: s.kept,
-            events: s.events(),
-            breaks: s.breaks,
-            slip_time: s.slip_time,
-            high_order: s.high_order,
-            handed: s.handed,
-        }
+mirror! {
+    /// Integrator counts of a run (or of a whole sweep).
+    Stats from ode::Stats as s {
+        accepted: u64,
+        rejected: u64,
+        rhs_evals: u64,
+        stick_to_slip: u64,
+        slip_to_stick: u64,
+        kept: u64,
+        events: u64 = s.events(),
+        breaks: u64,
+        slip_time: f64,
+        high_order: u64,
+        handed: u64,
     }
 }
 
-/// Running statistics of a run without history (SI units; see `qzsfric.Summary`).
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct Summary {
-    n: u64,
-    mean_acc: f64,
-    rms_acc: f64,
-    mean_u: f64,
-    rms_u: f64,
-    max_abs_x: f64,
-    max_abs_u: f64,
-    max_abs_force: f64,
-    x1: f64,
-    u1: f64,
-    slip_fraction: f64,
-    work_in: f64,
-    dissipated_viscous: f64,
-    dissipated_friction: f64,
-    energy_start: f64,
-    energy_end: f64,
-    drift: f64,
-    drift_time: f64,
-    mean_x: f64,
-    static_work: f64,
-}
-
-impl From<&ode::Summary> for Summary {
-    fn from(s: &ode::Summary) -> Self {
-        Summary {
-            n: s.n,
-            mean_acc: s.mean_acc,
-            rms_acc: s.rms_acc,
-            mean_u: s.mean_u,
-            rms_u: s.rms_u,
-            max_abs_x: s.max_abs_x,
-            max_abs_u: s.max_abs_u,
-            max_abs_force: s.max_abs_force,
-            x1: s.x1,
-            u1: s.u1,
-            slip_fraction: s.slip_fraction,
-            work_in: s.work_in,
-            dissipated_viscous: s.dissipated_viscous,
-            dissipated_friction: s.dissipated_friction,
-            energy_start: s.energy_start,
-            energy_end: s.energy_end,
-            drift: s.drift,
-            drift_time: s.drift_time,
-            mean_x: s.mean_x,
-            static_work: s.static_work,
-        }
+mirror! {
+    /// Running statistics of a run without history (SI units; see `qzsfric.Summary`).
+    Summary from ode::Summary as s {
+        n: u64,
+        mean_acc: f64,
+        rms_acc: f64,
+        mean_u: f64,
+        rms_u: f64,
+        max_abs_x: f64,
+        max_abs_u: f64,
+        max_abs_force: f64,
+        x1: f64,
+        u1: f64,
+        slip_fraction: f64,
+        work_in: f64,
+        dissipated_viscous: f64,
+        dissipated_friction: f64,
+        energy_start: f64,
+        energy_end: f64,
+        drift: f64,
+        drift_time: f64,
+        mean_x: f64,
+        static_work: f64,
     }
 }
 
