@@ -326,7 +326,7 @@ def test_cancel_token_stops_a_running_map():
     from qzsfric._design import _core_options
 
     rows = np.tile(np.array(ISO._params + (0.055 * ISO.a,)), (400, 1))
-    token = _core.DesignToken()
+    token = _core.CancelToken()
     box = {}
 
     def work():

@@ -153,7 +153,7 @@ def test_cancel_token_stops_a_running_multi_harmonic_map():
     rows = np.tile(np.array(ISO._params + (0.055 * ISO.a,)), (40, 1))
     opts = _core_options(None, WINDOW[1])
     opts.harmonics = 5
-    token = _core.DesignToken()
+    token = _core.CancelToken()
     box = {}
 
     def work():

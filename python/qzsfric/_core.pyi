@@ -20,7 +20,6 @@ __all__ = [
     "CancelToken",
     "DESIGN_METRICS",
     "DESIGN_PARAMS",
-    "DesignToken",
     "ConvergenceError",
     "Events",
     "HbBranch",
@@ -587,19 +586,13 @@ def mc_chunk(
 DESIGN_METRICS: list[str]
 DESIGN_PARAMS: list[str]
 
-@final
-class DesignToken:
-    def __init__(self) -> None: ...
-    def cancel(self) -> None: ...
-    def done(self) -> int: ...
-
 def design_map(
     designs: NDArray[np.float64],
     window: tuple[float, float],
     options: _ContinuationOptions,  # plus an optional ``harmonics`` (H > 1: multi-harmonic)
     gradients: bool,
     threads: int,
-    token: DesignToken | None = None,
+    token: CancelToken | None = None,
 ) -> tuple[
     NDArray[np.float64], NDArray[np.int64], NDArray[np.float64] | None, list[tuple[int, str]]
 ]: ...

@@ -374,7 +374,7 @@ def _run(
     bar = _progress(n, progress)
     try:
         if executor is None:
-            token = _core.DesignToken()
+            token = _core.CancelToken()
             out, shown = run_polled(
                 lambda: _core.design_map(rows, window, opts, gradients, threads, token), token, bar
             )

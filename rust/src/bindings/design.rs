@@ -5,55 +5,15 @@ use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Arc;
 
 use super::hb::PyOptions;
 use super::mhb::array2;
 use super::{slice, PyIsolator};
-use crate::cont::Status;
 use crate::design::{self, Metrics, View, N_METRICS, N_PARAMS};
 use crate::error::QzsError;
 use crate::hb::{Hb1, SpecialPoint};
 use crate::mhb::aft::{Layout, Mhb};
 use crate::model::params::Isolator;
-
-/// A cancellation flag and a counter of finished entries, shared with a running map.
-#[pyclass(module = "qzsfric._core")]
-pub(crate) struct DesignToken {
-    flag: Arc<AtomicBool>,
-    done: Arc<AtomicUsize>,
-}
-
-#[pymethods]
-impl DesignToken {
-    #[new]
-    fn new() -> Self {
-        DesignToken {
-            flag: Arc::new(AtomicBool::new(false)),
-            done: Arc::new(AtomicUsize::new(0)),
-        }
-    }
-    /// Stops the map (it then raises KeyboardInterrupt).
-    fn cancel(&self) {
-        self.flag.store(true, Ordering::Relaxed);
-    }
-    /// Entries finished so far.
-    fn done(&self) -> usize {
-        self.done.load(Ordering::Relaxed)
-    }
-}
-
-/// Status code of an entry: 0..4 as `Status`, -1 when its continuation failed.
-fn code(s: Status) -> i64 {
-    match s {
-        Status::Complete => 0,
-        Status::PointCap => 1,
-        Status::OmegaCap => 2,
-        Status::StepUnderflow => 3,
-        Status::AmplitudeCap => 4,
-    }
-}
 
 type Values<'py> = Bound<'py, PyArray2<f64>>;
 type Grads<'py> = Option<Bound<'py, PyArray3<f64>>>;
@@ -97,7 +57,7 @@ fn design_map<'py>(
     options: Bound<'py, PyAny>,
     gradients: bool,
     threads: usize,
-    token: Option<PyRef<'py, DesignToken>>,
+    token: Option<PyRef<'py, super::CancelToken>>,
 ) -> PyResult<MapOut<'py>> {
     let aft = aft_of(&options)?;
     if aft.is_some() && gradients {
@@ -135,13 +95,7 @@ fn design_map<'py>(
             Err(e) => bad.push((i, e.to_string())),
         }
     }
-    let (flag, done) = match token {
-        Some(t) => (t.flag.clone(), t.done.clone()),
-        None => (
-            Arc::new(AtomicBool::new(false)),
-            Arc::new(AtomicUsize::new(0)),
-        ),
-    };
+    let (flag, done) = super::CancelToken::shared(token);
     let out = py
         .detach(|| design::map(&rows, aft, gradients, threads, &flag, &done))
         .map_err(PyErr::from)?;
@@ -152,7 +106,7 @@ fn design_map<'py>(
         let i = index[k];
         match r {
             Ok((m, st)) => {
-                status[i] = code(st);
+                status[i] = st as i64;
                 for j in 0..N_METRICS {
                     vals[(i, j)] = m.values[j];
                 }
@@ -319,7 +273,6 @@ fn branch_metrics<'py>(
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<DesignToken>()?;
     m.add_function(wrap_pyfunction!(design_map, m)?)?;
     m.add_function(wrap_pyfunction!(branch_metrics, m)?)?;
     m.add("DESIGN_METRICS", design::METRIC_NAMES.to_vec())?;

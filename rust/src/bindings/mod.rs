@@ -6,6 +6,8 @@
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
 
 use crate::error::{ExceptionKind, QzsError};
 use crate::model::params::Isolator;
@@ -109,6 +111,47 @@ pub(crate) struct PyParallel {
     lanes: usize,
 }
 
+/// A cancellation flag and a counter of finished work (Monte Carlo runs, design-map entries),
+/// shared with a running `mc_chunk` or `design_map` (set from Python on Ctrl-C).
+#[pyclass(module = "qzsfric._core")]
+pub(crate) struct CancelToken {
+    flag: Arc<AtomicBool>,
+    done: Arc<AtomicUsize>,
+}
+
+#[pymethods]
+impl CancelToken {
+    #[new]
+    fn new() -> Self {
+        CancelToken {
+            flag: Arc::new(AtomicBool::new(false)),
+            done: Arc::new(AtomicUsize::new(0)),
+        }
+    }
+    /// Stops the work (the call then raises KeyboardInterrupt or reports unfinished runs).
+    fn cancel(&self) {
+        self.flag.store(true, Ordering::Relaxed);
+    }
+    /// Work finished so far by the calls this token was passed to.
+    fn done(&self) -> usize {
+        self.done.load(Ordering::Relaxed)
+    }
+    fn is_cancelled(&self) -> bool {
+        self.flag.load(Ordering::Relaxed)
+    }
+}
+
+impl CancelToken {
+    /// The flag and counter of `token`, or fresh ones when the caller passed none.
+    pub(crate) fn shared(token: Option<PyRef<'_, Self>>) -> (Arc<AtomicBool>, Arc<AtomicUsize>) {
+        let t = token.map_or_else(Self::new, |t| CancelToken {
+            flag: t.flag.clone(),
+            done: t.done.clone(),
+        });
+        (t.flag, t.done)
+    }
+}
+
 /// One of a fixed set of names, as the caller passed it (`obj`), or the one-line ValueError
 /// users see: "{param} = {repr(obj)} is invalid: allowed values are {shown}".
 pub(crate) fn choice<T: Copy>(
@@ -144,6 +187,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("IntegrationError", m.py().get_type::<IntegrationError>())?;
     m.add("InternalError", m.py().get_type::<InternalError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<CancelToken>()?;
     element::register(m)?;
     random::register(m)?;
     random::register_mc(m)?;

@@ -87,34 +87,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// A cancellation flag shared with running Monte Carlo chunks (set from Python on Ctrl-C).
-#[pyclass(module = "qzsfric._core")]
-pub(crate) struct CancelToken {
-    flag: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    done: std::sync::Arc<std::sync::atomic::AtomicUsize>,
-}
-
-#[pymethods]
-impl CancelToken {
-    #[new]
-    fn new() -> Self {
-        CancelToken {
-            flag: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
-            done: std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0)),
-        }
-    }
-    fn cancel(&self) {
-        self.flag.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-    /// Runs finished so far by the chunks this token was passed to.
-    fn done(&self) -> usize {
-        self.done.load(std::sync::atomic::Ordering::Relaxed)
-    }
-    fn is_cancelled(&self) -> bool {
-        self.flag.load(std::sync::atomic::Ordering::Relaxed)
-    }
-}
-
 /// A Monte Carlo campaign's settings (the attributes of montecarlo.py's `_Config`): noise
 /// `S0` [(m/s^2)^2/Hz] in `band` (f_lo, f_hi) [Hz] at `fs` [Hz] for `duration` [s], `seed`,
 /// Welch `nperseg`/`noverlap`, tolerances `rtol`/`atol`, `transient` [s] left out of the
@@ -169,7 +141,7 @@ fn mc_chunk(
     campaign: PyCampaign,
     runs: (u64, u64),
     parallel: super::PyParallel,
-    token: Option<PyRef<'_, CancelToken>>,
+    token: Option<PyRef<'_, super::CancelToken>>,
 ) -> PyResult<McChunk> {
     use crate::random::montecarlo::{run_chunk_lanes, Campaign, RunStats};
     let (fs, nperseg) = (campaign.fs, campaign.nperseg);
@@ -192,13 +164,7 @@ fn mc_chunk(
             ..Default::default()
         },
     };
-    let CancelToken { flag, done } = match token {
-        Some(t) => CancelToken {
-            flag: t.flag.clone(),
-            done: t.done.clone(),
-        },
-        None => CancelToken::new(),
-    };
+    let (flag, done) = super::CancelToken::shared(token);
     let (start, stop) = runs;
     let super::PyParallel { threads, lanes } = parallel;
     let runs = py.detach(|| run_chunk_lanes(&c, start, stop, threads, lanes, &flag, &done))?;
@@ -237,7 +203,6 @@ fn mc_chunk(
 }
 
 pub(crate) fn register_mc(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<CancelToken>()?;
     m.add_class::<McChunk>()?;
     m.add_function(wrap_pyfunction!(mc_chunk, m)?)?;
     Ok(())

@@ -191,7 +191,8 @@ impl ContinuationOptions {
     }
 }
 
-/// How the continuation ended.
+/// How the continuation ended (`status as i64`, 0..4 in this order, is the status code of a
+/// design-map entry).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
     /// The branch left the window for good (post-resonance, beyond w_max), or went
