@@ -122,6 +122,16 @@ pub fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) ->
     }
 }
 
+/// [`check`] of `0 < value < inf`.
+pub fn positive(name: &'static str, value: f64, allowed: &'static str) -> Result<()> {
+    check(name, value, value.is_finite() && value > 0.0, allowed)
+}
+
+/// [`check`] of `0 <= value < inf`.
+pub fn non_negative(name: &'static str, value: f64, allowed: &'static str) -> Result<()> {
+    check(name, value, value.is_finite() && value >= 0.0, allowed)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -24,7 +24,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{invalid, QzsError, Result};
+use crate::error::{invalid, positive, QzsError, Result};
 use crate::math::root::{try_illinois, Bracket};
 use crate::poll::{self, Poll};
 
@@ -137,9 +137,7 @@ impl ContinuationOptions {
     }
 
     pub fn validate(&self) -> Result<()> {
-        if !(self.w_min.is_finite() && self.w_min > 0.0) {
-            return invalid("w_min", self.w_min, "0 < w_min < w_max < inf [rad/s]");
-        }
+        positive("w_min", self.w_min, "0 < w_min < w_max < inf [rad/s]")?;
         if !(self.w_max.is_finite() && self.w_max > self.w_min) {
             return invalid("w_max", self.w_max, "0 < w_min < w_max < inf [rad/s]");
         }
@@ -171,22 +169,16 @@ impl ContinuationOptions {
             return invalid("omega_far", self.omega_far, "omega_far > w_max [rad/s]");
         }
         if let Some(t) = self.step_tol {
-            if !(t.is_finite() && t > 0.0) {
-                return invalid("step_tol", t, "0 < step_tol < inf (scaled arc length)");
-            }
+            positive("step_tol", t, "0 < step_tol < inf (scaled arc length)")?;
         }
         if let Some(t) = self.tol_res {
-            if !(t.is_finite() && t > 0.0) {
-                return invalid("tol_res", t, "0 < tol_res < inf (scaled residual)");
-            }
+            positive("tol_res", t, "0 < tol_res < inf (scaled residual)")?;
         }
-        if !(self.tol_step.is_finite() && self.tol_step > 0.0) {
-            return invalid(
-                "tol_step",
-                self.tol_step,
-                "0 < tol_step < inf (relative step)",
-            );
-        }
+        positive(
+            "tol_step",
+            self.tol_step,
+            "0 < tol_step < inf (relative step)",
+        )?;
         Ok(())
     }
 }

@@ -18,7 +18,7 @@ use crate::cont::{
     self, BranchProblem, Constraint as EngineConstraint, Kink, RunBranch, Test, Vector,
     AMPLITUDE_CAP, FAR_END_COS, MARGINAL_TOL,
 };
-use crate::error::{invalid, QzsError, Result};
+use crate::error::{positive, QzsError, Result};
 use crate::hb::hill::{floquet, Floquet};
 use crate::hb::residual::{Hb1, HbEval, Side};
 use crate::poll::Poll;
@@ -156,9 +156,7 @@ pub struct Continuation {
 impl Continuation {
     /// `omega_scale` [rad/s] is the unit of the third scaled unknown.
     pub fn new(hb: Hb1, omega_scale: f64) -> Result<Self> {
-        if !(omega_scale.is_finite() && omega_scale > 0.0) {
-            return invalid("omega_scale", omega_scale, "0 < omega_scale < inf [rad/s]");
-        }
+        positive("omega_scale", omega_scale, "0 < omega_scale < inf [rad/s]")?;
         let rs = hb.isolator().kv * hb.z();
         Ok(Continuation {
             hb,

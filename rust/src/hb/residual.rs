@@ -23,7 +23,7 @@
 
 use std::f64::consts::PI;
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, positive, Result};
 use crate::math::dual::Scalar;
 use crate::model::element::{Element, Fourier, FourierMethod};
 use crate::model::params::Isolator;
@@ -65,9 +65,7 @@ pub struct Hb1 {
 impl Hb1 {
     /// Fails for invalid parameters, a bistable geometry with friction, or Z not in (0, inf).
     pub fn new(iso: &Isolator, z: f64) -> Result<Self> {
-        if !(z.is_finite() && z > 0.0) {
-            return invalid("Z", z, "0 < Z < inf [m] (base amplitude)");
-        }
+        positive("Z", z, "0 < Z < inf [m] (base amplitude)")?;
         let el = Element::new(iso)?;
         Ok(Hb1 {
             el,

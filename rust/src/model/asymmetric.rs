@@ -26,7 +26,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, non_negative, Result};
 use crate::math::gauss;
 use crate::model::element::slip_thresholds;
 use crate::model::params::Isolator;
@@ -220,9 +220,7 @@ impl AsymElement {
 
     /// Mean and harmonics 1..=h of the steady element force, with d b_1/dU and d a_1/dU.
     pub fn harmonics(&self, u0: f64, u: f64, h: usize) -> Result<Harmonics> {
-        if !(u.is_finite() && u >= 0.0) {
-            return invalid("U", u, "0 <= U < inf [m] (relative amplitude)");
-        }
+        non_negative("U", u, "0 <= U < inf [m] (relative amplitude)")?;
         if !u0.is_finite() {
             return invalid("u0", u0, "-inf < u0 < inf [m] (mean relative motion)");
         }

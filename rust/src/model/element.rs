@@ -35,7 +35,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use num_complex::Complex64;
 
-use crate::error::{invalid, QzsError, Result};
+use crate::error::{non_negative, QzsError, Result};
 use crate::math::{carlson, gauss};
 use crate::model::params::Isolator;
 
@@ -170,9 +170,7 @@ impl Element {
 
     /// First-harmonic coefficients and their U-derivatives. `u` is the relative amplitude U >= 0.
     pub fn fourier(&self, u: f64, method: FourierMethod) -> Result<Fourier> {
-        if !(u.is_finite() && u >= 0.0) {
-            return invalid("U", u, "0 <= U < inf [m] (relative amplitude)");
-        }
+        non_negative("U", u, "0 <= U < inf [m] (relative amplitude)")?;
         Ok(if u <= self.d {
             let (fs, dfs) = match method {
                 FourierMethod::Analytic => self.stuck_closed(u, Q_SERIES),

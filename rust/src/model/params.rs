@@ -1,6 +1,6 @@
 //! Isolator parameters (Table 1 of the paper) and the QZS spring force `g(s)` and stiffness.
 
-use crate::error::{check, Result};
+use crate::error::{check, non_negative, positive, Result};
 
 /// Parameters of the QZS dry-friction isolator, SI units.
 ///
@@ -112,26 +112,11 @@ impl Isolator {
     /// Checks every parameter; the error names the first one out of range.
     pub fn validate(&self) -> Result<()> {
         let fin = |v: f64| v.is_finite();
-        check("m", self.m, fin(self.m) && self.m > 0.0, "0 < m < inf [kg]")?;
-        check(
-            "kv",
-            self.kv,
-            fin(self.kv) && self.kv > 0.0,
-            "0 < kv < inf [N/m]",
-        )?;
-        check(
-            "kh",
-            self.kh,
-            fin(self.kh) && self.kh >= 0.0,
-            "0 <= kh < inf [N/m]",
-        )?;
-        check("a", self.a, fin(self.a) && self.a > 0.0, "0 < a < inf [m]")?;
-        check(
-            "L0",
-            self.l0,
-            fin(self.l0) && self.l0 >= 0.0,
-            "0 <= L0 < inf [m]",
-        )?;
+        positive("m", self.m, "0 < m < inf [kg]")?;
+        positive("kv", self.kv, "0 < kv < inf [N/m]")?;
+        non_negative("kh", self.kh, "0 <= kh < inf [N/m]")?;
+        positive("a", self.a, "0 < a < inf [m]")?;
+        non_negative("L0", self.l0, "0 <= L0 < inf [m]")?;
         check(
             "slip_force",
             self.slip_force,
@@ -139,16 +124,10 @@ impl Isolator {
             "1e-100 < slip_force <= inf [N] (inf: no friction; smaller slip forces, subnormal \
              ones included, can only end in a Zeno cascade of stick/slip events)",
         )?;
-        check(
-            "zeta",
-            self.zeta,
-            fin(self.zeta) && self.zeta >= 0.0,
-            "0 <= zeta < inf [-]",
-        )?;
-        check(
+        non_negative("zeta", self.zeta, "0 <= zeta < inf [-]")?;
+        non_negative(
             "static_load",
             self.static_load,
-            fin(self.static_load) && self.static_load >= 0.0,
             "0 <= static_load < inf [N]",
         )?;
         check(

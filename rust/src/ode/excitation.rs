@@ -1,7 +1,7 @@
 //! Base excitations. The equation of motion needs only the base ACCELERATION z''(t); the base
 //! displacement z(t) is needed only to report the absolute displacement x = u + z.
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, non_negative, positive, Result};
 
 /// Base excitation.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,9 +39,7 @@ impl PartialEq for Sampled {
 impl Sampled {
     /// Validates the samples (finite, at least two) and the rate (finite, > 0).
     pub fn new(acc: Vec<f64>, fs: f64) -> Result<Self> {
-        if !(fs.is_finite() && fs > 0.0) {
-            return invalid("fs", fs, "0 < fs < inf [Hz]");
-        }
+        positive("fs", fs, "0 < fs < inf [Hz]")?;
         if acc.len() < 2 {
             return invalid("len(acc)", acc.len() as f64, "at least 2 samples");
         }
@@ -399,12 +397,8 @@ impl Excitation {
 
     /// Harmonic base displacement z = Z sin(omega t).
     pub fn harmonic(z: f64, omega: f64) -> Result<Self> {
-        if !(z.is_finite() && z >= 0.0) {
-            return invalid("Z", z, "0 <= Z < inf [m]");
-        }
-        if !(omega.is_finite() && omega > 0.0) {
-            return invalid("omega", omega, "0 < omega < inf [rad/s]");
-        }
+        non_negative("Z", z, "0 <= Z < inf [m]")?;
+        positive("omega", omega, "0 < omega < inf [rad/s]")?;
         Ok(Excitation::Harmonic {
             z,
             omega,

@@ -31,7 +31,7 @@ pub use model::Mode;
 pub use output::{Recorder, Summary, SummaryObserver, Trajectory};
 pub use sweep::{stepped_sine, SweepHistory, SweepOptions, SweepResult, SweepStep};
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, positive, Result};
 use crate::model::params::Isolator;
 
 /// Default output rate: the excitation's sample rate, or 64 points per period (harmonic).
@@ -51,9 +51,7 @@ pub fn check_run(exc: &Excitation, t_end: f64, fs_out: f64) -> Result<()> {
             "0 < t_end <= duration of the excitation [s]",
         );
     }
-    if !(fs_out.is_finite() && fs_out > 0.0) {
-        return invalid("fs_out", fs_out, "0 < fs_out < inf [Hz]");
-    }
+    positive("fs_out", fs_out, "0 < fs_out < inf [Hz]")?;
     if t_end * fs_out > 1e9 {
         return invalid(
             "fs_out",
@@ -69,13 +67,11 @@ pub fn check_summary(t_end: f64, t_stat: f64, harmonic_cycles: f64) -> Result<()
     if !(t_stat.is_finite() && t_stat >= 0.0 && t_stat <= t_end) {
         return invalid("t_stat", t_stat, "0 <= t_stat <= t_end [s]");
     }
-    if !(harmonic_cycles.is_finite() && harmonic_cycles > 0.0) {
-        return invalid(
-            "harmonic_cycles",
-            harmonic_cycles,
-            "0 < harmonic_cycles < inf",
-        );
-    }
+    positive(
+        "harmonic_cycles",
+        harmonic_cycles,
+        "0 < harmonic_cycles < inf",
+    )?;
     Ok(())
 }
 

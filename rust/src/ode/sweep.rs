@@ -13,7 +13,7 @@ use super::driver::{InitialState, Integrator, Observer, Options, Segment, Stats}
 use super::excitation::Excitation;
 use super::model::Mode;
 use super::output::{GL5_W, GL5_X};
-use crate::error::{check, Result};
+use crate::error::{check, positive, Result};
 use crate::model::params::Isolator;
 
 /// Sweep options.
@@ -254,7 +254,7 @@ pub fn stepped_sine<I: FnMut() -> Result<()>>(
     so: &SweepOptions,
     mut interrupt: I,
 ) -> Result<SweepResult> {
-    check("Z", z, z.is_finite() && z > 0.0, "0 < Z < inf [m]")?;
+    positive("Z", z, "0 < Z < inf [m]")?;
     check(
         "len(omegas)",
         omegas.len() as f64,
@@ -262,12 +262,7 @@ pub fn stepped_sine<I: FnMut() -> Result<()>>(
         "at least one frequency",
     )?;
     for &w in omegas {
-        check(
-            "omega",
-            w,
-            w.is_finite() && w > 0.0,
-            "0 < omega < inf [rad/s]",
-        )?;
+        positive("omega", w, "0 < omega < inf [rad/s]")?;
     }
     check(
         "record_cycles",
@@ -281,12 +276,7 @@ pub fn stepped_sine<I: FnMut() -> Result<()>>(
         so.samples_per_cycle >= 8,
         "samples_per_cycle >= 8",
     )?;
-    check(
-        "conv_tol",
-        so.conv_tol,
-        so.conv_tol.is_finite() && so.conv_tol > 0.0,
-        "0 < conv_tol < inf",
-    )?;
+    positive("conv_tol", so.conv_tol, "0 < conv_tol < inf")?;
     let exc0 = Excitation::harmonic(z, omegas[0])?;
     let mut it = Integrator::new(iso, exc0, so.ode, InitialState::default())?;
     let mut res = SweepResult::default();

@@ -22,7 +22,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use realfft::{ComplexToReal, RealFftPlanner};
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, non_negative, positive, Result};
 
 /// Specification of band-limited white noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,15 +39,9 @@ pub struct NoiseSpec {
 
 impl NoiseSpec {
     pub fn validate(&self) -> Result<()> {
-        if !(self.s0.is_finite() && self.s0 >= 0.0) {
-            return invalid("S0", self.s0, "0 <= S0 < inf [(unit)^2/Hz]");
-        }
-        if !(self.fs.is_finite() && self.fs > 0.0) {
-            return invalid("fs", self.fs, "0 < fs < inf [Hz]");
-        }
-        if !(self.f_lo.is_finite() && self.f_lo >= 0.0) {
-            return invalid("band[0]", self.f_lo, "0 <= band[0] < band[1] [Hz]");
-        }
+        non_negative("S0", self.s0, "0 <= S0 < inf [(unit)^2/Hz]")?;
+        positive("fs", self.fs, "0 < fs < inf [Hz]")?;
+        non_negative("band[0]", self.f_lo, "0 <= band[0] < band[1] [Hz]")?;
         if !(self.f_hi.is_finite() && self.f_hi > self.f_lo) {
             return invalid("band[1]", self.f_hi, "band[0] < band[1] <= fs/2 [Hz]");
         }

@@ -13,7 +13,7 @@ use std::sync::Arc;
 use num_complex::Complex64;
 use realfft::{RealFftPlanner, RealToComplex};
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, positive, Result};
 
 /// Accumulates a Welch PSD and running moments (mean, mean square) of the samples pushed.
 pub struct Welch {
@@ -47,9 +47,7 @@ impl Welch {
         if noverlap >= nperseg {
             return invalid("noverlap", noverlap as f64, "0 <= noverlap < nperseg");
         }
-        if !(fs.is_finite() && fs > 0.0) {
-            return invalid("fs", fs, "0 < fs < inf [Hz]");
-        }
+        positive("fs", fs, "0 < fs < inf [Hz]")?;
         let mut planner = RealFftPlanner::<f64>::new();
         let fft = planner.plan_fft_forward(nperseg);
         // periodic Hann (scipy.signal.get_window("hann", n), fftbins=True)

@@ -18,7 +18,7 @@ use super::controller::PiController;
 use super::dopri::State;
 use super::excitation::{Excitation, Forcing};
 use super::model::{Mode, Model};
-use crate::error::{invalid, QzsError, Result};
+use crate::error::{invalid, positive, QzsError, Result};
 use crate::model::params::Isolator;
 use contact::Mask;
 
@@ -77,9 +77,7 @@ impl Options {
         if !(self.rtol.is_finite() && self.rtol >= 1e-14 && self.rtol < 1.0) {
             return invalid("rtol", self.rtol, "1e-14 <= rtol < 1");
         }
-        if !(self.atol.is_finite() && self.atol > 0.0) {
-            return invalid("atol", self.atol, "0 < atol < inf [m, m/s]");
-        }
+        positive("atol", self.atol, "0 < atol < inf [m, m/s]")?;
         if self.max_step.is_nan() || self.max_step <= 0.0 {
             return invalid("max_step", self.max_step, "0 < max_step <= inf [s]");
         }
