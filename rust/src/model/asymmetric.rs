@@ -108,11 +108,6 @@ impl AsymElement {
         2.0 * u > self.s_up - self.s_dn
     }
 
-    /// Stick -> slip-down angle pi/2 + theta1 [rad]; `None` when the steady loop is stuck.
-    pub fn transition_angle(&self, u: f64) -> Option<f64> {
-        self.slips(u).then(|| FRAC_PI_2 + self.theta1(u))
-    }
-
     fn theta1(&self, u: f64) -> f64 {
         let half = 0.5 * (self.s_up - self.s_dn) / u;
         // theta1 = 2 asin(sqrt(h)) = pi - 2 asin(sqrt(1 - h)): the better-conditioned one.
@@ -131,15 +126,6 @@ impl AsymElement {
             (self.s_dn + u, 1.0)
         } else {
             (u0, 0.0)
-        }
-    }
-
-    /// Slider position at psi = pi/2 (top of u) on the steady loop, relative to its start [m].
-    pub fn slip_offset(&self, u0: f64, u: f64) -> f64 {
-        if self.slips(u) {
-            u0 + u - self.s_up
-        } else {
-            u0 - self.stuck_offset(u0, u).0
         }
     }
 

@@ -126,24 +126,6 @@ impl Element {
         self.d
     }
 
-    /// Slip offset w0 = max(U - d, 0) of the steady loop [m].
-    pub fn slip_offset(&self, u: f64) -> f64 {
-        if u > self.d {
-            u - self.d
-        } else {
-            0.0
-        }
-    }
-
-    /// Stick -> negative slip transition angle psi1 in (pi/2, 3pi/2) [rad]; `None` when stuck.
-    pub fn transition_angle(&self, u: f64) -> Option<f64> {
-        if u > self.d {
-            Some(psi1_of(u, self.d))
-        } else {
-            None
-        }
-    }
-
     /// Element force on the steady loop at phase `psi` of `u = U sin psi` [N].
     pub fn loop_force(&self, u: f64, psi: f64) -> f64 {
         if u <= self.d {
