@@ -165,10 +165,6 @@ impl Continuation {
         })
     }
 
-    pub fn hb(&self) -> &Hb1 {
-        &self.hb
-    }
-
     /// Physical (Xs, Xc, omega) of scaled unknowns.
     #[inline]
     pub fn physical(&self, y: &[f64; 3]) -> [f64; 3] {
@@ -208,11 +204,6 @@ impl Continuation {
         }
     }
 
-    /// Unit tangent from scaled Jacobian rows, the cross product of the rows.
-    pub fn tangent(&self, js: &[[f64; 3]; 2]) -> Option<[f64; 3]> {
-        self.tangent_oriented(js, 1.0)
-    }
-
     /// Newton corrector for `[R(y); constraint] = 0` from `y0`, Jacobian of the given side.
     pub fn correct(
         &self,
@@ -221,26 +212,12 @@ impl Continuation {
         side: Side,
         max_iter: usize,
     ) -> Corrected {
-        let mut never = Poll::never();
-        let r = match &constraint {
-            Constraint::Arc { t, y_pred } => cont::correct(
-                self,
-                y0,
-                EngineConstraint::Arc { t, y_pred },
-                side,
-                max_iter,
-                &mut never,
-            ),
-            Constraint::Kink => cont::correct(
-                self,
-                y0,
-                EngineConstraint::Problem,
-                side,
-                max_iter,
-                &mut never,
-            ),
+        let constraint = match &constraint {
+            Constraint::Arc { t, y_pred } => EngineConstraint::Arc { t, y_pred },
+            Constraint::Kink => EngineConstraint::Problem,
         };
-        r.expect("a poll that never checks cannot fail")
+        cont::correct(self, y0, constraint, side, max_iter, &mut Poll::never())
+            .expect("a poll that never checks cannot fail")
     }
     /// A genuine solution at frequency `w` [rad/s], the one of smallest relative amplitude.
     ///
