@@ -61,6 +61,20 @@ fn tol(rtol: f64, atol: f64) -> Options {
     })
 }
 
+/// [`tight`] at rtol, atol.
+fn tight_at(rtol: f64, atol: f64) -> Options {
+    Options {
+        rtol,
+        atol,
+        ..tight()
+    }
+}
+
+/// The initial state u [m], v [m/s] with no slip offset (w = 0).
+fn state_at(u: f64, v: f64) -> InitialState {
+    InitialState { u, v, w: 0.0 }
+}
+
 fn run(
     iso: &Isolator,
     exc: Excitation,
@@ -120,17 +134,9 @@ fn free_stick_slip_stick_matches_closed_form() {
         let u2 = d + m * v1 * v1 / (2.0 * sf);
         let exc = Excitation::harmonic(0.0, 1.0).unwrap();
         let t_end = t2 + 50.0 * 2.0 * std::f64::consts::PI / wn;
-        let init = InitialState {
-            u: 0.0,
-            v: v0,
-            w: 0.0,
-        };
+        let init = state_at(0.0, v0);
         for rtol in [1e-12, 1e-6, 1e-3] {
-            let opts = Options {
-                rtol,
-                atol: rtol * 1e-4,
-                ..tight()
-            };
+            let opts = tight_at(rtol, rtol * 1e-4);
             let it = run(&iso, exc.clone(), t_end, opts, init);
             let st = it.stats();
             if rtol <= 1e-6 {
@@ -202,18 +208,10 @@ fn double_crossing_inside_one_step_is_found_and_grazing_below_is_not() {
             (-1e-4, 1e-7, false),
         ] {
             let a_amp = d * (1.0 + eps);
-            let opts = Options {
-                rtol,
-                atol: rtol * 1e-6,
-                ..tight()
-            };
+            let opts = tight_at(rtol, rtol * 1e-6);
             // Start at phase 0.3 so that the excursion does not sit on a step boundary.
             let ph: f64 = 0.3;
-            let init = InitialState {
-                u: a_amp * ph.sin(),
-                v: a_amp * wn * ph.cos(),
-                w: 0.0,
-            };
+            let init = state_at(a_amp * ph.sin(), a_amp * wn * ph.cos());
             let t_in = ((1.0 / (1.0 + eps)).asin() - ph) / wn;
             let t_out = (std::f64::consts::PI - (1.0 / (1.0 + eps)).asin() - ph) / wn;
             if slips && eps <= 1e-7 {
@@ -253,11 +251,7 @@ fn restart_exactly_on_the_threshold_neither_chatters_nor_stalls() {
         let d = sf / iso.kv;
         let wn = (iso.kv / iso.m).sqrt();
         let per = 2.0 * std::f64::consts::PI / wn;
-        let at_d = InitialState {
-            u: d,
-            v: 0.0,
-            w: 0.0,
-        };
+        let at_d = state_at(d, 0.0);
         // (a) No forcing: the spring pulls back inside, s = d cos(wn t) grazes +-d every half
         // period for ever; no slip, no Zeno error.
         let it = run(
@@ -317,17 +311,9 @@ fn micro_stick_inside_one_step() {
         }
     }
     let t_a = 0.5 * (lo + hi);
-    let init = InitialState {
-        u: d,
-        v: v0,
-        w: 0.0,
-    };
+    let init = state_at(d, v0);
     let exc = Excitation::harmonic(z, w).unwrap();
-    let loose = Options {
-        rtol: 1e-7,
-        atol: 1e-13,
-        ..tight()
-    };
+    let loose = tight_at(1e-7, 1e-13);
     let fine = Options {
         max_step: 1e-6,
         ..tight()
