@@ -4,7 +4,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use qzsfric::cont::RunBranch;
-use qzsfric::hb::continuation::{Constraint, Continuation};
+use qzsfric::hb::continuation::Continuation;
 use qzsfric::hb::{floquet, ContinuationOptions, Hb1, Side};
 use qzsfric::Isolator;
 use std::hint::black_box;
@@ -46,14 +46,7 @@ fn bench_hb(c: &mut Criterion) {
         p.y[2] + 0.05 * t[2],
     ];
     c.bench_function("hb/corrector_step", |b| {
-        b.iter(|| {
-            cont.correct(
-                black_box(pred),
-                Constraint::Arc { t, y_pred: pred },
-                Side::Auto,
-                12,
-            )
-        })
+        b.iter(|| cont.correct(black_box(pred), t, Side::Auto, 12))
     });
     c.bench_function("hb/continuation_table1_zhat0.055", |b| {
         b.iter(|| Continuation::run(black_box(hb), &opt).unwrap())

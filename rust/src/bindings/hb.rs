@@ -8,7 +8,7 @@ use pyo3::types::PyDict;
 
 use super::{poll_signals, PyIsolator};
 use crate::cont::RunBranch;
-use crate::hb::continuation::{Constraint, Continuation};
+use crate::hb::continuation::Continuation;
 use crate::hb::{floquet, ContinuationOptions, Hb1, Side};
 use num_complex::Complex64;
 
@@ -70,7 +70,7 @@ fn hb_correct(
         ));
     }
     let t = [tangent[0] / n, tangent[1] / n, tangent[2] / n];
-    let c = cont.correct(y_pred, Constraint::Arc { t, y_pred }, Side::Auto, max_iter);
+    let c = cont.correct(y_pred, t, Side::Auto, max_iter);
     let jac = c.eval.map(|e| e.phys.jac).unwrap_or([[f64::NAN; 3]; 2]);
     Ok((c.y, c.iterations, c.converged, jac, c.residual))
 }

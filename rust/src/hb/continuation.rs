@@ -15,8 +15,8 @@
 //! tangents have opposite signs.
 
 use crate::cont::{
-    self, BranchProblem, Constraint as EngineConstraint, Kink, RunBranch, Test, Vector,
-    AMPLITUDE_CAP, FAR_END_COS, MARGINAL_TOL,
+    self, BranchProblem, Constraint, Kink, RunBranch, Test, Vector, AMPLITUDE_CAP, FAR_END_COS,
+    MARGINAL_TOL,
 };
 use crate::error::{positive, QzsError, Result};
 use crate::hb::hill::{floquet, Floquet};
@@ -85,15 +85,6 @@ pub struct HbScaled {
 
 /// Result of one corrector run.
 pub type Corrected = cont::Corrected<[f64; 3], HbScaled>;
-
-/// The additional equation of the corrector.
-#[derive(Debug, Clone, Copy)]
-pub enum Constraint {
-    /// Pseudo-arc-length: `t . (y - y_pred) = 0`.
-    Arc { t: [f64; 3], y_pred: [f64; 3] },
-    /// Slip kink: `(U - d)/Z = 0`.
-    Kink,
-}
 
 #[inline]
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
@@ -204,19 +195,14 @@ impl Continuation {
         }
     }
 
-    /// Newton corrector for `[R(y); constraint] = 0` from `y0`, Jacobian of the given side.
-    pub fn correct(
-        &self,
-        y0: [f64; 3],
-        constraint: Constraint,
-        side: Side,
-        max_iter: usize,
-    ) -> Corrected {
-        let constraint = match &constraint {
-            Constraint::Arc { t, y_pred } => EngineConstraint::Arc { t, y_pred },
-            Constraint::Kink => EngineConstraint::Problem,
+    /// Newton corrector for `[R(y); t . (y - y_pred)] = 0` (pseudo-arc-length) from `y_pred`,
+    /// Jacobian of the given side.
+    pub fn correct(&self, y_pred: [f64; 3], t: [f64; 3], side: Side, max_iter: usize) -> Corrected {
+        let arc = Constraint::Arc {
+            t: &t,
+            y_pred: &y_pred,
         };
-        cont::correct(self, y0, constraint, side, max_iter, &mut Poll::never())
+        cont::correct(self, y_pred, arc, side, max_iter, &mut Poll::never())
             .expect("a poll that never checks cannot fail")
     }
     /// A genuine solution at frequency `w` [rad/s], the one of smallest relative amplitude.
@@ -436,7 +422,7 @@ impl Continuation {
         let c = cont::correct(
             self,
             guess,
-            EngineConstraint::Problem,
+            Constraint::Problem,
             side_in,
             2 * max_iter,
             poll,
@@ -521,15 +507,7 @@ impl BranchProblem for Continuation {
         let x0 = Continuation::start(self, opt.w_min)?;
         let y0 = self.scaled(&[x0[0], x0[1], opt.w_min]);
         let side0 = side_of_slip(self.side_of(self.hb.rel_amplitude(x0[0], x0[1])));
-        let c0 = self.correct(
-            y0,
-            Constraint::Arc {
-                t: [0.0, 0.0, 1.0],
-                y_pred: y0,
-            },
-            side0,
-            opt.max_iter,
-        );
+        let c0 = self.correct(y0, [0.0, 0.0, 1.0], side0, opt.max_iter);
         if !c0.converged {
             return Err(QzsError::Newton {
                 omega: opt.w_min,

@@ -25,7 +25,7 @@ use std::f64::consts::PI;
 
 use crate::error::{invalid, positive, Result};
 use crate::math::dual::Scalar;
-use crate::model::element::{Element, Fourier, FourierMethod};
+use crate::model::element::{Element, FourierMethod};
 use crate::model::params::Isolator;
 
 /// Which one-sided Jacobian to use at the slip kink U = d, where `df_c/dU` jumps from 0 to
@@ -48,8 +48,6 @@ pub struct HbEval {
     pub u: f64,
     /// (cos phi, sin phi) of the relative motion ((1, 0) at U = 0).
     pub dir: [f64; 2],
-    /// Element coefficients at U (with `dfc` of the requested side).
-    pub fourier: Fourier,
 }
 
 /// Single-harmonic balance of one isolator under one base amplitude.
@@ -149,7 +147,6 @@ impl Hb1 {
             jac,
             u,
             dir: [cp, sq],
-            fourier: f,
         })
     }
 }
