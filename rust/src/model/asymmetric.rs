@@ -98,11 +98,6 @@ impl AsymElement {
         })
     }
 
-    /// (s_dn, s_up) [m].
-    pub fn thresholds(&self) -> (f64, f64) {
-        (self.s_dn, self.s_up)
-    }
-
     /// True when the steady loop under amplitude U slips (2U > s_up - s_dn).
     pub fn slips(&self, u: f64) -> bool {
         2.0 * u > self.s_up - self.s_dn

@@ -100,10 +100,6 @@ impl Sampled {
         self.fs
     }
 
-    pub fn samples(&self) -> &[f64] {
-        &self.acc
-    }
-
     /// Time of the last sample [s].
     pub fn duration(&self) -> f64 {
         (self.acc.len() - 1) as f64 / self.fs
@@ -475,14 +471,6 @@ impl Excitation {
         match self {
             Excitation::Harmonic { .. } => f64::INFINITY,
             Excitation::Sampled(s) => s.duration(),
-        }
-    }
-
-    /// Period of a harmonic excitation.
-    pub fn period(&self) -> Option<f64> {
-        match self {
-            Excitation::Harmonic { omega, .. } => Some(2.0 * std::f64::consts::PI / omega),
-            Excitation::Sampled(_) => None,
         }
     }
 }
