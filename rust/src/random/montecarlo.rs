@@ -406,7 +406,8 @@ pub fn run(c: &Campaign, run: u64, cancel: &AtomicBool) -> Result<RunStats> {
 /// Runs interleaved per thread by default ([`run_chunk_lanes`]).
 pub const DEFAULT_LANES: usize = 4;
 
-/// Runs `start..stop` on `threads` threads (0: all cores), results in run order.
+/// Runs `start..stop` on `threads` threads (0: all cores), results in run order
+/// ([`run_chunk_lanes`] with [`DEFAULT_LANES`]).
 pub fn run_chunk(
     c: &Campaign,
     start: u64,
@@ -414,27 +415,17 @@ pub fn run_chunk(
     threads: usize,
     cancel: &AtomicBool,
 ) -> Result<Vec<RunStats>> {
-    run_chunk_counted(c, start, stop, threads, cancel, &AtomicUsize::new(0))
+    let done = AtomicUsize::new(0);
+    run_chunk_lanes(c, start, stop, threads, DEFAULT_LANES, cancel, &done)
 }
 
-/// [`run_chunk`], counting finished runs in `done` as they finish (for progress bars).
-pub fn run_chunk_counted(
-    c: &Campaign,
-    start: u64,
-    stop: u64,
-    threads: usize,
-    cancel: &AtomicBool,
-    done: &AtomicUsize,
-) -> Result<Vec<RunStats>> {
-    run_chunk_lanes(c, start, stop, threads, DEFAULT_LANES, cancel, done)
-}
-
-/// [`run_chunk_counted`] with `lanes` runs interleaved on each thread (1, 2, 4 or 8; 1 is one
-/// run at a time). Each thread keeps `lanes` runs in flight and computes their
-/// Dormand-Prince steps together ([`crate::ode::compute_lanes`]): the stages of one run form a
-/// chain of dependent square roots and divisions, and independent runs fill the latency. Each
-/// run takes exactly the steps it takes alone, so the results are bit-for-bit those of [`run`]
-/// whatever `lanes` and `threads` are.
+/// Runs `start..stop` on `threads` threads (0: all cores), results in run order, counting
+/// finished runs in `done` as they finish (for progress bars), with `lanes` runs interleaved
+/// on each thread (1, 2, 4 or 8; 1 is one run at a time). Each thread keeps `lanes` runs in
+/// flight and computes their Dormand-Prince steps together ([`crate::ode::compute_lanes`]):
+/// the stages of one run form a chain of dependent square roots and divisions, and
+/// independent runs fill the latency. Each run takes exactly the steps it takes alone, so the
+/// results are bit-for-bit those of [`run`] whatever `lanes` and `threads` are.
 pub fn run_chunk_lanes(
     c: &Campaign,
     start: u64,
