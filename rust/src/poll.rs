@@ -6,9 +6,10 @@
 //! clock only (~20 ns) and calls the check when `interval` of wall time has passed since the
 //! last call; an error from the check aborts the run and is returned unchanged.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::error::Result;
+use crate::error::{QzsError, Result};
 
 /// The interval the bindings use (as for the time integration).
 pub const INTERVAL: Duration = Duration::from_millis(200);
@@ -52,10 +53,19 @@ impl<'a> Poll<'a> {
     }
 }
 
+/// The check of a run that another thread cancels by setting `flag`: `Err(Interrupted)` once
+/// it is set.
+pub fn cancelled(flag: &AtomicBool) -> Result<()> {
+    if flag.load(Ordering::Relaxed) {
+        Err(QzsError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::error::QzsError;
 
     #[test]
     fn zero_interval_checks_every_tick_and_passes_the_error_on() {

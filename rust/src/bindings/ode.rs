@@ -408,13 +408,7 @@ fn simulate_many(
     let (t_end, fs_out) = (run.t_end, run.fs_out);
     let PyParallel { threads, lanes } = parallel;
     let stop = AtomicBool::new(false);
-    let check = || {
-        if stop.load(Ordering::Relaxed) {
-            Err(QzsError::Interrupted)
-        } else {
-            Ok(())
-        }
-    };
+    let check = || crate::poll::cancelled(&stop);
     let runs = py.detach(|| {
         std::thread::scope(|sc| {
             let h = std::thread::Builder::new()

@@ -702,16 +702,8 @@ pub fn map(
         designs
             .par_iter()
             .map(|(iso, z, opt)| {
-                if cancel.load(Ordering::Relaxed) {
-                    return Err(QzsError::Interrupted);
-                }
-                let mut check = || {
-                    if cancel.load(Ordering::Relaxed) {
-                        Err(QzsError::Interrupted)
-                    } else {
-                        Ok(())
-                    }
-                };
+                crate::poll::cancelled(cancel)?;
+                let mut check = || crate::poll::cancelled(cancel);
                 let r = match aft {
                     None => {
                         Hb1::new(iso, *z).and_then(|hb| evaluate(hb, opt, gradients, &mut check))
@@ -725,9 +717,7 @@ pub fn map(
             })
             .collect()
     });
-    if cancel.load(Ordering::Relaxed) {
-        return Err(QzsError::Interrupted);
-    }
+    crate::poll::cancelled(cancel)?;
     Ok(out)
 }
 
