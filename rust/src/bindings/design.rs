@@ -194,12 +194,7 @@ fn branch_metrics<'py>(
         slice(&xc, "xc")?,
         slice(&u, "u")?,
     );
-    let stable = stable
-        .as_slice()
-        .map_err(|_| PyValueError::new_err("stable must be a contiguous bool array"))?;
-    let stuck = stuck
-        .as_slice()
-        .map_err(|_| PyValueError::new_err("stuck must be a contiguous bool array"))?;
+    let (stable, stuck) = (slice(&stable, "stable")?, slice(&stuck, "stuck")?);
     let n = omega.len();
     if [xs.len(), xc.len(), u.len(), stable.len(), stuck.len()]
         .iter()

@@ -171,13 +171,15 @@ pub(crate) fn choice<T: Copy>(
     )))
 }
 
-/// A contiguous f64 slice from a numpy array, or a ValueError naming the argument.
-pub(crate) fn slice<'a>(
-    arr: &'a numpy::PyReadonlyArray1<'_, f64>,
+/// A contiguous slice from a numpy array, or a ValueError naming the argument and its dtype.
+pub(crate) fn slice<'a, T: numpy::Element>(
+    arr: &'a numpy::PyReadonlyArray1<'_, T>,
     name: &str,
-) -> PyResult<&'a [f64]> {
-    arr.as_slice()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be a contiguous float64 array")))
+) -> PyResult<&'a [T]> {
+    arr.as_slice().map_err(|_| {
+        let dtype = numpy::PyUntypedArrayMethods::dtype(&**arr);
+        PyValueError::new_err(format!("{name} must be a contiguous {dtype} array"))
+    })
 }
 
 #[pymodule]
