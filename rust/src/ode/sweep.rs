@@ -174,19 +174,25 @@ impl Observer for Window<'_> {
     }
 }
 
-/// Integrates `ncyc` whole cycles from t_w (base phase 0 there) and returns the window data.
-#[allow(clippy::too_many_arguments)]
+/// Integrates the whole cycles of the settling (`record` false) or record window of `so` from
+/// t_w (base phase 0 there) and returns the window data; the history goes to `hist` when
+/// `so.history_per_cycle > 0`.
 fn run_window<'h>(
     it: &mut Integrator,
+    so: &SweepOptions,
     omega: f64,
     z: f64,
     t_w: f64,
-    ncyc: u32,
-    n_per: usize,
     record: bool,
-    hist: Option<&'h mut SweepHistory>,
-    hist_per_cycle: u32,
+    hist: &'h mut SweepHistory,
 ) -> Result<Window<'h>> {
+    let ncyc = if record {
+        so.record_cycles
+    } else {
+        so.settle_cycles
+    };
+    let (n_per, hist_per_cycle) = (so.samples_per_cycle as usize, so.history_per_cycle);
+    let hist = (hist_per_cycle > 0).then_some(hist);
     let per = 2.0 * PI / omega;
     let t_end = t_w + ncyc as f64 * per;
     let mut w = Window {
@@ -297,44 +303,20 @@ pub fn stepped_sine<I: FnMut() -> Result<()>>(
             it.set_velocity(v)?;
         }
         let ev0 = it.stats().events();
-        let n_per = so.samples_per_cycle as usize;
         let mut cycles_done: u32 = 0;
         let mut prev_x1 = f64::NAN;
         let mut step = SweepStep {
             omega,
             ..SweepStep::default()
         };
-        let hp = so.history_per_cycle;
         if so.settle_cycles > 0 {
-            let hist = if hp > 0 { Some(&mut res.history) } else { None };
-            run_window(
-                &mut it,
-                omega,
-                z,
-                t_a,
-                so.settle_cycles,
-                n_per,
-                false,
-                hist,
-                hp,
-            )?;
+            run_window(&mut it, so, omega, z, t_a, false, &mut res.history)?;
             cycles_done += so.settle_cycles;
         }
         loop {
             let t_w = t_a + cycles_done as f64 * per;
-            let hist = if hp > 0 { Some(&mut res.history) } else { None };
             let w_start = it.w();
-            let w = run_window(
-                &mut it,
-                omega,
-                z,
-                t_w,
-                so.record_cycles,
-                n_per,
-                true,
-                hist,
-                hp,
-            )?;
+            let w = run_window(&mut it, so, omega, z, t_w, true, &mut res.history)?;
             cycles_done += so.record_cycles;
             let len = so.record_cycles as f64 * per;
             let x1 = 2.0 / len * w.x1c.hypot(w.x1s);
