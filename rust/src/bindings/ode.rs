@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use super::{poll_signals, slice, PyIsolator, PyParallel, POLL};
 use crate::error::QzsError;
 use crate::ode::many::{Keep, RunOutput};
-use crate::ode::{self, Excitation, InitialState, Integrator, Method, Mode, Options};
+use crate::ode::{self, Excitation, InitialState, Integrator, Method, Options};
 
 type Arr<T> = Py<PyArray1<T>>;
 
@@ -215,14 +215,6 @@ pub(crate) struct Events {
     to_mode: Arr<i8>,
 }
 
-fn mode_code(m: Mode) -> i8 {
-    match m {
-        Mode::Stick => 0,
-        Mode::SlipPos => 1,
-        Mode::SlipNeg => -1,
-    }
-}
-
 /// Samples at fs_out from the dense output: (trajectory, stats, events).
 #[pyfunction]
 fn simulate(
@@ -250,8 +242,8 @@ fn simulate(
         t: arr(py, ev.iter().map(|r| r.t).collect()),
         u: arr(py, ev.iter().map(|r| r.u).collect()),
         v: arr(py, ev.iter().map(|r| r.v).collect()),
-        from_mode: arr(py, ev.iter().map(|r| mode_code(r.from)).collect()),
-        to_mode: arr(py, ev.iter().map(|r| mode_code(r.to)).collect()),
+        from_mode: arr(py, ev.iter().map(|r| r.from.sign() as i8).collect()),
+        to_mode: arr(py, ev.iter().map(|r| r.to.sign() as i8).collect()),
     };
     Ok((Trajectory::new(py, tr), Stats::from(&st), events))
 }
