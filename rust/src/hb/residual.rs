@@ -23,9 +23,9 @@
 
 use std::f64::consts::PI;
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, positive, Result};
 use crate::math::dual::Scalar;
-use crate::model::element::{Element, Fourier, FourierMethod};
+use crate::model::element::{Element, FourierMethod};
 use crate::model::params::Isolator;
 
 /// Which one-sided Jacobian to use at the slip kink U = d, where `df_c/dU` jumps from 0 to
@@ -48,8 +48,6 @@ pub struct HbEval {
     pub u: f64,
     /// (cos phi, sin phi) of the relative motion ((1, 0) at U = 0).
     pub dir: [f64; 2],
-    /// Element coefficients at U (with `dfc` of the requested side).
-    pub fourier: Fourier,
 }
 
 /// Single-harmonic balance of one isolator under one base amplitude.
@@ -65,9 +63,7 @@ pub struct Hb1 {
 impl Hb1 {
     /// Fails for invalid parameters, a bistable geometry with friction, or Z not in (0, inf).
     pub fn new(iso: &Isolator, z: f64) -> Result<Self> {
-        if !(z.is_finite() && z > 0.0) {
-            return invalid("Z", z, "0 < Z < inf [m] (base amplitude)");
-        }
+        positive("Z", z, "0 < Z < inf [m] (base amplitude)")?;
         let el = Element::new(iso)?;
         Ok(Hb1 {
             el,
@@ -151,7 +147,6 @@ impl Hb1 {
             jac,
             u,
             dir: [cp, sq],
-            fourier: f,
         })
     }
 }

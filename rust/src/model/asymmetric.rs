@@ -26,7 +26,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use crate::error::{invalid, Result};
+use crate::error::{invalid, non_negative, Result};
 use crate::math::gauss;
 use crate::model::element::slip_thresholds;
 use crate::model::params::Isolator;
@@ -98,19 +98,9 @@ impl AsymElement {
         })
     }
 
-    /// (s_dn, s_up) [m].
-    pub fn thresholds(&self) -> (f64, f64) {
-        (self.s_dn, self.s_up)
-    }
-
     /// True when the steady loop under amplitude U slips (2U > s_up - s_dn).
     pub fn slips(&self, u: f64) -> bool {
         2.0 * u > self.s_up - self.s_dn
-    }
-
-    /// Stick -> slip-down angle pi/2 + theta1 [rad]; `None` when the steady loop is stuck.
-    pub fn transition_angle(&self, u: f64) -> Option<f64> {
-        self.slips(u).then(|| FRAC_PI_2 + self.theta1(u))
     }
 
     fn theta1(&self, u: f64) -> f64 {
@@ -131,15 +121,6 @@ impl AsymElement {
             (self.s_dn + u, 1.0)
         } else {
             (u0, 0.0)
-        }
-    }
-
-    /// Slider position at psi = pi/2 (top of u) on the steady loop, relative to its start [m].
-    pub fn slip_offset(&self, u0: f64, u: f64) -> f64 {
-        if self.slips(u) {
-            u0 + u - self.s_up
-        } else {
-            u0 - self.stuck_offset(u0, u).0
         }
     }
 
@@ -220,9 +201,7 @@ impl AsymElement {
 
     /// Mean and harmonics 1..=h of the steady element force, with d b_1/dU and d a_1/dU.
     pub fn harmonics(&self, u0: f64, u: f64, h: usize) -> Result<Harmonics> {
-        if !(u.is_finite() && u >= 0.0) {
-            return invalid("U", u, "0 <= U < inf [m] (relative amplitude)");
-        }
+        non_negative("U", u, "0 <= U < inf [m] (relative amplitude)")?;
         if !u0.is_finite() {
             return invalid("u0", u0, "-inf < u0 < inf [m] (mean relative motion)");
         }

@@ -35,7 +35,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use num_complex::Complex64;
 
-use crate::error::{invalid, QzsError, Result};
+use crate::error::{non_negative, QzsError, Result};
 use crate::math::{carlson, gauss};
 use crate::model::params::Isolator;
 
@@ -126,24 +126,6 @@ impl Element {
         self.d
     }
 
-    /// Slip offset w0 = max(U - d, 0) of the steady loop [m].
-    pub fn slip_offset(&self, u: f64) -> f64 {
-        if u > self.d {
-            u - self.d
-        } else {
-            0.0
-        }
-    }
-
-    /// Stick -> negative slip transition angle psi1 in (pi/2, 3pi/2) [rad]; `None` when stuck.
-    pub fn transition_angle(&self, u: f64) -> Option<f64> {
-        if u > self.d {
-            Some(psi1_of(u, self.d))
-        } else {
-            None
-        }
-    }
-
     /// Element force on the steady loop at phase `psi` of `u = U sin psi` [N].
     pub fn loop_force(&self, u: f64, psi: f64) -> f64 {
         if u <= self.d {
@@ -170,9 +152,7 @@ impl Element {
 
     /// First-harmonic coefficients and their U-derivatives. `u` is the relative amplitude U >= 0.
     pub fn fourier(&self, u: f64, method: FourierMethod) -> Result<Fourier> {
-        if !(u.is_finite() && u >= 0.0) {
-            return invalid("U", u, "0 <= U < inf [m] (relative amplitude)");
-        }
+        non_negative("U", u, "0 <= U < inf [m] (relative amplitude)")?;
         Ok(if u <= self.d {
             let (fs, dfs) = match method {
                 FourierMethod::Analytic => self.stuck_closed(u, Q_SERIES),
