@@ -1140,11 +1140,17 @@ fn refined_half_range(
 }
 
 impl Mhb {
+    /// The values of the polynomial with coefficients `q` at the N samples (one product with
+    /// the basis table).
+    pub(crate) fn sample_values(&self, q: &[f64]) -> DVector<f64> {
+        &self.phi * DVector::from_column_slice(q)
+    }
+
     /// [`half_peak_to_peak`] of coefficients `q` on this balance's layout over its own N
     /// samples, read from its basis table (one matrix-vector product instead of a sine and a
     /// cosine per order and sample), refined the same way.
     pub fn half_peak_to_peak(&self, q: &[f64]) -> f64 {
-        let v = &self.phi * DVector::from_column_slice(q);
+        let v = self.sample_values(q);
         let n = self.n as f64;
         let samples = v
             .iter()

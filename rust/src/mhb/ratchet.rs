@@ -76,13 +76,13 @@ pub struct RatchetEval {
 }
 
 /// Extremes of the trigonometric polynomial `uq`: (theta, value) of the max and of the min,
-/// best of the samples refined by Newton on the derivative.
-fn extremes(lay: &Layout, uq: &[f64], n: usize) -> ((f64, f64), (f64, f64)) {
-    let h = 2.0 * PI / n as f64;
+/// the best of its values at the N samples (`samples`, from the basis table) refined by Newton
+/// on the derivative.
+fn extremes(lay: &Layout, uq: &[f64], samples: &[f64]) -> ((f64, f64), (f64, f64)) {
+    let h = 2.0 * PI / samples.len() as f64;
     let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
-    for j in 0..n {
+    for (j, &v) in samples.iter().enumerate() {
         let th = j as f64 * h;
-        let v = lay.eval3(uq, th).0;
         if v > vmax {
             (vmax, tmax) = (v, th);
         }
@@ -183,7 +183,8 @@ impl Ratchet {
         let q = self.coefficients(v);
         let uq = mhb.relative(&q);
         let thr = mhb.thresholds();
-        let ((th_max, u_max), (th_min, u_min)) = extremes(lay, &uq, mhb.samples());
+        let ((th_max, u_max), (th_min, u_min)) =
+            extremes(lay, &uq, mhb.sample_values(&uq).as_slice());
         let (r_lo, r_hi) = (u_max - thr.s_up, u_min - thr.s_dn);
         let mut phi_max = vec![0.0; nc];
         let mut phi_min = vec![0.0; nc];
