@@ -118,27 +118,16 @@ impl Layout {
     }
 
     /// Writes the basis values at theta into `out` (length len()), the sines and cosines by the
-    /// recurrence of [`Layout::for_each_order`] (a few ulps), or each by its own `sin_cos` if
-    /// `direct` (within an ulp; the sample tables, built once).
-    pub fn basis_with(&self, theta: f64, out: &mut [f64], direct: bool) {
+    /// recurrence of [`Layout::for_each_order`] (a few ulps; the sample tables of [`Mhb`] take
+    /// one `sin_cos` per order instead, once).
+    pub fn basis(&self, theta: f64, out: &mut [f64]) {
         let off = self.offset();
         if self.mean {
             out[0] = 1.0;
         }
-        if direct {
-            for (i, &k) in self.orders.iter().enumerate() {
-                (out[off + 2 * i], out[off + 2 * i + 1]) = (k as f64 * theta).sin_cos();
-            }
-        } else {
-            self.for_each_order(theta, |i, _, s, c| {
-                (out[off + 2 * i], out[off + 2 * i + 1]) = (s, c);
-            });
-        }
-    }
-
-    /// [`Layout::basis_with`] by the recurrence: the basis at a point between samples.
-    pub fn basis(&self, theta: f64, out: &mut [f64]) {
-        self.basis_with(theta, out, false);
+        self.for_each_order(theta, |i, _, s, c| {
+            (out[off + 2 * i], out[off + 2 * i + 1]) = (s, c);
+        });
     }
 
     /// Calls `f(i, k, sin k theta, cos k theta)` for each order k (index i) in turn. One sine and
@@ -380,13 +369,19 @@ impl Mhb {
         let mut row = vec![0.0; nc];
         for j in 0..samples {
             let th = 2.0 * PI * j as f64 / samples as f64;
-            layout.basis_with(th, &mut row, true);
+            // the tables once, each order by its own sin_cos (within an ulp)
+            if layout.mean {
+                row[0] = 1.0;
+            }
+            let off = layout.offset();
+            for (i, &k) in layout.orders.iter().enumerate() {
+                (row[off + 2 * i], row[off + 2 * i + 1]) = (k as f64 * th).sin_cos();
+            }
             for (c, v) in row.iter().enumerate() {
                 phi[(j, c)] = *v;
                 let w = if layout.mean && c == 0 { 1.0 } else { 2.0 };
                 proj[(c, j)] = w * v / samples as f64;
             }
-            let off = layout.offset();
             for (i, &k) in layout.orders.iter().enumerate() {
                 let kf = k as f64;
                 // d/dtheta: sin -> k cos, cos -> -k sin
