@@ -114,7 +114,10 @@ class FRF:
     stuck : bool array
         The element never slips over the period (U <= d).
     kink : bool array
-        Points inserted exactly at U = d.
+        Corners inserted exactly at the slip onset/end: where U = d (one harmonic), or where the
+        half range of u equals d (several harmonics). Such a point is stuck (the element reaches
+        d without slipping) and carries the Floquet exponents of the side the branch arrives
+        from; ``domega_ds`` is that of the side it leaves into.
     floquet : complex array (n, 2)
         Floquet exponents [1/s], largest real part first.
     domega_ds : array
@@ -768,7 +771,7 @@ def frf_mhb(
         stable=stable,
         marginal=marginal,
         stuck=np.asarray(raw.stuck, dtype=bool),
-        kink=np.zeros(len(w), dtype=bool),
+        kink=np.asarray(raw.kink, dtype=bool),
         floquet=fl,
         domega_ds=np.asarray(raw.domega_ds, dtype=np.float64),
         iterations=np.asarray(raw.iterations, dtype=np.int64),

@@ -127,7 +127,7 @@ fn mhb_hill(
 
 /// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it, with
 /// the [`BranchColumns`]: `q` (n_points, n): coefficients of x [m] in layout order; `x_pp`,
-/// `u_pp`, `u_half_range` [m]; `special` as (kind, coefficients [m], omega [rad/s], index,
+/// `u_pp`, `u_half_range` [m]; `kink`: the corners inserted at the slip onset/end; `special` as (kind, coefficients [m], omega [rad/s], index,
 /// smooth, refined); `drift_per_cycle` [m] and `level` [m] only on the ratchet branch.
 #[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
 pub(crate) struct MhbBranch {
@@ -139,6 +139,7 @@ pub(crate) struct MhbBranch {
     hill_accuracy_dominant: Col,
     aft_error: Col,
     stuck: Py<PyArray1<bool>>,
+    kink: Py<PyArray1<bool>>,
     special: Vec<Special>,
     samples: usize,
     drift_per_cycle: Option<Col>,
@@ -174,6 +175,7 @@ fn mhb_branch<X>(
         hill_accuracy_dominant: col(|x| x.hill_accuracy_dominant),
         aft_error: col(|x| x.aft_error),
         stuck: column(py, p, |x| x.stuck),
+        kink: column(py, p, |x| x.corner.is_some()),
         special: br
             .special
             .iter()

@@ -233,9 +233,11 @@ pub struct March {
     /// The element never slips.
     pub stuck: bool,
     pub slip_samples: usize,
-    /// max and min of u over the period [m].
+    /// max and min of u over the period [m], and where they are [rad].
     pub u_max: f64,
     pub u_min: f64,
+    pub th_max: f64,
+    pub th_min: f64,
     /// Trapezoid corrections of the projected coefficients for the kinks at the stick->slip
     /// transitions [N], and their q-derivatives (n x n).
     pub corr: DVector<f64>,
@@ -316,9 +318,11 @@ pub struct MhbEval {
     pub stuck: bool,
     /// Number of force samples in slip.
     pub slip_samples: usize,
-    /// max u, min u over the period [m] (at the turning points).
+    /// max u, min u over the period [m] (at the turning points) and their angles [rad].
     pub u_max: f64,
     pub u_min: f64,
+    pub th_max: f64,
+    pub th_min: f64,
 }
 
 /// Multi-harmonic balance of one isolator under one base amplitude, with its sampling tables.
@@ -646,6 +650,8 @@ impl Mhb {
                 slip_samples: 0,
                 u_max: umax,
                 u_min: umin,
+                th_max: angle(imax),
+                th_min: angle(imin),
                 corr: DVector::zeros(nc),
                 dcorr: DMatrix::zeros(nc, nc),
                 w_mean: w,
@@ -818,6 +824,8 @@ impl Mhb {
             slip_samples: slip_count,
             u_max: umax,
             u_min: umin,
+            th_max: angle(imax),
+            th_min: angle(imin),
             corr,
             dcorr,
             w_mean: w_sum / n as f64,
@@ -985,6 +993,7 @@ impl Mhb {
         }
         let mr = self.march(q);
         let (stuck, slip_samples, u_max, u_min) = (mr.stuck, mr.slip_samples, mr.u_max, mr.u_min);
+        let (th_max, th_min) = (mr.th_max, mr.th_min);
         let r = self.residual_of(&mr, q, omega);
         let mut jf = &self.proj * mr.dfdq + &mr.dcorr;
         if self.layout.mean && !stuck {
@@ -1008,6 +1017,8 @@ impl Mhb {
             slip_samples,
             u_max,
             u_min,
+            th_max,
+            th_min,
         })
     }
 

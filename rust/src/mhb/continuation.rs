@@ -17,7 +17,7 @@
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 
-use crate::cont::{self, BranchProblem, Constraint, RunBranch, Test};
+use crate::cont::{self, BranchProblem, Constraint, Kink, RunBranch, Test};
 use crate::error::{invalid, QzsError, Result};
 use crate::hb::continuation::Continuation as Hb1Continuation;
 use crate::hb::Hb1;
@@ -67,6 +67,25 @@ pub struct MhbPoint<X = ()> {
     pub aft_error: f64,
     /// What the kind of branch adds.
     pub extra: X,
+    /// A corner at the slip onset/end (None elsewhere). The fields above describe the corner
+    /// with its leaving tangent `t`, the Hill exponents of the arriving side, and `stuck` true
+    /// (the element reaches the slip threshold without passing it), as the single-harmonic
+    /// branch reports its kinks.
+    pub corner: Option<Box<Corner>>,
+}
+
+/// What a corner point of the branch (the slip onset or end, inserted exactly where the half
+/// range of u equals the slip threshold) adds: its arriving tangent and the leaving side's
+/// stability.
+#[derive(Debug, Clone)]
+pub struct Corner {
+    /// Unit tangent arriving at the corner (scaled unknowns).
+    pub t_in: DVector<f64>,
+    /// Largest real part of the Floquet exponents on the leaving side [1/s] (NaN if Hill is
+    /// off).
+    pub max_re_out: f64,
+    /// True at a slip onset (the branch leaves into stick-slip), false at a slip end.
+    pub onset: bool,
 }
 
 impl<X> MhbPoint<X> {
@@ -98,6 +117,7 @@ impl<X> MhbPoint<X> {
             hill_accuracy_dominant: f64::NAN,
             aft_error: f64::NAN,
             extra,
+            corner: None,
         }
     }
 
@@ -348,7 +368,7 @@ macro_rules! dense_branch_items {
             &p.y
         }
         fn t_in<'a>(&self, p: &'a Self::Point) -> &'a DVector<f64> {
-            &p.t
+            p.corner.as_ref().map_or(&p.t, |c| &c.t_in)
         }
         fn t_out<'a>(&self, p: &'a Self::Point) -> &'a DVector<f64> {
             &p.t
@@ -357,9 +377,18 @@ macro_rules! dense_branch_items {
             p.omega
         }
         fn side(&self, _p: &Self::Point) {}
+        /// At a corner the sides swap: the arriving tangent and exponent become the leaving
+        /// ones (the exponents kept in full are the arriving side's), and an onset becomes an
+        /// end.
         fn reverse(&self, p: &Self::Point) -> Self::Point {
             let mut r = p.clone();
-            r.t = -r.t;
+            r.t = -&p.t;
+            if let (Some(c), Some(rc)) = (&p.corner, r.corner.as_mut()) {
+                r.t = -&c.t_in;
+                rc.t_in = -&p.t;
+                (r.max_re, rc.max_re_out) = (c.max_re_out, p.max_re);
+                rc.onset = !c.onset;
+            }
             r
         }
         fn amplitude(&self, p: &Self::Point) -> f64 {
@@ -369,7 +398,8 @@ macro_rules! dense_branch_items {
             self.d.amp_scale
         }
         fn post_resonance(&self, q: &Self::Point) -> Result<bool> {
-            let stable = !self.d.hill || q.max_re <= $crate::cont::MARGINAL_TOL * q.omega;
+            let max_re = q.corner.as_ref().map_or(q.max_re, |c| c.max_re_out);
+            let stable = !self.d.hill || max_re <= $crate::cont::MARGINAL_TOL * q.omega;
             Ok(stable && self.d.cos_phase(&q.q) < $crate::cont::FAR_END_COS)
         }
         fn underflow_hint(&self) -> &'static str {
@@ -378,21 +408,19 @@ macro_rules! dense_branch_items {
         fn amplitude_hint(&self) -> &'static str {
             " (unbounded resonance?); add damping or lower Z"
         }
-        fn tests(&self) -> &'static [Test] {
-            &[
-                Test::Fold,
-                Test::Stability,
-                Test::PeakTAbs,
-                Test::PeakTRel,
-                Test::Slip,
-            ]
+        fn kink_kind(&self, p: &Self::Point) -> Option<bool> {
+            p.corner.as_ref().map(|c| c.onset)
         }
         fn first_harmonic(&self) -> usize {
             self.d.i1.unwrap_or(0)
         }
         /// Marginal counts as stable; an exponent passes exactly through 0 at a fold.
-        fn stability_test(&self, p: &Self::Point, _out: bool) -> f64 {
-            let r = p.max_re / p.omega;
+        fn stability_test(&self, p: &Self::Point, out: bool) -> f64 {
+            let max_re = match (&p.corner, out) {
+                (Some(c), true) => c.max_re_out,
+                _ => p.max_re,
+            };
+            let r = max_re / p.omega;
             if r.is_nan() {
                 -1.0
             } else {
@@ -502,34 +530,186 @@ impl BranchProblem for MhbContinuation {
         }
         Ok(p)
     }
-    fn slip_test(&self, p: &MhbPoint) -> f64 {
-        let d = self.mhb.d();
-        if d.is_finite() {
-            p.u_half_range / self.mhb.z() - d / self.mhb.z()
-        } else {
-            -1.0
+    /// The slip onset and end are corners inserted by the kink hooks, not a test function.
+    fn tests(&self) -> &'static [Test] {
+        &[Test::Fold, Test::Stability, Test::PeakTAbs, Test::PeakTRel]
+    }
+    /// The corner's equation: the half range of u equals the slip threshold,
+    /// `g = ((u_max - u_min) - (s_up - s_dn)) / (2 Z)`, with its gradient
+    /// `(phi(theta_max) - phi(theta_min)) / 2` in the scaled coefficients (the extremes are
+    /// turning points of u, so their angles drop out of the derivative).
+    fn constraint(&self, _y: &DVector<f64>, e: &MhbScaled) -> (f64, DVector<f64>) {
+        let (lay, n) = (self.mhb.layout(), self.mhb.len());
+        let e = &e.phys;
+        let mut a = vec![0.0; n];
+        let mut b = vec![0.0; n];
+        lay.basis(e.th_max, &mut a);
+        lay.basis(e.th_min, &mut b);
+        let mut row = DVector::zeros(n + 1);
+        for i in 0..n {
+            row[i] = 0.5 * (a[i] - b[i]);
         }
+        (self.slip_gap(e.u_max - e.u_min), row)
+    }
+    fn kink_before(
+        &self,
+        p: &MhbPoint,
+        pred: &DVector<f64>,
+        ds: f64,
+        _orient: f64,
+        opt: &MhbOptions,
+        poll: &mut Poll,
+    ) -> Result<Kink<MhbPoint>> {
+        if !self.mhb.thresholds().s_up.is_finite() {
+            return Ok(Kink::None);
+        }
+        // The half range of u moves by at most max|du| <= sqrt(orders) |dq|_2 over the step
+        // (Cauchy-Schwarz over the orders; the mean does not move it), and |dq| <= Z ds
+        let gp = self.slip_gap(2.0 * p.u_half_range);
+        let orders = self.mhb.layout().orders.len() as f64;
+        if gp.abs() > orders.sqrt() * ds {
+            return Ok(Kink::None);
+        }
+        // the range of u at the predictor from its samples (a trigger and a first guess: a
+        // crossing it misses by the sampling of the extremes is caught after the corrector)
+        let (q, _) = self.d.physical(pred);
+        let v = self.mhb.sample_values(&self.mhb.relative(&q));
+        let g = self.slip_gap(v.max() - v.min());
+        if (g > 0.0) != leaves_stuck(p) {
+            return Ok(Kink::None);
+        }
+        let frac = (gp / (gp - g)).clamp(0.0, 1.0);
+        self.find_kink(p, &p.y + &p.t * (frac * ds), opt.max_iter, poll)
+    }
+    fn kink_after(
+        &self,
+        p: &MhbPoint,
+        c: &Corr<MhbEval>,
+        _orient: f64,
+        opt: &MhbOptions,
+        poll: &mut Poll,
+    ) -> Result<Kink<MhbPoint>> {
+        let e = Dense::phys(c)?;
+        if !self.mhb.thresholds().s_up.is_finite() || e.stuck == leaves_stuck(p) {
+            return Ok(Kink::None);
+        }
+        let (gp, g) = (
+            self.slip_gap(2.0 * p.u_half_range),
+            self.slip_gap(e.u_max - e.u_min),
+        );
+        let frac = (gp / (gp - g)).clamp(0.0, 1.0);
+        let guess = &p.y + (&c.y - &p.y) * frac;
+        self.find_kink(p, guess, opt.max_iter, poll)
     }
 }
 
+/// Does the branch leave `p` on the stuck side (a plain point: is it stuck)?
+fn leaves_stuck<X>(p: &MhbPoint<X>) -> bool {
+    p.corner.as_ref().map_or(p.stuck, |c| !c.onset)
+}
+
+/// How far into each side of a corner its one-sided evaluations are taken: the slip gap
+/// `g` (scaled by Z) there is -+ this. The slip-side Jacobian varies like the length of the
+/// slip arcs, ~sqrt(g): 1e-12 leaves ~1e-6 in the corner's leaving tangent and exponents, far
+/// above the rounding of g (~1e-16).
+const CORNER_SIDE_GAP: f64 = 1e-12;
+
 impl MhbContinuation {
+    /// `(u_max - u_min) - (s_up - s_dn)` over 2 Z: positive where the element slips.
+    fn slip_gap(&self, range: f64) -> f64 {
+        let thr = self.mhb.thresholds();
+        0.5 * (range - (thr.s_up - thr.s_dn)) / self.mhb.z()
+    }
+
+    /// Hill at coefficients `q` [m], `w` [rad/s] with the evaluation `e` there.
+    fn hill(&self, q: &[f64], w: f64, e: &MhbEval) -> Result<crate::mhb::hill::HillFloquet> {
+        let lay = self.mhb.layout();
+        let iso = self.mhb.isolator();
+        match &self.full {
+            None => hill_on(lay, e, iso.m, self.mhb.c(), w, false),
+            Some(full) => {
+                let qf = embed(lay, full.layout(), q);
+                let ef = full.eval(&qf, w)?;
+                hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)
+            }
+        }
+    }
+
+    /// The corner of the branch between `p` and the next point, from `guess`: the corrector on
+    /// `[R; g] = 0` (g the slip gap, [`BranchProblem::constraint`]), then both one-sided
+    /// tangents and Hill from evaluations just off it on either side. Failed (the step is
+    /// halved) when the corrector fails, the corner is not ahead of `p` or the branch does
+    /// not arrive smoothly from `p`; None when it is `p` itself (a corner just inserted).
+    fn find_kink(
+        &self,
+        p: &MhbPoint,
+        guess: DVector<f64>,
+        max_iter: usize,
+        poll: &mut Poll,
+    ) -> Result<Kink<MhbPoint>> {
+        let c = cont::correct(self, guess, Constraint::Problem, (), 2 * max_iter, poll)?;
+        if !c.converged {
+            return Ok(Kink::Failed);
+        }
+        let step = &c.y - &p.y;
+        if p.corner.is_some() && step.amax() <= cont::CORNER_TOL {
+            return Ok(Kink::None);
+        }
+        if p.t.dot(&step) <= 0.0 {
+            return Ok(Kink::Failed);
+        }
+        let (g, row) = self.constraint(&c.y, c.eval.as_ref().expect("converged"));
+        let rr = row.norm_squared();
+        // one-sided evaluation at slip gap `target`, its tangent oriented like `t_prev`
+        let side = |target: f64, t_prev: &DVector<f64>| -> Result<Option<_>> {
+            let y = &c.y + &row * ((target - g) / rr);
+            let e = self.eval(&y, ())?;
+            if e.phys.stuck != (target < 0.0) {
+                return Ok(None);
+            }
+            Ok(cont::dense_tangent(&e.js, t_prev).map(|t| (y, e, t)))
+        };
+        let arrives_stuck = leaves_stuck(p);
+        let gap_in = if arrives_stuck { -1.0 } else { 1.0 } * CORNER_SIDE_GAP;
+        let Some((y_in, e_in, t_in)) = side(gap_in, &p.t)? else {
+            return Ok(Kink::Failed);
+        };
+        // the branch must arrive smoothly from p (no jump to another branch)
+        if t_in.dot(&p.t) < 0.5 {
+            return Ok(Kink::Failed);
+        }
+        let Some((y_out, e_out, t_out)) = side(-gap_in, &t_in)? else {
+            return Ok(Kink::Failed);
+        };
+        let mut k = self.point(&c, t_out, false)?;
+        k.stuck = true;
+        let mut max_re_out = f64::NAN;
+        if self.d.hill {
+            let (q_in, w_in) = self.d.physical(&y_in);
+            let (q_out, w_out) = self.d.physical(&y_out);
+            k.set_hill(self.hill(&q_in, w_in, &e_in.phys)?);
+            max_re_out = self.hill(&q_out, w_out, &e_out.phys)?.max_re;
+        }
+        if self.aft_check {
+            k.aft_error = self.fine.residual(&k.q, k.omega)?.amax() / self.d.rs;
+        }
+        k.set_peak_to_peak(&self.mhb);
+        k.corner = Some(Box::new(Corner {
+            t_in,
+            max_re_out,
+            onset: arrives_stuck,
+        }));
+        Ok(Kink::Found(k))
+    }
+
     /// A branch point; `full`: with Hill (when on), the sampling check (when on) and the
     /// peak-to-peak signals, else without them (NaN).
     fn point(&self, c: &Corr<MhbEval>, t: DVector<f64>, full: bool) -> Result<MhbPoint> {
         let (q, w) = self.d.physical(&c.y);
         let e = Dense::phys(c)?;
-        let lay = self.mhb.layout();
         let mut p = MhbPoint::new(c, t, q, w, e, ());
         if self.d.hill && full {
-            let iso = self.mhb.isolator();
-            p.set_hill(match &self.full {
-                None => hill_on(lay, e, iso.m, self.mhb.c(), w, false)?,
-                Some(full) => {
-                    let qf = embed(lay, full.layout(), &p.q);
-                    let ef = full.eval(&qf, w)?;
-                    hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)?
-                }
-            });
+            p.set_hill(self.hill(&p.q, w, e)?);
         }
         // residual only: the check needs no Jacobian
         if self.aft_check && full {
@@ -630,10 +810,10 @@ mod tests {
     }
 
     /// The slip-kink special points of the multi-harmonic branch against the closed-form
-    /// single-harmonic branch (whose kinks are located exactly on U = d) at H = 1: the same
+    /// single-harmonic branch (both insert their corners exactly on U = d) at H = 1: the same
     /// kinds with the same smoothness, in particular the non-smooth jump-down fold on the slip
-    /// end at Zhat = 0.035 and 0.045 and the smooth one just before it at 0.055, at the same
-    /// Omega to the AFT sampling error (256 samples: measured <= 7e-7 in Omega; bound 1e-5).
+    /// end at Zhat = 0.035 and 0.045 and the smooth one just before it at 0.055; the corners at
+    /// the same Omega to rounding, the smooth fold to the AFT sampling error.
     #[test]
     fn h1_slip_kinks_and_non_smooth_folds_match_closed_form() {
         let iso = Isolator::paper();
@@ -672,7 +852,11 @@ mod tests {
             assert_eq!(h1.len(), hm.len());
             for (a, b) in h1.iter().zip(&hm) {
                 assert_eq!((a.0, a.1), (b.0, b.1), "Zhat {zhat}");
-                assert!((a.2 - b.2).abs() < 1e-5, "Zhat {zhat}: {a:?} vs {b:?}");
+                // a corner is inserted where U = d exactly: there the element reaches d without
+                // slipping, the force is the spring's alone and the AFT has no sampling error
+                // (measured <= 6e-17 in Omega); elsewhere the AFT error of the slip (<= 1.7e-7)
+                let tol = if a.1 { 1e-5 } else { 1e-12 };
+                assert!((a.2 - b.2).abs() < tol, "Zhat {zhat}: {a:?} vs {b:?}");
             }
             let fold = hm.iter().find(|s| s.0 == "fold_jump_down").unwrap();
             assert_eq!(fold.1, !kink_fold, "Zhat {zhat}");
@@ -681,6 +865,63 @@ mod tests {
                 assert_eq!(fold.2, end.2);
             }
         }
+    }
+
+    /// The corners that the kink hooks insert on an H = 7 branch (the linear-spring Jenkins
+    /// element, Z = 0.8 mm: one slip onset) against the branch itself: the half range of u
+    /// equals d there, each one-sided tangent is the limit of the secants to points corrected
+    /// at a short arc distance on its side, and the two differ by a genuine angle (measured
+    /// 0.71 rad).
+    #[test]
+    fn corner_is_on_the_slip_threshold_with_the_one_sided_tangents_of_the_branch() {
+        let iso = Isolator {
+            kh: 0.0,
+            ..Isolator::paper()
+        };
+        let wn = iso.omega_n();
+        let mhb = Mhb::new(&iso, 0.8e-3, Layout::odd(7).unwrap(), default_samples(7)).unwrap();
+        let d = mhb.d();
+        let opt = MhbOptions::new(0.5 * wn, 2.0 * wn);
+        let prob = MhbContinuation::build(mhb, (opt.w_max - opt.w_min) / 10.0, &opt).unwrap();
+        let br = cont::run_polled(&prob, &opt, &mut Poll::never()).unwrap();
+        let corners: Vec<&MhbPoint> = br.points.iter().filter(|p| p.corner.is_some()).collect();
+        assert_eq!(corners.len(), 1);
+        let p = corners[0];
+        let c = p.corner.as_ref().unwrap();
+        assert!(c.onset && p.stuck);
+        assert!(
+            (p.u_half_range - d).abs() <= 1e-12 * d,
+            "{} {d}",
+            p.u_half_range
+        );
+        let angle = c.t_in.dot(&p.t).clamp(-1.0, 1.0).acos();
+        eprintln!("angle between the one-sided tangents {angle} rad");
+        assert!(angle > 0.3);
+        // |secant - tangent| at arc distance h on the side of t (sign -1: arriving)
+        let secant_error = |t: &DVector<f64>, sign: f64, h: f64| -> f64 {
+            let pred = &p.y + t * (sign * h);
+            let cc = cont::correct(
+                &prob,
+                pred.clone(),
+                Constraint::Arc { t, y_pred: &pred },
+                (),
+                20,
+                &mut Poll::never(),
+            )
+            .unwrap();
+            assert!(cc.converged);
+            let secant = (&cc.y - &p.y) * sign;
+            (&secant / secant.norm() - t).amax()
+        };
+        // stick side: the branch is smooth, the secant error O(h) (measured 1.3e-7 at 1e-6)
+        let e_in = secant_error(&c.t_in, -1.0, 1e-6);
+        // slip side: the slip arcs grow like sqrt of the distance, so does the secant error
+        // (measured 5.5e-5 and 5.1e-6 at 1e-6 and 1e-8: a ratio of 10.8, sqrt(100) = 10); an
+        // error of the tangent itself would show as a floor (a ratio towards 1)
+        let (e6, e8) = (secant_error(&p.t, 1.0, 1e-6), secant_error(&p.t, 1.0, 1e-8));
+        eprintln!("secant errors: arriving {e_in:e}, leaving {e6:e} {e8:e}");
+        assert!(e_in < 1e-6);
+        assert!(e8 < 1e-5 && e6 / e8 > 5.0);
     }
 
     #[test]

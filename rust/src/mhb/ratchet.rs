@@ -266,6 +266,8 @@ impl Ratchet {
             slip_samples: 0,
             u_max,
             u_min,
+            th_max,
+            th_min,
         };
         Ok(RatchetEval {
             r,
@@ -376,6 +378,15 @@ impl BranchProblem for RatchetContinuation {
         p.aft_error = self.fine.eval(&v, w)?.r.amax() / self.d.rs;
         p.set_peak_to_peak(m);
         Ok(p)
+    }
+    fn tests(&self) -> &'static [Test] {
+        &[
+            Test::Fold,
+            Test::Stability,
+            Test::PeakTAbs,
+            Test::PeakTRel,
+            Test::Slip,
+        ]
     }
     /// Positive while the element slips (the slider level outside the stuck interval).
     fn slip_test(&self, p: &RatchetPoint) -> f64 {
