@@ -233,11 +233,9 @@ pub struct March {
     /// The element never slips.
     pub stuck: bool,
     pub slip_samples: usize,
-    /// max and min of u over the period [m], and where they are [rad].
+    /// max and min of u over the period [m].
     pub u_max: f64,
     pub u_min: f64,
-    pub th_max: f64,
-    pub th_min: f64,
     /// Trapezoid corrections of the projected coefficients for the kinks at the stick->slip
     /// transitions [N], and their q-derivatives (n x n).
     pub corr: DVector<f64>,
@@ -318,11 +316,9 @@ pub struct MhbEval {
     pub stuck: bool,
     /// Number of force samples in slip.
     pub slip_samples: usize,
-    /// max u, min u over the period [m] (at the turning points) and their angles [rad].
+    /// max u, min u over the period [m] (at the turning points).
     pub u_max: f64,
     pub u_min: f64,
-    pub th_max: f64,
-    pub th_min: f64,
 }
 
 /// Multi-harmonic balance of one isolator under one base amplitude, with its sampling tables.
@@ -650,8 +646,6 @@ impl Mhb {
                 slip_samples: 0,
                 u_max: umax,
                 u_min: umin,
-                th_max: angle(imax),
-                th_min: angle(imin),
                 corr: DVector::zeros(nc),
                 dcorr: DMatrix::zeros(nc, nc),
                 w_mean: w,
@@ -824,8 +818,6 @@ impl Mhb {
             slip_samples: slip_count,
             u_max: umax,
             u_min: umin,
-            th_max: angle(imax),
-            th_min: angle(imin),
             corr,
             dcorr,
             w_mean: w_sum / n as f64,
@@ -993,7 +985,6 @@ impl Mhb {
         }
         let mr = self.march(q);
         let (stuck, slip_samples, u_max, u_min) = (mr.stuck, mr.slip_samples, mr.u_max, mr.u_min);
-        let (th_max, th_min) = (mr.th_max, mr.th_min);
         let r = self.residual_of(&mr, q, omega);
         let mut jf = &self.proj * mr.dfdq + &mr.dcorr;
         if self.layout.mean && !stuck {
@@ -1017,8 +1008,6 @@ impl Mhb {
             slip_samples,
             u_max,
             u_min,
-            th_max,
-            th_min,
         })
     }
 
@@ -1143,6 +1132,44 @@ fn refined_half_range(
     vmax = vmax.max(refine(tmax));
     vmin = vmin.min(refine(tmin));
     0.5 * (vmax - vmin)
+}
+
+/// Extremes of the trigonometric polynomial `uq`: (theta, value) of the max and of the min,
+/// the best of its values at the N samples (`samples`, from the basis table) refined by Newton
+/// on the derivative.
+pub(crate) fn extremes(lay: &Layout, uq: &[f64], samples: &[f64]) -> ((f64, f64), (f64, f64)) {
+    let h = 2.0 * PI / samples.len() as f64;
+    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
+    for (j, &v) in samples.iter().enumerate() {
+        let th = j as f64 * h;
+        if v > vmax {
+            (vmax, tmax) = (v, th);
+        }
+        if v < vmin {
+            (vmin, tmin) = (v, th);
+        }
+    }
+    let refine = |th0: f64, v0: f64, sign: f64| -> (f64, f64) {
+        let mut th = th0;
+        for _ in 0..30 {
+            let (_, d1, d2) = lay.eval3(uq, th);
+            if d2 == 0.0 || !d2.is_finite() {
+                break;
+            }
+            let step = (d1 / d2).clamp(-h, h);
+            th -= step;
+            if step.abs() < 1e-15 {
+                break;
+            }
+        }
+        let v = lay.eval3(uq, th).0;
+        if sign * (v - v0) >= 0.0 {
+            (th, v)
+        } else {
+            (th0, v0)
+        }
+    };
+    (refine(tmax, vmax, 1.0), refine(tmin, vmin, -1.0))
 }
 
 impl Mhb {

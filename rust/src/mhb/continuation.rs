@@ -21,7 +21,7 @@ use crate::cont::{self, BranchProblem, Constraint, Kink, RunBranch, Test};
 use crate::error::{invalid, QzsError, Result};
 use crate::hb::continuation::Continuation as Hb1Continuation;
 use crate::hb::Hb1;
-use crate::mhb::aft::{Layout, Mhb, MhbEval};
+use crate::mhb::aft::{extremes, Layout, Mhb, MhbEval};
 use crate::model::params::Isolator;
 use crate::poll::Poll;
 
@@ -538,13 +538,15 @@ impl BranchProblem for MhbContinuation {
     /// `g = ((u_max - u_min) - (s_up - s_dn)) / (2 Z)`, with its gradient
     /// `(phi(theta_max) - phi(theta_min)) / 2` in the scaled coefficients (the extremes are
     /// turning points of u, so their angles drop out of the derivative).
-    fn constraint(&self, _y: &DVector<f64>, e: &MhbScaled) -> (f64, DVector<f64>) {
+    fn constraint(&self, y: &DVector<f64>, e: &MhbScaled) -> (f64, DVector<f64>) {
         let (lay, n) = (self.mhb.layout(), self.mhb.len());
+        let uq = self.mhb.relative(&self.d.physical(y).0);
+        let ((th_max, _), (th_min, _)) = extremes(lay, &uq, self.mhb.sample_values(&uq).as_slice());
         let e = &e.phys;
         let mut a = vec![0.0; n];
         let mut b = vec![0.0; n];
-        lay.basis(e.th_max, &mut a);
-        lay.basis(e.th_min, &mut b);
+        lay.basis(th_max, &mut a);
+        lay.basis(th_min, &mut b);
         let mut row = DVector::zeros(n + 1);
         for i in 0..n {
             row[i] = 0.5 * (a[i] - b[i]);

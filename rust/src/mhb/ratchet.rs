@@ -39,7 +39,7 @@ use std::f64::consts::PI;
 
 use crate::cont::{self, BranchProblem, RunBranch, Test};
 use crate::error::{invalid, QzsError, Result};
-use crate::mhb::aft::{Layout, Mhb, MhbEval};
+use crate::mhb::aft::{extremes, Layout, Mhb, MhbEval};
 use crate::mhb::continuation::{dense_branch_items, hill_on, Dense, MhbPoint, MhbSpecial, Scaled};
 use crate::poll::Poll;
 
@@ -73,44 +73,6 @@ pub struct RatchetEval {
     pub u_min: f64,
     /// max(r_lo - p, p - r_hi) [m]: the slider level outside the stuck interval (negative: stuck).
     pub slip_margin: f64,
-}
-
-/// Extremes of the trigonometric polynomial `uq`: (theta, value) of the max and of the min,
-/// the best of its values at the N samples (`samples`, from the basis table) refined by Newton
-/// on the derivative.
-fn extremes(lay: &Layout, uq: &[f64], samples: &[f64]) -> ((f64, f64), (f64, f64)) {
-    let h = 2.0 * PI / samples.len() as f64;
-    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
-    for (j, &v) in samples.iter().enumerate() {
-        let th = j as f64 * h;
-        if v > vmax {
-            (vmax, tmax) = (v, th);
-        }
-        if v < vmin {
-            (vmin, tmin) = (v, th);
-        }
-    }
-    let refine = |th0: f64, v0: f64, sign: f64| -> (f64, f64) {
-        let mut th = th0;
-        for _ in 0..30 {
-            let (_, d1, d2) = lay.eval3(uq, th);
-            if d2 == 0.0 || !d2.is_finite() {
-                break;
-            }
-            let step = (d1 / d2).clamp(-h, h);
-            th -= step;
-            if step.abs() < 1e-15 {
-                break;
-            }
-        }
-        let v = lay.eval3(uq, th).0;
-        if sign * (v - v0) >= 0.0 {
-            (th, v)
-        } else {
-            (th0, v0)
-        }
-    };
-    (refine(tmax, vmax, 1.0), refine(tmin, vmin, -1.0))
 }
 
 impl Ratchet {
@@ -266,8 +228,6 @@ impl Ratchet {
             slip_samples: 0,
             u_max,
             u_min,
-            th_max,
-            th_min,
         };
         Ok(RatchetEval {
             r,
