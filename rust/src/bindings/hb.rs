@@ -1,12 +1,12 @@
 //! Bindings of the single-harmonic balance: residual, corrector, Hill's method and the whole
 //! continuation (returned as an `HbBranch` of numpy arrays).
 
-use numpy::{IntoPyArray, PyArray1};
+use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{poll_signals, PyIsolator};
+use super::{pair, poll_signals, result_class, PyIsolator};
 use crate::cont::RunBranch;
 use crate::hb::continuation::Continuation;
 use crate::hb::{floquet, ContinuationOptions, Hb1, Side};
@@ -85,21 +85,7 @@ fn floquet_exponents(m: f64, c: f64, omega: f64, a: [[f64; 2]; 2]) -> PyResult<(
         )));
     }
     let f = floquet(m, c, omega, a);
-    let c = |z: &Complex64| (z.re, z.im);
-    Ok((f.exponents.map(|z| c(&z)), f.roots.map(|z| c(&z))))
-}
-
-/// The column `f` of the points `p` as a numpy array.
-pub(crate) fn column<P, T: numpy::Element>(
-    py: Python<'_>,
-    p: &[P],
-    f: impl Fn(&P) -> T,
-) -> Py<PyArray1<T>> {
-    p.iter()
-        .map(f)
-        .collect::<Vec<T>>()
-        .into_pyarray(py)
-        .unbind()
+    Ok((f.exponents.map(|z| pair(&z)), f.roots.map(|z| pair(&z))))
 }
 
 /// The continuation options as Python passes them: any object with these attributes
@@ -152,24 +138,24 @@ impl PyOptions {
     }
 }
 
-/// The columns and run data of every branch, the base class of [`HbBranch`] and
-/// `MhbBranch`: one numpy array per column, built once (no copy per access). `omega`
-/// [rad/s], `domega_ds`, `max_re` and the two Floquet exponents [1/s], the Newton `iterations`
-/// per point; the run's `status`, `message`, `omega_scale` [rad/s] and work counters `stats`.
-#[pyclass(module = "qzsfric._core", frozen, get_all, subclass)]
-pub(crate) struct BranchColumns {
-    omega: Col,
-    domega_ds: Col,
-    max_re: Col,
-    floquet1_re: Col,
-    floquet1_im: Col,
-    floquet2_re: Col,
-    floquet2_im: Col,
-    iterations: Py<PyArray1<i64>>,
-    status: &'static str,
-    message: String,
-    omega_scale: f64,
-    stats: Py<PyDict>,
+result_class! {
+    /// The columns and run data of every branch, the base class of [`HbBranch`] and
+    /// `MhbBranch`: one numpy array per column, built once (no copy per access). `omega`
+    /// [rad/s], `domega_ds`, `max_re` and the two Floquet exponents [1/s], the Newton
+    /// `iterations` per point; the run's `status`, `message`, `omega_scale` [rad/s] and work
+    /// counters `stats`.
+    #[pyclass(module = "qzsfric._core", frozen, get_all, subclass)]
+    BranchColumns(status: &'static str, message: String, omega_scale: f64, stats: Py<PyDict>)
+        from [PointColumns] as x {
+        omega: f64 = x.0,
+        domega_ds: f64 = x.1,
+        max_re: f64 = x.2,
+        floquet1_re: f64 = x.3[0].re,
+        floquet1_im: f64 = x.3[0].im,
+        floquet2_re: f64 = x.3[1].re,
+        floquet2_im: f64 = x.3[1].im,
+        iterations: i64 = x.4 as i64,
+    }
 }
 
 pub(crate) type Col = Py<PyArray1<f64>>;
@@ -186,32 +172,22 @@ pub(crate) fn branch_columns<P, S>(
     samples: Option<usize>,
 ) -> PyResult<BranchColumns> {
     let c: Vec<PointColumns> = br.points.iter().map(pt).collect();
-    Ok(BranchColumns {
-        omega: column(py, &c, |x| x.0),
-        domega_ds: column(py, &c, |x| x.1),
-        max_re: column(py, &c, |x| x.2),
-        floquet1_re: column(py, &c, |x| x.3[0].re),
-        floquet1_im: column(py, &c, |x| x.3[0].im),
-        floquet2_re: column(py, &c, |x| x.3[1].re),
-        floquet2_im: column(py, &c, |x| x.3[1].im),
-        iterations: column(py, &c, |x| x.4 as i64),
-        status: br.status.name(),
-        message: br.message.clone(),
-        omega_scale: br.omega_scale,
-        stats: stats(py, br, samples)?.unbind(),
-    })
+    let st = stats(py, br, samples)?.unbind();
+    let (status, message, scale) = (br.status.name(), br.message.clone(), br.omega_scale);
+    Ok(BranchColumns::new(py, &c, status, message, scale, st))
 }
 
-/// A single-harmonic branch as Python reads it, with the [`BranchColumns`]: `xs`, `xc`, `u`
-/// [m], `kink`; `special` as (kind, Xs [m], Xc [m], omega [rad/s], U [m], index, smooth,
-/// refined).
-#[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
-pub(crate) struct HbBranch {
-    xs: Col,
-    xc: Col,
-    u: Col,
-    kink: Py<PyArray1<bool>>,
-    special: Vec<Special>,
+result_class! {
+    /// A single-harmonic branch as Python reads it, with the [`BranchColumns`]: `xs`, `xc`, `u`
+    /// [m], `kink`; `special` as (kind, Xs [m], Xc [m], omega [rad/s], U [m], index, smooth,
+    /// refined).
+    #[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
+    HbBranch(special: Vec<Special>) from [crate::hb::BranchPoint] as q {
+        xs: f64,
+        xc: f64,
+        u: f64,
+        kink: bool,
+    }
 }
 
 /// The whole continuation on the window (w_min, w_max) [rad/s] as an [`HbBranch`].
@@ -227,8 +203,6 @@ fn hb_continue(
     let hb = Hb1::new(&iso, z)?;
     let opt = options.core(&iso, window, true);
     let br = py.detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))?;
-    let p = &br.points;
-    let col = |f: fn(&crate::hb::BranchPoint) -> f64| column(py, p, f);
     let special: Vec<Special> = br
         .special
         .iter()
@@ -250,13 +224,7 @@ fn hb_continue(
         (q.omega, q.t_out[2], fl.max_re, fl.exponents, q.iterations)
     };
     let base = branch_columns(py, &br, f, None)?;
-    let sub = HbBranch {
-        xs: col(|q| q.xs),
-        xc: col(|q| q.xc),
-        u: col(|q| q.u),
-        kink: column(py, p, |q| q.kink),
-        special,
-    };
+    let sub = HbBranch::new(py, &br.points, special);
     Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
 }
 

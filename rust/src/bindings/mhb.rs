@@ -4,8 +4,8 @@
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::hb::{branch_columns, column, BranchColumns, Col, PyOptions};
-use super::{poll_signals, slice, PyIsolator};
+use super::hb::{branch_columns, BranchColumns, Col, PyOptions};
+use super::{column, pair, poll_signals, result_class, slice, PyIsolator};
 use crate::cont::RunBranch;
 use crate::mhb::continuation::{MhbContinuation, MhbPoint, MhbSpecial};
 use crate::mhb::{hill_floquet, Layout, Mhb};
@@ -117,32 +117,34 @@ fn mhb_hill(
     let a = jac.as_array();
     let j = nalgebra::DMatrix::from_fn(a.nrows(), a.ncols(), |i, k| a[(i, k)]);
     let f = hill_floquet(&lay, &j, m, c, omega)?;
-    let cc = |z: &num_complex::Complex64| (z.re, z.im);
     Ok((
-        f.exponents.map(|z| cc(&z)),
+        f.exponents.map(|z| pair(&z)),
         f.accuracy,
-        f.spectrum.iter().map(cc).collect(),
+        f.spectrum.iter().map(pair).collect(),
     ))
 }
 
-/// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it, with
-/// the [`BranchColumns`]: `q` (n_points, n): coefficients of x [m] in layout order; `x_pp`,
-/// `u_pp`, `u_half_range` [m]; `special` as (kind, coefficients [m], omega [rad/s], index,
-/// smooth, refined); `drift_per_cycle` [m] and `level` [m] only on the ratchet branch.
-#[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
-pub(crate) struct MhbBranch {
-    q: Py<PyArray2<f64>>,
-    x_pp: Col,
-    u_pp: Col,
-    u_half_range: Col,
-    hill_accuracy: Col,
-    hill_accuracy_dominant: Col,
-    aft_error: Col,
-    stuck: Py<PyArray1<bool>>,
-    special: Vec<Special>,
-    samples: usize,
-    drift_per_cycle: Option<Col>,
-    level: Option<Col>,
+result_class! {
+    /// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it,
+    /// with the [`BranchColumns`]: `q` (n_points, n): coefficients of x [m] in layout order;
+    /// `x_pp`, `u_pp`, `u_half_range` [m]; `special` as (kind, coefficients [m], omega [rad/s],
+    /// index, smooth, refined); `drift_per_cycle` [m] and `level` [m] only on the ratchet branch.
+    #[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
+    MhbBranch<X>(
+        q: Py<PyArray2<f64>>,
+        special: Vec<Special>,
+        samples: usize,
+        drift_per_cycle: Option<Col>,
+        level: Option<Col>
+    ) from [MhbPoint<X>] as x {
+        x_pp: f64,
+        u_pp: f64,
+        u_half_range: f64,
+        hill_accuracy: f64,
+        hill_accuracy_dominant: f64,
+        aft_error: f64,
+        stuck: bool,
+    }
 }
 
 /// The [`MhbBranch`] of `br` (of `MhbPoint`s or `RatchetPoint`s) with `samples` per period,
@@ -161,37 +163,24 @@ fn mhb_branch<X>(
     } else {
         array2(py, &q)?
     };
-    let col = |f: fn(&MhbPoint<X>) -> f64| column(py, p, f);
     let f = |x: &MhbPoint<X>| (x.omega, x.t[n], x.max_re, x.floquet, x.iterations);
     let base = branch_columns(py, br, f, Some(samples))?;
-    let (drift_per_cycle, level) = ratchet.unzip();
-    let sub = MhbBranch {
-        q: qa.unbind(),
-        x_pp: col(|x| x.x_pp),
-        u_pp: col(|x| x.u_pp),
-        u_half_range: col(|x| x.u_half_range),
-        hill_accuracy: col(|x| x.hill_accuracy),
-        hill_accuracy_dominant: col(|x| x.hill_accuracy_dominant),
-        aft_error: col(|x| x.aft_error),
-        stuck: column(py, p, |x| x.stuck),
-        special: br
-            .special
-            .iter()
-            .map(|s| {
-                (
-                    s.kind.name(),
-                    s.q.clone(),
-                    s.omega,
-                    s.index,
-                    s.smooth,
-                    s.refined,
-                )
-            })
-            .collect(),
-        samples,
-        drift_per_cycle,
-        level,
-    };
+    let (drift, level) = ratchet.unzip();
+    let special = br
+        .special
+        .iter()
+        .map(|s| {
+            (
+                s.kind.name(),
+                s.q.clone(),
+                s.omega,
+                s.index,
+                s.smooth,
+                s.refined,
+            )
+        })
+        .collect();
+    let sub = MhbBranch::new(py, p, qa.unbind(), special, samples, drift, level);
     Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
 }
 

@@ -4,6 +4,7 @@
 //! `#[pyclass]` results whose getters hand out numpy arrays. Every core error becomes a Python
 //! exception through the one `impl From<QzsError> for PyErr` below; nothing here panics.
 
+use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -170,6 +171,94 @@ pub(crate) fn choice<T: Copy>(
         obj.repr()?
     )))
 }
+
+/// A complex number as Python receives it, (re, im).
+pub(crate) fn pair(z: &num_complex::Complex64) -> (f64, f64) {
+    (z.re, z.im)
+}
+
+/// The vector `v` as a numpy array (moved, not copied).
+pub(crate) fn array<T: numpy::Element>(py: Python<'_>, v: Vec<T>) -> Py<PyArray1<T>> {
+    v.into_pyarray(py).unbind()
+}
+
+/// The column `f` of the rows `p` as a numpy array.
+pub(crate) fn column<P, T: numpy::Element>(
+    py: Python<'_>,
+    p: &[P],
+    f: impl Fn(&P) -> T,
+) -> Py<PyArray1<T>> {
+    array(py, p.iter().map(f).collect())
+}
+
+/// A `#[pyclass]` (its attributes given) of the fields Python reads, and how it is made from
+/// the core's results. Each field `$f` is the expression after `=` (of the core value or row
+/// named after `as`) or else the core's field of the same name:
+///
+/// * `Name from &Core as s`: `From<&Core>`, each field copied;
+/// * `Name(extra...) from [Row] as r`: `new(py, rows, extra...)` takes the fields in parentheses
+///   as they are and makes each column `$f` a numpy array of element type `$t` over the rows;
+/// * `Name from struct Core`: `new(py, core)` moves each vector field into a numpy array.
+macro_rules! result_class {
+    (@field $s:ident $f:ident) => {
+        $s.$f
+    };
+    (@field $s:ident $f:ident $e:expr) => {
+        $e
+    };
+    ($(#[$m:meta])* $name:ident from &$core:ty as $s:ident { $($f:ident: $t:ty $(= $e:expr)?,)* }) => {
+        $(#[$m])*
+        pub(crate) struct $name {
+            $($f: $t,)*
+        }
+
+        impl From<&$core> for $name {
+            fn from($s: &$core) -> Self {
+                $name {
+                    $($f: result_class!(@field $s $f $($e)?),)*
+                }
+            }
+        }
+    };
+    (
+        $(#[$m:meta])* $name:ident $(<$g:ident>)? ($($x:ident: $xt:ty),*) from [$row:ty] as $r:ident {
+            $($(#[$fm:meta])* $f:ident: $t:ty $(= $e:expr)?,)*
+        }
+    ) => {
+        $(#[$m])*
+        pub(crate) struct $name {
+            $($x: $xt,)*
+            $($(#[$fm])* $f: pyo3::Py<numpy::PyArray1<$t>>,)*
+        }
+
+        impl $name {
+            #[allow(clippy::too_many_arguments)]
+            fn new $(<$g>)? (py: pyo3::Python<'_>, rows: &[$row], $($x: $xt),*) -> Self {
+                $name {
+                    $($x,)*
+                    $($f: $crate::bindings::column(py, rows, |$r: &$row| {
+                        result_class!(@field $r $f $($e)?)
+                    }),)*
+                }
+            }
+        }
+    };
+    ($(#[$m:meta])* $name:ident from struct $core:ty { $($f:ident: $t:ty,)* }) => {
+        $(#[$m])*
+        pub(crate) struct $name {
+            $($f: pyo3::Py<numpy::PyArray1<$t>>,)*
+        }
+
+        impl $name {
+            fn new(py: pyo3::Python<'_>, core: $core) -> Self {
+                $name {
+                    $($f: $crate::bindings::array(py, core.$f),)*
+                }
+            }
+        }
+    };
+}
+pub(crate) use result_class;
 
 /// A contiguous slice from a numpy array, or a ValueError naming the argument and its dtype.
 pub(crate) fn slice<'a, T: numpy::Element>(

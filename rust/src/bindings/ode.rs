@@ -3,19 +3,13 @@
 //! and the run settings are read from the Python objects' attributes. Typed out: `#[pyclass]`
 //! results whose getters return numpy arrays (built once, no copy per access).
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 
-use super::{poll_signals, slice, PyIsolator, PyParallel, POLL};
+use super::{poll_signals, result_class, slice, PyIsolator, PyParallel, POLL};
 use crate::error::QzsError;
 use crate::ode::many::{Keep, RunOutput};
 use crate::ode::{self, Excitation, InitialState, Integrator, Method, Options};
-
-type Arr<T> = Py<PyArray1<T>>;
-
-fn arr<T: numpy::Element>(py: Python<'_>, v: Vec<T>) -> Arr<T> {
-    v.into_pyarray(py).unbind()
-}
 
 /// A base excitation: a `HarmonicBase` (attributes `Z` [m], `omega` [rad/s]) or a
 /// `SampledBase` (`acc` [m/s^2], a contiguous float64 array, at `fs` [Hz]).
@@ -103,39 +97,10 @@ impl PyRun<'_> {
     }
 }
 
-/// A frozen `#[pyclass]` whose fields Python reads, each copied by name from the core result
-/// `$core` (named `$s` in the expressions after `=`, which compute a field instead).
-macro_rules! mirror {
-    (
-        $(#[$m:meta])* $name:ident from $core:ty as $s:ident {
-            $($f:ident: $t:ty $(= $e:expr)?,)*
-        }
-    ) => {
-        $(#[$m])*
-        #[pyclass(module = "qzsfric._core", frozen, get_all)]
-        pub(crate) struct $name {
-            $($f: $t,)*
-        }
-
-        impl From<&$core> for $name {
-            fn from($s: &$core) -> Self {
-                $name {
-                    $($f: mirror!(@field $s $f $($e)?),)*
-                }
-            }
-        }
-    };
-    (@field $s:ident $f:ident) => {
-        $s.$f
-    };
-    (@field $s:ident $f:ident $e:expr) => {
-        $e
-    };
-}
-
-mirror! {
+result_class! {
     /// Integrator counts of a run (or of a whole sweep).
-    Stats from ode::Stats as s {
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    Stats from &ode::Stats as s {
         accepted: u64,
         rejected: u64,
         rhs_evals: u64,
@@ -150,9 +115,10 @@ mirror! {
     }
 }
 
-mirror! {
+result_class! {
     /// Running statistics of a run without history (SI units; see `qzsfric.Summary`).
-    Summary from ode::Summary as s {
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    Summary from &ode::Summary as s {
         n: u64,
         mean_acc: f64,
         rms_acc: f64,
@@ -176,43 +142,32 @@ mirror! {
     }
 }
 
-/// A sampled time history: t [s], x, u [m], v [m/s], w [m], force [N], acc [m/s^2], slipping.
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct Trajectory {
-    t: Arr<f64>,
-    x: Arr<f64>,
-    u: Arr<f64>,
-    v: Arr<f64>,
-    w: Arr<f64>,
-    force: Arr<f64>,
-    acc: Arr<f64>,
-    slipping: Arr<bool>,
-}
-
-impl Trajectory {
-    fn new(py: Python<'_>, tr: ode::Trajectory) -> Self {
-        Trajectory {
-            t: arr(py, tr.t),
-            x: arr(py, tr.x),
-            u: arr(py, tr.u),
-            v: arr(py, tr.v),
-            w: arr(py, tr.w),
-            force: arr(py, tr.force),
-            acc: arr(py, tr.acc),
-            slipping: arr(py, tr.slipping),
-        }
+result_class! {
+    /// A sampled time history: t [s], x, u [m], v [m/s], w [m], force [N], acc [m/s^2], slipping.
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    Trajectory from struct ode::Trajectory {
+        t: f64,
+        x: f64,
+        u: f64,
+        v: f64,
+        w: f64,
+        force: f64,
+        acc: f64,
+        slipping: bool,
     }
 }
 
-/// The located events of a run: t [s], state u [m], v [m/s] after the restart, from_mode and
-/// to_mode (0 stick, +1 slip forward, -1 slip backward).
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct Events {
-    t: Arr<f64>,
-    u: Arr<f64>,
-    v: Arr<f64>,
-    from_mode: Arr<i8>,
-    to_mode: Arr<i8>,
+result_class! {
+    /// The located events of a run: t [s], state u [m], v [m/s] after the restart, from_mode and
+    /// to_mode (0 stick, +1 slip forward, -1 slip backward).
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    Events() from [ode::EventRecord] as r {
+        t: f64,
+        u: f64,
+        v: f64,
+        from_mode: i8 = r.from.sign() as i8,
+        to_mode: i8 = r.to.sign() as i8,
+    }
 }
 
 /// Samples at fs_out from the dense output: (trajectory, stats, events).
@@ -238,13 +193,7 @@ fn simulate(
         }
         Ok((rec.traj, *it.stats(), it.events().to_vec()))
     })?;
-    let events = Events {
-        t: arr(py, ev.iter().map(|r| r.t).collect()),
-        u: arr(py, ev.iter().map(|r| r.u).collect()),
-        v: arr(py, ev.iter().map(|r| r.v).collect()),
-        from_mode: arr(py, ev.iter().map(|r| r.from.sign() as i8).collect()),
-        to_mode: arr(py, ev.iter().map(|r| r.to.sign() as i8).collect()),
-    };
+    let events = Events::new(py, &ev);
     Ok((Trajectory::new(py, tr), Stats::from(&st), events))
 }
 
@@ -290,33 +239,37 @@ struct PySweep<'py> {
     ode: PyOde<'py>,
 }
 
-/// Per-step results of a sweep: omega [rad/s], x_max, u_max, x1, u1, x_half_pp, x_mean [m],
-/// drift_per_cycle [m/cycle],
-/// cycles and events (float arrays), slipped.
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct SweepSteps {
-    omega: Arr<f64>,
-    x_max: Arr<f64>,
-    u_max: Arr<f64>,
-    x1: Arr<f64>,
-    u1: Arr<f64>,
-    x_half_pp: Arr<f64>,
-    x_mean: Arr<f64>,
-    drift_per_cycle: Arr<f64>,
-    cycles: Arr<f64>,
-    events: Arr<f64>,
-    slipped: Arr<bool>,
+result_class! {
+    /// Per-step results of a sweep: omega [rad/s], x_max, u_max, x1, u1, x_half_pp, x_mean [m],
+    /// drift_per_cycle [m/cycle],
+    /// cycles and events (float arrays), slipped.
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    SweepSteps() from [ode::SweepStep] as s {
+        omega: f64,
+        x_max: f64,
+        u_max: f64,
+        x1: f64,
+        u1: f64,
+        x_half_pp: f64,
+        x_mean: f64,
+        drift_per_cycle: f64,
+        cycles: f64 = s.cycles as f64,
+        events: f64 = s.events as f64,
+        slipped: bool,
+    }
 }
 
-/// Time history over a sweep: t [s], omega [rad/s], u, x, w [m], force [N].
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct SweepHistory {
-    t: Arr<f64>,
-    omega: Arr<f64>,
-    u: Arr<f64>,
-    x: Arr<f64>,
-    w: Arr<f64>,
-    force: Arr<f64>,
+result_class! {
+    /// Time history over a sweep: t [s], omega [rad/s], u, x, w [m], force [N].
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    SweepHistory from struct ode::SweepHistory {
+        t: f64,
+        omega: f64,
+        u: f64,
+        x: f64,
+        w: f64,
+        force: f64,
+    }
 }
 
 /// Stepped-sine sweep at base amplitude z [m] over omegas [rad/s]; polls for Ctrl-C once per
@@ -342,31 +295,12 @@ fn stepped_sine(
         ode: sweep.ode.core(false)?,
     };
     let r = py.detach(move || ode::stepped_sine(&iso, z, &om, &so, poll_signals))?;
-    let col = |f: &dyn Fn(&ode::SweepStep) -> f64| arr(py, r.steps.iter().map(f).collect());
-    let steps = SweepSteps {
-        omega: col(&|s| s.omega),
-        x_max: col(&|s| s.x_max),
-        u_max: col(&|s| s.u_max),
-        x1: col(&|s| s.x1),
-        u1: col(&|s| s.u1),
-        x_half_pp: col(&|s| s.x_half_pp),
-        x_mean: col(&|s| s.x_mean),
-        drift_per_cycle: col(&|s| s.drift_per_cycle),
-        cycles: col(&|s| s.cycles as f64),
-        events: col(&|s| s.events as f64),
-        slipped: arr(py, r.steps.iter().map(|s| s.slipped).collect()),
-    };
-    let stats = Stats::from(&r.stats);
-    let h = r.history;
-    let history = SweepHistory {
-        t: arr(py, h.t),
-        omega: arr(py, h.omega),
-        u: arr(py, h.u),
-        x: arr(py, h.x),
-        w: arr(py, h.w),
-        force: arr(py, h.force),
-    };
-    Ok((steps, stats, history))
+    let steps = SweepSteps::new(py, &r.steps);
+    Ok((
+        steps,
+        Stats::from(&r.stats),
+        SweepHistory::new(py, r.history),
+    ))
 }
 
 /// Many runs of one isolator, interleaved: a list of (Trajectory, or Summary with

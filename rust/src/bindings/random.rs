@@ -3,8 +3,7 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::hb::column;
-use super::slice;
+use super::{array, result_class, slice};
 use crate::random::noise::{generate, NoiseSpec};
 use crate::random::Welch;
 
@@ -106,29 +105,30 @@ struct PyCampaign {
     transient: f64,
 }
 
-/// Runs [start, stop) of a campaign: Welch frequencies f [Hz], per-run PSDs psd[runs, nf]
-/// [(m/s^2)^2/Hz], segments, completed, and per-run statistics (float arrays).
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct McChunk {
-    f: Py<PyArray1<f64>>,
-    psd: Py<numpy::PyArray2<f64>>,
-    segments: Py<PyArray1<i64>>,
-    completed: Py<PyArray1<bool>>,
-    rms_acc: Py<PyArray1<f64>>,
-    mean_acc: Py<PyArray1<f64>>,
-    rms_u: Py<PyArray1<f64>>,
-    max_abs_u: Py<PyArray1<f64>>,
-    slip_fraction: Py<PyArray1<f64>>,
-    events: Py<PyArray1<f64>>,
-    accepted_steps: Py<PyArray1<f64>>,
-    rejected_steps: Py<PyArray1<f64>>,
-    /// Net slip of the slider over the statistics window [m], and w at the samples nearest
-    /// 1/4, 1/2, 3/4 of the run and at its last sample [m].
-    drift: Py<PyArray1<f64>>,
-    w_q1: Py<PyArray1<f64>>,
-    w_q2: Py<PyArray1<f64>>,
-    w_q3: Py<PyArray1<f64>>,
-    w_end: Py<PyArray1<f64>>,
+result_class! {
+    /// Runs [start, stop) of a campaign: Welch frequencies f [Hz], per-run PSDs psd[runs, nf]
+    /// [(m/s^2)^2/Hz], segments, completed, and per-run statistics (float arrays).
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    McChunk(f: Py<PyArray1<f64>>, psd: Py<numpy::PyArray2<f64>>)
+        from [crate::random::montecarlo::RunStats] as r {
+        segments: i64 = r.segments as i64,
+        completed: bool,
+        rms_acc: f64,
+        mean_acc: f64,
+        rms_u: f64,
+        max_abs_u: f64,
+        slip_fraction: f64,
+        events: f64 = r.events as f64,
+        accepted_steps: f64 = r.accepted as f64,
+        rejected_steps: f64 = r.rejected as f64,
+        /// Net slip of the slider over the statistics window [m], and w at the samples nearest
+        /// 1/4, 1/2, 3/4 of the run and at its last sample [m].
+        drift: f64,
+        w_q1: f64 = r.w_at[0],
+        w_q2: f64 = r.w_at[1],
+        w_q3: f64 = r.w_at[2],
+        w_end: f64 = r.w_at[3],
+    }
 }
 
 /// Runs `runs` = [start, stop) of a campaign on `parallel.threads` threads (0: all cores),
@@ -143,7 +143,7 @@ fn mc_chunk(
     parallel: super::PyParallel,
     token: Option<PyRef<'_, super::CancelToken>>,
 ) -> PyResult<McChunk> {
-    use crate::random::montecarlo::{run_chunk_lanes, Campaign, RunStats};
+    use crate::random::montecarlo::{run_chunk_lanes, Campaign};
     let (fs, nperseg) = (campaign.fs, campaign.nperseg);
     let c = Campaign {
         iso: iso.core()?,
@@ -180,26 +180,8 @@ fn mc_chunk(
             detail: e.to_string(),
         })
     })?;
-    let col = |g: fn(&RunStats) -> f64| column(py, &runs, g);
-    Ok(McChunk {
-        f: f.into_pyarray(py).unbind(),
-        psd: numpy::PyArray2::from_owned_array(py, psd).unbind(),
-        segments: column(py, &runs, |r| r.segments as i64),
-        completed: column(py, &runs, |r| r.completed),
-        rms_acc: col(|r| r.rms_acc),
-        mean_acc: col(|r| r.mean_acc),
-        rms_u: col(|r| r.rms_u),
-        max_abs_u: col(|r| r.max_abs_u),
-        slip_fraction: col(|r| r.slip_fraction),
-        events: col(|r| r.events as f64),
-        accepted_steps: col(|r| r.accepted as f64),
-        rejected_steps: col(|r| r.rejected as f64),
-        drift: col(|r| r.drift),
-        w_q1: col(|r| r.w_at[0]),
-        w_q2: col(|r| r.w_at[1]),
-        w_q3: col(|r| r.w_at[2]),
-        w_end: col(|r| r.w_at[3]),
-    })
+    let psd = numpy::PyArray2::from_owned_array(py, psd).unbind();
+    Ok(McChunk::new(py, &runs, array(py, f), psd))
 }
 
 pub(crate) fn register_mc(m: &Bound<'_, PyModule>) -> PyResult<()> {
