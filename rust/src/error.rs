@@ -90,6 +90,16 @@ impl QzsError {
     }
 }
 
+impl QzsError {
+    /// A [`QzsError::Internal`] of `what`.
+    pub fn internal(what: &'static str, detail: impl Into<String>) -> Self {
+        QzsError::Internal {
+            what,
+            detail: detail.into(),
+        }
+    }
+}
+
 /// A number as every message prints it: shortest round-trip digits, in scientific form for
 /// magnitudes below 1e-4 or from 1e16 on (as Python's `repr`), so that no message prints
 /// hundreds of zeros.

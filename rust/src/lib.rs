@@ -41,8 +41,5 @@ pub(crate) fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| QzsError::Internal {
-            what: "thread pool",
-            detail: e.to_string(),
-        })
+        .map_err(|e| QzsError::internal("thread pool", e.to_string()))
 }

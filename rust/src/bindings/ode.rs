@@ -343,9 +343,9 @@ fn simulate_many(
                         &iso, excs, t_end, fs_out, keep, opts, init, threads, lanes, &check,
                     )
                 })
-                .map_err(|e| QzsError::Internal {
-                    what: "simulate_many",
-                    detail: format!("could not start the thread that runs them: {e}"),
+                .map_err(|e| {
+                    let detail = format!("could not start the thread that runs them: {e}");
+                    QzsError::internal("simulate_many", detail)
                 })?;
             while !h.is_finished() {
                 std::thread::sleep(std::time::Duration::from_millis(50));
@@ -353,12 +353,8 @@ fn simulate_many(
                     stop.store(true, Ordering::Relaxed);
                 }
             }
-            h.join().unwrap_or_else(|_| {
-                Err(QzsError::Internal {
-                    what: "simulate_many",
-                    detail: "a worker thread panicked".into(),
-                })
-            })
+            let panicked = || QzsError::internal("simulate_many", "a worker thread panicked");
+            h.join().unwrap_or_else(|_| Err(panicked()))
         })
     })?;
     runs.into_iter()

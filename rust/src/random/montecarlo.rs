@@ -471,11 +471,10 @@ pub fn run_chunk_lanes(
     results
         .into_iter()
         .map(|m| {
-            m.into_inner().ok().flatten().ok_or(QzsError::Internal {
-                what: "Monte Carlo chunk",
-                detail: "a run produced no result (a worker panicked or its lock was poisoned)"
-                    .into(),
-            })
+            m.into_inner().ok().flatten().ok_or(QzsError::internal(
+                "Monte Carlo chunk",
+                "a run produced no result (a worker panicked or its lock was poisoned)",
+            ))
         })
         .collect()
 }
