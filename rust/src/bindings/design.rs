@@ -1,7 +1,7 @@
 //! Bindings of the design studies: a map of designs over rayon (GIL released, cancellable,
 //! progress counted) and the metrics of one branch as `qf.frf` returns it (`FRF.metrics`).
 
-use numpy::ndarray::{Array2, Array3};
+use numpy::ndarray::{aview1, aview2, s, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -107,15 +107,9 @@ fn design_map<'py>(
         match r {
             Ok((m, st)) => {
                 status[i] = st as i64;
-                for j in 0..N_METRICS {
-                    vals[(i, j)] = m.values[j];
-                }
+                vals.row_mut(i).assign(&aview1(&m.values));
                 if let (Some(g), Some(mg)) = (grads.as_mut(), m.gradients) {
-                    for j in 0..N_METRICS {
-                        for q in 0..N_PARAMS {
-                            g[(i, j, q)] = mg[j][q];
-                        }
-                    }
+                    g.slice_mut(s![i, .., ..]).assign(&aview2(&mg));
                 }
             }
             Err(QzsError::Interrupted) => return Err(QzsError::Interrupted.into()),
@@ -172,29 +166,15 @@ fn branch_metrics<'py>(
     branch: PyBranch<'py>,
     gradients: bool,
 ) -> PyResult<BranchOut<'py>> {
-    let PyBranch {
-        iso,
-        z,
-        window,
-        omega,
-        xs,
-        xc,
-        u,
-        stable,
-        stuck,
-        special,
-        harmonics,
-        samples,
-        coefficients,
-    } = branch;
-    let iso = iso.core()?;
+    let (b, z) = (&branch, branch.z);
+    let iso = b.iso.core()?;
     let (omega, xs, xc, u) = (
-        slice(&omega, "omega")?,
-        slice(&xs, "xs")?,
-        slice(&xc, "xc")?,
-        slice(&u, "u")?,
+        slice(&b.omega, "omega")?,
+        slice(&b.xs, "xs")?,
+        slice(&b.xc, "xc")?,
+        slice(&b.u, "u")?,
     );
-    let (stable, stuck) = (slice(&stable, "stable")?, slice(&stuck, "stuck")?);
+    let (stable, stuck) = (slice(&b.stable, "stable")?, slice(&b.stuck, "stuck")?);
     let n = omega.len();
     if [xs.len(), xc.len(), u.len(), stable.len(), stuck.len()]
         .iter()
@@ -205,13 +185,13 @@ fn branch_metrics<'py>(
         ));
     }
     // multi-harmonic: U is recomputed here as the map computes it, |(Xs - Z, Xc)|
-    let multi = coefficients.is_some();
+    let multi = b.coefficients.is_some();
     let u_mh: Vec<f64> = xs.iter().zip(xc).map(|(a, b)| (a - z).hypot(*b)).collect();
     let u = if multi { &u_mh[..] } else { u };
-    let mut sp = Vec::with_capacity(special.len());
-    for (kind, sxs, sxc, som, su, index, smooth, refined) in special {
+    let mut sp = Vec::with_capacity(b.special.len());
+    for &(ref kind, sxs, sxc, som, su, index, smooth, refined) in &b.special {
         let su = if multi { (sxs - z).hypot(sxc) } else { su };
-        let kind = design::special_kind(&kind).ok_or_else(|| {
+        let kind = design::special_kind(kind).ok_or_else(|| {
             PyValueError::new_err(format!("special point kind {kind:?} is unknown"))
         })?;
         if index >= n {
@@ -239,13 +219,14 @@ fn branch_metrics<'py>(
         stuck,
         special: &sp,
     };
-    let m: Metrics = match coefficients {
+    let (window, c) = (b.window, b.coefficients.as_ref());
+    let m: Metrics = match c {
         None => {
             let hb = Hb1::new(&iso, z)?;
             py.detach(|| design::metrics(&hb, window, &v, gradients))?
         }
         Some(c) => {
-            let mhb = Mhb::new(&iso, z, Layout::odd(harmonics)?, samples)?;
+            let mhb = Mhb::new(&iso, z, Layout::odd(b.harmonics)?, b.samples)?;
             let c = c.as_array();
             if c.nrows() != n || c.ncols() != mhb.len() {
                 return Err(PyValueError::new_err(format!(
@@ -260,10 +241,8 @@ fn branch_metrics<'py>(
             py.detach(|| design::metrics(&bal, window, &v, gradients))?
         }
     };
-    let g = m.gradients.map(|g| {
-        let rows: Vec<Vec<f64>> = g.iter().map(|r| r.to_vec()).collect();
-        array2(py, &rows)
-    });
+    let gs = (N_METRICS, N_PARAMS);
+    let g = m.gradients.map(|g| array2(py, gs, g.concat()));
     Ok((m.values.to_vec().into_pyarray(py), g.transpose()?))
 }
 

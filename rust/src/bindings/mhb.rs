@@ -32,17 +32,15 @@ fn build(iso: PyIsolator, z: f64, aft: Aft) -> PyResult<Mhb> {
     Ok(Mhb::new(&iso, z, layout(harmonics, full)?, samples)?)
 }
 
-/// A 2-d array of `rows` (of equal lengths).
-pub(crate) fn array2<'py>(py: Python<'py>, rows: &[Vec<f64>]) -> PyResult<Arr2<'py>> {
-    PyArray2::from_vec2(py, rows)
-        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+/// The 2-d array of `shape` whose rows are read one after the other from `flat`.
+pub(crate) fn array2(py: Python<'_>, shape: (usize, usize), flat: Vec<f64>) -> PyResult<Arr2<'_>> {
+    let a = numpy::ndarray::Array2::from_shape_vec(shape, flat)
+        .map_err(|e| crate::QzsError::internal("result array", e.to_string()))?;
+    Ok(PyArray2::from_owned_array(py, a))
 }
 
 fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Arr2<'py>> {
-    let rows: Vec<Vec<f64>> = (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect();
-    array2(py, &rows)
+    array2(py, m.shape(), m.transpose().as_slice().to_vec())
 }
 
 /// (R [N], dR/d(q, omega) (n, n+1), stuck) at coefficients q [m] and omega [rad/s];
@@ -157,12 +155,8 @@ fn mhb_branch<X>(
 ) -> PyResult<Py<MhbBranch>> {
     let p = &br.points;
     let n = p.first().map(|x| x.q.len()).unwrap_or(0);
-    let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
-    let qa = if q.is_empty() {
-        PyArray2::zeros(py, [0, n], false)
-    } else {
-        array2(py, &q)?
-    };
+    let flat = p.iter().flat_map(|x| x.q.clone()).collect();
+    let q = array2(py, (p.len(), n), flat)?;
     let f = |x: &MhbPoint<X>| (x.omega, x.t[n], x.max_re, x.floquet, x.iterations);
     let base = branch_columns(py, br, f, Some(samples))?;
     let (drift, level) = ratchet.unzip();
@@ -180,7 +174,7 @@ fn mhb_branch<X>(
             )
         })
         .collect();
-    let sub = MhbBranch::new(py, p, qa.unbind(), special, samples, drift, level);
+    let sub = MhbBranch::new(py, p, q.unbind(), special, samples, drift, level);
     Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
 }
 

@@ -174,13 +174,7 @@ fn mc_chunk(
     for r in &runs {
         psd.extend_from_slice(&r.psd);
     }
-    let psd = numpy::ndarray::Array2::from_shape_vec((runs.len(), nf), psd).map_err(|e| {
-        PyErr::from(crate::QzsError::Internal {
-            what: "Monte Carlo chunk",
-            detail: e.to_string(),
-        })
-    })?;
-    let psd = numpy::PyArray2::from_owned_array(py, psd).unbind();
+    let psd = super::mhb::array2(py, (runs.len(), nf), psd)?.unbind();
     Ok(McChunk::new(py, &runs, array(py, f), psd))
 }
 
