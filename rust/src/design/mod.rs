@@ -524,19 +524,10 @@ fn solve_iso(hb: &Hb1, mut x: [f64; 3]) -> Option<[f64; 3]> {
             e.r[1] / scale,
             (x[0] * x[0] + x[1] * x[1]) / (z * z) - 1.0,
         ];
-        let a = [
-            [
-                e.jac[0][0] / scale,
-                e.jac[0][1] / scale,
-                e.jac[0][2] / scale,
-            ],
-            [
-                e.jac[1][0] / scale,
-                e.jac[1][1] / scale,
-                e.jac[1][2] / scale,
-            ],
-            [2.0 * x[0] / (z * z), 2.0 * x[1] / (z * z), 0.0],
-        ];
+        let mut a = [[2.0 * x[0] / (z * z), 2.0 * x[1] / (z * z), 0.0]; 3];
+        for (ar, jr) in a.iter_mut().zip(&e.jac) {
+            *ar = jr.map(|v| v / scale);
+        }
         let dx = solve3(a, [-f[0], -f[1], -f[2]])?;
         for k in 0..3 {
             x[k] += dx[k];
