@@ -143,20 +143,15 @@ impl Element {
         if stuck || u <= d {
             let free = Element::new(&iso.frictionless())?;
             let f = free.fourier(u, FourierMethod::Analytic)?;
-            let v = stuck_arc(u, iso.a, |s, sn| {
+            // g_p sin psi, k_p sin^2 psi (p = kv, kh, a, L0), k_s sin^3 psi
+            let v = stuck_arc::<9>(u, iso.a, |s, sn| {
                 let (gp, kp, ks) = spring_partials(&iso, s);
                 let s2 = sn * sn;
-                [
-                    gp[0] * sn,
-                    gp[1] * sn,
-                    gp[2] * sn,
-                    gp[3] * sn,
-                    kp[0] * s2,
-                    kp[1] * s2,
-                    kp[2] * s2,
-                    kp[3] * s2,
-                    ks * s2 * sn,
-                ]
+                std::array::from_fn(|j| match j {
+                    0..4 => gp[j] * sn,
+                    4..8 => kp[j - 4] * s2,
+                    _ => ks * s2 * sn,
+                })
             });
             let c = 4.0 / PI;
             return Ok(Jet {
@@ -174,23 +169,19 @@ impl Element {
         let w0 = u - d;
         let dp = slip_deflection_gradient(&iso, d);
         let (_, kd) = iso.force_and_stiffness(d);
-        let v = stick_arc(u, d, iso.a, |s, om, ct| {
+        // g_p cos, k cos, k_p (1 - cos) cos (p = kv, kh, a, L0), k_s (1 - cos) cos and
+        // k_s (1 - cos)^2 cos of theta
+        let v = stick_arc::<11>(u, d, iso.a, |s, om, ct| {
             let (gp, kp, ks) = spring_partials(&iso, s);
             let (_, k) = iso.force_and_stiffness(s);
             let oc = om * ct;
-            [
-                gp[0] * ct,
-                gp[1] * ct,
-                gp[2] * ct,
-                gp[3] * ct,
-                k * ct,
-                kp[0] * oc,
-                kp[1] * oc,
-                kp[2] * oc,
-                kp[3] * oc,
-                ks * oc,
-                ks * om * oc,
-            ]
+            std::array::from_fn(|j| match j {
+                0..4 => gp[j] * ct,
+                4 => k * ct,
+                5..9 => kp[j - 5] * oc,
+                9 => ks * oc,
+                _ => ks * om * oc,
+            })
         });
         let c = 2.0 / PI;
         let cos1 = -2.0 * (w0 * d).sqrt() / u;
