@@ -1,4 +1,26 @@
-//! Checks shared by the unit tests.
+//! Checks and isolators shared by the unit tests.
+
+use crate::model::params::Isolator;
+
+/// Table 1 with the slip force `slip_force` [N].
+pub(crate) fn paper_with_slip(slip_force: f64) -> Isolator {
+    Isolator {
+        slip_force,
+        ..Isolator::paper()
+    }
+}
+
+/// A stiff spring far from QZS with a moderate slip force: kv = 3e4 N/m, kh = 5e3 N/m,
+/// L0 = 0.11 m, slip force 7 N (the rest as Table 1).
+pub(crate) fn stiff() -> Isolator {
+    Isolator {
+        kv: 3e4,
+        l0: 0.11,
+        kh: 5e3,
+        slip_force: 7.0,
+        ..Isolator::paper()
+    }
+}
 
 /// Asserts `|fd - jac(i, j)| < rel * max(floor, |jac(i, j)|)` for every row `i` of `r` and
 /// every column `j` of `x`, `fd` the central difference of `r` at `x` with the step `h(j)`;

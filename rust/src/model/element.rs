@@ -501,6 +501,7 @@ fn positive_inverse(iso: &Isolator, f: f64) -> Result<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::{paper_with_slip, stiff};
 
     fn el(iso: Isolator) -> Element {
         Element::new(&iso).unwrap()
@@ -509,10 +510,7 @@ mod tests {
     #[test]
     fn slip_deflection_solves_g_equals_slip_force() {
         for sf in [1e-6, 0.1, 10.0, 50.0, 1e3, 1e6] {
-            let e = el(Isolator {
-                slip_force: sf,
-                ..Isolator::paper()
-            });
+            let e = el(paper_with_slip(sf));
             let d = e.slip_deflection();
             let g = e.isolator().spring_force(d);
             assert!((g - sf).abs() <= 4e-16 * sf * 4.0, "sf={sf} g={g}");
@@ -536,25 +534,10 @@ mod tests {
     fn analytic_matches_quadrature_everywhere() {
         let geoms = [
             Isolator::paper(),
-            Isolator {
-                slip_force: 50.0,
-                ..Isolator::paper()
-            },
-            Isolator {
-                slip_force: 0.05,
-                ..Isolator::paper()
-            },
-            Isolator {
-                slip_force: 2000.0,
-                ..Isolator::paper()
-            },
-            Isolator {
-                kv: 3e4,
-                l0: 0.11,
-                kh: 5e3,
-                slip_force: 7.0,
-                ..Isolator::paper()
-            },
+            paper_with_slip(50.0),
+            paper_with_slip(0.05),
+            paper_with_slip(2000.0),
+            stiff(),
             Isolator {
                 kh: 0.0,
                 slip_force: 10.0,

@@ -322,13 +322,7 @@ mod tests {
         let db = Element::new(&big).unwrap().slip_deflection();
         check(big, 0.8 * db, false, 1e-8);
         check(big, 1.7 * db, false, 1e-8);
-        let stiff = Isolator {
-            kv: 3e4,
-            l0: 0.11,
-            kh: 5e3,
-            slip_force: 7.0,
-            ..Isolator::paper()
-        };
+        let stiff = crate::testing::stiff();
         let ds = Element::new(&stiff).unwrap().slip_deflection();
         check(stiff, 0.5 * ds, false, 1e-8);
         check(stiff, 4.0 * ds, false, 1e-8);

@@ -275,10 +275,7 @@ mod tests {
         // <= 1e-100 N (subnormal included) only ends in a Zeno cascade: refused, naming
         // slip_force; just above it and inf (no friction) are accepted.
         for sf in [1e-100, 1e-200, 2.2e-308, 5e-324, 0.0, -1.0, f64::NAN] {
-            let iso = Isolator {
-                slip_force: sf,
-                ..Isolator::paper()
-            };
+            let iso = crate::testing::paper_with_slip(sf);
             match iso.validate() {
                 Err(QzsError::InvalidParameter { name, allowed, .. }) => {
                     assert_eq!(name, "slip_force");
@@ -291,10 +288,7 @@ mod tests {
             }
         }
         for sf in [1.0000000000000001e-100, 1e-99, 1e-9, 10.0, f64::INFINITY] {
-            let iso = Isolator {
-                slip_force: sf,
-                ..Isolator::paper()
-            };
+            let iso = crate::testing::paper_with_slip(sf);
             assert!(iso.validate().is_ok(), "{sf:e}");
         }
     }
