@@ -315,17 +315,8 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
             cands.push(Cand::point(v, i, edge));
         }
     }
-    let argmax = |f: &dyn Fn(&Cand) -> f64| -> Option<Cand> {
-        let mut best: Option<Cand> = None;
-        for c in &cands {
-            if best.is_none_or(|b| f(c) > f(&b)) {
-                best = Some(*c);
-            }
-        }
-        best
-    };
-    let pk_abs = argmax(&|c| tabs(&c.x));
-    let pk_rel = argmax(&|c| c.u);
+    let pk_abs = argmax(&cands, |c| tabs(&c.x));
+    let pk_rel = argmax(&cands, |c| c.u);
     // folds seen by sweeps: the first jump-down in branch order (an upward sweep starts on the
     // branch at w_min), the last jump-up (a downward sweep follows the branch back from w_max)
     let fold = |kind: SpecialKind, first: bool| -> Option<Cand> {
@@ -397,6 +388,17 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
     Ok(Metrics { values, gradients })
 }
 
+/// The first of `cands` with the largest `key` (None when there is none).
+fn argmax(cands: &[Cand], key: impl Fn(&Cand) -> f64) -> Option<Cand> {
+    let mut best: Option<Cand> = None;
+    for c in cands {
+        if best.is_none_or(|b| key(c) > key(&b)) {
+            best = Some(*c);
+        }
+    }
+    best
+}
+
 /// Lowest and highest omega of the stick-slip stretches of the branch (each closed at a branch
 /// end when open there; folds inside a stretch count), as in `FRF.slip_extents`.
 fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
@@ -423,9 +425,9 @@ fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
     if let Some(a) = start {
         stretches.push((a, (end(n - 1), n - 1)));
     }
-    let (mut lo, mut hi): (Option<Cand>, Option<Cand>) = (None, None);
+    let mut pts = Vec::new();
     for (a, b) in &stretches {
-        let mut pts = vec![a.0, b.0];
+        pts.extend([a.0, b.0]);
         for f in v.special {
             if matches!(f.kind, SpecialKind::FoldJumpDown | SpecialKind::FoldJumpUp)
                 && a.1 <= f.index
@@ -434,16 +436,8 @@ fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
                 pts.push(sp(f));
             }
         }
-        for p in pts {
-            if lo.is_none_or(|l| p.x[2] < l.x[2]) {
-                lo = Some(p);
-            }
-            if hi.is_none_or(|h| p.x[2] > h.x[2]) {
-                hi = Some(p);
-            }
-        }
     }
-    (lo, hi)
+    (argmax(&pts, |p| -p.x[2]), argmax(&pts, |p| p.x[2]))
 }
 
 /// The lowest omega above which T_abs < 1 on every stable stretch of the branch in the window:
@@ -458,17 +452,12 @@ fn isolation_onset(
     let (w0, w1) = window;
     let z = hb.z();
     let t = |i: usize| v.xs[i].hypot(v.xc[i]) / z;
-    let mut best: Option<Cand> = None;
-    let consider = |c: Cand, best: &mut Option<Cand>| {
-        if best.is_none_or(|b| c.x[2] > b.x[2]) {
-            *best = Some(c);
-        }
-    };
-    for c in cands {
-        if c.x[0].hypot(c.x[1]) / z >= 1.0 {
-            consider(*c, &mut best);
-        }
-    }
+    // the points with T_abs >= 1, then the crossings in branch order
+    let mut pts: Vec<Cand> = cands
+        .iter()
+        .filter(|c| c.x[0].hypot(c.x[1]) / z >= 1.0)
+        .copied()
+        .collect();
     let n = v.omega.len();
     for i in 0..n.saturating_sub(1) {
         let j = i + 1;
@@ -488,19 +477,13 @@ fn isolation_onset(
             let s = (1.0 - ta) / (tb - ta);
             if let Some((x, u)) = hb.solve_iso(v, i, s) {
                 if x[2] >= w0 && x[2] <= w1 {
-                    consider(
-                        Cand {
-                            x,
-                            u,
-                            cond: Some(Cond::Iso),
-                        },
-                        &mut best,
-                    );
+                    let cond = Some(Cond::Iso);
+                    pts.push(Cand { x, u, cond });
                 }
             }
         }
     }
-    Ok(match best {
+    Ok(match argmax(&pts, |c| c.x[2]) {
         Some(c) => (Some(c), c.x[2]),
         None => (
             Some(Cand {
@@ -717,8 +700,7 @@ mod tests {
     use super::*;
 
     fn paper_branch(slip: f64, zhat: f64) -> (Hb1, ContinuationOptions, Branch) {
-        let mut iso = Isolator::paper();
-        iso.slip_force = slip;
+        let iso = crate::testing::paper_with_slip(slip);
         let z = zhat * iso.a;
         let hb = Hb1::new(&iso, z).unwrap();
         let wn = iso.omega_n();
