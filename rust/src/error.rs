@@ -208,10 +208,7 @@ mod tests {
                 IntegrationError,
             ),
             (
-                QzsError::Internal {
-                    what: "thread pool",
-                    detail: "could not spawn".into(),
-                },
+                QzsError::internal("thread pool", "could not spawn"),
                 InternalError,
             ),
             (QzsError::Interrupted, KeyboardInterrupt),
@@ -219,10 +216,7 @@ mod tests {
         for (e, kind) in cases {
             assert_eq!(e.exception_kind(), kind, "{e}");
         }
-        let e = QzsError::Internal {
-            what: "simulate_many",
-            detail: "a worker thread panicked".into(),
-        };
+        let e = QzsError::internal("simulate_many", "a worker thread panicked");
         assert_eq!(
             e.to_string(),
             "internal error in simulate_many: a worker thread panicked"
