@@ -281,7 +281,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CancelToken>()?;
     element::register(m)?;
     random::register(m)?;
-    random::register_mc(m)?;
     ode::register(m)?;
     hb::register(m)?;
     mhb::register(m)?;

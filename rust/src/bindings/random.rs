@@ -83,6 +83,8 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(white_noise, m)?)?;
     m.add_class::<PyNoiseSpec>()?;
     m.add_function(wrap_pyfunction!(welch, m)?)?;
+    m.add_class::<McChunk>()?;
+    m.add_function(wrap_pyfunction!(mc_chunk, m)?)?;
     Ok(())
 }
 
@@ -176,10 +178,4 @@ fn mc_chunk(
     }
     let psd = super::mhb::array2(py, (runs.len(), nf), psd)?.unbind();
     Ok(McChunk::new(py, &runs, array(py, f), psd))
-}
-
-pub(crate) fn register_mc(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<McChunk>()?;
-    m.add_function(wrap_pyfunction!(mc_chunk, m)?)?;
-    Ok(())
 }
