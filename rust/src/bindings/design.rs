@@ -81,9 +81,7 @@ fn design_map<'py>(
     let mut index = Vec::with_capacity(n);
     for i in 0..n {
         let r = a.row(i);
-        match Isolator::new(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
-            .and_then(|iso| iso.with_static(r[7], r[8]))
-        {
+        match Isolator::new(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) {
             Ok(iso) => {
                 let mut opt = options.core(&iso, window, true);
                 if aft.is_some() {

@@ -99,8 +99,9 @@ impl PyIsolator {
             self.l0,
             self.slip_force,
             self.zeta,
-        )?
-        .with_static(self.static_load, self.payload_mismatch)?)
+            self.static_load,
+            self.payload_mismatch,
+        )?)
     }
 }
 

@@ -279,8 +279,8 @@ fn params_of(iso: &Isolator, z: f64) -> [f64; N_PARAMS] {
 /// The isolator with the parameters `p` (the static load and payload mismatch of `base`, which
 /// the single-harmonic balance does not read) and Z.
 fn iso_of(p: &[f64; N_PARAMS], base: &Isolator) -> Result<(Isolator, f64)> {
-    let iso = Isolator::new(p[0], p[1], p[2], p[3], p[4], p[5], p[6])?
-        .with_static(base.static_load, base.payload_mismatch)?;
+    let (sl, pm) = (base.static_load, base.payload_mismatch);
+    let iso = Isolator::new(p[0], p[1], p[2], p[3], p[4], p[5], p[6], sl, pm)?;
     Ok((iso, p[7]))
 }
 

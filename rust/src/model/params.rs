@@ -32,7 +32,10 @@ pub struct Isolator {
 pub const MIN_SLIP_FORCE: f64 = 1e-100;
 
 impl Isolator {
-    /// Validated constructor.
+    /// Validated constructor: the isolator carrying the static load `static_load` [N] through
+    /// the contact, with a payload `payload_mismatch` [N] heavier than the design (both 0 for
+    /// the paper's model).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         m: f64,
         kv: f64,
@@ -41,6 +44,8 @@ impl Isolator {
         l0: f64,
         slip_force: f64,
         zeta: f64,
+        static_load: f64,
+        payload_mismatch: f64,
     ) -> Result<Self> {
         let iso = Isolator {
             m,
@@ -50,20 +55,8 @@ impl Isolator {
             l0,
             slip_force,
             zeta,
-            static_load: 0.0,
-            payload_mismatch: 0.0,
-        };
-        iso.validate()?;
-        Ok(iso)
-    }
-
-    /// The same isolator carrying the static load `static_load` [N] through the contact, with
-    /// a payload `payload_mismatch` [N] heavier than the design (validated).
-    pub fn with_static(&self, static_load: f64, payload_mismatch: f64) -> Result<Self> {
-        let iso = Isolator {
             static_load,
             payload_mismatch,
-            ..*self
         };
         iso.validate()?;
         Ok(iso)
@@ -247,11 +240,11 @@ mod tests {
 
     #[test]
     fn validation_names_the_parameter() {
-        let e = Isolator::new(0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0).unwrap_err();
+        let e = Isolator::new(0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0).unwrap_err();
         assert!(e.to_string().starts_with("m = 0 is invalid"), "{e}");
-        let e = Isolator::new(1.0, 1.0, 1.0, 1.0, 1.0, f64::NAN, 0.0).unwrap_err();
+        let e = Isolator::new(1.0, 1.0, 1.0, 1.0, 1.0, f64::NAN, 0.0, 0.0, 0.0).unwrap_err();
         assert!(e.to_string().contains("slip_force"), "{e}");
-        assert!(Isolator::new(1.0, 1.0, 0.0, 1.0, 0.0, f64::INFINITY, 0.0).is_ok());
+        assert!(Isolator::new(1.0, 1.0, 0.0, 1.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0).is_ok());
     }
 
     #[test]
