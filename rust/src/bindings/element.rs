@@ -3,9 +3,10 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::{slice, PyIsolator};
+use super::slice;
 use crate::model::asymmetric::{AsymElement, Harmonics};
 use crate::model::element::{Element, Fourier, FourierMethod};
+use crate::Isolator;
 
 /// The Fourier method named by the caller (the one check of `method`).
 fn method(obj: &Bound<'_, PyAny>) -> PyResult<FourierMethod> {
@@ -37,40 +38,35 @@ fn map<'py>(
 #[pyfunction]
 fn spring_force<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     s: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr<'py>> {
-    let iso = iso.core()?;
     map(py, &s, "s", |v| iso.spring_force(v))
 }
 
 #[pyfunction]
 fn stiffness<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     s: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr<'py>> {
-    let iso = iso.core()?;
     map(py, &s, "s", |v| iso.stiffness(v))
 }
 
 #[pyfunction]
-fn slip_deflection(iso: PyIsolator) -> PyResult<f64> {
-    let iso = iso.core()?;
+fn slip_deflection(iso: Isolator) -> PyResult<f64> {
     Ok(Element::new(&iso)?.slip_deflection())
 }
 
 /// (s_dn, s_up): the spring stretches at which the contact slips.
 #[pyfunction]
-fn slip_thresholds(iso: PyIsolator) -> PyResult<(f64, f64)> {
-    let iso = iso.core()?;
+fn slip_thresholds(iso: Isolator) -> PyResult<(f64, f64)> {
     Ok(crate::model::element::slip_thresholds(&iso)?)
 }
 
 /// Spring stretch at rest, g(s_rest) = -payload_mismatch.
 #[pyfunction]
-fn rest_point(iso: PyIsolator) -> PyResult<f64> {
-    let iso = iso.core()?;
+fn rest_point(iso: Isolator) -> PyResult<f64> {
     Ok(crate::model::element::rest_point(&iso)?)
 }
 
@@ -78,11 +74,10 @@ fn rest_point(iso: PyIsolator) -> PyResult<f64> {
 #[pyfunction]
 fn fourier_coefficients<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     u: PyReadonlyArray1<'py, f64>,
     method: &Bound<'py, PyAny>,
 ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
-    let iso = iso.core()?;
     let m = self::method(method)?;
     let el = Element::new(&iso)?;
     let u = slice(&u, "U")?;
@@ -99,11 +94,10 @@ fn fourier_coefficients<'py>(
 #[pyfunction]
 fn loop_force<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr<'py>> {
-    let iso = iso.core()?;
     let el = Element::new(&iso)?;
     map(py, &psi, "psi", |p| el.loop_force(u, p))
 }
@@ -114,12 +108,11 @@ fn loop_force<'py>(
 #[allow(clippy::type_complexity)]
 fn element_harmonics<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     u0: f64,
     u: PyReadonlyArray1<'py, f64>,
     h: usize,
 ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
-    let iso = iso.core()?;
     let el = AsymElement::new(&iso)?;
     let u = slice(&u, "U")?;
     let r = py.detach(|| {
@@ -142,12 +135,11 @@ fn element_harmonics<'py>(
 #[pyfunction]
 fn loop_force_static<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     u0: f64,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr<'py>> {
-    let iso = iso.core()?;
     let el = AsymElement::new(&iso)?;
     map(py, &psi, "psi", |p| el.loop_force(u0, u, p))
 }
@@ -158,11 +150,10 @@ fn loop_force_static<'py>(
 #[pyfunction]
 #[allow(clippy::type_complexity)]
 fn fourier_jet(
-    iso: PyIsolator,
+    iso: Isolator,
     u: f64,
     stuck: bool,
 ) -> PyResult<([f64; 6], [f64; 5], [f64; 5], [f64; 5], [f64; 5])> {
-    let iso = iso.core()?;
     let j = Element::new(&iso)?.jet(u, stuck)?;
     Ok((
         [j.f.fs, j.f.fc, j.f.dfs, j.f.dfc, j.d2fs, j.d2fc],

@@ -6,10 +6,11 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{pair, poll_signals, result_class, PyIsolator};
+use super::{pair, poll_signals, result_class};
 use crate::cont::RunBranch;
 use crate::hb::continuation::Continuation;
 use crate::hb::{floquet, ContinuationOptions, Hb1, Side};
+use crate::Isolator;
 use num_complex::Complex64;
 
 /// The side of the slip kink named by the caller (the one check of `side`).
@@ -35,14 +36,13 @@ type C = (f64, f64);
 /// (R, dR/d(Xs, Xc, omega), U) at one point.
 #[pyfunction]
 fn hb_residual(
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     xs: f64,
     xc: f64,
     omega: f64,
     side: &Bound<'_, PyAny>,
 ) -> PyResult<([f64; 2], Jac, f64)> {
-    let iso = iso.core()?;
     let hb = Hb1::new(&iso, z)?;
     let e = hb.eval(xs, xc, omega, self::side(side)?)?;
     Ok((e.r, e.jac, e.u))
@@ -53,14 +53,13 @@ fn hb_residual(
 #[pyfunction]
 #[pyo3(signature = (iso, z, y_pred, tangent, omega_scale, max_iter = 12))]
 fn hb_correct(
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     y_pred: [f64; 3],
     tangent: [f64; 3],
     omega_scale: f64,
     max_iter: usize,
 ) -> PyResult<([f64; 3], usize, bool, Jac, f64)> {
-    let iso = iso.core()?;
     let hb = Hb1::new(&iso, z)?;
     let cont = Continuation::new(hb, omega_scale)?;
     let n = tangent.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -194,12 +193,11 @@ result_class! {
 #[pyfunction]
 fn hb_continue(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
 ) -> PyResult<Py<HbBranch>> {
-    let iso = iso.core()?;
     let hb = Hb1::new(&iso, z)?;
     let opt = options.core(&iso, window, true);
     let br = py.detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))?;

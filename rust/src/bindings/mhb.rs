@@ -5,10 +5,11 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 
 use super::hb::{branch_columns, BranchColumns, Col, PyOptions};
-use super::{column, pair, poll_signals, result_class, slice, PyIsolator};
+use super::{column, pair, poll_signals, result_class, slice};
 use crate::cont::RunBranch;
 use crate::mhb::continuation::{MhbContinuation, MhbPoint, MhbSpecial};
 use crate::mhb::{hill_floquet, Layout, Mhb};
+use crate::Isolator;
 
 type C = (f64, f64);
 /// The AFT set-up as Python passes it: (highest harmonic, full set?, samples per period).
@@ -26,9 +27,8 @@ fn layout(harmonics: usize, full: bool) -> PyResult<Layout> {
     })
 }
 
-fn build(iso: PyIsolator, z: f64, aft: Aft) -> PyResult<Mhb> {
+fn build(iso: Isolator, z: f64, aft: Aft) -> PyResult<Mhb> {
     let (harmonics, full, samples) = aft;
-    let iso = iso.core()?;
     Ok(Mhb::new(&iso, z, layout(harmonics, full)?, samples)?)
 }
 
@@ -48,7 +48,7 @@ fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Arr2<'py>> 
 #[pyfunction]
 fn mhb_residual<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     q: PyReadonlyArray1<'py, f64>,
     omega: f64,
@@ -67,7 +67,7 @@ fn mhb_residual<'py>(
 #[pyfunction]
 fn mhb_march<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     q: PyReadonlyArray1<'py, f64>,
     harmonics: usize,
@@ -90,7 +90,7 @@ fn mhb_march<'py>(
 /// max |R| with 2N samples at q over kv Z; `aft = (harmonics, full, samples)`.
 #[pyfunction]
 fn mhb_sampling_error(
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     q: PyReadonlyArray1<'_, f64>,
     omega: f64,
@@ -183,7 +183,7 @@ fn mhb_branch<X>(
 #[pyfunction]
 fn mhb_continue(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
@@ -204,7 +204,7 @@ fn mhb_continue(
 #[pyfunction]
 fn ratchet_continue(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,

@@ -73,7 +73,8 @@ impl From<QzsError> for PyErr {
 }
 
 /// The isolator parameters, read from the attributes of a `qzsfric.Isolator` (or any object
-/// with these attributes; SI units).
+/// with these attributes; SI units). A binding takes the validated core [`Isolator`] as its
+/// argument: it is read as this and checked by [`PyIsolator::core`].
 #[derive(FromPyObject)]
 pub(crate) struct PyIsolator {
     m: f64,
@@ -102,6 +103,14 @@ impl PyIsolator {
             self.static_load,
             self.payload_mismatch,
         )?)
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Isolator {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        obj.extract::<PyIsolator>()?.core()
     }
 }
 

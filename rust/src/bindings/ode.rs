@@ -6,10 +6,11 @@
 use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 
-use super::{poll_signals, result_class, slice, PyIsolator, PyParallel, POLL};
+use super::{poll_signals, result_class, slice, PyParallel, POLL};
 use crate::error::QzsError;
 use crate::ode::many::{Keep, RunOutput};
 use crate::ode::{self, Excitation, InitialState, Integrator, Method, Options};
+use crate::Isolator;
 
 /// A base excitation: a `HarmonicBase` (attributes `Z` [m], `omega` [rad/s]) or a
 /// `SampledBase` (`acc` [m/s^2], a contiguous float64 array, at `fs` [Hz]).
@@ -174,11 +175,10 @@ result_class! {
 #[pyfunction]
 fn simulate(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     exc: PyExcitation<'_>,
     run: PyRun<'_>,
 ) -> PyResult<(Trajectory, Stats, Events)> {
-    let iso = iso.core()?;
     let exc = exc.core()?;
     let opts = run.ode.core(run.log_events)?;
     let (t_end, init) = (run.t_end, run.init());
@@ -201,11 +201,10 @@ fn simulate(
 #[pyfunction]
 fn simulate_summary(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     exc: PyExcitation<'_>,
     run: PyRun<'_>,
 ) -> PyResult<(Summary, Stats)> {
-    let iso = iso.core()?;
     let exc = exc.core()?;
     let opts = run.ode.core(false)?;
     let init = run.init();
@@ -277,12 +276,11 @@ result_class! {
 #[pyfunction]
 fn stepped_sine(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     omegas: PyReadonlyArray1<'_, f64>,
     sweep: PySweep<'_>,
 ) -> PyResult<(SweepSteps, Stats, SweepHistory)> {
-    let iso = iso.core()?;
     let om = slice(&omegas, "omegas")?.to_vec();
     let so = ode::SweepOptions {
         settle_cycles: sweep.settle_cycles,
@@ -309,14 +307,13 @@ fn stepped_sine(
 #[pyfunction]
 fn simulate_many(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     excs: Vec<PyExcitation<'_>>,
     run: PyRun<'_>,
     summary: bool,
     parallel: PyParallel,
 ) -> PyResult<Vec<(Py<PyAny>, Stats)>> {
     use std::sync::atomic::{AtomicBool, Ordering};
-    let iso = iso.core()?;
     let excs = excs
         .iter()
         .map(PyExcitation::core)

@@ -139,7 +139,7 @@ result_class! {
 #[pyo3(signature = (iso, campaign, runs, parallel, token=None))]
 fn mc_chunk(
     py: Python<'_>,
-    iso: super::PyIsolator,
+    iso: crate::Isolator,
     campaign: PyCampaign,
     runs: (u64, u64),
     parallel: super::PyParallel,
@@ -148,7 +148,7 @@ fn mc_chunk(
     use crate::random::montecarlo::{run_chunk_lanes, Campaign};
     let (fs, nperseg) = (campaign.fs, campaign.nperseg);
     let c = Campaign {
-        iso: iso.core()?,
+        iso,
         noise: NoiseSpec {
             s0: campaign.s0,
             f_lo: campaign.band.0,
