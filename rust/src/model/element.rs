@@ -405,20 +405,11 @@ pub(crate) fn breakpoints(lo: f64, hi: f64, a: f64, out: &mut [f64; 80]) -> usiz
     n + 1
 }
 
-/// Slip deflection d: the root of g(d) = slip_force (Newton from the right on the convex,
-/// increasing g, which converges monotonically).
+/// Slip deflection d: the root of g(d) = slip_force ([`spring_inverse`]; infinite without
+/// friction).
 pub fn slip_deflection(iso: &Isolator) -> Result<f64> {
-    let sf = iso.slip_force;
-    if !sf.is_finite() {
-        return Ok(f64::INFINITY);
-    }
-    if iso.is_bistable() {
-        return Err(QzsError::Bistable {
-            k0: iso.k0(),
-            what: "the slip deflection d = g^-1(slip_force)",
-        });
-    }
-    positive_inverse(iso, sf)
+    let what = "the slip deflection d = g^-1(slip_force)";
+    spring_inverse(iso, iso.slip_force, what)
 }
 
 /// The spring stretch s with g(s) = f [N] for a monotone spring (g is odd: the sign of f
@@ -465,7 +456,8 @@ pub fn rest_point(iso: &Isolator) -> Result<f64> {
     )
 }
 
-/// The root s > 0 of g(s) = f for f > 0 finite and a monotone spring.
+/// The root s > 0 of g(s) = f for f > 0 finite and a monotone spring (Newton from the right
+/// on the convex, increasing g, which converges monotonically).
 fn positive_inverse(iso: &Isolator, f: f64) -> Result<f64> {
     let sf = f;
     let k0 = iso.k0();
