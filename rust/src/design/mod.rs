@@ -603,14 +603,9 @@ pub fn evaluate_mhb(
 /// it: the first-harmonic coefficients (Xs, Xc) of x, U = |(Xs - Z, Xc)| (the first harmonic of
 /// u), stable from Hill, stuck when the element never slips over the period.
 pub fn mhb_branch_metrics(mhb: &Mhb, opt: &ContinuationOptions, br: &MhbBranch) -> Result<Metrics> {
-    let i1 = mhb
-        .layout()
-        .sin_index(1)
-        .ok_or(QzsError::InvalidParameter {
-            name: "harmonics",
-            value: 0.0,
-            allowed: "a layout containing the first harmonic",
-        })?;
+    let Some(i1) = mhb.layout().sin_index(1) else {
+        return invalid("harmonics", 0.0, "a layout containing the first harmonic");
+    };
     let z = mhb.z();
     let p = &br.points;
     let omega: Vec<f64> = p.iter().map(|q| q.omega).collect();
@@ -699,8 +694,8 @@ pub fn map(
 mod tests {
     use super::*;
 
-    fn paper_branch(slip: f64, zhat: f64) -> (Hb1, ContinuationOptions, Branch) {
-        let iso = crate::testing::paper_with_slip(slip);
+    /// The single-harmonic branch of `iso` at Z = `zhat` a on (0.02, 0.6) omega_n.
+    pub(crate) fn branch_of(iso: Isolator, zhat: f64) -> (Hb1, ContinuationOptions, Branch) {
         let z = zhat * iso.a;
         let hb = Hb1::new(&iso, z).unwrap();
         let wn = iso.omega_n();
@@ -711,7 +706,7 @@ mod tests {
 
     #[test]
     fn jump_down_is_the_first_fold_and_peak_bounds_stable_points() {
-        let (hb, opt, br) = paper_branch(10.0, 0.055);
+        let (hb, opt, br) = branch_of(crate::testing::paper_with_slip(10.0), 0.055);
         let m = branch_metrics(&hb, &opt, &br, false).unwrap();
         let wn = hb.isolator().omega_n();
         // README: the jump-down fold at Omega = 0.183 (to the 3 digits printed there)
@@ -735,7 +730,7 @@ mod tests {
     /// (omega of a flat U maximum), <= 3e-7 for the rest; bound 1e-4. No energy, no gradients.
     #[test]
     fn mhb_metrics_at_h1_match_the_closed_form() {
-        let (hb, opt, br) = paper_branch(5.0, 0.035);
+        let (hb, opt, br) = branch_of(crate::testing::paper_with_slip(5.0), 0.035);
         let a = branch_metrics(&hb, &opt, &br, false).unwrap();
         let mhb = Mhb::new(
             hb.isolator(),

@@ -184,9 +184,8 @@ mod tests {
     //! rebuilt for every perturbed parameter, so `d(p)` comes from its own Newton iteration,
     //! and the Jacobian entries from the analytic `f64` formulas).
     use super::*;
-    use crate::cont::RunBranch;
     use crate::error::QzsError;
-    use crate::hb::{Continuation, ContinuationOptions, Hb1, Side};
+    use crate::hb::{Hb1, Side};
 
     fn phi_f64(
         p: &[f64; N_PARAMS],
@@ -289,11 +288,8 @@ mod tests {
                 slip_force: sf,
                 ..Isolator::paper()
             };
-            let z = zhat * iso.a;
-            let hb = Hb1::new(&iso, z).unwrap();
-            let wn = iso.omega_n();
-            let opt = ContinuationOptions::for_isolator(&iso, 0.02 * wn, 0.6 * wn);
-            let br = Continuation::run(hb, &opt).unwrap();
+            let (hb, _, br) = super::super::tests::branch_of(iso, zhat);
+            let z = hb.z();
             let p0 = [iso.m, iso.kv, iso.kh, iso.a, iso.l0, sf, iso.zeta, z];
             for s in &br.special {
                 let Some(cond) = super::super::special_cond(s) else {
