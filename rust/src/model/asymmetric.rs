@@ -128,28 +128,21 @@ impl AsymElement {
         let (lo, hi) = self.iso.force_thresholds();
         if self.slips(u) {
             let t1 = self.theta1(u);
-            vec![
-                Arc::Stick {
-                    p0: FRAC_PI_2,
-                    p1: FRAC_PI_2 + t1,
-                    kind: StickKind::FromTop,
-                },
-                Arc::Slip {
-                    p0: FRAC_PI_2 + t1,
-                    p1: 1.5 * PI,
-                    force: lo,
-                },
-                Arc::Stick {
-                    p0: 1.5 * PI,
-                    p1: 1.5 * PI + t1,
-                    kind: StickKind::FromBottom,
-                },
-                Arc::Slip {
-                    p0: 1.5 * PI + t1,
-                    p1: 2.5 * PI,
-                    force: hi,
-                },
-            ]
+            // each half period [p0, p1]: a stick arc of theta1 from its threshold, then the slip
+            let halves = [
+                (FRAC_PI_2, 1.5 * PI, StickKind::FromTop, lo),
+                (1.5 * PI, 2.5 * PI, StickKind::FromBottom, hi),
+            ];
+            halves
+                .into_iter()
+                .flat_map(|(p0, p1, kind, force)| {
+                    let p = p0 + t1;
+                    [
+                        Arc::Stick { p0, p1: p, kind },
+                        Arc::Slip { p0: p, p1, force },
+                    ]
+                })
+                .collect()
         } else {
             let (s0, ds0) = self.stuck_offset(u0, u);
             vec![Arc::Stick {
