@@ -50,7 +50,7 @@ fn aft_of(options: &Bound<'_, PyAny>) -> PyResult<Option<(usize, usize)>> {
 /// samples and Hill, the per-point sampling check off: it does not enter the metrics).
 #[pyfunction]
 #[pyo3(signature = (designs, window, options, gradients, threads, token = None))]
-fn design_map<'py>(
+pub(super) fn design_map<'py>(
     py: Python<'py>,
     designs: PyReadonlyArray2<'py, f64>,
     window: (f64, f64),
@@ -133,7 +133,7 @@ type PySpecial = (String, f64, f64, f64, f64, usize, bool, bool);
 /// (`FRF.metrics` passes a namespace): the isolator, Z [m], the omega window [rad/s], the
 /// per-point arrays and the special points.
 #[derive(FromPyObject)]
-struct PyBranch<'py> {
+pub(super) struct PyBranch<'py> {
     iso: PyIsolator,
     #[pyo3(attribute("Z"))]
     z: f64,
@@ -159,7 +159,7 @@ struct PyBranch<'py> {
 /// the same code as each entry of `design_map`.
 #[pyfunction]
 #[pyo3(signature = (branch, gradients))]
-fn branch_metrics<'py>(
+pub(super) fn branch_metrics<'py>(
     py: Python<'py>,
     branch: PyBranch<'py>,
     gradients: bool,
@@ -242,12 +242,4 @@ fn branch_metrics<'py>(
     let gs = (N_METRICS, N_PARAMS);
     let g = m.gradients.map(|g| array2(py, gs, g.concat()));
     Ok((m.values.to_vec().into_pyarray(py), g.transpose()?))
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(design_map, m)?)?;
-    m.add_function(wrap_pyfunction!(branch_metrics, m)?)?;
-    m.add("DESIGN_METRICS", design::METRIC_NAMES.to_vec())?;
-    m.add("DESIGN_PARAMS", design::PARAM_NAMES.to_vec())?;
-    Ok(())
 }

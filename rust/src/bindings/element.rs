@@ -36,7 +36,7 @@ fn map<'py>(
 }
 
 #[pyfunction]
-fn spring_force<'py>(
+pub(super) fn spring_force<'py>(
     py: Python<'py>,
     iso: Isolator,
     s: PyReadonlyArray1<'py, f64>,
@@ -45,7 +45,7 @@ fn spring_force<'py>(
 }
 
 #[pyfunction]
-fn stiffness<'py>(
+pub(super) fn stiffness<'py>(
     py: Python<'py>,
     iso: Isolator,
     s: PyReadonlyArray1<'py, f64>,
@@ -54,25 +54,25 @@ fn stiffness<'py>(
 }
 
 #[pyfunction]
-fn slip_deflection(iso: Isolator) -> PyResult<f64> {
+pub(super) fn slip_deflection(iso: Isolator) -> PyResult<f64> {
     Ok(Element::new(&iso)?.slip_deflection())
 }
 
 /// (s_dn, s_up): the spring stretches at which the contact slips.
 #[pyfunction]
-fn slip_thresholds(iso: Isolator) -> PyResult<(f64, f64)> {
+pub(super) fn slip_thresholds(iso: Isolator) -> PyResult<(f64, f64)> {
     Ok(crate::model::element::slip_thresholds(&iso)?)
 }
 
 /// Spring stretch at rest, g(s_rest) = -payload_mismatch.
 #[pyfunction]
-fn rest_point(iso: Isolator) -> PyResult<f64> {
+pub(super) fn rest_point(iso: Isolator) -> PyResult<f64> {
     Ok(crate::model::element::rest_point(&iso)?)
 }
 
 /// (f_s, f_c, df_s/dU, df_c/dU) for each amplitude.
 #[pyfunction]
-fn fourier_coefficients<'py>(
+pub(super) fn fourier_coefficients<'py>(
     py: Python<'py>,
     iso: Isolator,
     u: PyReadonlyArray1<'py, f64>,
@@ -92,7 +92,7 @@ fn fourier_coefficients<'py>(
 
 /// Steady-loop force at phases psi of u = U sin psi.
 #[pyfunction]
-fn loop_force<'py>(
+pub(super) fn loop_force<'py>(
     py: Python<'py>,
     iso: Isolator,
     u: f64,
@@ -106,7 +106,7 @@ fn loop_force<'py>(
 /// steady element force with the static load's asymmetric thresholds, for u = u0 + U sin psi.
 #[pyfunction]
 #[allow(clippy::type_complexity)]
-fn element_harmonics<'py>(
+pub(super) fn element_harmonics<'py>(
     py: Python<'py>,
     iso: Isolator,
     u0: f64,
@@ -133,7 +133,7 @@ fn element_harmonics<'py>(
 
 /// Steady-loop force at phases psi of u = u0 + U sin psi with the asymmetric thresholds.
 #[pyfunction]
-fn loop_force_static<'py>(
+pub(super) fn loop_force_static<'py>(
     py: Python<'py>,
     iso: Isolator,
     u0: f64,
@@ -149,7 +149,7 @@ fn loop_force_static<'py>(
 /// respect to (kv, kh, a, L0, slip_force), each a list of 5; `stuck`: the stuck side.
 #[pyfunction]
 #[allow(clippy::type_complexity)]
-fn fourier_jet(
+pub(super) fn fourier_jet(
     iso: Isolator,
     u: f64,
     stuck: bool,
@@ -162,18 +162,4 @@ fn fourier_jet(
         j.dfs_p,
         j.dfc_p,
     ))
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(spring_force, m)?)?;
-    m.add_function(wrap_pyfunction!(stiffness, m)?)?;
-    m.add_function(wrap_pyfunction!(slip_deflection, m)?)?;
-    m.add_function(wrap_pyfunction!(slip_thresholds, m)?)?;
-    m.add_function(wrap_pyfunction!(rest_point, m)?)?;
-    m.add_function(wrap_pyfunction!(fourier_coefficients, m)?)?;
-    m.add_function(wrap_pyfunction!(loop_force, m)?)?;
-    m.add_function(wrap_pyfunction!(element_harmonics, m)?)?;
-    m.add_function(wrap_pyfunction!(loop_force_static, m)?)?;
-    m.add_function(wrap_pyfunction!(fourier_jet, m)?)?;
-    Ok(())
 }

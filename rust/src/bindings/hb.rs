@@ -35,7 +35,7 @@ type C = (f64, f64);
 
 /// (R, dR/d(Xs, Xc, omega), U) at one point.
 #[pyfunction]
-fn hb_residual(
+pub(super) fn hb_residual(
     iso: Isolator,
     z: f64,
     xs: f64,
@@ -52,7 +52,7 @@ fn hb_residual(
 /// returns (y, iterations, converged, physical Jacobian at y, scaled residual norm).
 #[pyfunction]
 #[pyo3(signature = (iso, z, y_pred, tangent, omega_scale, max_iter = 12))]
-fn hb_correct(
+pub(super) fn hb_correct(
     iso: Isolator,
     z: f64,
     y_pred: [f64; 3],
@@ -76,7 +76,12 @@ fn hb_correct(
 
 /// Floquet exponents (two, largest real part first) and all four quartic roots, as (re, im).
 #[pyfunction]
-fn floquet_exponents(m: f64, c: f64, omega: f64, a: [[f64; 2]; 2]) -> PyResult<([C; 2], [C; 4])> {
+pub(super) fn floquet_exponents(
+    m: f64,
+    c: f64,
+    omega: f64,
+    a: [[f64; 2]; 2],
+) -> PyResult<([C; 2], [C; 4])> {
     if !(m.is_finite() && m > 0.0 && c.is_finite() && c >= 0.0 && omega.is_finite() && omega > 0.0)
     {
         return Err(PyValueError::new_err(format!(
@@ -191,7 +196,7 @@ result_class! {
 
 /// The whole continuation on the window (w_min, w_max) [rad/s] as an [`HbBranch`].
 #[pyfunction]
-fn hb_continue(
+pub(super) fn hb_continue(
     py: Python<'_>,
     iso: Isolator,
     z: f64,
@@ -242,14 +247,4 @@ pub(crate) fn stats<'py, P, S>(
     }
     st.set_item("refine_evaluations", br.stats.refine_evaluations)?;
     Ok(st)
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(hb_residual, m)?)?;
-    m.add_function(wrap_pyfunction!(hb_correct, m)?)?;
-    m.add_function(wrap_pyfunction!(floquet_exponents, m)?)?;
-    m.add_function(wrap_pyfunction!(hb_continue, m)?)?;
-    m.add_class::<BranchColumns>()?;
-    m.add_class::<HbBranch>()?;
-    Ok(())
 }

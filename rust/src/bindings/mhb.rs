@@ -46,7 +46,7 @@ fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Arr2<'py>> 
 /// (R [N], dR/d(q, omega) (n, n+1), stuck) at coefficients q [m] and omega [rad/s];
 /// `aft = (harmonics, full, samples)`.
 #[pyfunction]
-fn mhb_residual<'py>(
+pub(super) fn mhb_residual<'py>(
     py: Python<'py>,
     iso: Isolator,
     z: f64,
@@ -65,7 +65,7 @@ fn mhb_residual<'py>(
 
 /// Element force samples F_j [N] over one period and dF_j/dq (N, n).
 #[pyfunction]
-fn mhb_march<'py>(
+pub(super) fn mhb_march<'py>(
     py: Python<'py>,
     iso: Isolator,
     z: f64,
@@ -89,7 +89,7 @@ fn mhb_march<'py>(
 
 /// max |R| with 2N samples at q over kv Z; `aft = (harmonics, full, samples)`.
 #[pyfunction]
-fn mhb_sampling_error(
+pub(super) fn mhb_sampling_error(
     iso: Isolator,
     z: f64,
     q: PyReadonlyArray1<'_, f64>,
@@ -103,7 +103,7 @@ fn mhb_sampling_error(
 /// Hill: (two exponents [1/s], accuracy indicator, spectrum [1/s]) from a Jacobian on the
 /// layout (full = True for the full set).
 #[pyfunction]
-fn mhb_hill(
+pub(super) fn mhb_hill(
     jac: numpy::PyReadonlyArray2<'_, f64>,
     m: f64,
     c: f64,
@@ -181,7 +181,7 @@ fn mhb_branch<X>(
 /// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
 /// `aft = (harmonics, full, samples)`, `hill`: Hill stability per point.
 #[pyfunction]
-fn mhb_continue(
+pub(super) fn mhb_continue(
     py: Python<'_>,
     iso: Isolator,
     z: f64,
@@ -202,7 +202,7 @@ fn mhb_continue(
 /// `aft = (harmonics, samples)`. The [`MhbBranch`] of `mhb_continue` with `drift_per_cycle`
 /// [m] and `level` [m] (the slider level unknown) set; `q` has a zero mean.
 #[pyfunction]
-fn ratchet_continue(
+pub(super) fn ratchet_continue(
     py: Python<'_>,
     iso: Isolator,
     z: f64,
@@ -225,18 +225,6 @@ fn ratchet_continue(
 
 /// The documented sample-count rule N(H).
 #[pyfunction]
-fn mhb_default_samples(harmonics: usize) -> usize {
+pub(super) fn mhb_default_samples(harmonics: usize) -> usize {
     crate::mhb::default_samples(harmonics)
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(mhb_residual, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_march, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_sampling_error, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_hill, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_continue, m)?)?;
-    m.add_function(wrap_pyfunction!(ratchet_continue, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_default_samples, m)?)?;
-    m.add_class::<MhbBranch>()?;
-    Ok(())
 }

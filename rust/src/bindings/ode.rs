@@ -15,7 +15,7 @@ use crate::Isolator;
 /// A base excitation: a `HarmonicBase` (attributes `Z` [m], `omega` [rad/s]) or a
 /// `SampledBase` (`acc` [m/s^2], a contiguous float64 array, at `fs` [Hz]).
 #[derive(FromPyObject)]
-enum PyExcitation<'py> {
+pub(super) enum PyExcitation<'py> {
     Harmonic {
         #[pyo3(attribute("Z"))]
         z: f64,
@@ -78,7 +78,7 @@ impl PyOde<'_> {
 /// excitation's default), initial (u0 [m], v0 [m/s], w0 [m]), the integrator settings `ode`,
 /// `log_events`, and the summary window (t_stat [s], harmonic_cycles) read by the summaries.
 #[derive(FromPyObject)]
-struct PyRun<'py> {
+pub(super) struct PyRun<'py> {
     t_end: f64,
     fs_out: Option<f64>,
     initial: (f64, f64, f64),
@@ -173,7 +173,7 @@ result_class! {
 
 /// Samples at fs_out from the dense output: (trajectory, stats, events).
 #[pyfunction]
-fn simulate(
+pub(super) fn simulate(
     py: Python<'_>,
     iso: Isolator,
     exc: PyExcitation<'_>,
@@ -199,7 +199,7 @@ fn simulate(
 
 /// Running statistics only (no history) over [run.t_stat, run.t_end]: (summary, stats).
 #[pyfunction]
-fn simulate_summary(
+pub(super) fn simulate_summary(
     py: Python<'_>,
     iso: Isolator,
     exc: PyExcitation<'_>,
@@ -227,7 +227,7 @@ fn simulate_summary(
 /// The stepped-sine protocol (attributes): cycles per step, recording, convergence and
 /// history settings, and the integrator settings `ode`.
 #[derive(FromPyObject)]
-struct PySweep<'py> {
+pub(super) struct PySweep<'py> {
     settle_cycles: u32,
     record_cycles: u32,
     samples_per_cycle: u32,
@@ -274,7 +274,7 @@ result_class! {
 /// Stepped-sine sweep at base amplitude z [m] over omegas [rad/s]; polls for Ctrl-C once per
 /// frequency step: (steps, stats, history).
 #[pyfunction]
-fn stepped_sine(
+pub(super) fn stepped_sine(
     py: Python<'_>,
     iso: Isolator,
     z: f64,
@@ -305,7 +305,7 @@ fn stepped_sine(
 /// `summary=True`, Stats), each bit-for-bit as from `simulate` / `simulate_summary`. The
 /// calling thread polls for Ctrl-C every 50 ms while the runs go on.
 #[pyfunction]
-fn simulate_many(
+pub(super) fn simulate_many(
     py: Python<'_>,
     iso: Isolator,
     excs: Vec<PyExcitation<'_>>,
@@ -363,18 +363,4 @@ fn simulate_many(
             Ok((d, Stats::from(&st)))
         })
         .collect()
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<Stats>()?;
-    m.add_class::<Summary>()?;
-    m.add_class::<Trajectory>()?;
-    m.add_class::<Events>()?;
-    m.add_class::<SweepSteps>()?;
-    m.add_class::<SweepHistory>()?;
-    m.add_function(wrap_pyfunction!(simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_summary, m)?)?;
-    m.add_function(wrap_pyfunction!(stepped_sine, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
-    Ok(())
 }

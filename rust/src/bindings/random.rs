@@ -45,7 +45,7 @@ impl PyNoiseSpec {
 /// n_samples of band-limited Gaussian noise for run `run` of a campaign seeded with `seed`.
 #[pyfunction]
 #[pyo3(signature = (spec, n_samples, seed, run, block=None))]
-fn white_noise<'py>(
+pub(super) fn white_noise<'py>(
     py: Python<'py>,
     spec: PyRef<'_, PyNoiseSpec>,
     n_samples: usize,
@@ -62,7 +62,7 @@ type Arr<'py> = Bound<'py, PyArray1<f64>>;
 
 /// Welch PSD (Hann, constant detrend, one-sided density): (f, S, segments).
 #[pyfunction]
-fn welch<'py>(
+pub(super) fn welch<'py>(
     py: Python<'py>,
     x: PyReadonlyArray1<'py, f64>,
     fs: f64,
@@ -79,21 +79,12 @@ fn welch<'py>(
     ))
 }
 
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(white_noise, m)?)?;
-    m.add_class::<PyNoiseSpec>()?;
-    m.add_function(wrap_pyfunction!(welch, m)?)?;
-    m.add_class::<McChunk>()?;
-    m.add_function(wrap_pyfunction!(mc_chunk, m)?)?;
-    Ok(())
-}
-
 /// A Monte Carlo campaign's settings (the attributes of montecarlo.py's `_Config`): noise
 /// `S0` [(m/s^2)^2/Hz] in `band` (f_lo, f_hi) [Hz] at `fs` [Hz] for `duration` [s], `seed`,
 /// Welch `nperseg`/`noverlap`, tolerances `rtol`/`atol`, `transient` [s] left out of the
 /// statistics.
 #[derive(FromPyObject)]
-struct PyCampaign {
+pub(super) struct PyCampaign {
     #[pyo3(attribute("S0"))]
     s0: f64,
     band: (f64, f64),
@@ -137,7 +128,7 @@ result_class! {
 /// `parallel.lanes` runs interleaved per thread; `token` cancels and counts finished runs.
 #[pyfunction]
 #[pyo3(signature = (iso, campaign, runs, parallel, token=None))]
-fn mc_chunk(
+pub(super) fn mc_chunk(
     py: Python<'_>,
     iso: crate::Isolator,
     campaign: PyCampaign,
