@@ -2,24 +2,23 @@
 //! progress counted) and the metrics of one branch as `qf.frf` returns it (`FRF.metrics`).
 
 use numpy::ndarray::{aview1, aview2, s, Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::hb::PyOptions;
 use super::mhb::array2;
-use super::{slice, PyIsolator};
+use super::{slice, Arr1, Arr2, PyIsolator};
 use crate::design::{self, Metrics, View, N_METRICS, N_PARAMS};
 use crate::error::QzsError;
 use crate::hb::{Hb1, SpecialPoint};
 use crate::mhb::aft::{Layout, Mhb};
 use crate::model::params::Isolator;
 
-type Values<'py> = Bound<'py, PyArray2<f64>>;
 type Grads<'py> = Option<Bound<'py, PyArray3<f64>>>;
 /// (metrics (n, 12), status codes (n,), gradients (n, 12, 8) or None, [(entry, error)]).
 type MapOut<'py> = (
-    Values<'py>,
+    Arr2<'py>,
     Bound<'py, PyArray1<i64>>,
     Grads<'py>,
     Vec<(usize, String)>,
@@ -124,7 +123,7 @@ pub(super) fn design_map<'py>(
 }
 
 /// (metrics (12,), gradients (12, 8) or None) of one branch.
-type BranchOut<'py> = (Bound<'py, PyArray1<f64>>, Option<Bound<'py, PyArray2<f64>>>);
+type BranchOut<'py> = (Arr1<'py>, Option<Arr2<'py>>);
 
 /// A special point as `FRF.special` holds it: (kind, Xs, Xc, omega, U, index, smooth, refined).
 type PySpecial = (String, f64, f64, f64, f64, usize, bool, bool);

@@ -1,9 +1,9 @@
 //! Bindings of the spring and the friction element (vectorised over amplitudes/deflections).
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::slice;
+use super::{slice, Arr1};
 use crate::model::asymmetric::{AsymElement, Harmonics};
 use crate::model::element::{Element, Fourier, FourierMethod};
 use crate::Isolator;
@@ -22,15 +22,13 @@ fn method(obj: &Bound<'_, PyAny>) -> PyResult<FourierMethod> {
     )
 }
 
-type Arr<'py> = Bound<'py, PyArray1<f64>>;
-
 /// `f` of every entry of the array `name`.
 fn map<'py>(
     py: Python<'py>,
     a: &PyReadonlyArray1<'py, f64>,
     name: &str,
     f: impl Fn(f64) -> f64,
-) -> PyResult<Arr<'py>> {
+) -> PyResult<Arr1<'py>> {
     let v: Vec<f64> = slice(a, name)?.iter().map(|&x| f(x)).collect();
     Ok(v.into_pyarray(py))
 }
@@ -40,7 +38,7 @@ pub(super) fn spring_force<'py>(
     py: Python<'py>,
     iso: Isolator,
     s: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr<'py>> {
+) -> PyResult<Arr1<'py>> {
     map(py, &s, "s", |v| iso.spring_force(v))
 }
 
@@ -49,7 +47,7 @@ pub(super) fn stiffness<'py>(
     py: Python<'py>,
     iso: Isolator,
     s: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr<'py>> {
+) -> PyResult<Arr1<'py>> {
     map(py, &s, "s", |v| iso.stiffness(v))
 }
 
@@ -77,7 +75,7 @@ pub(super) fn fourier_coefficients<'py>(
     iso: Isolator,
     u: PyReadonlyArray1<'py, f64>,
     method: &Bound<'py, PyAny>,
-) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
+) -> PyResult<(Arr1<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>)> {
     let m = self::method(method)?;
     let el = Element::new(&iso)?;
     let u = slice(&u, "U")?;
@@ -97,7 +95,7 @@ pub(super) fn loop_force<'py>(
     iso: Isolator,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr<'py>> {
+) -> PyResult<Arr1<'py>> {
     let el = Element::new(&iso)?;
     map(py, &psi, "psi", |p| el.loop_force(u, p))
 }
@@ -112,7 +110,7 @@ pub(super) fn element_harmonics<'py>(
     u0: f64,
     u: PyReadonlyArray1<'py, f64>,
     h: usize,
-) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
+) -> PyResult<(Arr1<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>)> {
     let el = AsymElement::new(&iso)?;
     let u = slice(&u, "U")?;
     let r = py.detach(|| {
@@ -139,7 +137,7 @@ pub(super) fn loop_force_static<'py>(
     u0: f64,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr<'py>> {
+) -> PyResult<Arr1<'py>> {
     let el = AsymElement::new(&iso)?;
     map(py, &psi, "psi", |p| el.loop_force(u0, u, p))
 }

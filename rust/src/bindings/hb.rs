@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{pair, poll_signals, result_class};
+use super::{pair, poll_signals, result_class, C};
 use crate::cont::RunBranch;
 use crate::hb::continuation::Continuation;
 use crate::hb::{floquet, ContinuationOptions, Hb1, Side};
@@ -30,8 +30,6 @@ fn side(obj: &Bound<'_, PyAny>) -> PyResult<Side> {
 type Jac = [[f64; 3]; 2];
 /// A special point as (kind, Xs, Xc, omega, U, index, smooth, refined).
 type Special = (&'static str, f64, f64, f64, f64, usize, bool, bool);
-/// A complex number as (re, im).
-type C = (f64, f64);
 
 /// (R, dR/d(Xs, Xc, omega), U) at one point.
 #[pyfunction]

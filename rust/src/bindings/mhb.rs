@@ -1,23 +1,20 @@
 //! Bindings of the multi-harmonic balance (AFT): residual + Jacobian, Hill, sampling check and
 //! the whole continuation (an `MhbBranch` of numpy arrays).
 
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 
 use super::hb::{branch_columns, BranchColumns, Col, PyOptions};
-use super::{column, pair, poll_signals, result_class, slice};
+use super::{column, pair, poll_signals, result_class, slice, Arr1, Arr2, C};
 use crate::cont::RunBranch;
 use crate::mhb::continuation::{MhbContinuation, MhbPoint, MhbSpecial};
 use crate::mhb::{hill_floquet, Layout, Mhb};
 use crate::Isolator;
 
-type C = (f64, f64);
 /// The AFT set-up as Python passes it: (highest harmonic, full set?, samples per period).
 type Aft = (usize, bool, usize);
 /// A special point as (kind, coefficients [m], omega [rad/s], index, smooth, refined).
 type Special = (&'static str, Vec<f64>, f64, usize, bool, bool);
-type Arr1<'py> = Bound<'py, PyArray1<f64>>;
-type Arr2<'py> = Bound<'py, PyArray2<f64>>;
 
 fn layout(harmonics: usize, full: bool) -> PyResult<Layout> {
     Ok(if full {

@@ -182,8 +182,14 @@ pub(crate) fn choice<T: Copy>(
     )))
 }
 
+/// A 1-d and a 2-d float array handed to Python.
+pub(crate) type Arr1<'py> = Bound<'py, PyArray1<f64>>;
+pub(crate) type Arr2<'py> = Bound<'py, numpy::PyArray2<f64>>;
 /// A complex number as Python receives it, (re, im).
-pub(crate) fn pair(z: &num_complex::Complex64) -> (f64, f64) {
+pub(crate) type C = (f64, f64);
+
+/// The complex `z` as a [`C`].
+pub(crate) fn pair(z: &num_complex::Complex64) -> C {
     (z.re, z.im)
 }
 

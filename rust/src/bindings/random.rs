@@ -3,7 +3,7 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::{array, result_class, slice};
+use super::{array, result_class, slice, Arr1};
 use crate::random::noise::{generate, NoiseSpec};
 use crate::random::Welch;
 
@@ -58,8 +58,6 @@ pub(super) fn white_noise<'py>(
     Ok(x.into_pyarray(py))
 }
 
-type Arr<'py> = Bound<'py, PyArray1<f64>>;
-
 /// Welch PSD (Hann, constant detrend, one-sided density): (f, S, segments).
 #[pyfunction]
 pub(super) fn welch<'py>(
@@ -68,7 +66,7 @@ pub(super) fn welch<'py>(
     fs: f64,
     nperseg: usize,
     noverlap: usize,
-) -> PyResult<(Arr<'py>, Arr<'py>, usize)> {
+) -> PyResult<(Arr1<'py>, Arr1<'py>, usize)> {
     let xs = slice(&x, "x")?;
     let mut w = Welch::new(nperseg, noverlap, fs)?;
     py.detach(|| w.extend(xs));
