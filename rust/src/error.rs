@@ -90,6 +90,16 @@ impl QzsError {
     }
 }
 
+impl QzsError {
+    /// A [`QzsError::Internal`] of `what`.
+    pub fn internal(what: &'static str, detail: impl Into<String>) -> Self {
+        QzsError::Internal {
+            what,
+            detail: detail.into(),
+        }
+    }
+}
+
 /// A number as every message prints it: shortest round-trip digits, in scientific form for
 /// magnitudes below 1e-4 or from 1e16 on (as Python's `repr`), so that no message prints
 /// hundreds of zeros.
@@ -198,10 +208,7 @@ mod tests {
                 IntegrationError,
             ),
             (
-                QzsError::Internal {
-                    what: "thread pool",
-                    detail: "could not spawn".into(),
-                },
+                QzsError::internal("thread pool", "could not spawn"),
                 InternalError,
             ),
             (QzsError::Interrupted, KeyboardInterrupt),
@@ -209,10 +216,7 @@ mod tests {
         for (e, kind) in cases {
             assert_eq!(e.exception_kind(), kind, "{e}");
         }
-        let e = QzsError::Internal {
-            what: "simulate_many",
-            detail: "a worker thread panicked".into(),
-        };
+        let e = QzsError::internal("simulate_many", "a worker thread panicked");
         assert_eq!(
             e.to_string(),
             "internal error in simulate_many: a worker thread panicked"

@@ -1,25 +1,24 @@
 //! Bindings of the design studies: a map of designs over rayon (GIL released, cancellable,
 //! progress counted) and the metrics of one branch as `qf.frf` returns it (`FRF.metrics`).
 
-use numpy::ndarray::{Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::ndarray::{aview1, aview2, s, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::hb::PyOptions;
 use super::mhb::array2;
-use super::{slice, PyIsolator};
+use super::{slice, Arr1, Arr2, PyIsolator};
 use crate::design::{self, Metrics, View, N_METRICS, N_PARAMS};
 use crate::error::QzsError;
 use crate::hb::{Hb1, SpecialPoint};
 use crate::mhb::aft::{Layout, Mhb};
 use crate::model::params::Isolator;
 
-type Values<'py> = Bound<'py, PyArray2<f64>>;
 type Grads<'py> = Option<Bound<'py, PyArray3<f64>>>;
 /// (metrics (n, 12), status codes (n,), gradients (n, 12, 8) or None, [(entry, error)]).
 type MapOut<'py> = (
-    Values<'py>,
+    Arr2<'py>,
     Bound<'py, PyArray1<i64>>,
     Grads<'py>,
     Vec<(usize, String)>,
@@ -50,7 +49,7 @@ fn aft_of(options: &Bound<'_, PyAny>) -> PyResult<Option<(usize, usize)>> {
 /// samples and Hill, the per-point sampling check off: it does not enter the metrics).
 #[pyfunction]
 #[pyo3(signature = (designs, window, options, gradients, threads, token = None))]
-fn design_map<'py>(
+pub(super) fn design_map<'py>(
     py: Python<'py>,
     designs: PyReadonlyArray2<'py, f64>,
     window: (f64, f64),
@@ -81,9 +80,7 @@ fn design_map<'py>(
     let mut index = Vec::with_capacity(n);
     for i in 0..n {
         let r = a.row(i);
-        match Isolator::new(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
-            .and_then(|iso| iso.with_static(r[7], r[8]))
-        {
+        match Isolator::new(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) {
             Ok(iso) => {
                 let mut opt = options.core(&iso, window, true);
                 if aft.is_some() {
@@ -107,15 +104,9 @@ fn design_map<'py>(
         match r {
             Ok((m, st)) => {
                 status[i] = st as i64;
-                for j in 0..N_METRICS {
-                    vals[(i, j)] = m.values[j];
-                }
+                vals.row_mut(i).assign(&aview1(&m.values));
                 if let (Some(g), Some(mg)) = (grads.as_mut(), m.gradients) {
-                    for j in 0..N_METRICS {
-                        for q in 0..N_PARAMS {
-                            g[(i, j, q)] = mg[j][q];
-                        }
-                    }
+                    g.slice_mut(s![i, .., ..]).assign(&aview2(&mg));
                 }
             }
             Err(QzsError::Interrupted) => return Err(QzsError::Interrupted.into()),
@@ -132,7 +123,7 @@ fn design_map<'py>(
 }
 
 /// (metrics (12,), gradients (12, 8) or None) of one branch.
-type BranchOut<'py> = (Bound<'py, PyArray1<f64>>, Option<Bound<'py, PyArray2<f64>>>);
+type BranchOut<'py> = (Arr1<'py>, Option<Arr2<'py>>);
 
 /// A special point as `FRF.special` holds it: (kind, Xs, Xc, omega, U, index, smooth, refined).
 type PySpecial = (String, f64, f64, f64, f64, usize, bool, bool);
@@ -141,7 +132,7 @@ type PySpecial = (String, f64, f64, f64, f64, usize, bool, bool);
 /// (`FRF.metrics` passes a namespace): the isolator, Z [m], the omega window [rad/s], the
 /// per-point arrays and the special points.
 #[derive(FromPyObject)]
-struct PyBranch<'py> {
+pub(super) struct PyBranch<'py> {
     iso: PyIsolator,
     #[pyo3(attribute("Z"))]
     z: f64,
@@ -167,34 +158,20 @@ struct PyBranch<'py> {
 /// the same code as each entry of `design_map`.
 #[pyfunction]
 #[pyo3(signature = (branch, gradients))]
-fn branch_metrics<'py>(
+pub(super) fn branch_metrics<'py>(
     py: Python<'py>,
     branch: PyBranch<'py>,
     gradients: bool,
 ) -> PyResult<BranchOut<'py>> {
-    let PyBranch {
-        iso,
-        z,
-        window,
-        omega,
-        xs,
-        xc,
-        u,
-        stable,
-        stuck,
-        special,
-        harmonics,
-        samples,
-        coefficients,
-    } = branch;
-    let iso = iso.core()?;
+    let (b, z) = (&branch, branch.z);
+    let iso = b.iso.core()?;
     let (omega, xs, xc, u) = (
-        slice(&omega, "omega")?,
-        slice(&xs, "xs")?,
-        slice(&xc, "xc")?,
-        slice(&u, "u")?,
+        slice(&b.omega, "omega")?,
+        slice(&b.xs, "xs")?,
+        slice(&b.xc, "xc")?,
+        slice(&b.u, "u")?,
     );
-    let (stable, stuck) = (slice(&stable, "stable")?, slice(&stuck, "stuck")?);
+    let (stable, stuck) = (slice(&b.stable, "stable")?, slice(&b.stuck, "stuck")?);
     let n = omega.len();
     if [xs.len(), xc.len(), u.len(), stable.len(), stuck.len()]
         .iter()
@@ -205,13 +182,13 @@ fn branch_metrics<'py>(
         ));
     }
     // multi-harmonic: U is recomputed here as the map computes it, |(Xs - Z, Xc)|
-    let multi = coefficients.is_some();
+    let multi = b.coefficients.is_some();
     let u_mh: Vec<f64> = xs.iter().zip(xc).map(|(a, b)| (a - z).hypot(*b)).collect();
     let u = if multi { &u_mh[..] } else { u };
-    let mut sp = Vec::with_capacity(special.len());
-    for (kind, sxs, sxc, som, su, index, smooth, refined) in special {
+    let mut sp = Vec::with_capacity(b.special.len());
+    for &(ref kind, sxs, sxc, som, su, index, smooth, refined) in &b.special {
         let su = if multi { (sxs - z).hypot(sxc) } else { su };
-        let kind = design::special_kind(&kind).ok_or_else(|| {
+        let kind = design::special_kind(kind).ok_or_else(|| {
             PyValueError::new_err(format!("special point kind {kind:?} is unknown"))
         })?;
         if index >= n {
@@ -239,13 +216,14 @@ fn branch_metrics<'py>(
         stuck,
         special: &sp,
     };
-    let m: Metrics = match coefficients {
+    let (window, c) = (b.window, b.coefficients.as_ref());
+    let m: Metrics = match c {
         None => {
             let hb = Hb1::new(&iso, z)?;
             py.detach(|| design::metrics(&hb, window, &v, gradients))?
         }
         Some(c) => {
-            let mhb = Mhb::new(&iso, z, Layout::odd(harmonics)?, samples)?;
+            let mhb = Mhb::new(&iso, z, Layout::odd(b.harmonics)?, b.samples)?;
             let c = c.as_array();
             if c.nrows() != n || c.ncols() != mhb.len() {
                 return Err(PyValueError::new_err(format!(
@@ -260,17 +238,7 @@ fn branch_metrics<'py>(
             py.detach(|| design::metrics(&bal, window, &v, gradients))?
         }
     };
-    let g = m.gradients.map(|g| {
-        let rows: Vec<Vec<f64>> = g.iter().map(|r| r.to_vec()).collect();
-        array2(py, &rows)
-    });
+    let gs = (N_METRICS, N_PARAMS);
+    let g = m.gradients.map(|g| array2(py, gs, g.concat()));
     Ok((m.values.to_vec().into_pyarray(py), g.transpose()?))
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(design_map, m)?)?;
-    m.add_function(wrap_pyfunction!(branch_metrics, m)?)?;
-    m.add("DESIGN_METRICS", design::METRIC_NAMES.to_vec())?;
-    m.add("DESIGN_PARAMS", design::PARAM_NAMES.to_vec())?;
-    Ok(())
 }

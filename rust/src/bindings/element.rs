@@ -1,11 +1,12 @@
 //! Bindings of the spring and the friction element (vectorised over amplitudes/deflections).
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::{slice, PyIsolator};
+use super::{slice, Arr1};
 use crate::model::asymmetric::{AsymElement, Harmonics};
 use crate::model::element::{Element, Fourier, FourierMethod};
+use crate::Isolator;
 
 /// The Fourier method named by the caller (the one check of `method`).
 fn method(obj: &Bound<'_, PyAny>) -> PyResult<FourierMethod> {
@@ -21,68 +22,60 @@ fn method(obj: &Bound<'_, PyAny>) -> PyResult<FourierMethod> {
     )
 }
 
-type Arr<'py> = Bound<'py, PyArray1<f64>>;
-
 /// `f` of every entry of the array `name`.
 fn map<'py>(
     py: Python<'py>,
     a: &PyReadonlyArray1<'py, f64>,
     name: &str,
     f: impl Fn(f64) -> f64,
-) -> PyResult<Arr<'py>> {
+) -> PyResult<Arr1<'py>> {
     let v: Vec<f64> = slice(a, name)?.iter().map(|&x| f(x)).collect();
     Ok(v.into_pyarray(py))
 }
 
 #[pyfunction]
-fn spring_force<'py>(
+pub(super) fn spring_force<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     s: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr<'py>> {
-    let iso = iso.core()?;
+) -> PyResult<Arr1<'py>> {
     map(py, &s, "s", |v| iso.spring_force(v))
 }
 
 #[pyfunction]
-fn stiffness<'py>(
+pub(super) fn stiffness<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     s: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr<'py>> {
-    let iso = iso.core()?;
+) -> PyResult<Arr1<'py>> {
     map(py, &s, "s", |v| iso.stiffness(v))
 }
 
 #[pyfunction]
-fn slip_deflection(iso: PyIsolator) -> PyResult<f64> {
-    let iso = iso.core()?;
+pub(super) fn slip_deflection(iso: Isolator) -> PyResult<f64> {
     Ok(Element::new(&iso)?.slip_deflection())
 }
 
 /// (s_dn, s_up): the spring stretches at which the contact slips.
 #[pyfunction]
-fn slip_thresholds(iso: PyIsolator) -> PyResult<(f64, f64)> {
-    let iso = iso.core()?;
+pub(super) fn slip_thresholds(iso: Isolator) -> PyResult<(f64, f64)> {
     Ok(crate::model::element::slip_thresholds(&iso)?)
 }
 
 /// Spring stretch at rest, g(s_rest) = -payload_mismatch.
 #[pyfunction]
-fn rest_point(iso: PyIsolator) -> PyResult<f64> {
-    let iso = iso.core()?;
+pub(super) fn rest_point(iso: Isolator) -> PyResult<f64> {
     Ok(crate::model::element::rest_point(&iso)?)
 }
 
 /// (f_s, f_c, df_s/dU, df_c/dU) for each amplitude.
 #[pyfunction]
-fn fourier_coefficients<'py>(
+pub(super) fn fourier_coefficients<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     u: PyReadonlyArray1<'py, f64>,
     method: &Bound<'py, PyAny>,
-) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
-    let iso = iso.core()?;
+) -> PyResult<(Arr1<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>)> {
     let m = self::method(method)?;
     let el = Element::new(&iso)?;
     let u = slice(&u, "U")?;
@@ -97,13 +90,12 @@ fn fourier_coefficients<'py>(
 
 /// Steady-loop force at phases psi of u = U sin psi.
 #[pyfunction]
-fn loop_force<'py>(
+pub(super) fn loop_force<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr<'py>> {
-    let iso = iso.core()?;
+) -> PyResult<Arr1<'py>> {
     let el = Element::new(&iso)?;
     map(py, &psi, "psi", |p| el.loop_force(u, p))
 }
@@ -112,14 +104,13 @@ fn loop_force<'py>(
 /// steady element force with the static load's asymmetric thresholds, for u = u0 + U sin psi.
 #[pyfunction]
 #[allow(clippy::type_complexity)]
-fn element_harmonics<'py>(
+pub(super) fn element_harmonics<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     u0: f64,
     u: PyReadonlyArray1<'py, f64>,
     h: usize,
-) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
-    let iso = iso.core()?;
+) -> PyResult<(Arr1<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>)> {
     let el = AsymElement::new(&iso)?;
     let u = slice(&u, "U")?;
     let r = py.detach(|| {
@@ -140,14 +131,13 @@ fn element_harmonics<'py>(
 
 /// Steady-loop force at phases psi of u = u0 + U sin psi with the asymmetric thresholds.
 #[pyfunction]
-fn loop_force_static<'py>(
+pub(super) fn loop_force_static<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     u0: f64,
     u: f64,
     psi: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr<'py>> {
-    let iso = iso.core()?;
+) -> PyResult<Arr1<'py>> {
     let el = AsymElement::new(&iso)?;
     map(py, &psi, "psi", |p| el.loop_force(u0, u, p))
 }
@@ -157,12 +147,11 @@ fn loop_force_static<'py>(
 /// respect to (kv, kh, a, L0, slip_force), each a list of 5; `stuck`: the stuck side.
 #[pyfunction]
 #[allow(clippy::type_complexity)]
-fn fourier_jet(
-    iso: PyIsolator,
+pub(super) fn fourier_jet(
+    iso: Isolator,
     u: f64,
     stuck: bool,
 ) -> PyResult<([f64; 6], [f64; 5], [f64; 5], [f64; 5], [f64; 5])> {
-    let iso = iso.core()?;
     let j = Element::new(&iso)?.jet(u, stuck)?;
     Ok((
         [j.f.fs, j.f.fc, j.f.dfs, j.f.dfc, j.d2fs, j.d2fc],
@@ -171,18 +160,4 @@ fn fourier_jet(
         j.dfs_p,
         j.dfc_p,
     ))
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(spring_force, m)?)?;
-    m.add_function(wrap_pyfunction!(stiffness, m)?)?;
-    m.add_function(wrap_pyfunction!(slip_deflection, m)?)?;
-    m.add_function(wrap_pyfunction!(slip_thresholds, m)?)?;
-    m.add_function(wrap_pyfunction!(rest_point, m)?)?;
-    m.add_function(wrap_pyfunction!(fourier_coefficients, m)?)?;
-    m.add_function(wrap_pyfunction!(loop_force, m)?)?;
-    m.add_function(wrap_pyfunction!(element_harmonics, m)?)?;
-    m.add_function(wrap_pyfunction!(loop_force_static, m)?)?;
-    m.add_function(wrap_pyfunction!(fourier_jet, m)?)?;
-    Ok(())
 }

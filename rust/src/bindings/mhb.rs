@@ -1,22 +1,20 @@
 //! Bindings of the multi-harmonic balance (AFT): residual + Jacobian, Hill, sampling check and
 //! the whole continuation (an `MhbBranch` of numpy arrays).
 
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::hb::{branch_columns, column, BranchColumns, Col, PyOptions};
-use super::{poll_signals, slice, PyIsolator};
+use super::hb::{branch_columns, BranchColumns, Col, PyOptions};
+use super::{column, pair, poll_signals, result_class, slice, Arr1, Arr2, C};
 use crate::cont::RunBranch;
 use crate::mhb::continuation::{MhbContinuation, MhbPoint, MhbSpecial};
 use crate::mhb::{hill_floquet, Layout, Mhb};
+use crate::Isolator;
 
-type C = (f64, f64);
 /// The AFT set-up as Python passes it: (highest harmonic, full set?, samples per period).
 type Aft = (usize, bool, usize);
 /// A special point as (kind, coefficients [m], omega [rad/s], index, smooth, refined).
 type Special = (&'static str, Vec<f64>, f64, usize, bool, bool);
-type Arr1<'py> = Bound<'py, PyArray1<f64>>;
-type Arr2<'py> = Bound<'py, PyArray2<f64>>;
 
 fn layout(harmonics: usize, full: bool) -> PyResult<Layout> {
     Ok(if full {
@@ -26,31 +24,28 @@ fn layout(harmonics: usize, full: bool) -> PyResult<Layout> {
     })
 }
 
-fn build(iso: PyIsolator, z: f64, aft: Aft) -> PyResult<Mhb> {
+fn build(iso: Isolator, z: f64, aft: Aft) -> PyResult<Mhb> {
     let (harmonics, full, samples) = aft;
-    let iso = iso.core()?;
     Ok(Mhb::new(&iso, z, layout(harmonics, full)?, samples)?)
 }
 
-/// A 2-d array of `rows` (of equal lengths).
-pub(crate) fn array2<'py>(py: Python<'py>, rows: &[Vec<f64>]) -> PyResult<Arr2<'py>> {
-    PyArray2::from_vec2(py, rows)
-        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+/// The 2-d array of `shape` whose rows are read one after the other from `flat`.
+pub(crate) fn array2(py: Python<'_>, shape: (usize, usize), flat: Vec<f64>) -> PyResult<Arr2<'_>> {
+    let a = numpy::ndarray::Array2::from_shape_vec(shape, flat)
+        .map_err(|e| crate::QzsError::internal("result array", e.to_string()))?;
+    Ok(PyArray2::from_owned_array(py, a))
 }
 
 fn mat<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Arr2<'py>> {
-    let rows: Vec<Vec<f64>> = (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect();
-    array2(py, &rows)
+    array2(py, m.shape(), m.transpose().as_slice().to_vec())
 }
 
 /// (R [N], dR/d(q, omega) (n, n+1), stuck) at coefficients q [m] and omega [rad/s];
 /// `aft = (harmonics, full, samples)`.
 #[pyfunction]
-fn mhb_residual<'py>(
+pub(super) fn mhb_residual<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     q: PyReadonlyArray1<'py, f64>,
     omega: f64,
@@ -67,9 +62,9 @@ fn mhb_residual<'py>(
 
 /// Element force samples F_j [N] over one period and dF_j/dq (N, n).
 #[pyfunction]
-fn mhb_march<'py>(
+pub(super) fn mhb_march<'py>(
     py: Python<'py>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     q: PyReadonlyArray1<'py, f64>,
     harmonics: usize,
@@ -91,8 +86,8 @@ fn mhb_march<'py>(
 
 /// max |R| with 2N samples at q over kv Z; `aft = (harmonics, full, samples)`.
 #[pyfunction]
-fn mhb_sampling_error(
-    iso: PyIsolator,
+pub(super) fn mhb_sampling_error(
+    iso: Isolator,
     z: f64,
     q: PyReadonlyArray1<'_, f64>,
     omega: f64,
@@ -105,7 +100,7 @@ fn mhb_sampling_error(
 /// Hill: (two exponents [1/s], accuracy indicator, spectrum [1/s]) from a Jacobian on the
 /// layout (full = True for the full set).
 #[pyfunction]
-fn mhb_hill(
+pub(super) fn mhb_hill(
     jac: numpy::PyReadonlyArray2<'_, f64>,
     m: f64,
     c: f64,
@@ -117,33 +112,36 @@ fn mhb_hill(
     let a = jac.as_array();
     let j = nalgebra::DMatrix::from_fn(a.nrows(), a.ncols(), |i, k| a[(i, k)]);
     let f = hill_floquet(&lay, &j, m, c, omega)?;
-    let cc = |z: &num_complex::Complex64| (z.re, z.im);
     Ok((
-        f.exponents.map(|z| cc(&z)),
+        f.exponents.map(|z| pair(&z)),
         f.accuracy,
-        f.spectrum.iter().map(cc).collect(),
+        f.spectrum.iter().map(pair).collect(),
     ))
 }
 
-/// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it, with
-/// the [`BranchColumns`]: `q` (n_points, n): coefficients of x [m] in layout order; `x_pp`,
-/// `u_pp`, `u_half_range` [m]; `kink`: the corners inserted at the slip onset/end; `special` as (kind, coefficients [m], omega [rad/s], index,
-/// smooth, refined); `drift_per_cycle` [m] and `level` [m] only on the ratchet branch.
-#[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
-pub(crate) struct MhbBranch {
-    q: Py<PyArray2<f64>>,
-    x_pp: Col,
-    u_pp: Col,
-    u_half_range: Col,
-    hill_accuracy: Col,
-    hill_accuracy_dominant: Col,
-    aft_error: Col,
-    stuck: Py<PyArray1<bool>>,
-    kink: Py<PyArray1<bool>>,
-    special: Vec<Special>,
-    samples: usize,
-    drift_per_cycle: Option<Col>,
-    level: Option<Col>,
+result_class! {
+    /// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it,
+    /// with the [`BranchColumns`]: `q` (n_points, n): coefficients of x [m] in layout order;
+    /// `x_pp`, `u_pp`, `u_half_range` [m]; `kink`: the corners inserted at the slip onset/end;
+    /// `special` as (kind, coefficients [m], omega [rad/s], index, smooth, refined);
+    /// `drift_per_cycle` [m] and `level` [m] only on the ratchet branch.
+    #[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
+    MhbBranch<X>(
+        q: Py<PyArray2<f64>>,
+        special: Vec<Special>,
+        samples: usize,
+        drift_per_cycle: Option<Col>,
+        level: Option<Col>
+    ) from [MhbPoint<X>] as x {
+        x_pp: f64,
+        u_pp: f64,
+        u_half_range: f64,
+        hill_accuracy: f64,
+        hill_accuracy_dominant: f64,
+        aft_error: f64,
+        stuck: bool,
+        kink: bool = x.corner.is_some(),
+    }
 }
 
 /// The [`MhbBranch`] of `br` (of `MhbPoint`s or `RatchetPoint`s) with `samples` per period,
@@ -156,53 +154,35 @@ fn mhb_branch<X>(
 ) -> PyResult<Py<MhbBranch>> {
     let p = &br.points;
     let n = p.first().map(|x| x.q.len()).unwrap_or(0);
-    let q: Vec<Vec<f64>> = p.iter().map(|x| x.q.clone()).collect();
-    let qa = if q.is_empty() {
-        PyArray2::zeros(py, [0, n], false)
-    } else {
-        array2(py, &q)?
-    };
-    let col = |f: fn(&MhbPoint<X>) -> f64| column(py, p, f);
+    let flat = p.iter().flat_map(|x| x.q.clone()).collect();
+    let q = array2(py, (p.len(), n), flat)?;
     let f = |x: &MhbPoint<X>| (x.omega, x.t[n], x.max_re, x.floquet, x.iterations);
     let base = branch_columns(py, br, f, Some(samples))?;
-    let (drift_per_cycle, level) = ratchet.unzip();
-    let sub = MhbBranch {
-        q: qa.unbind(),
-        x_pp: col(|x| x.x_pp),
-        u_pp: col(|x| x.u_pp),
-        u_half_range: col(|x| x.u_half_range),
-        hill_accuracy: col(|x| x.hill_accuracy),
-        hill_accuracy_dominant: col(|x| x.hill_accuracy_dominant),
-        aft_error: col(|x| x.aft_error),
-        stuck: column(py, p, |x| x.stuck),
-        kink: column(py, p, |x| x.corner.is_some()),
-        special: br
-            .special
-            .iter()
-            .map(|s| {
-                (
-                    s.kind.name(),
-                    s.q.clone(),
-                    s.omega,
-                    s.index,
-                    s.smooth,
-                    s.refined,
-                )
-            })
-            .collect(),
-        samples,
-        drift_per_cycle,
-        level,
-    };
+    let (drift, level) = ratchet.unzip();
+    let special = br
+        .special
+        .iter()
+        .map(|s| {
+            (
+                s.kind.name(),
+                s.q.clone(),
+                s.omega,
+                s.index,
+                s.smooth,
+                s.refined,
+            )
+        })
+        .collect();
+    let sub = MhbBranch::new(py, p, q.unbind(), special, samples, drift, level);
     Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
 }
 
 /// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
 /// `aft = (harmonics, full, samples)`, `hill`: Hill stability per point.
 #[pyfunction]
-fn mhb_continue(
+pub(super) fn mhb_continue(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
@@ -221,9 +201,9 @@ fn mhb_continue(
 /// `aft = (harmonics, samples)`. The [`MhbBranch`] of `mhb_continue` with `drift_per_cycle`
 /// [m] and `level` [m] (the slider level unknown) set; `q` has a zero mean.
 #[pyfunction]
-fn ratchet_continue(
+pub(super) fn ratchet_continue(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     window: (f64, f64),
     options: PyOptions,
@@ -244,18 +224,6 @@ fn ratchet_continue(
 
 /// The documented sample-count rule N(H).
 #[pyfunction]
-fn mhb_default_samples(harmonics: usize) -> usize {
+pub(super) fn mhb_default_samples(harmonics: usize) -> usize {
     crate::mhb::default_samples(harmonics)
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(mhb_residual, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_march, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_sampling_error, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_hill, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_continue, m)?)?;
-    m.add_function(wrap_pyfunction!(ratchet_continue, m)?)?;
-    m.add_function(wrap_pyfunction!(mhb_default_samples, m)?)?;
-    m.add_class::<MhbBranch>()?;
-    Ok(())
 }

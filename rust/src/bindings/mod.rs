@@ -4,6 +4,7 @@
 //! `#[pyclass]` results whose getters hand out numpy arrays. Every core error becomes a Python
 //! exception through the one `impl From<QzsError> for PyErr` below; nothing here panics.
 
+use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -72,7 +73,8 @@ impl From<QzsError> for PyErr {
 }
 
 /// The isolator parameters, read from the attributes of a `qzsfric.Isolator` (or any object
-/// with these attributes; SI units).
+/// with these attributes; SI units). A binding takes the validated core [`Isolator`] as its
+/// argument: it is read as this and checked by [`PyIsolator::core`].
 #[derive(FromPyObject)]
 pub(crate) struct PyIsolator {
     m: f64,
@@ -98,8 +100,17 @@ impl PyIsolator {
             self.l0,
             self.slip_force,
             self.zeta,
-        )?
-        .with_static(self.static_load, self.payload_mismatch)?)
+            self.static_load,
+            self.payload_mismatch,
+        )?)
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Isolator {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        obj.extract::<PyIsolator>()?.core()
     }
 }
 
@@ -171,6 +182,99 @@ pub(crate) fn choice<T: Copy>(
     )))
 }
 
+/// A 1-d and a 2-d float array handed to Python.
+pub(crate) type Arr1<'py> = Bound<'py, PyArray1<f64>>;
+pub(crate) type Arr2<'py> = Bound<'py, numpy::PyArray2<f64>>;
+/// A complex number as Python receives it, (re, im).
+pub(crate) type C = (f64, f64);
+
+/// The complex `z` as a [`C`].
+pub(crate) fn pair(z: &num_complex::Complex64) -> C {
+    (z.re, z.im)
+}
+
+/// The vector `v` as a numpy array (moved, not copied).
+pub(crate) fn array<T: numpy::Element>(py: Python<'_>, v: Vec<T>) -> Py<PyArray1<T>> {
+    v.into_pyarray(py).unbind()
+}
+
+/// The column `f` of the rows `p` as a numpy array.
+pub(crate) fn column<P, T: numpy::Element>(
+    py: Python<'_>,
+    p: &[P],
+    f: impl Fn(&P) -> T,
+) -> Py<PyArray1<T>> {
+    array(py, p.iter().map(f).collect())
+}
+
+/// A `#[pyclass]` (its attributes given) of the fields Python reads, and how it is made from
+/// the core's results. Each field `$f` is the expression after `=` (of the core value or row
+/// named after `as`) or else the core's field of the same name:
+///
+/// * `Name from &Core as s`: `From<&Core>`, each field copied;
+/// * `Name(extra...) from [Row] as r`: `new(py, rows, extra...)` takes the fields in parentheses
+///   as they are and makes each column `$f` a numpy array of element type `$t` over the rows;
+/// * `Name from struct Core`: `new(py, core)` moves each vector field into a numpy array.
+macro_rules! result_class {
+    (@field $s:ident $f:ident) => {
+        $s.$f
+    };
+    (@field $s:ident $f:ident $e:expr) => {
+        $e
+    };
+    ($(#[$m:meta])* $name:ident from &$core:ty as $s:ident { $($f:ident: $t:ty $(= $e:expr)?,)* }) => {
+        $(#[$m])*
+        pub(crate) struct $name {
+            $($f: $t,)*
+        }
+
+        impl From<&$core> for $name {
+            fn from($s: &$core) -> Self {
+                $name {
+                    $($f: result_class!(@field $s $f $($e)?),)*
+                }
+            }
+        }
+    };
+    (
+        $(#[$m:meta])* $name:ident $(<$g:ident>)? ($($x:ident: $xt:ty),*) from [$row:ty] as $r:ident {
+            $($(#[$fm:meta])* $f:ident: $t:ty $(= $e:expr)?,)*
+        }
+    ) => {
+        $(#[$m])*
+        pub(crate) struct $name {
+            $($x: $xt,)*
+            $($(#[$fm])* $f: pyo3::Py<numpy::PyArray1<$t>>,)*
+        }
+
+        impl $name {
+            fn new $(<$g>)? (py: pyo3::Python<'_>, rows: &[$row], $($x: $xt),*) -> Self {
+                $name {
+                    $($x,)*
+                    $($f: $crate::bindings::column(py, rows, |$r: &$row| {
+                        result_class!(@field $r $f $($e)?)
+                    }),)*
+                }
+            }
+        }
+    };
+    ($(#[$m:meta])* $name:ident from struct $core:ty { $($f:ident: $t:ty,)* }) => {
+        $(#[$m])*
+        pub(crate) struct $name {
+            $($f: pyo3::Py<numpy::PyArray1<$t>>,)*
+        }
+
+        impl $name {
+            fn new(py: pyo3::Python<'_>, core: $core) -> Self {
+                $name {
+                    $($f: $crate::bindings::array(py, core.$f),)*
+                }
+            }
+        }
+    };
+}
+pub(crate) use result_class;
+
 /// A contiguous slice from a numpy array, or a ValueError naming the argument and its dtype.
 pub(crate) fn slice<'a, T: numpy::Element>(
     arr: &'a numpy::PyReadonlyArray1<'_, T>,
@@ -190,12 +294,48 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InternalError", m.py().get_type::<InternalError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<CancelToken>()?;
-    element::register(m)?;
-    random::register(m)?;
-    random::register_mc(m)?;
-    ode::register(m)?;
-    hb::register(m)?;
-    mhb::register(m)?;
-    design::register(m)?;
+    m.add_function(wrap_pyfunction!(element::spring_force, m)?)?;
+    m.add_function(wrap_pyfunction!(element::stiffness, m)?)?;
+    m.add_function(wrap_pyfunction!(element::slip_deflection, m)?)?;
+    m.add_function(wrap_pyfunction!(element::slip_thresholds, m)?)?;
+    m.add_function(wrap_pyfunction!(element::rest_point, m)?)?;
+    m.add_function(wrap_pyfunction!(element::fourier_coefficients, m)?)?;
+    m.add_function(wrap_pyfunction!(element::loop_force, m)?)?;
+    m.add_function(wrap_pyfunction!(element::element_harmonics, m)?)?;
+    m.add_function(wrap_pyfunction!(element::loop_force_static, m)?)?;
+    m.add_function(wrap_pyfunction!(element::fourier_jet, m)?)?;
+    m.add_function(wrap_pyfunction!(random::white_noise, m)?)?;
+    m.add_class::<random::PyNoiseSpec>()?;
+    m.add_function(wrap_pyfunction!(random::welch, m)?)?;
+    m.add_class::<random::McChunk>()?;
+    m.add_function(wrap_pyfunction!(random::mc_chunk, m)?)?;
+    m.add_class::<ode::Stats>()?;
+    m.add_class::<ode::Summary>()?;
+    m.add_class::<ode::Trajectory>()?;
+    m.add_class::<ode::Events>()?;
+    m.add_class::<ode::SweepSteps>()?;
+    m.add_class::<ode::SweepHistory>()?;
+    m.add_function(wrap_pyfunction!(ode::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(ode::simulate_summary, m)?)?;
+    m.add_function(wrap_pyfunction!(ode::stepped_sine, m)?)?;
+    m.add_function(wrap_pyfunction!(ode::simulate_many, m)?)?;
+    m.add_function(wrap_pyfunction!(hb::hb_residual, m)?)?;
+    m.add_function(wrap_pyfunction!(hb::hb_correct, m)?)?;
+    m.add_function(wrap_pyfunction!(hb::floquet_exponents, m)?)?;
+    m.add_function(wrap_pyfunction!(hb::hb_continue, m)?)?;
+    m.add_class::<hb::BranchColumns>()?;
+    m.add_class::<hb::HbBranch>()?;
+    m.add_function(wrap_pyfunction!(mhb::mhb_residual, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb::mhb_march, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb::mhb_sampling_error, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb::mhb_hill, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb::mhb_continue, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb::ratchet_continue, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb::mhb_default_samples, m)?)?;
+    m.add_class::<mhb::MhbBranch>()?;
+    m.add_function(wrap_pyfunction!(design::design_map, m)?)?;
+    m.add_function(wrap_pyfunction!(design::branch_metrics, m)?)?;
+    m.add("DESIGN_METRICS", crate::design::METRIC_NAMES.to_vec())?;
+    m.add("DESIGN_PARAMS", crate::design::PARAM_NAMES.to_vec())?;
     Ok(())
 }

@@ -3,24 +3,19 @@
 //! and the run settings are read from the Python objects' attributes. Typed out: `#[pyclass]`
 //! results whose getters return numpy arrays (built once, no copy per access).
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 
-use super::{poll_signals, slice, PyIsolator, PyParallel, POLL};
+use super::{poll_signals, result_class, slice, PyParallel, POLL};
 use crate::error::QzsError;
 use crate::ode::many::{Keep, RunOutput};
 use crate::ode::{self, Excitation, InitialState, Integrator, Method, Options};
-
-type Arr<T> = Py<PyArray1<T>>;
-
-fn arr<T: numpy::Element>(py: Python<'_>, v: Vec<T>) -> Arr<T> {
-    v.into_pyarray(py).unbind()
-}
+use crate::Isolator;
 
 /// A base excitation: a `HarmonicBase` (attributes `Z` [m], `omega` [rad/s]) or a
 /// `SampledBase` (`acc` [m/s^2], a contiguous float64 array, at `fs` [Hz]).
 #[derive(FromPyObject)]
-enum PyExcitation<'py> {
+pub(super) enum PyExcitation<'py> {
     Harmonic {
         #[pyo3(attribute("Z"))]
         z: f64,
@@ -83,7 +78,7 @@ impl PyOde<'_> {
 /// excitation's default), initial (u0 [m], v0 [m/s], w0 [m]), the integrator settings `ode`,
 /// `log_events`, and the summary window (t_stat [s], harmonic_cycles) read by the summaries.
 #[derive(FromPyObject)]
-struct PyRun<'py> {
+pub(super) struct PyRun<'py> {
     t_end: f64,
     fs_out: Option<f64>,
     initial: (f64, f64, f64),
@@ -103,39 +98,10 @@ impl PyRun<'_> {
     }
 }
 
-/// A frozen `#[pyclass]` whose fields Python reads, each copied by name from the core result
-/// `$core` (named `$s` in the expressions after `=`, which compute a field instead).
-macro_rules! mirror {
-    (
-        $(#[$m:meta])* $name:ident from $core:ty as $s:ident {
-            $($f:ident: $t:ty $(= $e:expr)?,)*
-        }
-    ) => {
-        $(#[$m])*
-        #[pyclass(module = "qzsfric._core", frozen, get_all)]
-        pub(crate) struct $name {
-            $($f: $t,)*
-        }
-
-        impl From<&$core> for $name {
-            fn from($s: &$core) -> Self {
-                $name {
-                    $($f: mirror!(@field $s $f $($e)?),)*
-                }
-            }
-        }
-    };
-    (@field $s:ident $f:ident) => {
-        $s.$f
-    };
-    (@field $s:ident $f:ident $e:expr) => {
-        $e
-    };
-}
-
-mirror! {
+result_class! {
     /// Integrator counts of a run (or of a whole sweep).
-    Stats from ode::Stats as s {
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    Stats from &ode::Stats as s {
         accepted: u64,
         rejected: u64,
         rhs_evals: u64,
@@ -150,9 +116,10 @@ mirror! {
     }
 }
 
-mirror! {
+result_class! {
     /// Running statistics of a run without history (SI units; see `qzsfric.Summary`).
-    Summary from ode::Summary as s {
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    Summary from &ode::Summary as s {
         n: u64,
         mean_acc: f64,
         rms_acc: f64,
@@ -176,54 +143,42 @@ mirror! {
     }
 }
 
-/// A sampled time history: t [s], x, u [m], v [m/s], w [m], force [N], acc [m/s^2], slipping.
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct Trajectory {
-    t: Arr<f64>,
-    x: Arr<f64>,
-    u: Arr<f64>,
-    v: Arr<f64>,
-    w: Arr<f64>,
-    force: Arr<f64>,
-    acc: Arr<f64>,
-    slipping: Arr<bool>,
-}
-
-impl Trajectory {
-    fn new(py: Python<'_>, tr: ode::Trajectory) -> Self {
-        Trajectory {
-            t: arr(py, tr.t),
-            x: arr(py, tr.x),
-            u: arr(py, tr.u),
-            v: arr(py, tr.v),
-            w: arr(py, tr.w),
-            force: arr(py, tr.force),
-            acc: arr(py, tr.acc),
-            slipping: arr(py, tr.slipping),
-        }
+result_class! {
+    /// A sampled time history: t [s], x, u [m], v [m/s], w [m], force [N], acc [m/s^2], slipping.
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    Trajectory from struct ode::Trajectory {
+        t: f64,
+        x: f64,
+        u: f64,
+        v: f64,
+        w: f64,
+        force: f64,
+        acc: f64,
+        slipping: bool,
     }
 }
 
-/// The located events of a run: t [s], state u [m], v [m/s] after the restart, from_mode and
-/// to_mode (0 stick, +1 slip forward, -1 slip backward).
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct Events {
-    t: Arr<f64>,
-    u: Arr<f64>,
-    v: Arr<f64>,
-    from_mode: Arr<i8>,
-    to_mode: Arr<i8>,
+result_class! {
+    /// The located events of a run: t [s], state u [m], v [m/s] after the restart, from_mode and
+    /// to_mode (0 stick, +1 slip forward, -1 slip backward).
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    Events() from [ode::EventRecord] as r {
+        t: f64,
+        u: f64,
+        v: f64,
+        from_mode: i8 = r.from.sign() as i8,
+        to_mode: i8 = r.to.sign() as i8,
+    }
 }
 
 /// Samples at fs_out from the dense output: (trajectory, stats, events).
 #[pyfunction]
-fn simulate(
+pub(super) fn simulate(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     exc: PyExcitation<'_>,
     run: PyRun<'_>,
 ) -> PyResult<(Trajectory, Stats, Events)> {
-    let iso = iso.core()?;
     let exc = exc.core()?;
     let opts = run.ode.core(run.log_events)?;
     let (t_end, init) = (run.t_end, run.init());
@@ -238,25 +193,18 @@ fn simulate(
         }
         Ok((rec.traj, *it.stats(), it.events().to_vec()))
     })?;
-    let events = Events {
-        t: arr(py, ev.iter().map(|r| r.t).collect()),
-        u: arr(py, ev.iter().map(|r| r.u).collect()),
-        v: arr(py, ev.iter().map(|r| r.v).collect()),
-        from_mode: arr(py, ev.iter().map(|r| r.from.sign() as i8).collect()),
-        to_mode: arr(py, ev.iter().map(|r| r.to.sign() as i8).collect()),
-    };
+    let events = Events::new(py, &ev);
     Ok((Trajectory::new(py, tr), Stats::from(&st), events))
 }
 
 /// Running statistics only (no history) over [run.t_stat, run.t_end]: (summary, stats).
 #[pyfunction]
-fn simulate_summary(
+pub(super) fn simulate_summary(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     exc: PyExcitation<'_>,
     run: PyRun<'_>,
 ) -> PyResult<(Summary, Stats)> {
-    let iso = iso.core()?;
     let exc = exc.core()?;
     let opts = run.ode.core(false)?;
     let init = run.init();
@@ -279,7 +227,7 @@ fn simulate_summary(
 /// The stepped-sine protocol (attributes): cycles per step, recording, convergence and
 /// history settings, and the integrator settings `ode`.
 #[derive(FromPyObject)]
-struct PySweep<'py> {
+pub(super) struct PySweep<'py> {
     settle_cycles: u32,
     record_cycles: u32,
     samples_per_cycle: u32,
@@ -290,46 +238,49 @@ struct PySweep<'py> {
     ode: PyOde<'py>,
 }
 
-/// Per-step results of a sweep: omega [rad/s], x_max, u_max, x1, u1, x_half_pp, x_mean [m],
-/// drift_per_cycle [m/cycle],
-/// cycles and events (float arrays), slipped.
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct SweepSteps {
-    omega: Arr<f64>,
-    x_max: Arr<f64>,
-    u_max: Arr<f64>,
-    x1: Arr<f64>,
-    u1: Arr<f64>,
-    x_half_pp: Arr<f64>,
-    x_mean: Arr<f64>,
-    drift_per_cycle: Arr<f64>,
-    cycles: Arr<f64>,
-    events: Arr<f64>,
-    slipped: Arr<bool>,
+result_class! {
+    /// Per-step results of a sweep: omega [rad/s], x_max, u_max, x1, u1, x_half_pp, x_mean [m],
+    /// drift_per_cycle [m/cycle],
+    /// cycles and events (float arrays), slipped.
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    SweepSteps() from [ode::SweepStep] as s {
+        omega: f64,
+        x_max: f64,
+        u_max: f64,
+        x1: f64,
+        u1: f64,
+        x_half_pp: f64,
+        x_mean: f64,
+        drift_per_cycle: f64,
+        cycles: f64 = s.cycles as f64,
+        events: f64 = s.events as f64,
+        slipped: bool,
+    }
 }
 
-/// Time history over a sweep: t [s], omega [rad/s], u, x, w [m], force [N].
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct SweepHistory {
-    t: Arr<f64>,
-    omega: Arr<f64>,
-    u: Arr<f64>,
-    x: Arr<f64>,
-    w: Arr<f64>,
-    force: Arr<f64>,
+result_class! {
+    /// Time history over a sweep: t [s], omega [rad/s], u, x, w [m], force [N].
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    SweepHistory from struct ode::SweepHistory {
+        t: f64,
+        omega: f64,
+        u: f64,
+        x: f64,
+        w: f64,
+        force: f64,
+    }
 }
 
 /// Stepped-sine sweep at base amplitude z [m] over omegas [rad/s]; polls for Ctrl-C once per
 /// frequency step: (steps, stats, history).
 #[pyfunction]
-fn stepped_sine(
+pub(super) fn stepped_sine(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     z: f64,
     omegas: PyReadonlyArray1<'_, f64>,
     sweep: PySweep<'_>,
 ) -> PyResult<(SweepSteps, Stats, SweepHistory)> {
-    let iso = iso.core()?;
     let om = slice(&omegas, "omegas")?.to_vec();
     let so = ode::SweepOptions {
         settle_cycles: sweep.settle_cycles,
@@ -342,47 +293,27 @@ fn stepped_sine(
         ode: sweep.ode.core(false)?,
     };
     let r = py.detach(move || ode::stepped_sine(&iso, z, &om, &so, poll_signals))?;
-    let col = |f: &dyn Fn(&ode::SweepStep) -> f64| arr(py, r.steps.iter().map(f).collect());
-    let steps = SweepSteps {
-        omega: col(&|s| s.omega),
-        x_max: col(&|s| s.x_max),
-        u_max: col(&|s| s.u_max),
-        x1: col(&|s| s.x1),
-        u1: col(&|s| s.u1),
-        x_half_pp: col(&|s| s.x_half_pp),
-        x_mean: col(&|s| s.x_mean),
-        drift_per_cycle: col(&|s| s.drift_per_cycle),
-        cycles: col(&|s| s.cycles as f64),
-        events: col(&|s| s.events as f64),
-        slipped: arr(py, r.steps.iter().map(|s| s.slipped).collect()),
-    };
-    let stats = Stats::from(&r.stats);
-    let h = r.history;
-    let history = SweepHistory {
-        t: arr(py, h.t),
-        omega: arr(py, h.omega),
-        u: arr(py, h.u),
-        x: arr(py, h.x),
-        w: arr(py, h.w),
-        force: arr(py, h.force),
-    };
-    Ok((steps, stats, history))
+    let steps = SweepSteps::new(py, &r.steps);
+    Ok((
+        steps,
+        Stats::from(&r.stats),
+        SweepHistory::new(py, r.history),
+    ))
 }
 
 /// Many runs of one isolator, interleaved: a list of (Trajectory, or Summary with
 /// `summary=True`, Stats), each bit-for-bit as from `simulate` / `simulate_summary`. The
 /// calling thread polls for Ctrl-C every 50 ms while the runs go on.
 #[pyfunction]
-fn simulate_many(
+pub(super) fn simulate_many(
     py: Python<'_>,
-    iso: PyIsolator,
+    iso: Isolator,
     excs: Vec<PyExcitation<'_>>,
     run: PyRun<'_>,
     summary: bool,
     parallel: PyParallel,
 ) -> PyResult<Vec<(Py<PyAny>, Stats)>> {
     use std::sync::atomic::{AtomicBool, Ordering};
-    let iso = iso.core()?;
     let excs = excs
         .iter()
         .map(PyExcitation::core)
@@ -409,9 +340,9 @@ fn simulate_many(
                         &iso, excs, t_end, fs_out, keep, opts, init, threads, lanes, &check,
                     )
                 })
-                .map_err(|e| QzsError::Internal {
-                    what: "simulate_many",
-                    detail: format!("could not start the thread that runs them: {e}"),
+                .map_err(|e| {
+                    let detail = format!("could not start the thread that runs them: {e}");
+                    QzsError::internal("simulate_many", detail)
                 })?;
             while !h.is_finished() {
                 std::thread::sleep(std::time::Duration::from_millis(50));
@@ -419,12 +350,8 @@ fn simulate_many(
                     stop.store(true, Ordering::Relaxed);
                 }
             }
-            h.join().unwrap_or_else(|_| {
-                Err(QzsError::Internal {
-                    what: "simulate_many",
-                    detail: "a worker thread panicked".into(),
-                })
-            })
+            let panicked = || QzsError::internal("simulate_many", "a worker thread panicked");
+            h.join().unwrap_or_else(|_| Err(panicked()))
         })
     })?;
     runs.into_iter()
@@ -436,18 +363,4 @@ fn simulate_many(
             Ok((d, Stats::from(&st)))
         })
         .collect()
-}
-
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<Stats>()?;
-    m.add_class::<Summary>()?;
-    m.add_class::<Trajectory>()?;
-    m.add_class::<Events>()?;
-    m.add_class::<SweepSteps>()?;
-    m.add_class::<SweepHistory>()?;
-    m.add_function(wrap_pyfunction!(simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_summary, m)?)?;
-    m.add_function(wrap_pyfunction!(stepped_sine, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
-    Ok(())
 }

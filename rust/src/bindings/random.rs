@@ -3,8 +3,7 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::hb::column;
-use super::slice;
+use super::{array, result_class, slice, Arr1};
 use crate::random::noise::{generate, NoiseSpec};
 use crate::random::Welch;
 
@@ -46,7 +45,7 @@ impl PyNoiseSpec {
 /// n_samples of band-limited Gaussian noise for run `run` of a campaign seeded with `seed`.
 #[pyfunction]
 #[pyo3(signature = (spec, n_samples, seed, run, block=None))]
-fn white_noise<'py>(
+pub(super) fn white_noise<'py>(
     py: Python<'py>,
     spec: PyRef<'_, PyNoiseSpec>,
     n_samples: usize,
@@ -59,17 +58,15 @@ fn white_noise<'py>(
     Ok(x.into_pyarray(py))
 }
 
-type Arr<'py> = Bound<'py, PyArray1<f64>>;
-
 /// Welch PSD (Hann, constant detrend, one-sided density): (f, S, segments).
 #[pyfunction]
-fn welch<'py>(
+pub(super) fn welch<'py>(
     py: Python<'py>,
     x: PyReadonlyArray1<'py, f64>,
     fs: f64,
     nperseg: usize,
     noverlap: usize,
-) -> PyResult<(Arr<'py>, Arr<'py>, usize)> {
+) -> PyResult<(Arr1<'py>, Arr1<'py>, usize)> {
     let xs = slice(&x, "x")?;
     let mut w = Welch::new(nperseg, noverlap, fs)?;
     py.detach(|| w.extend(xs));
@@ -80,19 +77,12 @@ fn welch<'py>(
     ))
 }
 
-pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(white_noise, m)?)?;
-    m.add_class::<PyNoiseSpec>()?;
-    m.add_function(wrap_pyfunction!(welch, m)?)?;
-    Ok(())
-}
-
 /// A Monte Carlo campaign's settings (the attributes of montecarlo.py's `_Config`): noise
 /// `S0` [(m/s^2)^2/Hz] in `band` (f_lo, f_hi) [Hz] at `fs` [Hz] for `duration` [s], `seed`,
 /// Welch `nperseg`/`noverlap`, tolerances `rtol`/`atol`, `transient` [s] left out of the
 /// statistics.
 #[derive(FromPyObject)]
-struct PyCampaign {
+pub(super) struct PyCampaign {
     #[pyo3(attribute("S0"))]
     s0: f64,
     band: (f64, f64),
@@ -106,47 +96,48 @@ struct PyCampaign {
     transient: f64,
 }
 
-/// Runs [start, stop) of a campaign: Welch frequencies f [Hz], per-run PSDs psd[runs, nf]
-/// [(m/s^2)^2/Hz], segments, completed, and per-run statistics (float arrays).
-#[pyclass(module = "qzsfric._core", frozen, get_all)]
-pub(crate) struct McChunk {
-    f: Py<PyArray1<f64>>,
-    psd: Py<numpy::PyArray2<f64>>,
-    segments: Py<PyArray1<i64>>,
-    completed: Py<PyArray1<bool>>,
-    rms_acc: Py<PyArray1<f64>>,
-    mean_acc: Py<PyArray1<f64>>,
-    rms_u: Py<PyArray1<f64>>,
-    max_abs_u: Py<PyArray1<f64>>,
-    slip_fraction: Py<PyArray1<f64>>,
-    events: Py<PyArray1<f64>>,
-    accepted_steps: Py<PyArray1<f64>>,
-    rejected_steps: Py<PyArray1<f64>>,
-    /// Net slip of the slider over the statistics window [m], and w at the samples nearest
-    /// 1/4, 1/2, 3/4 of the run and at its last sample [m].
-    drift: Py<PyArray1<f64>>,
-    w_q1: Py<PyArray1<f64>>,
-    w_q2: Py<PyArray1<f64>>,
-    w_q3: Py<PyArray1<f64>>,
-    w_end: Py<PyArray1<f64>>,
+result_class! {
+    /// Runs [start, stop) of a campaign: Welch frequencies f [Hz], per-run PSDs psd[runs, nf]
+    /// [(m/s^2)^2/Hz], segments, completed, and per-run statistics (float arrays).
+    #[pyclass(module = "qzsfric._core", frozen, get_all)]
+    McChunk(f: Py<PyArray1<f64>>, psd: Py<numpy::PyArray2<f64>>)
+        from [crate::random::montecarlo::RunStats] as r {
+        segments: i64 = r.segments as i64,
+        completed: bool,
+        rms_acc: f64,
+        mean_acc: f64,
+        rms_u: f64,
+        max_abs_u: f64,
+        slip_fraction: f64,
+        events: f64 = r.events as f64,
+        accepted_steps: f64 = r.accepted as f64,
+        rejected_steps: f64 = r.rejected as f64,
+        /// Net slip of the slider over the statistics window [m], and w at the samples nearest
+        /// 1/4, 1/2, 3/4 of the run and at its last sample [m].
+        drift: f64,
+        w_q1: f64 = r.w_at[0],
+        w_q2: f64 = r.w_at[1],
+        w_q3: f64 = r.w_at[2],
+        w_end: f64 = r.w_at[3],
+    }
 }
 
 /// Runs `runs` = [start, stop) of a campaign on `parallel.threads` threads (0: all cores),
 /// `parallel.lanes` runs interleaved per thread; `token` cancels and counts finished runs.
 #[pyfunction]
 #[pyo3(signature = (iso, campaign, runs, parallel, token=None))]
-fn mc_chunk(
+pub(super) fn mc_chunk(
     py: Python<'_>,
-    iso: super::PyIsolator,
+    iso: crate::Isolator,
     campaign: PyCampaign,
     runs: (u64, u64),
     parallel: super::PyParallel,
     token: Option<PyRef<'_, super::CancelToken>>,
 ) -> PyResult<McChunk> {
-    use crate::random::montecarlo::{run_chunk_lanes, Campaign, RunStats};
+    use crate::random::montecarlo::{run_chunk_lanes, Campaign};
     let (fs, nperseg) = (campaign.fs, campaign.nperseg);
     let c = Campaign {
-        iso: iso.core()?,
+        iso,
         noise: NoiseSpec {
             s0: campaign.s0,
             f_lo: campaign.band.0,
@@ -174,36 +165,6 @@ fn mc_chunk(
     for r in &runs {
         psd.extend_from_slice(&r.psd);
     }
-    let psd = numpy::ndarray::Array2::from_shape_vec((runs.len(), nf), psd).map_err(|e| {
-        PyErr::from(crate::QzsError::Internal {
-            what: "Monte Carlo chunk",
-            detail: e.to_string(),
-        })
-    })?;
-    let col = |g: fn(&RunStats) -> f64| column(py, &runs, g);
-    Ok(McChunk {
-        f: f.into_pyarray(py).unbind(),
-        psd: numpy::PyArray2::from_owned_array(py, psd).unbind(),
-        segments: column(py, &runs, |r| r.segments as i64),
-        completed: column(py, &runs, |r| r.completed),
-        rms_acc: col(|r| r.rms_acc),
-        mean_acc: col(|r| r.mean_acc),
-        rms_u: col(|r| r.rms_u),
-        max_abs_u: col(|r| r.max_abs_u),
-        slip_fraction: col(|r| r.slip_fraction),
-        events: col(|r| r.events as f64),
-        accepted_steps: col(|r| r.accepted as f64),
-        rejected_steps: col(|r| r.rejected as f64),
-        drift: col(|r| r.drift),
-        w_q1: col(|r| r.w_at[0]),
-        w_q2: col(|r| r.w_at[1]),
-        w_q3: col(|r| r.w_at[2]),
-        w_end: col(|r| r.w_at[3]),
-    })
-}
-
-pub(crate) fn register_mc(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<McChunk>()?;
-    m.add_function(wrap_pyfunction!(mc_chunk, m)?)?;
-    Ok(())
+    let psd = super::mhb::array2(py, (runs.len(), nf), psd)?.unbind();
+    Ok(McChunk::new(py, &runs, array(py, f), psd))
 }

@@ -279,8 +279,8 @@ fn params_of(iso: &Isolator, z: f64) -> [f64; N_PARAMS] {
 /// The isolator with the parameters `p` (the static load and payload mismatch of `base`, which
 /// the single-harmonic balance does not read) and Z.
 fn iso_of(p: &[f64; N_PARAMS], base: &Isolator) -> Result<(Isolator, f64)> {
-    let iso = Isolator::new(p[0], p[1], p[2], p[3], p[4], p[5], p[6])?
-        .with_static(base.static_load, base.payload_mismatch)?;
+    let (sl, pm) = (base.static_load, base.payload_mismatch);
+    let iso = Isolator::new(p[0], p[1], p[2], p[3], p[4], p[5], p[6], sl, pm)?;
     Ok((iso, p[7]))
 }
 
@@ -315,17 +315,8 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
             cands.push(Cand::point(v, i, edge));
         }
     }
-    let argmax = |f: &dyn Fn(&Cand) -> f64| -> Option<Cand> {
-        let mut best: Option<Cand> = None;
-        for c in &cands {
-            if best.is_none_or(|b| f(c) > f(&b)) {
-                best = Some(*c);
-            }
-        }
-        best
-    };
-    let pk_abs = argmax(&|c| tabs(&c.x));
-    let pk_rel = argmax(&|c| c.u);
+    let pk_abs = argmax(&cands, |c| tabs(&c.x));
+    let pk_rel = argmax(&cands, |c| c.u);
     // folds seen by sweeps: the first jump-down in branch order (an upward sweep starts on the
     // branch at w_min), the last jump-up (a downward sweep follows the branch back from w_max)
     let fold = |kind: SpecialKind, first: bool| -> Option<Cand> {
@@ -397,6 +388,17 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
     Ok(Metrics { values, gradients })
 }
 
+/// The first of `cands` with the largest `key` (None when there is none).
+fn argmax(cands: &[Cand], key: impl Fn(&Cand) -> f64) -> Option<Cand> {
+    let mut best: Option<Cand> = None;
+    for c in cands {
+        if best.is_none_or(|b| key(c) > key(&b)) {
+            best = Some(*c);
+        }
+    }
+    best
+}
+
 /// Lowest and highest omega of the stick-slip stretches of the branch (each closed at a branch
 /// end when open there; folds inside a stretch count), as in `FRF.slip_extents`.
 fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
@@ -423,9 +425,9 @@ fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
     if let Some(a) = start {
         stretches.push((a, (end(n - 1), n - 1)));
     }
-    let (mut lo, mut hi): (Option<Cand>, Option<Cand>) = (None, None);
+    let mut pts = Vec::new();
     for (a, b) in &stretches {
-        let mut pts = vec![a.0, b.0];
+        pts.extend([a.0, b.0]);
         for f in v.special {
             if matches!(f.kind, SpecialKind::FoldJumpDown | SpecialKind::FoldJumpUp)
                 && a.1 <= f.index
@@ -434,16 +436,8 @@ fn slip_extent(v: &View) -> (Option<Cand>, Option<Cand>) {
                 pts.push(sp(f));
             }
         }
-        for p in pts {
-            if lo.is_none_or(|l| p.x[2] < l.x[2]) {
-                lo = Some(p);
-            }
-            if hi.is_none_or(|h| p.x[2] > h.x[2]) {
-                hi = Some(p);
-            }
-        }
     }
-    (lo, hi)
+    (argmax(&pts, |p| -p.x[2]), argmax(&pts, |p| p.x[2]))
 }
 
 /// The lowest omega above which T_abs < 1 on every stable stretch of the branch in the window:
@@ -458,17 +452,12 @@ fn isolation_onset(
     let (w0, w1) = window;
     let z = hb.z();
     let t = |i: usize| v.xs[i].hypot(v.xc[i]) / z;
-    let mut best: Option<Cand> = None;
-    let consider = |c: Cand, best: &mut Option<Cand>| {
-        if best.is_none_or(|b| c.x[2] > b.x[2]) {
-            *best = Some(c);
-        }
-    };
-    for c in cands {
-        if c.x[0].hypot(c.x[1]) / z >= 1.0 {
-            consider(*c, &mut best);
-        }
-    }
+    // the points with T_abs >= 1, then the crossings in branch order
+    let mut pts: Vec<Cand> = cands
+        .iter()
+        .filter(|c| c.x[0].hypot(c.x[1]) / z >= 1.0)
+        .copied()
+        .collect();
     let n = v.omega.len();
     for i in 0..n.saturating_sub(1) {
         let j = i + 1;
@@ -488,19 +477,13 @@ fn isolation_onset(
             let s = (1.0 - ta) / (tb - ta);
             if let Some((x, u)) = hb.solve_iso(v, i, s) {
                 if x[2] >= w0 && x[2] <= w1 {
-                    consider(
-                        Cand {
-                            x,
-                            u,
-                            cond: Some(Cond::Iso),
-                        },
-                        &mut best,
-                    );
+                    let cond = Some(Cond::Iso);
+                    pts.push(Cand { x, u, cond });
                 }
             }
         }
     }
-    Ok(match best {
+    Ok(match argmax(&pts, |c| c.x[2]) {
         Some(c) => (Some(c), c.x[2]),
         None => (
             Some(Cand {
@@ -524,19 +507,10 @@ fn solve_iso(hb: &Hb1, mut x: [f64; 3]) -> Option<[f64; 3]> {
             e.r[1] / scale,
             (x[0] * x[0] + x[1] * x[1]) / (z * z) - 1.0,
         ];
-        let a = [
-            [
-                e.jac[0][0] / scale,
-                e.jac[0][1] / scale,
-                e.jac[0][2] / scale,
-            ],
-            [
-                e.jac[1][0] / scale,
-                e.jac[1][1] / scale,
-                e.jac[1][2] / scale,
-            ],
-            [2.0 * x[0] / (z * z), 2.0 * x[1] / (z * z), 0.0],
-        ];
+        let mut a = [[2.0 * x[0] / (z * z), 2.0 * x[1] / (z * z), 0.0]; 3];
+        for (ar, jr) in a.iter_mut().zip(&e.jac) {
+            *ar = jr.map(|v| v / scale);
+        }
         let dx = solve3(a, [-f[0], -f[1], -f[2]])?;
         for k in 0..3 {
             x[k] += dx[k];
@@ -629,14 +603,9 @@ pub fn evaluate_mhb(
 /// it: the first-harmonic coefficients (Xs, Xc) of x, U = |(Xs - Z, Xc)| (the first harmonic of
 /// u), stable from Hill, stuck when the element never slips over the period.
 pub fn mhb_branch_metrics(mhb: &Mhb, opt: &ContinuationOptions, br: &MhbBranch) -> Result<Metrics> {
-    let i1 = mhb
-        .layout()
-        .sin_index(1)
-        .ok_or(QzsError::InvalidParameter {
-            name: "harmonics",
-            value: 0.0,
-            allowed: "a layout containing the first harmonic",
-        })?;
+    let Some(i1) = mhb.layout().sin_index(1) else {
+        return invalid("harmonics", 0.0, "a layout containing the first harmonic");
+    };
     let z = mhb.z();
     let p = &br.points;
     let omega: Vec<f64> = p.iter().map(|q| q.omega).collect();
@@ -725,9 +694,8 @@ pub fn map(
 mod tests {
     use super::*;
 
-    fn paper_branch(slip: f64, zhat: f64) -> (Hb1, ContinuationOptions, Branch) {
-        let mut iso = Isolator::paper();
-        iso.slip_force = slip;
+    /// The single-harmonic branch of `iso` at Z = `zhat` a on (0.02, 0.6) omega_n.
+    pub(crate) fn branch_of(iso: Isolator, zhat: f64) -> (Hb1, ContinuationOptions, Branch) {
         let z = zhat * iso.a;
         let hb = Hb1::new(&iso, z).unwrap();
         let wn = iso.omega_n();
@@ -738,7 +706,7 @@ mod tests {
 
     #[test]
     fn jump_down_is_the_first_fold_and_peak_bounds_stable_points() {
-        let (hb, opt, br) = paper_branch(10.0, 0.055);
+        let (hb, opt, br) = branch_of(crate::testing::paper_with_slip(10.0), 0.055);
         let m = branch_metrics(&hb, &opt, &br, false).unwrap();
         let wn = hb.isolator().omega_n();
         // README: the jump-down fold at Omega = 0.183 (to the 3 digits printed there)
@@ -762,7 +730,7 @@ mod tests {
     /// (omega of a flat U maximum), <= 3e-7 for the rest; bound 1e-4. No energy, no gradients.
     #[test]
     fn mhb_metrics_at_h1_match_the_closed_form() {
-        let (hb, opt, br) = paper_branch(5.0, 0.035);
+        let (hb, opt, br) = branch_of(crate::testing::paper_with_slip(5.0), 0.035);
         let a = branch_metrics(&hb, &opt, &br, false).unwrap();
         let mhb = Mhb::new(
             hb.isolator(),

@@ -405,20 +405,11 @@ pub(crate) fn breakpoints(lo: f64, hi: f64, a: f64, out: &mut [f64; 80]) -> usiz
     n + 1
 }
 
-/// Slip deflection d: the root of g(d) = slip_force (Newton from the right on the convex,
-/// increasing g, which converges monotonically).
+/// Slip deflection d: the root of g(d) = slip_force ([`spring_inverse`]; infinite without
+/// friction).
 pub fn slip_deflection(iso: &Isolator) -> Result<f64> {
-    let sf = iso.slip_force;
-    if !sf.is_finite() {
-        return Ok(f64::INFINITY);
-    }
-    if iso.is_bistable() {
-        return Err(QzsError::Bistable {
-            k0: iso.k0(),
-            what: "the slip deflection d = g^-1(slip_force)",
-        });
-    }
-    positive_inverse(iso, sf)
+    let what = "the slip deflection d = g^-1(slip_force)";
+    spring_inverse(iso, iso.slip_force, what)
 }
 
 /// The spring stretch s with g(s) = f [N] for a monotone spring (g is odd: the sign of f
@@ -465,7 +456,8 @@ pub fn rest_point(iso: &Isolator) -> Result<f64> {
     )
 }
 
-/// The root s > 0 of g(s) = f for f > 0 finite and a monotone spring.
+/// The root s > 0 of g(s) = f for f > 0 finite and a monotone spring (Newton from the right
+/// on the convex, increasing g, which converges monotonically).
 fn positive_inverse(iso: &Isolator, f: f64) -> Result<f64> {
     let sf = f;
     let k0 = iso.k0();
@@ -501,6 +493,7 @@ fn positive_inverse(iso: &Isolator, f: f64) -> Result<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::{paper_with_slip, stiff};
 
     fn el(iso: Isolator) -> Element {
         Element::new(&iso).unwrap()
@@ -509,10 +502,7 @@ mod tests {
     #[test]
     fn slip_deflection_solves_g_equals_slip_force() {
         for sf in [1e-6, 0.1, 10.0, 50.0, 1e3, 1e6] {
-            let e = el(Isolator {
-                slip_force: sf,
-                ..Isolator::paper()
-            });
+            let e = el(paper_with_slip(sf));
             let d = e.slip_deflection();
             let g = e.isolator().spring_force(d);
             assert!((g - sf).abs() <= 4e-16 * sf * 4.0, "sf={sf} g={g}");
@@ -536,25 +526,10 @@ mod tests {
     fn analytic_matches_quadrature_everywhere() {
         let geoms = [
             Isolator::paper(),
-            Isolator {
-                slip_force: 50.0,
-                ..Isolator::paper()
-            },
-            Isolator {
-                slip_force: 0.05,
-                ..Isolator::paper()
-            },
-            Isolator {
-                slip_force: 2000.0,
-                ..Isolator::paper()
-            },
-            Isolator {
-                kv: 3e4,
-                l0: 0.11,
-                kh: 5e3,
-                slip_force: 7.0,
-                ..Isolator::paper()
-            },
+            paper_with_slip(50.0),
+            paper_with_slip(0.05),
+            paper_with_slip(2000.0),
+            stiff(),
             Isolator {
                 kh: 0.0,
                 slip_force: 10.0,

@@ -32,7 +32,10 @@ pub struct Isolator {
 pub const MIN_SLIP_FORCE: f64 = 1e-100;
 
 impl Isolator {
-    /// Validated constructor.
+    /// Validated constructor: the isolator carrying the static load `static_load` [N] through
+    /// the contact, with a payload `payload_mismatch` [N] heavier than the design (both 0 for
+    /// the paper's model).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         m: f64,
         kv: f64,
@@ -41,6 +44,8 @@ impl Isolator {
         l0: f64,
         slip_force: f64,
         zeta: f64,
+        static_load: f64,
+        payload_mismatch: f64,
     ) -> Result<Self> {
         let iso = Isolator {
             m,
@@ -50,20 +55,8 @@ impl Isolator {
             l0,
             slip_force,
             zeta,
-            static_load: 0.0,
-            payload_mismatch: 0.0,
-        };
-        iso.validate()?;
-        Ok(iso)
-    }
-
-    /// The same isolator carrying the static load `static_load` [N] through the contact, with
-    /// a payload `payload_mismatch` [N] heavier than the design (validated).
-    pub fn with_static(&self, static_load: f64, payload_mismatch: f64) -> Result<Self> {
-        let iso = Isolator {
             static_load,
             payload_mismatch,
-            ..*self
         };
         iso.validate()?;
         Ok(iso)
@@ -247,11 +240,11 @@ mod tests {
 
     #[test]
     fn validation_names_the_parameter() {
-        let e = Isolator::new(0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0).unwrap_err();
+        let e = Isolator::new(0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0).unwrap_err();
         assert!(e.to_string().starts_with("m = 0 is invalid"), "{e}");
-        let e = Isolator::new(1.0, 1.0, 1.0, 1.0, 1.0, f64::NAN, 0.0).unwrap_err();
+        let e = Isolator::new(1.0, 1.0, 1.0, 1.0, 1.0, f64::NAN, 0.0, 0.0, 0.0).unwrap_err();
         assert!(e.to_string().contains("slip_force"), "{e}");
-        assert!(Isolator::new(1.0, 1.0, 0.0, 1.0, 0.0, f64::INFINITY, 0.0).is_ok());
+        assert!(Isolator::new(1.0, 1.0, 0.0, 1.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0).is_ok());
     }
 
     #[test]
@@ -275,10 +268,7 @@ mod tests {
         // <= 1e-100 N (subnormal included) only ends in a Zeno cascade: refused, naming
         // slip_force; just above it and inf (no friction) are accepted.
         for sf in [1e-100, 1e-200, 2.2e-308, 5e-324, 0.0, -1.0, f64::NAN] {
-            let iso = Isolator {
-                slip_force: sf,
-                ..Isolator::paper()
-            };
+            let iso = crate::testing::paper_with_slip(sf);
             match iso.validate() {
                 Err(QzsError::InvalidParameter { name, allowed, .. }) => {
                     assert_eq!(name, "slip_force");
@@ -291,10 +281,7 @@ mod tests {
             }
         }
         for sf in [1.0000000000000001e-100, 1e-99, 1e-9, 10.0, f64::INFINITY] {
-            let iso = Isolator {
-                slip_force: sf,
-                ..Isolator::paper()
-            };
+            let iso = crate::testing::paper_with_slip(sf);
             assert!(iso.validate().is_ok(), "{sf:e}");
         }
     }
