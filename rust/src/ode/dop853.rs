@@ -62,6 +62,23 @@ fn comb<const N: usize>(y0: &State, h: f64, a: &[(usize, f64); N], k: &[State; 1
     out
 }
 
+/// Invokes `$stage!(i, A_i)` for the stages 1..=11 of a step, in order.
+macro_rules! step_stages {
+    ($stage:ident) => {
+        $stage!(1, A_1);
+        $stage!(2, A_2);
+        $stage!(3, A_3);
+        $stage!(4, A_4);
+        $stage!(5, A_5);
+        $stage!(6, A_6);
+        $stage!(7, A_7);
+        $stage!(8, A_8);
+        $stage!(9, A_9);
+        $stage!(10, A_10);
+        $stage!(11, A_11);
+    };
+}
+
 /// One DOP853 step from (t0, y0) with `k1 = f(t0, y0)` and step `h`; `f(i, t, y)` is the
 /// right-hand side at stage i (time t = t0 + C[i] h).
 #[inline(always)]
@@ -81,17 +98,7 @@ pub fn step<F: FnMut(usize, f64, &State) -> State>(
             k[$i] = f($i, t0 + C[$i] * h, &comb(y0, h, &$a, &k));
         };
     }
-    stage!(1, A_1);
-    stage!(2, A_2);
-    stage!(3, A_3);
-    stage!(4, A_4);
-    stage!(5, A_5);
-    stage!(6, A_6);
-    stage!(7, A_7);
-    stage!(8, A_8);
-    stage!(9, A_9);
-    stage!(10, A_10);
-    stage!(11, A_11);
+    step_stages!(stage);
     let y1 = comb(y0, h, &B, &k);
     let t1 = t0 + h;
     k[12] = f(12, t1, &y1);
@@ -147,17 +154,7 @@ pub fn oscillator_stages(s0: f64, c0: f64, x: f64, s1: f64, c1: f64) -> [f64; 16
             k[$i] = [y[1], -y[0]];
         };
     }
-    stage!(1, A_1);
-    stage!(2, A_2);
-    stage!(3, A_3);
-    stage!(4, A_4);
-    stage!(5, A_5);
-    stage!(6, A_6);
-    stage!(7, A_7);
-    stage!(8, A_8);
-    stage!(9, A_9);
-    stage!(10, A_10);
-    stage!(11, A_11);
+    step_stages!(stage);
     sv[12] = s1;
     k[12] = [c1, -s1];
     stage!(13, A_13);

@@ -80,13 +80,18 @@ impl Integrator {
     pub(super) fn enter_stick(&mut self, sigma: f64) {
         self.w = self.y[0] - self.s_frozen;
         self.mode = Mode::Stick;
-        self.mask = if sigma > 0.0 {
+        self.mask_stick(sigma);
+        self.stats.slip_to_stick += 1;
+    }
+
+    /// Masks the stick threshold on the side `sg`, on which the current state lies.
+    fn mask_stick(&mut self, sg: f64) {
+        self.mask = if sg > 0.0 {
             Mask::StickPos
         } else {
             Mask::StickNeg
         };
         self.mask_tol = self.threshold_tol();
-        self.stats.slip_to_stick += 1;
     }
 
     /// The event `ev` located at theta of the accepted DOPRI5 step of attempt `a` (dense
@@ -154,47 +159,33 @@ impl Integrator {
         let v = self.y[1];
         let k = self.model.iso.stiffness(s);
         if self.model.bistable() && k < 0.0 && v != 0.0 {
-            return Err(QzsError::Integration {
-                t: self.t,
-                h: self.h,
-                detail: format!(
-                    "the bistable spring reached the slip force at deflection {s:e} m, in its \
-                         negative-stiffness range: a massless spring in series with a slider has \
-                         no consistent motion there; use slip_force = inf or a larger slip force"
-                ),
-            });
+            return Err(self.error(format!(
+                "the bistable spring reached the slip force at deflection {s:e} m, in its \
+                 negative-stiffness range: a massless spring in series with a slider has no \
+                 consistent motion there; use slip_force = inf or a larger slip force"
+            )));
         }
-        if sg * v > 0.0 {
+        // The slip acceleration is looked at only when the velocity does not point outward.
+        let outward = sg * v > 0.0;
+        let accel = || {
+            self.model
+                .accel(0.0, self.model.slip_level(sg), self.exc.acc(self.t))
+        };
+        if outward || sg * accel() > 0.0 {
+            if !outward {
+                // Otherwise the slip starts at u' = 0 exactly (masked).
+                self.y[1] = 0.0;
+            }
             self.mode = if sigma > 0 {
                 Mode::SlipPos
             } else {
                 Mode::SlipNeg
             };
             self.s_frozen = self.threshold_deflection(s, sg);
-            self.mask = Mask::None;
-            self.stats.stick_to_slip += 1;
-            return Ok(());
-        }
-        let a = self
-            .model
-            .accel(0.0, self.model.slip_level(sg), self.exc.acc(self.t));
-        if sg * a > 0.0 {
-            self.y[1] = 0.0;
-            self.mode = if sigma > 0 {
-                Mode::SlipPos
-            } else {
-                Mode::SlipNeg
-            };
-            self.s_frozen = self.threshold_deflection(s, sg);
-            self.mask = Mask::Slip;
+            self.mask = if outward { Mask::None } else { Mask::Slip };
             self.stats.stick_to_slip += 1;
         } else {
-            self.mask = if sigma > 0 {
-                Mask::StickPos
-            } else {
-                Mask::StickNeg
-            };
-            self.mask_tol = self.threshold_tol();
+            self.mask_stick(sg);
             self.stats.kept += 1;
         }
         Ok(())
@@ -329,17 +320,15 @@ impl Integrator {
                     n = add_level_crossings(d, 0, w - m.s_star, &mut br, n);
                 }
                 let br = &br[..n];
-                let tol = self.mask_tol;
-                let lp = if self.mask == Mask::StickPos {
-                    tol
-                } else {
-                    0.0
+                // The rounding-level start of the masked side (see `first_crossing`).
+                let level = |side| {
+                    if self.mask == side {
+                        self.mask_tol
+                    } else {
+                        0.0
+                    }
                 };
-                let ln = if self.mask == Mask::StickNeg {
-                    tol
-                } else {
-                    0.0
-                };
+                let (lp, ln) = (level(Mask::StickPos), level(Mask::StickNeg));
                 let gp = first_crossing(|th| m.g(d.comp(0, th) - w) - m.f_up, br, lp);
                 let gn = first_crossing(|th| m.f_dn - m.g(d.comp(0, th) - w), br, ln);
                 Ok(match (gp, gn) {

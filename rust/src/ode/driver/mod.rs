@@ -450,11 +450,16 @@ impl Integrator {
             Excitation::Harmonic { .. } => 0.0,
         };
         let left = self.opts.max_steps.saturating_sub(self.steps) as f64;
-        check_steps(&self.model.iso, span, fs, left).map_err(|detail| QzsError::Integration {
+        check_steps(&self.model.iso, span, fs, left).map_err(|detail| self.error(detail))
+    }
+
+    /// An integration error at the current time and step size.
+    fn error(&self, detail: String) -> QzsError {
+        QzsError::Integration {
             t: self.t,
             h: self.h,
             detail,
-        })
+        }
     }
 
     /// Validates `t_stop` for an advance and checks the work it needs (see `check_work`);
@@ -490,14 +495,10 @@ impl Integrator {
         }
         self.steps += 1;
         if self.steps > self.opts.max_steps {
-            return Err(QzsError::Integration {
-                t: self.t,
-                h: self.h,
-                detail: format!(
-                    "max_steps = {} reached; raise max_steps or loosen rtol",
-                    self.opts.max_steps
-                ),
-            });
+            return Err(self.error(format!(
+                "max_steps = {} reached; raise max_steps or loosen rtol",
+                self.opts.max_steps
+            )));
         }
         let planned = self.exc.sampled_plan(self.t);
         let brk = match planned {
