@@ -75,6 +75,43 @@ fn in_segment(j: u64, n: u64, t: f64, t1: f64) -> bool {
     t <= t1 || (j + 1 == n && t - t1 <= SAMPLE_ROUNDING * t)
 }
 
+/// Running first-harmonic integrals of x = u + z and of u against the base phase (sin, cos)
+/// over a window of whole cycles, by 5-point Gauss-Legendre on the dense output.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FirstHarmonic {
+    x1c: f64,
+    x1s: f64,
+    u1c: f64,
+    u1s: f64,
+}
+
+impl FirstHarmonic {
+    /// Adds the piece [a, t1] of `seg` under a base z = `z` sin(phase) [m].
+    #[inline(always)]
+    pub fn add(&mut self, seg: &Segment<'_>, a: f64, t1: f64, z: f64) {
+        let l = t1 - a;
+        for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
+            let t = a + x * l;
+            let u = seg.dense.comp(0, seg.dense.theta(t));
+            // The phase of the forcing, by rotation within the step.
+            let (sn, cs) = seg.forcing.phase_sin_cos(t);
+            let xv = u + z * sn;
+            let k = wgt * l;
+            self.x1s += k * xv * sn;
+            self.x1c += k * xv * cs;
+            self.u1s += k * u * sn;
+            self.u1c += k * u * cs;
+        }
+    }
+
+    /// The amplitudes (|X1|, |U1|) [m] over a window of length `len` (exact when it is an
+    /// integer number of periods).
+    pub fn amplitudes(&self, len: f64) -> (f64, f64) {
+        let k = 2.0 / len;
+        (k * self.x1c.hypot(self.x1s), k * self.u1c.hypot(self.u1s))
+    }
+}
+
 /// Recorded time history.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Trajectory {
@@ -202,8 +239,8 @@ pub struct SummaryObserver {
     /// sample_time(next) (computed once per sample, not once per segment).
     t_next: f64,
     n: u64,
-    /// (omega, t_ref, phase, window start) for the first harmonic.
-    harm: Option<(f64, f64, f64, f64)>,
+    /// (Z, window start) for the first harmonic.
+    harm: Option<(f64, f64)>,
     s: Summary,
     sum_acc: f64,
     sum_acc2: f64,
@@ -217,10 +254,7 @@ pub struct SummaryObserver {
     t_last: f64,
     /// (u, w) at the start of the run.
     start_uw: (f64, f64),
-    x1c: f64,
-    x1s: f64,
-    u1c: f64,
-    u1s: f64,
+    first_harmonic: FirstHarmonic,
     first: bool,
     t_end: f64,
     /// Start of the statistics window [s].
@@ -236,15 +270,10 @@ impl SummaryObserver {
     /// `harmonic_cycles`: number of final periods for the first harmonic (harmonic input).
     pub fn new(exc: &Excitation, fs: f64, t_stat: f64, t_end: f64, harmonic_cycles: f64) -> Self {
         let harm = match exc {
-            Excitation::Harmonic {
-                omega,
-                t_ref,
-                phase,
-                ..
-            } => {
+            Excitation::Harmonic { z, omega, .. } => {
                 let per = 2.0 * std::f64::consts::PI / omega;
                 let start = (t_end - harmonic_cycles * per).max(0.0);
-                Some((*omega, *t_ref, *phase, start))
+                Some((*z, start))
             }
             Excitation::Sampled(_) => None,
         };
@@ -270,10 +299,7 @@ impl SummaryObserver {
             t_first: 0.0,
             t_last: 0.0,
             start_uw: (0.0, 0.0),
-            x1c: 0.0,
-            x1s: 0.0,
-            u1c: 0.0,
-            u1s: 0.0,
+            first_harmonic: FirstHarmonic::default(),
             first: true,
             t_end,
             t_stat,
@@ -291,14 +317,11 @@ impl SummaryObserver {
         s.rms_acc = (self.sum_acc2 / n).sqrt();
         s.mean_u = self.sum_u / n;
         s.rms_u = (self.sum_u2 / n).sqrt();
-        if let Some((omega, _, _, start)) = self.harm {
+        if let Some((_, start)) = self.harm {
             let len = self.t_end - start;
             if len > 0.0 {
                 // Exactly an integer number of periods when t_end - start = K 2 pi / omega.
-                let _ = omega;
-                let k = 2.0 / len;
-                s.x1 = k * self.x1c.hypot(self.x1s);
-                s.u1 = k * self.u1c.hypot(self.u1s);
+                (s.x1, s.u1) = self.first_harmonic.amplitudes(len);
             }
         }
         if let (Some((m, v, u, w)), Some(model)) = (self.last, self.model) {
@@ -417,25 +440,9 @@ impl Observer for SummaryObserver {
             let u1 = y_t1[0];
             self.s.dissipated_friction += seg.mode.sign() * m.sf * (u1 - u0);
         }
-        if let Some((omega, t_ref, phase, start)) = self.harm {
+        if let Some((z, start)) = self.harm {
             if t1 > start {
-                let a = t0.max(start);
-                let l = t1 - a;
-                for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
-                    let t = a + x * l;
-                    let u = seg.dense.comp(0, seg.dense.theta(t));
-                    let (sn, cs) = seg.forcing.phase_sin_cos(t);
-                    let _ = (omega, t_ref, phase);
-                    let z = match seg.exc {
-                        Excitation::Harmonic { z, .. } => z * sn,
-                        Excitation::Sampled(_) => 0.0,
-                    };
-                    let k = wgt * l;
-                    self.x1s += k * (u + z) * sn;
-                    self.x1c += k * (u + z) * cs;
-                    self.u1s += k * u * sn;
-                    self.u1c += k * u * cs;
-                }
+                self.first_harmonic.add(seg, t0.max(start), t1, z);
             }
         }
         while self.next < self.n {

@@ -12,7 +12,7 @@ use std::f64::consts::PI;
 use super::driver::{InitialState, Integrator, Observer, Options, Segment, Stats};
 use super::excitation::Excitation;
 use super::model::Mode;
-use super::output::{GL5_W, GL5_X};
+use super::output::FirstHarmonic;
 use crate::error::{check, positive, Result};
 use crate::model::params::Isolator;
 
@@ -105,10 +105,7 @@ struct Window<'h> {
     next: usize,
     xs: Vec<f64>,
     us: Vec<f64>,
-    x1c: f64,
-    x1s: f64,
-    u1c: f64,
-    u1s: f64,
+    harm: FirstHarmonic,
     slipped: bool,
     record: bool,
     hist: Option<&'h mut SweepHistory>,
@@ -128,19 +125,8 @@ impl Observer for Window<'_> {
             if seg.mode != Mode::Stick {
                 self.slipped = true;
             }
-            let l = t1 - t0;
-            for (x, wgt) in GL5_X.iter().zip(&GL5_W) {
-                let t = t0 + x * l;
-                let u = seg.dense.comp(0, seg.dense.theta(t));
-                // Same phase as the forcing (t_ref = t_a, phase 0), by rotation within the step.
-                let (sn, cs) = seg.forcing.phase_sin_cos(t);
-                let xv = u + self.z * sn;
-                let k = wgt * l;
-                self.x1s += k * xv * sn;
-                self.x1c += k * xv * cs;
-                self.u1s += k * u * sn;
-                self.u1c += k * u * cs;
-            }
+            // The phase of the forcing: t_ref = t_a, phase 0.
+            self.harm.add(seg, t0, t1, self.z);
             while self.next < self.n {
                 let t = self.t_a + self.next as f64 * self.dt;
                 if t > t1 {
@@ -195,19 +181,17 @@ fn run_window<'h>(
     let hist = (hist_per_cycle > 0).then_some(hist);
     let per = 2.0 * PI / omega;
     let t_end = t_w + ncyc as f64 * per;
+    let n = if record { ncyc as usize * n_per } else { 0 };
     let mut w = Window {
         omega,
         z,
         t_a: t_w,
         dt: per / n_per as f64,
-        n: if record { ncyc as usize * n_per } else { 0 },
+        n,
         next: 0,
-        xs: Vec::with_capacity(if record { ncyc as usize * n_per } else { 0 }),
-        us: Vec::with_capacity(if record { ncyc as usize * n_per } else { 0 }),
-        x1c: 0.0,
-        x1s: 0.0,
-        u1c: 0.0,
-        u1s: 0.0,
+        xs: Vec::with_capacity(n),
+        us: Vec::with_capacity(n),
+        harm: FirstHarmonic::default(),
         slipped: false,
         record,
         hist_n: if hist.is_some() {
@@ -319,9 +303,7 @@ pub fn stepped_sine<I: FnMut() -> Result<()>>(
             let w = run_window(&mut it, so, omega, z, t_w, true, &mut res.history)?;
             cycles_done += so.record_cycles;
             let len = so.record_cycles as f64 * per;
-            let x1 = 2.0 / len * w.x1c.hypot(w.x1s);
-            step.x1 = x1;
-            step.u1 = 2.0 / len * w.u1c.hypot(w.u1s);
+            (step.x1, step.u1) = w.harm.amplitudes(len);
             let xmax = refined_max(&w.xs, 1.0);
             let xmin = -refined_max(&w.xs, -1.0);
             step.x_max = xmax.max(-xmin);
@@ -330,8 +312,8 @@ pub fn stepped_sine<I: FnMut() -> Result<()>>(
             step.x_mean = w.xs.iter().sum::<f64>() / w.xs.len().max(1) as f64;
             step.slipped = w.slipped;
             step.drift_per_cycle = (it.w() - w_start) / so.record_cycles as f64;
-            let converged = (x1 - prev_x1).abs() <= so.conv_tol * x1.abs();
-            prev_x1 = x1;
+            let converged = (step.x1 - prev_x1).abs() <= so.conv_tol * step.x1.abs();
+            prev_x1 = step.x1;
             if !so.until_converged
                 || converged
                 || cycles_done + so.record_cycles > so.max_cycles.max(so.record_cycles)
