@@ -229,6 +229,17 @@ pub enum Forcing {
     },
 }
 
+/// No base acceleration (a placeholder).
+impl Default for Forcing {
+    fn default() -> Self {
+        Forcing::Linear {
+            t0: 0.0,
+            a0: 0.0,
+            slope: 0.0,
+        }
+    }
+}
+
 /// Largest phase increment [rad] for [`sin_cos_short`].
 pub const SHORT_PHASE: f64 = 0.25;
 

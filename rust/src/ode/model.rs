@@ -11,9 +11,10 @@ use crate::model::element::{slip_deflection, slip_thresholds};
 use crate::model::params::Isolator;
 
 /// Contact mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Mode {
     /// w constant, F = g(u - w).
+    #[default]
     Stick,
     /// F = static_load + slip_force, w' = u' > 0, spring deflection frozen.
     SlipPos,

@@ -233,6 +233,7 @@ pub struct Summary {
 
 /// Accumulates a [`Summary`] from samples at rate fs in [t_stat, t_end] and exact (Gauss)
 /// integrals over segments.
+#[derive(Default)]
 pub struct SummaryObserver {
     fs: f64,
     next: u64,
@@ -289,23 +290,12 @@ impl SummaryObserver {
                 u1: f64::NAN,
                 ..Summary::default()
             },
-            sum_acc: 0.0,
-            sum_acc2: 0.0,
-            sum_u: 0.0,
-            sum_u2: 0.0,
-            sum_x: 0.0,
             w_first: f64::NAN,
             w_last: f64::NAN,
-            t_first: 0.0,
-            t_last: 0.0,
-            start_uw: (0.0, 0.0),
-            first_harmonic: FirstHarmonic::default(),
             first: true,
             t_end,
             t_stat,
-            slip_in: 0.0,
-            last: None,
-            model: None,
+            ..SummaryObserver::default()
         }
     }
 

@@ -96,6 +96,7 @@ pub struct SweepResult {
 }
 
 /// Observer of one window of whole cycles starting at base phase 0 at t_a.
+#[derive(Default)]
 struct Window<'h> {
     omega: f64,
     z: f64,
@@ -188,11 +189,8 @@ fn run_window<'h>(
         t_a: t_w,
         dt: per / n_per as f64,
         n,
-        next: 0,
         xs: Vec::with_capacity(n),
         us: Vec::with_capacity(n),
-        harm: FirstHarmonic::default(),
-        slipped: false,
         record,
         hist_n: if hist.is_some() {
             (ncyc * hist_per_cycle) as usize
@@ -201,7 +199,7 @@ fn run_window<'h>(
         },
         hist,
         hist_dt: per / hist_per_cycle.max(1) as f64,
-        hist_next: 0,
+        ..Window::default()
     };
     it.advance(t_end, &mut w)?;
     Ok(w)

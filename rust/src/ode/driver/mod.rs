@@ -135,7 +135,7 @@ pub struct InitialState {
 
 /// One planned step attempt of an [`Integrator`] (see [`Integrator::begin`]): where it starts,
 /// its size and the right-hand side it integrates.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Attempt {
     pub t0: f64,
     pub y0: State,
@@ -160,27 +160,6 @@ impl Attempt {
             self.brk
         } else {
             self.t0 + self.h
-        }
-    }
-}
-
-impl Default for Attempt {
-    fn default() -> Self {
-        Attempt {
-            t0: 0.0,
-            y0: [0.0; 2],
-            k1: [0.0; 2],
-            h: 0.0,
-            hits: false,
-            brk: 0.0,
-            t_stop: 0.0,
-            forcing: Forcing::Linear {
-                t0: 0.0,
-                a0: 0.0,
-                slope: 0.0,
-            },
-            mode: Mode::Stick,
-            w: 0.0,
         }
     }
 }
