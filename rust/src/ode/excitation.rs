@@ -105,8 +105,10 @@ impl Sampled {
         (self.acc.len() - 1) as f64 / self.fs
     }
 
+    /// The sample interval k holding t, the time tau since its start, and the acceleration
+    /// a0 at its start and its slope s there: z''(t) = a0 + s tau.
     #[inline]
-    fn locate(&self, t: f64) -> (usize, f64) {
+    fn locate(&self, t: f64) -> (usize, f64, f64, f64) {
         let x = t * self.fs;
         let last = self.acc.len() - 2;
         let k = if x <= 0.0 {
@@ -116,34 +118,35 @@ impl Sampled {
             // i64, one instruction, the same value (saturated beyond 2^63, then clamped).
             ((x as i64) as usize).min(last)
         };
-        (k, t - k as f64 / self.fs)
+        let a0 = self.acc[k];
+        (
+            k,
+            t - k as f64 / self.fs,
+            a0,
+            (self.acc[k + 1] - a0) * self.fs,
+        )
     }
 
     #[inline]
     fn acc(&self, t: f64) -> f64 {
-        let (k, tau) = self.locate(t);
-        let a0 = self.acc[k];
-        a0 + (self.acc[k + 1] - a0) * self.fs * tau
+        let (_, tau, a0, s) = self.locate(t);
+        a0 + s * tau
     }
 
+    /// Inlined so that [`Sampled::disp`], which reads only z, does not compute v.
+    #[inline(always)]
     fn vel_disp(&self, t: f64) -> (f64, f64) {
-        let (k, tau) = self.locate(t);
-        let a0 = self.acc[k];
-        let s = (self.acc[k + 1] - a0) * self.fs;
+        let (k, tau, a0, s) = self.locate(t);
         let (vel, disp) = self.integrals();
         let v = vel[k] + tau * (a0 + 0.5 * s * tau);
         let z = disp[k] + tau * (vel[k] + tau * (0.5 * a0 + s * tau / 6.0));
         (v, z)
     }
 
-    /// Base displacement z(t) alone: the z of [`Sampled::vel_disp`], the same operations.
+    /// Base displacement z(t) alone: the z of [`Sampled::vel_disp`].
     #[inline(always)]
     fn disp(&self, t: f64) -> f64 {
-        let (k, tau) = self.locate(t);
-        let a0 = self.acc[k];
-        let s = (self.acc[k + 1] - a0) * self.fs;
-        let (vel, disp) = self.integrals();
-        disp[k] + tau * (vel[k] + tau * (0.5 * a0 + s * tau / 6.0))
+        self.vel_disp(t).1
     }
 
     /// [`Sampled::next_break`]`(t)` and the [`Forcing`] of a step from t (the sample interval
@@ -151,14 +154,18 @@ impl Sampled {
     #[inline(always)]
     fn plan(&self, t: f64) -> (f64, Forcing) {
         let k = self.break_count(t);
-        let i = self.interval(k);
+        (k / self.fs, self.linear(self.interval(k)))
+    }
+
+    /// The forcing over sample interval i.
+    #[inline(always)]
+    fn linear(&self, i: usize) -> Forcing {
         let a0 = self.acc[i];
-        let f = Forcing::Linear {
+        Forcing::Linear {
             t0: i as f64 / self.fs,
             a0,
             slope: (self.acc[i + 1] - a0) * self.fs,
-        };
-        (k / self.fs, f)
+        }
     }
 
     /// Index of the sample interval that a step starting at t covers (the one ending at
@@ -390,15 +397,7 @@ impl Excitation {
                     short: omega * h <= SHORT_PHASE,
                 }
             }
-            Excitation::Sampled(s) => {
-                let k = s.step_index(t);
-                let a0 = s.acc[k];
-                Forcing::Linear {
-                    t0: k as f64 / s.fs,
-                    a0,
-                    slope: (s.acc[k + 1] - a0) * s.fs,
-                }
-            }
+            Excitation::Sampled(s) => s.linear(s.step_index(t)),
         }
     }
 
