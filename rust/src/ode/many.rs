@@ -320,19 +320,12 @@ mod tests {
             }
         }
         // Errors name the run; a failing check stops everything.
-        let e = simulate_many(
-            &Isolator::paper(),
-            excs.clone(),
-            2.0,
-            None,
-            Keep::Trajectory,
-            Options::default(),
-            InitialState::default(),
-            1,
-            3,
-            &never,
-        )
-        .unwrap_err();
+        let fails = |excs, t_end, fs, lanes, check: &(dyn Fn() -> Result<()> + Sync)| {
+            let (opts, init) = (Options::default(), InitialState::default());
+            let (iso, keep) = (Isolator::paper(), Keep::Trajectory);
+            simulate_many(&iso, excs, t_end, fs, keep, opts, init, 1, lanes, check).unwrap_err()
+        };
+        let e = fails(excs.clone(), 2.0, None, 3, &never);
         assert!(e.to_string().contains("lanes"), "{e}");
         let long: Vec<Excitation> = (0..2)
             .map(|i| Excitation::sampled(generate(&spec, 9, i, 2_000_001, None).unwrap(), 5000.0))
@@ -340,19 +333,7 @@ mod tests {
             .unwrap();
         let t0 = std::time::Instant::now();
         let stop = || Err(QzsError::Interrupted);
-        let e = simulate_many(
-            &Isolator::paper(),
-            long,
-            400.0,
-            Some(10.0),
-            Keep::Trajectory,
-            Options::default(),
-            InitialState::default(),
-            1,
-            2,
-            &stop,
-        )
-        .unwrap_err();
+        let e = fails(long, 400.0, Some(10.0), 2, &stop);
         assert!(matches!(e, QzsError::Interrupted), "{e}");
         assert!(t0.elapsed().as_secs_f64() < 5.0);
     }

@@ -573,10 +573,8 @@ fn dop853_rejection_at_a_tiny_break_ends_in_an_error_not_a_loop() {
         kh: 1.0,
         a: 1e-300,
         l0: 0.44,
-        slip_force: f64::INFINITY,
         zeta: 0.015,
-        static_load: 0.0,
-        payload_mismatch: 0.0,
+        ..linear_friction(f64::INFINITY)
     };
     let fs = f64::MIN_POSITIVE;
     let acc = vec![5e-324, 5e-324, fs, 1e-300, 1e-300];
@@ -608,13 +606,8 @@ fn stuck_force_is_clamped_to_the_friction_cone() {
     let iso = Isolator {
         m: 1.0,
         kv: 2e4,
-        kh: 0.0,
-        a: 0.08,
-        l0: 0.16,
-        slip_force: 1e-9,
         zeta: 0.05,
-        static_load: 0.0,
-        payload_mismatch: 0.0,
+        ..linear_friction(1e-9)
     };
     let model = model::Model::new(&iso).unwrap();
     let u = 7e-3;
@@ -673,10 +666,8 @@ fn dop853_dense_output_matches_step_end_points_on_a_slow_stiff_run() {
         kh: 16384.0,
         a: 0.0625,
         l0: 0.1125,
-        slip_force: f64::INFINITY,
         zeta: 0.02,
-        static_load: 0.0,
-        payload_mismatch: 0.0,
+        ..linear_friction(f64::INFINITY)
     };
     let om = 1.28;
     let per = 2.0 * std::f64::consts::PI / om;
