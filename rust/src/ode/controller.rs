@@ -396,14 +396,13 @@ mod tests {
         // 5e-4 with margin), floored at 0.333; then no growth on the next accepted step.
         let model = Model::new(&crate::model::params::Isolator::paper()).unwrap();
         let mut d = Dop853Controller::new(&model);
+        let near = |got: f64, want: f64, err: f64| {
+            assert!((got / want - 1.0).abs() < 5e-4, "{err}: {got}");
+        };
         for err in [1.5f64, 3.0, 20.0, 1e6] {
             d.reject(2.0, err);
             let want = 2.0 * (0.9 * err.powf(-1.0 / 8.0)).max(0.333);
-            assert!(
-                (d.proposal() / want - 1.0).abs() < 5e-4,
-                "{err}: {}",
-                d.proposal()
-            );
+            near(d.proposal(), want, err);
         }
         d.reject(2.0, f64::NAN);
         assert_eq!(d.proposal(), 2.0 * 0.333);
@@ -413,11 +412,7 @@ mod tests {
         for err in [1e-12f64, 1e-6, 0.01, 0.5, 1.0] {
             d.accept(1.0, err, false, 0.0);
             let want = (0.9 * err.powf(-1.0 / 8.0)).clamp(0.333, 6.0);
-            assert!(
-                (d.proposal() / want - 1.0).abs() < 5e-4,
-                "{err}: {}",
-                d.proposal()
-            );
+            near(d.proposal(), want, err);
         }
         let before = d.proposal();
         d.accept(0.1 * before, 1.0, true, 0.0);

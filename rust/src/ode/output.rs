@@ -36,26 +36,24 @@ const SAMPLE_ROUNDING: f64 = 64.0 * f64::EPSILON;
 /// [`sample_time`]), so that e.g. 31 periods sampled at 64 per period give 31 * 64 + 1 samples
 /// whichever way the product rounds.
 pub fn sample_count(fs: f64, t_end: f64) -> u64 {
-    let x = t_end * fs;
-    let k = x.round();
-    let last = if (x - k).abs() <= SAMPLE_ROUNDING * k {
-        k
-    } else {
-        x.floor()
-    };
-    last.max(0.0) as u64 + 1
+    sample_index(t_end * fs, f64::floor) + 1
 }
 
 /// Index of the first sample time j / fs >= t_start (to within rounding, as [`sample_count`]).
 pub fn first_sample(fs: f64, t_start: f64) -> u64 {
-    let x = t_start * fs;
+    sample_index(t_start * fs, f64::ceil)
+}
+
+/// The sample index at x = t fs: the nearest integer when x is one to within rounding, else
+/// `other`(x) (floor or ceil); at least 0.
+fn sample_index(x: f64, other: fn(f64) -> f64) -> u64 {
     let k = x.round();
-    let first = if (x - k).abs() <= SAMPLE_ROUNDING * k {
+    let j = if (x - k).abs() <= SAMPLE_ROUNDING * k {
         k
     } else {
-        x.ceil()
+        other(x)
     };
-    first.max(0.0) as u64
+    j.max(0.0) as u64
 }
 
 /// Time of sample j of a record at rate fs ending at t_end: j / fs, never beyond t_end (the
