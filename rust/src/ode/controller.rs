@@ -5,9 +5,10 @@
 //! SAFETY err^-1/5 (at least MIN_FACTOR). DOP853: the I controller of dop853.f
 //! (SAFETY err^-1/8 within [1/3, 6], no growth after a rejection) and the stability cap
 //! h rho <= [`dop853::DENSE_RADIUS`] that keeps its dense output trustworthy
-//! ([`Dop853Controller`]).
+//! ([`Dop853Controller`]). The starting step: [`initial_step`].
 
 use super::dop853;
+use super::dopri::State;
 use super::model::{Mode, Model};
 use super::tableau::{ERROR_ORDER, MAX_FACTOR, MIN_FACTOR, SAFETY};
 
@@ -74,6 +75,38 @@ pub fn stability_cap(h: f64, c_2m: f64, k_m: f64, radius: f64) -> f64 {
     } else {
         radius / spectral_radius(c_2m, k_m)
     }
+}
+
+/// Hairer-Norsett-Wanner / scipy starting step from y0 with derivative f0 = f(t0, y0):
+/// `f1(h0, y1)` is f(t0 + h0, y1) at the explicit Euler step y1 = y0 + h0 f0 of a trial h0.
+pub fn initial_step<F: FnOnce(f64, State) -> State>(
+    y0: State,
+    f0: State,
+    rtol: f64,
+    atol: f64,
+    max_step: f64,
+    f1: F,
+) -> f64 {
+    let norm = |v: [f64; 2]| {
+        let s0 = v[0] / (atol + y0[0].abs() * rtol);
+        let s1 = v[1] / (atol + y0[1].abs() * rtol);
+        (0.5 * (s0 * s0 + s1 * s1)).sqrt()
+    };
+    let d0 = norm(y0);
+    let d1 = norm(f0);
+    let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+        1e-6
+    } else {
+        0.01 * d0 / d1
+    };
+    let f1 = f1(h0, [y0[0] + h0 * f0[0], y0[1] + h0 * f0[1]]);
+    let d2 = norm([f1[0] - f0[0], f1[1] - f0[1]]) / h0;
+    let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
+        (h0 * 1e-3).max(1e-6)
+    } else {
+        (0.01 / d1.max(d2)).powf(0.2)
+    };
+    (100.0 * h0).min(h1).min(max_step)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -14,7 +14,7 @@ pub use contact::ZenoGuard;
 pub use segment::{DenseRef, NoObserver, Observer, Polled, Sample, Segment};
 pub use step5::compute_lanes;
 
-use super::controller::PiController;
+use super::controller::{initial_step, PiController};
 use super::dopri::State;
 use super::excitation::{Excitation, Forcing};
 use super::model::{Mode, Model};
@@ -268,7 +268,10 @@ impl Integrator {
             }
         }
         it.k1 = it.rhs_now();
-        it.h = it.initial_step();
+        let (y0, f0, o) = (it.y, it.k1, it.opts);
+        it.h = initial_step(y0, f0, o.rtol, o.atol, o.max_step, |h0, y1| {
+            it.rhs(it.t + h0, y1)
+        });
         Ok(it)
     }
 
@@ -372,49 +375,21 @@ impl Integrator {
         Ok(())
     }
 
+    /// f(t, y) in the current mode (counted).
     #[inline]
-    fn rhs_now(&mut self) -> State {
+    fn rhs(&mut self, t: f64, y: State) -> State {
         self.stats.rhs_evals += 1;
-        let base = self.exc.acc(self.t);
+        let base = self.exc.acc(t);
         [
-            self.y[1],
-            self.model
-                .stage_accel(self.mode, self.y[0], self.w, self.y[1], base),
+            y[1],
+            self.model.stage_accel(self.mode, y[0], self.w, y[1], base),
         ]
     }
 
-    /// Hairer-Norsett-Wanner / scipy starting step.
-    fn initial_step(&mut self) -> f64 {
-        let (rtol, atol) = (self.opts.rtol, self.opts.atol);
-        let y0 = self.y;
-        let f0 = self.k1;
-        let norm = |v: [f64; 2]| {
-            let s0 = v[0] / (atol + y0[0].abs() * rtol);
-            let s1 = v[1] / (atol + y0[1].abs() * rtol);
-            (0.5 * (s0 * s0 + s1 * s1)).sqrt()
-        };
-        let d0 = norm(y0);
-        let d1 = norm(f0);
-        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
-            1e-6
-        } else {
-            0.01 * d0 / d1
-        };
-        let y1 = [y0[0] + h0 * f0[0], y0[1] + h0 * f0[1]];
-        let base = self.exc.acc(self.t + h0);
-        let f1 = [
-            y1[1],
-            self.model
-                .stage_accel(self.mode, y1[0], self.w, y1[1], base),
-        ];
-        self.stats.rhs_evals += 1;
-        let d2 = norm([f1[0] - f0[0], f1[1] - f0[1]]) / h0;
-        let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
-            (h0 * 1e-3).max(1e-6)
-        } else {
-            (0.01 / d1.max(d2)).powf(0.2)
-        };
-        (100.0 * h0).min(h1).min(self.opts.max_step)
+    /// f at the current state.
+    #[inline]
+    fn rhs_now(&mut self) -> State {
+        self.rhs(self.t, self.y)
     }
 
     /// Integrates to `t_stop`, handing every accepted segment to `obs`.
