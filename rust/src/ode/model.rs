@@ -243,16 +243,6 @@ impl Model {
         (mn, mx)
     }
 
-    /// Element force in a mode: stick g(u - w); slip at the force levels f_up / f_dn.
-    #[inline]
-    pub fn force(&self, mode: Mode, u: f64, w: f64) -> f64 {
-        match mode {
-            Mode::Stick => self.g(u - w),
-            Mode::SlipPos => self.f_up,
-            Mode::SlipNeg => self.f_dn,
-        }
-    }
-
     /// Slip force level on the side `sg` (> 0: f_up, else f_dn) [N].
     #[inline]
     pub fn slip_level(&self, sg: f64) -> f64 {
@@ -383,7 +373,7 @@ mod tests {
         assert!((m.g(m.s_up) - 19.81).abs() < 1e-13 * 20.0);
         assert!((m.g(m.s_dn) + 0.19).abs() < 1e-13 * 20.0);
         assert!(m.s_dn < 0.0 && m.s_dn > -m.s_up);
-        assert_eq!(m.force(Mode::SlipNeg, 0.0, 0.0), 9.81 - 10.0);
+        assert_eq!(m.f_dn, 9.81 - 10.0);
         // u'' = -base - (c v + F + dW)/m
         let a = m.stage_accel(Mode::SlipPos, 0.0, 0.0, 0.0, 0.0);
         assert!((a + (19.81 + 0.5)).abs() < 1e-13);
