@@ -65,7 +65,7 @@ fn quadratic_roots(a: f64, b: f64, c: f64, lo: f64, hi: f64, out: &mut [f64; 2])
 pub fn monotone_breaks(d: &Dense, c: usize, out: &mut [f64; MAX_BREAKS]) -> usize {
     let q = [d.q[0][c], d.q[1][c], d.q[2][c], d.q[3][c]];
     // p'(th) = q0 + 2 q1 th + 3 q2 th^2 + 4 q3 th^3 ; p''(th) = 2 q1 + 6 q2 th + 12 q3 th^2.
-    let dp = |th: f64| q[0] + th * (2.0 * q[1] + th * (3.0 * q[2] + th * 4.0 * q[3]));
+    let dp = |th: f64| d.dcomp(c, th);
     let mut r2 = [0.0; 2];
     let n2 = quadratic_roots(12.0 * q[3], 6.0 * q[2], 2.0 * q[1], 0.0, 1.0, &mut r2);
     let mut pts = [0.0; 4];

@@ -262,7 +262,7 @@ impl Integrator {
     /// True when the step certainly holds no event: no mask, and the Bernstein bounds of the
     /// quartic keep the spring deflection inside (-d, d) (stick; monotone spring) or the
     /// velocity away from zero (slip). The common case, kept inline; [`Integrator::detect`]
-    /// does the rest (and repeats this test).
+    /// does the rest.
     #[inline(always)]
     pub(super) fn quiet(&self, d: &Dense) -> bool {
         self.quiet_within(|c| d.bounds(c))
@@ -291,26 +291,20 @@ impl Integrator {
         }
     }
 
-    /// First event in the step, as (theta, event).
+    /// First event in the step, as (theta, event), for a step that is not
+    /// [`Integrator::quiet`] (so with friction).
     #[inline(never)]
     pub(super) fn detect(&self, d: &Dense) -> Result<Option<(f64, Event)>> {
         let m = &self.model;
-        if !m.has_friction() {
-            return Ok(None);
-        }
         let mut br = [0.0; MAX_BREAKS];
         match self.mode {
             Mode::Stick => {
                 let w = self.w;
-                let (lo, hi) = d.bounds(0);
-                if self.mask == Mask::None {
-                    let quiet = if m.bistable() {
-                        let (gmn, gmx) = m.g_range(lo - w, hi - w);
-                        gmx < m.f_up && gmn > m.f_dn
-                    } else {
-                        hi - w < m.s_up && lo - w > m.s_dn
-                    };
-                    if quiet {
+                if self.mask == Mask::None && m.bistable() {
+                    // The quiet test of a bistable spring, on g itself.
+                    let (lo, hi) = d.bounds(0);
+                    let (gmn, gmx) = m.g_range(lo - w, hi - w);
+                    if gmx < m.f_up && gmn > m.f_dn {
                         return Ok(None);
                     }
                 }
@@ -340,12 +334,6 @@ impl Integrator {
             }
             mode => {
                 let sigma = mode.sign();
-                let (lo, hi) = d.bounds(1);
-                if self.mask == Mask::None
-                    && ((sigma > 0.0 && lo > 0.0) || (sigma < 0.0 && hi < 0.0))
-                {
-                    return Ok(None);
-                }
                 let n = monotone_breaks(d, 1, &mut br);
                 // Velocity noise level after a restart at u' = 0.
                 let lv = if self.mask == Mask::Slip {
