@@ -224,6 +224,7 @@ pub fn simulate_many(
 
 #[cfg(test)]
 mod tests {
+    use super::super::{simulate, simulate_summary};
     use super::*;
     use crate::random::noise::{generate, NoiseSpec};
 
@@ -273,23 +274,13 @@ mod tests {
             let init = InitialState::default();
             let alone: Vec<(Trajectory, Stats)> = excs
                 .iter()
-                .map(|e| super::super::simulate(&iso, e.clone(), 2.0, None, opts, init).unwrap())
+                .map(|e| simulate(&iso, e.clone(), 2.0, None, opts, init).unwrap())
                 .collect();
             let sums: Vec<(Summary, Stats)> = excs
                 .iter()
                 .map(|e| {
-                    super::super::simulate_summary(
-                        &iso,
-                        e.clone(),
-                        2.0,
-                        None,
-                        0.5,
-                        3.0,
-                        opts,
-                        init,
-                        || Ok(()),
-                    )
-                    .unwrap()
+                    simulate_summary(&iso, e.clone(), 2.0, None, 0.5, 3.0, opts, init, never)
+                        .unwrap()
                 })
                 .collect();
             if iso.has_friction() {
