@@ -1105,28 +1105,11 @@ fn refined_half_range(
     h: f64,
     samples: impl Iterator<Item = (f64, f64)>,
 ) -> f64 {
-    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
-    for (th, v) in samples {
-        if v > vmax {
-            (vmax, tmax) = (v, th);
-        }
-        if v < vmin {
-            (vmin, tmin) = (v, th);
-        }
-    }
-    let refine = |mut th: f64| -> f64 {
-        for _ in 0..20 {
-            let (_, d1, d2) = layout.eval3(q, th);
-            if d2 == 0.0 || !d2.is_finite() {
-                break;
-            }
-            let step = (d1 / d2).clamp(-h, h);
-            th -= step;
-            if step.abs() < 1e-14 {
-                break;
-            }
-        }
-        layout.eval3(q, th).0
+    let ((tmax, mut vmax), (tmin, mut vmin)) = sample_extremes(samples);
+    let refine = |th: f64| {
+        layout
+            .eval3(q, newton_extreme(layout, q, th, h, 20, 1e-14))
+            .0
     };
     // any value of the polynomial bounds the max from below and the min from above
     vmax = vmax.max(refine(tmax));
@@ -1139,29 +1122,9 @@ fn refined_half_range(
 /// on the derivative.
 pub(crate) fn extremes(lay: &Layout, uq: &[f64], samples: &[f64]) -> ((f64, f64), (f64, f64)) {
     let h = 2.0 * PI / samples.len() as f64;
-    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
-    for (j, &v) in samples.iter().enumerate() {
-        let th = j as f64 * h;
-        if v > vmax {
-            (vmax, tmax) = (v, th);
-        }
-        if v < vmin {
-            (vmin, tmin) = (v, th);
-        }
-    }
-    let refine = |th0: f64, v0: f64, sign: f64| -> (f64, f64) {
-        let mut th = th0;
-        for _ in 0..30 {
-            let (_, d1, d2) = lay.eval3(uq, th);
-            if d2 == 0.0 || !d2.is_finite() {
-                break;
-            }
-            let step = (d1 / d2).clamp(-h, h);
-            th -= step;
-            if step.abs() < 1e-15 {
-                break;
-            }
-        }
+    let (max, min) = sample_extremes(samples.iter().enumerate().map(|(j, &v)| (j as f64 * h, v)));
+    let refine = |(th0, v0): (f64, f64), sign: f64| -> (f64, f64) {
+        let th = newton_extreme(lay, uq, th0, h, 30, 1e-15);
         let v = lay.eval3(uq, th).0;
         if sign * (v - v0) >= 0.0 {
             (th, v)
@@ -1169,7 +1132,39 @@ pub(crate) fn extremes(lay: &Layout, uq: &[f64], samples: &[f64]) -> ((f64, f64)
             (th0, v0)
         }
     };
-    (refine(tmax, vmax, 1.0), refine(tmin, vmin, -1.0))
+    (refine(max, 1.0), refine(min, -1.0))
+}
+
+/// (theta, value) of the largest and of the smallest of `samples` (the first of equal ones).
+fn sample_extremes(samples: impl Iterator<Item = (f64, f64)>) -> ((f64, f64), (f64, f64)) {
+    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
+    for (th, v) in samples {
+        if v > vmax {
+            (vmax, tmax) = (v, th);
+        }
+        if v < vmin {
+            (vmin, tmin) = (v, th);
+        }
+    }
+    ((tmax, vmax), (tmin, vmin))
+}
+
+/// Newton on the derivative of the polynomial `q` from `th` (steps limited to `h`, at most
+/// `iters`, stopping after a step below `tol` or at a vanishing second derivative): the angle
+/// of the extreme [rad].
+fn newton_extreme(lay: &Layout, q: &[f64], mut th: f64, h: f64, iters: usize, tol: f64) -> f64 {
+    for _ in 0..iters {
+        let (_, d1, d2) = lay.eval3(q, th);
+        if d2 == 0.0 || !d2.is_finite() {
+            break;
+        }
+        let step = (d1 / d2).clamp(-h, h);
+        th -= step;
+        if step.abs() < tol {
+            break;
+        }
+    }
+    th
 }
 
 impl Mhb {
