@@ -486,3 +486,24 @@ def test_helpers_validate_their_arguments():
         element_march(ISO, 1e-3, [1e-3, 0.0, 0.0], 1)
     with pytest.raises(ValueError, match="q = 3"):
         mhb_residual(ISO, 1e-3, [1e-3, 0.0, 0.0], 10.0, 1)
+
+
+def test_aft_corners_fall_on_the_closed_form_kinks_at_h1():
+    # One harmonic by AFT inserts its slip corners where the closed form puts its kinks U = d:
+    # the same points flagged, stuck there (the element reaches d without slipping) with the
+    # arriving side's stability, at the same omega to rounding (measured within 1 ulp; asserted
+    # 1e-12: at the corner the force is the spring's alone, so the AFT has no sampling error),
+    # and the same special points in the same order with the same smoothness
+    iso = ISO.replace(slip_force=5.0)
+    z = 0.035 * iso.a
+    window = (0.02 * WN, 0.6 * WN)
+    hb = qf.frf(iso, z, omega=window)
+    mh = qf.frf(iso, z, omega=window, harmonics=1, aft=True)
+    assert hb.kink.sum() == mh.kink.sum() == 2
+    np.testing.assert_allclose(mh.omega[mh.kink], hb.omega[hb.kink], rtol=1e-12)
+    assert mh.stuck[mh.kink].all() and hb.stuck[hb.kink].all()
+    np.testing.assert_array_equal(mh.stable[mh.kink], hb.stable[hb.kink])
+    assert [(s.kind, s.smooth) for s in mh.special] == [(s.kind, s.smooth) for s in hb.special]
+    for a, b in zip(mh.special, hb.special, strict=True):
+        if not b.smooth:
+            assert abs(a.omega / b.omega - 1) < 1e-12
