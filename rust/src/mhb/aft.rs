@@ -483,6 +483,18 @@ impl Mhb {
     /// case of the module docs. `dfdd`, `dcorr_dd` are the exact delta-derivatives (a visited
     /// point at unwrapped angle theta has du/ddelta = theta / (2 pi)).
     pub fn march_drift(&self, q: &[f64], delta: f64) -> March {
+        self.march_with(q, delta, true)
+    }
+
+    /// [`march`](Self::march) without the derivatives: the force samples, the kink corrections
+    /// and the summary, bit for bit as the full march has them; `dfdq` has no rows and `dcorr`,
+    /// `dw_mean`, `dfdd`, `dcorr_dd` are zero (the residual alone needs none of them).
+    pub(crate) fn march_values(&self, q: &[f64]) -> March {
+        self.march_with(q, 0.0, false)
+    }
+
+    /// The march under the drift `delta`, with the q- and delta-derivatives when `jac`.
+    fn march_with(&self, q: &[f64], delta: f64, jac: bool) -> March {
         let n = self.n;
         let nc = self.layout.len();
         let uq = self.relative(q);
@@ -638,7 +650,8 @@ impl Mhb {
                 (f[j], ks[j]) = self.iso.force_and_stiffness(us[j] - w);
             }
             // every entry written once: no zeroed N x n block first
-            let dfdq = DMatrix::from_fn(n, nc, |j, c| ks[j] * (self.phi[(j, c)] - ga[c]));
+            let rows = if jac { n } else { 0 };
+            let dfdq = DMatrix::from_fn(rows, nc, |j, c| ks[j] * (self.phi[(j, c)] - ga[c]));
             return March {
                 f,
                 dfdq,
@@ -654,7 +667,7 @@ impl Mhb {
                 dcorr_dd: DVector::zeros(nc),
             };
         }
-        let mut dfdq = DMatrix::zeros(n, nc);
+        let mut dfdq = DMatrix::zeros(if jac { n } else { 0 }, nc);
         let mut dfdd = dfdd;
         // slipping: start at the global maximum with w = umax - s_up (at the minimum with
         // w = umin - s_dn for a negative drift, see `march_drift`)
@@ -739,7 +752,7 @@ impl Mhb {
                         &uq,
                         [th_prev, $th, $th_end],
                         (w + $sb, $sb),
-                        &ga,
+                        (&ga, jac),
                         KinkDrift { ga_d, ..kink },
                         &mut corr,
                         &mut dcorr,
@@ -748,7 +761,9 @@ impl Mhb {
                 }
                 w = $v - $sb;
                 anchor = $at;
-                grad(anchor, &mut ga);
+                if jac {
+                    grad(anchor, &mut ga);
+                }
                 ga_d = $th / (2.0 * PI);
             };
         }
@@ -798,16 +813,20 @@ impl Mhb {
             } else {
                 let (g, k) = self.iso.force_and_stiffness(s);
                 f[j] = g;
-                grad(Visit::Sample(j), &mut row);
-                for c in 0..nc {
-                    dfdq[(j, c)] = k * (row[c] - ga[c]);
+                if jac {
+                    grad(Visit::Sample(j), &mut row);
+                    for c in 0..nc {
+                        dfdq[(j, c)] = k * (row[c] - ga[c]);
+                    }
+                    dfdd[j] = k * (th_j / (2.0 * PI) - ga_d);
                 }
-                dfdd[j] = k * (th_j / (2.0 * PI) - ga_d);
                 in_stick = true;
             }
             w_sum += w;
-            for (a, b) in dw_sum.iter_mut().zip(&ga) {
-                *a += b;
+            if jac {
+                for (a, b) in dw_sum.iter_mut().zip(&ga) {
+                    *a += b;
+                }
             }
             th_prev = th_j;
         }
@@ -847,7 +866,7 @@ impl Mhb {
         uq: &[f64],
         [th0, th1, th_end]: [f64; 3],
         (target, sb): (f64, f64),
-        ga: &[f64],
+        (ga, jac): (&[f64], bool),
         drift: KinkDrift,
         corr: &mut DVector<f64>,
         dcorr: &mut DMatrix<f64>,
@@ -914,6 +933,14 @@ impl Mhb {
         let delta = (th_end - th).max(0.0);
         let r = (delta / h).powi(2);
         let rho = r / (1.0 + r);
+        let wc = |c: usize| if lay.mean && c == 0 { 1.0 } else { 2.0 } / (2.0 * PI);
+        if !jac {
+            for c in 0..nc {
+                let g = kk * kd * u1 * phi[c];
+                corr[c] += wc(c) * rho * g;
+            }
+            return;
+        }
         let drho_dr = 1.0 / ((1.0 + r) * (1.0 + r));
         let (_, _, ut2) = ev3(th_end);
         let mut phi_t = vec![0.0; nc];
@@ -924,7 +951,6 @@ impl Mhb {
             dphi_t[off + 2 * i] = kf * phi_t[off + 2 * i + 1];
             dphi_t[off + 2 * i + 1] = -kf * phi_t[off + 2 * i];
         }
-        let wc = |c: usize| if lay.mean && c == 0 { 1.0 } else { 2.0 } / (2.0 * PI);
         // dtheta_s/dq_m and drho/dq_m do not depend on the row c: once per column
         let mut dth_m = vec![0.0; nc];
         let mut drho_m = vec![0.0; nc];
@@ -1021,7 +1047,7 @@ impl Mhb {
             // the one place that words the errors
             return self.eval(q, omega).map(|e| e.r);
         }
-        Ok(self.residual_of(&self.march(q), q, omega))
+        Ok(self.residual_of(&self.march_values(q), q, omega))
     }
 
     /// Residual from a march: projected element force, kink corrections, the slider gauge in
@@ -1344,6 +1370,37 @@ mod tests {
                         u1 / d
                     );
                 }
+            }
+        }
+    }
+
+    /// The values-only march (the residual's) gives the full march's force samples, kink
+    /// corrections and mean slip bit for bit, stuck and slipping, with and without the mean.
+    #[test]
+    fn values_only_march_is_the_full_march_without_derivatives() {
+        let iso = Isolator::paper();
+        let z = 0.055 * iso.a;
+        for lay in [Layout::odd(7).unwrap(), Layout::full(5).unwrap()] {
+            let mhb = Mhb::new(&iso, z, lay.clone(), 64).unwrap();
+            let d = mhb.d();
+            for (u1, seed) in [
+                (0.5 * d, 0.3),
+                (1.02 * d, 0.7),
+                (2.5 * d, 1.1),
+                (8.0 * d, 2.0),
+            ] {
+                let q = coeffs(&lay, z, u1, seed);
+                let (a, b) = (mhb.march(&q), mhb.march_values(&q));
+                assert_eq!(a.f, b.f);
+                assert_eq!(a.corr, b.corr);
+                assert_eq!(a.w_mean.to_bits(), b.w_mean.to_bits());
+                assert_eq!((a.stuck, a.slip_samples), (b.stuck, b.slip_samples));
+                assert_eq!(b.dfdq.nrows(), 0);
+                let omega = 0.3 * iso.omega_n();
+                assert_eq!(
+                    mhb.residual(&q, omega).unwrap(),
+                    mhb.eval(&q, omega).unwrap().r
+                );
             }
         }
     }
