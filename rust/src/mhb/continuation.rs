@@ -692,10 +692,7 @@ impl MhbContinuation {
             k.set_hill(self.hill(&q_in, w_in, &e_in.phys)?);
             max_re_out = self.hill(&q_out, w_out, &e_out.phys)?.max_re;
         }
-        if self.aft_check {
-            k.aft_error = self.fine.residual(&k.q, k.omega)?.amax() / self.d.rs;
-        }
-        k.set_peak_to_peak(&self.mhb);
+        self.check_and_signals(&mut k)?;
         k.corner = Some(Box::new(Corner {
             t_in,
             max_re_out,
@@ -713,14 +710,20 @@ impl MhbContinuation {
         if self.d.hill && full {
             p.set_hill(self.hill(&p.q, w, e)?);
         }
-        // residual only: the check needs no Jacobian
-        if self.aft_check && full {
-            p.aft_error = self.fine.residual(&p.q, w)?.amax() / self.d.rs;
-        }
         if full {
-            p.set_peak_to_peak(&self.mhb);
+            self.check_and_signals(&mut p)?;
         }
         Ok(p)
+    }
+
+    /// The sampling check (when on; the residual alone, no Jacobian) and the peak-to-peak
+    /// signals of a full point.
+    fn check_and_signals(&self, p: &mut MhbPoint) -> Result<()> {
+        if self.aft_check {
+            p.aft_error = self.fine.residual(&p.q, p.omega)?.amax() / self.d.rs;
+        }
+        p.set_peak_to_peak(&self.mhb);
+        Ok(())
     }
 }
 
