@@ -69,40 +69,54 @@ def test_csv_columns_and_summary_rows(quick_run):
 
 
 def test_sweep_drift_agrees_with_harmonic_balance(quick_run):
-    """The quick run's stepped sine (0.5 rad/s steps, 10 + 5 cycles) against a seven-harmonic
-    steady ratchet computed here and interpolated in Omega (the branch over the window is
-    single-valued and stable, checked below).
+    """The quick run's stepped sine (0.5 rad/s steps, 10 + 5 cycles) against the section's
+    harmonic-balance column, the seven-harmonic steady ratchet solved at each step's frequency.
 
-    Measured (quick run): relative difference median 3.6e-3, max 2.8e-2 (at the onset of slip,
-    Omega ~ 0.032, where the drift is small and changes fastest, so both the 10 settle cycles
-    and the linear interpolation matter most). Tolerances: median 1e-2, max 5e-2 (about
-    2-3x and 1.8x margin); the contact state (stuck or slipping) must agree at every step.
+    The column's solver is checked first against a ratchet branch continued here over the
+    window (single-valued and stable, checked): started at ten of the branch's own frequencies
+    it returns the continued points (measured 4e-15 relative, 2e-14 Z absolute at the point
+    just past the slip onset where the drift is 1e-11 m), asserted to 1e-12 of the drift or
+    1e-12 Z. The sweep then agrees with the column to median 6.5e-5 and max 6.3e-3 relative
+    (measured, the max at the first step after the slip onset, Omega ~ 0.032, where the 10
+    settle cycles matter most). Tolerances: median 3e-4, max 2e-2 (4.6x and 3.2x margin); the
+    contact state (stuck or slipping) must agree at every step. A linear interpolation of the
+    continued branch would be off by up to 5e-2 at that step.
     """
     R, out = quick_run
     df = pd.read_csv(out / "deadweight_sweep_drift.csv", float_precision="round_trip")
     iso = qf.Isolator.paper().with_deadweight()
     wn = iso.omega_n
+    Z = dw.ZHAT_FIG5 * iso.a
     # the section's sweep: the Fig 5 protocol at the quick run's step
     np.testing.assert_allclose(df["sweep_omega_rad_s"], paper_omegas(3.0, 50.0, R.sweep_step))
     r = qf.frf(
         iso,
-        dw.ZHAT_FIG5 * iso.a,
+        Z,
         omega=(dw.WINDOW[0] * wn, dw.WINDOW[1] * wn),
         harmonics=7,
         full_harmonics=True,
         warn=False,
     )
     assert np.all(np.diff(r.Omega) > 0) and r.stable.all()
-    hb = np.interp(df["sweep_Omega"], r.Omega, r.drift_per_cycle)
+    k = np.flatnonzero(r.in_window & (r.drift_per_cycle != 0))
+    k = k[:: max(1, len(k) // 9)]
+    assert len(k) >= 9
+    np.testing.assert_allclose(
+        dw.hb_drift_at(iso, Z, r.omega[k], 7), r.drift_per_cycle[k], rtol=1e-12, atol=1e-12 * Z
+    )
+    hb = df["hb_drift_per_cycle_m"].to_numpy()
     sw = df["sweep_drift_per_cycle_m"].to_numpy()
     assert np.array_equal(sw == 0, hb == 0)
     both = sw != 0
     assert both.sum() > 0.9 * len(sw)  # the branch ratchets over most of the sweep
     rel = np.abs(sw[both] / hb[both] - 1)
-    assert np.median(rel) < 1e-2, np.median(rel)
-    assert rel.max() < 5e-2, rel.max()
-    # the section's own HB column is the same branch (its interpolation, to rounding)
-    np.testing.assert_allclose(df["hb_drift_per_cycle_m"], hb, rtol=1e-9, atol=1e-15)
+    assert np.median(rel) < 3e-4, np.median(rel)
+    assert rel.max() < 2e-2, rel.max()
+    np.testing.assert_allclose(df["relative_difference"][both], rel, rtol=1e-12)
+    # the column is that solver's (a few rows recomputed)
+    rows = np.flatnonzero(both)[::40]
+    om = df["sweep_omega_rad_s"].to_numpy()[rows]
+    np.testing.assert_allclose(hb[rows], dw.hb_drift_at(iso, Z, om, 7), rtol=1e-12)
 
 
 def test_sink_rate_equals_direct_monte_carlo(quick_run):

@@ -16,8 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from ._frf import FRF, frf
+from ._frf import frf
 from ._ratchet import ratchet_free_amplitude
+from .continuation import ContinuationOptions
 from .isolator import Isolator
 from .montecarlo import monte_carlo
 from .timedomain import paper_omegas, stepped_sine
@@ -49,27 +50,30 @@ def smallest_safe_slip_force(iso: Isolator, omega: float, z_max: float) -> float
     return hi
 
 
-def hb_drift_at(r: FRF, Omega: np.ndarray, T_abs: np.ndarray) -> np.ndarray:
-    """The harmonic-balance drift per cycle [m] at each ``Omega`` on the stable branch of ``r``.
+def hb_drift_at(iso: Isolator, Z: float, omega: np.ndarray, h: int) -> np.ndarray:
+    """The steady-ratchet harmonic-balance drift per cycle [m] at each frequency ``omega``
+    [rad/s]: the start solution of a branch begun at that frequency (H = ``h``, all orders
+    with the drift), so no interpolation between branch points enters a comparison with it.
 
-    Linear interpolation between neighbouring stable points of the continued branch; where
-    several stable solutions coexist at a frequency, the one whose first-harmonic
-    transmissibility is nearest ``T_abs`` (the sweep's, which tells the branch it is on).
-    NaN where no stable point brackets ``Omega``.
+    Over the section's window the branch at Zhat = 0.055 is single-valued and stable, so the
+    start solution is the steady state the sweep settles on. A linear interpolation of the
+    continued branch is off by up to 5 % in the first step after the slip onset, where the
+    drift grows fastest.
     """
-    x, d, t, st = r.Omega, r.drift_per_cycle, r.T_abs, r.stable
-    k = np.flatnonzero(st[:-1] & st[1:] & (x[:-1] != x[1:]))
-    x0, x1 = x[k], x[k + 1]
-    out = np.full(len(Omega), np.nan)
-    for i, (w, ta) in enumerate(zip(np.asarray(Omega), np.asarray(T_abs), strict=True)):
-        hit = (np.minimum(x0, x1) <= w) & (w <= np.maximum(x0, x1))
-        if not hit.any():
-            continue
-        j = k[hit]
-        f = (w - x[j]) / (x[j + 1] - x[j])
-        dd = d[j] + f * (d[j + 1] - d[j])
-        tt = t[j] + f * (t[j + 1] - t[j])
-        out[i] = dd[np.argmin(np.abs(tt - ta))]
+    opt = ContinuationOptions(refine=False)
+    out = np.empty(len(omega))
+    for i, w in enumerate(np.asarray(omega, dtype=float)):
+        r = frf(
+            iso,
+            Z,
+            omega=(w, w * (1 + 1e-9)),
+            harmonics=h,
+            full_harmonics=True,
+            options=opt,
+            warn=False,
+        )
+        j = int(np.argmin(np.abs(r.omega - w)))
+        out[i] = r.drift_per_cycle[j]
     return out
 
 
@@ -100,7 +104,7 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
         sw = stepped_sine(iso, Z, oms)
         n_up = int(np.argmax(oms)) + 1
         sw_Om = sw.omega / wn
-        hb_sw = hb_drift_at(r, sw_Om, sw.T_abs)
+        hb_sw = hb_drift_at(iso, Z, sw.omega, h)
         both = (sw.drift_per_cycle != 0) & (hb_sw != 0) & np.isfinite(hb_sw)
         rel = np.full(len(oms), np.nan)
         rel[both] = np.abs(sw.drift_per_cycle[both] / hb_sw[both] - 1.0)
@@ -298,7 +302,7 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
         f"difference median {np.nanmedian(rel):.1e}, max {np.nanmax(rel):.1e}; stick or slip "
         f"the same at {agree} of {len(sw.omega)} steps",
         f"stepped sine 3 -> 50 -> 3 rad/s in {R.sweep_step:g} rad/s, 10 + 5 cycles per step, "
-        f"drift over the 5 record cycles; HBM H = {h} interpolated on its stable branch; the "
+        f"drift over the 5 record cycles; HBM H = {h} solved at each step's frequency; the "
         f"largest difference at Omega = {sw.omega[np.nanargmax(rel)] / wn:.3f}, where the "
         f"drift is {hb_sw[np.nanargmax(rel)] * 1e3:.2f} mm per cycle",
     )
