@@ -26,6 +26,9 @@ CASES = {
     "hb-table1-0.035": (PAPER, 0.035 * PAPER.a, (0.02, 0.6), 1),
     "hb-2N-0.065": (PAPER.replace(slip_force=2.0), 0.065 * PAPER.a, (0.02, 0.6), 1),
     "hb-qzs": (PAPER.without_friction(), 0.055 * PAPER.a, (0.02, 1.0), 1),
+    # peak T_rel and the jump-down fold 2.3e-5 apart in Omega, in one interval of the fast run:
+    # listed in branch order (peak first), not in the order of the tests
+    "hb-qzs-0.035": (PAPER.without_friction(), 0.035 * PAPER.a, (0.05, 0.6), 1),
 }
 
 DENSE = qf.ContinuationOptions(step_control="angle", ds_max=0.02, ds_initial=0.02)

@@ -1168,6 +1168,17 @@ fn special_points<P: BranchProblem>(
         }
     }
     mark_corners(prob, &mut out);
+    // in branch order: by interval, then by the distance along the interval's leaving tangent
+    // in millionths of the interval (points that coincide to that keep the order of the tests)
+    out.sort_by_cached_key(|s| {
+        let Some(q) = pts.get(s.index + 1) else {
+            return (s.index, 0);
+        };
+        let (p, t) = (&pts[s.index], prob.t_out(&pts[s.index]));
+        let len = t.dot(&prob.y(q).minus(prob.y(p)));
+        let along = t.dot(&prob.y(&s.point).minus(prob.y(p))) / len;
+        (s.index, (1e6 * along).round() as i64)
+    });
     br.special = out;
     Ok(())
 }
