@@ -69,7 +69,7 @@ def test_angle_step_control_is_the_old_control():
     o = qf.ContinuationOptions(step_control="angle")
     assert (o.ds_max_used, o.max_angle_used) == (0.06, 0.035)
     o = qf.ContinuationOptions()
-    assert (o.ds_max_used, o.max_angle_used) == (2.0, 0.1)
+    assert (o.ds_max_used, o.max_angle_used) == (2.0, 0.2)
     iso, z, (a, b), h = CASES["qzs"]
     wn = iso.omega_n
     r = qf.frf(iso, z, omega=(a * wn, b * wn), harmonics=h, options=qf.ContinuationOptions(

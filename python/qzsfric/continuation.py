@@ -32,7 +32,7 @@ __all__ = ["ContinuationOptions", "continue_branch", "correct", "residual"]
 DS_MAX_ANGLE = 0.06
 DS_MAX_ACCURACY = 2.0
 MAX_ANGLE_ANGLE = 0.035
-MAX_ANGLE_ACCURACY = 0.1
+MAX_ANGLE_ACCURACY = 0.2
 STEP_TOL = 1e-2
 
 
@@ -49,7 +49,7 @@ class ContinuationOptions:
         ``None``: 0.06 for ``step_control="angle"``, 2.0 for ``"accuracy"``.
     max_angle : float or None
         Largest angle between successive tangents [rad] (not applied at slip kinks, where the
-        branch has a corner); default ``None``: 0.035 for ``step_control="angle"``, 0.1 for
+        branch has a corner); default ``None``: 0.035 for ``step_control="angle"``, 0.2 for
         ``"accuracy"``.
     max_points : int
         Cap on branch points; reaching it sets ``status = "point_cap"`` (never a hang).
