@@ -531,6 +531,20 @@ def _rows_fig9(R: _Run) -> None:
     )
 
 
+def _log_frf_axes(ax: Any, title: str, kind: str = "abs") -> None:
+    """The axes of the transmissibility figures 10-13: the paper's Omega window, log scale,
+    legend and grid; ``kind`` "abs" (X/Z) or "rel" (U/Z)."""
+    ax.set_xlim(*OMEGA_WINDOW)
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$\Omega$")
+    ax.set_ylabel(
+        "absolute transmissibility X/Z" if kind == "abs" else "relative transmissibility U/Z"
+    )
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, which="both")
+
+
 def _fig10(R: _Run) -> None:
     """Fig 10: QZS damping ratios against friction without viscous damping."""
     iso = R.iso
@@ -544,13 +558,7 @@ def _fig10(R: _Run) -> None:
     rf = _frf(iso.replace(zeta=0.0), 0.045)
     _plot_frf(ax, rf, "QZS dry friction, zeta = 0, 10 N", "k")
     cols.update(_frf_columns("fric_zeta0", rf))
-    ax.set_xlim(*OMEGA_WINDOW)
-    ax.set_yscale("log")
-    ax.set_xlabel(r"$\Omega$")
-    ax.set_ylabel("absolute transmissibility X/Z")
-    ax.set_title("Fig 10: Zhat = 0.045 (circles: unstable)")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3, which="both")
+    _log_frf_axes(ax, "Fig 10: Zhat = 0.045 (circles: unstable)")
     R.csv("fig10_damping_ratios", cols)
     R.save(
         fig,
@@ -568,15 +576,7 @@ def _fig11_12(R: _Run) -> None:
         fig, ax = _fig()
         for i, z in enumerate(zetas):
             _plot_frf(ax, res[z], f"zeta = {z}", f"C{i}", kind)
-        ax.set_xlim(*OMEGA_WINDOW)
-        ax.set_yscale("log")
-        ax.set_xlabel(r"$\Omega$")
-        ax.set_ylabel(
-            "absolute transmissibility X/Z" if kind == "abs" else "relative transmissibility U/Z"
-        )
-        ax.set_title(f"Fig {num}: slip force 10 N, Zhat = 0.045 (circles: unstable)")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3, which="both")
+        _log_frf_axes(ax, f"Fig {num}: slip force 10 N, Zhat = 0.045 (circles: unstable)", kind)
         stem = f"fig{num}_viscous_damping_{'absolute' if kind == 'abs' else 'relative'}"
         R.csv(stem, {k: v for z in zetas for k, v in _frf_columns(f"zeta{z}", res[z]).items()})
         R.save(fig, stem, {"isolator": _iso_dict(iso), "Zhat": 0.045, "zetas": zetas})
@@ -597,13 +597,7 @@ def _fig13(R: _Run) -> None:
         pk = r.peak("abs")
         # no resonance peak in the window: its largest value, at the window edge
         peaks[sf] = (pk.T_abs, True) if pk else (float(np.max(r.T_abs[r.in_window])), False)
-    ax.set_xlim(*OMEGA_WINDOW)
-    ax.set_yscale("log")
-    ax.set_xlabel(r"$\Omega$")
-    ax.set_ylabel("absolute transmissibility X/Z")
-    ax.set_title("Fig 13: zeta = 0.001, Zhat = 0.045 (circles: unstable)")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3, which="both")
+    _log_frf_axes(ax, "Fig 13: zeta = 0.001, Zhat = 0.045 (circles: unstable)")
     R.csv("fig13_slip_force", cols)
     R.save(
         fig,
