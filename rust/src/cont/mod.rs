@@ -1169,16 +1169,29 @@ fn special_points<P: BranchProblem>(
     }
     mark_corners(prob, &mut out);
     // in branch order: by interval, then by the distance along the interval's leaving tangent
-    // in millionths of the interval (points that coincide to that keep the order of the tests)
-    out.sort_by_cached_key(|s| {
-        let Some(q) = pts.get(s.index + 1) else {
-            return (s.index, 0);
-        };
-        let (p, t) = (&pts[s.index], prob.t_out(&pts[s.index]));
-        let len = t.dot(&prob.y(q).minus(prob.y(p)));
-        let along = t.dot(&prob.y(&s.point).minus(prob.y(p))) / len;
-        (s.index, (1e6 * along).round() as i64)
-    });
+    // (as a fraction of the interval); points closer than 1e-5 of the interval keep the order of
+    // the tests (a fold before its stability change, refined 1e-8 to 1e-6 apart)
+    let mut along: Vec<f64> = out
+        .iter()
+        .map(|s| {
+            let Some(q) = pts.get(s.index + 1) else {
+                return 0.0;
+            };
+            let (p, t) = (&pts[s.index], prob.t_out(&pts[s.index]));
+            t.dot(&prob.y(&s.point).minus(prob.y(p))) / t.dot(&prob.y(q).minus(prob.y(p)))
+        })
+        .collect();
+    let mut swapped = true;
+    while swapped {
+        swapped = false;
+        for k in 1..out.len() {
+            if out[k - 1].index == out[k].index && along[k - 1] > along[k] + 1e-5 {
+                out.swap(k - 1, k);
+                along.swap(k - 1, k);
+                swapped = true;
+            }
+        }
+    }
     br.special = out;
     Ok(())
 }
