@@ -507,3 +507,25 @@ def test_aft_corners_fall_on_the_closed_form_kinks_at_h1():
     for a, b in zip(mh.special, hb.special, strict=True):
         if not b.smooth:
             assert abs(a.omega / b.omega - 1) < 1e-12
+
+
+def test_start_near_a_superharmonic_resonance_comes_from_fewer_orders():
+    """Z = 5.6 mm with w_min = 0.3 omega_n on the linear-spring Jenkins element: the third
+    harmonic (0.9 omega_n) is near resonance and the H = 7 start from the single-harmonic
+    solution does not converge (the damped Newton stalls at a residual of 5e-3 kv Z). The start
+    then comes from the solution without the highest order (H = 5, itself started from H = 1).
+    Its start point against the brute-force steady state (RK4 with a return-mapping element,
+    500 steps per period, from the start point's state): T_abs and T_abs_pp to 1e-3, the bound
+    of the other Jenkins comparisons (H = 7 truncation, reference steps, AFT sampling; measured
+    1.0e-5 and 1.7e-4)."""
+    iso = LIN_JENKINS
+    wn = iso.omega_n
+    Z = 5.6e-3
+    r = qf.frf(iso, Z, omega=(0.3 * wn, 2.5 * wn), harmonics=7)
+    assert r.status == "complete"
+    i0 = int(np.argmin(np.abs(r.omega - 0.3 * wn)))
+    assert r.omega[i0] == pytest.approx(0.3 * wn, rel=1e-14) and r.stable[i0]
+    idx, e1, epp = _compare(iso, Z, r, [0.3])
+    print("start index", i0, "compared", idx, "T_abs rel err", e1, "T_abs_pp rel err", epp)
+    assert idx[0] == i0
+    assert np.abs(e1).max() < 1e-3 and np.abs(epp).max() < 1e-3, (e1, epp)

@@ -268,6 +268,23 @@ impl Dense {
         y0[i1] = x1[0] / z;
         y0[i1 + 1] = x1[1] / z;
         y0[n] = opt.w_min / self.ws;
+        self.start_from(p, y0, cap, what, opt, poll)
+    }
+
+    /// [`Dense::start`] from the scaled guess `y0` (at omega = w_min).
+    pub(crate) fn start_from<P, E>(
+        &self,
+        p: &P,
+        y0: DVector<f64>,
+        cap: usize,
+        what: &str,
+        opt: &cont::ContinuationOptions,
+        poll: &mut Poll,
+    ) -> Result<(Corr<E>, ())>
+    where
+        P: BranchProblem<V = DVector<f64>, Eval = Scaled<E>, Side = ()>,
+    {
+        let n = self.n;
         let mut e_w = DVector::zeros(n + 1);
         e_w[n] = 1.0;
         let y0 = cont::damped_newton(y0, cap, TOL_RES, poll, |y| {
@@ -498,10 +515,37 @@ impl BranchProblem for MhbContinuation {
         let (r, js) = self.d.scale(&e.r, &e.jac);
         Ok(Scaled { phys: e, r, js })
     }
+    /// From the single-harmonic solution (damped Newton: at most 100 iterations); where that
+    /// fails, from the start of the balance without the highest order (recursively), whose
+    /// solution is nearer when a higher harmonic is near its own resonance (a superharmonic
+    /// resonance at w_min).
     fn start(&self, opt: &MhbOptions, poll: &mut Poll) -> Result<(Corr<MhbEval>, ())> {
-        // damped Newton: at most 100 iterations
+        let what = "multi-harmonic";
+        let first = self
+            .d
+            .start(self, self.mhb.isolator(), 100, what, opt, poll);
+        let lay = self.mhb.layout();
+        if !matches!(first, Err(QzsError::Newton { .. })) || lay.orders.len() < 2 {
+            return first;
+        }
+        let lower = Layout {
+            orders: lay.orders[..lay.orders.len() - 1].to_vec(),
+            mean: lay.mean,
+        };
+        let m = &self.mhb;
+        let below = Mhb::new(m.isolator(), m.z(), lower.clone(), m.samples())
+            .and_then(|mb| MhbContinuation::new(mb, self.d.ws))
+            .and_then(|c| c.start(opt, poll));
+        let c = match below {
+            Ok((c, ())) => c,
+            Err(QzsError::Newton { .. }) => return first,
+            Err(e) => return Err(e), // cancelled, or an error that is not about convergence
+        };
+        let mut y0 = embed(&lower, lay, &c.y.as_slice()[..lower.len()]);
+        y0.push(c.y[lower.len()]);
         self.d
-            .start(self, self.mhb.isolator(), 100, "multi-harmonic", opt, poll)
+            .start_from(self, DVector::from_vec(y0), 100, what, opt, poll)
+            .or(first)
     }
     fn solutions_at_start(&self, opt: &MhbOptions) -> Result<usize> {
         self.d.solutions_at_start(self.mhb.isolator(), opt)
