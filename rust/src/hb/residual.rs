@@ -74,27 +74,10 @@ impl Hb1 {
         })
     }
 
-    pub fn isolator(&self) -> &Isolator {
-        &self.iso
-    }
+    crate::model::balance_accessors!();
 
     pub fn element(&self) -> &Element {
         &self.el
-    }
-
-    /// Base amplitude Z [m].
-    pub fn z(&self) -> f64 {
-        self.z
-    }
-
-    /// Viscous damping coefficient c [N s/m].
-    pub fn c(&self) -> f64 {
-        self.c
-    }
-
-    /// Slip deflection d [m] (infinite without friction).
-    pub fn d(&self) -> f64 {
-        self.d
     }
 
     /// Relative amplitude U = |(Xs - Z, Xc)| [m].

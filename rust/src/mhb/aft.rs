@@ -409,26 +409,12 @@ impl Mhb {
         })
     }
 
-    pub fn isolator(&self) -> &Isolator {
-        &self.iso
-    }
+    crate::model::balance_accessors!();
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
     pub fn samples(&self) -> usize {
         self.n
-    }
-    /// Base amplitude Z [m].
-    pub fn z(&self) -> f64 {
-        self.z
-    }
-    /// Viscous damping c [N s/m].
-    pub fn c(&self) -> f64 {
-        self.c
-    }
-    /// Slip deflection d [m] (inf without friction).
-    pub fn d(&self) -> f64 {
-        self.d
     }
     /// Projection matrix (n x N): coefficients of a sampled signal.
     pub(crate) fn projection(&self) -> &DMatrix<f64> {
