@@ -192,41 +192,61 @@ result_class! {
     }
 }
 
-/// The whole continuation on the window (w_min, w_max) [rad/s] as an [`HbBranch`].
-#[pyfunction]
-pub(super) fn hb_continue(
-    py: Python<'_>,
-    iso: Isolator,
-    z: f64,
-    window: (f64, f64),
-    options: PyOptions,
-) -> PyResult<Py<HbBranch>> {
-    let hb = Hb1::new(&iso, z)?;
-    let opt = options.core(&iso, window, true);
-    let br = py.detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))?;
-    let special: Vec<Special> = br
-        .special
-        .iter()
-        .map(|s| {
-            (
-                s.kind.name(),
-                s.xs,
-                s.xc,
-                s.omega,
-                s.u,
-                s.index,
-                s.smooth,
-                s.refined,
-            )
-        })
-        .collect();
-    let f = |q: &crate::hb::BranchPoint| {
-        let fl = &q.floquet_in;
-        (q.omega, q.t_out[2], fl.max_re, fl.exponents, q.iterations)
+/// A binding that runs a whole continuation, `#[pyfunction] fn name(py, iso, z, window,
+/// options, extra...) -> PyResult<Py<Branch>>`: the arguments every continuation takes (the
+/// isolator, the base amplitude Z [m], the window (w_min, w_max) [rad/s] and the
+/// [`PyOptions`]), then its own `extra` ones; the caller names them all.
+macro_rules! continuation_binding {
+    (
+        $(#[$m:meta])*
+        fn $name:ident(
+            $py:ident, $iso:ident, $z:ident, $window:ident, $options:ident $(, $x:ident: $xt:ty)*
+        ) -> $branch:ty $body:block
+    ) => {
+        $(#[$m])*
+        #[pyo3::pyfunction]
+        pub(super) fn $name(
+            $py: pyo3::Python<'_>,
+            $iso: $crate::Isolator,
+            $z: f64,
+            $window: (f64, f64),
+            $options: $crate::bindings::hb::PyOptions,
+            $($x: $xt,)*
+        ) -> pyo3::PyResult<pyo3::Py<$branch>> $body
     };
-    let base = branch_columns(py, &br, f, None)?;
-    let sub = HbBranch::new(py, &br.points, special);
-    Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
+}
+pub(crate) use continuation_binding;
+
+continuation_binding! {
+    /// The whole continuation on the window (w_min, w_max) [rad/s] as an [`HbBranch`].
+    fn hb_continue(py, iso, z, window, options) -> HbBranch {
+        let hb = Hb1::new(&iso, z)?;
+        let opt = options.core(&iso, window, true);
+        let br = py.detach(|| Continuation::run_with_check(hb, &opt, &mut poll_signals))?;
+        let special: Vec<Special> = br
+            .special
+            .iter()
+            .map(|s| {
+                (
+                    s.kind.name(),
+                    s.xs,
+                    s.xc,
+                    s.omega,
+                    s.u,
+                    s.index,
+                    s.smooth,
+                    s.refined,
+                )
+            })
+            .collect();
+        let f = |q: &crate::hb::BranchPoint| {
+            let fl = &q.floquet_in;
+            (q.omega, q.t_out[2], fl.max_re, fl.exponents, q.iterations)
+        };
+        let base = branch_columns(py, &br, f, None)?;
+        let sub = HbBranch::new(py, &br.points, special);
+        Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
+    }
 }
 
 /// The work counters of a branch as a dict; `samples`: the AFT samples of a multi-harmonic

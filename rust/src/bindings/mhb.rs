@@ -4,7 +4,7 @@
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::hb::{branch_columns, BranchColumns, Col, PyOptions};
+use super::hb::{branch_columns, continuation_binding, BranchColumns, Col};
 use super::{column, pair, poll_signals, result_class, slice, Arr1, Arr2, C};
 use crate::cont::RunBranch;
 use crate::mhb::continuation::{MhbContinuation, MhbPoint, MhbSpecial};
@@ -177,49 +177,35 @@ fn mhb_branch<X>(
     Py::new(py, PyClassInitializer::from(base).add_subclass(sub))
 }
 
-/// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
-/// `aft = (harmonics, full, samples)`, `hill`: Hill stability per point.
-#[pyfunction]
-pub(super) fn mhb_continue(
-    py: Python<'_>,
-    iso: Isolator,
-    z: f64,
-    window: (f64, f64),
-    options: PyOptions,
-    aft: Aft,
-    hill: bool,
-) -> PyResult<Py<MhbBranch>> {
-    let mhb = build(iso, z, aft)?;
-    let samples = mhb.samples();
-    let opt = options.core(mhb.isolator(), window, hill);
-    let br = py.detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))?;
-    mhb_branch(py, &br, samples, None)
+continuation_binding! {
+    /// The whole multi-harmonic continuation on the window (w_min, w_max) [rad/s];
+    /// `aft = (harmonics, full, samples)`, `hill`: Hill stability per point.
+    fn mhb_continue(py, iso, z, window, options, aft: Aft, hill: bool) -> MhbBranch {
+        let mhb = build(iso, z, aft)?;
+        let samples = mhb.samples();
+        let opt = options.core(mhb.isolator(), window, hill);
+        let br = py.detach(|| MhbContinuation::run_with_check(mhb, &opt, &mut poll_signals))?;
+        mhb_branch(py, &br, samples, None)
+    }
 }
 
-/// The steady ratchet (the isolator's static load through the contact and its payload
-/// mismatch) continued on the window (w_min, w_max) [rad/s] with the full harmonic set 0..=H;
-/// `aft = (harmonics, samples)`. The [`MhbBranch`] of `mhb_continue` with `drift_per_cycle`
-/// [m] and `level` [m] (the slider level unknown) set; `q` has a zero mean.
-#[pyfunction]
-pub(super) fn ratchet_continue(
-    py: Python<'_>,
-    iso: Isolator,
-    z: f64,
-    window: (f64, f64),
-    options: PyOptions,
-    aft: (usize, usize),
-    hill: bool,
-) -> PyResult<Py<MhbBranch>> {
-    use crate::mhb::ratchet::{Ratchet, RatchetContinuation};
-    let mhb = build(iso, z, (aft.0, true, aft.1))?;
-    let samples = mhb.samples();
-    let opt = options.core(mhb.isolator(), window, hill);
-    let core = *mhb.isolator();
-    let pr = Ratchet::new(mhb, core.static_load, core.payload_mismatch)?;
-    let br = py.detach(|| RatchetContinuation::run_with_check(pr, &opt, &mut poll_signals))?;
-    let drift = column(py, &br.points, |x| x.extra.delta);
-    let level = column(py, &br.points, |x| x.extra.level);
-    mhb_branch(py, &br, samples, Some((drift, level)))
+continuation_binding! {
+    /// The steady ratchet (the isolator's static load through the contact and its payload
+    /// mismatch) continued on the window (w_min, w_max) [rad/s] with the full harmonic set 0..=H;
+    /// `aft = (harmonics, samples)`. The [`MhbBranch`] of `mhb_continue` with `drift_per_cycle`
+    /// [m] and `level` [m] (the slider level unknown) set; `q` has a zero mean.
+    fn ratchet_continue(py, iso, z, window, options, aft: (usize, usize), hill: bool) -> MhbBranch {
+        use crate::mhb::ratchet::{Ratchet, RatchetContinuation};
+        let mhb = build(iso, z, (aft.0, true, aft.1))?;
+        let samples = mhb.samples();
+        let opt = options.core(mhb.isolator(), window, hill);
+        let core = *mhb.isolator();
+        let pr = Ratchet::new(mhb, core.static_load, core.payload_mismatch)?;
+        let br = py.detach(|| RatchetContinuation::run_with_check(pr, &opt, &mut poll_signals))?;
+        let drift = column(py, &br.points, |x| x.extra.delta);
+        let level = column(py, &br.points, |x| x.extra.level);
+        mhb_branch(py, &br, samples, Some((drift, level)))
+    }
 }
 
 /// The documented sample-count rule N(H).
