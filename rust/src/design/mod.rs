@@ -565,27 +565,36 @@ pub fn branch_metrics(
     br: &Branch,
     gradients: bool,
 ) -> Result<Metrics> {
-    let p = &br.points;
     let d = hb.d();
-    let omega: Vec<f64> = p.iter().map(|q| q.omega).collect();
-    let xs: Vec<f64> = p.iter().map(|q| q.xs).collect();
-    let xc: Vec<f64> = p.iter().map(|q| q.xc).collect();
-    let u: Vec<f64> = p.iter().map(|q| q.u).collect();
-    let stable: Vec<bool> = p
-        .iter()
-        .map(|q| q.floquet_in.max_re < MARGINAL_TOL * q.omega)
-        .collect();
-    let stuck: Vec<bool> = p.iter().map(|q| q.u <= d || q.kink).collect();
-    let v = View {
-        omega: &omega,
-        xs: &xs,
-        xc: &xc,
-        u: &u,
-        stable: &stable,
-        stuck: &stuck,
-        special: &br.special,
+    let row = |q: &crate::hb::BranchPoint| {
+        let stable = q.floquet_in.max_re < MARGINAL_TOL * q.omega;
+        (q.omega, q.xs, q.xc, q.u, stable, q.u <= d || q.kink)
     };
-    metrics(hb, (opt.w_min, opt.w_max), &v, gradients)
+    let window = (opt.w_min, opt.w_max);
+    metrics_of(hb, window, &br.points, row, &br.special, gradients)
+}
+
+/// The metrics of the branch points `p` of `bal` on `window`, each point read by `row` as
+/// (omega [rad/s], Xs [m], Xc [m], U [m], stable, stuck), with the special points `special`.
+fn metrics_of<P>(
+    bal: &dyn Balance,
+    window: (f64, f64),
+    p: &[P],
+    row: impl Fn(&P) -> (f64, f64, f64, f64, bool, bool),
+    special: &[SpecialPoint],
+    gradients: bool,
+) -> Result<Metrics> {
+    let rows: Vec<_> = p.iter().map(row).collect();
+    let v = View {
+        omega: &rows.iter().map(|r| r.0).collect::<Vec<_>>(),
+        xs: &rows.iter().map(|r| r.1).collect::<Vec<_>>(),
+        xc: &rows.iter().map(|r| r.2).collect::<Vec<_>>(),
+        u: &rows.iter().map(|r| r.3).collect::<Vec<_>>(),
+        stable: &rows.iter().map(|r| r.4).collect::<Vec<_>>(),
+        stuck: &rows.iter().map(|r| r.5).collect::<Vec<_>>(),
+        special,
+    };
+    metrics(bal, window, &v, gradients)
 }
 
 /// The multi-harmonic branch of `mhb` on `opt` and its metrics (no sensitivities).
@@ -607,17 +616,12 @@ pub fn mhb_branch_metrics(mhb: &Mhb, opt: &ContinuationOptions, br: &MhbBranch) 
         return invalid("harmonics", 0.0, "a layout containing the first harmonic");
     };
     let z = mhb.z();
-    let p = &br.points;
-    let omega: Vec<f64> = p.iter().map(|q| q.omega).collect();
-    let xs: Vec<f64> = p.iter().map(|q| q.q[i1]).collect();
-    let xc: Vec<f64> = p.iter().map(|q| q.q[i1 + 1]).collect();
-    let u: Vec<f64> = p.iter().map(|q| (q.q[i1] - z).hypot(q.q[i1 + 1])).collect();
-    let stable: Vec<bool> = p
-        .iter()
-        .map(|q| q.max_re < MARGINAL_TOL * q.omega)
-        .collect();
-    let stuck: Vec<bool> = p.iter().map(|q| q.stuck).collect();
-    let q: Vec<f64> = p.iter().flat_map(|q| q.q.iter().copied()).collect();
+    let row = |q: &crate::mhb::MhbPoint| {
+        let (xs, xc) = (q.q[i1], q.q[i1 + 1]);
+        let stable = q.max_re < MARGINAL_TOL * q.omega;
+        (q.omega, xs, xc, (xs - z).hypot(xc), stable, q.stuck)
+    };
+    let q: Vec<f64> = br.points.iter().flat_map(|q| q.q.iter().copied()).collect();
     let special: Vec<SpecialPoint> = br
         .special
         .iter()
@@ -632,21 +636,9 @@ pub fn mhb_branch_metrics(mhb: &Mhb, opt: &ContinuationOptions, br: &MhbBranch) 
             refined: s.refined,
         })
         .collect();
-    let v = View {
-        omega: &omega,
-        xs: &xs,
-        xc: &xc,
-        u: &u,
-        stable: &stable,
-        stuck: &stuck,
-        special: &special,
-    };
-    metrics(
-        &MhbMetrics { mhb, q: &q },
-        (opt.w_min, opt.w_max),
-        &v,
-        false,
-    )
+    let bal = MhbMetrics { mhb, q: &q };
+    let window = (opt.w_min, opt.w_max);
+    metrics_of(&bal, window, &br.points, row, &special, false)
 }
 
 /// One entry of a map: the metrics, or the error of its continuation, and the branch status.
