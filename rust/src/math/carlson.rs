@@ -14,12 +14,18 @@ use num_complex::Complex64;
 /// series is below `r` once `4^-n Q < |A_n|`.
 const R_TOL: f64 = 1e-16;
 
-/// R_F(x, y, z) = 1/2 int_0^inf dt / sqrt((t+x)(t+y)(t+z)) for x, y, z >= 0, at most one zero.
-pub fn rf(x: f64, y: f64, z: f64) -> f64 {
-    let (mut x, mut y, mut z) = (x, y, z);
-    let a0 = (x + y + z) / 3.0;
+/// The duplication sequence of (x, y, z) from `A_0 = a0` until `4^-n Q < |A_n|`, with
+/// `Q = (c r)^(-1/6) max |A_0 - (x, y, z)|` (`c` = 3 for R_F, 1/4 for R_D): the last (x, y, A).
+/// `step(sqrt z, z, lambda)` is called before each step (R_D's sum).
+#[inline(always)]
+fn duplicate(
+    (mut x, mut y, mut z): (f64, f64, f64),
+    a0: f64,
+    c: f64,
+    mut step: impl FnMut(f64, f64, f64),
+) -> (f64, f64, f64) {
     let mut q =
-        (3.0 * R_TOL).powf(-1.0 / 6.0) * (a0 - x).abs().max((a0 - y).abs()).max((a0 - z).abs());
+        (c * R_TOL).powf(-1.0 / 6.0) * (a0 - x).abs().max((a0 - y).abs()).max((a0 - z).abs());
     let mut a = a0;
     for _ in 0..64 {
         if q < a.abs() {
@@ -27,12 +33,19 @@ pub fn rf(x: f64, y: f64, z: f64) -> f64 {
         }
         let (sx, sy, sz) = (x.sqrt(), y.sqrt(), z.sqrt());
         let lam = sx * sy + sx * sz + sy * sz;
+        step(sz, z, lam);
         x = 0.25 * (x + lam);
         y = 0.25 * (y + lam);
         z = 0.25 * (z + lam);
         a = 0.25 * (a + lam);
         q *= 0.25;
     }
+    (x, y, a)
+}
+
+/// R_F(x, y, z) = 1/2 int_0^inf dt / sqrt((t+x)(t+y)(t+z)) for x, y, z >= 0, at most one zero.
+pub fn rf(x: f64, y: f64, z: f64) -> f64 {
+    let (x, y, a) = duplicate((x, y, z), (x + y + z) / 3.0, 3.0, |_, _, _| {});
     let xx = 1.0 - x / a;
     let yy = 1.0 - y / a;
     let zz = -(xx + yy);
@@ -43,27 +56,11 @@ pub fn rf(x: f64, y: f64, z: f64) -> f64 {
 
 /// R_D(x, y, z) = 3/2 int_0^inf dt / (sqrt((t+x)(t+y)) (t+z)^(3/2)), x, y >= 0 (not both 0), z > 0.
 pub fn rd(x: f64, y: f64, z: f64) -> f64 {
-    let (mut x, mut y, mut z) = (x, y, z);
-    let a0 = (x + y + 3.0 * z) / 5.0;
-    let mut q =
-        (0.25 * R_TOL).powf(-1.0 / 6.0) * (a0 - x).abs().max((a0 - y).abs()).max((a0 - z).abs());
-    let mut a = a0;
-    let mut sum = 0.0;
-    let mut fac = 1.0;
-    for _ in 0..64 {
-        if q < a.abs() {
-            break;
-        }
-        let (sx, sy, sz) = (x.sqrt(), y.sqrt(), z.sqrt());
-        let lam = sx * sy + sx * sz + sy * sz;
+    let (mut sum, mut fac) = (0.0, 1.0);
+    let (x, y, a) = duplicate((x, y, z), (x + y + 3.0 * z) / 5.0, 0.25, |sz, z, lam| {
         sum += fac / (sz * (z + lam));
         fac *= 0.25;
-        x = 0.25 * (x + lam);
-        y = 0.25 * (y + lam);
-        z = 0.25 * (z + lam);
-        a = 0.25 * (a + lam);
-        q *= 0.25;
-    }
+    });
     let xx = 1.0 - x / a;
     let yy = 1.0 - y / a;
     let zz = -(xx + yy) / 3.0;
