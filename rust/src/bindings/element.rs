@@ -33,23 +33,20 @@ fn map<'py>(
     Ok(v.into_pyarray(py))
 }
 
-#[pyfunction]
-pub(super) fn spring_force<'py>(
-    py: Python<'py>,
-    iso: Isolator,
-    s: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr1<'py>> {
-    map(py, &s, "s", |v| iso.spring_force(v))
+/// The bindings `name(iso, s)`: the isolator's `name` at every spring stretch of `s` [m].
+macro_rules! of_stretch {
+    ($($name:ident),*) => {$(
+        #[pyfunction]
+        pub(super) fn $name<'py>(
+            py: Python<'py>,
+            iso: Isolator,
+            s: PyReadonlyArray1<'py, f64>,
+        ) -> PyResult<Arr1<'py>> {
+            map(py, &s, "s", |v| iso.$name(v))
+        }
+    )*};
 }
-
-#[pyfunction]
-pub(super) fn stiffness<'py>(
-    py: Python<'py>,
-    iso: Isolator,
-    s: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr1<'py>> {
-    map(py, &s, "s", |v| iso.stiffness(v))
-}
+of_stretch!(spring_force, stiffness);
 
 #[pyfunction]
 pub(super) fn slip_deflection(iso: Isolator) -> PyResult<f64> {
