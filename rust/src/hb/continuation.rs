@@ -214,21 +214,9 @@ impl Continuation {
     /// damped Newton polish on the full residual.
     pub fn start(&self, w: f64) -> Result<[f64; 2]> {
         let hb = &self.hb;
-        let iso = hb.isolator();
-        let z = hb.z();
-        let mw2 = iso.m * w * w;
-        let cw = hb.c() * w;
-        let el = hb.element();
-        let ab = |u: f64| -> Result<(f64, f64)> {
-            let f = el.fourier(u, crate::model::element::FourierMethod::Analytic)?;
-            Ok((f.fs - mw2 * u, cw * u + f.fc))
-        };
-        let f0 = mw2 * z;
-        // scaled amplitude equation: (A^2 + B^2)/(m w^2 Z)^2 - 1
-        let h = |u: f64| -> Result<f64> {
-            let (a, b) = ab(u)?;
-            Ok((a / f0).powi(2) + (b / f0).powi(2) - 1.0)
-        };
+        let (iso, z) = (hb.isolator(), hb.z());
+        let eq = self.amplitude_equation(w);
+        let h = |u: f64| -> Result<f64> { Ok(eq(u)?.2) };
         let mut amp = None;
         // Geometric scan from 1e-6 Z (kept positive: 1e-6 Z underflows to 0 for a denormal Z,
         // which made this loop endless) with a hard cap on the number of probes.
@@ -256,7 +244,7 @@ impl Continuation {
             u *= 1.2;
         }
         let u0 = amp.unwrap_or(0.0);
-        let (a, b) = ab(u0)?;
+        let (a, b, _) = eq(u0)?;
         let n = a.hypot(b);
         let (cphi, sphi) = if n > 0.0 { (a / n, -b / n) } else { (1.0, 0.0) };
         let mut x = [z + u0 * cphi, u0 * sphi];
@@ -306,6 +294,19 @@ impl Continuation {
         })
     }
 
+    /// The amplitude equation at `w` [rad/s] (see [`Continuation::start`]): U -> (A, B, the
+    /// scaled `(A^2 + B^2)/(m w^2 Z)^2 - 1`).
+    fn amplitude_equation(&self, w: f64) -> impl Fn(f64) -> Result<(f64, f64, f64)> + '_ {
+        let hb = &self.hb;
+        let mw2 = hb.isolator().m * w * w;
+        let (cw, f0) = (hb.c() * w, mw2 * hb.z());
+        move |u: f64| {
+            let f = hb.element().fourier(u, crate::FourierMethod::Analytic)?;
+            let (a, b) = (f.fs - mw2 * u, cw * u + f.fc);
+            Ok((a, b, (a / f0).powi(2) + (b / f0).powi(2) - 1.0))
+        }
+    }
+
     /// cos of the phase of the relative motion against the base, (f_s - m w^2 U)/(m w^2 Z).
     fn cos_phase(&self, p: &BranchPoint) -> Result<f64> {
         let f = self
@@ -323,17 +324,11 @@ impl Continuation {
     /// closer than 5 % in U (a fold at w itself) may be missed.
     pub fn count_solutions(&self, w: f64) -> Result<usize> {
         let hb = &self.hb;
-        let iso = hb.isolator();
-        let z = hb.z();
-        let mw2 = iso.m * w * w;
-        let cw = hb.c() * w;
-        let f0 = mw2 * z;
-        let el = hb.element();
-        let h = |u: f64| -> Result<f64> {
-            let f = el.fourier(u, crate::model::element::FourierMethod::Analytic)?;
-            Ok(((f.fs - mw2 * u) / f0).powi(2) + ((cw * u + f.fc) / f0).powi(2) - 1.0)
-        };
+        let (iso, z) = (hb.isolator(), hb.z());
+        let eq = self.amplitude_equation(w);
+        let h = |u: f64| -> Result<f64> { Ok(eq(u)?.2) };
         // B >= c w U, so every root has U <= m w Z / c (with viscous damping)
+        let (cw, f0) = (hb.c() * w, iso.m * w * w * z);
         let mut u_max = AMPLITUDE_CAP * z.max(iso.a);
         if cw > 0.0 {
             u_max = u_max.min(1.1 * f0 / cw);
