@@ -26,9 +26,7 @@
 
 use nalgebra::linalg::givens::GivensRotation;
 use nalgebra::linalg::householder;
-use nalgebra::{
-    Const, DMatrix, DVector, Dyn, Hessenberg, Reflection, Schur, Unit, Vector2, Vector3,
-};
+use nalgebra::{Const, DMatrix, Dyn, Hessenberg, Schur, Vector2, Vector3};
 use num_complex::Complex64;
 
 use crate::error::{invalid, QzsError, Result};
@@ -124,15 +122,17 @@ const HILL_SCHUR_MAX_ITER: usize = 10_000;
 /// `Schur::try_new(m, eps, max_niter)?.complex_eigenvalues()` (nalgebra 0.35), at a fraction of
 /// its cost: the same Hessenberg reduction and implicit double-shift QR sweeps, but without the
 /// orthogonal factor (neither assembled from the Hessenberg reflectors nor updated by the
-/// sweeps) and with each reflection applied only inside the active window `[start, end]`
-/// instead of to whole rows and columns of `T`.
+/// sweeps), with each reflection applied only inside the active window `[start, end]`
+/// instead of to whole rows and columns of `T`, and the sweeps on the raw column-major storage
+/// (no views, no workspace).
 ///
-/// Why the bits are the same: a reflection (rotation) updates each column (row) it touches
-/// from that column's (row's) own entries only, so restricting it to the window leaves every
-/// entry with both indices inside the window computed by the same operations; the deflation
-/// tests and the eigenvalue formulas read only such entries (entries of a later, higher window
-/// are never written by a sweep on a lower one, in either version). `None`: no convergence in
-/// `max_niter` sweeps (as `Schur::try_new`).
+/// Why the bits are the same: every entry is computed by the floating operations of nalgebra's
+/// routines in their order (see [`reflect_window`]); a reflection (rotation) updates each
+/// column (row) it touches from that column's (row's) own entries only, so restricting it to
+/// the window leaves every entry with both indices inside the window computed by the same
+/// operations; the deflation tests and the eigenvalue formulas read only such entries (entries
+/// of a later, higher window are never written by a sweep on a lower one, in either version).
+/// `None`: no convergence in `max_niter` sweeps (as `Schur::try_new`).
 pub fn schur_eigenvalues(
     mut m: DMatrix<f64>,
     eps: f64,
@@ -145,74 +145,24 @@ pub fn schur_eigenvalues(
         let s = Schur::try_new(m, eps, max_niter)?;
         return Some(s.complex_eigenvalues().iter().copied().collect());
     }
-    let amax = m.camax();
+    // nalgebra's `camax` (|first|, then `if a >= |x| { a } else { |x| }` in storage order)
+    let ms = m.as_slice();
+    let amax = ms[1..]
+        .iter()
+        .fold(ms[0].abs(), |a, x| if a >= x.abs() { a } else { x.abs() });
     if amax != 0.0 {
         m.unscale_mut(amax);
     }
     let mut t = Hessenberg::new(m).unpack_h();
-    let mut work = DVector::<f64>::zeros(dim);
     let mut niter = 0;
-    let (mut start, mut end) = delimit_subproblem(&mut t, eps, dim - 1);
+    let (mut start, mut end) = delimit_subproblem(t.as_mut_slice(), dim, eps, dim - 1);
     while end != start {
         let subdim = end - start + 1;
         if subdim > 2 {
-            let mm = end - 1;
-            let n = end;
-            let h11 = t[(start, start)];
-            let h12 = t[(start, start + 1)];
-            let h21 = t[(start + 1, start)];
-            let h22 = t[(start + 1, start + 1)];
-            let h32 = t[(start + 2, start + 1)];
-            let hnn = t[(n, n)];
-            let hmm = t[(mm, mm)];
-            let hnm = t[(n, mm)];
-            let hmn = t[(mm, n)];
-            let tra = hnn + hmm;
-            let det = hnn * hmm - hnm * hmn;
-            let mut axis = Vector3::new(
-                h11 * h11 + h12 * h21 - tra * h11 + det,
-                h21 * (h11 + h22 - tra),
-                h21 * h32,
-            );
-            for k in start..n - 1 {
-                let (norm, not_zero) = householder::reflection_axis_mut(&mut axis);
-                if not_zero {
-                    if k > start {
-                        t[(k, k - 1)] = norm;
-                        t[(k + 1, k - 1)] = 0.0;
-                        t[(k + 2, k - 1)] = 0.0;
-                    }
-                    let refl = Reflection::new(Unit::new_unchecked(axis), 0.0);
-                    let krows = (k + 4).min(end + 1);
-                    refl.reflect(&mut t.generic_view_mut((k, k), (Const::<3>, Dyn(end + 1 - k))));
-                    let mut w = work.rows_mut(0, krows - start);
-                    refl.reflect_rows(
-                        &mut t.generic_view_mut((start, k), (Dyn(krows - start), Const::<3>)),
-                        &mut w,
-                    );
-                }
-                axis.x = t[(k + 1, k)];
-                axis.y = t[(k + 2, k)];
-                if k < n - 2 {
-                    axis.z = t[(k + 3, k)];
-                }
-            }
-            let mut axis = Vector2::new(axis.x, axis.y);
-            let (norm, not_zero) = householder::reflection_axis_mut(&mut axis);
-            if not_zero {
-                let refl = Reflection::new(Unit::new_unchecked(axis), 0.0);
-                t[(mm, mm - 1)] = norm;
-                t[(n, mm - 1)] = 0.0;
-                refl.reflect(&mut t.generic_view_mut((mm, mm), (Const::<2>, Dyn(end + 1 - mm))));
-                let mut w = work.rows_mut(0, end + 1 - start);
-                refl.reflect_rows(
-                    &mut t.generic_view_mut((start, mm), (Dyn(end + 1 - start), Const::<2>)),
-                    &mut w,
-                );
-            }
+            double_shift_sweep(t.as_mut_slice(), dim, start, end);
         } else {
             // decouple the 2x2 block if it has real eigenvalues
-            if let Some(rot) = basis_2x2(&t, start) {
+            if let Some(rot) = basis_2x2(t.as_slice(), dim, start) {
                 let inv_rot = rot.inverse();
                 inv_rot.rotate(
                     &mut t.generic_view_mut((start, start), (Const::<2>, Dyn(end + 1 - start))),
@@ -228,7 +178,7 @@ pub fn schur_eigenvalues(
                 break;
             }
         }
-        let sub = delimit_subproblem(&mut t, eps, end);
+        let sub = delimit_subproblem(t.as_mut_slice(), dim, eps, end);
         start = sub.0;
         end = sub.1;
         niter += 1;
@@ -262,15 +212,144 @@ pub fn schur_eigenvalues(
     Some(out)
 }
 
-/// nalgebra's `delimit_subproblem` of the Schur iteration (the same tests, in the same order).
-fn delimit_subproblem(t: &mut DMatrix<f64>, eps: f64, end: usize) -> (usize, usize) {
+/// One implicit double-shift QR sweep of nalgebra's Schur iteration on the window `[start,
+/// end]` (more than 2 x 2) of the column-major `t` (dim x dim): the shifted first column, the
+/// 3-vector reflections that chase the bulge (`householder::reflection_axis_mut`, nalgebra's
+/// own) and the closing 2-vector one, each applied by [`reflect_window`].
+fn double_shift_sweep(t: &mut [f64], dim: usize, start: usize, end: usize) {
+    assert!(start + 2 <= end && end < dim && t.len() == dim * dim);
+    let p = t.as_mut_ptr();
+    // SAFETY: every entry read or written is (i, j) with i, j <= end < dim, at i + j dim
+    let e = |i: usize, j: usize| unsafe { p.add(i + j * dim) };
+    let (m, n) = (end - 1, end);
+    unsafe {
+        let h11 = *e(start, start);
+        let h12 = *e(start, start + 1);
+        let h21 = *e(start + 1, start);
+        let h22 = *e(start + 1, start + 1);
+        let h32 = *e(start + 2, start + 1);
+        let hnn = *e(n, n);
+        let hmm = *e(m, m);
+        let hnm = *e(n, m);
+        let hmn = *e(m, n);
+        let tra = hnn + hmm;
+        let det = hnn * hmm - hnm * hmn;
+        let mut axis = Vector3::new(
+            h11 * h11 + h12 * h21 - tra * h11 + det,
+            h21 * (h11 + h22 - tra),
+            h21 * h32,
+        );
+        for k in start..n - 1 {
+            let (norm, not_zero) = householder::reflection_axis_mut(&mut axis);
+            if not_zero {
+                if k > start {
+                    *e(k, k - 1) = norm;
+                    *e(k + 1, k - 1) = 0.0;
+                    *e(k + 2, k - 1) = 0.0;
+                }
+                let rows_end = (k + 4).min(end + 1);
+                reflect_window(p, dim, k, start, rows_end, end, [axis.x, axis.y, axis.z]);
+            }
+            axis.x = *e(k + 1, k);
+            axis.y = *e(k + 2, k);
+            if k < n - 2 {
+                axis.z = *e(k + 3, k);
+            }
+        }
+        let mut axis = Vector2::new(axis.x, axis.y);
+        let (norm, not_zero) = householder::reflection_axis_mut(&mut axis);
+        if not_zero {
+            *e(m, m - 1) = norm;
+            *e(n, m - 1) = 0.0;
+            reflect_window(p, dim, m, start, end + 1, end, [axis.x, axis.y]);
+        }
+    }
+}
+
+/// The reflection `I - 2 a a^T` of a sweep, applied from the left to rows `k..k+N` of columns
+/// `k..=end`, then from the right to columns `k..k+N` of rows `start..rows_end`, on the
+/// column-major `p` (dim x dim). The bits of nalgebra's `Reflection::reflect` (per column the
+/// fixed-size dot summed left to right, times -2, then the axpy `f a_i + x_i`) and
+/// `reflect_rows` (per row the dot as its gemv accumulates it, `x_0 a_0`, then `x_i a_i + w`,
+/// then gerc's axpy `(-2 a_i) w + x_i`; a row needs only its own entries, so the two passes are
+/// fused, and two rows are done side by side).
+///
+/// # Safety
+/// `start <= k`, `k + N <= end + 1`, `rows_end <= end + 1`, `end < dim`, `p` valid for dim x dim.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // the loops index the axis and the columns in step
+unsafe fn reflect_window<const N: usize>(
+    p: *mut f64,
+    dim: usize,
+    k: usize,
+    start: usize,
+    rows_end: usize,
+    end: usize,
+    a: [f64; N],
+) {
+    unsafe {
+        let col = |x: *mut f64| {
+            let mut d = a[0] * *x;
+            for i in 1..N {
+                d += a[i] * *x.add(i);
+            }
+            let f = d * -2.0;
+            for i in 0..N {
+                *x.add(i) += f * a[i];
+            }
+        };
+        let mut x = p.add(k + k * dim);
+        for _ in 0..(end + 1 - k) / 2 {
+            col(x);
+            col(x.add(dim));
+            x = x.wrapping_add(2 * dim);
+        }
+        if (end + 1 - k) % 2 == 1 {
+            col(x);
+        }
+        let b = a.map(|x| -2.0 * x);
+        let mut r = start;
+        while r + 1 < rows_end {
+            let x = p.add(r + k * dim);
+            let y: [[f64; 2]; N] = std::array::from_fn(|i| [*x.add(i * dim), *x.add(i * dim + 1)]);
+            let mut w = [y[0][0] * a[0], y[0][1] * a[0]];
+            for i in 1..N {
+                w = [y[i][0] * a[i] + w[0], y[i][1] * a[i] + w[1]];
+            }
+            for i in 0..N {
+                *x.add(i * dim) = y[i][0] + b[i] * w[0];
+                *x.add(i * dim + 1) = y[i][1] + b[i] * w[1];
+            }
+            r += 2;
+        }
+        if r < rows_end {
+            let x = p.add(r + k * dim);
+            let mut w = *x * a[0];
+            for i in 1..N {
+                w += *x.add(i * dim) * a[i];
+            }
+            for i in 0..N {
+                *x.add(i * dim) += b[i] * w;
+            }
+        }
+    }
+}
+
+/// nalgebra's `delimit_subproblem` of the Schur iteration (the same tests, in the same order),
+/// on the column-major `t` (dim x dim).
+fn delimit_subproblem(t: &mut [f64], dim: usize, eps: f64, end: usize) -> (usize, usize) {
+    assert!(end < dim && t.len() == dim * dim);
+    let p = t.as_mut_ptr();
+    // SAFETY: every entry read or written is (i, j) with i, j <= end < dim, at i + j dim
+    let e = |i: usize, j: usize| unsafe { p.add(i + j * dim) };
+    let small = |off: f64, i: usize| unsafe {
+        off <= eps * eps || off <= eps * ((*e(i, i)).abs() + (*e(i - 1, i - 1)).abs())
+    };
     let mut n = end;
-    let absolute_threshold = eps * eps;
     while n > 0 {
-        let m = n - 1;
-        let off = t[(n, m)].abs();
-        if off <= absolute_threshold || off <= eps * (t[(n, n)].abs() + t[(m, m)].abs()) {
-            t[(n, m)] = 0.0;
+        let off = unsafe { (*e(n, n - 1)).abs() };
+        if small(off, n) {
+            unsafe { *e(n, n - 1) = 0.0 };
         } else {
             break;
         }
@@ -281,14 +360,9 @@ fn delimit_subproblem(t: &mut DMatrix<f64>, eps: f64, end: usize) -> (usize, usi
     }
     let mut new_start = n - 1;
     while new_start > 0 {
-        let m = new_start - 1;
-        let off_diag = t[(new_start, m)];
-        let off = off_diag.abs();
-        if off_diag == 0.0
-            || off <= absolute_threshold
-            || off <= eps * (t[(new_start, new_start)].abs() + t[(m, m)].abs())
-        {
-            t[(new_start, m)] = 0.0;
+        let off_diag = unsafe { *e(new_start, new_start - 1) };
+        if off_diag == 0.0 || small(off_diag.abs(), new_start) {
+            unsafe { *e(new_start, new_start - 1) = 0.0 };
             break;
         }
         new_start -= 1;
@@ -298,8 +372,9 @@ fn delimit_subproblem(t: &mut DMatrix<f64>, eps: f64, end: usize) -> (usize, usi
 
 /// nalgebra's `compute_2x2_basis` on the block at (s, s): the rotation that triangulates a
 /// 2x2 block with real eigenvalues; `None` for complex ones or an already triangular block.
-fn basis_2x2(t: &DMatrix<f64>, s: usize) -> Option<GivensRotation<f64>> {
-    let (h00, h01, h10, h11) = (t[(s, s)], t[(s, s + 1)], t[(s + 1, s)], t[(s + 1, s + 1)]);
+fn basis_2x2(t: &[f64], dim: usize, s: usize) -> Option<GivensRotation<f64>> {
+    let d = s + s * dim;
+    let (h00, h01, h10, h11) = (t[d], t[d + dim], t[d + 1], t[d + dim + 1]);
     if h10 == 0.0 {
         return None;
     }
@@ -410,6 +485,17 @@ mod tests {
         }
         check(DMatrix::zeros(6, 6));
         check(DMatrix::identity(5, 5));
+        // already triangular (deflation everywhere) and badly scaled (entries 1e-24..1e24)
+        for n in [3usize, 8, 17] {
+            check(DMatrix::from_fn(
+                n,
+                n,
+                |i, j| if i <= j { rnd() } else { 0.0 },
+            ));
+            check(DMatrix::from_fn(n, n, |i, j| {
+                rnd() * 10f64.powi(3 * (i as i32 - j as i32).clamp(-8, 8))
+            }));
+        }
         // Hill companion matrices of random stiffness-like Jacobians (through hill_spectrum)
         for h in [1usize, 3, 5, 7] {
             let lay = Layout::full(h).unwrap();
