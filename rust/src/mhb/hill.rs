@@ -102,7 +102,7 @@ pub fn hill_spectrum(
         a[(n + is, n + ic)] += 2.0 * kf;
         a[(n + ic, n + is)] -= 2.0 * kf;
     }
-    if a.iter().any(|v| !v.is_finite()) {
+    if a.as_slice().iter().any(|v| !v.is_finite()) {
         return invalid("jac", f64::NAN, "finite Jacobian entries");
     }
     schur_eigenvalues(a, HILL_SCHUR_EPS, HILL_SCHUR_MAX_ITER).ok_or_else(|| {
