@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 import qzsfric as qf
+from _exact_csv import read_csv
 
 
 def _run(*args):
@@ -83,10 +84,9 @@ def test_reproduce_quick_end_to_end(tmp_path):
         "fig15",
     ]
     assert [f.split("_")[0] for f in figs] == expected
-    import pandas as pd
 
     for stem in figs:
-        df = pd.read_csv(tmp_path / f"{stem}.csv", float_precision="round_trip")
+        df = read_csv(tmp_path / f"{stem}.csv")
         assert len(df) > 0 and df.shape[1] >= 2, stem
         params = json.loads((tmp_path / f"{stem}.parameters.json").read_text())
         assert params, stem
@@ -134,7 +134,7 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
     )
     r = _run("frf", "--config", str(cfg))
     assert r.returncode == 0, r.stderr
-    df = __import__("pandas").read_csv(tmp_path / "frf" / "frf.csv", float_precision="round_trip")
+    df = read_csv(tmp_path / "frf" / "frf.csv")
     res = qf.frf(
         qf.Isolator.paper().replace(slip_force=20.0),
         0.05 * 0.08,
@@ -157,7 +157,7 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
     short = ["--step", "2", "--settle-cycles", "2", "--record-cycles", "2"]
     r = _run("sweep", "--out", str(tmp_path / "sw"), *short)
     assert r.returncode == 0, r.stderr
-    sw = __import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv", float_precision="round_trip")
+    sw = read_csv(tmp_path / "sw" / "sweep.csv")
     assert len(sw) == 47
     # the CSV holds the library's sweep (itself checked against a separate integrator)
     ref = qf.stepped_sine(qf.Isolator.paper(), 0.055 * 0.08, qf.paper_omegas(step=2.0), 2, 2)
@@ -176,9 +176,7 @@ def test_frf_sweep_random_commands_and_config(tmp_path):
     # difference of two rtol-1e-8 integrations (1e-4 relative; measured ~1e-6).
     r = _run("sweep", "--out", str(tmp_path / "sw5"), *short, "--method", "dopri5")
     assert r.returncode == 0, r.stderr
-    sw5 = __import__("pandas").read_csv(
-        tmp_path / "sw5" / "sweep.csv", float_precision="round_trip"
-    )
+    sw5 = read_csv(tmp_path / "sw5" / "sweep.csv")
     np.testing.assert_allclose(sw5["X_max_m"], sw["X_max_m"], rtol=1e-4)
     r = _run("sweep", "--out", str(tmp_path / "sw6"), "--method", "rk4")
     assert r.returncode == 2 and "--method: invalid choice" in r.stderr

@@ -6,9 +6,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 import qzsfric as qf
+from _exact_csv import read_csv
 from qzsfric.cli import main
 
 xr = pytest.importorskip("xarray")
@@ -48,7 +48,7 @@ def test_design_example_is_printed_and_runs(tmp_path, capsys):
     assert (out / "pareto_front.png").stat().st_size > 5000
     # round-trip parsing: the CSV holds shortest-repr floats, which the default parser of
     # pandas 2.x may read one ulp off (pandas 3 reads them exactly)
-    front = pd.read_csv(out / "pareto_front.csv", float_precision="round_trip")
+    front = read_csv(out / "pareto_front.csv")
     worst = want[["peak_T_abs", "stroke"]].max(dim="Zhat")
     ok = (
         (want["isolation_onset"] <= 60.0).all(dim="Zhat")

@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 import qzsfric as qf
+from _exact_csv import read_csv
 from scipy.optimize import brentq
 
 try:
@@ -76,7 +76,7 @@ def test_frf_example_reproduces_the_papers_stick_slip_range(tmp_path):
         assert (tmp_path / name).stat().st_size > 0, name
     cfg = tomllib.loads(_example("frf").read_text())
     iso = qf.Isolator(**cfg["isolator"])
-    df = pd.read_csv(tmp_path / "frf.csv", float_precision="round_trip")
+    df = read_csv(tmp_path / "frf.csv")
     Omega, T_abs = _col(df, "omega") / iso.omega_n, _col(df, "T_abs")
     assert np.all(np.isfinite(T_abs)) and np.all(T_abs > 0)
     ex = cfg["excitation"]
@@ -99,7 +99,7 @@ def test_sweep_example_agrees_with_harmonic_balance(tmp_path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "sweep.png").stat().st_size > 0
-    df = pd.read_csv(tmp_path / "sweep.csv", float_precision="round_trip")
+    df = read_csv(tmp_path / "sweep.csv")
     omega, T_abs = _col(df, "omega"), _col(df, "T_abs_first_harmonic")
     assert len(omega) == 21  # 20, 22, ..., 40, 38, ..., 20
     # Above the jump-down (Omega > 0.19) the harmonic-balance branch is unique: the first
@@ -122,8 +122,8 @@ def test_random_example_isolates_and_satisfies_parseval(tmp_path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "psd.png").stat().st_size > 0
-    psd = pd.read_csv(tmp_path / "psd.csv", float_precision="round_trip")
-    runs = pd.read_csv(tmp_path / "runs.csv", float_precision="round_trip")
+    psd = read_csv(tmp_path / "psd.csv")
+    runs = read_csv(tmp_path / "runs.csv")
     assert len(runs) == 2
     f, S = psd.iloc[:, 0].to_numpy(), psd.iloc[:, 1].to_numpy()
     assert np.all(S >= 0) and np.all(np.isfinite(S))
@@ -145,7 +145,7 @@ def test_element_example_matches_the_closed_form_dissipation(tmp_path):
     assert (tmp_path / "hysteresis_loops.png").stat().st_size > 0
     cfg = tomllib.loads(_example("element").read_text())
     p = cfg["isolator"]
-    df = pd.read_csv(tmp_path / "fourier_coefficients.csv", float_precision="round_trip")
+    df = read_csv(tmp_path / "fourier_coefficients.csv")
     U, fc = _col(df, "U"), _col(df, "f_c")
     assert len(U) == cfg["numerics"]["grid"]
 

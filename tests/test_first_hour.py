@@ -18,9 +18,9 @@ import termios
 import warnings
 
 import numpy as np
-import pandas as pd
 import pytest
 import qzsfric as qf
+from _exact_csv import read_csv
 from qzsfric.cli import _load_config, build_parser
 
 try:
@@ -167,7 +167,7 @@ def test_psd_and_rms_in_one_unit_convention(reproduced):
     ax15 = figs["fig15_response_psd"].axes[0]
     assert ax15.get_ylabel() == "acceleration PSD [(m/s^2)^2/Hz]"
     assert all("m/s^2" in t and " g" not in t for t in _legend_texts(ax15))
-    df = pd.read_csv(out / "fig14_random_base_acceleration.csv", float_precision="round_trip")
+    df = read_csv(out / "fig14_random_base_acceleration.csv")
     assert {"psd_m2_s-4_per_Hz", "acc_m_s2"} <= set(df.columns)
     # the S0 line sits at S0 in (m/s^2)^2/Hz, and the in-band Welch level is S0 within 3 %
     # (one 20 s record, 4096-sample segments: 47 averages x ~400 bins; measured 1 %)
@@ -199,7 +199,7 @@ def test_summary_says_window_edge_where_a_maximum_is_not_a_peak(reproduced):
 def test_frf_csv_has_units_and_real_floquet_columns(tmp_path):
     r = _run("frf", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
-    df = pd.read_csv(tmp_path / "frf.csv", float_precision="round_trip")
+    df = read_csv(tmp_path / "frf.csv")
     for col in ("omega_rad_s", "Omega", "U_m", "T_abs", "floquet1_re_1_per_s"):
         assert col in df.columns, df.columns
     assert all(df[c].dtype.kind in "fbi" for c in df.columns), df.dtypes  # one number per cell
@@ -215,7 +215,7 @@ def test_sweep_csv_is_self_describing_and_message_counts_steps(tmp_path):
     short += ["--settle-cycles", "2", "--record-cycles", "2"]
     r = _run("sweep", "--out", str(tmp_path), *short)
     assert r.returncode == 0, r.stderr
-    df = pd.read_csv(tmp_path / "sweep.csv", float_precision="round_trip")
+    df = read_csv(tmp_path / "sweep.csv")
     oms = qf.paper_omegas(20.0, 30.0, 2.0)
     assert list(df["direction"]) == ["up"] * 6 + ["down"] * 5
     np.testing.assert_array_equal(df["omega_rad_s"], oms)
@@ -508,6 +508,6 @@ def test_frf_example_runs(tmp_path):
     cfg.write_text(_run("frf", "--example").stdout)
     r = _run("frf", "--config", str(cfg), "--out", str(tmp_path / "o"))
     assert r.returncode == 0, r.stderr
-    df = pd.read_csv(tmp_path / "o" / "frf.csv", float_precision="round_trip")
+    df = read_csv(tmp_path / "o" / "frf.csv")
     ref = qf.frf(PAPER, 0.055 * PAPER.a, omega=(0.02 * PAPER.omega_n, 0.4 * PAPER.omega_n))
     np.testing.assert_array_equal(df["T_abs"].to_numpy(), ref.T_abs)

@@ -4,9 +4,9 @@ against the steady-ratchet harmonic balance, and the sink rate against a direct 
 
 import matplotlib
 import numpy as np
-import pandas as pd
 import pytest
 import qzsfric as qf
+from _exact_csv import read_csv
 from qzsfric import _reproduce_deadweight as dw
 from qzsfric import reproduce as rp
 from qzsfric.timedomain import paper_omegas
@@ -48,11 +48,11 @@ def test_csv_columns_and_summary_rows(quick_run):
         ],
     }
     for stem, cols in expected.items():
-        df = pd.read_csv(out / f"{stem}.csv", float_precision="round_trip")
+        df = read_csv(out / f"{stem}.csv")
         assert len(df) > 0, stem
         for c in cols:
             assert c in df.columns, (stem, c)
-    sink = pd.read_csv(out / "deadweight_sink_rate.csv", float_precision="round_trip")
+    sink = read_csv(out / "deadweight_sink_rate.csv")
     # the slider position at the four wander times, with and without the static load
     assert sum(c.startswith("w_m@t=") for c in sink.columns) == 4
     assert sum(c.startswith("no_load_w_m@t=") for c in sink.columns) == 4
@@ -83,7 +83,7 @@ def test_sweep_drift_agrees_with_harmonic_balance(quick_run):
     continued branch would be off by up to 5e-2 at that step.
     """
     R, out = quick_run
-    df = pd.read_csv(out / "deadweight_sweep_drift.csv", float_precision="round_trip")
+    df = read_csv(out / "deadweight_sweep_drift.csv")
     iso = qf.Isolator.paper().with_deadweight()
     wn = iso.omega_n
     Z = dw.ZHAT_FIG5 * iso.a
@@ -125,7 +125,7 @@ def test_sink_rate_equals_direct_monte_carlo(quick_run):
     (bit for bit in the integrator; 1e-12 relative allows for the CSV's decimal round trip)."""
     R, out = quick_run
     assert (R.n_runs, R.duration) == (4, 20.0)
-    df = pd.read_csv(out / "deadweight_sink_rate.csv", float_precision="round_trip")
+    df = read_csv(out / "deadweight_sink_rate.csv")
     iso = qf.Isolator.paper().with_deadweight()
     kw = dict(duration=20.0, seed=1, transient=2.0, nperseg=4096, progress=False)
     mc = qf.monte_carlo(iso, 4, qf.g2_per_hz(0.1), **kw)
