@@ -157,3 +157,24 @@ def test_ratchet_free_amplitude_bad_input():
         qf.ratchet_free_amplitude(DEAD.replace(payload_mismatch=0.5), 10.0)
     z = qf.ratchet_free_amplitude(DEAD, np.array([[0.1, 0.2]]) * WN)
     assert z.shape == (1, 2)
+
+
+def test_start_near_a_superharmonic_resonance_comes_from_fewer_orders():
+    """At 12.3 rad/s (Omega 0.087, Zhat 0.055) Newton on the H = 7 ratchet balance does not
+    converge from the single-harmonic guess, while H = 6 does; the start then comes from the
+    H = 6 solution. The start point's drift per cycle against 60 cycles of the separately
+    written integrator started on it: the bound 1e-3 of the harmonic truncation at H = 7, as
+    above (measured 5.3e-5)."""
+    om = 12.3
+    opt = qf.ContinuationOptions(refine=False)
+    r = qf.frf(DEAD, Z, omega=(om, om * (1 + 1e-9)), harmonics=7, full_harmonics=True, options=opt)
+    assert r.omega[0] == om and r.stable[0] and not r.stuck[0]
+    c = r.coefficients[0]
+    u0 = c[2::2].sum()
+    ud0 = om * sum(k * c[2 * k - 1] for k in range(1, 8)) - Z * om
+    ud0 += r.drift_per_cycle[0] * om / (2 * math.pi)
+    d, per, _ = harmonic_drift(DEAD, Z, om, 60, 10, initial=(u0, ud0, u0))
+    assert np.std(per) < 1e-6 * abs(d)
+    rel = abs(r.drift_per_cycle[0] / d - 1)
+    print(f"start at {om} rad/s: drift {r.drift_per_cycle[0]:.6e} m, TI {d:.6e} m, {rel:.1e}")
+    assert rel < 1e-3

@@ -271,6 +271,42 @@ impl Dense {
         self.start_from(p, y0, cap, what, opt, poll)
     }
 
+    /// `first` (a start) unless it failed to converge on a layout `lay` of more than one order;
+    /// then the start from `below(lower)`, the same balance's start without the highest order
+    /// (itself falling back in turn), embedded into `lay` and corrected; `first` again when
+    /// that fails too. Near a superharmonic resonance the single-harmonic guess can lie outside
+    /// Newton's basin of the full balance while the balance one order down still converges
+    /// from it, and its solution is close to the full one.
+    pub(crate) fn or_from_below<P, E>(
+        &self,
+        p: &P,
+        first: Result<(Corr<E>, ())>,
+        below: impl FnOnce(Layout, &mut Poll) -> Result<(Corr<E>, ())>,
+        (lay, cap, what): (&Layout, usize, &str),
+        opt: &cont::ContinuationOptions,
+        poll: &mut Poll,
+    ) -> Result<(Corr<E>, ())>
+    where
+        P: BranchProblem<V = DVector<f64>, Eval = Scaled<E>, Side = ()>,
+    {
+        if !matches!(first, Err(QzsError::Newton { .. })) || lay.orders.len() < 2 {
+            return first;
+        }
+        let lower = Layout {
+            orders: lay.orders[..lay.orders.len() - 1].to_vec(),
+            mean: lay.mean,
+        };
+        let c = match below(lower.clone(), poll) {
+            Ok((c, ())) => c,
+            Err(QzsError::Newton { .. }) => return first,
+            Err(e) => return Err(e), // cancelled, or an error that is not about convergence
+        };
+        let mut y0 = embed(&lower, lay, &c.y.as_slice()[..lower.len()]);
+        y0.push(c.y[lower.len()]);
+        self.start_from(p, DVector::from_vec(y0), cap, what, opt, poll)
+            .or(first)
+    }
+
     /// [`Dense::start`] from the scaled guess `y0` (at omega = w_min).
     pub(crate) fn start_from<P, E>(
         &self,
@@ -524,28 +560,14 @@ impl BranchProblem for MhbContinuation {
         let first = self
             .d
             .start(self, self.mhb.isolator(), 100, what, opt, poll);
-        let lay = self.mhb.layout();
-        if !matches!(first, Err(QzsError::Newton { .. })) || lay.orders.len() < 2 {
-            return first;
-        }
-        let lower = Layout {
-            orders: lay.orders[..lay.orders.len() - 1].to_vec(),
-            mean: lay.mean,
-        };
         let m = &self.mhb;
-        let below = Mhb::new(m.isolator(), m.z(), lower.clone(), m.samples())
-            .and_then(|mb| MhbContinuation::new(mb, self.d.ws))
-            .and_then(|c| c.start(opt, poll));
-        let c = match below {
-            Ok((c, ())) => c,
-            Err(QzsError::Newton { .. }) => return first,
-            Err(e) => return Err(e), // cancelled, or an error that is not about convergence
+        let below = |lower: Layout, poll: &mut Poll| {
+            Mhb::new(m.isolator(), m.z(), lower, m.samples())
+                .and_then(|mb| MhbContinuation::new(mb, self.d.ws))
+                .and_then(|c| c.start(opt, poll))
         };
-        let mut y0 = embed(&lower, lay, &c.y.as_slice()[..lower.len()]);
-        y0.push(c.y[lower.len()]);
         self.d
-            .start_from(self, DVector::from_vec(y0), 100, what, opt, poll)
-            .or(first)
+            .or_from_below(self, first, below, (m.layout(), 100, what), opt, poll)
     }
     fn solutions_at_start(&self, opt: &MhbOptions) -> Result<usize> {
         self.d.solutions_at_start(self.mhb.isolator(), opt)

@@ -307,8 +307,17 @@ impl BranchProblem for RatchetContinuation {
     }
     fn start(&self, opt: &cont::ContinuationOptions, poll: &mut Poll) -> Result<(Corr, ())> {
         // damped Newton: at most 200 iterations
-        let iso = self.pr.mhb().isolator();
-        self.d.start(self, iso, 200, "ratchet", opt, poll)
+        let (m, what) = (self.pr.mhb(), "ratchet");
+        let first = self.d.start(self, m.isolator(), 200, what, opt, poll);
+        let load = 0.5 * (m.thresholds().f_up + m.thresholds().f_dn);
+        let below = |lower: Layout, poll: &mut Poll| {
+            Mhb::new(m.isolator(), m.z(), lower, m.samples())
+                .and_then(|mb| Ratchet::new(mb, load, self.pr.dw()))
+                .and_then(|pr| RatchetContinuation::new(pr, self.d.ws))
+                .and_then(|c| c.start(opt, poll))
+        };
+        self.d
+            .or_from_below(self, first, below, (m.layout(), 200, what), opt, poll)
     }
     fn solutions_at_start(&self, opt: &cont::ContinuationOptions) -> Result<usize> {
         self.d.solutions_at_start(self.pr.mhb().isolator(), opt)
