@@ -71,6 +71,7 @@ def hb_drift_at(iso: Isolator, Z: float, omega: np.ndarray, h: int) -> np.ndarra
             full_harmonics=True,
             options=opt,
             warn=False,
+            stability=False,  # the continued branch over the window is stable throughout
         )
         j = int(np.argmin(np.abs(r.omega - w)))
         out[i] = r.drift_per_cycle[j]
