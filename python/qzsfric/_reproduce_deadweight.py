@@ -61,8 +61,10 @@ def hb_drift_at(iso: Isolator, Z: float, omega: np.ndarray, h: int) -> np.ndarra
     drift grows fastest.
     """
     opt = ContinuationOptions(refine=False)
-    out = np.empty(len(omega))
-    for i, w in enumerate(np.asarray(omega, dtype=float)):
+    # a sweep visits each frequency twice (up and down): solve each once
+    uniq, back = np.unique(np.asarray(omega, dtype=float), return_inverse=True)
+    out = np.empty(len(uniq))
+    for i, w in enumerate(uniq):
         r = frf(
             iso,
             Z,
@@ -75,7 +77,7 @@ def hb_drift_at(iso: Isolator, Z: float, omega: np.ndarray, h: int) -> np.ndarra
         )
         j = int(np.argmin(np.abs(r.omega - w)))
         out[i] = r.drift_per_cycle[j]
-    return out
+    return out[back.reshape(-1)]
 
 
 def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
