@@ -167,3 +167,18 @@ def test_sweep_drift_solver_converges_on_the_full_resolution_grid():
     first = np.diff(nz, prepend=-2) > 1  # the first ratchet frequency after a stuck stretch
     assert rel[first].max() < 1e-1, rel[first].max()
     assert rel[~first].max() < 2e-2, rel[~first].max()
+
+
+@pytest.mark.parametrize("Om", [0.02, 0.172, 0.4])
+def test_smallest_safe_slip_force_is_the_boundary(Om):
+    """The summary's smallest safe slip force: at it the ratchet-free amplitude (itself checked
+    against a multi-harmonic balance of the stuck oscillator) reaches Zhat = 0.065, and 1e-7
+    below it (100 times the root's tolerance of 1e-9 of the static load) it does not."""
+    iso = qf.Isolator.paper().with_deadweight()
+    om = Om * iso.omega_n
+    z_max = dw.ZHAT_RANGE[1] * iso.a
+    sf = dw.smallest_safe_slip_force(iso, om, z_max)
+    assert iso.static_load < sf < np.inf
+    amp = qf.ratchet_free_amplitude
+    assert float(amp(iso.replace(slip_force=sf), om)) >= z_max
+    assert float(amp(iso.replace(slip_force=sf - 1e-7 * iso.static_load), om)) < z_max

@@ -34,20 +34,29 @@ MC_NPERSEG = 4096
 
 def smallest_safe_slip_force(iso: Isolator, omega: float, z_max: float) -> float:
     """Smallest slip force [N] (> static_load) with ratchet_free_amplitude >= z_max at omega,
-    by bisection on the slip force (the boundary grows with it)."""
+    to 1e-9 of the static load, on the safe side (the amplitude at the returned force is
+    >= z_max). Brent's method on the bracket that doubles the slip force until it holds (the
+    boundary grows with the slip force): 12-21 amplitude evaluations where bisection to the
+    same tolerance takes about 35."""
+    from scipy.optimize import brentq
+
     lo = iso.static_load * (1 + 1e-9) + 1e-9
+
+    def excess(slip_force: float) -> float:
+        return float(ratchet_free_amplitude(iso.replace(slip_force=slip_force), omega)) - z_max
+
+    if excess(lo) >= 0:
+        return lo
     hi = max(2.0 * iso.slip_force, lo * 2)
-    while float(ratchet_free_amplitude(iso.replace(slip_force=hi), omega)) < z_max:
+    while excess(hi) < 0:
         hi *= 2.0
         if hi > 1e6 * iso.slip_force:
             return float("inf")
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        if float(ratchet_free_amplitude(iso.replace(slip_force=mid), omega)) >= z_max:
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    tol = 1e-9 * lo
+    r = float(brentq(excess, lo, hi, xtol=tol, rtol=1e-12))
+    while excess(r) < 0:  # Brent's answer may sit within tol below the root
+        r += tol
+    return r
 
 
 def hb_drift_at(iso: Isolator, Z: float, omega: np.ndarray, h: int) -> np.ndarray:
