@@ -338,5 +338,5 @@ def deadweight_section(R: Any, iso0: Isolator, quick: bool) -> None:
         "smallest slip force keeping Zhat <= 0.065 ratchet-free (not in the paper)",
         "10 N (Table 1)",
         f"{np.nanmin(sf):.1f} .. {np.nanmax(sf):.1f} N over Omega 0.02-0.40",
-        "per frequency, bisection on the slip force",
+        "per frequency, root of the boundary in the slip force (Brent, to 1e-9 of the static load)",
     )
