@@ -428,6 +428,27 @@ macro_rules! dense_branch_items {
         fn kink_kind(&self, p: &Self::Point) -> Option<bool> {
             p.corner.as_ref().map(|c| c.onset)
         }
+        fn kink_before(
+            &self,
+            p: &Self::Point,
+            pred: &DVector<f64>,
+            ds: f64,
+            _orient: f64,
+            opt: &$crate::cont::ContinuationOptions,
+            poll: &mut $crate::poll::Poll,
+        ) -> Result<$crate::cont::Kink<Self::Point>> {
+            $crate::mhb::continuation::corner_before(self, p, pred, ds, opt, poll)
+        }
+        fn kink_after(
+            &self,
+            p: &Self::Point,
+            c: &$crate::cont::CorrectedOf<Self>,
+            _orient: f64,
+            opt: &$crate::cont::ContinuationOptions,
+            poll: &mut $crate::poll::Poll,
+        ) -> Result<$crate::cont::Kink<Self::Point>> {
+            $crate::mhb::continuation::corner_after(self, p, c, opt, poll)
+        }
         fn first_harmonic(&self) -> usize {
             self.d.i1.unwrap_or(0)
         }
@@ -597,60 +618,10 @@ impl BranchProblem for MhbContinuation {
         }
         (self.slip_gap(e.u_max - e.u_min), row)
     }
-    fn kink_before(
-        &self,
-        p: &MhbPoint,
-        pred: &DVector<f64>,
-        ds: f64,
-        _orient: f64,
-        opt: &MhbOptions,
-        poll: &mut Poll,
-    ) -> Result<Kink<MhbPoint>> {
-        if !self.mhb.thresholds().s_up.is_finite() {
-            return Ok(Kink::None);
-        }
-        // The half range of u moves by at most max|du| <= sqrt(orders) |dq|_2 over the step
-        // (Cauchy-Schwarz over the orders; the mean does not move it), and |dq| <= Z ds
-        let gp = self.slip_gap(2.0 * p.u_half_range);
-        let orders = self.mhb.layout().orders.len() as f64;
-        if gp.abs() > orders.sqrt() * ds {
-            return Ok(Kink::None);
-        }
-        // the range of u at the predictor from its samples (a trigger and a first guess: a
-        // crossing it misses by the sampling of the extremes is caught after the corrector)
-        let (q, _) = self.d.physical(pred);
-        let v = self.mhb.sample_values(&self.mhb.relative(&q));
-        let g = self.slip_gap(v.max() - v.min());
-        if (g > 0.0) != leaves_stuck(p) {
-            return Ok(Kink::None);
-        }
-        let frac = (gp / (gp - g)).clamp(0.0, 1.0);
-        self.find_kink(p, &p.y + &p.t * (frac * ds), opt.max_iter, poll)
-    }
-    fn kink_after(
-        &self,
-        p: &MhbPoint,
-        c: &Corr<MhbEval>,
-        _orient: f64,
-        opt: &MhbOptions,
-        poll: &mut Poll,
-    ) -> Result<Kink<MhbPoint>> {
-        let e = Dense::phys(c)?;
-        if !self.mhb.thresholds().s_up.is_finite() || e.stuck == leaves_stuck(p) {
-            return Ok(Kink::None);
-        }
-        let (gp, g) = (
-            self.slip_gap(2.0 * p.u_half_range),
-            self.slip_gap(e.u_max - e.u_min),
-        );
-        let frac = (gp / (gp - g)).clamp(0.0, 1.0);
-        let guess = &p.y + (&c.y - &p.y) * frac;
-        self.find_kink(p, guess, opt.max_iter, poll)
-    }
 }
 
 /// Does the branch leave `p` on the stuck side (a plain point: is it stuck)?
-fn leaves_stuck<X>(p: &MhbPoint<X>) -> bool {
+pub(crate) fn leaves_stuck<X>(p: &MhbPoint<X>) -> bool {
     p.corner.as_ref().map_or(p.stuck, |c| !c.onset)
 }
 
@@ -659,6 +630,193 @@ fn leaves_stuck<X>(p: &MhbPoint<X>) -> bool {
 /// slip arcs, ~sqrt(g): 1e-12 leaves ~1e-6 in the corner's leaving tangent and exponents, far
 /// above the rounding of g (~1e-16).
 const CORNER_SIDE_GAP: f64 = 1e-12;
+
+/// What a dense branch with slip corners supplies to the one kink finder of both dense
+/// branches ([`corner_before`], [`corner_after`], [`find_kink`]; the problem's
+/// [`BranchProblem::constraint`] is the slip gap `g` (scaled by Z, positive while slipping) with
+/// its gradient row in the scaled unknowns): the gap of a branch point, of an evaluation and
+/// (cheaply, a trigger) at a predictor, the bound on its change per unit step, the stuck flag
+/// of an evaluation, how a point is built and Hill on either side.
+pub(crate) trait Corners<E, X>:
+    BranchProblem<V = DVector<f64>, Eval = Scaled<E>, Point = MhbPoint<X>, Side = ()>
+{
+    /// The shared scaling and switches.
+    fn dense(&self) -> &Dense;
+    /// Can the branch have a corner at all (a finite slip threshold)?
+    fn has_corners(&self) -> bool;
+    /// The slip gap of a branch point (of its arriving side at a corner: ~0 there).
+    fn point_gap(&self, p: &MhbPoint<X>) -> f64;
+    /// The slip gap of an evaluation.
+    fn eval_gap(&self, e: &E) -> f64;
+    /// The slip gap at the scaled predictor `y` from the samples (a trigger and a first guess:
+    /// a crossing it misses by the sampling of the extremes is caught after the corrector).
+    fn predicted_gap(&self, y: &DVector<f64>) -> f64;
+    /// `L` with `|g(y + ds t) - g(y)| <= L ds` to first order for a unit `t`.
+    fn gap_rate(&self) -> f64;
+    /// Is the element stuck at this evaluation (the gap <= 0, up to the flag's own rounding)?
+    fn stuck(&self, e: &E) -> bool;
+    /// The point of `c` with leaving tangent `t`, without Hill, sampling check or signals.
+    fn bare_point(&self, c: &Corr<E>, t: DVector<f64>) -> Result<MhbPoint<X>>;
+    /// Hill at the scaled `y` with its evaluation `e` (one side of a corner).
+    fn side_hill(&self, y: &DVector<f64>, e: &E) -> Result<crate::mhb::hill::HillFloquet>;
+    /// The sampling check (when on) and the peak-to-peak signals of a corner point.
+    fn finish(&self, k: &mut MhbPoint<X>) -> Result<()>;
+}
+
+/// Kink hook before the corrector: a corner ahead within the step `ds` from `p` along `t_out`
+/// when the gap could reach zero over it and the predictor is on the other side.
+pub(crate) fn corner_before<E, X, P: Corners<E, X>>(
+    prob: &P,
+    p: &MhbPoint<X>,
+    pred: &DVector<f64>,
+    ds: f64,
+    opt: &cont::ContinuationOptions,
+    poll: &mut Poll,
+) -> Result<Kink<MhbPoint<X>>>
+where
+    X: Clone,
+    E: Clone,
+{
+    if !prob.has_corners() {
+        return Ok(Kink::None);
+    }
+    let gp = prob.point_gap(p);
+    if gp.abs() > prob.gap_rate() * ds {
+        return Ok(Kink::None);
+    }
+    let g = prob.predicted_gap(pred);
+    if (g > 0.0) != leaves_stuck(p) {
+        return Ok(Kink::None);
+    }
+    let frac = (gp / (gp - g)).clamp(0.0, 1.0);
+    find_kink(prob, p, &p.y + &p.t * (frac * ds), opt.max_iter, poll)
+}
+
+/// Kink hook after a converged corrector run `c` from `p` that landed on the other side.
+pub(crate) fn corner_after<E, X, P: Corners<E, X>>(
+    prob: &P,
+    p: &MhbPoint<X>,
+    c: &Corr<E>,
+    opt: &cont::ContinuationOptions,
+    poll: &mut Poll,
+) -> Result<Kink<MhbPoint<X>>>
+where
+    X: Clone,
+    E: Clone,
+{
+    let e = Dense::phys(c)?;
+    if !prob.has_corners() || prob.stuck(e) == leaves_stuck(p) {
+        return Ok(Kink::None);
+    }
+    let (gp, g) = (prob.point_gap(p), prob.eval_gap(e));
+    let frac = (gp / (gp - g)).clamp(0.0, 1.0);
+    let guess = &p.y + (&c.y - &p.y) * frac;
+    find_kink(prob, p, guess, opt.max_iter, poll)
+}
+
+/// The corner of the branch between `p` and the next point, from `guess`: the corrector on
+/// `[R; g] = 0` (g the slip gap, [`BranchProblem::constraint`]), then both one-sided tangents
+/// and Hill from evaluations just off it on either side. Failed (the step is halved) when the
+/// corrector fails, the corner is not ahead of `p` or the branch does not arrive smoothly from
+/// `p`; None when it is `p` itself (a corner just inserted).
+pub(crate) fn find_kink<E, X, P: Corners<E, X>>(
+    prob: &P,
+    p: &MhbPoint<X>,
+    guess: DVector<f64>,
+    max_iter: usize,
+    poll: &mut Poll,
+) -> Result<Kink<MhbPoint<X>>>
+where
+    X: Clone,
+    E: Clone,
+{
+    let c = cont::correct(prob, guess, Constraint::Problem, (), 2 * max_iter, poll)?;
+    if !c.converged {
+        return Ok(Kink::Failed);
+    }
+    let step = &c.y - &p.y;
+    if p.corner.is_some() && step.amax() <= cont::CORNER_TOL {
+        return Ok(Kink::None);
+    }
+    if p.t.dot(&step) <= 0.0 {
+        return Ok(Kink::Failed);
+    }
+    let (g, row) = prob.constraint(&c.y, c.eval.as_ref().expect("converged"));
+    let rr = row.norm_squared();
+    // one-sided evaluation at slip gap `target`, its tangent oriented like `t_prev`
+    let side = |target: f64, t_prev: &DVector<f64>| -> Result<Option<_>> {
+        let y = &c.y + &row * ((target - g) / rr);
+        let e = prob.eval(&y, ())?;
+        if prob.stuck(&e.phys) != (target < 0.0) {
+            return Ok(None);
+        }
+        Ok(cont::dense_tangent(&e.js, t_prev).map(|t| (y, e, t)))
+    };
+    let arrives_stuck = leaves_stuck(p);
+    let gap_in = if arrives_stuck { -1.0 } else { 1.0 } * CORNER_SIDE_GAP;
+    let Some((y_in, e_in, t_in)) = side(gap_in, &p.t)? else {
+        return Ok(Kink::Failed);
+    };
+    // the branch must arrive smoothly from p (no jump to another branch)
+    if t_in.dot(&p.t) < 0.5 {
+        return Ok(Kink::Failed);
+    }
+    let Some((y_out, e_out, t_out)) = side(-gap_in, &t_in)? else {
+        return Ok(Kink::Failed);
+    };
+    let mut k = prob.bare_point(&c, t_out)?;
+    k.stuck = true;
+    let mut max_re_out = f64::NAN;
+    if prob.dense().hill {
+        k.set_hill(prob.side_hill(&y_in, &e_in.phys)?);
+        max_re_out = prob.side_hill(&y_out, &e_out.phys)?.max_re;
+    }
+    prob.finish(&mut k)?;
+    k.corner = Some(Box::new(Corner {
+        t_in,
+        max_re_out,
+        onset: arrives_stuck,
+    }));
+    Ok(Kink::Found(k))
+}
+
+impl Corners<MhbEval, ()> for MhbContinuation {
+    fn dense(&self) -> &Dense {
+        &self.d
+    }
+    fn has_corners(&self) -> bool {
+        self.mhb.thresholds().s_up.is_finite()
+    }
+    fn point_gap(&self, p: &MhbPoint) -> f64 {
+        self.slip_gap(2.0 * p.u_half_range)
+    }
+    fn eval_gap(&self, e: &MhbEval) -> f64 {
+        self.slip_gap(e.u_max - e.u_min)
+    }
+    fn predicted_gap(&self, y: &DVector<f64>) -> f64 {
+        let (q, _) = self.d.physical(y);
+        let v = self.mhb.sample_values(&self.mhb.relative(&q));
+        self.slip_gap(v.max() - v.min())
+    }
+    /// The half range of u moves by at most max|du| <= sqrt(orders) |dq|_2 over the step
+    /// (Cauchy-Schwarz over the orders; the mean does not move it), and |dq| <= Z ds.
+    fn gap_rate(&self) -> f64 {
+        (self.mhb.layout().orders.len() as f64).sqrt()
+    }
+    fn stuck(&self, e: &MhbEval) -> bool {
+        e.stuck
+    }
+    fn bare_point(&self, c: &Corr<MhbEval>, t: DVector<f64>) -> Result<MhbPoint> {
+        self.point(c, t, false)
+    }
+    fn side_hill(&self, y: &DVector<f64>, e: &MhbEval) -> Result<crate::mhb::hill::HillFloquet> {
+        let (q, w) = self.d.physical(y);
+        self.hill(&q, w, e)
+    }
+    fn finish(&self, k: &mut MhbPoint) -> Result<()> {
+        self.check_and_signals(k)
+    }
+}
 
 impl MhbContinuation {
     /// `(u_max - u_min) - (s_up - s_dn)` over 2 Z: positive where the element slips.
@@ -679,70 +837,6 @@ impl MhbContinuation {
                 hill_on(full.layout(), &ef, iso.m, self.mhb.c(), w, !lay.mean)
             }
         }
-    }
-
-    /// The corner of the branch between `p` and the next point, from `guess`: the corrector on
-    /// `[R; g] = 0` (g the slip gap, [`BranchProblem::constraint`]), then both one-sided
-    /// tangents and Hill from evaluations just off it on either side. Failed (the step is
-    /// halved) when the corrector fails, the corner is not ahead of `p` or the branch does
-    /// not arrive smoothly from `p`; None when it is `p` itself (a corner just inserted).
-    fn find_kink(
-        &self,
-        p: &MhbPoint,
-        guess: DVector<f64>,
-        max_iter: usize,
-        poll: &mut Poll,
-    ) -> Result<Kink<MhbPoint>> {
-        let c = cont::correct(self, guess, Constraint::Problem, (), 2 * max_iter, poll)?;
-        if !c.converged {
-            return Ok(Kink::Failed);
-        }
-        let step = &c.y - &p.y;
-        if p.corner.is_some() && step.amax() <= cont::CORNER_TOL {
-            return Ok(Kink::None);
-        }
-        if p.t.dot(&step) <= 0.0 {
-            return Ok(Kink::Failed);
-        }
-        let (g, row) = self.constraint(&c.y, c.eval.as_ref().expect("converged"));
-        let rr = row.norm_squared();
-        // one-sided evaluation at slip gap `target`, its tangent oriented like `t_prev`
-        let side = |target: f64, t_prev: &DVector<f64>| -> Result<Option<_>> {
-            let y = &c.y + &row * ((target - g) / rr);
-            let e = self.eval(&y, ())?;
-            if e.phys.stuck != (target < 0.0) {
-                return Ok(None);
-            }
-            Ok(cont::dense_tangent(&e.js, t_prev).map(|t| (y, e, t)))
-        };
-        let arrives_stuck = leaves_stuck(p);
-        let gap_in = if arrives_stuck { -1.0 } else { 1.0 } * CORNER_SIDE_GAP;
-        let Some((y_in, e_in, t_in)) = side(gap_in, &p.t)? else {
-            return Ok(Kink::Failed);
-        };
-        // the branch must arrive smoothly from p (no jump to another branch)
-        if t_in.dot(&p.t) < 0.5 {
-            return Ok(Kink::Failed);
-        }
-        let Some((y_out, e_out, t_out)) = side(-gap_in, &t_in)? else {
-            return Ok(Kink::Failed);
-        };
-        let mut k = self.point(&c, t_out, false)?;
-        k.stuck = true;
-        let mut max_re_out = f64::NAN;
-        if self.d.hill {
-            let (q_in, w_in) = self.d.physical(&y_in);
-            let (q_out, w_out) = self.d.physical(&y_out);
-            k.set_hill(self.hill(&q_in, w_in, &e_in.phys)?);
-            max_re_out = self.hill(&q_out, w_out, &e_out.phys)?.max_re;
-        }
-        self.check_and_signals(&mut k)?;
-        k.corner = Some(Box::new(Corner {
-            t_in,
-            max_re_out,
-            onset: arrives_stuck,
-        }));
-        Ok(Kink::Found(k))
     }
 
     /// A branch point; `full`: with Hill (when on), the sampling check (when on) and the

@@ -40,7 +40,9 @@ use std::f64::consts::PI;
 use crate::cont::{self, BranchProblem, RunBranch, Test};
 use crate::error::{invalid, QzsError, Result};
 use crate::mhb::aft::{extremes, Layout, Mhb, MhbEval};
-use crate::mhb::continuation::{dense_branch_items, hill_on, Dense, MhbPoint, MhbSpecial, Scaled};
+use crate::mhb::continuation::{
+    dense_branch_items, hill_on, Corners, Dense, MhbPoint, MhbSpecial, Scaled,
+};
 use crate::poll::Poll;
 
 type Corr = crate::mhb::continuation::Corr<RatchetEval>;
@@ -73,6 +75,9 @@ pub struct RatchetEval {
     pub u_min: f64,
     /// max(r_lo - p, p - r_hi) [m]: the slider level outside the stuck interval (negative: stuck).
     pub slip_margin: f64,
+    /// d(slip_margin)/d(p, a_1, b_1, ...) [-]: p enters with +-1, the extreme of u_p at the
+    /// active end moves with the basis at its angle (a turning point: the angle drops out).
+    pub dmargin: Vec<f64>,
 }
 
 impl Ratchet {
@@ -172,6 +177,17 @@ impl Ratchet {
         };
         dd[0] = -1.0; // d delta / dp (the mean of x_p is not an unknown)
         let slip_margin = (r_lo - p).max(p - r_hi);
+        // its gradient: p - r_hi = p - min u_p + s_dn above the middle of the interval, else
+        // r_lo - p = max u_p - s_up - p (column 0 is p: the mean of x_p is not an unknown)
+        let dmargin: Vec<f64> = if p - r_hi >= r_lo - p {
+            (0..nc)
+                .map(|c| if c == 0 { 1.0 } else { -phi_min[c] })
+                .collect()
+        } else {
+            (0..nc)
+                .map(|c| if c == 0 { -1.0 } else { phi_max[c] })
+                .collect()
+        };
         let proj = mhb.projection();
         let (mut r, jfix, dr_dd) = if stuck {
             let phi = mhb.basis_samples();
@@ -239,7 +255,18 @@ impl Ratchet {
             u_max,
             u_min,
             slip_margin,
+            dmargin,
         })
+    }
+
+    /// The slip margin [m] at unknowns `v` [m] from the extremes of u_p over the samples (no
+    /// march: a cheap trigger for the corner search).
+    pub(crate) fn sampled_margin(&self, v: &[f64]) -> f64 {
+        let mhb = &self.mhb;
+        let s = mhb.sample_values(&mhb.relative(&self.coefficients(v)));
+        let thr = mhb.thresholds();
+        let (r_lo, r_hi) = (s.max() - thr.s_up, s.min() - thr.s_dn);
+        (r_lo - v[0]).max(v[0] - r_hi)
     }
 }
 
@@ -318,39 +345,110 @@ impl BranchProblem for RatchetContinuation {
     }
 
     fn make_point(&self, c: &Corr, t: DVector<f64>, _side: ()) -> Result<RatchetPoint> {
+        self.point(c, t, true)
+    }
+    /// The slip onset and end are corners inserted by the kink hooks, not a test function.
+    fn tests(&self) -> &'static [Test] {
+        &[Test::Fold, Test::Stability, Test::PeakTAbs, Test::PeakTRel]
+    }
+    /// The corner's equation: the slip margin vanishes, `g = slip_margin / Z` (positive while
+    /// the element slips), with its exact gradient in the scaled unknowns (`Z` cancels; omega
+    /// does not enter).
+    fn constraint(&self, _y: &DVector<f64>, e: &RatchetScaled) -> (f64, DVector<f64>) {
+        let e = &e.phys;
+        let n = self.pr.len();
+        let mut row = DVector::zeros(n + 1);
+        for (i, d) in e.dmargin.iter().enumerate() {
+            row[i] = *d;
+        }
+        (e.slip_margin / self.pr.mhb().z(), row)
+    }
+}
+
+impl RatchetContinuation {
+    /// A branch point; `full`: with Hill (when on), the sampling check and the peak-to-peak
+    /// signals, else without them (NaN).
+    fn point(&self, c: &Corr, t: DVector<f64>, full: bool) -> Result<RatchetPoint> {
         let (v, w) = self.d.physical(&c.y);
         let e = Dense::phys(c)?;
-        let m = self.pr.mhb();
         let drift = Drift {
             level: v[0],
             delta: e.delta,
             slip_margin: e.slip_margin,
         };
         let mut p = MhbPoint::new(c, t, self.pr.coefficients(&v), w, &e.hill, drift);
-        if self.d.hill {
-            let iso = m.isolator();
-            p.set_hill(if e.stuck {
-                hill_on(m.layout(), &e.hill, iso.m, m.c(), w, false)?
-            } else {
-                hill_ratchet(m.layout(), e, iso.m, m.c(), w)?
-            });
+        if self.d.hill && full {
+            p.set_hill(self.hill(w, e)?);
         }
-        p.aft_error = self.fine.eval(&v, w)?.r.amax() / self.d.rs;
-        p.set_peak_to_peak(m);
+        if full {
+            self.check_and_signals(&mut p)?;
+        }
         Ok(p)
     }
-    fn tests(&self) -> &'static [Test] {
-        &[
-            Test::Fold,
-            Test::Stability,
-            Test::PeakTAbs,
-            Test::PeakTRel,
-            Test::Slip,
-        ]
+
+    /// Hill of an evaluation at `w` [rad/s]: the stuck side on the fixed-drift Jacobian with
+    /// the mean, the ratcheting (or drift-free slipping) side with the drift's damping.
+    fn hill(&self, w: f64, e: &RatchetEval) -> Result<crate::mhb::hill::HillFloquet> {
+        let m = self.pr.mhb();
+        let iso = m.isolator();
+        if e.stuck {
+            hill_on(m.layout(), &e.hill, iso.m, m.c(), w, false)
+        } else {
+            hill_ratchet(m.layout(), e, iso.m, m.c(), w)
+        }
     }
-    /// Positive while the element slips (the slider level outside the stuck interval).
-    fn slip_test(&self, p: &RatchetPoint) -> f64 {
+
+    /// The sampling check (2N samples) and the peak-to-peak signals.
+    fn check_and_signals(&self, p: &mut RatchetPoint) -> Result<()> {
+        let (v, _) = self.d.physical(&p.y);
+        p.aft_error = self.fine.eval(&v, p.omega)?.r.amax() / self.d.rs;
+        p.set_peak_to_peak(self.pr.mhb());
+        Ok(())
+    }
+}
+
+/// The one kink finder of the dense branches on the slip margin: a corner where the slider
+/// level reaches an end of the stuck interval. Where the loop slips even without drift
+/// (`r_lo > r_hi`) the margin is at least `(r_lo - r_hi) / 2 > 0`: no stuck side, no corner.
+impl Corners<RatchetEval, Drift> for RatchetContinuation {
+    fn dense(&self) -> &Dense {
+        &self.d
+    }
+    fn has_corners(&self) -> bool {
+        true // the ratchet balance always has a friction contact
+    }
+    fn point_gap(&self, p: &RatchetPoint) -> f64 {
         p.extra.slip_margin / self.pr.mhb().z()
+    }
+    fn eval_gap(&self, e: &RatchetEval) -> f64 {
+        e.slip_margin / self.pr.mhb().z()
+    }
+    fn predicted_gap(&self, y: &DVector<f64>) -> f64 {
+        let (v, _) = self.d.physical(y);
+        self.pr.sampled_margin(&v) / self.pr.mhb().z()
+    }
+    /// The margin moves with p (+-1) and with one extreme of u_p, by at most
+    /// sqrt(orders) |dq|_2 (Cauchy-Schwarz over the orders): at most sqrt(orders + 1) per unit
+    /// scaled step.
+    fn gap_rate(&self) -> f64 {
+        (self.pr.mhb().layout().orders.len() as f64 + 1.0).sqrt()
+    }
+    fn stuck(&self, e: &RatchetEval) -> bool {
+        e.stuck
+    }
+    fn bare_point(&self, c: &Corr, t: DVector<f64>) -> Result<RatchetPoint> {
+        self.point(c, t, false)
+    }
+    fn side_hill(
+        &self,
+        y: &DVector<f64>,
+        e: &RatchetEval,
+    ) -> Result<crate::mhb::hill::HillFloquet> {
+        let (_, w) = self.d.physical(y);
+        self.hill(w, e)
+    }
+    fn finish(&self, k: &mut RatchetPoint) -> Result<()> {
+        self.check_and_signals(k)
     }
 }
 
