@@ -13,8 +13,9 @@
 //!   predictor and corrected point), its termination tests and messages;
 //! * backward tracing from a start with several solutions at `w_min`, prepended to the branch;
 //! * detection of special points by sign changes of test functions (folds, stability changes,
-//!   peaks of the first-harmonic transmissibilities, slip onset/end) and their refinement on the
-//!   branch by the crate's one root finder ([`crate::math::root`]) on the arc parameter;
+//!   peaks of the first-harmonic transmissibilities) and their refinement on the branch by the
+//!   crate's one root finder ([`crate::math::root`]) on the arc parameter; the slip onset/end
+//!   are the kinks the problem's hook inserts;
 //! * options ([`ContinuationOptions`]), status, statistics and the shared constants.
 //!
 //! A problem supplies its evaluation, the solve of the bordered Newton system and the tangent
@@ -258,8 +259,6 @@ pub enum Test {
     PeakTAbs,
     /// Derivative of |X_1 - Z|^2 along the branch (maxima only).
     PeakTRel,
-    /// Peak stretch minus d (slip onset/end) on problems without a kink hook.
-    Slip,
 }
 
 impl Test {
@@ -275,8 +274,6 @@ impl Test {
             (Test::Stability, false) => SpecialKind::StabilityLoss,
             (Test::PeakTAbs, _) => SpecialKind::PeakTAbs,
             (Test::PeakTRel, _) => SpecialKind::PeakTRel,
-            (Test::Slip, true) => SpecialKind::SlipEnd,
-            (Test::Slip, false) => SpecialKind::SlipOnset,
         }
     }
 }
@@ -603,10 +600,6 @@ pub trait BranchProblem {
     fn first_harmonic(&self) -> usize;
     /// Stability indicator of `p` on the arriving (`out = false`) or leaving side.
     fn stability_test(&self, p: &Self::Point, out: bool) -> f64;
-    /// Slip test of `p` (for [`Test::Slip`]).
-    fn slip_test(&self, _p: &Self::Point) -> f64 {
-        -1.0
-    }
 }
 
 fn test_value<P: BranchProblem>(prob: &P, test: Test, p: &P::Point, out: bool) -> f64 {
@@ -618,7 +611,6 @@ fn test_value<P: BranchProblem>(prob: &P, test: Test, p: &P::Point, out: bool) -
         Test::Stability => prob.stability_test(p, out),
         Test::PeakTAbs => y.at(i) * t.at(i) + y.at(i + 1) * t.at(i + 1),
         Test::PeakTRel => (y.at(i) - 1.0) * t.at(i) + y.at(i + 1) * t.at(i + 1),
-        Test::Slip => prob.slip_test(p),
     }
 }
 
@@ -1160,8 +1152,7 @@ fn special_points<P: BranchProblem>(
                     kind: test.kind(a),
                     point: found.unwrap_or_else(|| q.clone()),
                     index: i,
-                    // a slip onset/end is the corner of the branch
-                    smooth: test != Test::Slip,
+                    smooth: true,
                     refined,
                 });
             }
@@ -1196,11 +1187,11 @@ fn special_points<P: BranchProblem>(
     Ok(())
 }
 
-/// Special points of the other tests that the refinement located on a slip onset/end of the
-/// same interval (to [`CORNER_TOL`]) sit on the corner of the branch there: a fold there is a
+/// Special points of the tests that the refinement located on a slip onset/end of the same
+/// interval (to [`CORNER_TOL`]) sit on the corner of the branch there: a fold there is a
 /// non-smooth fold (the parameter component of the tangent jumps across zero), so it is marked
-/// non-smooth and moved onto the slip point, which the smooth slip test locates exactly. Only
-/// problems without a kink hook produce such pairs (the hook inserts the corner instead).
+/// non-smooth and moved onto the corner, which the kink hook locates exactly. The hook reports
+/// such a fold at the corner itself (the tests across its one-sided tangents), so pairs are rare.
 fn mark_corners<P: BranchProblem>(prob: &P, out: &mut [SpecialPoint<P::Point>]) {
     let slip: Vec<(usize, P::Point)> = out
         .iter()
