@@ -508,6 +508,7 @@ fn hill_ratchet(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cont::{Constraint, SpecialKind};
     use crate::mhb::aft::{default_samples, fine_march};
     use crate::model::params::Isolator;
     use crate::testing::assert_jacobian;
@@ -563,6 +564,144 @@ mod tests {
             let what = format!("L={load} p={level} delta={} stuck={}", e.delta, e.stuck);
             let jac = |i: usize, j: usize| e.jac[(i, j)];
             assert_jacobian(&x, h, r, jac, (2e4, 1e-5), &what);
+        }
+    }
+
+    /// The corners that the kink hooks insert on the ratchet branch (Table 1 with a 5 N load,
+    /// Z = 0.05 a, H = 5: a slip onset into the ratchet and a slip end back to stuck) against
+    /// the branch itself and against single-frequency solves: the slip margin vanishes and the
+    /// residual is converged there, each one-sided tangent is the limit of the secants to points
+    /// corrected at a short arc distance on its side, and the corner's omega is where the
+    /// fixed-omega solutions switch between stuck and ratcheting.
+    #[test]
+    fn corners_on_the_slip_margin_with_the_tangents_and_omega_of_the_branch() {
+        let iso = Isolator::paper();
+        let wn = iso.omega_n();
+        let z = 0.05 * iso.a;
+        let h = 5;
+        let mhb = Mhb::new(&iso, z, Layout::full(h).unwrap(), default_samples(h)).unwrap();
+        let pr = Ratchet::new(mhb, 5.0, 0.0).unwrap();
+        let opt = cont::ContinuationOptions::new(0.02 * wn, 0.6 * wn);
+        let prob = RatchetContinuation::build(pr, (opt.w_max - opt.w_min) / 10.0, &opt).unwrap();
+        let br = cont::run_polled(&prob, &opt, &mut Poll::never()).unwrap();
+        assert_eq!(br.status, cont::Status::Complete, "{}", br.message);
+        let corners: Vec<&RatchetPoint> = br.points.iter().filter(|p| p.corner.is_some()).collect();
+        let kinds: Vec<_> = br
+            .special
+            .iter()
+            .filter(|s| matches!(s.kind, SpecialKind::SlipOnset | SpecialKind::SlipEnd))
+            .map(|s| (s.kind, s.point.omega / wn))
+            .collect();
+        eprintln!("{} points, corners at {kinds:?}", br.points.len());
+        assert!(corners.len() >= 2, "{}", corners.len());
+        assert_eq!(kinds.len(), corners.len());
+        let mut e_w = DVector::zeros(prob.pr.len() + 1);
+        e_w[prob.pr.len()] = 1.0;
+        for p in corners {
+            let c = p.corner.as_ref().unwrap();
+            assert!(p.stuck);
+            // the corner's own Newton solves g = slip_margin / Z = 0 (quadratically, from a
+            // residual of 1e-9): measured 1.9e-16 and 3.7e-16 Z, the rounding of the margin's
+            // terms (|p|, |u_p| up to ~10 Z); 1e-12 Z leaves room for other machines
+            assert!(
+                p.extra.slip_margin.abs() <= 1e-12 * z,
+                "margin {:e}",
+                p.extra.slip_margin
+            );
+            let e = prob.eval(&p.y, ()).unwrap();
+            eprintln!(
+                "margin {:.2e} Z, scaled residual {:.2e}",
+                p.extra.slip_margin / z,
+                e.r.amax()
+            );
+            // converged to the corrector's tolerance on the scaled residual (measured 1.7e-17)
+            assert!(e.r.amax() <= prob.d.tol_res, "{:e}", e.r.amax());
+            // |secant - tangent| at arc distance h on the side of t (sign -1: arriving)
+            let secant = |t: &DVector<f64>, sign: f64, h: f64| -> f64 {
+                let pred = &p.y + t * (sign * h);
+                let cc = cont::correct(
+                    &prob,
+                    pred.clone(),
+                    Constraint::Arc { t, y_pred: &pred },
+                    (),
+                    20,
+                    &mut Poll::never(),
+                )
+                .unwrap();
+                assert!(cc.converged);
+                let s = (&cc.y - &p.y) * sign;
+                (&s / s.norm() - t).amax()
+            };
+            let angle = c.t_in.dot(&p.t).clamp(-1.0, 1.0).acos();
+            eprintln!(
+                "omega/wn {:.10} onset {}: angle {angle:.3e} rad",
+                p.omega / wn,
+                c.onset
+            );
+            // the arriving side is the stuck one at an onset, the leaving side at an end
+            for (t, sign, stuck_side) in [(&c.t_in, -1.0, c.onset), (&p.t, 1.0, !c.onset)] {
+                let (e6, e8) = (secant(t, sign, 1e-6), secant(t, sign, 1e-8));
+                eprintln!(
+                    "  {} side: secant errors {e6:.2e} {e8:.2e} at 1e-6, 1e-8",
+                    if stuck_side { "stuck" } else { "ratchet" }
+                );
+                if stuck_side {
+                    // smooth: O(h) curvature plus the rounding of the corrected points
+                    // (~1e-15 / h); measured 2.6e-9 and 1.3e-8 at 1e-6 (2e-7 at 1e-8: the
+                    // rounding), far below the angle between the sides (1.3 and 1.1 rad)
+                    assert!(e6 < 1e-7, "{e6:e}");
+                } else {
+                    // the slip arcs grow like sqrt of the distance, so does the secant error
+                    // (measured 5.7e-6 / 6.7e-7 and 1.8e-5 / 1.5e-6 at 1e-6 / 1e-8: ratios of
+                    // 8.4 and 12, sqrt(100) = 10); an error
+                    // of the tangent itself would show as a floor (a ratio towards 1)
+                    assert!(e8 < 1e-5 && e6 / e8 > 5.0, "{e6:e} {e8:e}");
+                }
+            }
+            // stuck or ratcheting at fixed omega, Newton from the corner (fixed omega: the
+            // arc constraint along e_w)
+            let stuck_at = |w: f64| -> bool {
+                let mut y = p.y.clone();
+                y[prob.pr.len()] = w / prob.d.ws;
+                let cc = cont::correct(
+                    &prob,
+                    y.clone(),
+                    Constraint::Arc {
+                        t: &e_w,
+                        y_pred: &y,
+                    },
+                    (),
+                    30,
+                    &mut Poll::never(),
+                )
+                .unwrap();
+                assert!(cc.converged, "omega {w}");
+                cc.eval.unwrap().phys.slip_margin <= 0.0
+            };
+            // the stuck side is where the arriving (onset) or leaving (end) tangent points
+            let t_stuck = if c.onset {
+                -c.t_in[prob.pr.len()]
+            } else {
+                p.t[prob.pr.len()]
+            };
+            let dw = 1e-4 * p.omega * t_stuck.signum();
+            let (mut ws_, mut wr) = (p.omega + dw, p.omega - dw);
+            assert!(stuck_at(ws_) && !stuck_at(wr));
+            // bisection down to a bracket of 1e-13 omega (44 halvings of 2e-4): the switch of
+            // the fixed-omega solutions lies in the bracket, its midpoint within 5e-14 of it
+            while (ws_ - wr).abs() > 1e-13 * p.omega {
+                let mid = 0.5 * (ws_ + wr);
+                if stuck_at(mid) {
+                    ws_ = mid;
+                } else {
+                    wr = mid;
+                }
+            }
+            let rel = (0.5 * (ws_ + wr) - p.omega).abs() / p.omega;
+            eprintln!("  bisection: relative difference in omega {rel:.2e}");
+            // the corner inside the final bracket (measured 4.7e-14 at both corners; the
+            // corrector's omega error ~1e-15 adds nothing visible)
+            assert!(rel <= 1e-13, "{rel:e}");
         }
     }
 
