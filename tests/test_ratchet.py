@@ -157,3 +157,51 @@ def test_ratchet_free_amplitude_bad_input():
         qf.ratchet_free_amplitude(DEAD.replace(payload_mismatch=0.5), 10.0)
     z = qf.ratchet_free_amplitude(DEAD, np.array([[0.1, 0.2]]) * WN)
     assert z.shape == (1, 2)
+
+
+def test_slip_corners_where_single_frequency_solves_switch(ratchet_h7):
+    """The slip onset of the ratchet branch is a corner inserted exactly where the slider level
+    reaches the end of its stuck interval: a kink point with zero drift that is the slip_onset
+    special point, and its Omega is where the single-frequency solutions (the converged start
+    of a branch begun there, as ``hb_drift_at`` reads it, without Hill or further points)
+    switch from stuck (drift exactly 0) to ratcheting, found by bisection on Omega down to a
+    bracket of 1e-12 relative. The corner and the fixed-frequency solves are converged to the
+    same Newton tolerance, quadratically (the margin at the corner is ~1e-16 Z), so the corner
+    lies in the final bracket: measured 2.2e-13 from its midpoint (where 10/27 of the first
+    bracket falls in the last one), bound 1e-12 (its width)."""
+    opt = qf.ContinuationOptions(refine=False, max_points=2)
+
+    def stuck(w: float) -> bool:
+        s = qf.frf(
+            DEAD,
+            Z,
+            omega=(w, w * (1 + 1e-9)),
+            harmonics=7,
+            full_harmonics=True,
+            options=opt,
+            stability=False,
+            warn=False,
+        )
+        assert s.omega[0] == w
+        return bool(s.drift_per_cycle[0] == 0.0)
+
+    r = ratchet_h7
+    onsets = r.special_of("slip_onset")
+    assert len(onsets) == 1 and r.kink.sum() == len(r.special_of("slip_onset", "slip_end"))
+    s = onsets[0]
+    k = int(np.flatnonzero(r.kink)[0])
+    assert r.omega[k] == s.omega and r.drift_per_cycle[k] == pytest.approx(0.0, abs=1e-15)
+    assert r.stuck[k] and not r.stuck[k + 1] and r.drift_per_cycle[k + 1] < 0
+
+    # asymmetric, so that no midpoint falls on the corner itself
+    lo, hi = s.omega * (1 - 1e-3), s.omega * (1 + 1.7e-3)
+    # the branch rises in omega through the onset: stuck below it, ratcheting above
+    assert stuck(lo) and not stuck(hi)
+    while hi - lo > 1e-12 * s.omega:
+        mid = 0.5 * (lo + hi)
+        if stuck(mid):
+            lo = mid
+        else:
+            hi = mid
+    rel = abs(0.5 * (lo + hi) - s.omega) / s.omega
+    assert rel <= 1e-12, rel

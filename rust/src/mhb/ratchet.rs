@@ -564,6 +564,11 @@ mod tests {
             let what = format!("L={load} p={level} delta={} stuck={}", e.delta, e.stuck);
             let jac = |i: usize, j: usize| e.jac[(i, j)];
             assert_jacobian(&x, h, r, jac, (2e4, 1e-5), &what);
+            // the slip margin's gradient (the corner's constraint row), piecewise smooth in the
+            // same way: entries O(1), rounding eps |u| / h ~ 1e-10, truncation O(h^2)
+            let m = |x: &[f64]| vec![pr.eval(&x[..n], x[n]).unwrap().slip_margin];
+            let dm = |_: usize, j: usize| if j < n { e.dmargin[j] } else { 0.0 };
+            assert_jacobian(&x, h, m, dm, (1.0, 1e-6), &format!("margin, {what}"));
         }
     }
 
@@ -685,9 +690,10 @@ mod tests {
                 p.t[prob.pr.len()]
             };
             let dw = 1e-4 * p.omega * t_stuck.signum();
-            let (mut ws_, mut wr) = (p.omega + dw, p.omega - dw);
+            // asymmetric, so that no midpoint falls on the corner itself
+            let (mut ws_, mut wr) = (p.omega + dw, p.omega - 1.7 * dw);
             assert!(stuck_at(ws_) && !stuck_at(wr));
-            // bisection down to a bracket of 1e-13 omega (44 halvings of 2e-4): the switch of
+            // bisection down to a bracket of 1e-13 omega (32 halvings of 2.7e-4): the switch of
             // the fixed-omega solutions lies in the bracket, its midpoint within 5e-14 of it
             while (ws_ - wr).abs() > 1e-13 * p.omega {
                 let mid = 0.5 * (ws_ + wr);
@@ -699,8 +705,9 @@ mod tests {
             }
             let rel = (0.5 * (ws_ + wr) - p.omega).abs() / p.omega;
             eprintln!("  bisection: relative difference in omega {rel:.2e}");
-            // the corner inside the final bracket (measured 4.7e-14 at both corners; the
-            // corrector's omega error ~1e-15 adds nothing visible)
+            // the corner inside the final bracket (measured 2.2e-14 at both corners: where
+            // 10/27 of the first bracket falls in the last one; the corrector's omega error
+            // ~1e-15 adds nothing visible)
             assert!(rel <= 1e-13, "{rel:e}");
         }
     }
