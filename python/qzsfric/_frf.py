@@ -114,10 +114,12 @@ class FRF:
     stuck : bool array
         The element never slips over the period (U <= d).
     kink : bool array
-        Corners inserted exactly at the slip onset/end: where U = d (one harmonic), or where the
-        half range of u equals d (several harmonics). Such a point is stuck (the element reaches
-        d without slipping) and carries the Floquet exponents of the side the branch arrives
-        from; ``domega_ds`` is that of the side it leaves into.
+        Corners inserted exactly at the slip onset/end: where U = d (one harmonic), where the
+        half range of u equals d (several harmonics), or where the slider level reaches an end
+        of its stuck interval (the steady ratchet, ``full_harmonics=True`` with friction). Such
+        a point is stuck (the element reaches the threshold without slipping) and carries the
+        Floquet exponents of the side the branch arrives from; ``domega_ds`` is that of the side
+        it leaves into.
     floquet : complex array (n, 2)
         Floquet exponents [1/s], largest real part first.
     domega_ds : array

@@ -4,15 +4,17 @@
 //! `kv Z` (as in the single-harmonic continuation). The unit tangent solves
 //! `[J; t_prev] t = e_(n+1)`, which keeps `t . t_prev > 0`: the orientation is carried along the
 //! branch through smooth folds and through the corners at the slip onset (no sign heuristics).
-//! A corner is passed by the engine's step control, halving down to `4 ds_min`, where the angle
-//! test is waived.
+//!
+//! The corners at the slip onset/end are located exactly and inserted as branch points by the
+//! engine's kink hooks, with one kink finder for both dense branches (this one and
+//! [`crate::mhb::ratchet`]): a problem states its slip gap and the rest through `Corners`.
 //!
 //! The branch starts at the single-harmonic solution of smallest amplitude at `w_min`
 //! ([`crate::hb::Continuation::start`]) polished by Newton with H harmonics.
 //!
-//! Special points (folds, slip onset/end, stability changes, peaks of the first-harmonic
-//! transmissibilities) are refined by the engine on the arc parameter of the interval where
-//! their test function changes sign.
+//! Special points (folds, stability changes, peaks of the first-harmonic transmissibilities)
+//! are refined by the engine on the arc parameter of the interval where their test function
+//! changes sign; the slip onset/end are the inserted corners.
 
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;

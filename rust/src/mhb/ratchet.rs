@@ -28,6 +28,17 @@
 //! derivative at fixed `delta` plus its `delta`-derivative times `d delta/d(p, q)` (the extremes
 //! of `u_p` move with the basis at their angles).
 //!
+//! # Corners
+//! The residual is continuous where the slider level reaches an end of the stuck interval, its
+//! Jacobian jumps there (the drift's column switches on). That corner is located exactly and
+//! inserted as a branch point by the kink finder the multi-harmonic branch uses
+//! (`mhb::continuation::Corners`): Newton on `[R; g] = 0` with the slip gap
+//! `g = slip_margin / Z`, `slip_margin = max(r_lo - p, p - r_hi)` (positive while slipping) and
+//! its exact gradient, then the one-sided tangents and Hill (stuck side on the fixed-drift
+//! Jacobian with the mean, ratcheting side with the drift's damping) just off it. Where the loop
+//! slips even without drift (`r_lo > r_hi`) the margin is at least `(r_lo - r_hi) / 2 > 0`:
+//! there is no stuck side and no corner. The slip onset/end special points are these corners.
+//!
 //! # Stability
 //! Hill on the Jacobian at fixed drift (the perturbation does not change the regime); in the
 //! slipping regime the mean coordinate is the neutral translation and is dropped, as in
