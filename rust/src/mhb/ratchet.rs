@@ -28,6 +28,17 @@
 //! derivative at fixed `delta` plus its `delta`-derivative times `d delta/d(p, q)` (the extremes
 //! of `u_p` move with the basis at their angles).
 //!
+//! # Corners
+//! The residual is continuous where the slider level reaches an end of the stuck interval, its
+//! Jacobian jumps there (the drift's column switches on). That corner is located exactly and
+//! inserted as a branch point by the kink finder the multi-harmonic branch uses
+//! (`mhb::continuation::Corners`): Newton on `[R; g] = 0` with the slip gap
+//! `g = slip_margin / Z`, `slip_margin = max(r_lo - p, p - r_hi)` (positive while slipping) and
+//! its exact gradient, then the one-sided tangents and Hill (stuck side on the fixed-drift
+//! Jacobian with the mean, ratcheting side with the drift's damping) just off it. Where the loop
+//! slips even without drift (`r_lo > r_hi`) the margin is at least `(r_lo - r_hi) / 2 > 0`:
+//! there is no stuck side and no corner. The slip onset/end special points are these corners.
+//!
 //! # Stability
 //! Hill on the Jacobian at fixed drift (the perturbation does not change the regime); in the
 //! slipping regime the mean coordinate is the neutral translation and is dropped, as in
@@ -40,7 +51,9 @@ use std::f64::consts::PI;
 use crate::cont::{self, BranchProblem, RunBranch, Test};
 use crate::error::{invalid, QzsError, Result};
 use crate::mhb::aft::{extremes, Layout, Mhb, MhbEval};
-use crate::mhb::continuation::{dense_branch_items, hill_on, Dense, MhbPoint, MhbSpecial, Scaled};
+use crate::mhb::continuation::{
+    dense_branch_items, hill_on, Corners, Dense, MhbPoint, MhbSpecial, Scaled,
+};
 use crate::poll::Poll;
 
 type Corr = crate::mhb::continuation::Corr<RatchetEval>;
@@ -73,6 +86,9 @@ pub struct RatchetEval {
     pub u_min: f64,
     /// max(r_lo - p, p - r_hi) [m]: the slider level outside the stuck interval (negative: stuck).
     pub slip_margin: f64,
+    /// d(slip_margin)/d(p, a_1, b_1, ...) [-]: p enters with +-1, the extreme of u_p at the
+    /// active end moves with the basis at its angle (a turning point: the angle drops out).
+    pub dmargin: Vec<f64>,
 }
 
 impl Ratchet {
@@ -172,6 +188,17 @@ impl Ratchet {
         };
         dd[0] = -1.0; // d delta / dp (the mean of x_p is not an unknown)
         let slip_margin = (r_lo - p).max(p - r_hi);
+        // its gradient: p - r_hi = p - min u_p + s_dn above the middle of the interval, else
+        // r_lo - p = max u_p - s_up - p (column 0 is p: the mean of x_p is not an unknown)
+        let dmargin: Vec<f64> = if p - r_hi >= r_lo - p {
+            (0..nc)
+                .map(|c| if c == 0 { 1.0 } else { -phi_min[c] })
+                .collect()
+        } else {
+            (0..nc)
+                .map(|c| if c == 0 { -1.0 } else { phi_max[c] })
+                .collect()
+        };
         let proj = mhb.projection();
         let (mut r, jfix, dr_dd) = if stuck {
             let phi = mhb.basis_samples();
@@ -239,7 +266,18 @@ impl Ratchet {
             u_max,
             u_min,
             slip_margin,
+            dmargin,
         })
+    }
+
+    /// The slip margin [m] at unknowns `v` [m] from the extremes of u_p over the samples (no
+    /// march: a cheap trigger for the corner search).
+    pub(crate) fn sampled_margin(&self, v: &[f64]) -> f64 {
+        let mhb = &self.mhb;
+        let s = mhb.sample_values(&mhb.relative(&self.coefficients(v)));
+        let thr = mhb.thresholds();
+        let (r_lo, r_hi) = (s.max() - thr.s_up, s.min() - thr.s_dn);
+        (r_lo - v[0]).max(v[0] - r_hi)
     }
 }
 
@@ -327,39 +365,110 @@ impl BranchProblem for RatchetContinuation {
     }
 
     fn make_point(&self, c: &Corr, t: DVector<f64>, _side: ()) -> Result<RatchetPoint> {
+        self.point(c, t, true)
+    }
+    /// The slip onset and end are corners inserted by the kink hooks, not a test function.
+    fn tests(&self) -> &'static [Test] {
+        &[Test::Fold, Test::Stability, Test::PeakTAbs, Test::PeakTRel]
+    }
+    /// The corner's equation: the slip margin vanishes, `g = slip_margin / Z` (positive while
+    /// the element slips), with its exact gradient in the scaled unknowns (`Z` cancels; omega
+    /// does not enter).
+    fn constraint(&self, _y: &DVector<f64>, e: &RatchetScaled) -> (f64, DVector<f64>) {
+        let e = &e.phys;
+        let n = self.pr.len();
+        let mut row = DVector::zeros(n + 1);
+        for (i, d) in e.dmargin.iter().enumerate() {
+            row[i] = *d;
+        }
+        (e.slip_margin / self.pr.mhb().z(), row)
+    }
+}
+
+impl RatchetContinuation {
+    /// A branch point; `full`: with Hill (when on), the sampling check and the peak-to-peak
+    /// signals, else without them (NaN).
+    fn point(&self, c: &Corr, t: DVector<f64>, full: bool) -> Result<RatchetPoint> {
         let (v, w) = self.d.physical(&c.y);
         let e = Dense::phys(c)?;
-        let m = self.pr.mhb();
         let drift = Drift {
             level: v[0],
             delta: e.delta,
             slip_margin: e.slip_margin,
         };
         let mut p = MhbPoint::new(c, t, self.pr.coefficients(&v), w, &e.hill, drift);
-        if self.d.hill {
-            let iso = m.isolator();
-            p.set_hill(if e.stuck {
-                hill_on(m.layout(), &e.hill, iso.m, m.c(), w, false)?
-            } else {
-                hill_ratchet(m.layout(), e, iso.m, m.c(), w)?
-            });
+        if self.d.hill && full {
+            p.set_hill(self.hill(w, e)?);
         }
-        p.aft_error = self.fine.eval(&v, w)?.r.amax() / self.d.rs;
-        p.set_peak_to_peak(m);
+        if full {
+            self.check_and_signals(&mut p)?;
+        }
         Ok(p)
     }
-    fn tests(&self) -> &'static [Test] {
-        &[
-            Test::Fold,
-            Test::Stability,
-            Test::PeakTAbs,
-            Test::PeakTRel,
-            Test::Slip,
-        ]
+
+    /// Hill of an evaluation at `w` [rad/s]: the stuck side on the fixed-drift Jacobian with
+    /// the mean, the ratcheting (or drift-free slipping) side with the drift's damping.
+    fn hill(&self, w: f64, e: &RatchetEval) -> Result<crate::mhb::hill::HillFloquet> {
+        let m = self.pr.mhb();
+        let iso = m.isolator();
+        if e.stuck {
+            hill_on(m.layout(), &e.hill, iso.m, m.c(), w, false)
+        } else {
+            hill_ratchet(m.layout(), e, iso.m, m.c(), w)
+        }
     }
-    /// Positive while the element slips (the slider level outside the stuck interval).
-    fn slip_test(&self, p: &RatchetPoint) -> f64 {
+
+    /// The sampling check (2N samples) and the peak-to-peak signals.
+    fn check_and_signals(&self, p: &mut RatchetPoint) -> Result<()> {
+        let (v, _) = self.d.physical(&p.y);
+        p.aft_error = self.fine.eval(&v, p.omega)?.r.amax() / self.d.rs;
+        p.set_peak_to_peak(self.pr.mhb());
+        Ok(())
+    }
+}
+
+/// The one kink finder of the dense branches on the slip margin: a corner where the slider
+/// level reaches an end of the stuck interval. Where the loop slips even without drift
+/// (`r_lo > r_hi`) the margin is at least `(r_lo - r_hi) / 2 > 0`: no stuck side, no corner.
+impl Corners<RatchetEval, Drift> for RatchetContinuation {
+    fn dense(&self) -> &Dense {
+        &self.d
+    }
+    fn has_corners(&self) -> bool {
+        true // the ratchet balance always has a friction contact
+    }
+    fn point_gap(&self, p: &RatchetPoint) -> f64 {
         p.extra.slip_margin / self.pr.mhb().z()
+    }
+    fn eval_gap(&self, e: &RatchetEval) -> f64 {
+        e.slip_margin / self.pr.mhb().z()
+    }
+    fn predicted_gap(&self, y: &DVector<f64>) -> f64 {
+        let (v, _) = self.d.physical(y);
+        self.pr.sampled_margin(&v) / self.pr.mhb().z()
+    }
+    /// The margin moves with p (+-1) and with one extreme of u_p, by at most
+    /// sqrt(orders) |dq|_2 (Cauchy-Schwarz over the orders): at most sqrt(orders + 1) per unit
+    /// scaled step.
+    fn gap_rate(&self) -> f64 {
+        (self.pr.mhb().layout().orders.len() as f64 + 1.0).sqrt()
+    }
+    fn stuck(&self, e: &RatchetEval) -> bool {
+        e.stuck
+    }
+    fn bare_point(&self, c: &Corr, t: DVector<f64>) -> Result<RatchetPoint> {
+        self.point(c, t, false)
+    }
+    fn side_hill(
+        &self,
+        y: &DVector<f64>,
+        e: &RatchetEval,
+    ) -> Result<crate::mhb::hill::HillFloquet> {
+        let (_, w) = self.d.physical(y);
+        self.hill(w, e)
+    }
+    fn finish(&self, k: &mut RatchetPoint) -> Result<()> {
+        self.check_and_signals(k)
     }
 }
 
@@ -419,6 +528,7 @@ fn hill_ratchet(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cont::{Constraint, SpecialKind};
     use crate::mhb::aft::{default_samples, fine_march};
     use crate::model::params::Isolator;
     use crate::testing::assert_jacobian;
@@ -474,6 +584,151 @@ mod tests {
             let what = format!("L={load} p={level} delta={} stuck={}", e.delta, e.stuck);
             let jac = |i: usize, j: usize| e.jac[(i, j)];
             assert_jacobian(&x, h, r, jac, (2e4, 1e-5), &what);
+            // the slip margin's gradient (the corner's constraint row), piecewise smooth in the
+            // same way: entries O(1), rounding eps |u| / h ~ 1e-10, truncation O(h^2)
+            let m = |x: &[f64]| vec![pr.eval(&x[..n], x[n]).unwrap().slip_margin];
+            let dm = |_: usize, j: usize| if j < n { e.dmargin[j] } else { 0.0 };
+            assert_jacobian(&x, h, m, dm, (1.0, 1e-6), &format!("margin, {what}"));
+        }
+    }
+
+    /// The corners that the kink hooks insert on the ratchet branch (Table 1 with a 5 N load,
+    /// Z = 0.05 a, H = 5: a slip onset into the ratchet and a slip end back to stuck) against
+    /// the branch itself and against single-frequency solves: the slip margin vanishes and the
+    /// residual is converged there, each one-sided tangent is the limit of the secants to points
+    /// corrected at a short arc distance on its side, and the corner's omega is where the
+    /// fixed-omega solutions switch between stuck and ratcheting.
+    #[test]
+    fn corners_on_the_slip_margin_with_the_tangents_and_omega_of_the_branch() {
+        let iso = Isolator::paper();
+        let wn = iso.omega_n();
+        let z = 0.05 * iso.a;
+        let h = 5;
+        let mhb = Mhb::new(&iso, z, Layout::full(h).unwrap(), default_samples(h)).unwrap();
+        let pr = Ratchet::new(mhb, 5.0, 0.0).unwrap();
+        let opt = cont::ContinuationOptions::new(0.02 * wn, 0.6 * wn);
+        let prob = RatchetContinuation::build(pr, (opt.w_max - opt.w_min) / 10.0, &opt).unwrap();
+        let br = cont::run_polled(&prob, &opt, &mut Poll::never()).unwrap();
+        assert_eq!(br.status, cont::Status::Complete, "{}", br.message);
+        let corners: Vec<&RatchetPoint> = br.points.iter().filter(|p| p.corner.is_some()).collect();
+        let kinds: Vec<_> = br
+            .special
+            .iter()
+            .filter(|s| matches!(s.kind, SpecialKind::SlipOnset | SpecialKind::SlipEnd))
+            .map(|s| (s.kind, s.point.omega / wn))
+            .collect();
+        eprintln!("{} points, corners at {kinds:?}", br.points.len());
+        assert!(corners.len() >= 2, "{}", corners.len());
+        assert_eq!(kinds.len(), corners.len());
+        let mut e_w = DVector::zeros(prob.pr.len() + 1);
+        e_w[prob.pr.len()] = 1.0;
+        for p in corners {
+            let c = p.corner.as_ref().unwrap();
+            assert!(p.stuck);
+            // the corner's own Newton solves g = slip_margin / Z = 0 (quadratically, from a
+            // residual of 1e-9): measured 1.9e-16 and 3.7e-16 Z, the rounding of the margin's
+            // terms (|p|, |u_p| up to ~10 Z); 1e-12 Z leaves room for other machines
+            assert!(
+                p.extra.slip_margin.abs() <= 1e-12 * z,
+                "margin {:e}",
+                p.extra.slip_margin
+            );
+            let e = prob.eval(&p.y, ()).unwrap();
+            eprintln!(
+                "margin {:.2e} Z, scaled residual {:.2e}",
+                p.extra.slip_margin / z,
+                e.r.amax()
+            );
+            // converged to the corrector's tolerance on the scaled residual (measured 1.7e-17)
+            assert!(e.r.amax() <= prob.d.tol_res, "{:e}", e.r.amax());
+            // |secant - tangent| at arc distance h on the side of t (sign -1: arriving)
+            let secant = |t: &DVector<f64>, sign: f64, h: f64| -> f64 {
+                let pred = &p.y + t * (sign * h);
+                let cc = cont::correct(
+                    &prob,
+                    pred.clone(),
+                    Constraint::Arc { t, y_pred: &pred },
+                    (),
+                    20,
+                    &mut Poll::never(),
+                )
+                .unwrap();
+                assert!(cc.converged);
+                let s = (&cc.y - &p.y) * sign;
+                (&s / s.norm() - t).amax()
+            };
+            let angle = c.t_in.dot(&p.t).clamp(-1.0, 1.0).acos();
+            eprintln!(
+                "omega/wn {:.10} onset {}: angle {angle:.3e} rad",
+                p.omega / wn,
+                c.onset
+            );
+            // the arriving side is the stuck one at an onset, the leaving side at an end
+            for (t, sign, stuck_side) in [(&c.t_in, -1.0, c.onset), (&p.t, 1.0, !c.onset)] {
+                let (e6, e8) = (secant(t, sign, 1e-6), secant(t, sign, 1e-8));
+                eprintln!(
+                    "  {} side: secant errors {e6:.2e} {e8:.2e} at 1e-6, 1e-8",
+                    if stuck_side { "stuck" } else { "ratchet" }
+                );
+                if stuck_side {
+                    // smooth: O(h) curvature plus the rounding of the corrected points
+                    // (~1e-15 / h); measured 2.6e-9 and 1.3e-8 at 1e-6 (2e-7 at 1e-8: the
+                    // rounding), far below the angle between the sides (1.3 and 1.1 rad)
+                    assert!(e6 < 1e-7, "{e6:e}");
+                } else {
+                    // the slip arcs grow like sqrt of the distance, so does the secant error
+                    // (measured 5.7e-6 / 6.7e-7 and 1.8e-5 / 1.5e-6 at 1e-6 / 1e-8: ratios of
+                    // 8.4 and 12, sqrt(100) = 10); an error
+                    // of the tangent itself would show as a floor (a ratio towards 1)
+                    assert!(e8 < 1e-5 && e6 / e8 > 5.0, "{e6:e} {e8:e}");
+                }
+            }
+            // stuck or ratcheting at fixed omega, Newton from the corner (fixed omega: the
+            // arc constraint along e_w)
+            let stuck_at = |w: f64| -> bool {
+                let mut y = p.y.clone();
+                y[prob.pr.len()] = w / prob.d.ws;
+                let cc = cont::correct(
+                    &prob,
+                    y.clone(),
+                    Constraint::Arc {
+                        t: &e_w,
+                        y_pred: &y,
+                    },
+                    (),
+                    30,
+                    &mut Poll::never(),
+                )
+                .unwrap();
+                assert!(cc.converged, "omega {w}");
+                cc.eval.unwrap().phys.slip_margin <= 0.0
+            };
+            // the stuck side is where the arriving (onset) or leaving (end) tangent points
+            let t_stuck = if c.onset {
+                -c.t_in[prob.pr.len()]
+            } else {
+                p.t[prob.pr.len()]
+            };
+            let dw = 1e-4 * p.omega * t_stuck.signum();
+            // asymmetric, so that no midpoint falls on the corner itself
+            let (mut ws_, mut wr) = (p.omega + dw, p.omega - 1.7 * dw);
+            assert!(stuck_at(ws_) && !stuck_at(wr));
+            // bisection down to a bracket of 1e-13 omega (32 halvings of 2.7e-4): the switch of
+            // the fixed-omega solutions lies in the bracket, its midpoint within 5e-14 of it
+            while (ws_ - wr).abs() > 1e-13 * p.omega {
+                let mid = 0.5 * (ws_ + wr);
+                if stuck_at(mid) {
+                    ws_ = mid;
+                } else {
+                    wr = mid;
+                }
+            }
+            let rel = (0.5 * (ws_ + wr) - p.omega).abs() / p.omega;
+            eprintln!("  bisection: relative difference in omega {rel:.2e}");
+            // the corner inside the final bracket (measured 2.2e-14 at both corners: where
+            // 10/27 of the first bracket falls in the last one; the corrector's omega error
+            // ~1e-15 adds nothing visible)
+            assert!(rel <= 1e-13, "{rel:e}");
         }
     }
 
