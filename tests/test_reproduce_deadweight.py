@@ -140,33 +140,25 @@ def test_sink_rate_equals_direct_monte_carlo(quick_run):
 
 def test_sweep_drift_solver_converges_on_the_full_resolution_grid():
     """The full run (the README's main command) solves the ratchet at each of the 471
-    frequencies of the paper's 0.1 rad/s sweep grid; one of them (12.3 rad/s) needs the start
-    from fewer harmonic orders. Against a linear interpolation of the continued branch (about
-    70 points): stuck exactly where the branch is; the interpolation's own error, measured
-    4.6e-2 in the first ratchet step after the slip onset (where the drift grows fastest) and
-    at most 8.2e-3 elsewhere (median 4.1e-3), bounds 1e-1 / 2e-2."""
+    distinct frequencies of the paper's 0.1 rad/s sweep grid; one of them (12.3 rad/s) needs
+    the start from fewer harmonic orders. Against the stepped sine on that grid (time
+    integration, 10 + 5 cycles per step): stuck or slipping alike at all 941 steps; the
+    relative difference of the drift per cycle, measured median 6.5e-5 and max 1.7e-2 (at
+    Omega 0.033, where the drift is 0.1 mm per cycle and the 10 settling cycles leave the
+    most transient), bounds 3e-4 / 3e-2."""
     iso = qf.Isolator.paper().with_deadweight()
-    wn = iso.omega_n
     Z = dw.ZHAT_FIG5 * iso.a
-    r = qf.frf(
-        iso,
-        Z,
-        omega=(dw.WINDOW[0] * wn, dw.WINDOW[1] * wn),
-        harmonics=7,
-        full_harmonics=True,
-        warn=False,
-    )
-    oms = np.unique(paper_omegas(3.0, 50.0, 0.1))
-    assert len(oms) == 471
-    d = dw.hb_drift_at(iso, Z, oms, 7)
-    ref = np.interp(oms, r.omega, r.drift_per_cycle)
+    oms = paper_omegas(3.0, 50.0, 0.1)
+    assert len(oms) == 941 and len(np.unique(oms)) == 471
+    sw = qf.stepped_sine(iso, Z, oms)
+    d = dw.hb_drift_at(iso, Z, sw.omega, 7)
     assert np.all(np.isfinite(d))
-    assert np.array_equal(d == 0, ref == 0)
-    nz = np.flatnonzero(d != 0)
-    rel = np.abs(d[nz] / ref[nz] - 1)
-    first = np.diff(nz, prepend=-2) > 1  # the first ratchet frequency after a stuck stretch
-    assert rel[first].max() < 1e-1, rel[first].max()
-    assert rel[~first].max() < 2e-2, rel[~first].max()
+    assert np.array_equal(d == 0, sw.drift_per_cycle == 0)
+    both = d != 0
+    assert both.sum() > 0.9 * len(d)
+    rel = np.abs(sw.drift_per_cycle[both] / d[both] - 1)
+    assert np.median(rel) < 3e-4, np.median(rel)
+    assert rel.max() < 3e-2, rel.max()
 
 
 @pytest.mark.parametrize("Om", [0.02, 0.172, 0.4])
