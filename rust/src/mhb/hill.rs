@@ -114,9 +114,9 @@ pub fn hill_spectrum(
 }
 
 /// Deflation tolerance of the Hill QR iteration (relative to the neighbouring diagonal).
-const HILL_SCHUR_EPS: f64 = 1e-15;
+pub(crate) const HILL_SCHUR_EPS: f64 = 1e-15;
 /// Iteration cap of the Hill QR iteration (a QR sweep converges a block in a few sweeps).
-const HILL_SCHUR_MAX_ITER: usize = 10_000;
+pub(crate) const HILL_SCHUR_MAX_ITER: usize = 10_000;
 
 /// The eigenvalues of `m`, in the order and to the bit of
 /// `Schur::try_new(m, eps, max_niter)?.complex_eigenvalues()` (nalgebra 0.35), at a fraction of

@@ -45,7 +45,6 @@
 //! [`crate::mhb::continuation`].
 
 use nalgebra::{DMatrix, DVector};
-use num_complex::Complex64;
 use std::f64::consts::PI;
 
 use crate::cont::{self, BranchProblem, RunBranch, Test};
@@ -487,7 +486,9 @@ fn hill_ratchet(
     c: f64,
     w: f64,
 ) -> Result<crate::mhb::hill::HillFloquet> {
-    use crate::mhb::hill::select_exponents;
+    use crate::mhb::hill::{
+        schur_eigenvalues, select_exponents, HILL_SCHUR_EPS, HILL_SCHUR_MAX_ITER,
+    };
     let nc = layout.len();
     let n = nc - 1; // orders k >= 1
     let mw2 = m * w * w;
@@ -516,12 +517,13 @@ fn hill_ratchet(
     if a.iter().any(|v| !v.is_finite()) {
         return invalid("jac", f64::NAN, "finite Jacobian entries");
     }
-    let schur =
-        nalgebra::Schur::try_new(a, 1e-15, 10_000).ok_or_else(|| QzsError::NoConvergence {
+    // the eigenvalues of nalgebra's real Schur form, bit for bit, at a fraction of its cost
+    let mu = schur_eigenvalues(a, HILL_SCHUR_EPS, HILL_SCHUR_MAX_ITER).ok_or_else(|| {
+        QzsError::NoConvergence {
             what: "Hill eigenvalues (real Schur form)",
             detail: format!("omega = {w} rad/s, {dim} x {dim}"),
-        })?;
-    let mu: Vec<Complex64> = schur.complex_eigenvalues().iter().copied().collect();
+        }
+    })?;
     Ok(select_exponents(&mu, w))
 }
 
