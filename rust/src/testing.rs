@@ -59,3 +59,32 @@ pub(crate) fn uniform() -> impl FnMut() -> f64 {
         (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
     }
 }
+
+/// `|secant - t|` (max norm) at a corner `y` of a dense branch: the point corrected from the
+/// predictor `y + sign h t` on the arc through it, its unit secant from `y` (times `sign`)
+/// against the one-sided unit tangent `t` (`sign` -1: the arriving side, +1: the leaving one).
+pub(crate) fn corner_secant_error<P>(
+    prob: &P,
+    y: &nalgebra::DVector<f64>,
+    t: &nalgebra::DVector<f64>,
+    sign: f64,
+    h: f64,
+) -> f64
+where
+    P: crate::cont::BranchProblem<V = nalgebra::DVector<f64>, Side = ()>,
+{
+    use crate::cont::{correct, Constraint};
+    let pred = y + t * (sign * h);
+    let cc = correct(
+        prob,
+        pred.clone(),
+        Constraint::Arc { t, y_pred: &pred },
+        (),
+        20,
+        &mut crate::poll::Poll::never(),
+    )
+    .expect("corrector");
+    assert!(cc.converged);
+    let secant = (&cc.y - y) * sign;
+    (&secant / secant.norm() - t).amax()
+}

@@ -1065,20 +1065,8 @@ mod tests {
         eprintln!("angle between the one-sided tangents {angle} rad");
         assert!(angle > 0.3);
         // |secant - tangent| at arc distance h on the side of t (sign -1: arriving)
-        let secant_error = |t: &DVector<f64>, sign: f64, h: f64| -> f64 {
-            let pred = &p.y + t * (sign * h);
-            let cc = cont::correct(
-                &prob,
-                pred.clone(),
-                Constraint::Arc { t, y_pred: &pred },
-                (),
-                20,
-                &mut Poll::never(),
-            )
-            .unwrap();
-            assert!(cc.converged);
-            let secant = (&cc.y - &p.y) * sign;
-            (&secant / secant.norm() - t).amax()
+        let secant_error = |t: &DVector<f64>, sign: f64, h: f64| {
+            crate::testing::corner_secant_error(&prob, &p.y, t, sign, h)
         };
         // stick side: the branch is smooth, the secant error O(h) (measured 1.3e-7 at 1e-6)
         let e_in = secant_error(&c.t_in, -1.0, 1e-6);

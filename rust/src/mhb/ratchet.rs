@@ -644,20 +644,8 @@ mod tests {
             // converged to the corrector's tolerance on the scaled residual (measured 1.7e-17)
             assert!(e.r.amax() <= prob.d.tol_res, "{:e}", e.r.amax());
             // |secant - tangent| at arc distance h on the side of t (sign -1: arriving)
-            let secant = |t: &DVector<f64>, sign: f64, h: f64| -> f64 {
-                let pred = &p.y + t * (sign * h);
-                let cc = cont::correct(
-                    &prob,
-                    pred.clone(),
-                    Constraint::Arc { t, y_pred: &pred },
-                    (),
-                    20,
-                    &mut Poll::never(),
-                )
-                .unwrap();
-                assert!(cc.converged);
-                let s = (&cc.y - &p.y) * sign;
-                (&s / s.norm() - t).amax()
+            let secant = |t: &DVector<f64>, sign: f64, h: f64| {
+                crate::testing::corner_secant_error(&prob, &p.y, t, sign, h)
             };
             let angle = c.t_in.dot(&p.t).clamp(-1.0, 1.0).acos();
             eprintln!(
