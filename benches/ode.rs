@@ -104,6 +104,29 @@ fn bench_random(c: &mut Criterion) {
             its.iter().map(|i| i.stats().accepted).sum::<u64>()
         })
     });
+    // The same four runs through simulate_many in summary mode (one thread): the
+    // integration above plus the statistics of every step and sample.
+    g.bench_function("summary_4_runs_interleaved", |b| {
+        b.iter(|| {
+            ode::many::simulate_many(
+                &iso,
+                excs.clone(),
+                black_box(100.0),
+                None,
+                ode::many::Keep::Summary {
+                    t_stat: 0.0,
+                    harmonic_cycles: 1.0,
+                },
+                opts,
+                InitialState::default(),
+                1,
+                4,
+                &|| Ok(()),
+            )
+            .unwrap()
+            .len()
+        })
+    });
     g.bench_function("summary", |b| {
         b.iter(|| {
             ode::simulate_summary(
