@@ -5,6 +5,7 @@ multi-harmonic balance of the stuck (frictionless) oscillator."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -226,3 +227,28 @@ def test_slip_corners_where_single_frequency_solves_switch(ratchet_h7):
             hi = mid
     rel = abs(0.5 * (lo + hi) - s.omega) / s.omega
     assert rel <= 1e-12, rel
+
+
+def test_narrow_window_passes_a_corner_that_lies_just_beyond_a_fold():
+    """12 N slip force carrying the payload, Zhat 0.07, H = 3: the slip end at Omega 0.152110 lies
+    4e-5 rad/s beyond the upper fold of the overhang, on the returning part of the branch. On
+    the window Omega 0.147-0.153 the corner finder reached it from a point below the fold
+    (the two pieces are nearly parallel there) and no step could leave it: the branch ended
+    with step_underflow. The corner is dropped and the branch goes on with smaller steps, over
+    the fold first. Its special points against the branch of a wider window, which passes the
+    fold first by itself: the same kinds in the same order, Omega within 1e-11 relative
+    (measured 1.7e-14 at the fold, 1e-16 at the corner)."""
+    iso = dataclasses.replace(DEAD, slip_force=12.0)
+    z = 0.07 * iso.a
+
+    def special(lo, hi):
+        r = qf.frf(iso, z, omega=(lo * WN, hi * WN), harmonics=3, full_harmonics=True, warn=False)
+        assert r.status == "complete", r.message
+        keep = {"fold_jump_down", "slip_end", "fold_jump_up"}
+        return [(s.kind, s.omega) for s in r.special if s.kind in keep and 0.147 < s.Omega < 0.153]
+
+    narrow, wide = special(0.147, 0.153), special(0.14, 0.16)
+    assert [k for k, _ in narrow] == ["fold_jump_down", "slip_end", "fold_jump_up"]
+    assert [k for k, _ in wide] == [k for k, _ in narrow]
+    for (_, a), (_, b) in zip(narrow, wide, strict=True):
+        assert abs(a / b - 1) < 1e-11, (a, b)

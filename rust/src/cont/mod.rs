@@ -907,6 +907,27 @@ pub fn run_polled<P: BranchProblem>(
     Ok(branch)
 }
 
+/// Drops the corner that [`trace`] found ahead of the point before it, with the points of the
+/// smallest steps after it, when no step larger than those could leave it (at most 8 times
+/// per trace): the step becomes half the one it was found with. The number of points dropped.
+fn drop_corner<T>(
+    points: &mut Vec<T>,
+    ahead: &mut Option<(usize, f64)>,
+    dropped: &mut usize,
+    ds: &mut f64,
+) -> Option<usize> {
+    match ahead.take() {
+        Some((i, ds_found)) if i > 0 && i < points.len() && *dropped < 8 => {
+            let n = points.len() - i;
+            points.truncate(i);
+            *ds = 0.5 * ds_found;
+            *dropped += 1;
+            Some(n)
+        }
+        _ => None,
+    }
+}
+
 /// Follows the branch from `first` along its leaving tangent until it leaves the window for
 /// good (beyond w_max on the post-resonance branch, or below w_min after passing all solutions
 /// there) or a cap is hit.
@@ -935,6 +956,13 @@ fn trace<P: BranchProblem>(
     // accuracy control: the step at which a corner was first seen inside a step (angle above
     // 4 max_angle), to resume from once the corner is passed at the smallest steps
     let mut ds_resume: Option<f64> = None;
+    // a corner found ahead of a point (kink_before) and the step it was found with: if no
+    // step can leave it, it is dropped and the branch goes on from the point before it with
+    // half that step and without looking ahead for corners (once per corner; a finder can land
+    // on a corner past a fold that lies between the point and it, on nearly parallel pieces)
+    let mut ahead: Option<(usize, f64)> = None;
+    let mut no_lookahead = false;
+    let mut dropped = 0usize;
     while points.len() < opt.max_points {
         guard += 1;
         if guard > 20 * opt.max_points {
@@ -947,7 +975,13 @@ fn trace<P: BranchProblem>(
         let side = prob.side(&p);
         // anticipated kink crossing: locate the kink first; otherwise correct, and if the
         // step crossed the kink without the predictor noticing, locate it in between
-        let mut kink = prob.kink_before(&p, &pred, ds, orient, opt, poll)?;
+        let mut kink = if no_lookahead {
+            Kink::None
+        } else {
+            prob.kink_before(&p, &pred, ds, orient, opt, poll)?
+        };
+        let looked_ahead = !no_lookahead;
+        no_lookahead = false;
         let mut c = None;
         let after = matches!(kink, Kink::None);
         if after {
@@ -972,11 +1006,17 @@ fn trace<P: BranchProblem>(
             if let Kink::Found(k) = kink {
                 stats.steps_accepted += 1;
                 points.push(k);
+                ahead = (looked_ahead && !after).then_some((points.len() - 1, ds));
             } else {
                 stats.steps_rejected += 1;
                 ds *= 0.5;
             }
             if (failed || after) && ds < opt.ds_min {
+                if let Some(n) = drop_corner(&mut points, &mut ahead, &mut dropped, &mut ds) {
+                    stats.steps_accepted -= n;
+                    no_lookahead = true;
+                    continue;
+                }
                 status = Status::StepUnderflow;
                 let omega = prob.omega(&p);
                 message =
@@ -1022,6 +1062,9 @@ fn trace<P: BranchProblem>(
                 let fa = fa.min(fp.unwrap_or(0.5));
                 points.push(prob.make_point(&c, tn, side)?);
                 stats.steps_accepted += 1;
+                if !small {
+                    ahead = None; // the branch left the corner
+                }
                 // relative resolution for large responses: the cap grows with |X|/Z; outside
                 // the window it grows with the (scaled) distance from it
                 let yw = [opt.w_min / ws, opt.w_max / ws];
@@ -1041,6 +1084,13 @@ fn trace<P: BranchProblem>(
         if !ok {
             stats.steps_rejected += 1;
             ds *= 0.5;
+            if ds < opt.ds_min {
+                if let Some(n) = drop_corner(&mut points, &mut ahead, &mut dropped, &mut ds) {
+                    stats.steps_accepted -= n;
+                    no_lookahead = true;
+                    continue;
+                }
+            }
             if ds < opt.ds_min {
                 status = Status::StepUnderflow;
                 message = format!(
