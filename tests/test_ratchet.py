@@ -252,3 +252,31 @@ def test_narrow_window_passes_a_corner_that_lies_just_beyond_a_fold():
     assert [k for k, _ in wide] == [k for k, _ in narrow]
     for (_, a), (_, b) in zip(narrow, wide, strict=True):
         assert abs(a / b - 1) < 1e-11, (a, b)
+
+
+def test_start_in_a_band_below_the_overhang_comes_from_a_lower_frequency():
+    """12 N slip force carrying the payload, Zhat 0.07: at Omega 0.1495 (inside a band
+    0.1478-0.1513 below the resonance's overhang) Newton does not converge from the
+    single-harmonic guess at H = 3, 5 or 7, nor from fewer orders. The start then comes from
+    the branch traced up from 2 % lower. Its drift per cycle against 60 cycles of the
+    separately written integrator started on it converges with H: measured 1.0e-3 at H = 7
+    and 3.0e-5 at H = 11 (the harmonic truncation; bounds 2e-3 and 2e-4, and at least a
+    factor 5 between them: a wrong solution would not approach the integrator)."""
+    iso = dataclasses.replace(DEAD, slip_force=12.0)
+    z, om = 0.07 * iso.a, 0.1495 * WN
+    opt = qf.ContinuationOptions(refine=False)
+    rel = {}
+    for h in (7, 11):
+        r = qf.frf(
+            iso, z, omega=(om, om * (1 + 1e-9)), harmonics=h, full_harmonics=True, options=opt
+        )
+        assert r.omega[0] == om and r.stable[0] and not r.stuck[0]
+        c = r.coefficients[0]
+        u0 = c[2::2].sum()
+        ud0 = om * sum(k * c[2 * k - 1] for k in range(1, h + 1)) - z * om
+        ud0 += r.drift_per_cycle[0] * om / (2 * math.pi)
+        d, per, _ = harmonic_drift(iso, z, om, 60, 10, initial=(u0, ud0, u0))
+        assert np.std(per) < 1e-6 * abs(d)
+        rel[h] = abs(r.drift_per_cycle[0] / d - 1)
+    print(f"start at Omega 0.1495: drift against the integrator {rel}")
+    assert rel[7] < 2e-3 and rel[11] < 2e-4 and rel[11] < rel[7] / 5

@@ -306,6 +306,8 @@ pub struct RatchetContinuation {
     pr: Ratchet,
     fine: Ratchet,
     d: Dense,
+    /// May the start fall back on a continuation from a lower frequency (not inside one)?
+    from_lower: bool,
 }
 
 impl RatchetContinuation {
@@ -314,7 +316,62 @@ impl RatchetContinuation {
         let d = Dense::new(m, pr.len(), omega_scale)?;
         let load = 0.5 * (m.thresholds().f_up + m.thresholds().f_dn);
         let fine = Ratchet::new(m.doubled()?, load, pr.dw())?;
-        Ok(RatchetContinuation { pr, fine, d })
+        Ok(RatchetContinuation {
+            pr,
+            fine,
+            d,
+            from_lower: true,
+        })
+    }
+
+    /// The start at w_min by continuation from below, when Newton does not converge there from
+    /// the single-harmonic guess nor from fewer orders: the branch of the same balance from
+    /// w_min (1 - delta) (delta = 2, 5, 10 %; no Hill, no refinement) up to its first crossing
+    /// of w_min (the lower branch, as the single-harmonic start's smallest amplitude), and the
+    /// start corrected at w_min from the branch interpolated there. None when no such branch
+    /// reaches w_min.
+    fn start_from_lower(
+        &self,
+        opt: &cont::ContinuationOptions,
+        poll: &mut Poll,
+    ) -> Result<Option<(Corr, ())>> {
+        let w = opt.w_min;
+        for delta in [0.02, 0.05, 0.1] {
+            // the omega scale of a run over the window (the state's scale is Z's, shared)
+            let mut inner = RatchetContinuation::new(self.pr.clone(), 0.1 * delta * w)?;
+            inner.from_lower = false;
+            let lo = cont::ContinuationOptions {
+                w_min: w * (1.0 - delta),
+                w_max: w,
+                hill: false,
+                refine: false,
+                max_points: opt.max_points.min(400),
+                ..*opt
+            };
+            let b = match cont::run_polled(&inner, &lo, poll) {
+                Ok(b) => b,
+                Err(QzsError::Newton { .. }) => continue,
+                Err(e) => return Err(e),
+            };
+            let Some(k) = b
+                .points
+                .windows(2)
+                .position(|q| q[0].omega < w && q[1].omega >= w)
+            else {
+                continue;
+            };
+            let (a, c) = (&b.points[k], &b.points[k + 1]);
+            let f = (w - a.omega) / (c.omega - a.omega);
+            let mut y0 = &a.y + (&c.y - &a.y) * f;
+            let n = y0.len() - 1;
+            y0[n] = w / self.d.ws;
+            match self.d.start_from(self, y0, 200, "ratchet", opt, poll) {
+                Ok(r) => return Ok(Some(r)),
+                Err(QzsError::Newton { .. }) => continue,
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(None)
     }
 }
 
@@ -351,10 +408,18 @@ impl BranchProblem for RatchetContinuation {
             Mhb::new(m.isolator(), m.z(), lower, m.samples())
                 .and_then(|mb| Ratchet::new(mb, load, self.pr.dw()))
                 .and_then(|pr| RatchetContinuation::new(pr, self.d.ws))
-                .and_then(|c| c.start(opt, poll))
+                .and_then(|mut c| {
+                    c.from_lower = false; // the full balance falls back on it, once
+                    c.start(opt, poll)
+                })
         };
-        self.d
-            .or_from_below(self, first, below, (m.layout(), 200, what), opt, poll)
+        let r = self
+            .d
+            .or_from_below(self, first, below, (m.layout(), 200, what), opt, poll);
+        if !(self.from_lower && matches!(r, Err(QzsError::Newton { .. }))) {
+            return r;
+        }
+        self.start_from_lower(opt, poll)?.map_or(r, Ok)
     }
     fn solutions_at_start(&self, opt: &cont::ContinuationOptions) -> Result<usize> {
         self.d.solutions_at_start(self.pr.mhb().isolator(), opt)
