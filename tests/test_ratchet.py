@@ -160,6 +160,19 @@ def test_ratchet_free_amplitude_bad_input():
     assert z.shape == (1, 2)
 
 
+def start_drift_error(iso, z, om, r, h):
+    """Relative error of the start point's drift per cycle (``r``, H = ``h``, at ``om``)
+    against 60 cycles of the separately written integrator started on it (the last 10
+    averaged; their cycle-to-cycle spread must be below 1e-6 of the drift)."""
+    c = r.coefficients[0]
+    u0 = c[2::2].sum()
+    ud0 = om * sum(k * c[2 * k - 1] for k in range(1, h + 1)) - z * om
+    ud0 += r.drift_per_cycle[0] * om / (2 * math.pi)
+    d, per, _ = harmonic_drift(iso, z, om, 60, 10, initial=(u0, ud0, u0))
+    assert np.std(per) < 1e-6 * abs(d)
+    return abs(r.drift_per_cycle[0] / d - 1)
+
+
 def test_start_near_a_superharmonic_resonance_comes_from_fewer_orders():
     """At 12.3 rad/s (Omega 0.087, Zhat 0.055) Newton on the H = 7 ratchet balance does not
     converge from the single-harmonic guess, while H = 6 does; the start then comes from the
@@ -170,14 +183,8 @@ def test_start_near_a_superharmonic_resonance_comes_from_fewer_orders():
     opt = qf.ContinuationOptions(refine=False)
     r = qf.frf(DEAD, Z, omega=(om, om * (1 + 1e-9)), harmonics=7, full_harmonics=True, options=opt)
     assert r.omega[0] == om and r.stable[0] and not r.stuck[0]
-    c = r.coefficients[0]
-    u0 = c[2::2].sum()
-    ud0 = om * sum(k * c[2 * k - 1] for k in range(1, 8)) - Z * om
-    ud0 += r.drift_per_cycle[0] * om / (2 * math.pi)
-    d, per, _ = harmonic_drift(DEAD, Z, om, 60, 10, initial=(u0, ud0, u0))
-    assert np.std(per) < 1e-6 * abs(d)
-    rel = abs(r.drift_per_cycle[0] / d - 1)
-    print(f"start at {om} rad/s: drift {r.drift_per_cycle[0]:.6e} m, TI {d:.6e} m, {rel:.1e}")
+    rel = start_drift_error(DEAD, Z, om, r, 7)
+    print(f"start at {om} rad/s: drift {r.drift_per_cycle[0]:.6e} m, {rel:.1e} from the TI")
     assert rel < 1e-3
 
 
@@ -271,12 +278,6 @@ def test_start_in_a_band_below_the_overhang_comes_from_a_lower_frequency():
             iso, z, omega=(om, om * (1 + 1e-9)), harmonics=h, full_harmonics=True, options=opt
         )
         assert r.omega[0] == om and r.stable[0] and not r.stuck[0]
-        c = r.coefficients[0]
-        u0 = c[2::2].sum()
-        ud0 = om * sum(k * c[2 * k - 1] for k in range(1, h + 1)) - z * om
-        ud0 += r.drift_per_cycle[0] * om / (2 * math.pi)
-        d, per, _ = harmonic_drift(iso, z, om, 60, 10, initial=(u0, ud0, u0))
-        assert np.std(per) < 1e-6 * abs(d)
-        rel[h] = abs(r.drift_per_cycle[0] / d - 1)
+        rel[h] = start_drift_error(iso, z, om, r, h)
     print(f"start at Omega 0.1495: drift against the integrator {rel}")
     assert rel[7] < 2e-3 and rel[11] < 2e-4 and rel[11] < rel[7] / 5
