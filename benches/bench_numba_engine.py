@@ -23,12 +23,14 @@ The script first checks the engine against qzsfric on the same record: the RMS o
 acceleration within 1e-7 relative (both are 5th-order solutions at rtol 1e-8 whose global error
 on this chaotic stick-slip record is measured at ~1e-9..1e-8 relative), the stick->slip and
 slip->stick counts within 0.5 % and the accepted steps within 1 %, and fails loudly if not.
-Then it times, alternated in one run (medians; on a shared 2-vCPU machine the ratios are the
-numbers to read): numba with 5 kHz output, numba with the RMS only, the floor of the method
-(``stages_only``: one Dormand-Prince step per sample of the stick equation and its error norm,
-nothing else; what any engine of this model must do per step at least), ``qf.simulate`` with 5
-kHz output, ``qf.simulate`` in summary mode, and ``qf.simulate_many`` with 4 records (summary
-mode) per run.
+It prints the largest scaled error of two cheaper embedded pairs (Bogacki-Shampine 3(2) and the
+classical 4th-order method, three and four right-hand sides per step) at 1, 2 and 4 steps per
+sample: whether fewer stages per sample could meet the same tolerances. Then it times,
+alternated in one run (medians; on a shared 2-vCPU machine the ratios are the numbers to read):
+numba with 5 kHz output, numba with the RMS only, the floor of the method (``stages_only``: one
+Dormand-Prince step per sample of the stick equation and its error norm, nothing else; what any
+engine of this model must do per step at least), ``qf.simulate`` with 5 kHz output,
+``qf.simulate`` in summary mode, and ``qf.simulate_many`` with 4 records (summary mode) per run.
 
 Run: python benches/bench_numba_engine.py [--repeat 7] [--duration 100]
 """
@@ -400,6 +402,52 @@ def stages_only(p, acc, fs, n_out, rtol, atol):
     return err_max, ssq
 
 
+@numba.njit(cache=True)
+def lower_order_floor(p, acc, fs, n_out, rtol, atol, pair, sub):
+    """The largest scaled error of a cheaper embedded pair than Dormand-Prince 5(4) along the
+    stick equation with ``sub`` equal steps per sample (the loop of ``stages_only``): pair 3 is
+    Bogacki-Shampine 3(2) (FSAL, three right-hand sides per step), pair 4 the classical
+    4th-order method with the 3rd-order estimate h (k4 - k5) / 6 from its FSAL stage (four per
+    step). Above 1 the controller would reject the step, so the pair would need more steps per
+    sample than one."""
+    hh = 1.0 / fs / sub
+    u, v, w = 0.0, 0.0, 0.0
+    k1u, k1v = v, _rhs(u, v, acc[0], 0, w, p)
+    err_max = 0.0
+    for i in range(n_out - 1):
+        b0 = acc[i]
+        slope = (acc[i + 1] - b0) * fs
+        for j in range(sub):
+            b1 = b0 + slope * j * hh
+            if pair == 3:
+                k2u = v + 0.5 * hh * k1v
+                k2v = _rhs(u + 0.5 * hh * k1u, k2u, b1 + slope * 0.5 * hh, 0, w, p)
+                k3u = v + 0.75 * hh * k2v
+                k3v = _rhs(u + 0.75 * hh * k2u, k3u, b1 + slope * 0.75 * hh, 0, w, p)
+                u1 = u + hh * (2 / 9 * k1u + 1 / 3 * k2u + 4 / 9 * k3u)
+                v1 = v + hh * (2 / 9 * k1v + 1 / 3 * k2v + 4 / 9 * k3v)
+                k5u, k5v = v1, _rhs(u1, v1, b1 + slope * hh, 0, w, p)
+                eu = hh * (-5 / 72 * k1u + 1 / 12 * k2u + 1 / 9 * k3u - 1 / 8 * k5u)
+                ev = hh * (-5 / 72 * k1v + 1 / 12 * k2v + 1 / 9 * k3v - 1 / 8 * k5v)
+            else:
+                k2u = v + 0.5 * hh * k1v
+                k2v = _rhs(u + 0.5 * hh * k1u, k2u, b1 + slope * 0.5 * hh, 0, w, p)
+                k3u = v + 0.5 * hh * k2v
+                k3v = _rhs(u + 0.5 * hh * k2u, k3u, b1 + slope * 0.5 * hh, 0, w, p)
+                k4u = v + hh * k3v
+                k4v = _rhs(u + hh * k3u, k4u, b1 + slope * hh, 0, w, p)
+                u1 = u + hh * (k1u + 2.0 * k2u + 2.0 * k3u + k4u) / 6.0
+                v1 = v + hh * (k1v + 2.0 * k2v + 2.0 * k3v + k4v) / 6.0
+                k5u, k5v = v1, _rhs(u1, v1, b1 + slope * hh, 0, w, p)
+                eu = hh * (k4u - k5u) / 6.0
+                ev = hh * (k4v - k5v) / 6.0
+            ru = eu / (atol + rtol * max(abs(u), abs(u1)))
+            rv = ev / (atol + rtol * max(abs(v), abs(v1)))
+            err_max = max(err_max, math.sqrt(0.5 * (ru * ru + rv * rv)))
+            u, v, k1u, k1v = u1, v1, k5u, k5v
+    return err_max
+
+
 def random_base(duration: float = 100.0, fs: float = 5000.0, seed: int = 0) -> np.ndarray:
     """Band-limited (1-500 Hz) Gaussian base acceleration, one-sided PSD 0.1 g^2/Hz (as
     benches/bench_timedomain.py)."""
@@ -464,6 +512,14 @@ def main() -> None:
     print("check passed: same record, same events, same RMS to 1e-7")
     err_max, _ = stages_only(p, acc, fs, acc.size, rtol, atol)
     print(f"floor loop (stick only, one step per sample): largest scaled error {err_max:.2g}")
+    # Fewer stages per sample? The cheaper pairs at the same tolerances need several steps
+    # per sample, so more right-hand sides per sample than Dormand-Prince's six.
+    for pair, name in ((3, "Bogacki-Shampine 3(2)"), (4, "classical RK4 with 3rd-order estimate")):
+        errs = [lower_order_floor(p, acc, fs, acc.size, rtol, atol, pair, sub) for sub in (1, 2, 4)]
+        print(
+            f"{name}: largest scaled error at 1 / 2 / 4 steps per sample: "
+            + " / ".join(f"{e:.3g}" for e in errs)
+        )
 
     # --- timings, alternated --------------------------------------------------------------------
     excs = [qf.sampled_base(r, fs) for r in recs]
