@@ -64,6 +64,25 @@ def test_help_lists_options_with_units():
     assert r.returncode == 0 and "[N/m]" in r.stdout and "--slip-force" in r.stdout
 
 
+def test_python_dash_m_qzsfric_is_the_same_command_line(tmp_path):
+    # Where the console script is not on PATH (a notebook kernel's environment).
+    r = subprocess.run(
+        [sys.executable, "-m", "qzsfric", "element", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0 and r.stdout == _run("element", "--help").stdout
+    bad = subprocess.run(
+        [sys.executable, "-m", "qzsfric", "frf", "--Z", "-1", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    ref = _run("frf", "--Z", "-1", "--out", str(tmp_path))
+    assert bad.returncode == ref.returncode == 2 and bad.stderr == ref.stderr
+
+
 def test_reproduce_quick_end_to_end(tmp_path):
     r = _run("reproduce", "--out", str(tmp_path), "--quick")
     assert r.returncode == 0, r.stderr
