@@ -40,6 +40,8 @@ def G_ref(iso: qf.Isolator, s):
         (lambda: qf.simulate(ISO, qf.harmonic_base(0.01, 10.0), 1.0, atol=0.0), "atol"),
         (lambda: qf.simulate(ISO, qf.harmonic_base(0.01, 10.0), 1.0, fs_out=0.0), "fs_out"),
         (lambda: qf.simulate(ISO, qf.sampled_base(np.zeros(11), 10.0), 1.5), "t_end"),
+        # Too many output samples: the default fs_out is named, with the way out.
+        (lambda: qf.simulate(ISO, qf.harmonic_base(0.01, 100.0), 1e9), "fs_out"),
         (lambda: qf.stepped_sine(ISO, 0.0), "Z"),
         (lambda: qf.stepped_sine(ISO, 0.004, [10.0, -1.0]), "omegas[1]"),
         (lambda: qf.stepped_sine(ISO, 0.004, [10.0], record_cycles=0), "record_cycles"),

@@ -56,7 +56,8 @@ pub fn check_run(exc: &Excitation, t_end: f64, fs_out: f64) -> Result<()> {
         return invalid(
             "fs_out",
             fs_out,
-            "t_end * fs_out <= 1e9 samples (use the summary mode for long runs)",
+            "t_end * fs_out <= 1e9 samples (fs_out defaults to the excitation's sample rate or 64 \
+             points per period: pass a lower fs_out, or summary=True for long runs)",
         );
     }
     Ok(())
