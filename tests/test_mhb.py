@@ -229,6 +229,34 @@ def test_table1_h7_first_harmonic_matches_time_integration(zhat, targets):
     assert np.abs(epp).max() < 5e-4, epp
 
 
+def test_branch_leaves_a_slip_onset_it_could_not_leave_before():
+    """A light contact (slip force 0.48 N; kv 46.4 kN/m, kh 16.3 kN/m, L0 0.164 m, zeta 0.0014)
+    at Zhat 0.0055, H = 5: the slip onset at Omega 0.150475 was inserted, and then no step could
+    leave it (the leaving piece turns back by more than 90 degrees in the scaled unknowns): the
+    branch ended there with step_underflow after 8 points (so did H = 7; H = 3 and 9 passed). It
+    now leaves the corner along the null direction of the Jacobian just beyond it: the branches
+    complete with their slip onset at one Omega (bound 1e-9 relative; measured 1.1e-15, the
+    onset lies in the stuck regime where the orders barely matter), and the H = 5 stick-slip
+    points against the independent integrator agree within the H = 5 truncation (measured
+    T_abs 6.7e-5 / 4.1e-4 and half peak-to-peak 8.7e-4 / 1.4e-3 at Omega 0.16 / 0.2; at H = 9
+    the same points measure 2.6e-5 / 2.2e-4 and 2.0e-4 / 1.3e-4; bounds 1e-3 and 3e-3)."""
+    iso = qf.Isolator(
+        m=1.0, kv=46434.5, kh=16291.8, a=0.08, L0=0.163924, slip_force=0.48149, zeta=0.00144318
+    )
+    wn, z = iso.omega_n, 0.00551928 * iso.a
+    onset = {}
+    for h in (3, 5, 7):
+        r = qf.frf(iso, z, omega=(0.05 * wn, 3 * wn), harmonics=h)
+        assert r.status == "complete", r.message
+        (onset[h],) = [s.Omega for s in r.special if s.kind == "slip_onset"]
+    assert abs(onset[5] / onset[3] - 1) < 1e-9 and abs(onset[5] / onset[7] - 1) < 1e-9, onset
+    r = qf.frf(iso, z, omega=(0.05 * wn, 3 * wn), harmonics=5)
+    idx, e1, epp = _compare(iso, z, r, (0.16, 0.2))
+    print("light contact H = 5: Omega", r.Omega[idx], "T_abs", e1, "half pp", epp)
+    assert not r.stuck[idx].any()
+    assert np.abs(e1).max() < 1e-3 and np.abs(epp).max() < 3e-3
+
+
 # -- Hill ----------------------------------------------------------------------------------------
 
 

@@ -160,17 +160,17 @@ def test_ratchet_free_amplitude_bad_input():
     assert z.shape == (1, 2)
 
 
-def start_drift_error(iso, z, om, r, h):
-    """Relative error of the start point's drift per cycle (``r``, H = ``h``, at ``om``)
-    against 60 cycles of the separately written integrator started on it (the last 10
-    averaged; their cycle-to-cycle spread must be below 1e-6 of the drift)."""
-    c = r.coefficients[0]
+def start_drift_error(iso, z, om, r, h, i=0):
+    """Relative error of the drift per cycle of point ``i`` (the start by default) of ``r``
+    (H = ``h``, at ``om``) against 60 cycles of the separately written integrator started on it
+    (the last 10 averaged; their cycle-to-cycle spread must be below 1e-6 of the drift)."""
+    c = r.coefficients[i]
     u0 = c[2::2].sum()
     ud0 = om * sum(k * c[2 * k - 1] for k in range(1, h + 1)) - z * om
-    ud0 += r.drift_per_cycle[0] * om / (2 * math.pi)
+    ud0 += r.drift_per_cycle[i] * om / (2 * math.pi)
     d, per, _ = harmonic_drift(iso, z, om, 60, 10, initial=(u0, ud0, u0))
     assert np.std(per) < 1e-6 * abs(d)
-    return abs(r.drift_per_cycle[0] / d - 1)
+    return abs(r.drift_per_cycle[i] / d - 1)
 
 
 def test_start_near_a_superharmonic_resonance_comes_from_fewer_orders():
@@ -259,6 +259,40 @@ def test_narrow_window_passes_a_corner_that_lies_just_beyond_a_fold():
     assert [k for k, _ in wide] == [k for k, _ in narrow]
     for (_, a), (_, b) in zip(narrow, wide, strict=True):
         assert abs(a / b - 1) < 1e-11, (a, b)
+
+
+def test_branch_passes_the_onset_of_a_second_slip_per_cycle():
+    """A design carrying the payload (kv 39.5 kN/m, kh 2.43 kN/m, L0 0.133 m, zeta 0.003, slip
+    force 23.3 N) at Zhat 0.0366 ratchets down near Omega 0.36, and there the stretch reached
+    in stick comes to touch the upper threshold as well: a second, upward slip per cycle
+    begins (the integrator shows it between Omega 0.3614 and 0.362). The branch has a corner
+    there that no kink hook locates, and its leaving piece turns back by more than 90 degrees
+    in the scaled unknowns, so the corrector could not leave it along the arriving tangent
+    (Newton alternated between the two pieces at every step): the branch ended with
+    step_underflow at Omega 0.3613 (H = 5) and 0.3616 (H = 9). It now crosses the corner along
+    the null direction of the Jacobian just beyond it. Points on both sides against the
+    separately written integrator started on them: the drift per cycle converges with H, as
+    the harmonic truncation does (measured at Omega 0.355 / 0.365 / 0.369: 3.3e-3 / 5.0e-3 /
+    6.9e-3 at H = 5 and 6.0e-4 / 5.1e-5 / 3.9e-4 at H = 9; bounds 1e-2 and 1e-3 and at least a
+    factor 5 between them past the corner)."""
+    iso = qf.Isolator(
+        m=1.0, kv=39482.29, kh=2432.27, a=0.08, L0=0.13293, slip_force=23.3, zeta=0.00295
+    ).with_deadweight()
+    wn, z = iso.omega_n, 0.0366 * iso.a
+    err = {}
+    for h in (5, 9):
+        r = qf.frf(iso, z, omega=(0.05 * wn, 3 * wn), harmonics=h, full_harmonics=True)
+        assert r.status == "complete", r.message
+        assert r.Omega.max() > 3.0
+        for target in (0.355, 0.365, 0.369):
+            i = int(np.argmin(abs(r.Omega - target)))
+            assert abs(r.Omega[i] - target) < 2e-3 and r.drift_per_cycle[i] < 0
+            err[h, target] = start_drift_error(iso, z, r.omega[i], r, h, i)
+    print("drift against the integrator", err)
+    for target in (0.355, 0.365, 0.369):
+        assert err[5, target] < 1e-2 and err[9, target] < 1e-3
+    for target in (0.365, 0.369):
+        assert err[9, target] < err[5, target] / 5
 
 
 def test_start_in_a_band_below_the_overhang_comes_from_a_lower_frequency():

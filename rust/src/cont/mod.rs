@@ -928,6 +928,65 @@ fn drop_corner<T>(
     }
 }
 
+/// The branch past a corner that no kink hook locates (a regime change inside the problem's
+/// own residual, e.g. a second slip phase per cycle appearing in the ratchet's march), once the
+/// steps have crept into it: `p` lies within about `ds_min` of the corner, and the corrector
+/// cannot leave it along the arriving tangent when the leaving piece turns back by more than 90
+/// degrees (the arc-length hyperplane misses it; Newton alternates between the two pieces).
+/// The leaving piece's tangent is the null direction of the Jacobian just beyond `p`; both of
+/// its orientations are tried with a short arc-length step, and a point that lies back on the
+/// arriving piece or away from the step is refused. The first point on the leaving piece, or
+/// None (the branch then ends with `step_underflow` as before).
+fn cross_corner<P: BranchProblem>(
+    prob: &P,
+    p: &P::Point,
+    orient: f64,
+    opt: &ContinuationOptions,
+    stats: &mut Stats,
+    poll: &mut Poll,
+) -> Result<Option<P::Point>> {
+    let (y, t1) = (prob.y(p), prob.t_out(p));
+    let side = prob.side(p);
+    for probe in [1e-7, 1e-5] {
+        let Ok(e) = prob.eval(&y.axpy(probe, t1), side) else {
+            continue;
+        };
+        let Some(t2) = prob.tangent(&e, t1, orient) else {
+            continue;
+        };
+        for d in [t2.clone(), t2.neg()] {
+            for step in [1e-6, 1e-4] {
+                let pred = y.axpy(step, &d);
+                let c = correct(
+                    prob,
+                    pred.clone(),
+                    Constraint::Arc {
+                        t: &d,
+                        y_pred: &pred,
+                    },
+                    side,
+                    opt.max_iter,
+                    poll,
+                )?;
+                stats.newton_iterations += c.iterations;
+                if !c.converged {
+                    continue;
+                }
+                let dy = c.y.minus(y);
+                let len = dy.dot(&dy).sqrt();
+                if len > 4.0 * step || dy.dot(t1) < -0.99 * len {
+                    continue;
+                }
+                let Some(tn) = c.eval.as_ref().and_then(|e| prob.tangent(e, &d, orient)) else {
+                    continue;
+                };
+                return Ok(Some(prob.make_point(&c, tn, side)?));
+            }
+        }
+    }
+    Ok(None)
+}
+
 /// Follows the branch from `first` along its leaving tangent until it leaves the window for
 /// good (beyond w_max on the post-resonance branch, or below w_min after passing all solutions
 /// there) or a cap is hit.
@@ -963,6 +1022,8 @@ fn trace<P: BranchProblem>(
     let mut ahead: Option<(usize, f64)> = None;
     let mut no_lookahead = false;
     let mut dropped = 0usize;
+    // corners crossed without a kink hook (cross_corner), at most 16 per trace
+    let mut crossed = 0usize;
     while points.len() < opt.max_points {
         guard += 1;
         if guard > 20 * opt.max_points {
@@ -1016,6 +1077,15 @@ fn trace<P: BranchProblem>(
                     stats.steps_accepted -= n;
                     no_lookahead = true;
                     continue;
+                }
+                if crossed < 16 {
+                    if let Some(q) = cross_corner(prob, &p, orient, opt, stats, poll)? {
+                        points.push(q);
+                        stats.steps_accepted += 1;
+                        crossed += 1;
+                        (ahead, ds_resume, ds) = (None, None, 1e-3_f64.min(opt.ds_max));
+                        continue;
+                    }
                 }
                 status = Status::StepUnderflow;
                 let omega = prob.omega(&p);
@@ -1088,6 +1158,15 @@ fn trace<P: BranchProblem>(
                 if let Some(n) = drop_corner(&mut points, &mut ahead, &mut dropped, &mut ds) {
                     stats.steps_accepted -= n;
                     no_lookahead = true;
+                    continue;
+                }
+            }
+            if ds < opt.ds_min && crossed < 16 {
+                if let Some(q) = cross_corner(prob, &p, orient, opt, stats, poll)? {
+                    points.push(q);
+                    stats.steps_accepted += 1;
+                    crossed += 1;
+                    (ahead, ds_resume, ds) = (None, None, 1e-3_f64.min(opt.ds_max));
                     continue;
                 }
             }

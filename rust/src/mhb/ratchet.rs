@@ -787,6 +787,44 @@ mod tests {
         }
     }
 
+    /// A corner that no kink hook locates: a design carrying the payload (slip force 23.3 N)
+    /// at Zhat 0.0366, H = 5, where a second (upward) slip per cycle begins near Omega 0.3613.
+    /// The leaving piece turns back by more than 90 degrees in the scaled unknowns, so the
+    /// corrector along the arriving tangent alternates between the pieces at every step (the
+    /// branch used to end there with step_underflow). The engine crosses it along the null
+    /// direction of the Jacobian just beyond: the branch completes, and exactly one pair of
+    /// consecutive points has tangents more than 90 degrees apart, at that Omega.
+    #[test]
+    fn a_corner_without_a_kink_hook_is_crossed() {
+        let iso = Isolator::new(
+            1.0, 39482.29, 2432.27, 0.08, 0.13293, 23.3, 0.00295, 9.81, 0.0,
+        )
+        .unwrap();
+        let wn = iso.omega_n();
+        let h = 5;
+        let mhb = Mhb::new(
+            &iso,
+            0.0366 * iso.a,
+            Layout::full(h).unwrap(),
+            default_samples(h),
+        )
+        .unwrap();
+        let pr = Ratchet::new(mhb, 9.81, 0.0).unwrap();
+        let opt = cont::ContinuationOptions::new(0.05 * wn, 3.0 * wn);
+        let prob = RatchetContinuation::build(pr, (opt.w_max - opt.w_min) / 10.0, &opt).unwrap();
+        let br = cont::run_polled(&prob, &opt, &mut Poll::never()).unwrap();
+        assert_eq!(br.status, cont::Status::Complete, "{}", br.message);
+        let turns: Vec<f64> = br
+            .points
+            .windows(2)
+            .filter(|q| q[0].t.dot(&q[1].t) < 0.0)
+            .map(|q| q[1].omega / wn)
+            .collect();
+        eprintln!("{} points, turns at Omega {turns:?}", br.points.len());
+        assert_eq!(turns.len(), 1, "{turns:?}");
+        assert!((turns[0] - 0.3613).abs() < 1e-3, "{turns:?}");
+    }
+
     /// The drifting march against a brute-force return mapping of the drifting input on a fine
     /// grid, marched over 8 periods from w = 0 (the state forgets its start once it has slipped
     /// across the band): forces at the coarse samples of the last period.
