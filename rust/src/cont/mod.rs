@@ -910,22 +910,59 @@ pub fn run_polled<P: BranchProblem>(
 /// Drops the corner that [`trace`] found ahead of the point before it, with the points of the
 /// smallest steps after it, when no step larger than those could leave it (at most 8 times
 /// per trace): the step becomes half the one it was found with. The number of points dropped.
-fn drop_corner<T>(
-    points: &mut Vec<T>,
-    ahead: &mut Option<(usize, f64)>,
-    dropped: &mut usize,
-    ds: &mut f64,
-) -> Option<usize> {
-    match ahead.take() {
-        Some((i, ds_found)) if i > 0 && i < points.len() && *dropped < 8 => {
+fn drop_corner<T>(points: &mut Vec<T>, st: &mut Stuck, ds: &mut f64) -> Option<usize> {
+    match st.ahead.take() {
+        Some((i, ds_found)) if i > 0 && i < points.len() && st.dropped < 8 => {
             let n = points.len() - i;
             points.truncate(i);
             *ds = 0.5 * ds_found;
-            *dropped += 1;
+            st.dropped += 1;
             Some(n)
         }
         _ => None,
     }
+}
+
+/// What lets [`trace`] go on once the step has fallen below `ds_min`.
+#[derive(Default)]
+struct Stuck {
+    /// A corner found ahead of a point (kink_before) and the step it was found with.
+    ahead: Option<(usize, f64)>,
+    /// Corners dropped ([`drop_corner`], at most 8 per trace).
+    dropped: usize,
+    /// Corners crossed ([`cross_corner`], at most 16 per trace).
+    crossed: usize,
+}
+
+/// Below `ds_min`: a corner found ahead that no step can leave is dropped ([`drop_corner`]),
+/// else a corner that no kink hook locates is crossed from the last point ([`cross_corner`]).
+/// `Some(skip_lookahead)` when the trace goes on (true after a drop: no lookahead for one
+/// step), None when the branch ends with step_underflow.
+fn recover<P: BranchProblem>(
+    prob: &P,
+    points: &mut Vec<P::Point>,
+    st: &mut Stuck,
+    ds: &mut f64,
+    (orient, opt): (f64, &ContinuationOptions),
+    stats: &mut Stats,
+    poll: &mut Poll,
+) -> Result<Option<bool>> {
+    if let Some(n) = drop_corner(points, st, ds) {
+        stats.steps_accepted -= n;
+        return Ok(Some(true));
+    }
+    if st.crossed < 16 {
+        let last = points.last().expect("non-empty");
+        if let Some(q) = cross_corner(prob, last, orient, opt, stats, poll)? {
+            points.push(q);
+            stats.steps_accepted += 1;
+            st.crossed += 1;
+            st.ahead = None;
+            *ds = 1e-3_f64.min(opt.ds_max);
+            return Ok(Some(false));
+        }
+    }
+    Ok(None)
 }
 
 /// The branch past a corner that no kink hook locates (a regime change inside the problem's
@@ -1019,11 +1056,8 @@ fn trace<P: BranchProblem>(
     // step can leave it, it is dropped and the branch goes on from the point before it with
     // half that step and without looking ahead for corners (once per corner; a finder can land
     // on a corner past a fold that lies between the point and it, on nearly parallel pieces)
-    let mut ahead: Option<(usize, f64)> = None;
+    let mut stuck = Stuck::default();
     let mut no_lookahead = false;
-    let mut dropped = 0usize;
-    // corners crossed without a kink hook (cross_corner), at most 16 per trace
-    let mut crossed = 0usize;
     while points.len() < opt.max_points {
         guard += 1;
         if guard > 20 * opt.max_points {
@@ -1067,25 +1101,18 @@ fn trace<P: BranchProblem>(
             if let Kink::Found(k) = kink {
                 stats.steps_accepted += 1;
                 points.push(k);
-                ahead = (looked_ahead && !after).then_some((points.len() - 1, ds));
+                stuck.ahead = (looked_ahead && !after).then_some((points.len() - 1, ds));
             } else {
                 stats.steps_rejected += 1;
                 ds *= 0.5;
             }
             if (failed || after) && ds < opt.ds_min {
-                if let Some(n) = drop_corner(&mut points, &mut ahead, &mut dropped, &mut ds) {
-                    stats.steps_accepted -= n;
-                    no_lookahead = true;
+                let ctx = (orient, opt);
+                if let Some(skip) =
+                    recover(prob, &mut points, &mut stuck, &mut ds, ctx, stats, poll)?
+                {
+                    no_lookahead = skip;
                     continue;
-                }
-                if crossed < 16 {
-                    if let Some(q) = cross_corner(prob, &p, orient, opt, stats, poll)? {
-                        points.push(q);
-                        stats.steps_accepted += 1;
-                        crossed += 1;
-                        (ahead, ds_resume, ds) = (None, None, 1e-3_f64.min(opt.ds_max));
-                        continue;
-                    }
                 }
                 status = Status::StepUnderflow;
                 let omega = prob.omega(&p);
@@ -1133,7 +1160,7 @@ fn trace<P: BranchProblem>(
                 points.push(prob.make_point(&c, tn, side)?);
                 stats.steps_accepted += 1;
                 if !small {
-                    ahead = None; // the branch left the corner
+                    stuck.ahead = None; // the branch left the corner
                 }
                 // relative resolution for large responses: the cap grows with |X|/Z; outside
                 // the window it grows with the (scaled) distance from it
@@ -1155,22 +1182,13 @@ fn trace<P: BranchProblem>(
             stats.steps_rejected += 1;
             ds *= 0.5;
             if ds < opt.ds_min {
-                if let Some(n) = drop_corner(&mut points, &mut ahead, &mut dropped, &mut ds) {
-                    stats.steps_accepted -= n;
-                    no_lookahead = true;
+                let ctx = (orient, opt);
+                if let Some(skip) =
+                    recover(prob, &mut points, &mut stuck, &mut ds, ctx, stats, poll)?
+                {
+                    no_lookahead = skip;
                     continue;
                 }
-            }
-            if ds < opt.ds_min && crossed < 16 {
-                if let Some(q) = cross_corner(prob, &p, orient, opt, stats, poll)? {
-                    points.push(q);
-                    stats.steps_accepted += 1;
-                    crossed += 1;
-                    (ahead, ds_resume, ds) = (None, None, 1e-3_f64.min(opt.ds_max));
-                    continue;
-                }
-            }
-            if ds < opt.ds_min {
                 status = Status::StepUnderflow;
                 message = format!(
                     "Newton failed with the smallest step ds = {:e} at omega = {} rad/s \
