@@ -932,37 +932,42 @@ struct Stuck {
     dropped: usize,
     /// Corners crossed ([`cross_corner`], at most 16 per trace).
     crossed: usize,
+    /// No lookahead for corners in the next step (set after a drop).
+    skip_lookahead: bool,
 }
 
-/// Below `ds_min`: a corner found ahead that no step can leave is dropped ([`drop_corner`]),
-/// else a corner that no kink hook locates is crossed from the last point ([`cross_corner`]).
-/// `Some(skip_lookahead)` when the trace goes on (true after a drop: no lookahead for one
-/// step), None when the branch ends with step_underflow.
-fn recover<P: BranchProblem>(
-    prob: &P,
-    points: &mut Vec<P::Point>,
-    st: &mut Stuck,
-    ds: &mut f64,
-    (orient, opt): (f64, &ContinuationOptions),
-    stats: &mut Stats,
-    poll: &mut Poll,
-) -> Result<Option<bool>> {
-    if let Some(n) = drop_corner(points, st, ds) {
-        stats.steps_accepted -= n;
-        return Ok(Some(true));
-    }
-    if st.crossed < 16 {
-        let last = points.last().expect("non-empty");
-        if let Some(q) = cross_corner(prob, last, orient, opt, stats, poll)? {
-            points.push(q);
-            stats.steps_accepted += 1;
-            st.crossed += 1;
-            st.ahead = None;
-            *ds = 1e-3_f64.min(opt.ds_max);
-            return Ok(Some(false));
+impl Stuck {
+    /// Below `ds_min`: a corner found ahead that no step can leave is dropped
+    /// ([`drop_corner`]), else a corner that no kink hook locates is crossed from the last point
+    /// ([`cross_corner`]). True when the trace goes on (after a drop without lookahead for one
+    /// step), false when the branch ends with step_underflow.
+    fn recover<P: BranchProblem>(
+        &mut self,
+        prob: &P,
+        points: &mut Vec<P::Point>,
+        ds: &mut f64,
+        (orient, opt): (f64, &ContinuationOptions),
+        stats: &mut Stats,
+        poll: &mut Poll,
+    ) -> Result<bool> {
+        if let Some(n) = drop_corner(points, self, ds) {
+            stats.steps_accepted -= n;
+            self.skip_lookahead = true;
+            return Ok(true);
         }
+        if self.crossed < 16 {
+            let last = points.last().expect("non-empty");
+            if let Some(q) = cross_corner(prob, last, orient, opt, stats, poll)? {
+                points.push(q);
+                stats.steps_accepted += 1;
+                self.crossed += 1;
+                self.ahead = None;
+                *ds = 1e-3_f64.min(opt.ds_max);
+                return Ok(true);
+            }
+        }
+        Ok(false)
     }
-    Ok(None)
 }
 
 /// The branch past a corner that no kink hook locates (a regime change inside the problem's
@@ -1057,7 +1062,6 @@ fn trace<P: BranchProblem>(
     // half that step and without looking ahead for corners (once per corner; a finder can land
     // on a corner past a fold that lies between the point and it, on nearly parallel pieces)
     let mut stuck = Stuck::default();
-    let mut no_lookahead = false;
     while points.len() < opt.max_points {
         guard += 1;
         if guard > 20 * opt.max_points {
@@ -1070,13 +1074,13 @@ fn trace<P: BranchProblem>(
         let side = prob.side(&p);
         // anticipated kink crossing: locate the kink first; otherwise correct, and if the
         // step crossed the kink without the predictor noticing, locate it in between
-        let mut kink = if no_lookahead {
+        let mut kink = if stuck.skip_lookahead {
             Kink::None
         } else {
             prob.kink_before(&p, &pred, ds, orient, opt, poll)?
         };
-        let looked_ahead = !no_lookahead;
-        no_lookahead = false;
+        let looked_ahead = !stuck.skip_lookahead;
+        stuck.skip_lookahead = false;
         let mut c = None;
         let after = matches!(kink, Kink::None);
         if after {
@@ -1107,11 +1111,7 @@ fn trace<P: BranchProblem>(
                 ds *= 0.5;
             }
             if (failed || after) && ds < opt.ds_min {
-                let ctx = (orient, opt);
-                if let Some(skip) =
-                    recover(prob, &mut points, &mut stuck, &mut ds, ctx, stats, poll)?
-                {
-                    no_lookahead = skip;
+                if stuck.recover(prob, &mut points, &mut ds, (orient, opt), stats, poll)? {
                     continue;
                 }
                 status = Status::StepUnderflow;
@@ -1182,11 +1182,7 @@ fn trace<P: BranchProblem>(
             stats.steps_rejected += 1;
             ds *= 0.5;
             if ds < opt.ds_min {
-                let ctx = (orient, opt);
-                if let Some(skip) =
-                    recover(prob, &mut points, &mut stuck, &mut ds, ctx, stats, poll)?
-                {
-                    no_lookahead = skip;
+                if stuck.recover(prob, &mut points, &mut ds, (orient, opt), stats, poll)? {
                     continue;
                 }
                 status = Status::StepUnderflow;
