@@ -563,6 +563,12 @@ pub trait BranchProblem {
     fn underflow_hint(&self) -> &'static str {
         ""
     }
+    /// May the engine cross a corner that no kink hook locates (`cross_corner`)? Only where
+    /// one evaluation covers both sides of it; a problem whose `Side` selects the formula of
+    /// one regime says no (the crossing would continue that regime's formula beyond it).
+    fn crosses_corners(&self) -> bool {
+        true
+    }
     /// Hint appended to the amplitude-cap message.
     fn amplitude_hint(&self) -> &'static str;
 
@@ -955,7 +961,7 @@ impl Stuck {
             self.skip_lookahead = true;
             return Ok(true);
         }
-        if self.crossed < 16 {
+        if self.crossed < 16 && prob.crosses_corners() {
             let last = points.last().expect("non-empty");
             if let Some(q) = cross_corner(prob, last, orient, opt, stats, poll)? {
                 points.push(q);

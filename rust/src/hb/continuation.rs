@@ -520,6 +520,11 @@ impl BranchProblem for Continuation {
         let iso = self.hb.isolator();
         iso.kh == 0.0 && !iso.has_friction()
     }
+    /// Each side is evaluated by its own formula (stick or slip), and the kink hooks place
+    /// every corner of this branch.
+    fn crosses_corners(&self) -> bool {
+        false
+    }
 
     fn make_point(&self, c: &Corrected, t: [f64; 3], side: Side) -> Result<BranchPoint> {
         let jac = c.eval.expect("converged").phys.jac;
