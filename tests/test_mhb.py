@@ -238,8 +238,9 @@ def test_branch_leaves_a_slip_onset_it_could_not_leave_before():
     complete with their slip onset at one Omega (bound 1e-9 relative; measured 1.1e-15, the
     onset lies in the stuck regime where the orders barely matter), and the H = 5 stick-slip
     points against the independent integrator agree within the H = 5 truncation (measured
-    T_abs 6.7e-5 / 4.1e-4 and half peak-to-peak 8.7e-4 / 1.4e-3 at Omega 0.16 / 0.2; at H = 9
-    the same points measure 2.6e-5 / 2.2e-4 and 2.0e-4 / 1.3e-4; bounds 1e-3 and 3e-3)."""
+    T_abs 5.1e-4 / 4.1e-4 and half peak-to-peak 2.2e-4 / 1.4e-3 at Omega 0.16 / 0.2; at H = 9
+    points there measure 2.6e-5 / 2.2e-4 and 2.0e-4 / 1.3e-4; bounds 1e-3 and 3e-3). The
+    corner crossed there is the located slip onset and is not reported a second time."""
     iso = qf.Isolator(
         m=1.0, kv=46434.5, kh=16291.8, a=0.08, L0=0.163924, slip_force=0.48149, zeta=0.00144318
     )
@@ -249,6 +250,8 @@ def test_branch_leaves_a_slip_onset_it_could_not_leave_before():
         r = qf.frf(iso, z, omega=(0.05 * wn, 3 * wn), harmonics=h)
         assert r.status == "complete", r.message
         (onset[h],) = [s.Omega for s in r.special if s.kind == "slip_onset"]
+        # the corner left there is the located slip onset, not reported again
+        assert not [s for s in r.special if s.kind == "corner"]
     assert abs(onset[5] / onset[3] - 1) < 1e-9 and abs(onset[5] / onset[7] - 1) < 1e-9, onset
     r = qf.frf(iso, z, omega=(0.05 * wn, 3 * wn), harmonics=5)
     idx, e1, epp = _compare(iso, z, r, (0.16, 0.2))

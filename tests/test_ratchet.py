@@ -270,7 +270,8 @@ def test_branch_passes_the_onset_of_a_second_slip_per_cycle():
     in the scaled unknowns, so the corrector could not leave it along the arriving tangent
     (Newton alternated between the two pieces at every step): the branch ended with
     step_underflow at Omega 0.3613 (H = 5) and 0.3616 (H = 9). It now crosses the corner along
-    the null direction of the Jacobian just beyond it. Points on both sides against the
+    the null direction of the Jacobian just beyond it and reports it as a "corner" special point
+    (at H = 9 inside the integrator's bracket of the onset). Points on both sides against the
     separately written integrator started on them: the drift per cycle converges with H, as
     the harmonic truncation does (measured at Omega 0.355 / 0.365 / 0.369: 3.3e-3 / 5.0e-3 /
     6.9e-3 at H = 5 and 6.0e-4 / 5.1e-5 / 3.9e-4 at H = 9; bounds 1e-2 and 1e-3 and at least a
@@ -279,16 +280,36 @@ def test_branch_passes_the_onset_of_a_second_slip_per_cycle():
         m=1.0, kv=39482.29, kh=2432.27, a=0.08, L0=0.13293, slip_force=23.3, zeta=0.00295
     ).with_deadweight()
     wn, z = iso.omega_n, 0.0366 * iso.a
-    err = {}
+    # the integrator's bracket of the second slip's onset: none at Omega 0.3614, some at 0.362
+    f_up = iso.static_load + iso.slip_force
+    for om, up in ((0.3614, False), (0.362, True)):
+        w = om * wn
+        tr = qf.simulate(
+            iso, qf.harmonic_base(z, w), 300 * 2 * math.pi / w, fs_out=2048 * w / 2 / math.pi
+        )
+        last = slice(-2048, None)
+        assert (tr.slipping[last] & (tr.force[last] > iso.static_load)).any() == up, om
+    assert np.abs(tr.force).max() <= f_up * (1 + 1e-12)
+    err, corner = {}, {}
     for h in (5, 9):
         r = qf.frf(iso, z, omega=(0.05 * wn, 3 * wn), harmonics=h, full_harmonics=True)
         assert r.status == "complete", r.message
         assert r.Omega.max() > 3.0
+        (corner[h],) = [s for s in r.special if s.kind == "corner"]
+        assert not corner[h].smooth and not corner[h].refined
         for target in (0.355, 0.365, 0.369):
             i = int(np.argmin(abs(r.Omega - target)))
             assert abs(r.Omega[i] - target) < 2e-3 and r.drift_per_cycle[i] < 0
             err[h, target] = start_drift_error(iso, z, r.omega[i], r, h, i)
-    print("drift against the integrator", err)
+    print(
+        "drift against the integrator",
+        err,
+        "corner at Omega",
+        {h: c.Omega for h, c in corner.items()},
+    )
+    # the reported corner: inside the integrator's bracket at H = 9 (measured 0.36161), the
+    # truncation's shift at H = 5 (measured 0.36127)
+    assert 0.3614 < corner[9].Omega < 0.362 and abs(corner[5].Omega - corner[9].Omega) < 1e-3
     for target in (0.355, 0.365, 0.369):
         assert err[5, target] < 1e-2 and err[9, target] < 1e-3
     for target in (0.365, 0.369):

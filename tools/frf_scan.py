@@ -4,11 +4,12 @@ Usage (with the qzsfric to check on PYTHONPATH)::
 
     python3 tools/frf_scan.py [--seeds 0-9] [--count 400]
 
-Each design: m = 1 kg, a = 0.08 m, kv 6.3-63 kN/m, L0/a 1-2.5, kh up to the monotone limit
-(at most 10 kv), zeta 0.001-0.3, slip force 0.3-50 N (log-uniform where it says so below); 40 %
+Each design: m = 1 kg, a = 0.08 m, kv 6.3-63 kN/m, L0/a 1-2.5, kh up to the monotone limit (at
+most 10 kv), zeta 0.001-0.3, slip force 0.3-50 N (kv, zeta and the slip force log-uniform); 40 %
 carry the payload's weight m g through the contact (slip force then at least 1.02 m g); Zhat
 0.003-0.2 (log-uniform); H = 1, 3, 5 or 7 (the full harmonic set where the payload is carried);
-Omega 0.05-3. Prints, per seed, how many branches ended with each status, and every branch that
+Omega 0.05-3. Prints, per seed, how many branches ended with each status and how many corners
+the continuation crossed without a kink hook (``corner`` special points), and every branch that
 did not complete or took more than 2 s, with its design.
 """
 
@@ -57,6 +58,7 @@ def scan(seed: int, count: int) -> collections.Counter[str]:
                     iso, zhat * iso.a, omega=(0.05 * wn, 3 * wn), harmonics=h, full_harmonics=full
                 )
             status, msg = r.status, r.message
+            counts["corner special points"] += sum(sp.kind == "corner" for sp in r.special)
         except Exception as exc:  # noqa: BLE001 - a scan reports every kind of failure
             status, msg = type(exc).__name__, str(exc)
         dt = time.perf_counter() - t0

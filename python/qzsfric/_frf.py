@@ -65,10 +65,13 @@ class SpecialPoint(NamedTuple):
     loses the branch there and jumps down, for the hardening QZS spring), ``"fold_jump_up"``
     (local minimum of omega), ``"slip_onset"`` / ``"slip_end"`` (U = d, entering / leaving
     stick-slip along the branch), ``"stability_loss"`` / ``"stability_gain"``, ``"peak_T_abs"`` /
-    ``"peak_T_rel"`` (local maxima along the branch). ``smooth`` is False when the point sits on a
-    slip kink (e.g. a non-smooth fold). ``index``: branch point at or just before it. ``refined``
-    is False only when refinement was switched off or failed (then the point is the branch point
-    just after the sign change). Stability changes are reported between asymptotically stable and
+    ``"peak_T_rel"`` (local maxima along the branch), ``"corner"`` (multi-harmonic branches: a
+    corner that no slip test locates, e.g. where a ratcheting contact begins to slip a second
+    time per cycle; the branch point just before it, within the smallest continuation step,
+    not refined). ``smooth`` is False when the point sits on a slip kink (e.g. a non-smooth fold)
+    or a corner. ``index``: branch point at or just before it. ``refined`` is False when
+    refinement was switched off or failed (then the point is the branch point just after the
+    sign change) and for a corner. Stability changes are reported between asymptotically stable and
     unstable points; transitions from marginal (c = 0, stuck) points are not."""
 
     kind: str

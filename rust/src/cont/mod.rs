@@ -231,6 +231,9 @@ pub enum SpecialKind {
     PeakTAbs,
     /// Local maximum of U/Z along the branch.
     PeakTRel,
+    /// A corner that no kink hook locates, crossed by the engine: the last point before the
+    /// crossing, within the smallest step of the corner (not refined, not smooth).
+    Corner,
 }
 
 impl SpecialKind {
@@ -244,6 +247,7 @@ impl SpecialKind {
             SpecialKind::StabilityGain => "stability_gain",
             SpecialKind::PeakTAbs => "peak_T_abs",
             SpecialKind::PeakTRel => "peak_T_rel",
+            SpecialKind::Corner => "corner",
         }
     }
 }
@@ -568,6 +572,12 @@ pub trait BranchProblem {
     /// one regime says no (the crossing would continue that regime's formula beyond it).
     fn crosses_corners(&self) -> bool {
         true
+    }
+    /// Marks `p` as the point where a corner was crossed (a no-op where points cannot say).
+    fn mark_crossed(&self, _p: &mut Self::Point) {}
+    /// Was a corner crossed at `p` ([`mark_crossed`](Self::mark_crossed))?
+    fn crossed_at(&self, _p: &Self::Point) -> bool {
+        false
     }
     /// Hint appended to the amplitude-cap message.
     fn amplitude_hint(&self) -> &'static str;
@@ -964,6 +974,16 @@ impl Stuck {
         if self.crossed < 16 && prob.crosses_corners() {
             let last = points.last().expect("non-empty");
             if let Some(q) = cross_corner(prob, last, orient, opt, stats, poll)? {
+                // a corner the hooks located (a point of the last few, within 1e-6) is
+                // reported as such already
+                let y = prob.y(last).clone();
+                let n = points.len();
+                let located = points[n.saturating_sub(4)..]
+                    .iter()
+                    .any(|k| prob.kink_kind(k).is_some() && prob.y(k).minus(&y).amax() <= 1e-6);
+                if !located {
+                    prob.mark_crossed(points.last_mut().expect("non-empty"));
+                }
                 points.push(q);
                 stats.steps_accepted += 1;
                 self.crossed += 1;
@@ -1285,6 +1305,15 @@ fn special_points<P: BranchProblem>(
                     out.push(kink(test.kind(a)));
                 }
             }
+        }
+        if prob.crossed_at(p) {
+            out.push(SpecialPoint {
+                kind: SpecialKind::Corner,
+                point: p.clone(),
+                index: i,
+                smooth: false,
+                refined: false,
+            });
         }
         let Some(q) = pts.get(i + 1) else { break };
         for &test in tests {

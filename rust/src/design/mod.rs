@@ -258,6 +258,7 @@ pub fn special_kind(name: &str) -> Option<SpecialKind> {
         StabilityGain,
         PeakTAbs,
         PeakTRel,
+        Corner,
     ]
     .into_iter()
     .find(|k| k.name() == name)

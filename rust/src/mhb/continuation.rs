@@ -74,6 +74,8 @@ pub struct MhbPoint<X = ()> {
     /// (the element reaches the slip threshold without passing it), as the single-harmonic
     /// branch reports its kinks.
     pub corner: Option<Box<Corner>>,
+    /// A corner that no kink hook locates was crossed right after this point.
+    pub crossed: bool,
 }
 
 /// What a corner point of the branch (the slip onset or end, inserted exactly where the half
@@ -120,6 +122,7 @@ impl<X> MhbPoint<X> {
             aft_error: f64::NAN,
             extra,
             corner: None,
+            crossed: false,
         }
     }
 
@@ -435,6 +438,12 @@ macro_rules! dense_branch_items {
         /// At a corner the sides swap: the arriving tangent and exponent become the leaving
         /// ones (the exponents kept in full are the arriving side's), and an onset becomes an
         /// end.
+        fn mark_crossed(&self, p: &mut Self::Point) {
+            p.crossed = true;
+        }
+        fn crossed_at(&self, p: &Self::Point) -> bool {
+            p.crossed
+        }
         fn reverse(&self, p: &Self::Point) -> Self::Point {
             let mut r = p.clone();
             r.t = -&p.t;

@@ -792,8 +792,9 @@ mod tests {
     /// The leaving piece turns back by more than 90 degrees in the scaled unknowns, so the
     /// corrector along the arriving tangent alternates between the pieces at every step (the
     /// branch used to end there with step_underflow). The engine crosses it along the null
-    /// direction of the Jacobian just beyond: the branch completes, and exactly one pair of
-    /// consecutive points has tangents more than 90 degrees apart, at that Omega.
+    /// direction of the Jacobian just beyond: the branch completes, exactly one pair of
+    /// consecutive points has tangents more than 90 degrees apart, at that Omega, and the first
+    /// of them is the one `corner` special point.
     #[test]
     fn a_corner_without_a_kink_hook_is_crossed() {
         let iso = Isolator::new(
@@ -823,6 +824,16 @@ mod tests {
         eprintln!("{} points, turns at Omega {turns:?}", br.points.len());
         assert_eq!(turns.len(), 1, "{turns:?}");
         assert!((turns[0] - 0.3613).abs() < 1e-3, "{turns:?}");
+        // reported as the one corner special point, at the point before the turn
+        let corners: Vec<_> = br
+            .special
+            .iter()
+            .filter(|s| s.kind == SpecialKind::Corner)
+            .collect();
+        assert_eq!(corners.len(), 1);
+        let i = corners[0].index;
+        assert!(!corners[0].smooth && !corners[0].refined);
+        assert!(br.points[i].t.dot(&br.points[i + 1].t) < 0.0);
     }
 
     /// The drifting march against a brute-force return mapping of the drifting input on a fine
