@@ -435,15 +435,15 @@ macro_rules! dense_branch_items {
             p.omega
         }
         fn side(&self, _p: &Self::Point) {}
-        /// At a corner the sides swap: the arriving tangent and exponent become the leaving
-        /// ones (the exponents kept in full are the arriving side's), and an onset becomes an
-        /// end.
         fn mark_crossed(&self, p: &mut Self::Point) {
             p.crossed = true;
         }
         fn crossed_at(&self, p: &Self::Point) -> bool {
             p.crossed
         }
+        /// At a corner the sides swap: the arriving tangent and exponent become the leaving
+        /// ones (the exponents kept in full are the arriving side's), and an onset becomes an
+        /// end.
         fn reverse(&self, p: &Self::Point) -> Self::Point {
             let mut r = p.clone();
             r.t = -&p.t;
