@@ -11,9 +11,9 @@ import qzsfric as qf
 from _exact_csv import read_csv
 
 
-def _run(*args):
+def _run(*args, module="qzsfric.cli"):
     return subprocess.run(
-        [sys.executable, "-m", "qzsfric.cli", *args], capture_output=True, text=True, timeout=300
+        [sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=300
     )
 
 
@@ -66,19 +66,9 @@ def test_help_lists_options_with_units():
 
 def test_python_dash_m_qzsfric_is_the_same_command_line(tmp_path):
     # Where the console script is not on PATH (a notebook kernel's environment).
-    r = subprocess.run(
-        [sys.executable, "-m", "qzsfric", "element", "--help"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    r = _run("element", "--help", module="qzsfric")
     assert r.returncode == 0 and r.stdout == _run("element", "--help").stdout
-    bad = subprocess.run(
-        [sys.executable, "-m", "qzsfric", "frf", "--Z", "-1", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    bad = _run("frf", "--Z", "-1", "--out", str(tmp_path), module="qzsfric")
     ref = _run("frf", "--Z", "-1", "--out", str(tmp_path))
     assert bad.returncode == ref.returncode == 2 and bad.stderr == ref.stderr
 
