@@ -560,3 +560,33 @@ def test_start_near_a_superharmonic_resonance_comes_from_fewer_orders():
     print("start index", i0, "compared", idx, "T_abs rel err", e1, "T_abs_pp rel err", epp)
     assert idx[0] == i0
     assert np.abs(e1).max() < 1e-3 and np.abs(epp).max() < 1e-3, (e1, epp)
+
+
+def test_slip_phases_per_period_against_the_element_march():
+    """``slip_phases``: 0 where stuck, else the stick -> slip transitions per period of the
+    balance's own motion, counted independently here by the return mapping of the element on a
+    fine grid of that motion (2^14 points, three periods from w = 0). At H = 1 the closed-form
+    branch has 2 wherever it slips."""
+    iso = qf.Isolator.paper()
+    z = 0.055 * iso.a
+    r1 = qf.frf(iso, z, omega=(0.05 * iso.omega_n, 1.5 * iso.omega_n), warn=False)
+    assert set(np.unique(r1.slip_phases)) == {0, 2}
+    assert np.array_equal(r1.slip_phases == 0, r1.stuck)
+    r = qf.frf(iso, z, omega=(0.05 * iso.omega_n, 1.5 * iso.omega_n), harmonics=7, warn=False)
+    assert np.array_equal(r.slip_phases == 0, r.stuck)
+    d = iso.slip_deflection
+    seen = set()
+    for i in range(0, len(r.omega), 7):
+        th, _, u = r.time_signal(i, 1 << 14)
+        w, slip, count = 0.0, False, 0
+        for period in range(3):
+            for uj in u:
+                s = uj - w
+                now = abs(s) > d
+                if now:
+                    w = uj - math.copysign(d, s)
+                    count += period == 2 and not slip
+                slip = now
+        assert r.slip_phases[i] == count, (i, r.Omega[i], r.slip_phases[i], count)
+        seen.add(count)
+    assert {0, 2} <= seen, seen

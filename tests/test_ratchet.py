@@ -270,8 +270,9 @@ def test_branch_passes_the_onset_of_a_second_slip_per_cycle():
     in the scaled unknowns, so the corrector could not leave it along the arriving tangent
     (Newton alternated between the two pieces at every step): the branch ended with
     step_underflow at Omega 0.3613 (H = 5) and 0.3616 (H = 9). It now crosses the corner along
-    the null direction of the Jacobian just beyond it and reports it as a "corner" special point
-    (at H = 9 inside the integrator's bracket of the onset). Points on both sides against the
+    the null direction of the Jacobian just beyond it, locates it by bisection on the slip
+    phases per cycle (one before it, two after) and reports it as a refined "corner" special
+    point (at H = 9 inside the integrator's bracket of the onset). Points on both sides against the
     separately written integrator started on them: the drift per cycle converges with H, as
     the harmonic truncation does (measured at Omega 0.355 / 0.365 / 0.369: 3.3e-3 / 5.0e-3 /
     6.9e-3 at H = 5 and 6.0e-4 / 5.1e-5 / 3.9e-4 at H = 9; bounds 1e-2 and 1e-3 and at least a
@@ -282,6 +283,7 @@ def test_branch_passes_the_onset_of_a_second_slip_per_cycle():
     wn, z = iso.omega_n, 0.0366 * iso.a
     # the integrator's bracket of the second slip's onset: none at Omega 0.3614, some at 0.362
     f_up = iso.static_load + iso.slip_force
+    phases = {}
     for om, up in ((0.3614, False), (0.362, True)):
         w = om * wn
         tr = qf.simulate(
@@ -289,6 +291,9 @@ def test_branch_passes_the_onset_of_a_second_slip_per_cycle():
         )
         last = slice(-2048, None)
         assert (tr.slipping[last] & (tr.force[last] > iso.static_load)).any() == up, om
+        s = tr.slipping[last]
+        phases[om] = int(np.sum(s & ~np.roll(s, 1)))  # stick -> slip per period
+    assert phases == {0.3614: 1, 0.362: 2}, phases
     assert np.abs(tr.force).max() <= f_up * (1 + 1e-12)
     err, corner = {}, {}
     for h in (5, 9):
@@ -296,7 +301,14 @@ def test_branch_passes_the_onset_of_a_second_slip_per_cycle():
         assert r.status == "complete", r.message
         assert r.Omega.max() > 3.0
         (corner[h],) = [s for s in r.special if s.kind == "corner"]
-        assert not corner[h].smooth and not corner[h].refined
+        assert not corner[h].smooth and corner[h].refined
+        k = corner[h].index
+        assert r.slip_phases[k] == 1 and r.slip_phases[k + 1] == 2, r.slip_phases[k - 1 : k + 3]
+        # the integrator's count at the bracket's ends (at H = 5 the corner lies below the
+        # bracket, at 0.36127: both ends have two slips there)
+        for om, n in phases.items():
+            expect = 2 if h == 5 else n
+            assert r.slip_phases[int(np.argmin(abs(r.Omega - om)))] == expect, (h, om)
         for target in (0.355, 0.365, 0.369):
             i = int(np.argmin(abs(r.Omega - target)))
             assert abs(r.Omega[i] - target) < 2e-3 and r.drift_per_cycle[i] < 0
@@ -336,3 +348,121 @@ def test_start_in_a_band_below_the_overhang_comes_from_a_lower_frequency():
         rel[h] = start_drift_error(iso, z, om, r, h)
     print(f"start at Omega 0.1495: drift against the integrator {rel}")
     assert rel[7] < 2e-3 and rel[11] < 2e-4 and rel[11] < rel[7] / 5
+
+
+def _integrator_multipliers(iso, z, w, s0, n_newton=8):
+    """Multipliers of the integrator's own periodic orbit near the state ``s0 = (u, v, w)`` at
+    t = 0: Newton on the period map (u fixed, the drift per period an unknown), then its
+    monodromy by central differences; the neutral one (mass and slider translated together,
+    multiplier 1) removed. Independent of the balance and of its stability code."""
+    T = 2 * math.pi / w
+
+    def pmap(s):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            tr = qf.simulate(
+                iso,
+                qf.harmonic_base(z, w),
+                T,
+                fs_out=1 / T,
+                rtol=1e-13,
+                atol=1e-16,
+                initial=tuple(s),
+            )
+        return np.array([tr.u[-1], tr.v[-1], tr.w[-1]])
+
+    scale = np.array([abs(s0[0]) + 1e-4, (abs(s0[0]) + 1e-4) * w, abs(s0[0]) + 1e-4])
+    x = np.array(s0, dtype=float)
+    delta = pmap(x)[0] - x[0]
+    e = np.array([1.0, 0.0, 1.0])
+    for _ in range(n_newton):
+        g = pmap(x) - x - delta * e
+        if np.max(np.abs(g / scale)) < 1e-11:
+            break
+        jac = np.zeros((3, 3))
+        for col, j in enumerate((1, 2)):
+            h = 1e-7 * scale[j]
+            sp, sm = x.copy(), x.copy()
+            sp[j] += h
+            sm[j] -= h
+            jac[:, col] = (pmap(sp) - pmap(sm)) / (2 * h)
+            jac[j, col] -= 1.0
+        jac[:, 2] = -e
+        step = np.linalg.solve(jac, -g)
+        x[1] += step[0]
+        x[2] += step[1]
+        delta += step[2]
+    m = np.zeros((3, 3))
+    for j in range(3):
+        h = 1e-7 * scale[j]
+        sp, sm = x.copy(), x.copy()
+        sp[j] += h
+        sm[j] -= h
+        m[:, j] = (pmap(sp) - pmap(sm)) / (2 * h)
+    mu = np.linalg.eigvals(m)
+    return np.delete(mu, int(np.argmin(np.abs(mu - 1))))
+
+
+def test_floquet_multipliers_of_the_ratchet_against_the_integrators_monodromy():
+    """A payload design (kv 12.7 kN/m, kh 21.9 kN/m, L0 0.1245 m, zeta 0.0025, slip force
+    24.7 N, Zhat 0.18) whose ratchet branch at H = 7 has a period-doubling band near Omega 0.43
+    that Hill's method on the balance's Jacobian does not see (it reports the points stable,
+    with a complex multiplier of modulus 0.91, for a real one of -1.24), and a band near Omega
+    1.05 that it calls unstable where the motion is stable. ``floquet_multipliers`` (the
+    variational equation of the stick and slip phases along the balance's motion) against the
+    monodromy of the separately written integrator's own periodic orbit (Newton on its period
+    map, central differences): measured -1.23804 / -1.23835 and -0.15920 / -0.15915; the two
+    orbits differ by the H = 7 truncation (6e-4 of the amplitude): bound 2e-3. The second
+    multiplier is 0 (one slip phase per cycle): to rounding here, 5e-6 for the central
+    differences across the switches (bound 1e-4)."""
+    iso = qf.Isolator(
+        m=1.0,
+        kv=12709.674838173803,
+        kh=21946.408610798055,
+        a=0.08,
+        L0=0.12451592742205239,
+        slip_force=24.691074948406275,
+        zeta=0.002474149653035505,
+    ).with_deadweight(g=9.81)
+    z, wn = 0.014683847060168445, iso.omega_n
+    r = qf.frf(iso, z, omega=(0.05 * wn, 3 * wn), harmonics=7, full_harmonics=True, warn=False)
+    assert r.status == "complete", r.message
+    for target, unstable in ((0.4278, True), (1.0499, False)):
+        i = int(np.argmin(abs(r.Omega - target)))
+        assert abs(r.Omega[i] - target) < 1e-3 and not r.stuck[i] and r.slip_phases[i] == 1
+        mu = r.floquet_multipliers(i)
+        w = float(r.omega[i])
+        th, _, u = r.time_signal(i, 4096)
+        drift = float(r.drift_per_cycle[i])
+        # the slider at t = 0: the return mapping of the balance's motion over two periods
+        s_dn, s_up = iso.slip_thresholds
+        uu = np.concatenate([u, u + drift]) + drift * np.concatenate([th, th]) / (2 * math.pi)
+        ws = 0.0
+        for v in uu:
+            ws = min(max(ws, v - s_up), v - s_dn)
+        u1 = float(np.dot(u, np.sin(th)) * 2 / len(th)), float(np.dot(u, np.cos(th)) * 2 / len(th))
+        s0 = (float(u[0]), w * (u1[0] + drift / (2 * math.pi)), ws - 2 * drift)
+        ref = _integrator_multipliers(iso, z, w, s0)
+        ref = ref[np.argsort(-np.abs(ref))]
+        print(target, mu, ref, "Hill stable", r.stable[i])
+        assert abs(mu[0] - ref[0]) < 2e-3 and abs(ref[1]) < 1e-4 and abs(mu[1]) < 1e-12
+        assert (abs(mu[0]) > 1) == unstable
+
+
+def test_floquet_multipliers_agree_with_hill_where_the_element_is_stuck():
+    """Where the element sticks the motion is smooth and Hill's method applies: the variational
+    multipliers agree with Hill's (largest modulus) at every stuck point of the paper's H = 7
+    branch (measured 1.9e-8; bound 1e-6, RK4 on 4096 steps per period and Hill's own
+    accuracy), and every slipping point has a multiplier 0."""
+    iso = qf.Isolator.paper()
+    r = qf.frf(
+        iso, 0.055 * iso.a, omega=(0.05 * iso.omega_n, 1.5 * iso.omega_n), harmonics=7, warn=False
+    )
+    mu = r.floquet_multipliers()
+    hill = np.abs(np.exp(r.floquet * (2 * np.pi / r.omega)[:, None])).max(axis=1)
+    stuck = r.stuck & ~r.kink
+    assert stuck.sum() > 20 and (~r.stuck).sum() > 5
+    assert np.max(np.abs(np.abs(mu[stuck, 0]) - hill[stuck])) < 1e-6
+    assert np.all(np.abs(mu[~r.stuck, 1]) < 1e-12)
+    with pytest.raises(ValueError, match="steps"):
+        r.floquet_multipliers(0, steps=8)

@@ -10,7 +10,8 @@ carry the payload's weight m g through the contact (slip force then at least 1.0
 0.003-0.2 (log-uniform); H = 1, 3, 5 or 7 (the full harmonic set where the payload is carried);
 Omega 0.05-3. Prints, per seed, how many branches ended with each status and how many corners
 the continuation crossed without a kink hook (``corner`` special points), and every branch that
-did not complete or took more than 2 s, with its design.
+did not complete or took more than 2 s, with its design. A corner counts as located where the
+engine placed it by bisection on the slip phases per cycle (``refined``).
 """
 
 from __future__ import annotations
@@ -58,7 +59,9 @@ def scan(seed: int, count: int) -> collections.Counter[str]:
                     iso, zhat * iso.a, omega=(0.05 * wn, 3 * wn), harmonics=h, full_harmonics=full
                 )
             status, msg = r.status, r.message
-            counts["corner special points"] += sum(sp.kind == "corner" for sp in r.special)
+            corners = [sp for sp in r.special if sp.kind == "corner"]
+            counts["corner special points"] += len(corners)
+            counts["corners located"] += sum(sp.refined for sp in corners)
         except Exception as exc:  # noqa: BLE001 - a scan reports every kind of failure
             status, msg = type(exc).__name__, str(exc)
         dt = time.perf_counter() - t0

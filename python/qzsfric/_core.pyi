@@ -51,6 +51,7 @@ __all__ = [
     "mhb_default_samples",
     "mhb_hill",
     "mhb_march",
+    "mhb_monodromy",
     "mhb_residual",
     "mhb_sampling_error",
     "rest_point",
@@ -445,6 +446,13 @@ def mhb_residual(
 def mhb_march(
     iso: _Isolator, z: float, q: _Arr, harmonics: int, full: bool, samples: int
 ) -> tuple[_Arr, _Arr]: ...
+def mhb_monodromy(
+    iso: _Isolator,
+    z: float,
+    orbits: tuple[_Arr, _Arr, _Arr, _Arr],  # q (n_points, n) [m], omega, drift, slider at 0
+    aft: tuple[int, bool, int],
+    steps: int,
+) -> tuple[_Arr, _Arr]: ...  # (n_points, 2) real and imaginary parts of the multipliers
 def mhb_sampling_error(
     iso: _Isolator, z: float, q: _Arr, omega: float, aft: tuple[int, bool, int]
 ) -> float: ...
@@ -474,6 +482,8 @@ class MhbBranch(BranchColumns):
     def aft_error(self) -> _Arr: ...
     @property
     def stuck(self) -> NDArray[np.bool_]: ...
+    @property
+    def slip_phases(self) -> NDArray[np.int64]: ...  # slip phases per period (0: stuck)
     @property
     def kink(self) -> NDArray[np.bool_]: ...  # corners inserted at the slip onset/end
     # (kind, coefficients [m], omega, index, smooth, refined)

@@ -67,12 +67,15 @@ class SpecialPoint(NamedTuple):
     stick-slip along the branch), ``"stability_loss"`` / ``"stability_gain"``, ``"peak_T_abs"`` /
     ``"peak_T_rel"`` (local maxima along the branch), ``"corner"`` (multi-harmonic branches: a
     corner that no slip test locates, e.g. where a ratcheting contact begins to slip a second
-    time per cycle; the branch point just before it, within the smallest continuation step,
-    not refined). ``smooth`` is False when the point sits on a slip kink (e.g. a non-smooth fold)
-    or a corner. ``index``: branch point at or just before it. ``refined`` is False when
-    refinement was switched off or failed (then the point is the branch point just after the
-    sign change) and for a corner. Stability changes are reported between asymptotically stable and
-    unstable points; transitions from marginal (c = 0, stuck) points are not."""
+    time per cycle; located by bisection on ``slip_phases`` between the last point before it and
+    the first after, to 1e-12 of the scaled unknowns, and inserted as a branch point; where the
+    slip phases do not change across it, the branch point just before it, within the smallest
+    continuation step, not refined). ``smooth`` is False when the point sits on a slip kink (e.g.
+    a non-smooth fold) or a corner. ``index``: branch point at or just before it. ``refined`` is
+    False when refinement was switched off or failed (then the point is the branch point just
+    after the sign change) and for a corner not located. Stability changes are reported between
+    asymptotically stable and unstable points; transitions from marginal (c = 0, stuck) points
+    are not."""
 
     kind: str
     omega: float
@@ -116,6 +119,12 @@ class FRF:
         Marginal points count as stable.
     stuck : bool array
         The element never slips over the period (U <= d).
+    slip_phases : int array
+        Slip phases per period of the steady motion (0 where stuck). One harmonic: 2 where the
+        element slips (once each way). Several harmonics: counted in the time-domain march of
+        the balance; it changes where a new slip phase appears (a turning point of the stretch
+        in stick reaches a threshold) or one vanishes, at a corner of the branch. The steady
+        ratchet slips one way once per cycle where the payload only sinks.
     kink : bool array
         Corners inserted exactly at the slip onset/end: where U = d (one harmonic), where the
         half range of u equals d (several harmonics), or where the slider level reaches an end
@@ -156,6 +165,7 @@ class FRF:
     message: str
     stats: dict[str, int] = field(default_factory=dict)
     ratchets: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    slip_phases: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def ratchet_ranges(self) -> list[tuple[float, float]]:
@@ -369,6 +379,7 @@ class FRF:
                 "stable": self.stable,
                 "marginal": self.marginal,
                 "stuck": self.stuck,
+                "slip_phases": self.slip_phases,
                 "kink": self.kink,
                 "floquet1": self.floquet[:, 0],
                 "floquet2": self.floquet[:, 1],
@@ -537,6 +548,7 @@ def frf(
         message=str(raw.message),
         stats=dict(raw.stats),
         ratchets=ratchets,
+        slip_phases=np.where((u <= d) | kink, 0, 2).astype(np.int64),
     )
     if warn and ratchets.any():
         spans = ", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in res.ratchet_ranges)
@@ -647,6 +659,9 @@ class MHBFRF(FRF):
         per excitation cycle [m], equal to the slider's net slip per cycle; 0 where stuck,
         negative = sinking. Zeros on the odd-harmonic branch (no drift by symmetry). The
         coefficients are those of the periodic part of x (mean 0: the position drifts).
+    level : array
+        The steady-ratchet balance: the slider level unknown [m] (the slider's position where
+        the element is stuck, relative to the periodic part of u); zeros elsewhere.
     """
 
     harmonics: int = 1
@@ -660,6 +675,7 @@ class MHBFRF(FRF):
     hill_accuracy: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     hill_accuracy_dominant: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     drift_per_cycle: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    level: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
     def T_abs_pp(self) -> NDArray[np.float64]:
@@ -676,6 +692,61 @@ class MHBFRF(FRF):
         off = 1 if self.full_harmonics else 0
         c = self.coefficients
         return np.hypot(c[:, off::2], c[:, off + 1 :: 2])
+
+    def floquet_multipliers(
+        self, index: int | ArrayLike | None = None, steps: int = 4096
+    ) -> NDArray[np.complex128]:
+        """Floquet multipliers [-] of the balance's own periodic motion, from the variational
+        equation of the element's stick and slip phases along it: (n_points, 2), or (2,) for
+        one integer ``index``; largest modulus first. A check of the Hill verdict
+        (``stable``) at stick-slip points.
+
+        Along the motion of the point, a perturbation of the stretch ``ds`` and of the
+        velocity obeys the stuck oscillator (stiffness ``g'(s)``) in stick; in slip the spring
+        force stays at the threshold (``ds = 0``, the velocity decays viscously), and each
+        stick -> slip switch resets ``ds`` to 0, so every slipping point has one multiplier 0.
+        The translation of mass and slider together (multiplier 1) is left out. The switches
+        are located inside a grid of ``steps`` intervals per period and the stick arcs
+        integrated by the classical Runge-Kutta scheme (error ~ steps^-4). The motion is the
+        point's truncated balance, so the multipliers carry its truncation error.
+
+        Hill's method on the balance's Jacobian treats the stretch accumulated since the last
+        slip as periodic: exact for a multiplier 1 (folds), not for multipliers far from it.
+        At stick-slip points it can disagree, notably on the ratchet branch
+        (``full_harmonics=True`` with the payload through the contact), where it misses period
+        doubling: a point is unstable when the largest modulus here exceeds 1.
+
+        Example: ``unstable = np.abs(r.floquet_multipliers()[:, 0]) > 1``.
+        """
+        from . import _core
+
+        n_steps = int(steps)
+        if n_steps < 64:
+            raise ValueError(f"steps = {steps!r} is invalid: allowed range is steps >= 64")
+        one = isinstance(index, (int, np.integer))
+        idx = np.arange(len(self.omega)) if index is None else np.atleast_1d(index)
+        if idx.size and (idx.min() < -len(self.omega) or idx.max() >= len(self.omega)):
+            raise ValueError(
+                f"index = {index!r} is invalid: allowed range is -{len(self.omega)} <= index < "
+                f"{len(self.omega)}"
+            )
+        zeros = np.zeros(len(self.omega))
+        drift = self.drift_per_cycle if len(self.drift_per_cycle) else zeros
+        level = self.level if len(self.level) else zeros
+        re, im = _core.mhb_monodromy(
+            self.iso,
+            self.Z,
+            (
+                np.ascontiguousarray(self.coefficients[idx]),
+                np.ascontiguousarray(self.omega[idx]),
+                np.ascontiguousarray(drift[idx], dtype=np.float64),
+                np.ascontiguousarray(level[idx], dtype=np.float64),
+            ),
+            (self.harmonics, self.full_harmonics, self.samples),
+            n_steps,
+        )
+        mu = np.asarray(re) + 1j * np.asarray(im)
+        return mu[0] if one else mu
 
     def time_signal(self, index: int, n: int = 512) -> tuple[NDArray[np.float64], ...]:
         """(theta [rad], x [m], u [m]) over one period at branch point ``index``."""
@@ -777,6 +848,7 @@ def frf_mhb(
         marginal=marginal,
         stuck=np.asarray(raw.stuck, dtype=bool),
         kink=np.asarray(raw.kink, dtype=bool),
+        slip_phases=np.asarray(raw.slip_phases, dtype=np.int64),
         floquet=fl,
         domega_ds=np.asarray(raw.domega_ds, dtype=np.float64),
         iterations=np.asarray(raw.iterations, dtype=np.int64),
@@ -798,6 +870,7 @@ def frf_mhb(
             np.zeros(len(w)) if raw.drift_per_cycle is None else raw.drift_per_cycle,
             dtype=np.float64,
         ),
+        level=np.asarray(np.zeros(len(w)) if raw.level is None else raw.level, dtype=np.float64),
     )
     if warn and res.status != "complete":
         warnings.warn(f"frf: {res.status}: {res.message}", FRFWarning, stacklevel=3)

@@ -97,6 +97,70 @@ pub(super) fn mhb_sampling_error(
     Ok(mhb.sampling_error(slice(&q, "q")?, omega)?)
 }
 
+/// Orbits as Python passes them: coefficients (n_points, n) [m], omega [rad/s], drift per cycle
+/// [m] and the slider at theta = 0 [m].
+type Orbits<'py> = (
+    numpy::PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+);
+
+/// Floquet multipliers (n_points, 2) as (real parts, imaginary parts) of the orbits with
+/// coefficients `q` (n_points, n) [m], frequencies `omega` [rad/s] and drifts per cycle `delta`
+/// [m] and sliders `w0` [m] at theta = 0 (that of a stuck orbit; any for a slipping one), from
+/// the variational equation of the element's stick and slip phases on `steps` intervals per
+/// period (`mhb::floquet`); the thresholds of the isolator's static load on the full set.
+#[pyfunction]
+pub(super) fn mhb_monodromy<'py>(
+    py: Python<'py>,
+    iso: Isolator,
+    z: f64,
+    orbits: Orbits<'py>,
+    aft: Aft,
+    steps: usize,
+) -> PyResult<(Arr2<'py>, Arr2<'py>)> {
+    let (q, omega, delta, w0) = orbits;
+    let mut mhb = build(iso, z, aft)?;
+    if aft.1 && iso.static_load != 0.0 && iso.slip_force.is_finite() {
+        mhb = mhb.with_static_load(iso.static_load)?;
+    }
+    let (qa, w, d) = (
+        q.as_array(),
+        slice(&omega, "omega")?,
+        slice(&delta, "delta")?,
+    );
+    let w0 = slice(&w0, "w0")?;
+    let n = w.len();
+    if qa.nrows() != n || d.len() != n || w0.len() != n || qa.ncols() != mhb.len() {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "q must be (len(omega), {}), delta and w0 of len(omega) = {n}; got q {:?}, delta \
+             {}, w0 {}",
+            mhb.len(),
+            qa.shape(),
+            d.len(),
+            w0.len()
+        )));
+    }
+    let rows: Vec<Vec<f64>> = qa.rows().into_iter().map(|r| r.to_vec()).collect();
+    let mu = py.detach(|| {
+        (0..n)
+            .map(|i| {
+                crate::mhb::floquet::monodromy_multipliers(
+                    &mhb,
+                    &rows[i],
+                    (d[i], w0[i]),
+                    w[i],
+                    steps,
+                )
+            })
+            .collect::<crate::error::Result<Vec<_>>>()
+    })?;
+    let re = mu.iter().flat_map(|m| [m[0].re, m[1].re]).collect();
+    let im = mu.iter().flat_map(|m| [m[0].im, m[1].im]).collect();
+    Ok((array2(py, (n, 2), re)?, array2(py, (n, 2), im)?))
+}
+
 /// Hill: (two exponents [1/s], accuracy indicator, spectrum [1/s]) from a Jacobian on the
 /// layout (full = True for the full set).
 #[pyfunction]
@@ -122,7 +186,8 @@ pub(super) fn mhb_hill(
 result_class! {
     /// A multi-harmonic branch (of `mhb_continue` or `ratchet_continue`) as Python reads it,
     /// with the [`BranchColumns`]: `q` (n_points, n): coefficients of x [m] in layout order;
-    /// `x_pp`, `u_pp`, `u_half_range` [m]; `kink`: the corners inserted at the slip onset/end;
+    /// `x_pp`, `u_pp`, `u_half_range` [m]; `slip_phases` per period; `kink`: the corners
+    /// inserted at the slip onset/end;
     /// `special` as (kind, coefficients [m], omega [rad/s], index, smooth, refined);
     /// `drift_per_cycle` [m] and `level` [m] only on the ratchet branch.
     #[pyclass(module = "qzsfric._core", frozen, get_all, extends = BranchColumns)]
@@ -140,6 +205,7 @@ result_class! {
         hill_accuracy_dominant: f64,
         aft_error: f64,
         stuck: bool,
+        slip_phases: i64 = x.slip_phases as i64,
         kink: bool = x.corner.is_some(),
     }
 }

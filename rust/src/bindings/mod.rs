@@ -327,6 +327,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<hb::HbBranch>()?;
     m.add_function(wrap_pyfunction!(mhb::mhb_residual, m)?)?;
     m.add_function(wrap_pyfunction!(mhb::mhb_march, m)?)?;
+    m.add_function(wrap_pyfunction!(mhb::mhb_monodromy, m)?)?;
     m.add_function(wrap_pyfunction!(mhb::mhb_sampling_error, m)?)?;
     m.add_function(wrap_pyfunction!(mhb::mhb_hill, m)?)?;
     m.add_function(wrap_pyfunction!(mhb::mhb_continue, m)?)?;

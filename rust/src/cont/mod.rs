@@ -573,11 +573,19 @@ pub trait BranchProblem {
     fn crosses_corners(&self) -> bool {
         true
     }
-    /// Marks `p` as the point where a corner was crossed (a no-op where points cannot say).
-    fn mark_crossed(&self, _p: &mut Self::Point) {}
-    /// Was a corner crossed at `p` ([`mark_crossed`](Self::mark_crossed))?
-    fn crossed_at(&self, _p: &Self::Point) -> bool {
-        false
+    /// Marks `p` as the point where a corner was crossed: `located` when `p` lies on the corner
+    /// (bisection on [`regime`](Self::regime)), else the corner lies just after `p` (a no-op
+    /// where points cannot say).
+    fn mark_crossed(&self, _p: &mut Self::Point, _located: bool) {}
+    /// Was a corner crossed at `p` ([`mark_crossed`](Self::mark_crossed)), and was it located?
+    fn crossed_at(&self, _p: &Self::Point) -> Option<bool> {
+        None
+    }
+    /// The regime of an evaluation, piecewise constant along the branch (e.g. the slip phases
+    /// per cycle), or None. Where it differs on the two sides of a crossed corner, the engine
+    /// locates the corner by bisection on it.
+    fn regime(&self, _e: &Self::Eval) -> Option<u64> {
+        None
     }
     /// Hint appended to the amplitude-cap message.
     fn amplitude_hint(&self) -> &'static str;
@@ -973,16 +981,29 @@ impl Stuck {
         }
         if self.crossed < 16 && prob.crosses_corners() {
             let last = points.last().expect("non-empty");
-            if let Some(q) = cross_corner(prob, last, orient, opt, stats, poll)? {
+            if let Some((q, ra, rb)) = cross_corner(prob, last, orient, opt, stats, poll)? {
                 // a corner the hooks located (a point of the last few, within 1e-6) is
                 // reported as such already
                 let y = prob.y(last).clone();
                 let n = points.len();
-                let located = points[n.saturating_sub(4)..]
+                let hooked = points[n.saturating_sub(4)..]
                     .iter()
                     .any(|k| prob.kink_kind(k).is_some() && prob.y(k).minus(&y).amax() <= 1e-6);
-                if !located {
-                    prob.mark_crossed(points.last_mut().expect("non-empty"));
+                if !hooked {
+                    let at = match (ra, rb) {
+                        (Some(a), Some(b)) if a != b => {
+                            locate_corner(prob, last, &q, a, orient, opt, stats, poll)?
+                        }
+                        _ => None,
+                    };
+                    match at {
+                        Some(mut c) => {
+                            prob.mark_crossed(&mut c, true);
+                            points.push(c);
+                            stats.steps_accepted += 1;
+                        }
+                        None => prob.mark_crossed(points.last_mut().expect("non-empty"), false),
+                    }
                 }
                 points.push(q);
                 stats.steps_accepted += 1;
@@ -1004,7 +1025,10 @@ impl Stuck {
 /// The leaving piece's tangent is the null direction of the Jacobian just beyond `p`; both of
 /// its orientations are tried with a short arc-length step, and a point that lies back on the
 /// arriving piece or away from the step is refused. The first point on the leaving piece, or
-/// None (the branch then ends with `step_underflow` as before).
+/// None (the branch then ends with `step_underflow` as before). With the point, the problem's
+/// regimes at `p` and at it.
+type Crossing<P> = (<P as BranchProblem>::Point, Option<u64>, Option<u64>);
+
 fn cross_corner<P: BranchProblem>(
     prob: &P,
     p: &P::Point,
@@ -1012,7 +1036,7 @@ fn cross_corner<P: BranchProblem>(
     opt: &ContinuationOptions,
     stats: &mut Stats,
     poll: &mut Poll,
-) -> Result<Option<P::Point>> {
+) -> Result<Option<Crossing<P>>> {
     let (y, t1) = (prob.y(p), prob.t_out(p));
     let side = prob.side(p);
     for probe in [1e-7, 1e-5] {
@@ -1048,11 +1072,77 @@ fn cross_corner<P: BranchProblem>(
                 let Some(tn) = c.eval.as_ref().and_then(|e| prob.tangent(e, &d, orient)) else {
                     continue;
                 };
-                return Ok(Some(prob.make_point(&c, tn, side)?));
+                let rb = c.eval.as_ref().and_then(|e| prob.regime(e));
+                let ra = prob.eval(y, side).ok().and_then(|e| prob.regime(&e));
+                return Ok(Some((prob.make_point(&c, tn, side)?, ra, rb)));
             }
         }
     }
     Ok(None)
+}
+
+/// The corner crossed from `p` (regime `ra`, arriving piece) to `q` (another regime, leaving
+/// piece), located by bisection on the regime: each probe is the corrector's solution on the
+/// hyperplane through `p + theta (q - p)` normal to the sum of the two pieces' tangents (a
+/// direction along which both pieces advance, whatever the turn between them up to 180
+/// degrees), and its regime says on which piece it lies. The last probe on the arriving piece
+/// once the bracket is below 1e-12 (scaled; at most 60 probes), with its own tangent; None
+/// when no probe landed there or one failed to converge before the bracket was 1e-9.
+#[allow(clippy::too_many_arguments)]
+fn locate_corner<P: BranchProblem>(
+    prob: &P,
+    p: &P::Point,
+    q: &P::Point,
+    ra: u64,
+    orient: f64,
+    opt: &ContinuationOptions,
+    stats: &mut Stats,
+    poll: &mut Poll,
+) -> Result<Option<P::Point>> {
+    let side = prob.side(p);
+    let (a, chord) = (prob.y(p), prob.y(q).minus(prob.y(p)));
+    let t1 = prob.t_out(p);
+    let d = t1.axpy(1.0, prob.t_in(q));
+    let len = chord.dot(&chord).sqrt();
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    let mut best = None;
+    for _ in 0..60 {
+        if (hi - lo) * len <= 1e-12 {
+            break;
+        }
+        let mid = 0.5 * (lo + hi);
+        let pred = a.axpy(mid, &chord);
+        let c = correct(
+            prob,
+            pred.clone(),
+            Constraint::Arc {
+                t: &d,
+                y_pred: &pred,
+            },
+            side,
+            opt.max_iter,
+            poll,
+        )?;
+        stats.newton_iterations += c.iterations;
+        let r = c.eval.as_ref().and_then(|e| prob.regime(e));
+        if !c.converged || r.is_none() {
+            if (hi - lo) * len > 1e-9 {
+                return Ok(None);
+            }
+            break;
+        }
+        if r == Some(ra) {
+            lo = mid;
+            best = Some(c);
+        } else {
+            hi = mid;
+        }
+    }
+    let Some(c) = best else { return Ok(None) };
+    let Some(t) = c.eval.as_ref().and_then(|e| prob.tangent(e, t1, orient)) else {
+        return Ok(None);
+    };
+    Ok(Some(prob.make_point(&c, t, side)?))
 }
 
 /// Follows the branch from `first` along its leaving tangent until it leaves the window for
@@ -1306,13 +1396,13 @@ fn special_points<P: BranchProblem>(
                 }
             }
         }
-        if prob.crossed_at(p) {
+        if let Some(located) = prob.crossed_at(p) {
             out.push(SpecialPoint {
                 kind: SpecialKind::Corner,
                 point: p.clone(),
                 index: i,
                 smooth: false,
-                refined: false,
+                refined: located,
             });
         }
         let Some(q) = pts.get(i + 1) else { break };

@@ -233,6 +233,12 @@ pub struct March {
     /// The element never slips.
     pub stuck: bool,
     pub slip_samples: usize,
+    /// Slip phases per period (stick -> slip transitions; 0 when stuck): piecewise constant
+    /// along a branch, it changes at a corner of the residual.
+    pub slip_phases: usize,
+    /// The phases' directions in march order as binary digits after a leading 1 (1: upward),
+    /// e.g. 0b110 for an upward then a downward slip (1 when stuck; the first 63 phases).
+    pub slip_code: u64,
     /// max and min of u over the period [m].
     pub u_max: f64,
     pub u_min: f64,
@@ -316,6 +322,9 @@ pub struct MhbEval {
     pub stuck: bool,
     /// Number of force samples in slip.
     pub slip_samples: usize,
+    /// Slip phases per period (0 when stuck) and their directions ([`March::slip_code`]).
+    pub slip_phases: usize,
+    pub slip_code: u64,
     /// max u, min u over the period [m] (at the turning points).
     pub u_max: f64,
     pub u_min: f64,
@@ -643,6 +652,8 @@ impl Mhb {
                 dfdq,
                 stuck: true,
                 slip_samples: 0,
+                slip_phases: 0,
+                slip_code: 1,
                 u_max: umax,
                 u_min: umin,
                 corr: DVector::zeros(nc),
@@ -703,6 +714,7 @@ impl Mhb {
             order.push(Visit::Turn(it));
         }
         let mut slip_count = 0;
+        let (mut slip_phases, mut slip_code) = (0, 1u64);
         let (mut w_sum, mut dw_sum) = (0.0, vec![0.0; nc]);
         let mut corr = DVector::zeros(nc);
         let mut dcorr = DMatrix::zeros(nc, nc);
@@ -734,6 +746,10 @@ impl Mhb {
         macro_rules! slip_at {
             ($at:expr, $th:expr, $v:expr, $sb:expr, $th_end:expr) => {
                 if in_stick {
+                    if slip_phases < 63 {
+                        slip_code = slip_code << 1 | u64::from($sb == thr.s_up);
+                    }
+                    slip_phases += 1;
                     self.kink_correction(
                         &uq,
                         [th_prev, $th, $th_end],
@@ -821,6 +837,8 @@ impl Mhb {
             dfdq,
             stuck: false,
             slip_samples: slip_count,
+            slip_phases,
+            slip_code,
             u_max: umax,
             u_min: umin,
             corr,
@@ -996,7 +1014,9 @@ impl Mhb {
             );
         }
         let mr = self.march(q);
-        let (stuck, slip_samples, u_max, u_min) = (mr.stuck, mr.slip_samples, mr.u_max, mr.u_min);
+        let (stuck, slip_samples) = (mr.stuck, mr.slip_samples);
+        let (slip_phases, slip_code) = (mr.slip_phases, mr.slip_code);
+        let (u_max, u_min) = (mr.u_max, mr.u_min);
         let r = self.residual_of(&mr, q, omega);
         let mut jf = &self.proj * mr.dfdq + &mr.dcorr;
         if self.layout.mean && !stuck {
@@ -1018,6 +1038,8 @@ impl Mhb {
             jac,
             stuck,
             slip_samples,
+            slip_phases,
+            slip_code,
             u_max,
             u_min,
         })
@@ -1235,6 +1257,36 @@ pub(crate) fn fine_march(
     out
 }
 
+/// Slip phases (stick -> slip transitions) in the last of `periods` periods of the return
+/// mapping of [`fine_march`] (the same grid and start).
+#[cfg(test)]
+pub(crate) fn fine_slip_phases(
+    mhb: &Mhb,
+    q: &[f64],
+    delta: f64,
+    (s_dn, s_up): (f64, f64),
+    per: usize,
+    periods: usize,
+) -> usize {
+    let uq = mhb.relative(q);
+    let fine = mhb.samples() * per;
+    let (mut w, mut in_slip, mut count) = (0.0, false, 0);
+    for i in 0..periods * fine {
+        let th = 2.0 * PI * i as f64 / fine as f64;
+        let u = mhb.layout().eval3(&uq, th).0 + delta * th / (2.0 * PI);
+        let sv = u - w;
+        let slip = sv > s_up || sv < s_dn;
+        if slip {
+            w = if sv > s_up { u - s_up } else { u - s_dn };
+            if !in_slip && i >= (periods - 1) * fine {
+                count += 1;
+            }
+        }
+        in_slip = slip;
+    }
+    count
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1346,6 +1398,10 @@ mod tests {
                 let mr = mhb.march(&q);
                 let (f, stuck) = (mr.f, mr.stuck);
                 let r = fine_march(&mhb, &q, 0.0, (-d, d), 4096, 3);
+                // the regime the continuation bisects on: slip phases per period
+                let phases = fine_slip_phases(&mhb, &q, 0.0, (-d, d), 4096, 3);
+                eprintln!("{lay:?} u1/d={}: {} slip phases", u1 / d, mr.slip_phases);
+                assert_eq!(mr.slip_phases, phases, "{lay:?} u1/d={}", u1 / d);
                 for (a, b) in f.iter().zip(&r) {
                     // the fine march misses turning points by O(h^2) in u: with h = 2 pi /
                     // 262144, k h^2 u ~ 2e4 * 6e-10 * 0.03 ~ 4e-7 N; 1e-5 N leaves room.

@@ -53,6 +53,8 @@ pub struct MhbPoint<X = ()> {
     pub iterations: usize,
     /// The element never slips over the period.
     pub stuck: bool,
+    /// Slip phases per period (0 when stuck).
+    pub slip_phases: usize,
     /// (max u - min u)/2 [m].
     pub u_half_range: f64,
     /// Half peak-to-peak of x and of u [m].
@@ -74,8 +76,10 @@ pub struct MhbPoint<X = ()> {
     /// (the element reaches the slip threshold without passing it), as the single-harmonic
     /// branch reports its kinks.
     pub corner: Option<Box<Corner>>,
-    /// A corner that no kink hook locates was crossed right after this point.
-    pub crossed: bool,
+    /// A corner that no kink hook locates: Some(true) when it was located at this point (by
+    /// bisection on the slip phases per cycle), Some(false) when it was crossed right after this
+    /// point without being located.
+    pub crossed: Option<bool>,
 }
 
 /// What a corner point of the branch (the slip onset or end, inserted exactly where the half
@@ -112,6 +116,7 @@ impl<X> MhbPoint<X> {
             t,
             iterations: c.iterations,
             stuck: e.stuck,
+            slip_phases: e.slip_phases,
             u_half_range: 0.5 * (e.u_max - e.u_min),
             x_pp: f64::NAN,
             u_pp: f64::NAN,
@@ -122,7 +127,7 @@ impl<X> MhbPoint<X> {
             aft_error: f64::NAN,
             extra,
             corner: None,
-            crossed: false,
+            crossed: None,
         }
     }
 
@@ -435,11 +440,14 @@ macro_rules! dense_branch_items {
             p.omega
         }
         fn side(&self, _p: &Self::Point) {}
-        fn mark_crossed(&self, p: &mut Self::Point) {
-            p.crossed = true;
+        fn mark_crossed(&self, p: &mut Self::Point, located: bool) {
+            p.crossed = Some(located);
         }
-        fn crossed_at(&self, p: &Self::Point) -> bool {
+        fn crossed_at(&self, p: &Self::Point) -> Option<bool> {
             p.crossed
+        }
+        fn regime(&self, e: &Self::Eval) -> Option<u64> {
+            Some(e.phys.slip_code)
         }
         /// At a corner the sides swap: the arriving tangent and exponent become the leaving
         /// ones (the exponents kept in full are the arriving side's), and an onset becomes an

@@ -5,6 +5,8 @@
 //!   scheme (exact march of the element between samples, derivative of the march itself);
 //! * [`hill`]: Hill's method for H harmonics (quadratic eigenproblem on the full harmonic set,
 //!   linearised), Floquet exponents by the smallest |Im| with an accuracy indicator;
+//! * [`floquet`]: Floquet multipliers of an orbit from the variational equation of the
+//!   element's stick and slip phases along it (a check of Hill at stick-slip points);
 //! * [`continuation`]: n-dimensional pseudo-arc-length continuation of the whole branch;
 //! * [`ratchet`]: the steady ratchet under a static load (drift per cycle as an unknown), a
 //!   branch problem of the same engine.
@@ -14,6 +16,7 @@
 
 pub mod aft;
 pub mod continuation;
+pub mod floquet;
 pub mod hill;
 pub mod ratchet;
 

@@ -80,6 +80,9 @@ pub struct RatchetEval {
     /// Drift per cycle [m] (negative: sinking).
     pub delta: f64,
     pub stuck: bool,
+    /// Slip phases per period (0 when stuck) and their directions (`March::slip_code`).
+    pub slip_phases: usize,
+    pub slip_code: u64,
     /// max and min of the periodic part of u [m].
     pub u_max: f64,
     pub u_min: f64,
@@ -199,6 +202,7 @@ impl Ratchet {
                 .collect()
         };
         let proj = mhb.projection();
+        let (mut slip_phases, mut slip_code) = (0, 1);
         let (mut r, jfix, dr_dd) = if stuck {
             let phi = mhb.basis_samples();
             let ns = mhb.samples();
@@ -222,6 +226,7 @@ impl Ratchet {
             let r = proj * DVector::from_vec(mr.f) + &mr.corr;
             let jfix = proj * mr.dfdq + &mr.dcorr;
             let dr_dd = proj * DVector::from_vec(mr.dfdd) + &mr.dcorr_dd;
+            (slip_phases, slip_code) = (mr.slip_phases, mr.slip_code);
             (r, jfix, dr_dd)
         };
         // linear terms on the orders k >= 1 (as Mhb::eval), dR/domega in the last column
@@ -252,6 +257,8 @@ impl Ratchet {
             jac: hj,
             stuck,
             slip_samples: 0,
+            slip_phases,
+            slip_code,
             u_max,
             u_min,
         };
@@ -262,6 +269,8 @@ impl Ratchet {
             dforce_ddelta,
             delta,
             stuck,
+            slip_phases,
+            slip_code,
             u_max,
             u_min,
             slip_margin,
@@ -596,7 +605,7 @@ fn hill_ratchet(
 mod tests {
     use super::*;
     use crate::cont::{Constraint, SpecialKind};
-    use crate::mhb::aft::{default_samples, fine_march};
+    use crate::mhb::aft::{default_samples, fine_march, fine_slip_phases};
     use crate::model::params::Isolator;
     use crate::testing::assert_jacobian;
 
@@ -794,7 +803,8 @@ mod tests {
     /// branch used to end there with step_underflow). The engine crosses it along the null
     /// direction of the Jacobian just beyond: the branch completes, exactly one pair of
     /// consecutive points has tangents more than 90 degrees apart, at that Omega, and the first
-    /// of them is the one `corner` special point.
+    /// of them is the one `corner` special point, located by bisection on the slip phases per
+    /// cycle.
     #[test]
     fn a_corner_without_a_kink_hook_is_crossed() {
         let iso = Isolator::new(
@@ -832,8 +842,70 @@ mod tests {
             .collect();
         assert_eq!(corners.len(), 1);
         let i = corners[0].index;
-        assert!(!corners[0].smooth && !corners[0].refined);
+        // located by bisection on the slip phases per cycle: refined, not smooth
+        assert!(!corners[0].smooth && corners[0].refined);
         assert!(br.points[i].t.dot(&br.points[i + 1].t) < 0.0);
+        // Independent check (the return mapping on a fine grid, its turning points refined):
+        // at the located corner a turning point of u that ends no slip reaches a threshold,
+        // i.e. a new slip phase begins there; before it, that extreme stays inside the band.
+        let m = prob.pr.mhb();
+        let per = (1 << 17) / m.samples();
+        let margin = |p: &RatchetPoint| stick_extreme_margin(m, &p.q, p.extra.delta, per);
+        let (at, before) = (margin(&br.points[i]), margin(&br.points[i - 1]));
+        let scale = m.thresholds().s_up - m.thresholds().s_dn;
+        eprintln!("stick-extreme margin at the corner {at:.3e} m, before {before:.3e} m, band {scale:.3e} m");
+        // measured: 4.2e-16 m at the corner, 3.7e-14 m at the point before (2.3e-11 scaled
+        // away); the bisection's 1e-12 (scaled) is 1.6e-15 m of margin here: bound 1e-14 m
+        assert!(at.abs() < 1e-14, "{at}");
+        assert!(before > 0.0, "{before}");
+    }
+
+    /// The smallest distance [m] of the spring stretch from the threshold it approaches at a
+    /// turning point of u that ends no slip (an extreme of a stick phase), by the return
+    /// mapping on a grid of `per` points per sample over the last of 6 periods from w = 0, for
+    /// the coefficients `q` of x [m] and the drift `delta` [m] per period. Every turning point
+    /// found on the grid is refined by Newton on u' = 0 (to rounding), and a slip that ends at
+    /// one leaves the slider at the refined extreme minus the threshold, so the result carries
+    /// no grid error. Negative when such an extreme lies beyond its threshold.
+    fn stick_extreme_margin(mhb: &Mhb, q: &[f64], delta: f64, per: usize) -> f64 {
+        let thr = mhb.thresholds();
+        let uq = mhb.relative(q);
+        let lay = mhb.layout();
+        let fine = mhb.samples() * per;
+        let dr = delta / (2.0 * PI);
+        let u_at = |th: f64| lay.eval3(&uq, th).0 + dr * th;
+        let turn = |k: usize| {
+            let mut th = 2.0 * PI * k as f64 / fine as f64;
+            for _ in 0..8 {
+                let (_, d1, d2) = lay.eval3(&uq, th);
+                th -= (d1 + dr) / d2;
+            }
+            u_at(th)
+        };
+        let grid = |k: usize| u_at(2.0 * PI * k as f64 / fine as f64);
+        let (mut w, mut slipped, mut best) = (0.0, false, f64::INFINITY);
+        let (mut prev, mut cur) = (grid(0), grid(1));
+        for k in 1..6 * fine {
+            let next = grid(k + 1);
+            let sv = cur - w;
+            if sv > thr.s_up {
+                (w, slipped) = (cur - thr.s_up, true);
+            } else if sv < thr.s_dn {
+                (w, slipped) = (cur - thr.s_dn, true);
+            }
+            if (cur - prev) * (next - cur) <= 0.0 {
+                let (ut, max) = (turn(k), cur > prev);
+                if slipped {
+                    w = ut - if max { thr.s_up } else { thr.s_dn };
+                } else if k >= 5 * fine {
+                    let sv = ut - w;
+                    best = best.min(if max { thr.s_up - sv } else { sv - thr.s_dn });
+                }
+                slipped = false;
+            }
+            (prev, cur) = (cur, next);
+        }
+        best
     }
 
     /// The drifting march against a brute-force return mapping of the drifting input on a fine
@@ -859,6 +931,9 @@ mod tests {
             q[1] += mhb.z();
             let mr = mhb.march_drift(&q, delta);
             let out = fine_march(mhb, &q, delta, (thr.s_dn, thr.s_up), 2048, 8);
+            let phases = fine_slip_phases(mhb, &q, delta, (thr.s_dn, thr.s_up), 2048, 8);
+            eprintln!("L={load} delta={delta}: {} slip phases", mr.slip_phases);
+            assert_eq!(mr.slip_phases, phases);
             let mut worst = 0.0f64;
             for (a, b) in mr.f.iter().zip(&out) {
                 worst = worst.max((a - b).abs());
