@@ -338,17 +338,20 @@ def test_odd_harmonics_have_no_even_content_and_full_set_agrees():
     for a, b in zip(ro.folds, rf.folds, strict=True):
         assert abs(a - b) / WN < 1e-8
 
-    # the same stability (Hill on the full set for both: the odd layout embeds its solution):
-    # the same stability changes at the same Omega (measured within 3e-15 WN; 1e-8 as the folds),
-    # and on each branch exactly the points between the loss and the gain unstable (the two
-    # branches have different points: the odd one inserts its slip corners exactly)
+    # the same stability changes: the odd branch has Hill's, the full set (the ratchet balance)
+    # the exact multipliers of its slipping points, Hill where stuck. The gain, at the lower fold
+    # in stick, agrees to 3e-15 WN; the loss, at the upper fold next to the slip end, lies 2.4e-7
+    # in Omega before it on the full set (the balance's fold is the truncated system's, the
+    # multiplier 1 the true dynamics' along the truncated motion: the H = 5 truncation; bound
+    # 1e-6). On each branch exactly the points between the loss and the gain are unstable (the
+    # two branches have different points: the odd one inserts its slip corners exactly).
     def changes(r):
         return [s for s in r.special if s.kind.startswith("stability")]
 
     assert [s.kind for s in changes(ro)] == [s.kind for s in changes(rf)]
     assert [s.kind for s in changes(ro)] == ["stability_loss", "stability_gain"]
     for a, b in zip(changes(ro), changes(rf), strict=True):
-        assert abs(a.omega - b.omega) / WN < 1e-8
+        assert abs(a.omega - b.omega) / WN < (1e-6 if a.kind == "stability_loss" else 1e-8)
     for r in (ro, rf):
         lo, hi = (s.index for s in changes(r))
         expect = np.ones(len(r.omega), dtype=bool)

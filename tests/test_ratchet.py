@@ -62,7 +62,11 @@ def test_symmetric_limit_agrees_with_the_odd_branch():
     """L = 0: the ratchet balance with the full set 0..5 against the odd-harmonic branch 1, 3, 5.
     By symmetry the drift, the mean and the even harmonics vanish (measured <= 1.3e-17 m and
     3e-18 m: rounding); the special points (folds, slip onset/end, peaks) coincide to the
-    refinement tolerance (measured <= 2e-9 in Omega; bound 1e-7)."""
+    refinement tolerance (measured <= 4.2e-16 in Omega; bound 1e-7). The stability changes
+    too, except where the ratchet branch takes them from the exact multipliers of the slipping
+    motion and the odd branch from Hill: the loss at the upper fold, next to the slip end, lies
+    2.4e-7 before the fold (the balance's fold is that of the truncated system, the multiplier
+    1 that of the true one along the truncated motion: the H = 5 truncation; bound 1e-6)."""
     rf = qf.frf(ISO, Z, omega=WINDOW, harmonics=5, full_harmonics=True)
     ro = qf.frf(ISO, Z, omega=WINDOW, harmonics=5)
     assert np.abs(rf.drift_per_cycle).max() < 1e-12 * ISO.a
@@ -72,8 +76,8 @@ def test_symmetric_limit_agrees_with_the_odd_branch():
     kf = sorted((s.kind, s.Omega) for s in rf.special)
     ko = sorted((s.kind, s.Omega) for s in ro.special)
     assert [k for k, _ in kf] == [k for k, _ in ko]
-    for (_, a), (_, b) in zip(kf, ko, strict=True):
-        assert abs(a - b) < 1e-7, (a, b)
+    for (k, a), (_, b) in zip(kf, ko, strict=True):
+        assert abs(a - b) < (1e-6 if k.startswith("stability") else 1e-7), (k, a, b)
 
 
 def test_h_convergence_of_the_drift(ratchet_h7):
@@ -427,6 +431,14 @@ def test_floquet_multipliers_of_the_ratchet_against_the_integrators_monodromy():
     z, wn = 0.014683847060168445, iso.omega_n
     r = qf.frf(iso, z, omega=(0.05 * wn, 3 * wn), harmonics=7, full_harmonics=True, warn=False)
     assert r.status == "complete", r.message
+    # the branch's own verdicts at its slipping points are these multipliers' (1024 steps)
+    slipping = np.nonzero(~r.stuck)[0]
+    mu_all = r.floquet_multipliers(slipping, steps=1024)
+    assert np.array_equal(np.abs(mu_all[:, 0]) <= 1, r.stable[slipping])
+    # converged in the grid: short slip phases (where a second one per cycle begins, near
+    # Omega 0.350) are resolved at the turning points; measured 8e-10 against 16384 steps
+    fine = r.floquet_multipliers(slipping, steps=16384)
+    assert np.max(np.abs(mu_all - fine)) < 1e-8
     for target, unstable in ((0.4278, True), (1.0499, False)):
         i = int(np.argmin(abs(r.Omega - target)))
         assert abs(r.Omega[i] - target) < 1e-3 and not r.stuck[i] and r.slip_phases[i] == 1

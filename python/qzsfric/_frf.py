@@ -133,7 +133,10 @@ class FRF:
         Floquet exponents of the side the branch arrives from; ``domega_ds`` is that of the side
         it leaves into.
     floquet : complex array (n, 2)
-        Floquet exponents [1/s], largest real part first.
+        Floquet exponents [1/s], largest real part first (Hill's method; on the slipping points
+        of the multi-harmonic branch with ``full_harmonics=True`` and friction, ``ln(mu) / T`` of
+        the exact multipliers, see :meth:`MHBFRF.floquet_multipliers`: the second, from the
+        multiplier 0 of a slip phase, is a large negative number).
     domega_ds : array
         omega-component of the unit tangent (scaled); its sign changes at folds.
     special : list of SpecialPoint
@@ -712,9 +715,11 @@ class MHBFRF(FRF):
 
         Hill's method on the balance's Jacobian treats the stretch accumulated since the last
         slip as periodic: exact for a multiplier 1 (folds), not for multipliers far from it.
-        At stick-slip points it can disagree, notably on the ratchet branch
-        (``full_harmonics=True`` with the payload through the contact), where it misses period
-        doubling: a point is unstable when the largest modulus here exceeds 1.
+        The slipping points of the branch with ``full_harmonics=True`` and friction (the
+        ratchet balance) take their ``stable`` flags and exponents from these multipliers
+        (with ``steps = 1024``); the odd-harmonic branch keeps Hill's, which gave the same
+        verdict at every slipping point of 633 random curves. A point is unstable when the
+        largest modulus exceeds 1.
 
         Example: ``unstable = np.abs(r.floquet_multipliers()[:, 0]) > 1``.
         """

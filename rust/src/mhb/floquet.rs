@@ -22,7 +22,9 @@
 //!
 //! The schedule is followed on a grid of `steps` intervals per period by the return mapping,
 //! the switches located inside an interval by the crate's root finder on the trigonometric
-//! polynomial (threshold crossings, zeros of `u'`), two periods from the slider `w0` (the
+//! polynomial (threshold crossings, zeros of `u'`; a turning point inside an interval is
+//! checked against the thresholds, so a slip phase shorter than an interval, as where a new
+//! one begins, is not missed; two turns inside one interval are not resolved), two periods from the slider `w0` (the
 //! orbit's own slider when it is stuck; a slipping orbit forgets it at its first slip, within
 //! the first period); the stick arcs of the second are integrated by the classical Runge-Kutta
 //! scheme on those sub-intervals, the slip arcs in closed form.
@@ -84,8 +86,8 @@ pub fn monodromy_multipliers(
     let ax = |y: &Cols, a: f64, d: &Cols| -> Cols {
         [0, 1].map(|i| [y[i][0] + a * d[i][0], y[i][1] + a * d[i][1]])
     };
-    let rk4 = |th: f64, h: f64, w: f64, y: Cols| -> Cols {
-        let (ka, kh, kb) = (stiff(th, w), stiff(th + 0.5 * h, w), stiff(th + h, w));
+    // one RK4 step of length h with the stiffness (ka, kh, kb) at its start, middle and end
+    let rk4 = |h: f64, (ka, kh, kb): (f64, f64, f64), y: Cols| -> Cols {
         let k1 = f(ka, &y);
         let k2 = f(kh, &ax(&y, 0.5 * h, &k1));
         let k3 = f(kh, &ax(&y, 0.5 * h, &k2));
@@ -102,46 +104,89 @@ pub fn monodromy_multipliers(
         illinois(f, lo, flo, hi, fhi, Bracket::ULPS)
     };
     let h = 2.0 * PI / steps as f64;
+    // the periodic part of u and u' at the grid points and u at the midpoints, once
+    let mut up = Vec::with_capacity(steps);
+    let mut dup = Vec::with_capacity(steps);
+    let mut um = Vec::with_capacity(steps);
+    for j in 0..steps {
+        let (v, d1, _) = lay.eval3(&uq, j as f64 * h);
+        up.push(v);
+        dup.push(d1);
+        um.push(lay.eval3(&uq, (j as f64 + 0.5) * h).0);
+    }
+    // u and u' at grid point `jj` (counted from theta = 0 over the periods), u at its midpoint
+    let ug = |jj: usize| up[jj % steps] + dr * (jj as f64 * h);
+    let dug = |jj: usize| dup[jj % steps] + dr;
+    let umid = |jj: usize| um[jj % steps] + dr * ((jj as f64 + 0.5) * h);
     // columns of the monodromy: the identity at the start of the last period
     let mut ys: Cols = [[1.0, 0.0], [0.0, 1.0]];
     let (mut w, mut slip_dir) = (w0, 0.0f64); // slip_dir: +1 up, -1 down, 0 stuck
     let bound = |dir: f64| if dir > 0.0 { thr.s_up } else { thr.s_dn };
     for j in 0..2 * steps {
         let (a, b) = (j as f64 * h, (j + 1) as f64 * h);
-        let mut pieces: [Piece; 2] = [(a, b, slip_dir != 0.0, w), (b, b, false, w)];
+        // the pieces of [a, b] (at most three): from, to, slipping, the slider in stick
+        let mut pieces: [Piece; 3] = [
+            (a, b, slip_dir != 0.0, w),
+            (b, b, false, w),
+            (b, b, false, w),
+        ];
         if slip_dir != 0.0 {
             // the slip lasts while u keeps moving the way it slips; then stick from the
             // turning point, the slider left at u there minus the threshold
-            if du(b) * slip_dir < 0.0 {
+            if dug(j + 1) * slip_dir < 0.0 {
                 let t = root(&du, a, b);
                 w = u(t) - bound(slip_dir);
-                pieces = [(a, t, true, w), (t, b, false, w)];
+                pieces[0] = (a, t, true, w);
+                pieces[1] = (t, b, false, w);
                 slip_dir = 0.0;
             } else {
-                w = u(b) - bound(slip_dir);
+                w = ug(j + 1) - bound(slip_dir);
+            }
+        } else if dug(j) * dug(j + 1) < 0.0 {
+            // a turning point inside: a slip phase shorter than the interval ends there when
+            // the stretch at the turn lies beyond a threshold (the onset of a new slip phase
+            // is a grazing of the threshold at a turning point)
+            let t = root(&du, a, b);
+            let (ut, w0) = (u(t), w);
+            let st = ut - w0;
+            if st > thr.s_up || st < thr.s_dn {
+                let bd = if st > thr.s_up { thr.s_up } else { thr.s_dn };
+                let ts = root(&|th| u(th) - w0 - bd, a, t);
+                w = ut - bd;
+                pieces = [(a, ts, false, w0), (ts, t, true, w0), (t, b, false, w)];
             }
         } else {
-            let sb = u(b) - w;
+            let sb = ug(j + 1) - w;
             if sb > thr.s_up || sb < thr.s_dn {
                 slip_dir = if sb > thr.s_up { 1.0 } else { -1.0 };
                 let (w0, bd) = (w, bound(slip_dir));
                 let t = root(&|th| u(th) - w0 - bd, a, b);
-                pieces = [(a, t, false, w0), (t, b, true, w0)];
+                pieces[0] = (a, t, false, w0);
+                pieces[1] = (t, b, true, w0);
                 w = u(b) - bd;
             }
         }
         if j < steps {
             continue;
         }
-        for &(lo, hi, slip, wp) in &pieces {
+        for (k, &(lo, hi, slip, wp)) in pieces.iter().enumerate() {
             if hi <= lo {
                 continue;
             }
             ys = if slip {
                 let e = (-c * (hi - lo) / (m * omega)).exp();
                 ys.map(|y| [0.0, y[1] * e])
+            } else if k == 0 && hi == b {
+                // the whole interval in stick: the tabulated input
+                let ks = |v: f64| iso.force_and_stiffness(v - wp).1;
+                rk4(h, (ks(ug(j)), ks(umid(j)), ks(ug(j + 1))), ys)
             } else {
-                rk4(lo, hi - lo, wp, ys)
+                let hp = hi - lo;
+                rk4(
+                    hp,
+                    (stiff(lo, wp), stiff(lo + 0.5 * hp, wp), stiff(hi, wp)),
+                    ys,
+                )
             };
         }
     }

@@ -40,9 +40,12 @@
 //! there is no stuck side and no corner. The slip onset/end special points are these corners.
 //!
 //! # Stability
-//! Hill on the Jacobian at fixed drift (the perturbation does not change the regime); in the
-//! slipping regime the mean coordinate is the neutral translation and is dropped, as in
-//! [`crate::mhb::continuation`].
+//! Stuck: Hill on the Jacobian at fixed drift with the mean (the motion is smooth there).
+//! Slipping: the multipliers of the variational equation of the stick and slip phases along the
+//! motion ([`crate::mhb::floquet`]), the translation of mass and slider left out. Hill's method
+//! there (with the drift's damping of the mean velocity) took the stretch accumulated since the
+//! last slip as periodic and misjudged bands of some branches: on a design of the tests a
+//! period-doubling band (multiplier -1.24) came out stable and a stable band unstable.
 
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::PI;
@@ -74,9 +77,6 @@ pub struct RatchetEval {
     pub jac: DMatrix<f64>,
     /// The Jacobian at fixed drift on the full layout (mean column = translation), for Hill.
     pub hill: MhbEval,
-    /// Force part of dR/d(delta) [N/m] (zero where stuck): the friction's response to the drift,
-    /// which damps the mean velocity in Hill.
-    pub dforce_ddelta: DVector<f64>,
     /// Drift per cycle [m] (negative: sinking).
     pub delta: f64,
     pub stuck: bool,
@@ -238,7 +238,6 @@ impl Ratchet {
         let tau = 1.0 / (2.0 * PI);
         r[0] += c * omega * delta * tau + self.dw;
         jf[(0, nc)] = c * delta * tau;
-        let dforce_ddelta = dr_dd.clone();
         let mut dr_dd = dr_dd;
         dr_dd[0] += c * omega * tau;
         // total Jacobian in (p, a_1, b_1, ...)
@@ -266,7 +265,6 @@ impl Ratchet {
             r,
             jac,
             hill,
-            dforce_ddelta,
             delta,
             stuck,
             slip_phases,
@@ -471,7 +469,7 @@ impl RatchetContinuation {
         };
         let mut p = MhbPoint::new(c, t, self.pr.coefficients(&v), w, &e.hill, drift);
         if self.d.hill && full {
-            p.set_hill(self.hill(w, e)?);
+            p.set_hill(self.hill(&v, w, e)?);
         }
         if full {
             self.check_and_signals(&mut p)?;
@@ -479,15 +477,19 @@ impl RatchetContinuation {
         Ok(p)
     }
 
-    /// Hill of an evaluation at `w` [rad/s]: the stuck side on the fixed-drift Jacobian with
-    /// the mean, the ratcheting (or drift-free slipping) side with the drift's damping.
-    fn hill(&self, w: f64, e: &RatchetEval) -> Result<crate::mhb::hill::HillFloquet> {
+    /// The Floquet exponents of an evaluation at unknowns `v` [m] and `w` [rad/s]: stuck, Hill
+    /// on the fixed-drift Jacobian with the mean (the motion is smooth there); slipping, the
+    /// multipliers of the variational equation of the stick and slip phases along the motion
+    /// ([`crate::mhb::floquet`]; Hill's periodic ansatz misjudges them on this branch, see
+    /// [`monodromy_exponents`]).
+    fn hill(&self, v: &[f64], w: f64, e: &RatchetEval) -> Result<crate::mhb::hill::HillFloquet> {
         let m = self.pr.mhb();
         let iso = m.isolator();
         if e.stuck {
             hill_on(m.layout(), &e.hill, iso.m, m.c(), w, false)
         } else {
-            hill_ratchet(m.layout(), e, iso.m, m.c(), w)
+            let q = self.pr.coefficients(v);
+            monodromy_exponents(m, &q, (e.delta, v[0]), w)
         }
     }
 
@@ -537,68 +539,44 @@ impl Corners<RatchetEval, Drift> for RatchetContinuation {
         y: &DVector<f64>,
         e: &RatchetEval,
     ) -> Result<crate::mhb::hill::HillFloquet> {
-        let (_, w) = self.d.physical(y);
-        self.hill(w, e)
+        let (v, w) = self.d.physical(y);
+        self.hill(&v, w, e)
     }
     fn finish(&self, k: &mut RatchetPoint) -> Result<()> {
         self.check_and_signals(k)
     }
 }
 
-/// Hill for a ratcheting point: the orders k >= 1 as in [`hill_on`], plus the velocity `V` of
-/// the mean coordinate (its position is the neutral translation and drops out). A mean
-/// velocity V changes the drift per cycle by `2 pi V / omega`, so the friction force responds
-/// with `dF/d(delta) 2 pi / omega` per unit V: a damping column that couples the drift to the
-/// harmonics (without it the branch looks unstable where long time integration stays on it).
-/// In `mu = lambda / omega`, with `P = mu q`:
-/// `mu P = -J q / (m w^2) - (c / (m w)) P - 2 D P - C V / (m w)`, `mu V = -J_0 q / (m w^2) -
-/// (c + C_0) V / (m w)`, `C = dF/d(delta) 2 pi / omega`.
-fn hill_ratchet(
-    layout: &Layout,
-    e: &RatchetEval,
-    m: f64,
-    c: f64,
+/// Grid intervals per period of the variational equation on the ratchet branch: RK4's error
+/// falls like steps^-4 (the switches are located inside the intervals); at 1024 the
+/// multipliers are within 1e-9 of those at 32768 on the designs of the tests.
+pub(crate) const MONODROMY_STEPS: usize = 1024;
+
+/// Floquet exponents `ln(mu) / T` [1/s] (largest real part first) of the orbit with coefficients
+/// `q` [m], (drift per cycle, slider level) [m] and `w` [rad/s] from the multipliers of the
+/// variational equation of its stick and slip phases ([`crate::mhb::floquet`]). Each slip phase
+/// makes one multiplier 0 (to rounding): its exponent is `ln |mu| / T`, at most
+/// `ln(f64::MIN_POSITIVE) / T = -708 / T` (a fast decay, never the dominant one).
+/// Hill's method on the balance's Jacobian takes the stretch accumulated since the last slip as
+/// periodic; on this branch that can turn a multiplier of -1.24 (period doubling) into one of
+/// modulus 0.91 (measured), so slipping points take these. No accuracy indicator (NaN).
+pub(crate) fn monodromy_exponents(
+    m: &Mhb,
+    q: &[f64],
+    orbit: (f64, f64),
     w: f64,
 ) -> Result<crate::mhb::hill::HillFloquet> {
-    use crate::mhb::hill::{
-        schur_eigenvalues, select_exponents, HILL_SCHUR_EPS, HILL_SCHUR_MAX_ITER,
-    };
-    let nc = layout.len();
-    let n = nc - 1; // orders k >= 1
-    let mw2 = m * w * w;
-    let cc: Vec<f64> = (0..nc).map(|i| e.dforce_ddelta[i] * 2.0 * PI / w).collect();
-    let dim = 2 * n + 1;
-    let mut a = DMatrix::<f64>::zeros(dim, dim);
-    let jac = &e.hill.jac;
-    for i in 0..n {
-        a[(i, n + i)] = 1.0;
-        for j in 0..n {
-            a[(n + i, j)] = -jac[(1 + i, 1 + j)] / mw2;
-        }
-        a[(n + i, n + i)] = -c / (m * w);
-        a[(n + i, 2 * n)] = -cc[1 + i] / (m * w);
-    }
-    for (i, &k) in layout.orders.iter().enumerate() {
-        let (is, ic) = (2 * i, 2 * i + 1);
-        let kf = k as f64;
-        a[(n + is, n + ic)] += 2.0 * kf;
-        a[(n + ic, n + is)] -= 2.0 * kf;
-    }
-    for j in 0..n {
-        a[(2 * n, j)] = -jac[(0, 1 + j)] / mw2;
-    }
-    a[(2 * n, 2 * n)] = -(c + cc[0]) / (m * w);
-    if a.iter().any(|v| !v.is_finite()) {
-        return invalid("jac", f64::NAN, "finite Jacobian entries");
-    }
-    // the eigenvalues of nalgebra's real Schur form, bit for bit, at a fraction of its cost
-    let mu = schur_eigenvalues(a, HILL_SCHUR_EPS, HILL_SCHUR_MAX_ITER).ok_or_else(|| {
-        QzsError::NoConvergence {
-            what: "Hill eigenvalues (real Schur form)",
-            detail: format!("omega = {w} rad/s, {dim} x {dim}"),
-        }
-    })?;
-    Ok(select_exponents(&mu, w))
+    let mu = crate::mhb::floquet::monodromy_multipliers(m, q, orbit, w, MONODROMY_STEPS)?;
+    let t = 2.0 * PI / w;
+    let exponents =
+        mu.map(|z| num_complex::Complex64::new(z.norm().max(f64::MIN_POSITIVE).ln(), z.arg()) / t);
+    Ok(crate::mhb::hill::HillFloquet {
+        exponents,
+        max_re: exponents[0].re,
+        accuracy: f64::NAN,
+        accuracies: [f64::NAN; 2],
+        spectrum: exponents.to_vec(),
+    })
 }
 
 #[cfg(test)]
