@@ -376,6 +376,14 @@ def _integrator_multipliers(iso, z, w, s0, n_newton=8):
         return np.array([tr.u[-1], tr.v[-1], tr.w[-1]])
 
     scale = np.array([abs(s0[0]) + 1e-4, (abs(s0[0]) + 1e-4) * w, abs(s0[0]) + 1e-4])
+
+    def dmap(x, j):  # d pmap / d x_j by a central difference
+        h = 1e-7 * scale[j]
+        sp, sm = x.copy(), x.copy()
+        sp[j] += h
+        sm[j] -= h
+        return (pmap(sp) - pmap(sm)) / (2 * h)
+
     x = np.array(s0, dtype=float)
     delta = pmap(x)[0] - x[0]
     e = np.array([1.0, 0.0, 1.0])
@@ -383,26 +391,12 @@ def _integrator_multipliers(iso, z, w, s0, n_newton=8):
         g = pmap(x) - x - delta * e
         if np.max(np.abs(g / scale)) < 1e-11:
             break
-        jac = np.zeros((3, 3))
-        for col, j in enumerate((1, 2)):
-            h = 1e-7 * scale[j]
-            sp, sm = x.copy(), x.copy()
-            sp[j] += h
-            sm[j] -= h
-            jac[:, col] = (pmap(sp) - pmap(sm)) / (2 * h)
-            jac[j, col] -= 1.0
-        jac[:, 2] = -e
+        jac = np.column_stack([dmap(x, 1) - np.eye(3)[1], dmap(x, 2) - np.eye(3)[2], -e])
         step = np.linalg.solve(jac, -g)
         x[1] += step[0]
         x[2] += step[1]
         delta += step[2]
-    m = np.zeros((3, 3))
-    for j in range(3):
-        h = 1e-7 * scale[j]
-        sp, sm = x.copy(), x.copy()
-        sp[j] += h
-        sm[j] -= h
-        m[:, j] = (pmap(sp) - pmap(sm)) / (2 * h)
+    m = np.column_stack([dmap(x, j) for j in range(3)])
     mu = np.linalg.eigvals(m)
     return np.delete(mu, int(np.argmin(np.abs(mu - 1))))
 
@@ -456,7 +450,7 @@ def test_floquet_multipliers_of_the_ratchet_against_the_integrators_monodromy():
         s0 = (float(u[0]), w * (u1[0] + drift / (2 * math.pi)), ws - 2 * drift)
         ref = _integrator_multipliers(iso, z, w, s0)
         ref = ref[np.argsort(-np.abs(ref))]
-        print(target, mu, ref, "Hill stable", r.stable[i])
+        print(target, mu, ref, "branch stable", r.stable[i])
         assert abs(mu[0] - ref[0]) < 2e-3 and abs(ref[1]) < 1e-4 and abs(mu[1]) < 1e-12
         assert (abs(mu[0]) > 1) == unstable
 

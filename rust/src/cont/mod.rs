@@ -1017,6 +1017,29 @@ impl Stuck {
     }
 }
 
+/// [`correct`] from `pred` on the pseudo-arc-length hyperplane through it normal to `t`, with
+/// the continuation's iteration cap, its iterations added to `stats`.
+fn correct_arc<P: BranchProblem>(
+    prob: &P,
+    pred: P::V,
+    t: &P::V,
+    side: P::Side,
+    opt: &ContinuationOptions,
+    stats: &mut Stats,
+    poll: &mut Poll,
+) -> Result<CorrectedOf<P>> {
+    let c = correct(
+        prob,
+        pred.clone(),
+        Constraint::Arc { t, y_pred: &pred },
+        side,
+        opt.max_iter,
+        poll,
+    )?;
+    stats.newton_iterations += c.iterations;
+    Ok(c)
+}
+
 /// The branch past a corner that no kink hook locates (a regime change inside the problem's
 /// own residual, e.g. a second slip phase per cycle appearing in the ratchet's march), once the
 /// steps have crept into it: `p` lies within about `ds_min` of the corner, and the corrector
@@ -1048,19 +1071,7 @@ fn cross_corner<P: BranchProblem>(
         };
         for d in [t2.clone(), t2.neg()] {
             for step in [1e-6, 1e-4] {
-                let pred = y.axpy(step, &d);
-                let c = correct(
-                    prob,
-                    pred.clone(),
-                    Constraint::Arc {
-                        t: &d,
-                        y_pred: &pred,
-                    },
-                    side,
-                    opt.max_iter,
-                    poll,
-                )?;
-                stats.newton_iterations += c.iterations;
+                let c = correct_arc(prob, y.axpy(step, &d), &d, side, opt, stats, poll)?;
                 if !c.converged {
                     continue;
                 }
@@ -1111,19 +1122,7 @@ fn locate_corner<P: BranchProblem>(
             break;
         }
         let mid = 0.5 * (lo + hi);
-        let pred = a.axpy(mid, &chord);
-        let c = correct(
-            prob,
-            pred.clone(),
-            Constraint::Arc {
-                t: &d,
-                y_pred: &pred,
-            },
-            side,
-            opt.max_iter,
-            poll,
-        )?;
-        stats.newton_iterations += c.iterations;
+        let c = correct_arc(prob, a.axpy(mid, &chord), &d, side, opt, stats, poll)?;
         let r = c.eval.as_ref().and_then(|e| prob.regime(e));
         if !c.converged || r.is_none() {
             if (hi - lo) * len > 1e-9 {
@@ -1200,15 +1199,7 @@ fn trace<P: BranchProblem>(
         let mut c = None;
         let after = matches!(kink, Kink::None);
         if after {
-            let cc = correct(
-                prob,
-                pred.clone(),
-                Constraint::Arc { t, y_pred: &pred },
-                side,
-                opt.max_iter,
-                poll,
-            )?;
-            stats.newton_iterations += cc.iterations;
+            let cc = correct_arc(prob, pred.clone(), t, side, opt, stats, poll)?;
             if cc.converged {
                 kink = prob.kink_after(&p, &cc, orient, opt, poll)?;
             }

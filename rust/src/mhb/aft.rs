@@ -1224,7 +1224,8 @@ impl Mhb {
 
 /// Brute-force reference of the march: the return mapping (stuck while `s_dn <= u - w <=
 /// s_up`) on a fine grid of `per` points per sample, over `periods` periods from w = 0, of
-/// the input of `q` drifting by `delta` per period; F at the samples of the last period.
+/// the input of `q` drifting by `delta` per period; F at the samples of the last period, and
+/// the slip phases (stick -> slip transitions) in it.
 #[cfg(test)]
 pub(crate) fn fine_march(
     mhb: &Mhb,
@@ -1233,58 +1234,33 @@ pub(crate) fn fine_march(
     (s_dn, s_up): (f64, f64),
     per: usize,
     periods: usize,
-) -> Vec<f64> {
+) -> (Vec<f64>, usize) {
     let uq = mhb.relative(q);
     let (lay, n, iso) = (mhb.layout(), mhb.samples(), mhb.isolator());
     let fine = n * per;
-    let mut w = 0.0;
+    let (mut w, mut in_slip, mut phases) = (0.0, false, 0);
     let mut out = vec![0.0; n];
     for pp in 0..periods {
         for i in 0..fine {
             let th = 2.0 * PI * (pp * fine + i) as f64 / fine as f64;
             let u = lay.eval3(&uq, th).0 + delta * th / (2.0 * PI);
             let sv = u - w;
+            let slip = sv > s_up || sv < s_dn;
             if sv > s_up {
                 w = u - s_up;
             } else if sv < s_dn {
                 w = u - s_dn;
             }
-            if pp == periods - 1 && i % per == 0 {
-                out[i / per] = iso.spring_force(u - w);
+            if pp == periods - 1 {
+                phases += usize::from(slip && !in_slip);
+                if i % per == 0 {
+                    out[i / per] = iso.spring_force(u - w);
+                }
             }
+            in_slip = slip;
         }
     }
-    out
-}
-
-/// Slip phases (stick -> slip transitions) in the last of `periods` periods of the return
-/// mapping of [`fine_march`] (the same grid and start).
-#[cfg(test)]
-pub(crate) fn fine_slip_phases(
-    mhb: &Mhb,
-    q: &[f64],
-    delta: f64,
-    (s_dn, s_up): (f64, f64),
-    per: usize,
-    periods: usize,
-) -> usize {
-    let uq = mhb.relative(q);
-    let fine = mhb.samples() * per;
-    let (mut w, mut in_slip, mut count) = (0.0, false, 0);
-    for i in 0..periods * fine {
-        let th = 2.0 * PI * i as f64 / fine as f64;
-        let u = mhb.layout().eval3(&uq, th).0 + delta * th / (2.0 * PI);
-        let sv = u - w;
-        let slip = sv > s_up || sv < s_dn;
-        if slip {
-            w = if sv > s_up { u - s_up } else { u - s_dn };
-            if !in_slip && i >= (periods - 1) * fine {
-                count += 1;
-            }
-        }
-        in_slip = slip;
-    }
-    count
+    (out, phases)
 }
 
 #[cfg(test)]
@@ -1397,9 +1373,8 @@ mod tests {
                 let q = coeffs(&lay, z, u1, seed);
                 let mr = mhb.march(&q);
                 let (f, stuck) = (mr.f, mr.stuck);
-                let r = fine_march(&mhb, &q, 0.0, (-d, d), 4096, 3);
-                // the regime the continuation bisects on: slip phases per period
-                let phases = fine_slip_phases(&mhb, &q, 0.0, (-d, d), 4096, 3);
+                // the forces, and the regime the continuation bisects on: slip phases
+                let (r, phases) = fine_march(&mhb, &q, 0.0, (-d, d), 4096, 3);
                 eprintln!("{lay:?} u1/d={}: {} slip phases", u1 / d, mr.slip_phases);
                 assert_eq!(mr.slip_phases, phases, "{lay:?} u1/d={}", u1 / d);
                 for (a, b) in f.iter().zip(&r) {

@@ -583,7 +583,7 @@ pub(crate) fn monodromy_exponents(
 mod tests {
     use super::*;
     use crate::cont::{Constraint, SpecialKind};
-    use crate::mhb::aft::{default_samples, fine_march, fine_slip_phases};
+    use crate::mhb::aft::{default_samples, fine_march};
     use crate::model::params::Isolator;
     use crate::testing::assert_jacobian;
 
@@ -908,8 +908,7 @@ mod tests {
             }
             q[1] += mhb.z();
             let mr = mhb.march_drift(&q, delta);
-            let out = fine_march(mhb, &q, delta, (thr.s_dn, thr.s_up), 2048, 8);
-            let phases = fine_slip_phases(mhb, &q, delta, (thr.s_dn, thr.s_up), 2048, 8);
+            let (out, phases) = fine_march(mhb, &q, delta, (thr.s_dn, thr.s_up), 2048, 8);
             eprintln!("L={load} delta={delta}: {} slip phases", mr.slip_phases);
             assert_eq!(mr.slip_phases, phases);
             let mut worst = 0.0f64;
