@@ -653,6 +653,8 @@ class MHBFRF(FRF):
     hill_accuracy : array
         Hill accuracy indicator per point [-] (sibling consistency of the two exponents: how far
         lambda +- i omega are from the computed spectrum, over omega; ~1e-12 when converged).
+        NaN where Hill is not used: the slipping points of the ``full_harmonics=True`` branch
+        with friction, whose exponents come from :meth:`floquet_multipliers`.
     hill_accuracy_dominant : array
         The same for the exponent with the largest real part, the one that decides stability
         (in stick-slip the second exponent is a poorly resolved fast decay: its indicator is
