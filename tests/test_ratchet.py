@@ -472,3 +472,69 @@ def test_floquet_multipliers_agree_with_hill_where_the_element_is_stuck():
     assert np.all(np.abs(mu[~r.stuck, 1]) < 1e-12)
     with pytest.raises(ValueError, match="steps"):
         r.floquet_multipliers(0, steps=8)
+
+
+def test_drift_follows_the_true_global_maximum_where_two_maxima_exchange():
+    """A design of the random robustness scan whose two largest maxima of u exchange on the
+    sinking branch near Omega = 30.4864 rad/s (H = 5, the payload on the contact). There the
+    stuck interval is empty and the drift is delta = ((u_max - s_up) + (u_min - s_dn)) / 2 -
+    level. The balance once took u_max from the refined best of its 128 samples, which
+    jumps between the two maxima by up to the sampling error where they exchange: the branch
+    stopped short of it and was carried across as an unlocated `corner`, its nearest points
+    with the maxima 4e-7 m apart. Now it runs through the kink of the true maximum (points
+    with the maxima 1.2e-11 m apart). Checked against u_max and u_min of each point's own
+    polynomial (every local extreme of a 2048-point grid refined by scipy's bounded
+    minimisation, xatol 1e-12 rad, so a value error below 1e-20 m): 3.5e-18 m within
+    0.02 rad/s of the exchange, bound 1e-12 m."""
+    from scipy.optimize import brentq, minimize_scalar
+
+    iso = qf.Isolator(
+        m=1.0, kv=10253.024466501976, kh=5613.172067548444, a=0.08, L0=0.12762111818232755,
+        slip_force=16.041749543985173, zeta=0.004132464416956756, static_load=9.81,
+    )  # fmt: skip
+    wn = iso.omega_n
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = qf.frf(iso, 0.1400810131566893 * iso.a, omega=(0.05 * wn, 3 * wn), harmonics=5,
+                   full_harmonics=True)  # fmt: skip
+    assert r.status == "complete"
+    assert not [sp for sp in r.special if sp.kind == "corner"]
+
+    def g(s):
+        return (iso.kv + iso.kh * (1 - iso.L0 / math.sqrt(s * s + iso.a**2))) * s
+
+    L, sf = iso.static_load, iso.slip_force
+    s_up = brentq(lambda s: g(s) - (L + sf), 0.0, 1.0, xtol=1e-16)
+    s_dn = brentq(lambda s: g(s) - (L - sf), -1.0, 1.0, xtol=1e-16)
+    n = 2048
+    grid = 2 * np.pi * np.arange(n) / n
+    near = np.flatnonzero(np.abs(r.omega - 30.4864) < 0.02)
+    assert near.size > 10
+    worst, gaps = 0.0, []
+    for i in near:
+        c = r.coefficients[i]
+
+        def u(th, c=c):
+            x = c[0] - r.Z * np.sin(th)
+            for j, k in enumerate(r.orders):
+                x = x + c[1 + 2 * j] * np.sin(k * th) + c[2 + 2 * j] * np.cos(k * th)
+            return x
+
+        v = u(grid)
+        ext = {1.0: [], -1.0: []}
+        for j in range(n):
+            for sign in (1.0, -1.0):
+                if sign * v[j] > sign * v[j - 1] and sign * v[j] >= sign * v[(j + 1) % n]:
+                    res = minimize_scalar(
+                        lambda t, s=sign: -s * u(t),
+                        bounds=(grid[j] - 2 * np.pi / n, grid[j] + 2 * np.pi / n),
+                        method="bounded", options={"xatol": 1e-12},
+                    )  # fmt: skip
+                    ext[sign].append(-sign * res.fun)
+        mx, mn = sorted(ext[1.0])[::-1], sorted(ext[-1.0])
+        assert mx[0] - s_up > mn[0] - s_dn  # no stuck interval
+        gaps.append(mx[0] - mx[1])
+        want = 0.5 * ((mx[0] - s_up) + (mn[0] - s_dn)) - r.drift_per_cycle[i]
+        worst = max(worst, abs(r.level[i] - want))
+    assert min(gaps) < 1e-9  # the exchange lies among these points
+    assert worst < 1e-12, worst

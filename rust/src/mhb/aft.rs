@@ -1124,63 +1124,88 @@ impl Mhb {
 pub fn half_peak_to_peak(layout: &Layout, q: &[f64], n: usize) -> f64 {
     let n = n.clamp(8, MAX_SAMPLES);
     let h = 2.0 * PI / n as f64;
-    let samples = (0..n).map(|j| {
-        let th = j as f64 * h;
-        (th, layout.eval3(q, th).0)
-    });
-    refined_half_range(layout, q, h, samples)
+    let samples: Vec<f64> = (0..n).map(|j| layout.eval3(q, j as f64 * h).0).collect();
+    refined_half_range(layout, q, h, &samples, |j| j as f64 * h)
 }
 
-/// (max - min)/2 of the polynomial `q`: the extremes of `samples` (theta, value), spaced `h`,
-/// refined by Newton on the derivative (steps limited to `h`).
+/// (max - min)/2 of the polynomial `q` from its values `samples` at the angles `theta(j)`,
+/// spaced `h`: the extremes of [`refined_extremes`].
 fn refined_half_range(
     layout: &Layout,
     q: &[f64],
     h: f64,
-    samples: impl Iterator<Item = (f64, f64)>,
+    samples: &[f64],
+    theta: impl Fn(usize) -> f64,
 ) -> f64 {
-    let ((tmax, mut vmax), (tmin, mut vmin)) = sample_extremes(samples);
-    let refine = |th: f64| {
-        layout
-            .eval3(q, newton_extreme(layout, q, th, h, 20, 1e-14))
-            .0
-    };
-    // any value of the polynomial bounds the max from below and the min from above
-    vmax = vmax.max(refine(tmax));
-    vmin = vmin.min(refine(tmin));
+    let ((_, vmax), (_, vmin)) = refined_extremes(layout, q, h, samples, theta, (20, 1e-14));
     0.5 * (vmax - vmin)
 }
 
 /// Extremes of the trigonometric polynomial `uq`: (theta, value) of the max and of the min,
-/// the best of its values at the N samples (`samples`, from the basis table) refined by Newton
-/// on the derivative.
+/// from its values at the N samples (`samples`, from the basis table) by
+/// [`refined_extremes`].
 pub(crate) fn extremes(lay: &Layout, uq: &[f64], samples: &[f64]) -> ((f64, f64), (f64, f64)) {
     let h = 2.0 * PI / samples.len() as f64;
-    let (max, min) = sample_extremes(samples.iter().enumerate().map(|(j, &v)| (j as f64 * h, v)));
-    let refine = |(th0, v0): (f64, f64), sign: f64| -> (f64, f64) {
-        let th = newton_extreme(lay, uq, th0, h, 30, 1e-15);
-        let v = lay.eval3(uq, th).0;
-        if sign * (v - v0) >= 0.0 {
-            (th, v)
-        } else {
-            (th0, v0)
-        }
-    };
-    (refine(max, 1.0), refine(min, -1.0))
+    refined_extremes(lay, uq, h, samples, |j| j as f64 * h, (30, 1e-15))
 }
 
-/// (theta, value) of the largest and of the smallest of `samples` (the first of equal ones).
-fn sample_extremes(samples: impl Iterator<Item = (f64, f64)>) -> ((f64, f64), (f64, f64)) {
-    let (mut vmax, mut tmax, mut vmin, mut tmin) = (f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0);
-    for (th, v) in samples {
-        if v > vmax {
-            (vmax, tmax) = (v, th);
+/// The global max and min of the trigonometric polynomial `q`, (theta, value) each, from its
+/// values `samples` at the angles `theta(j)` spaced `h` over one period: every local extreme
+/// of the samples that could be the global one is refined by Newton on the derivative
+/// (`newton`: iterations and step tolerance) and the best value wins (a refined value, or the
+/// sample where Newton ends lower). A local sample extreme lies within h/2 of a true one, so
+/// below it by at most max|u''| h^2 / 8 (bounded by sum k^2 (|a_k| + |b_k|)); the candidates
+/// are those within twice that of the best sample. Refining the best sample alone makes the
+/// result jump where two extremes exchange (by up to that bound, ~1e-4 of the range at
+/// N = 256), and the ratchet balance, whose drift follows them, with it; this way it is
+/// continuous, with a corner there. With one candidate (away from an exchange) it is the
+/// refined best sample, the first of equal ones.
+fn refined_extremes(
+    lay: &Layout,
+    q: &[f64],
+    h: f64,
+    samples: &[f64],
+    theta: impl Fn(usize) -> f64,
+    (iters, tol): (usize, f64),
+) -> ((f64, f64), (f64, f64)) {
+    let n = samples.len();
+    let off = lay.offset();
+    let curv: f64 = (lay.orders.iter().enumerate())
+        .map(|(i, &k)| (k * k) as f64 * (q[off + 2 * i].abs() + q[off + 2 * i + 1].abs()))
+        .sum();
+    let slack = 2.0 * curv * h * h / 8.0;
+    let best = |sign: f64| -> (f64, f64) {
+        let v = |j: usize| sign * samples[j % n];
+        let mut top = 0;
+        for j in 1..n {
+            if v(j) > v(top) {
+                top = j;
+            }
         }
-        if v < vmin {
-            (vmin, tmin) = (v, th);
+        let refine = |j: usize| -> (f64, f64) {
+            let th0 = theta(j);
+            let th = newton_extreme(lay, q, th0, h, iters, tol);
+            let x = sign * lay.eval3(q, th).0;
+            if x >= v(j) {
+                (th, x)
+            } else {
+                (th0, v(j))
+            }
+        };
+        let (mut th, mut x) = refine(top);
+        for j in 0..n {
+            // the other local extremes of the samples (cyclic) close enough to the best one
+            let local = v(j) > v(j + n - 1) && v(j) >= v(j + 1);
+            if j != top && local && v(j) >= v(top) - slack {
+                let (tj, xj) = refine(j);
+                if xj > x {
+                    (th, x) = (tj, xj);
+                }
+            }
         }
-    }
-    ((tmax, vmax), (tmin, vmin))
+        (th, sign * x)
+    };
+    (best(1.0), best(-1.0))
 }
 
 /// Newton on the derivative of the polynomial `q` from `th` (steps limited to `h`, at most
@@ -1214,11 +1239,9 @@ impl Mhb {
     pub fn half_peak_to_peak(&self, q: &[f64]) -> f64 {
         let v = self.sample_values(q);
         let n = self.n as f64;
-        let samples = v
-            .iter()
-            .enumerate()
-            .map(|(j, &x)| (2.0 * PI * j as f64 / n, x));
-        refined_half_range(&self.layout, q, 2.0 * PI / n, samples)
+        refined_half_range(&self.layout, q, 2.0 * PI / n, v.as_slice(), |j| {
+            2.0 * PI * j as f64 / n
+        })
     }
 }
 
@@ -1360,6 +1383,68 @@ mod tests {
                 assert!((a - brute).abs() <= 1e-9 * brute && a >= brute * (1.0 - 1e-15));
             }
         }
+    }
+
+    #[test]
+    fn extremes_are_continuous_where_two_maxima_exchange() {
+        // u = cos 3(theta - phi) + t cos(theta - phi): maxima 1 + t at phi and ~1 - t/2 near
+        // phi + 2 pi/3 and phi + 4 pi/3, which exchange as t passes 0, each at its own offset
+        // from the 128-sample grid. Against an independent reference: every local maximum
+        // (minimum) of a 4096-point grid refined by ternary search on u itself (value error
+        // ~ u'' dtheta^2 ~ 1e-16 at dtheta ~ 1e-8). Refining the best sample alone was off by
+        // up to 9.0e-4 near t = 0 (the sampling bound is 10 h^2 / 8 = 3e-3); measured now:
+        // 4.4e-16.
+        let lay = Layout::full(3).unwrap();
+        let n = 128;
+        let h = 2.0 * PI / n as f64;
+        let mut worst = 0.0f64;
+        for phi in [0.3 * h, 0.77 * h] {
+            for i in 0..=200 {
+                let t = (i as f64 - 100.0) * 1e-4;
+                let mut q = vec![0.0; lay.len()];
+                for (k, amp) in [(1, t), (3, 1.0)] {
+                    let c = lay.sin_index(k).unwrap();
+                    (q[c], q[c + 1]) = (amp * (k as f64 * phi).sin(), amp * (k as f64 * phi).cos());
+                }
+                let u = |th: f64| lay.eval3(&q, th).0;
+                let samples: Vec<f64> = (0..n).map(|j| u(j as f64 * h)).collect();
+                let ((_, mx), (_, mn)) = extremes(&lay, &q, &samples);
+                let m = 4096;
+                let g = 2.0 * PI / m as f64;
+                let (mut bmax, mut bmin) = (f64::NEG_INFINITY, f64::INFINITY);
+                for j in 0..m {
+                    let (a, b, c) = (
+                        u((j as f64 - 1.0) * g),
+                        u(j as f64 * g),
+                        u((j + 1) as f64 * g),
+                    );
+                    for sign in [1.0, -1.0] {
+                        if sign * b >= sign * a && sign * b >= sign * c {
+                            let (mut lo, mut hi) = ((j as f64 - 1.0) * g, (j + 1) as f64 * g);
+                            for _ in 0..200 {
+                                let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+                                if sign * u(m1) < sign * u(m2) {
+                                    lo = m1;
+                                } else {
+                                    hi = m2;
+                                }
+                            }
+                            let v = u(0.5 * (lo + hi));
+                            if sign > 0.0 {
+                                bmax = bmax.max(v);
+                            } else {
+                                bmin = bmin.min(v);
+                            }
+                        }
+                    }
+                }
+                worst = worst.max((mx - bmax).abs()).max((mn - bmin).abs());
+                let hp = half_peak_to_peak(&lay, &q, n);
+                worst = worst.max((hp - 0.5 * (bmax - bmin)).abs());
+            }
+        }
+        eprintln!("extremes vs ternary-refined reference: {worst:e}");
+        assert!(worst < 1e-13, "{worst:e}");
     }
 
     #[test]
