@@ -1175,7 +1175,7 @@ fn refined_extremes(
         .sum();
     let slack = 2.0 * curv * h * h / 8.0;
     let best = |sign: f64| -> (f64, f64) {
-        let v = |j: usize| sign * samples[j % n];
+        let v = |j: usize| sign * samples[j];
         let mut top = 0;
         for j in 1..n {
             if v(j) > v(top) {
@@ -1193,10 +1193,14 @@ fn refined_extremes(
             }
         };
         let (mut th, mut x) = refine(top);
+        let floor = v(top) - slack;
         for j in 0..n {
             // the other local extremes of the samples (cyclic) close enough to the best one
-            let local = v(j) > v(j + n - 1) && v(j) >= v(j + 1);
-            if j != top && local && v(j) >= v(top) - slack {
+            if j == top || v(j) < floor {
+                continue;
+            }
+            let (prev, next) = (if j == 0 { n - 1 } else { j - 1 }, (j + 1) % n);
+            if v(j) > v(prev) && v(j) >= v(next) {
                 let (tj, xj) = refine(j);
                 if xj > x {
                     (th, x) = (tj, xj);
