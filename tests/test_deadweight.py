@@ -324,6 +324,31 @@ def test_payload_that_slides_warns_and_is_integrated():
     np.testing.assert_allclose(tr.u - tr.w, s_dn, rtol=0, atol=1e-15)
 
 
+def test_a_start_outside_the_stuck_band_is_refused_below_the_slip_force_as_without_a_load():
+    """Below the slip force the contact holds the load, so a start whose spring force lies
+    outside [L - muN, L + muN] is an inconsistent state: refused with the band in the message,
+    as at L = 0 (it used to be moved silently onto the threshold with a load). On the band's
+    edge it starts there; with L >= muN (the payload slides) it is moved onto the edge."""
+    exc = qf.harmonic_base(1e-4, 20.0)
+    for L in (0.0, 1e-9, 5.0):
+        iso = qf.Isolator.paper().replace(static_load=L)
+        s_dn, s_up = iso.slip_thresholds
+        for s in (s_up * (1 + 1e-6), s_dn * (1 + 1e-6)):
+            msg = r"u0 - w0 = .* allowed range is a spring deflection"
+            with pytest.raises(ValueError, match=msg):
+                qf.simulate(iso, exc, 0.01, initial=(s, 0.0, 0.0))
+        # on the edge (the threshold itself): accepted, spring force at the slip level
+        tr = qf.simulate(iso, exc, 0.01, fs_out=2000.0, initial=(s_up, 0.0, 0.0))
+        assert tr.force[0] == pytest.approx(L + iso.slip_force, rel=1e-12)
+    iso = qf.Isolator.paper().replace(static_load=12.0)
+    s_dn, s_up = iso.slip_thresholds
+    with pytest.warns(qf.PayloadSlidesWarning):
+        tr = qf.simulate(iso, exc, 0.01, fs_out=2000.0, initial=(1.5 * s_up, 0.0, 0.0))
+    # moved onto the upper edge (w0 shifted by -0.5 s_up), then the mode is decided there
+    assert tr.u[0] == 1.5 * s_up
+    assert tr.u[0] - tr.w[0] == pytest.approx(s_up, rel=1e-12)
+
+
 def test_sink_rate_of_simulate_many_and_monte_carlo_against_direct_averages():
     iso = qf.Isolator.paper().with_deadweight()
     S0, band, dur, fs = qf.g2_per_hz(0.01), (1.0, 500.0), 2.0, 2000.0

@@ -518,7 +518,10 @@ def simulate(
         Bound on the number of attempted steps (SolverError beyond).
     initial : (u0 [m], v0 [m/s], w0 [m]), optional
         Initial relative displacement, velocity and slip (default at rest, zero); the spring
-        deflection u0 - w0 must satisfy |g(u0 - w0)| <= slip_force.
+        force must lie in the stuck band, static_load - slip_force <= g(u0 - w0) <=
+        static_load + slip_force (|g(u0 - w0)| <= slip_force without a static load), else a
+        ValueError. With static_load >= slip_force (the payload slides, as from rest) a start
+        beyond the band is moved onto its nearer edge by shifting w0.
     summary : bool
         Return a :class:`Summary` of running statistics instead of a :class:`Trajectory`
         (no history stored: use for long runs).

@@ -229,9 +229,11 @@ impl Integrator {
             phase_rotations: 0,
         };
         if model.has_friction() && !model.iso.is_symmetric() {
-            // Static load: an initial stretch outside [s_dn, s_up] snaps the massless slider
-            // onto the threshold passed (always so at rest when static_load >= slip_force: the
-            // payload slides), then the mode is decided as after a threshold event.
+            // Static load: with static_load >= slip_force (the payload slides; always so at
+            // rest) an initial stretch outside [s_dn, s_up] snaps the massless slider onto the
+            // threshold passed; below the slip force such a start is refused, as without a load
+            // (beyond the threshold by rounding, 1e-12 of the force scale, it is snapped). Then
+            // the mode is decided as after a threshold event.
             let f = model.g(init.u - it.w);
             let sigma = if f >= model.f_up {
                 1
@@ -242,8 +244,10 @@ impl Integrator {
             };
             if sigma != 0 {
                 let sg = sigma as f64;
-                if f != model.slip_level(sg) {
-                    if model.bistable() {
+                let level = model.slip_level(sg);
+                if f != level {
+                    let beyond = (f - level).abs() > 1e-12 * model.f_scale;
+                    if model.bistable() || (beyond && model.iso.static_load < model.sf) {
                         const ALLOWED: &str = "a spring deflection with static_load - \
                             slip_force <= g(u0 - w0) <= static_load + slip_force";
                         return invalid("u0 - w0", init.u - it.w, ALLOWED);
