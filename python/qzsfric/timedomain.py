@@ -354,7 +354,9 @@ class Trajectory:
         Contact slipping at the sample.
     stats : dict
         accepted, rejected, rhs_evals, stick_to_slip, slip_to_stick, kept (located events after
-        which the mode was kept: grazing), events, breaks (steps ended on excitation samples),
+        which the mode was kept: grazing), events (their sum; it includes the mode decided at
+        t = 0 for a start on a slip threshold, which ``events`` below does not list, having
+        located nothing), breaks (steps ended on excitation samples),
         slip_time [s], high_order (accepted DOP853 steps, included in accepted), handed (DOP853
         steps redone by Dormand-Prince 5(4) because they might hold an event).
     events : dict
