@@ -360,8 +360,13 @@ def _integrator_multipliers(iso, z, w, s0, n_newton=8):
     monodromy by central differences; the neutral one (mass and slider translated together,
     multiplier 1) removed. Independent of the balance and of its stability code."""
     T = 2 * math.pi / w
+    s_dn, s_up = iso.slip_thresholds
 
     def pmap(s):
+        # A perturbed start beyond a slip threshold: the massless slider moves onto it at once
+        # (simulate refuses a start outside the stuck band below the slip force).
+        s = np.array(s, dtype=float)
+        s[2] = min(max(s[2], s[0] - s_up), s[0] - s_dn)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             tr = qf.simulate(
