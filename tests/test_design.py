@@ -371,3 +371,45 @@ def test_store_checkpoints_and_resumes(tmp_path, small_map):
     assert len(sorted(tmp_path.glob("chunk_*.npz"))) == 3
     with pytest.raises(ValueError, match="holds a map with other settings"):
         qf.design_map(ISO.replace(m=2.0), store=tmp_path, **kw)
+
+
+def test_a_peak_at_the_window_start_is_the_edge_value_whichever_side_of_w_min_the_start_rounds():
+    """The branch's first point is w_min up to the rounding of the continuation's omega
+    scaling (w_min / ws * ws): on about a tenth of random windows it lies one ulp below or
+    above. Two designs of a random scan of the sensitivities, whose largest stable T_abs is
+    the window start. One ulp below, the point used to drop out of the window (the peak came
+    from the second point, 8e-5 lower, with NaN sensitivities); one ulp above, it lost its
+    edge condition (NaN sensitivities). Now both are the edge value with the edge derivative:
+    against the same design with w_min moved down one ulp (where the start is exact) to
+    1e-12 relative (measured 4e-16), and against a central difference of T_abs at the start
+    (step 1e-5 zeta, truncation ~1e-10 relative: bound 1e-7; measured 7e-10)."""
+    iso = qf.Isolator(
+        m=2.606663080998625, kv=51051.561671414456, kh=26061.394499535087, a=0.10402457180497895,
+        L0=0.30726858123826445, slip_force=71.07687258614119, zeta=0.017564513501355603,
+    )  # fmt: skip
+    z, win = 0.0011025480888316693, (6.724033009562194, 59.58827596811368)
+    r = qf.frf(iso, z, win, warn=False)
+    assert r.omega[0] < win[0]  # the start rounded one ulp below w_min
+    m = r.metrics(gradients=True)
+    assert m["peak_T_abs"] == r.T_abs[0]
+    exact = qf.frf(iso, z, (np.nextafter(win[0], 0.0), win[1]), warn=False)
+    assert exact.omega[0] == np.nextafter(win[0], 0.0)
+    me = exact.metrics(gradients=True)
+    for k in ("d_peak_T_abs_d_zeta", "d_peak_T_abs_d_kv", "d_peak_T_abs_d_Z"):
+        assert m[k] == pytest.approx(me[k], rel=1e-12), k
+
+    iso = qf.Isolator(
+        m=4.339458047526886, kv=2571.989362401526, kh=2043.5462528050978, a=0.09718957689879204,
+        L0=0.21897885359385347, slip_force=24.405728691577448, zeta=0.27401397579623843,
+    )  # fmt: skip
+    z, win = 0.001202412390670057, (0.6671952422540093, 25.206097655060034)
+    r = qf.frf(iso, z, win, warn=False)
+    assert r.omega[0] > win[0]  # one ulp above
+    m = r.metrics(gradients=True)
+    assert m["omega_peak_T_abs"] == r.omega[0]
+    h = 1e-5 * iso.zeta
+    fd = (
+        qf.frf(iso.replace(zeta=iso.zeta + h), z, win, warn=False).T_abs[0]
+        - qf.frf(iso.replace(zeta=iso.zeta - h), z, win, warn=False).T_abs[0]
+    ) / (2 * h)
+    assert m["d_peak_T_abs_d_zeta"] == pytest.approx(fd, rel=1e-7)

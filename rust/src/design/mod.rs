@@ -294,6 +294,13 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
             "false with harmonics > 1 (sensitivities of the single-harmonic balance only)",
         );
     }
+    // The branch starts at w_min up to the rounding of the continuation's omega scaling
+    // (w_min / ws * ws, +-1 ulp): that first point is the window edge, whichever side of
+    // w_min it fell on (else it drops out of the window or loses its edge condition).
+    let window = match v.omega.first() {
+        Some(&o) if (o - window.0).abs() <= 4.0 * f64::EPSILON * window.0.abs() => (o, window.1),
+        _ => window,
+    };
     let (w0, w1) = window;
     let z = hb.z();
     let n = v.omega.len();
