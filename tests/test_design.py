@@ -413,3 +413,30 @@ def test_a_peak_at_the_window_start_is_the_edge_value_whichever_side_of_w_min_th
         - qf.frf(iso.replace(zeta=iso.zeta - h), z, win, warn=False).T_abs[0]
     ) / (2 * h)
     assert m["d_peak_T_abs_d_zeta"] == pytest.approx(fd, rel=1e-7)
+
+
+def test_isolation_onset_on_a_fold_reported_twice_takes_the_fold_condition():
+    """A design of the random sensitivity scan whose isolation onset is the jump-down fold,
+    which the branch also reports as a stability loss 6e-13 rad/s away (the two refinements
+    round differently). The onset took the larger omega, the stability-loss copy, which has
+    no defining condition: NaN sensitivities (in 198 of about 500 onsets at a smooth fold).
+    Of candidates equal to rounding the one with a condition wins: the onset is the fold,
+    with d jump_down / d m, against a central difference (step 1e-5 m) to 1e-7 relative
+    (measured 1.7e-9)."""
+    iso = qf.Isolator(
+        m=0.5419707372829592, kv=6102.050003445344, kh=1256.1509115802853, a=0.0657451072450419,
+        L0=0.3832894294397919, slip_force=18.648691942783433, zeta=0.006771988248997385,
+    )  # fmt: skip
+    z, win = 0.0012991423732533042, (0.6387127119635513, 158.03913744336134)
+    r = qf.frf(iso, z, win, warn=False)
+    m = r.metrics(gradients=True)
+    kinds = {s.kind for s in r.special if abs(s.omega - m["jump_down"]) < 1e-9 * s.omega}
+    assert kinds == {"fold_jump_down", "stability_loss"}
+    assert m["isolation_onset"] == m["jump_down"]
+    assert m["d_isolation_onset_d_m"] == m["d_jump_down_d_m"]
+    h = 1e-5 * iso.m
+    fd = (
+        qf.frf(iso.replace(m=iso.m + h), z, win, warn=False).metrics()["isolation_onset"]
+        - qf.frf(iso.replace(m=iso.m - h), z, win, warn=False).metrics()["isolation_onset"]
+    ) / (2 * h)
+    assert m["d_isolation_onset_d_m"] == pytest.approx(fd, rel=1e-7)

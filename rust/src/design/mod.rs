@@ -397,10 +397,23 @@ pub fn metrics(hb: &dyn Balance, window: (f64, f64), v: &View, gradients: bool) 
 }
 
 /// The first of `cands` with the largest `key` (None when there is none).
+/// The candidate with the largest `key`; of two whose keys agree to rounding (1e-12
+/// relative), the one with a defining condition (e.g. a fold that the branch also reports as
+/// a stability change at an omega a few ulps away: the copy without a condition would have
+/// NaN sensitivities), else the first.
 fn argmax(cands: &[Cand], key: impl Fn(&Cand) -> f64) -> Option<Cand> {
     let mut best: Option<Cand> = None;
     for c in cands {
-        if best.is_none_or(|b| key(c) > key(&b)) {
+        let better = best.is_none_or(|b| {
+            let (kc, kb) = (key(c), key(&b));
+            let tie = (kc - kb).abs() <= 1e-12 * kc.abs().max(kb.abs());
+            if tie && b.cond.is_some() != c.cond.is_some() {
+                c.cond.is_some()
+            } else {
+                kc > kb
+            }
+        });
+        if better {
             best = Some(*c);
         }
     }
