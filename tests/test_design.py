@@ -440,3 +440,28 @@ def test_isolation_onset_on_a_fold_reported_twice_takes_the_fold_condition():
         - qf.frf(iso.replace(m=iso.m - h), z, win, warn=False).metrics()["isolation_onset"]
     ) / (2 * h)
     assert m["d_isolation_onset_d_m"] == pytest.approx(fd, rel=1e-7)
+
+
+def test_isolation_onset_at_a_flat_crossing_does_not_flicker():
+    """A heavily damped near-QZS design of the random sensitivity scan whose T_abs stays within
+    1e-3 of 1 at low frequency: the crossing of T_abs = 1 is flat, so its omega is
+    ill-conditioned and the Newton steps of the crossing stayed above their 1e-14 tolerance
+    for some parameter values; the crossing was dropped and the onset fell back to the branch
+    point before it (1.961 instead of 2.111 rad/s, NaN sensitivity) under changes of L0 of
+    1e-12 relative. Now an iterate whose scaled residual is at rounding level (< 1e-12) is the
+    crossing. Checked: at L0 (1 + e), e in -1e-9 .. 1e-9, the onset moves by its own reported
+    derivative times the change (measured to 3.1e-12 rad/s; bound 1e-9 rad/s)."""
+    iso = qf.Isolator(
+        m=3.2016665762735004, kv=18393.316443626427, kh=4836.861765976535, a=0.08682619827890105,
+        L0=0.4168757890585349, slip_force=math.inf, zeta=0.2854652058608022,
+    )  # fmt: skip
+    z, win = 0.00287231644011848, (1.0481158638913222, 67.01725416565249)
+    m0 = qf.frf(iso, z, win, warn=False).metrics(gradients=True)
+    d = m0["d_isolation_onset_d_L0"]
+    assert 2.11 < m0["isolation_onset"] < 2.112 and math.isfinite(d)
+    for e in (-1e-9, -1e-12, 1e-12, 1e-9):
+        m = qf.frf(iso.replace(L0=iso.L0 * (1 + e)), z, win, warn=False).metrics(gradients=True)
+        assert m["isolation_onset"] == pytest.approx(
+            m0["isolation_onset"] + d * iso.L0 * e, rel=0, abs=1e-9
+        ), e
+        assert m["d_isolation_onset_d_L0"] == pytest.approx(d, rel=1e-4), e

@@ -148,6 +148,7 @@ impl Balance for MhbMetrics<'_> {
         let mut w = v.omega[i] + s * (v.omega[i + 1] - v.omega[i]);
         let z = self.mhb.z();
         let scale = self.mhb.isolator().kv * z;
+        let mut best = (f64::INFINITY, (q.clone(), w));
         for _ in 0..30 {
             let e = self.mhb.eval(&q, w).ok()?;
             let mut f = nalgebra::DVector::zeros(n + 1);
@@ -164,6 +165,9 @@ impl Balance for MhbMetrics<'_> {
             m[(n, i1 + 1)] = 2.0 * xc / (z * z);
             let dx = m.lu().solve(&f)?;
             let res = f.amax();
+            if res < best.0 {
+                best = (res, (q.clone(), w));
+            }
             for k in 0..n {
                 q[k] += dx[k];
             }
@@ -178,7 +182,9 @@ impl Balance for MhbMetrics<'_> {
                 return Some(([xs, xc, w], (xs - z).hypot(xc)));
             }
         }
-        None
+        let (q, w) = converged_at_noise(best)?;
+        let (xs, xc) = (q[i1], q[i1 + 1]);
+        Some(([xs, xc, w], (xs - z).hypot(xc)))
     }
 }
 
@@ -521,6 +527,7 @@ fn isolation_onset(
 fn solve_iso(hb: &Hb1, mut x: [f64; 3]) -> Option<[f64; 3]> {
     let z = hb.z();
     let scale = hb.isolator().kv * z;
+    let mut best = (f64::INFINITY, x);
     for _ in 0..30 {
         let e = hb.eval(x[0], x[1], x[2], Side::Auto).ok()?;
         let f = [
@@ -528,6 +535,10 @@ fn solve_iso(hb: &Hb1, mut x: [f64; 3]) -> Option<[f64; 3]> {
             e.r[1] / scale,
             (x[0] * x[0] + x[1] * x[1]) / (z * z) - 1.0,
         ];
+        let res = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if res < best.0 {
+            best = (res, x);
+        }
         let mut a = [[2.0 * x[0] / (z * z), 2.0 * x[1] / (z * z), 0.0]; 3];
         for (ar, jr) in a.iter_mut().zip(&e.jac) {
             *ar = jr.map(|v| v / scale);
@@ -542,7 +553,15 @@ fn solve_iso(hb: &Hb1, mut x: [f64; 3]) -> Option<[f64; 3]> {
             return Some(x);
         }
     }
-    None
+    converged_at_noise(best)
+}
+
+/// The best iterate of a Newton solve whose steps never fell below its step tolerance, when
+/// its scaled residual is at rounding level anyway (below 1e-12): a crossing of T_abs = 1
+/// where T_abs is flat has an ill-conditioned omega, whose rounding noise (~1e-16 over
+/// dT_abs/domega) can stay above a step tolerance of 1e-14 relative.
+fn converged_at_noise<X>((res, x): (f64, X)) -> Option<X> {
+    (res < 1e-12).then_some(x)
 }
 
 /// Cramer's rule for a 3x3 system (None when singular).
