@@ -744,3 +744,38 @@ def test_hill_unstable_middle_branch_leaves_in_the_time_domain(paper_frfs, W):
     # the middle one ends near one of the stable amplitudes, far from its own
     assert min(abs(U1_mid - U1_lo), abs(U1_mid - U1_up)) < 0.05 * U_up
     assert abs(U1_mid / U_mid - 1) > 0.2
+
+
+def test_a_stick_slip_stretch_that_only_just_opens_is_not_skipped():
+    """Designs of a random scan of the design sensitivities where U exceeds d by only ~2e-7 m
+    over a stretch about 1 rad/s wide (U nearly tangent to d). Newton on U = d from the
+    interpolated guess of a long step could land on the far crossing (the slip end for an
+    onset): the stretch collapsed to one point (onset = end = 63.0747 rad/s, stroke = d) while
+    slip forces 3e-6 relative away gave the whole stretch; a sibling design stopped with
+    step_underflow at the onset. The located kink must now be the first crossing (the branch
+    half way to it still on the side it comes from), else the step is halved. Checked: the
+    stretch is 1.04-1.07 rad/s wide at all three slip forces, its onset and end move smoothly
+    with the slip force (by 7.6e-3 / 7.8e-3 and -8.0e-3 / -8.1e-3 rad/s per step: the second
+    differences are 0.8 % of the change across the three, the curvature of a near-tangency;
+    bound 5 %, where a collapsed stretch gives 70 times the change), and the sibling
+    completes."""
+    base = qf.Isolator(
+        m=0.3881827371386268, kv=22851.294856813853, kh=49456.944811152585, a=0.13544864735480125,
+        L0=0.1954854453737058, slip_force=3.8775246960302496, zeta=0.08809957173620903,
+    )  # fmt: skip
+    z, win = 0.0031389527977672815, (1.9982033202454337, 196.87990435193242)
+    ext = []
+    for s in (-3e-6, 0.0, 3e-6):
+        r = qf.frf(base.replace(slip_force=base.slip_force * (1 + s)), z, win, warn=False)
+        assert r.status == "complete" and len(r.slip_extents) == 1
+        ext.append(r.slip_extents[0])
+    ext = np.array(ext)
+    assert np.all(ext[:, 1] - ext[:, 0] > 1.0)
+    first, second = ext[2] - ext[0], ext[0] - 2 * ext[1] + ext[2]
+    assert np.all(np.abs(second) < 0.05 * np.abs(first)), (first, second)
+    sib = qf.Isolator(
+        m=0.46514021242184217, kv=9710.191523660085, kh=11870.070869363943, a=0.13303073939503374,
+        L0=0.24161072729608077, slip_force=5.6839743185766975, zeta=0.08952931372261878,
+    )  # fmt: skip
+    r = qf.frf(sib, 0.019848357249216828, (1.3902365869301305, 73.07831512312637), warn=False)
+    assert r.status == "complete", r.message

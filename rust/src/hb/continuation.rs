@@ -439,6 +439,28 @@ impl Continuation {
         if t_in.dot(&p.t_out) < 0.5 {
             return Ok(Kink::Failed);
         }
+        // ... and reach the kink first: where U touches d nearly tangentially (a stick-slip
+        // stretch only just opening), Newton from an interpolated guess can land on the far
+        // crossing (the slip end for an onset), skipping the whole stretch; the branch half
+        // way there is then already past d. The step is halved and the search repeated.
+        let chord = c.y.minus(&p.y);
+        let mid = p.y.axpy(0.5, &chord);
+        let m = cont::correct(
+            self,
+            mid,
+            Constraint::Arc {
+                t: &chord,
+                y_pred: &mid,
+            },
+            side_in,
+            max_iter,
+            poll,
+        )?;
+        if let (true, Some(e)) = (m.converged, m.eval.as_ref()) {
+            if self.side_of(e.phys.u) != p.slip {
+                return Ok(Kink::Failed);
+            }
+        }
         Ok(Kink::Found(
             self.point(&c, t_in, t_out, j_in, j_out, true, !p.slip),
         ))
